@@ -1,0 +1,1 @@
+# owned by the module's author; see README

@@ -1,0 +1,28 @@
+# Tests: one sub-folder per module. geogs_add_test(NAME SOURCES ... LIBS ... [LABELS ...]).
+# Label `gpu`: needs an NVIDIA GPU; excluded from CI (scripts/test.sh runs ctest -LE gpu).
+# Tests that need ../shared/data find it through GEOGS_SHARED_DATA and skip (GTEST_SKIP) if absent.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+get_filename_component(GEOGS_SHARED_DATA_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(GEOGS_SHARED_DATA "${GEOGS_SHARED_DATA_DEFAULT}" CACHE PATH "Shared real data (../shared/data)")
+
+function(geogs_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE GEOGS_SHARED_DATA="${GEOGS_SHARED_DATA}"
+                             GEOGS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GEOGS_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  geogs_set_warnings(${name})
+  set(labels ${T_LABELS})
+  if(NOT labels)
+    set(labels cpu)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+file(GLOB TEST_SUBDIRS LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(dir ${TEST_SUBDIRS})
+  if(IS_DIRECTORY ${dir} AND EXISTS ${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
