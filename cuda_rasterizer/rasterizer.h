@@ -4,37 +4,80 @@
 // No libtorch and no CUDA headers here: gaussian_mapper/ wraps these in a torch autograd function,
 // and the CUDA target is compiled by nvcc behind these declarations (the Ceres pattern).
 //
-// Conventions (identical in both back-ends; tests compare them):
-//  * Camera: pinhole with fx, fy, cx, cy in pixels; pixel (u, v) has its centre at integer
-//    coordinates, i.e. a point projects to u = fx * x / z + cx. Pose T_cam_world (row-major 3x4
-//    [R | t]) maps point_in_world to point_in_cam = R * point_in_world + t; +z looks forward.
-//  * Gaussians are culled when z <= near_plane (or z > far_plane), or when their projected
-//    3-sigma extent misses the image.
-//  * 2D covariance: EWA (Zwicker et al. 2001 / Kerbl et al. 2023 Eq. 5) J W Sigma W^T J^T with
-//    the Jacobian J of the full pinhole projection, plus kLowPass on the diagonal. The
-//    perspective Jacobian is evaluated at the mean with x/z, y/z clamped to 1.3x the half field
-//    of view (as 3DGS does) so that Gaussians far outside the frustum do not explode.
-//  * Screen radius: ceil(3 * sqrt(lambda_max)) of the 2D covariance ("opacity-aware": Gaussians
-//    whose peak alpha is below kAlphaMin are dropped; the radius is additionally shrunk to the
-//    extent where alpha falls below kAlphaMin: r = ceil(sqrt(2 ln(255 * opacity) * lambda_max)),
-//    capped by the 3-sigma radius).
-//  * Tiles of kTileSize x kTileSize pixels; per tile Gaussians are sorted front to back by
-//    view-space depth z; alpha = min(kAlphaMax, opacity * exp(-0.5 d^T Sigma2D^{-1} d)); a
-//    Gaussian is skipped for a pixel when alpha < kAlphaMin; a pixel stops once transmittance
-//    would fall below kTransmittanceMin (that Gaussian is not blended).
-//  * Colour from SH (degree <= 3, real SH basis of 3DGS) along the direction from the camera
-//    centre to the mean, plus 0.5, clamped at 0 (the clamp masks its gradient).
-//  * Outputs: color = sum_i c_i w_i + T_final * background, w_i = alpha_i * T_i;
-//    depth = sum_i z_i w_i (NOT divided by alpha; divide outside if a normalised depth is wanted);
-//    alpha = 1 - T_final.
-//  * dL_dmeans2d is the gradient w.r.t. the projected mean in NDC units (u_ndc = (2u + 1) / W - 1),
-//    i.e. dL/du * W / 2 and dL/dv * H / 2, as 3DGS reports it, so that density-control gradient
-//    thresholds (2e-4 in 3DGS / Photo-SLAM configs) carry over.
+// Conventions (identical in both back-ends; tests compare them). The CPU reference
+// (cpu/cpu_rasterizer.cpp, cpu/raster_math.h) is the normative implementation of every rule below.
+//
+//  1. Camera and projection. Pinhole with fx, fy, cx, cy in pixels; pixel (px, py) has its centre
+//     at integer coordinates (OpenCV convention). T_cam_world (row-major 3x4 [R | t]) maps
+//     point_in_world p to point_in_cam t_c = R p + t; +z looks forward. The projected mean is
+//       u = fx * t_c.x / t_c.z + cx,   v = fy * t_c.y / t_c.z + cy        (no FoV-only projection).
+//     The camera centre is campos = -R^T t.
+//  2. Depth culling: a Gaussian is culled when !(t_c.z > near_plane) or t_c.z > far_plane.
+//  3. 3D covariance: Sigma = Rq diag(s)^2 Rq^T (Kerbl et al. 2023 Eq. 6), where Rq is the standard
+//     rotation matrix of the NORMALISED quaternion q / |q|, q = (w, x, y, z):
+//       Rq = [1-2(y2+z2)  2(xy-wz)  2(xz+wy); 2(xy+wz)  1-2(x2+z2)  2(yz-wx); 2(xz-wy)  2(yz+wx)  1-2(x2+y2)].
+//  4. EWA 2D covariance (Zwicker et al. 2001; Kerbl et al. 2023 Eq. 5): cov = (J R) Sigma (J R)^T,
+//       J = [fx/z  0  -fx*rx/z;  0  fy/z  -fy*ry/z],  z = t_c.z,
+//     with the CLAMPED ratios rx = clamp(t_c.x/z, -(cx + 0.15 W)/fx, (W - cx + 0.15 W)/fx) and
+//     ry = clamp(t_c.y/z, -(cy + 0.15 H)/fy, (H - cy + 0.15 H)/fy). For a centred principal point
+//     (cx = W/2) these are exactly 3DGS's +-1.3 tan(fov_x / 2); for an off-centre one the clamp
+//     window follows the real image borders, widened by 0.15 W (resp. 0.15 H) on each side.
+//     Low-pass: a = cov_xx + kLowPass, b = cov_xy, c = cov_yy + kLowPass.
+//     det = a c - b^2; culled when !(det > 0). Conic (inverse): (A, B, C) = (c, -b, a) / det.
+//  5. Screen radius (opacity-aware). lambda_max = (a + c)/2 + sqrt(max(0, (a - c)^2/4 + b^2))
+//     (exact largest eigenvalue; 3DGS's max(0.1, .) floor is NOT used). A Gaussian with
+//     !(255 * opacity > 1) is culled (its peak alpha is below kAlphaMin). Otherwise
+//       extent = sqrt(lambda_max) * min(3, sqrt(2 ln(255 * opacity))),   radius = ceil(extent),
+//     i.e. the 3-sigma ellipse, shrunk to the contour where opacity * G = 1/255 when that is
+//     smaller. radii[i] = radius (int32), or 0 when culled.
+//  6. Tiles: kTileSize x kTileSize pixels, grid_x = ceil(W / 16), grid_y = ceil(H / 16). A
+//     Gaussian covers the tile rectangle [x0, x1) x [y0, y1) (3DGS getRect):
+//       x0 = clamp(floor((u - radius) / 16), 0, grid_x),  x1 = clamp(floor((u + radius + 15) / 16), 0, grid_x)
+//     (same for y with v, grid_y); culled (radius 0) when the rectangle is empty ("misses the image").
+//     Pixels of a covered tile evaluate the Gaussian; pixels of other tiles never do.
+//  7. Per-tile order: ascending view-space depth z = t_c.z; equal depths are ordered by ascending
+//     Gaussian index (stable), which is what a stable radix sort of (tile | depth) keys built
+//     in index order gives.
+//  8. Blending, per pixel, front to back, T starts at 1 (Kerbl et al. 2023 Eq. 3):
+//       d = (u - px, v - py);  power = -0.5 (A d.x^2 + C d.y^2) - B d.x d.y;  skip if power > 0;
+//       G = exp(power);  alpha = min(kAlphaMax, opacity * G);  skip if alpha < kAlphaMin;
+//       if T * (1 - alpha) < kTransmittanceMin: stop (this Gaussian is NOT blended);
+//       w = alpha * T;  color += c * w;  depth += z * w;  T *= 1 - alpha.
+//  9. Colour from SH (degree <= 3) evaluated at dir = (mean - campos) / |mean - campos| in WORLD
+//     coordinates, real SH basis and sign convention of 3DGS (constants kShC0..kShC3 below):
+//       c = C0 sh0 - C1 y sh1 + C1 z sh2 - C1 x sh3
+//         + C2[0] xy sh4 + C2[1] yz sh5 + C2[2] (2zz - xx - yy) sh6 + C2[3] xz sh7 + C2[4] (xx - yy) sh8
+//         + C3[0] y(3xx - yy) sh9 + C3[1] xyz sh10 + C3[2] y(4zz - xx - yy) sh11
+//         + C3[3] z(2zz - 3xx - 3yy) sh12 + C3[4] x(4zz - xx - yy) sh13 + C3[5] z(xx - yy) sh14
+//         + C3[6] x(xx - 3yy) sh15,
+//     then c += 0.5 and c = max(c, 0) per channel (no upper clamp). sh rows beyond
+//     (sh_degree + 1)^2 are ignored (zero gradient).
+// 10. Outputs: color = sum_i c_i w_i + T_final * background, w_i = alpha_i * T_i;
+//     depth = sum_i z_i w_i (NOT divided by alpha; divide outside if a normalised depth is wanted);
+//     alpha = 1 - T_final.
+// 11. Backward = the exact derivative of the forward function above, with every discrete decision
+//     (culling, radius, tile set, order, alpha skip, early stop) held fixed. In particular:
+//      * alpha clamp: when opacity * G > kAlphaMax, alpha is constant -> zero gradient to
+//        opacity and to the geometry through G (3DGS passes the gradient through the clamp);
+//      * colour clamp: a channel whose pre-clamp value is < 0 gets zero gradient (3DGS rule);
+//      * Jacobian clamp: a clamped ratio rx (ry) is constant, so dJ/dt_c.x = 0 and
+//        dJ02/dz = fx rx / z^2 (3DGS instead uses 2 fx t_c.x / z^3 with the clamped t_c.x);
+//      * rotations: gradient w.r.t. the RAW quaternion through the normalisation,
+//        dL/dq = (I - qn qn^T) / |q| * dL/dqn;
+//      * scales / opacities: w.r.t. the activated values passed in;
+//      * means: through u, v, the covariance (J depends on t_c), the depth z and the SH
+//        direction.
+// 12. dL_dmeans2d is the gradient w.r.t. the projected mean in NDC units (u_ndc = (2u + 1) / W - 1),
+//     i.e. (dL/du * W / 2, dL/dv * H / 2), counting only the path through d in rule 8 (not the
+//     covariance path), as 3DGS reports it, so that density-control gradient thresholds
+//     (2e-4 in 3DGS / Photo-SLAM configs) carry over.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+
+#include "core/error.h"
 
 namespace geogs::raster {
 
@@ -46,19 +89,79 @@ constexpr float kTransmittanceMin = 1e-4f;     // early ray termination
 constexpr int kMaxShDegree = 3;
 constexpr int kMaxShCoeffs = 16;               // (kMaxShDegree + 1)^2
 
+// Real spherical-harmonics basis constants of 3DGS (sh_utils / forward.cu), rule 9 above.
+constexpr double kShC0 = 0.28209479177387814;  // 1 / (2 sqrt(pi))
+constexpr double kShC1 = 0.4886025119029199;   // sqrt(3) / (2 sqrt(pi))
+constexpr double kShC2[5] = {1.0925484305920792, -1.0925484305920792, 0.31539156525252005,
+                             -1.0925484305920792, 0.5462742152960396};
+constexpr double kShC3[7] = {-0.5900435899266435, 2.890611442640554, -0.4570457994644658,
+                             0.3731763325901154, -0.4570457994644658, 1.445305721320277,
+                             -0.5900435899266435};
+
 struct CameraParams {
   int width = 0, height = 0;
   float fx = 0, fy = 0, cx = 0, cy = 0;
   float T_cam_world[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};  // row-major [R | t]
   float near_plane = 0.01f;  // metres
   float far_plane = 1000.0f;
+
+  /// Throws geogs::InputError "CameraParams: <field> = <value>: must be <rule>" (additive helper;
+  /// forwardCpu/backwardCpu call it). Rules: width, height in [1, 32768]; fx, fy finite and > 0;
+  /// cx, cy finite; 0 < near_plane < far_plane (far may be +inf); T_cam_world finite with an
+  /// orthonormal rotation block (|R R^T - I| <= 1e-3 per entry, det R > 0).
+  inline void Check() const;
 };
 
 struct RasterSettings {
   int sh_degree = 0;       // active SH degree, 0..3
   int sh_coeffs = 1;       // K: SH coefficient rows stored per Gaussian, >= (sh_degree + 1)^2
   float background[3] = {0, 0, 0};
+
+  /// Throws geogs::InputError naming the field (additive helper): sh_degree in [0, kMaxShDegree];
+  /// sh_coeffs in [(sh_degree + 1)^2, kMaxShCoeffs]; background finite.
+  inline void Check() const;
 };
+
+inline void CameraParams::Check() const {
+  const char* kWhere = "CameraParams";
+  auto finite = [](float x) { return x - x == 0.0f; };  // false for NaN and +-inf
+  GEOGS_CHECK_OPTION(kWhere, *this, width, width >= 1 && width <= 32768, "in [1, 32768]");
+  GEOGS_CHECK_OPTION(kWhere, *this, height, height >= 1 && height <= 32768, "in [1, 32768]");
+  GEOGS_CHECK_OPTION(kWhere, *this, fx, finite(fx) && fx > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(kWhere, *this, fy, finite(fy) && fy > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(kWhere, *this, cx, finite(cx), "finite");
+  GEOGS_CHECK_OPTION(kWhere, *this, cy, finite(cy), "finite");
+  GEOGS_CHECK_OPTION(kWhere, *this, near_plane, finite(near_plane) && near_plane > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(kWhere, *this, far_plane, far_plane > near_plane, "> near_plane");
+  for (int k = 0; k < 12; ++k)
+    if (!finite(T_cam_world[k]))
+      throwInputError(kWhere, "T_cam_world[" + std::to_string(k) + "]", T_cam_world[k], "must be finite");
+  const float* m = T_cam_world;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      const float dot = m[4 * i] * m[4 * j] + m[4 * i + 1] * m[4 * j + 1] + m[4 * i + 2] * m[4 * j + 2];
+      const float expected = i == j ? 1.0f : 0.0f;
+      // 1e-3: a float rotation that went through a few compositions is orthonormal to ~1e-6;
+      // anything worse is a scaled/sheared matrix, not a pose.
+      if (!(dot - expected <= 1e-3f && expected - dot <= 1e-3f))
+        throwInputError(kWhere, "T_cam_world (R R^T)[" + std::to_string(i) + "][" + std::to_string(j) + "]",
+                        dot, "must be " + std::to_string(expected) + " +- 1e-3 (R orthonormal)");
+    }
+  const float det = m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
+                    m[2] * (m[4] * m[9] - m[5] * m[8]);
+  if (!(det > 0)) throwInputError(kWhere, "det(T_cam_world R)", det, "must be > 0 (a rotation, not a reflection)");
+}
+
+inline void RasterSettings::Check() const {
+  const char* kWhere = "RasterSettings";
+  GEOGS_CHECK_OPTION(kWhere, *this, sh_degree, sh_degree >= 0 && sh_degree <= kMaxShDegree, "in [0, 3]");
+  const int needed = (sh_degree + 1) * (sh_degree + 1);
+  GEOGS_CHECK_OPTION(kWhere, *this, sh_coeffs, sh_coeffs >= needed && sh_coeffs <= kMaxShCoeffs,
+                     "in [(sh_degree + 1)^2, 16]");
+  for (int k = 0; k < 3; ++k)
+    if (!(background[k] - background[k] == 0.0f))
+      throwInputError(kWhere, "background[" + std::to_string(k) + "]", background[k], "must be finite");
+}
 
 /// Inputs. T = float (CUDA, CPU) or double (CPU, gradient checks). Device pointers for CUDA.
 template <typename T>
