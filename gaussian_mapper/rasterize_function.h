@@ -1,0 +1,60 @@
+// The differentiable rasterizer as one torch::autograd::Function. It wraps the plain C++
+// contract of cuda_rasterizer/rasterizer.h and dispatches on the tensors' device:
+//   CPU  -> raster::forwardCpu / backwardCpu (float and double: gradchecks run in double),
+//   CUDA -> raster::forwardCuda / backwardCuda (compiled only with GEOGS_MAPPER_CUDA; the three
+//           forward state buffers are uint8 CUDA tensors allocated through BufferAlloc and saved
+//           for backward; the current CUDA stream is passed as void*).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <Eigen/Geometry>
+#include <array>
+
+#include "core/camera.h"
+#include "cuda_rasterizer/rasterizer.h"
+
+namespace geogs::mapper {
+
+struct RenderResult {
+  torch::Tensor color;       ///< (3, H, W), differentiable
+  torch::Tensor depth;       ///< (1, H, W), sum_i z_i w_i (not normalised by alpha), differentiable
+  torch::Tensor alpha;       ///< (1, H, W), 1 - final transmittance, differentiable
+  torch::Tensor radii;       ///< (N) int32 screen radius in pixels, 0 = not rendered
+  torch::Tensor visibility;  ///< (N) bool, radii > 0
+  /// (N, 2) the means2d placeholder that was passed in; after backward its .grad() holds
+  /// dL/dmeans2d in NDC units (density control reads it).
+  torch::Tensor means2d;
+};
+
+/// Camera for the rasterizer from intrinsics (of the render resolution) and a pose.
+raster::CameraParams makeCameraParams(const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_cam_world,
+                                      float near_plane = 0.01f, float far_plane = 1000.0f);
+
+/// Differentiable rasterization. Inputs (one device, one floating dtype; double only on CPU):
+///   means (N,3), scales (N,3) activated, rotations (N,4) wxyz (normalised inside the rasterizer),
+///   opacities (N,1) activated, sh (N,K,3) with K >= (settings.sh_degree+1)^2 and
+///   K == settings.sh_coeffs (filled in from sh if settings.sh_coeffs == 0), means2d (N,2) zeros
+///   with requires_grad (pass an undefined tensor to have one created).
+/// Throws InputError naming the argument on wrong shapes / devices / dtypes / camera.
+RenderResult rasterizeGaussians(const torch::Tensor& means, const torch::Tensor& scales,
+                                const torch::Tensor& rotations, const torch::Tensor& opacities,
+                                const torch::Tensor& sh, const torch::Tensor& means2d,
+                                const raster::CameraParams& camera, const raster::RasterSettings& settings);
+
+/// The autograd function itself (exposed for tests). forward returns
+/// {color, depth, alpha, radii, visibility}; radii and visibility are non-differentiable.
+/// backward returns gradients for (means, scales, rotations, opacities, sh, means2d) and
+/// undefined ones for the camera and settings.
+class RasterizeGaussiansFunction : public torch::autograd::Function<RasterizeGaussiansFunction> {
+ public:
+  static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx, torch::Tensor means,
+                                                torch::Tensor scales, torch::Tensor rotations,
+                                                torch::Tensor opacities, torch::Tensor sh, torch::Tensor means2d,
+                                                const raster::CameraParams& camera,
+                                                const raster::RasterSettings& settings);
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad_outputs);
+};
+
+}  // namespace geogs::mapper
