@@ -1,0 +1,264 @@
+#include "core/image_io.h"
+
+#include <png.h>
+
+#include <cmath>
+#include <csetjmp>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <memory>
+#include <vector>
+
+#include "core/error.h"
+
+// stb is compiled here with static linkage (STB_*_STATIC) so that another module defining the
+// implementation cannot collide with these symbols.
+#define STB_IMAGE_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#define STBI_ONLY_PNG
+#define STBI_ONLY_JPEG
+#define STB_IMAGE_WRITE_STATIC
+#define STB_IMAGE_WRITE_IMPLEMENTATION
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-function"
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#pragma GCC diagnostic ignored "-Wsign-compare"
+#pragma GCC diagnostic ignored "-Wdouble-promotion"
+#pragma GCC diagnostic ignored "-Wcast-align"
+#pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+#endif
+#include <stb_image.h>
+#include <stb_image_write.h>
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+namespace geogs {
+namespace {
+
+enum class FileKind { kPng, kJpeg };
+
+std::vector<unsigned char> readWholeFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throwInputError(path, "cannot open image file (missing or unreadable)");
+  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throwInputError(path, "I/O error while reading image file");
+  if (bytes.empty()) throwInputError(path, "image file is empty");
+  return bytes;
+}
+
+// Recognises the format by its signature and checks that the file is complete: stb_image decodes
+// truncated JPEGs without complaint (it pads missing entropy data with zeros), so the end markers
+// are checked explicitly.
+FileKind checkSignatureAndEnd(const std::string& path, const std::vector<unsigned char>& b) {
+  static const unsigned char kPngSig[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+  if (b.size() >= 8 && std::memcmp(b.data(), kPngSig, 8) == 0) {
+    // A PNG ends with the 12-byte IEND chunk: length 0, "IEND", CRC AE 42 60 82.
+    static const unsigned char kIend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
+    if (b.size() < 8 + 12 || std::memcmp(b.data() + b.size() - 12, kIend, 12) != 0)
+      throwInputError(path, "truncated or corrupt PNG (no IEND chunk at the end of the file)");
+    return FileKind::kPng;
+  }
+  if (b.size() >= 3 && b[0] == 0xFF && b[1] == 0xD8 && b[2] == 0xFF) {
+    // A JPEG ends with the EOI marker FF D9. Some writers append a few padding bytes, so the last
+    // 32 bytes are searched; inside entropy-coded data 0xFF is always byte-stuffed (FF 00), so a
+    // truncated stream cannot end in a spurious EOI.
+    const size_t kTail = 32;
+    const size_t start = b.size() > kTail ? b.size() - kTail : 0;
+    for (size_t i = b.size() - 1; i > start; --i)
+      if (b[i - 1] == 0xFF && b[i] == 0xD9) return FileKind::kJpeg;
+    throwInputError(path, "truncated or corrupt JPEG (no end-of-image marker FF D9)");
+  }
+  throwInputError(path, "not a PNG or JPEG file (unknown signature)");
+}
+
+struct StbFree {
+  void operator()(void* p) const { stbi_image_free(p); }
+};
+
+}  // namespace
+
+ImageFileInfo readImageInfo(const std::string& path) {
+  const std::vector<unsigned char> bytes = readWholeFile(path);
+  checkSignatureAndEnd(path, bytes);
+  ImageFileInfo info;
+  const int len = static_cast<int>(bytes.size());
+  if (!stbi_info_from_memory(bytes.data(), len, &info.width, &info.height, &info.channels))
+    throwInputError(path, std::string("corrupt image header: ") + stbi_failure_reason());
+  info.is_16bit = stbi_is_16_bit_from_memory(bytes.data(), len) != 0;
+  return info;
+}
+
+ImageRGB8 readImageRGB8(const std::string& path) {
+  const std::vector<unsigned char> bytes = readWholeFile(path);
+  checkSignatureAndEnd(path, bytes);
+  int w = 0, h = 0, n = 0;
+  // Desired 3 channels: stb replicates gray and drops alpha.
+  std::unique_ptr<unsigned char, StbFree> px(
+      stbi_load_from_memory(bytes.data(), static_cast<int>(bytes.size()), &w, &h, &n, 3));
+  if (!px) throwInputError(path, std::string("cannot decode image: ") + stbi_failure_reason());
+  ImageRGB8 img(w, h, 3);
+  std::memcpy(img.data(), px.get(), img.size());
+  return img;
+}
+
+ImageU16 readPNG16(const std::string& path) {
+  const std::vector<unsigned char> bytes = readWholeFile(path);
+  if (checkSignatureAndEnd(path, bytes) != FileKind::kPng)
+    throwInputError(path, "expected a 16-bit PNG, got a JPEG");
+  const int len = static_cast<int>(bytes.size());
+  int w = 0, h = 0, n = 0;
+  if (!stbi_info_from_memory(bytes.data(), len, &w, &h, &n))
+    throwInputError(path, std::string("corrupt PNG header: ") + stbi_failure_reason());
+  if (!stbi_is_16_bit_from_memory(bytes.data(), len))
+    throwInputError(path, "bit depth", 8, "must be 16 (a depth PNG stores 16-bit samples)");
+  if (n != 1) throwInputError(path, "channels", n, "must be 1 (single-channel 16-bit depth PNG)");
+  std::unique_ptr<stbi_us, StbFree> px(stbi_load_16_from_memory(bytes.data(), len, &w, &h, &n, 1));
+  if (!px) throwInputError(path, std::string("cannot decode PNG: ") + stbi_failure_reason());
+  ImageU16 img(w, h, 1);
+  std::memcpy(img.data(), px.get(), img.size() * sizeof(uint16_t));
+  return img;
+}
+
+ImageF readDepthPNG16(const std::string& path, double depth_scale) {
+  if (!(std::isfinite(depth_scale) && depth_scale > 0))
+    throwInputError(path, "depth_scale", depth_scale, "must be finite and > 0");
+  const ImageU16 raw = readPNG16(path);
+  ImageF depth(raw.width(), raw.height(), 1, 0.0f);
+  const double inv = 1.0 / depth_scale;
+  const uint16_t* src = raw.data();
+  float* dst = depth.data();
+  for (size_t i = 0; i < raw.size(); ++i) {
+    const uint16_t v = src[i];
+    // 0: no return (all datasets); 65535: 7-Scenes' "invalid" marker.
+    dst[i] = (v == 0 || v == 65535) ? 0.0f : static_cast<float>(v * inv);
+  }
+  return depth;
+}
+
+namespace {
+
+void checkWritable(const std::string& path, const Image<uint8_t>& image, const char* what) {
+  if (image.empty() || image.width() <= 0 || image.height() <= 0)
+    throwInputError(path, std::string("cannot write an empty image as ") + what);
+}
+
+}  // namespace
+
+void writePNG(const std::string& path, const Image<uint8_t>& image) {
+  checkWritable(path, image, "PNG");
+  const int c = image.channels();
+  if (c != 1 && c != 3 && c != 4) throwInputError(path, "channels", c, "must be 1, 3 or 4 for an 8-bit PNG");
+  if (!stbi_write_png(path.c_str(), image.width(), image.height(), c, image.data(), image.width() * c))
+    throwInputError(path, "cannot write PNG (directory missing or not writable?)");
+}
+
+void writePNGGray(const std::string& path, const Image<uint8_t>& gray) {
+  if (gray.channels() != 1) throwInputError(path, "channels", gray.channels(), "must be 1 for a gray PNG");
+  writePNG(path, gray);
+}
+
+void writeJPEG(const std::string& path, const Image<uint8_t>& image, int quality) {
+  checkWritable(path, image, "JPEG");
+  const int c = image.channels();
+  if (c != 1 && c != 3) throwInputError(path, "channels", c, "must be 1 or 3 for a JPEG");
+  if (quality < 1 || quality > 100) throwInputError(path, "quality", quality, "must be in [1, 100]");
+  if (!stbi_write_jpg(path.c_str(), image.width(), image.height(), c, image.data(), quality))
+    throwInputError(path, "cannot write JPEG (directory missing or not writable?)");
+}
+
+namespace {
+
+struct PngWriteError {
+  std::string message;
+};
+
+void pngErrorFn(png_structp png, png_const_charp msg) {
+  auto* err = static_cast<PngWriteError*>(png_get_error_ptr(png));
+  err->message = msg ? msg : "unknown libpng error";
+  png_longjmp(png, 1);
+}
+void pngWarningFn(png_structp, png_const_charp) {}
+
+// All C++ objects with destructors live outside this function: libpng reports errors by
+// longjmp, which must not skip destructors.
+bool writePng16Raw(FILE* fp, const ImageU16& image, int level, PngWriteError* err,
+                   std::vector<png_bytep>* rows) {
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, err, pngErrorFn, pngWarningFn);
+  if (!png) {
+    err->message = "png_create_write_struct failed";
+    return false;
+  }
+  png_infop info = png_create_info_struct(png);
+  if (!info) {
+    png_destroy_write_struct(&png, nullptr);
+    err->message = "png_create_info_struct failed";
+    return false;
+  }
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    return false;
+  }
+  png_init_io(png, fp);
+  png_set_compression_level(png, level);
+  png_set_IHDR(png, info, static_cast<png_uint_32>(image.width()), static_cast<png_uint_32>(image.height()), 16,
+               PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  png_write_image(png, rows->data());
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  return true;
+}
+
+}  // namespace
+
+void writePNG16(const std::string& path, const ImageU16& image, int compression_level) {
+  if (image.empty()) throwInputError(path, "cannot write an empty image as 16-bit PNG");
+  if (image.channels() != 1) throwInputError(path, "channels", image.channels(), "must be 1 for a 16-bit PNG");
+  if (compression_level < 0 || compression_level > 9)
+    throwInputError(path, "compression_level", compression_level, "must be in [0, 9]");
+  // PNG stores 16-bit samples big-endian.
+  std::vector<uint16_t> be(image.size());
+  const uint16_t* src = image.data();
+  for (size_t i = 0; i < be.size(); ++i) {
+    const uint16_t v = src[i];
+    unsigned char* p = reinterpret_cast<unsigned char*>(&be[i]);
+    p[0] = static_cast<unsigned char>(v >> 8);
+    p[1] = static_cast<unsigned char>(v & 0xFF);
+  }
+  std::vector<png_bytep> rows(static_cast<size_t>(image.height()));
+  for (int y = 0; y < image.height(); ++y)
+    rows[static_cast<size_t>(y)] = reinterpret_cast<png_bytep>(be.data() + static_cast<size_t>(y) * image.width());
+  FILE* fp = std::fopen(path.c_str(), "wb");
+  if (!fp) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
+  PngWriteError err;
+  const bool ok = writePng16Raw(fp, image, compression_level, &err, &rows);
+  const bool closed = std::fclose(fp) == 0;
+  if (!ok) throwInputError(path, "libpng error while writing: " + err.message);
+  if (!closed) throwInputError(path, "I/O error while closing file (disk full?)");
+}
+
+void writeDepthPNG16(const std::string& path, const ImageF& depth_m, double depth_scale) {
+  if (!(std::isfinite(depth_scale) && depth_scale > 0))
+    throwInputError(path, "depth_scale", depth_scale, "must be finite and > 0");
+  if (depth_m.channels() != 1) throwInputError(path, "channels", depth_m.channels(), "must be 1 for depth");
+  ImageU16 raw(depth_m.width(), depth_m.height(), 1, 0);
+  const float* src = depth_m.data();
+  uint16_t* dst = raw.data();
+  for (size_t i = 0; i < depth_m.size(); ++i) {
+    const float d = src[i];
+    if (!std::isfinite(d) || d <= 0.0f) continue;  // invalid -> 0
+    const double r = std::round(static_cast<double>(d) * depth_scale);
+    if (r > 65534.0)
+      throwInputError(path, "depth", d,
+                      "exceeds the 16-bit range at this depth_scale (max " + std::to_string(65534.0 / depth_scale) +
+                          " m)");
+    dst[i] = static_cast<uint16_t>(r);
+  }
+  writePNG16(path, raw);
+}
+
+}  // namespace geogs

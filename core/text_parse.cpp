@@ -1,0 +1,91 @@
+#include "core/text_parse.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+
+namespace geogs {
+
+bool splitDataLine(const std::string& line, std::vector<std::string>* fields) {
+  fields->clear();
+  std::string cur;
+  bool first_char = true;
+  for (char ch : line) {
+    if (ch == ',' || ch == '\t' || ch == ' ' || ch == '\r' || ch == '\n') {
+      if (!cur.empty()) fields->push_back(cur);
+      cur.clear();
+      continue;
+    }
+    if (first_char && ch == '#' && fields->empty() && cur.empty()) return false;
+    first_char = false;
+    cur.push_back(ch);
+  }
+  if (!cur.empty()) fields->push_back(cur);
+  return !fields->empty();
+}
+
+double parseFiniteDouble(const std::string& field, const std::string& where, const std::string& line) {
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(field.c_str(), &end);
+  if (end == field.c_str() || *end != '\0')
+    throwInputError(where, "field '" + field + "' is not a number: '" + line + "'");
+  if (errno == ERANGE || !std::isfinite(v))
+    throwInputError(where, "field '" + field + "' is not finite (NaN/Inf/out of range): '" + line + "'");
+  return v;
+}
+
+std::vector<double> readNumbers(const std::string& path, size_t expected_count) {
+  std::ifstream in(path);
+  if (!in) throwInputError(path, "cannot open file (missing or unreadable)");
+  std::vector<double> values;
+  std::string line;
+  std::vector<std::string> fields;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!splitDataLine(line, &fields)) continue;
+    const std::string where = path + ":" + std::to_string(line_no);
+    for (const std::string& f : fields) values.push_back(parseFiniteDouble(f, where, line));
+  }
+  if (values.size() != expected_count)
+    throwInputError(path, "number count", values.size(), "must be " + std::to_string(expected_count));
+  return values;
+}
+
+bool fileExists(const std::string& path) {
+  std::error_code ec;
+  return std::filesystem::is_regular_file(path, ec);
+}
+
+bool directoryExists(const std::string& path) {
+  std::error_code ec;
+  return std::filesystem::is_directory(path, ec);
+}
+
+void requireDirectory(const std::string& path, const std::string& what) {
+  if (!directoryExists(path)) throwInputError(path, what + ": directory does not exist");
+}
+
+void requireFile(const std::string& path, const std::string& what) {
+  if (!fileExists(path)) throwInputError(path, what + ": file does not exist");
+}
+
+void makeDirectories(const std::string& path) {
+  std::error_code ec;
+  std::filesystem::create_directories(path, ec);
+  if (ec || !directoryExists(path)) throwInputError(path, "cannot create directory: " + ec.message());
+}
+
+std::string joinPath(const std::string& a, const std::string& b) {
+  if (b.empty()) return a;
+  if (a.empty() || b.front() == '/') return b;
+  if (a.back() == '/') return a + b;
+  return a + "/" + b;
+}
+
+}  // namespace geogs

@@ -1,0 +1,31 @@
+// Small helpers for the line-based text formats of the datasets (TUM lists and trajectories,
+// 7-Scenes matrices, Replica traj.txt). Errors name "file:line", the offending text and the rule.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace geogs {
+
+/// Splits a data line as the TUM tools do: ',' and '\t' count as spaces, runs of spaces are one
+/// separator. Returns false for a blank line or a comment (first non-space character '#').
+bool splitDataLine(const std::string& line, std::vector<std::string>* fields);
+
+/// Parses a whole field as a finite double; throws InputError "<where>: field '<text>' ..." quoting `line`.
+double parseFiniteDouble(const std::string& field, const std::string& where, const std::string& line);
+
+/// Reads all numbers of a whitespace-separated numeric text file (e.g. a 4x4 pose matrix) and checks
+/// their count; comment lines are skipped. Throws naming file:line on a bad number.
+std::vector<double> readNumbers(const std::string& path, size_t expected_count);
+
+/// Directory/file helpers with InputError on failure.
+bool fileExists(const std::string& path);
+bool directoryExists(const std::string& path);
+void requireDirectory(const std::string& path, const std::string& what);
+void requireFile(const std::string& path, const std::string& what);
+/// Creates a directory and its parents (no error if it exists).
+void makeDirectories(const std::string& path);
+/// "a" + "/" + "b" unless b is absolute.
+std::string joinPath(const std::string& a, const std::string& b);
+
+}  // namespace geogs
