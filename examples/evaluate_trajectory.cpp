@@ -1,0 +1,107 @@
+// evaluate_trajectory GT EST [--max-dt 0.02] [--offset 0] [--sim3] [--rpe-delta 1.0] [--rpe-frames]
+//                    [--aligned OUT.txt]
+// ATE (as the TUM benchmark's evaluate_ate.py) and RPE of a TUM-format estimate against ground truth.
+// Prints a table, then, as the last line, one JSON object.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <string>
+
+#include "core/error.h"
+#include "core/trajectory_eval.h"
+#include "core/trajectory_io.h"
+
+namespace {
+
+void usage() {
+  std::fprintf(stderr,
+               "usage: evaluate_trajectory GT EST [--max-dt S] [--offset S] [--sim3] [--rpe-delta D] [--rpe-frames]\n"
+               "                           [--aligned OUT.txt]\n"
+               "  GT, EST      TUM trajectories 'timestamp tx ty tz qx qy qz qw' (world-from-camera)\n"
+               "  --max-dt     association threshold in seconds (default 0.02, as evaluate_ate.py)\n"
+               "  --offset     time offset added to EST timestamps (default 0)\n"
+               "  --sim3       align with scale (monocular); default rigid\n"
+               "  --rpe-delta  RPE interval (default 1.0 s; frames with --rpe-frames)\n"
+               "  --aligned    write the aligned EST trajectory (TUM format)\n");
+}
+
+double parseArg(const std::string& flag, const char* v) {
+  char* end = nullptr;
+  const double d = std::strtod(v, &end);
+  if (end == v || *end != '\0' || !std::isfinite(d)) geogs::throwInputError("command line", flag, v, "must be a number");
+  return d;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    std::string gt_path, est_path, aligned_path;
+    geogs::TrajectoryEvalOptions opt;
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      auto next = [&]() -> const char* {
+        if (i + 1 >= argc) geogs::throwInputError("command line", a + " needs a value");
+        return argv[++i];
+      };
+      if (a == "--max-dt") opt.max_dt = parseArg(a, next());
+      else if (a == "--offset") opt.offset = parseArg(a, next());
+      else if (a == "--sim3") opt.sim3 = true;
+      else if (a == "--rpe-delta") opt.rpe_delta = parseArg(a, next());
+      else if (a == "--rpe-frames") opt.rpe_delta_in_frames = true;
+      else if (a == "--aligned") aligned_path = next();
+      else if (a == "-h" || a == "--help") { usage(); return 0; }
+      else if (!a.empty() && a[0] == '-') { usage(); geogs::throwInputError("command line", "unknown option " + a); }
+      else if (gt_path.empty()) gt_path = a;
+      else if (est_path.empty()) est_path = a;
+      else { usage(); geogs::throwInputError("command line", "unexpected argument " + a); }
+    }
+    if (gt_path.empty() || est_path.empty()) {
+      usage();
+      return 2;
+    }
+    const geogs::Trajectory gt = geogs::readTumTrajectory(gt_path);
+    const geogs::Trajectory est = geogs::readTumTrajectory(est_path);
+    const geogs::TrajectoryEvalResult r = geogs::evaluateTrajectory(gt, est, opt);
+
+    if (!aligned_path.empty()) {
+      geogs::Trajectory aligned = est;
+      for (auto& p : aligned) {
+        Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+        T.linear() = r.alignment.R * p.T_world_cam.linear();
+        T.translation() = r.alignment.apply(p.T_world_cam.translation());
+        p.T_world_cam = T;
+      }
+      geogs::writeTumTrajectory(aligned_path, aligned);
+    }
+
+    std::printf("GT  %s (%zu poses)\nEST %s (%zu poses)\n", gt_path.c_str(), gt.size(), est_path.c_str(), est.size());
+    std::printf("alignment: %s, scale %.6f, max_dt %.4f s\n", opt.sim3 ? "Sim(3)" : "SE(3)", r.alignment.scale,
+                opt.max_dt);
+    std::printf("%-22s %10s %10s %10s %10s %10s %10s %8s\n", "metric", "rmse", "mean", "median", "std", "min", "max",
+                "count");
+    auto row = [](const char* name, const geogs::ErrorStats& s) {
+      std::printf("%-22s %10.6f %10.6f %10.6f %10.6f %10.6f %10.6f %8zu\n", name, s.rmse, s.mean, s.median, s.stddev,
+                  s.min, s.max, s.count);
+    };
+    row("ATE trans [m]", r.ate);
+    const std::string unit = opt.rpe_delta_in_frames ? "frames" : "s";
+    char name_t[64], name_r[64];
+    std::snprintf(name_t, sizeof(name_t), "RPE trans [m/%g%s]", opt.rpe_delta, unit.c_str());
+    std::snprintf(name_r, sizeof(name_r), "RPE rot [deg/%g%s]", opt.rpe_delta, unit.c_str());
+    row(name_t, r.rpe_trans);
+    row(name_r, r.rpe_rot_deg);
+    std::printf(
+        "{\"pairs\": %zu, \"ate_rmse_m\": %.9f, \"ate_mean_m\": %.9f, \"ate_median_m\": %.9f, \"ate_std_m\": %.9f, "
+        "\"ate_max_m\": %.9f, \"scale\": %.9f, \"sim3\": %s, \"rpe_pairs\": %zu, \"rpe_trans_rmse_m\": %.9f, "
+        "\"rpe_rot_rmse_deg\": %.9f, \"rpe_delta\": %g, \"rpe_delta_unit\": \"%s\", \"gt_length_m\": %.6f}\n",
+        r.matches.size(), r.ate.rmse, r.ate.mean, r.ate.median, r.ate.stddev, r.ate.max, r.alignment.scale,
+        opt.sim3 ? "true" : "false", r.rpe_trans.count, r.rpe_trans.rmse, r.rpe_rot_deg.rmse, opt.rpe_delta,
+        unit.c_str(), r.gt_length_m);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "evaluate_trajectory: error: %s\n", e.what());
+    return 1;
+  }
+}

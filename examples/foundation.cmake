@@ -1,0 +1,11 @@
+# Foundation tools: synthetic sequence generator and trajectory evaluation (binaries in build/bin/).
+if(TARGET geogs_core)
+  add_executable(evaluate_trajectory ${CMAKE_CURRENT_LIST_DIR}/evaluate_trajectory.cpp)
+  target_link_libraries(evaluate_trajectory PRIVATE geogs_core)
+  geogs_set_warnings(evaluate_trajectory)
+endif()
+if(TARGET geogs_datasets AND EXISTS ${CMAKE_CURRENT_LIST_DIR}/generate_synthetic.cpp)
+  add_executable(generate_synthetic ${CMAKE_CURRENT_LIST_DIR}/generate_synthetic.cpp)
+  target_link_libraries(generate_synthetic PRIVATE geogs_datasets)
+  geogs_set_warnings(generate_synthetic)
+endif()
