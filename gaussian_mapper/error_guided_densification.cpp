@@ -1,0 +1,109 @@
+#include "gaussian_mapper/error_guided_densification.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+#include "gaussian_mapper/torch_utils.h"
+
+#ifdef GEOGS_MAPPER_CUDA
+#include <ATen/cuda/CUDAGeneratorImpl.h>
+#endif
+
+namespace geogs::mapper {
+
+namespace {
+constexpr const char* kWhere = "errorGuidedDensification";
+}
+
+at::Generator makeSeededGenerator(const torch::Device& device, uint64_t seed) {
+  if (device.is_cpu()) return at::detail::createCPUGenerator(seed);
+#ifdef GEOGS_MAPPER_CUDA
+  if (device.is_cuda()) {
+    at::Generator gen = at::cuda::detail::createCUDAGenerator(device.index() < 0 ? 0 : device.index());
+    gen.set_current_seed(seed);
+    return gen;
+  }
+#endif
+  throwInputError(kWhere, "device", device.str(), "must be CPU or CUDA (in a CUDA build)");
+}
+
+torch::Tensor edResidualMap(const torch::Tensor& rendered, const torch::Tensor& target) {
+  checkShape(rendered, {3, -1, -1}, kWhere, "rendered");
+  checkShape(target, {3, rendered.size(1), rendered.size(2)}, kWhere, "target");
+  // e = ||I_hat - I||_1 / 3: mean over R, G, B of the absolute difference, colours in [0, 1].
+  return (rendered - target).abs().mean(0);
+}
+
+torch::Tensor edDepthEdgeScore(const torch::Tensor& depth) {
+  using torch::indexing::Slice;
+  checkShape(depth, {-1, -1}, kWhere, "depth");
+  const torch::Tensor valid = torch::isfinite(depth) & (depth > 0);
+  const float inf = std::numeric_limits<float>::infinity();
+  torch::Tensor gx = torch::zeros_like(depth);
+  torch::Tensor gy = torch::zeros_like(depth);
+  if (depth.size(1) > 1) {
+    const torch::Tensor right = depth.index({Slice(), Slice(1, torch::indexing::None)});
+    const torch::Tensor here = depth.index({Slice(), Slice(0, -1)});
+    const torch::Tensor ok = valid.index({Slice(), Slice(1, torch::indexing::None)});
+    gx.index_put_({Slice(), Slice(0, -1)}, torch::where(ok, (right - here).abs(), torch::full_like(here, inf)));
+  }
+  if (depth.size(0) > 1) {
+    const torch::Tensor down = depth.index({Slice(1, torch::indexing::None), Slice()});
+    const torch::Tensor here = depth.index({Slice(0, -1), Slice()});
+    const torch::Tensor ok = valid.index({Slice(1, torch::indexing::None), Slice()});
+    gy.index_put_({Slice(0, -1), Slice()}, torch::where(ok, (down - here).abs(), torch::full_like(here, inf)));
+  }
+  return torch::maximum(gx, gy);
+}
+
+torch::Tensor edCandidateMask(const torch::Tensor& residual, const torch::Tensor& depth,
+                              const ErrorGuidedDensificationOptions& options, double min_depth, double max_depth) {
+  checkShape(depth, {residual.size(0), residual.size(1)}, kWhere, "depth");
+  const torch::Tensor valid = torch::isfinite(depth) & (depth > min_depth) & (depth < max_depth);
+  const torch::Tensor g = edDepthEdgeScore(depth);
+  return (residual > options.residual_threshold) & valid & (g < options.depth_edge_threshold);
+}
+
+int64_t edSampleCount(int64_t num_candidates, const ErrorGuidedDensificationOptions& options) {
+  if (num_candidates <= 0) return 0;
+  const auto n = static_cast<int64_t>(std::ceil(options.sample_fraction * static_cast<double>(num_candidates)));
+  return std::min<int64_t>(std::min(n, num_candidates), options.max_spawn_per_step);
+}
+
+torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,
+                             const ErrorGuidedDensificationOptions& options, uint64_t seed) {
+  options.Check();
+  checkShape(candidates, {residual.size(0), residual.size(1)}, kWhere, "candidates");
+  const int64_t W = residual.size(1);
+  const torch::Tensor weights = torch::where(candidates, residual, torch::zeros_like(residual)).reshape({-1});
+  const int64_t count = candidates.sum().item<int64_t>();  // the one host read: sizes N
+  const int64_t n = edSampleCount(count, options);
+  auto long_opts = torch::TensorOptions().dtype(torch::kInt64).device(residual.device());
+  if (n == 0) return torch::empty({0, 2}, long_opts);
+  // pi(u,v) ∝ e(u,v) on V (weights are 0 off V, and e > tau >= 0 on V). Without replacement: N distinct pixels.
+  const torch::Tensor idx = torch::multinomial(weights.to(torch::kFloat32), n, /*replacement=*/false,
+                                               makeSeededGenerator(residual.device(), seed));
+  return torch::stack({idx.remainder(W), idx.div(W, "floor")}, 1);
+}
+
+EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor& target, const torch::Tensor& depth,
+                              const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_world_cam,
+                              uint64_t keyframe_id, const ErrorGuidedDensificationOptions& options,
+                              const SeedingOptions& seeding, uint64_t seed) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor e = edResidualMap(rendered.detach(), target);
+  const torch::Tensor cand = edCandidateMask(e, depth, options, seeding.min_depth, seeding.max_depth);
+  EdStepResult out;
+  out.num_candidates = cand.sum().item<int64_t>();
+  out.mean_residual = e.mean().item<double>();
+  const torch::Tensor uv = edSamplePixels(e, cand, options, seed);
+  // Back-project with T_wc (paper Eq. backproject), colour I(u, v); the scale is set by the caller from
+  // seeds.depths and seeds.mean_focal (camera-aware rule, paper Eq. cone).
+  out.seeds = seedsFromDepthAtPixels(depth, target, uv, intrinsics, T_world_cam, keyframe_id, seeding);
+  return out;
+}
+
+}  // namespace geogs::mapper

@@ -1,0 +1,225 @@
+#include "gaussian_mapper/initialization.h"
+
+#include <nanoflann.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+
+namespace geogs::mapper {
+
+namespace {
+
+torch::TensorOptions floatOn(const torch::Device& device) {
+  return torch::TensorOptions().dtype(torch::kFloat32).device(device);
+}
+
+/// (3, 4) float tensor [R | t] of an isometry.
+torch::Tensor rigidTensor(const Eigen::Isometry3d& T, const torch::Device& device) {
+  torch::Tensor m = torch::empty({3, 4}, torch::kFloat32);
+  auto a = m.accessor<float, 2>();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) a[r][c] = static_cast<float>(T.matrix()(r, c));
+  return m.to(device);
+}
+
+GaussianSeeds emptySeeds(const torch::Device& device) {
+  GaussianSeeds s;
+  s.points_in_world = torch::empty({0, 3}, floatOn(device));
+  s.colors = torch::empty({0, 3}, floatOn(device));
+  s.depths = torch::empty({0}, floatOn(device));
+  s.mean_focal = torch::empty({0}, floatOn(device));
+  s.source_keyframe = torch::empty({0}, torch::TensorOptions().dtype(torch::kInt64).device(device));
+  return s;
+}
+
+struct PointCloudAdaptor {
+  const float* data;
+  size_t n;
+  size_t kdtree_get_point_count() const { return n; }
+  float kdtree_get_pt(size_t idx, size_t dim) const { return data[3 * idx + dim]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const {
+    return false;
+  }
+};
+
+}  // namespace
+
+void GaussianSeeds::append(const GaussianSeeds& other) {
+  if (other.empty()) return;
+  if (empty()) {
+    *this = other;
+    return;
+  }
+  points_in_world = torch::cat({points_in_world, other.points_in_world}, 0);
+  colors = torch::cat({colors, other.colors}, 0);
+  depths = torch::cat({depths, other.depths}, 0);
+  mean_focal = torch::cat({mean_focal, other.mean_focal}, 0);
+  source_keyframe = torch::cat({source_keyframe, other.source_keyframe}, 0);
+}
+
+GaussianSeeds GaussianSeeds::select(const torch::Tensor& mask) const {
+  GaussianSeeds s;
+  s.points_in_world = points_in_world.index({mask});
+  s.colors = colors.index({mask});
+  s.depths = depths.index({mask});
+  s.mean_focal = mean_focal.index({mask});
+  s.source_keyframe = source_keyframe.index({mask});
+  return s;
+}
+
+torch::Tensor transformPoints(const Eigen::Isometry3d& T, const torch::Tensor& points) {
+  const torch::Tensor Rt = rigidTensor(T, points.device());
+  using torch::indexing::Slice;
+  // point' = R p + t, row-vector form p R^T + t.
+  return torch::matmul(points, Rt.index({Slice(), Slice(0, 3)}).t()) + Rt.index({Slice(), 3});
+}
+
+torch::Tensor backprojectPixels(const torch::Tensor& pixels_uv, const torch::Tensor& depth,
+                                const PinholeIntrinsics& K, const Eigen::Isometry3d& T_world_cam) {
+  using torch::indexing::Slice;
+  const torch::Tensor uv = pixels_uv.to(torch::kFloat32);
+  const torch::Tensor d = depth.to(torch::kFloat32);
+  // Paper: p_c = d * K^-1 [u, v, 1]^T = [d (u - cx) / fx, d (v - cy) / fy, d].
+  const torch::Tensor x = d * (uv.index({Slice(), 0}) - static_cast<float>(K.cx)) / static_cast<float>(K.fx);
+  const torch::Tensor y = d * (uv.index({Slice(), 1}) - static_cast<float>(K.cy)) / static_cast<float>(K.fy);
+  const torch::Tensor point_in_cam = torch::stack({x, y, d}, 1);
+  // mu = T_wc [p_c; 1] (paper Eq. backproject), first three components.
+  return transformPoints(T_world_cam, point_in_cam);
+}
+
+GaussianSeeds seedsFromMapPoints(const std::vector<MapPointSeed>& points, const Eigen::Isometry3d& T_cam_world,
+                                 const PinholeIntrinsics& intrinsics, uint64_t keyframe_id,
+                                 const SeedingOptions& options, const torch::Device& device) {
+  const int64_t n = static_cast<int64_t>(points.size());
+  if (n == 0) return emptySeeds(device);
+  torch::Tensor xyz = torch::empty({n, 3}, torch::kFloat32);
+  torch::Tensor rgb = torch::empty({n, 3}, torch::kFloat32);
+  torch::Tensor depth = torch::empty({n}, torch::kFloat32);
+  auto a_xyz = xyz.accessor<float, 2>();
+  auto a_rgb = rgb.accessor<float, 2>();
+  auto a_d = depth.accessor<float, 1>();
+  for (int64_t i = 0; i < n; ++i) {
+    const MapPointSeed& p = points[static_cast<size_t>(i)];
+    for (int c = 0; c < 3; ++c) {
+      a_xyz[i][c] = static_cast<float>(p.point_in_world[c]);
+      a_rgb[i][c] = std::clamp(p.color[c], 0.0f, 1.0f);
+    }
+    double d = p.depth_in_keyframe;
+    if (!(d > 0)) d = (T_cam_world * p.point_in_world).z();
+    a_d[i] = static_cast<float>(d);
+  }
+  GaussianSeeds s;
+  s.points_in_world = xyz.to(device);
+  s.colors = rgb.to(device);
+  s.depths = depth.to(device);
+  s.mean_focal = torch::full({n}, static_cast<float>(intrinsics.meanFocal()), floatOn(device));
+  s.source_keyframe = torch::full({n}, static_cast<int64_t>(keyframe_id),
+                                  torch::TensorOptions().dtype(torch::kInt64).device(device));
+  const torch::Tensor finite = torch::isfinite(s.points_in_world).all(1) & torch::isfinite(s.depths);
+  const torch::Tensor keep = finite & (s.depths >= options.min_depth) & (s.depths <= options.max_depth);
+  return s.select(keep);
+}
+
+GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Tensor& rgb,
+                                     const torch::Tensor& pixels_uv, const PinholeIntrinsics& intrinsics,
+                                     const Eigen::Isometry3d& T_world_cam, uint64_t keyframe_id,
+                                     const SeedingOptions& options) {
+  using torch::indexing::Slice;
+  const torch::Device device = depth.device();
+  const int64_t H = depth.size(0), W = depth.size(1);
+  if (rgb.dim() != 3 || rgb.size(0) != 3 || rgb.size(1) != H || rgb.size(2) != W)
+    throwInputError("seedsFromDepthAtPixels", "rgb shape", rgb.sizes(), "must be (3, H, W) matching depth");
+  if (pixels_uv.numel() == 0) return emptySeeds(device);
+  const torch::Tensor uv = pixels_uv.to(device).to(torch::kInt64);
+  const torch::Tensor u = uv.index({Slice(), 0}), v = uv.index({Slice(), 1});
+  const torch::Tensor inside = (u >= 0) & (u < W) & (v >= 0) & (v < H);
+  const torch::Tensor ui = u.index({inside}), vi = v.index({inside});
+  const torch::Tensor lin = vi * W + ui;
+  const torch::Tensor d = depth.reshape({-1}).index({lin});
+  const torch::Tensor col = rgb.reshape({3, -1}).index({Slice(), lin}).t();
+  const torch::Tensor valid = torch::isfinite(d) & (d > options.min_depth) & (d < options.max_depth);
+  GaussianSeeds s;
+  const torch::Tensor uv_valid = torch::stack({ui.index({valid}), vi.index({valid})}, 1);
+  s.depths = d.index({valid}).contiguous();
+  s.points_in_world = backprojectPixels(uv_valid, s.depths, intrinsics, T_world_cam);
+  s.colors = col.index({valid}).clamp(0.0, 1.0).contiguous();
+  const int64_t n = s.depths.size(0);
+  s.mean_focal = torch::full({n}, static_cast<float>(intrinsics.meanFocal()), floatOn(device));
+  s.source_keyframe = torch::full({n}, static_cast<int64_t>(keyframe_id),
+                                  torch::TensorOptions().dtype(torch::kInt64).device(device));
+  return s;
+}
+
+torch::Tensor projectToPixels(const torch::Tensor& points_in_world, const Eigen::Isometry3d& T_cam_world,
+                              const PinholeIntrinsics& K) {
+  using torch::indexing::Slice;
+  if (points_in_world.size(0) == 0)
+    return torch::empty({0, 2}, torch::TensorOptions().dtype(torch::kInt64).device(points_in_world.device()));
+  const torch::Tensor pc = transformPoints(T_cam_world, points_in_world);
+  const torch::Tensor z = pc.index({Slice(), 2});
+  const torch::Tensor zs = z.clamp_min(1e-9);
+  const torch::Tensor u = torch::round(pc.index({Slice(), 0}) / zs * static_cast<float>(K.fx) + static_cast<float>(K.cx));
+  const torch::Tensor v = torch::round(pc.index({Slice(), 1}) / zs * static_cast<float>(K.fy) + static_cast<float>(K.cy));
+  const torch::Tensor ok = (z > 0) & (u >= 0) & (u <= K.width - 1) & (v >= 0) & (v <= K.height - 1);
+  return torch::stack({u.index({ok}), v.index({ok})}, 1).to(torch::kInt64);
+}
+
+torch::Tensor gridPixels(int width, int height, int stride, const torch::Device& device) {
+  if (stride <= 0) throwInputError("gridPixels", "stride", stride, "must be > 0");
+  auto opts = torch::TensorOptions().dtype(torch::kInt64).device(device);
+  const torch::Tensor us = torch::arange(stride / 2, width, stride, opts);
+  const torch::Tensor vs = torch::arange(stride / 2, height, stride, opts);
+  const auto grid = torch::meshgrid({vs, us}, "ij");
+  return torch::stack({grid[1].reshape({-1}), grid[0].reshape({-1})}, 1);
+}
+
+torch::Tensor cameraAwareScales(const torch::Tensor& depths, const torch::Tensor& mean_focal, double lambda) {
+  // Paper Eq. (cone): s_cam(d) = lambda * d / f_bar.
+  return static_cast<float>(lambda) * depths / mean_focal;
+}
+
+torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor& fallback) {
+  const int64_t n = points.size(0);
+  if (n == 0) return torch::empty({0}, points.options());
+  const torch::Tensor host = points.to(torch::kCPU).to(torch::kFloat32).contiguous();
+  const torch::Tensor fb = fallback.to(torch::kCPU).to(torch::kFloat32).contiguous();
+  torch::Tensor out = torch::empty({n}, torch::kFloat32);
+  const float* xyz = host.data_ptr<float>();
+  float* o = out.data_ptr<float>();
+  const float* f = fb.data_ptr<float>();
+  if (n == 1) return fallback.to(points.device()).clone();
+  PointCloudAdaptor cloud{xyz, static_cast<size_t>(n)};
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, PointCloudAdaptor>,
+                                                   PointCloudAdaptor, 3, uint32_t>;
+  // Leaf size 10: nanoflann's default trade-off between tree depth and brute-force leaf scans.
+  Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  const size_t want = static_cast<size_t>(std::min<int64_t>(k, n - 1)) + 1;  // +1: the query itself
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < n; ++i) {
+    uint32_t idx[33];
+    float d2[33];
+    const size_t got = tree.knnSearch(xyz + 3 * i, want, idx, d2);
+    double sum = 0;
+    int cnt = 0;
+    for (size_t j = 0; j < got; ++j) {
+      if (idx[j] == static_cast<uint32_t>(i)) continue;
+      if (cnt == static_cast<int>(want) - 1) break;
+      sum += static_cast<double>(d2[j]);
+      ++cnt;
+    }
+    // 3DGS: dist2 = clamp_min(mean squared 3-NN distance, 1e-7); scale = sqrt(dist2).
+    o[i] = cnt > 0 ? static_cast<float>(std::sqrt(std::max(sum / cnt, 1e-7))) : f[i];
+  }
+  return out.to(points.device());
+}
+
+torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options) {
+  const torch::Tensor cs = cameraAwareScales(seeds.depths, seeds.mean_focal, options.cs_lambda);
+  if (options.scale_rule == ScaleInitRule::kCameraAware) return cs;
+  return knnScales(seeds.points_in_world, options.knn_k, cs);
+}
+
+}  // namespace geogs::mapper

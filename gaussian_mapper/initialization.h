@@ -1,0 +1,80 @@
+// Seeding new Gaussians: where they come from (SLAM map points, depth at keypoints, depth on a pixel grid)
+// and their initial isotropic scale (Photo-SLAM / 3DGS k-NN rule, or the paper's camera-aware rule).
+//
+// All tensors live on the caller's device; back-projection and scale rules are torch ops. Only the k-NN
+// search runs on the host (nanoflann k-d tree over the new points of one batch, as 3DGS's distCUDA2 does
+// over the initial cloud).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/keyframe_messages.h"
+#include "gaussian_mapper/mapper_options.h"
+
+namespace geogs::mapper {
+
+/// Candidate Gaussians before they enter the model. All tensors have N rows (float32 unless noted).
+struct GaussianSeeds {
+  torch::Tensor points_in_world;  ///< (N, 3)
+  torch::Tensor colors;           ///< (N, 3) RGB in [0, 1]
+  torch::Tensor depths;           ///< (N) depth of the point in the keyframe that observed it (metres)
+  torch::Tensor mean_focal;       ///< (N) (fx + fy) / 2 of that keyframe's camera at training resolution
+  torch::Tensor source_keyframe;  ///< (N) int64 id of that keyframe (loop corrections move seeds with it)
+
+  int64_t size() const { return points_in_world.defined() ? points_in_world.size(0) : 0; }
+  bool empty() const { return size() == 0; }
+  /// Concatenates `other` (same device) after this.
+  void append(const GaussianSeeds& other);
+  /// Rows where `mask` (N, bool) is true.
+  GaussianSeeds select(const torch::Tensor& mask) const;
+};
+
+/// pixel -> camera -> world (paper Eq. backproject): p_c = d K^-1 [u v 1]^T, mu = T_world_cam p_c.
+/// `pixels_uv` (M, 2) float pixel coordinates (pixel centres at integers), `depth` (M) metres.
+torch::Tensor backprojectPixels(const torch::Tensor& pixels_uv, const torch::Tensor& depth,
+                                const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_world_cam);
+
+/// Applies a rigid transform to (N, 3) points: T * p.
+torch::Tensor transformPoints(const Eigen::Isometry3d& T, const torch::Tensor& points);
+
+/// Seeds from SLAM map points observed by keyframe `keyframe_id` with pose T_cam_world. A point whose
+/// depth_in_keyframe is unknown (<= 0) gets its depth from the keyframe pose (z of point_in_cam).
+/// Points behind the camera or outside [min_depth, max_depth] are dropped.
+GaussianSeeds seedsFromMapPoints(const std::vector<MapPointSeed>& points, const Eigen::Isometry3d& T_cam_world,
+                                 const PinholeIntrinsics& intrinsics, uint64_t keyframe_id,
+                                 const SeedingOptions& options, const torch::Device& device);
+
+/// Seeds from the depth map at the given integer pixels (M, 2) int64 (u, v): Photo-SLAM's RGB-D
+/// "inactive geometric densification" at keypoints, or a pixel grid. `depth` (H, W) metres (0 invalid),
+/// `rgb` (3, H, W) in [0, 1], both at the resolution of `intrinsics`. Pixels outside the image or without
+/// valid depth in [min_depth, max_depth] are dropped.
+GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Tensor& rgb,
+                                     const torch::Tensor& pixels_uv, const PinholeIntrinsics& intrinsics,
+                                     const Eigen::Isometry3d& T_world_cam, uint64_t keyframe_id,
+                                     const SeedingOptions& options);
+
+/// Integer pixels where world points project inside the image (in front of the camera), (M, 2) int64.
+torch::Tensor projectToPixels(const torch::Tensor& points_in_world, const Eigen::Isometry3d& T_cam_world,
+                              const PinholeIntrinsics& intrinsics);
+
+/// Regular grid of pixels (u, v) = (stride/2 + i*stride, stride/2 + j*stride), (M, 2) int64.
+torch::Tensor gridPixels(int width, int height, int stride, const torch::Device& device);
+
+/// 3DGS k-NN scale: sqrt(mean of the squared distances to the k nearest other points), with the squared
+/// mean clamped at 1e-7 m^2 (3DGS's clamp for coincident points). (N, 3) -> (N). With fewer than k other
+/// points the available ones are used; a lone point gets `fallback` (its camera-aware scale, chosen by the
+/// caller) since a distance to nothing is undefined.
+torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor& fallback);
+
+/// Paper Eq. (cone): s_cam(d) = lambda * d / f_bar, f_bar = (fx + fy) / 2. Elementwise on (N) tensors.
+torch::Tensor cameraAwareScales(const torch::Tensor& depths, const torch::Tensor& mean_focal, double lambda);
+
+/// Initial isotropic scale of each seed under `options.scale_rule`.
+torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options);
+
+}  // namespace geogs::mapper

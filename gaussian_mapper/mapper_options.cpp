@@ -1,0 +1,346 @@
+#include "gaussian_mapper/mapper_options.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace geogs::mapper {
+
+const char* toString(ScaleInitRule rule) {
+  return rule == ScaleInitRule::kKnn ? "knn" : "camera_aware";
+}
+const char* toString(IterationBudget budget) {
+  return budget == IterationBudget::kContinuous ? "continuous" : "fixed_per_keyframe";
+}
+
+// ------------------------------------------------------------------------------------------------
+// Check()
+// ------------------------------------------------------------------------------------------------
+void KeyframeScheduleOptions::Check() const {
+  const char* s = "KeyframeScheduleOptions";
+  GEOGS_CHECK_OPTION(s, *this, min_num_initial_map_kfs, min_num_initial_map_kfs >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, new_keyframe_times_of_use, new_keyframe_times_of_use >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, local_ba_increased_times_of_use, local_ba_increased_times_of_use >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(s, *this, loop_closure_increased_times_of_use, loop_closure_increased_times_of_use >= 0,
+                     ">= 0");
+  // Level 0 has factor 0.5^num_sub_levels; beyond 4 levels a 640x480 frame would be below 40x30 px.
+  GEOGS_CHECK_OPTION(s, *this, pyramid_num_sub_levels, pyramid_num_sub_levels >= 0 && pyramid_num_sub_levels <= 4,
+                     "in [0, 4]");
+  GEOGS_CHECK_OPTION(s, *this, pyramid_sub_level_times_of_use, pyramid_sub_level_times_of_use >= 0, ">= 0");
+}
+
+void MapperOptimizationOptions::Check() const {
+  const char* s = "MapperOptimizationOptions";
+  auto pos_finite = [](double v) { return std::isfinite(v) && v > 0; };
+  GEOGS_CHECK_OPTION(s, *this, position_lr_init, pos_finite(position_lr_init), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, position_lr_final, pos_finite(position_lr_final), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, position_lr_delay_mult,
+                     std::isfinite(position_lr_delay_mult) && position_lr_delay_mult > 0 &&
+                         position_lr_delay_mult <= 1,
+                     "in (0, 1]");
+  GEOGS_CHECK_OPTION(s, *this, position_lr_delay_steps, position_lr_delay_steps >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(s, *this, position_lr_max_steps, position_lr_max_steps >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, feature_lr, pos_finite(feature_lr), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, opacity_lr, pos_finite(opacity_lr), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, scaling_lr, pos_finite(scaling_lr), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, rotation_lr, pos_finite(rotation_lr), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, lambda_dssim, std::isfinite(lambda_dssim) && lambda_dssim >= 0 && lambda_dssim <= 1,
+                     "in [0, 1]");
+  GEOGS_CHECK_OPTION(s, *this, sh_degree, sh_degree >= 0 && sh_degree <= 3, "in [0, 3]");
+  GEOGS_CHECK_OPTION(s, *this, sh_increase_interval, sh_increase_interval >= 1, ">= 1");
+}
+
+void MapperDensificationOptions::Check() const {
+  const char* s = "MapperDensificationOptions";
+  GEOGS_CHECK_OPTION(s, *this, densification_interval, densification_interval >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, densify_from_iter, densify_from_iter >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(s, *this, densify_until_iter, densify_until_iter >= densify_from_iter,
+                     ">= densify_from_iter");
+  GEOGS_CHECK_OPTION(s, *this, densify_grad_threshold,
+                     std::isfinite(densify_grad_threshold) && densify_grad_threshold > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, densify_min_opacity,
+                     std::isfinite(densify_min_opacity) && densify_min_opacity >= 0 && densify_min_opacity < 1,
+                     "in [0, 1)");
+  GEOGS_CHECK_OPTION(s, *this, percent_dense, std::isfinite(percent_dense) && percent_dense > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, prune_big_point_after_iter, prune_big_point_after_iter >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(s, *this, max_screen_size, max_screen_size >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, big_point_world_size_factor,
+                     std::isfinite(big_point_world_size_factor) && big_point_world_size_factor > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, opacity_reset_interval, opacity_reset_interval >= 0, ">= 0 (0 = never)");
+}
+
+void SeedingOptions::Check() const {
+  const char* s = "SeedingOptions";
+  GEOGS_CHECK_OPTION(s, *this, min_depth, std::isfinite(min_depth) && min_depth >= 0, "finite and >= 0");
+  GEOGS_CHECK_OPTION(s, *this, max_depth, std::isfinite(max_depth) && max_depth > min_depth,
+                     "finite and > min_depth");
+  GEOGS_CHECK_OPTION(s, *this, min_map_points_per_batch, min_map_points_per_batch >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(s, *this, depth_cache_keyframes, depth_cache_keyframes >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, depth_grid_stride, depth_grid_stride >= 0, ">= 0 (0 = off)");
+  GEOGS_CHECK_OPTION(s, *this, initial_opacity, std::isfinite(initial_opacity) && initial_opacity > 0 &&
+                                                    initial_opacity < 1,
+                     "in (0, 1)");
+  GEOGS_CHECK_OPTION(s, *this, knn_k, knn_k >= 1 && knn_k <= 32, "in [1, 32]");
+  GEOGS_CHECK_OPTION(s, *this, cs_lambda, std::isfinite(cs_lambda) && cs_lambda > 0, "finite and > 0");
+}
+
+void ErrorGuidedDensificationOptions::Check() const {
+  const char* s = "ErrorGuidedDensificationOptions";
+  GEOGS_CHECK_OPTION(s, *this, period, period >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, residual_threshold, std::isfinite(residual_threshold) && residual_threshold >= 0 &&
+                                                       residual_threshold < 1,
+                     "in [0, 1)");
+  GEOGS_CHECK_OPTION(s, *this, depth_edge_threshold,
+                     std::isfinite(depth_edge_threshold) && depth_edge_threshold > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, sample_fraction,
+                     std::isfinite(sample_fraction) && sample_fraction > 0 && sample_fraction <= 1, "in (0, 1]");
+  GEOGS_CHECK_OPTION(s, *this, max_spawn_per_step, max_spawn_per_step >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, initial_opacity,
+                     std::isfinite(initial_opacity) && initial_opacity > 0 && initial_opacity < 1, "in (0, 1)");
+}
+
+void MapperTrainingOptions::Check() const {
+  const char* s = "MapperTrainingOptions";
+  GEOGS_CHECK_OPTION(s, *this, max_num_iterations, max_num_iterations >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, iterations_per_keyframe, iterations_per_keyframe >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, resolution_scale,
+                     resolution_scale == 1.0 || resolution_scale == 0.5 || resolution_scale == 0.25,
+                     "one of 1, 0.5, 0.25");
+  GEOGS_CHECK_OPTION(s, *this, z_near, std::isfinite(z_near) && z_near > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, z_far, std::isfinite(z_far) && z_far > z_near, "finite and > z_near");
+  if (deterministic && budget != IterationBudget::kFixedPerKeyframe)
+    throwInputError(s, "budget", toString(budget), "must be fixed_per_keyframe when deterministic is true");
+}
+
+void MapperOutputOptions::Check() const {
+  GEOGS_CHECK_OPTION("MapperOutputOptions", *this, log_interval, log_interval >= 1, ">= 1");
+}
+
+void GaussianMapperOptions::Check() const {
+  keyframes.Check();
+  optimization.Check();
+  densification.Check();
+  seeding.Check();
+  error_guided.Check();
+  training.Check();
+  output.Check();
+}
+
+// ------------------------------------------------------------------------------------------------
+// YAML
+// ------------------------------------------------------------------------------------------------
+namespace {
+
+std::string at(const std::string& where, const YAML::Node& node) {
+  const YAML::Mark m = node.Mark();
+  if (m.line < 0) return where;
+  return where + ":" + std::to_string(m.line + 1);
+}
+
+std::string scalarText(const YAML::Node& node) {
+  if (node.IsScalar()) return node.Scalar();
+  std::ostringstream os;
+  os << node;
+  return os.str();
+}
+
+using Setter = std::function<void(const YAML::Node&, const std::string& where, const std::string& key)>;
+
+template <typename T>
+T convert(const YAML::Node& node, const std::string& where, const std::string& key, const char* type_name) {
+  if (!node.IsScalar()) throwInputError(at(where, node), key, scalarText(node), std::string("must be a ") + type_name);
+  try {
+    return node.as<T>();
+  } catch (const YAML::Exception&) {
+    throwInputError(at(where, node), key, scalarText(node), std::string("must be a ") + type_name);
+  }
+}
+
+Setter intField(int& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    field = convert<int>(n, where, key, "integer");
+  };
+}
+Setter u64Field(uint64_t& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    field = convert<uint64_t>(n, where, key, "non-negative integer");
+  };
+}
+Setter doubleField(double& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    const double v = convert<double>(n, where, key, "number");
+    if (!std::isfinite(v)) throwInputError(at(where, n), key, scalarText(n), "must be a finite number");
+    field = v;
+  };
+}
+Setter boolField(bool& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    field = convert<bool>(n, where, key, "boolean (true/false)");
+  };
+}
+Setter scaleRuleField(ScaleInitRule& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    const std::string v = convert<std::string>(n, where, key, "string");
+    if (v == "knn") field = ScaleInitRule::kKnn;
+    else if (v == "camera_aware") field = ScaleInitRule::kCameraAware;
+    else throwInputError(at(where, n), key, v, "must be knn or camera_aware");
+  };
+}
+Setter budgetField(IterationBudget& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    const std::string v = convert<std::string>(n, where, key, "string");
+    if (v == "continuous") field = IterationBudget::kContinuous;
+    else if (v == "fixed_per_keyframe") field = IterationBudget::kFixedPerKeyframe;
+    else throwInputError(at(where, n), key, v, "must be continuous or fixed_per_keyframe");
+  };
+}
+
+using Section = std::map<std::string, Setter>;
+
+std::map<std::string, Section> schema(GaussianMapperOptions& o) {
+  std::map<std::string, Section> s;
+  auto& k = o.keyframes;
+  s["keyframes"] = {
+      {"min_num_initial_map_kfs", intField(k.min_num_initial_map_kfs)},
+      {"new_keyframe_times_of_use", intField(k.new_keyframe_times_of_use)},
+      {"local_ba_increased_times_of_use", intField(k.local_ba_increased_times_of_use)},
+      {"loop_closure_increased_times_of_use", intField(k.loop_closure_increased_times_of_use)},
+      {"pyramid_enabled", boolField(k.pyramid_enabled)},
+      {"pyramid_num_sub_levels", intField(k.pyramid_num_sub_levels)},
+      {"pyramid_sub_level_times_of_use", intField(k.pyramid_sub_level_times_of_use)},
+  };
+  auto& p = o.optimization;
+  s["optimization"] = {
+      {"position_lr_init", doubleField(p.position_lr_init)},
+      {"position_lr_final", doubleField(p.position_lr_final)},
+      {"position_lr_delay_mult", doubleField(p.position_lr_delay_mult)},
+      {"position_lr_delay_steps", intField(p.position_lr_delay_steps)},
+      {"position_lr_max_steps", intField(p.position_lr_max_steps)},
+      {"feature_lr", doubleField(p.feature_lr)},
+      {"opacity_lr", doubleField(p.opacity_lr)},
+      {"scaling_lr", doubleField(p.scaling_lr)},
+      {"rotation_lr", doubleField(p.rotation_lr)},
+      {"lambda_dssim", doubleField(p.lambda_dssim)},
+      {"sh_degree", intField(p.sh_degree)},
+      {"sh_increase_interval", intField(p.sh_increase_interval)},
+  };
+  auto& d = o.densification;
+  s["densification"] = {
+      {"densification_interval", intField(d.densification_interval)},
+      {"densify_from_iter", intField(d.densify_from_iter)},
+      {"densify_until_iter", intField(d.densify_until_iter)},
+      {"densify_grad_threshold", doubleField(d.densify_grad_threshold)},
+      {"densify_min_opacity", doubleField(d.densify_min_opacity)},
+      {"percent_dense", doubleField(d.percent_dense)},
+      {"prune_big_point_after_iter", intField(d.prune_big_point_after_iter)},
+      {"max_screen_size", intField(d.max_screen_size)},
+      {"big_point_world_size_factor", doubleField(d.big_point_world_size_factor)},
+      {"opacity_reset_interval", intField(d.opacity_reset_interval)},
+      {"transmittance_preserving", boolField(d.transmittance_preserving)},
+  };
+  auto& e = o.seeding;
+  s["seeding"] = {
+      {"min_depth", doubleField(e.min_depth)},
+      {"max_depth", doubleField(e.max_depth)},
+      {"from_map_points", boolField(e.from_map_points)},
+      {"min_map_points_per_batch", intField(e.min_map_points_per_batch)},
+      {"from_depth_at_keypoints", boolField(e.from_depth_at_keypoints)},
+      {"depth_cache_keyframes", intField(e.depth_cache_keyframes)},
+      {"depth_grid_stride", intField(e.depth_grid_stride)},
+      {"initial_opacity", doubleField(e.initial_opacity)},
+      {"scale_rule", scaleRuleField(e.scale_rule)},
+      {"knn_k", intField(e.knn_k)},
+      {"cs_lambda", doubleField(e.cs_lambda)},
+  };
+  auto& g = o.error_guided;
+  s["error_guided"] = {
+      {"enabled", boolField(g.enabled)},
+      {"period", intField(g.period)},
+      {"residual_threshold", doubleField(g.residual_threshold)},
+      {"depth_edge_threshold", doubleField(g.depth_edge_threshold)},
+      {"sample_fraction", doubleField(g.sample_fraction)},
+      {"max_spawn_per_step", intField(g.max_spawn_per_step)},
+      {"initial_opacity", doubleField(g.initial_opacity)},
+  };
+  auto& t = o.training;
+  s["training"] = {
+      {"budget", budgetField(t.budget)},
+      {"max_num_iterations", intField(t.max_num_iterations)},
+      {"iterations_per_keyframe", intField(t.iterations_per_keyframe)},
+      {"resolution_scale", doubleField(t.resolution_scale)},
+      {"deterministic", boolField(t.deterministic)},
+      {"seed", u64Field(t.seed)},
+      {"z_near", doubleField(t.z_near)},
+      {"z_far", doubleField(t.z_far)},
+      {"white_background", boolField(t.white_background)},
+  };
+  auto& u = o.output;
+  s["output"] = {
+      {"log_interval", intField(u.log_interval)},
+      {"save_keyframe_renders", boolField(u.save_keyframe_renders)},
+  };
+  return s;
+}
+
+GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where) {
+  GaussianMapperOptions o;
+  if (root.IsNull()) {  // an empty file: all defaults
+    o.Check();
+    return o;
+  }
+  if (!root.IsMap()) throwInputError(at(where, root), "top level must be a map of sections");
+  auto sections = schema(o);
+  for (const auto& sec : root) {
+    const std::string name = sec.first.as<std::string>();
+    auto it = sections.find(name);
+    if (it == sections.end()) {
+      std::string known;
+      for (const auto& kv : sections) known += (known.empty() ? "" : ", ") + kv.first;
+      throwInputError(at(where, sec.first), "section", name, "is unknown (known: " + known + ")");
+    }
+    if (sec.second.IsNull()) continue;
+    if (!sec.second.IsMap()) throwInputError(at(where, sec.second), name, scalarText(sec.second), "must be a map");
+    for (const auto& kv : sec.second) {
+      const std::string key = kv.first.as<std::string>();
+      auto f = it->second.find(key);
+      if (f == it->second.end())
+        throwInputError(at(where, kv.first), name + "." + key, scalarText(kv.second), "unknown key");
+      f->second(kv.second, where, name + "." + key);
+    }
+  }
+  // Cross-field rules, reported with the file name (Check() names the struct and field).
+  try {
+    o.Check();
+  } catch (const InputError& e) {
+    throw InputError(where + ": " + e.what());
+  }
+  return o;
+}
+
+}  // namespace
+
+GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::ParserException& e) {
+    throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML syntax error: ") + e.msg);
+  }
+  return fromNode(root, where);
+}
+
+GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path) {
+  std::ifstream in(yaml_path);
+  if (!in) throwInputError(yaml_path, "cannot open mapper options file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parseGaussianMapperOptions(ss.str(), yaml_path);
+}
+
+}  // namespace geogs::mapper

@@ -1,0 +1,202 @@
+// Options of the Gaussian mapping thread (Photo-SLAM's mapping baseline plus the paper's TPD, CS and ED)
+// and their YAML loading. Every number the mapper uses is a field here with a documented default: the
+// defaults are Photo-SLAM's RGB-D TUM configuration (cfg/gaussian_mapper/RGB-D/TUM/tum_rgbd.yaml of the
+// official implementation) and the paper's hyperparameter table (Tab. "ours_hparams").
+//
+// YAML layout (see cfg/gaussian_mapper/*.yaml, every key commented there): one map per section,
+//   keyframes: {...}  optimization: {...}  densification: {...}  seeding: {...}
+//   error_guided: {...}  training: {...}  output: {...}
+// Missing keys keep their defaults; unknown keys are an error (a misspelt key is never silently ignored:
+// Photo-SLAM reads "Optimization.densify_from_iter_" while its configs set "densify_from_iter", so its
+// densification start was always 0. Here a misspelling fails loudly).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace geogs::mapper {
+
+/// Which rule gives a new Gaussian its initial (isotropic) scale.
+enum class ScaleInitRule {
+  kKnn,          ///< Photo-SLAM / 3DGS: sqrt of the mean squared distance to the k nearest new points
+  kCameraAware,  ///< paper Eq. (cone): s = lambda * d / ((fx + fy) / 2), d the observed depth
+};
+
+/// How many optimisation iterations the mapper spends.
+enum class IterationBudget {
+  kContinuous,        ///< Photo-SLAM: train continuously while keyframes arrive, up to max_num_iterations
+  kFixedPerKeyframe,  ///< every keyframe adds `iterations_per_keyframe` iterations (paper's ablation budget)
+};
+
+/// Photo-SLAM's keyframe "times of use" schedule and the coarse-to-fine image pyramid.
+struct KeyframeScheduleOptions {
+  /// Training starts once this many keyframes are in the store (Photo-SLAM Mapper.min_num_initial_map_kfs).
+  int min_num_initial_map_kfs = 10;
+  /// Times of use granted to a new keyframe (Mapper.new_keyframe_times_of_use: 2 TUM, 8 Replica).
+  int new_keyframe_times_of_use = 2;
+  /// Extra times of use for keyframes moved by local BA (Mapper.local_BA_increased_times_of_use).
+  int local_ba_increased_times_of_use = 0;
+  /// Extra times of use for keyframes moved by a loop closure (Mapper.loop_closure_increased_times_of_use_).
+  int loop_closure_increased_times_of_use = 2;
+  /// Coarse-to-fine training on a keyframe's first uses (GausPyramid.do).
+  bool pyramid_enabled = true;
+  /// Number of coarse levels below full resolution; level l has factor 0.5^(num_sub_levels - l)
+  /// (GausPyramid.num_sub_levels = 2: 1/4 then 1/2 then full).
+  int pyramid_num_sub_levels = 2;
+  /// Uses spent at each coarse level before moving one level finer (GausPyramid.sub_level_times_of_use).
+  int pyramid_sub_level_times_of_use = 8;
+
+  void Check() const;
+};
+
+/// Adam learning rates (3DGS / Photo-SLAM) and the photometric loss.
+struct MapperOptimizationOptions {
+  /// Position learning rate, multiplied by the scene extent (3DGS spatial_lr_scale). Photo-SLAM RGB-D
+  /// uses 0.00032 for init and final (3DGS: 0.00016 -> 0.0000016).
+  double position_lr_init = 0.00032;
+  double position_lr_final = 0.00032;
+  /// 3DGS delayed-warm-up multiplier. As in 3DGS's get_expon_lr_func it only acts when
+  /// position_lr_delay_steps > 0 (Photo-SLAM passes 0 delay steps, so its 0.01 has no effect).
+  double position_lr_delay_mult = 0.01;
+  int position_lr_delay_steps = 0;
+  /// Steps of the log-linear decay. Photo-SLAM's step is the chosen keyframe's times used, capped here (24).
+  int position_lr_max_steps = 24;
+  double feature_lr = 0.0025;      ///< SH DC; higher SH bands use feature_lr / 20 (3DGS)
+  double opacity_lr = 0.05;
+  double scaling_lr = 0.005;
+  double rotation_lr = 0.001;
+  /// loss = (1 - lambda_dssim) L1 + lambda_dssim (1 - SSIM), SSIM with an 11x11 Gaussian window, sigma 1.5.
+  double lambda_dssim = 0.2;
+  int sh_degree = 3;                 ///< maximum SH degree (Model.sh_degree)
+  int sh_increase_interval = 1000;   ///< active SH degree +1 every this many iterations (3DGS)
+
+  void Check() const;
+};
+
+/// Adaptive density control schedule (the operators themselves live in density_control.h).
+struct MapperDensificationOptions {
+  int densification_interval = 100;  ///< Optimization.densification_interval
+  /// Densify/prune only for iterations in (densify_from_iter, densify_until_iter). Photo-SLAM's TUM config
+  /// sets 1000, but its reader looks for the misspelt key "densify_from_iter_", so Photo-SLAM actually ran
+  /// with 0; we default to the intended value.
+  int densify_from_iter = 1000;
+  int densify_until_iter = 30000;
+  double densify_grad_threshold = 0.001;  ///< mean view-space (NDC) gradient threshold (Photo-SLAM 0.001)
+  double densify_min_opacity = 0.1;       ///< prune below this opacity (TUM 0.1, Replica 0.02)
+  /// Clone if max scale <= percent_dense * extent, else split (3DGS).
+  double percent_dense = 0.01;
+  /// Prune Gaussians whose screen radius exceeds `max_screen_size` px (or world scale > 0.1 extent) once
+  /// iteration > prune_big_point_after_iter. Photo-SLAM sets 30000 = densify_until_iter, and its pruning only
+  /// runs below densify_until_iter, so big-point pruning never ran; we use the intended rule, and the
+  /// configs set an iteration inside the densification window.
+  int prune_big_point_after_iter = 3000;
+  int max_screen_size = 20;  ///< pixels (3DGS size_threshold)
+  /// ... or whose largest world scale exceeds this fraction of the scene extent (3DGS 0.1).
+  double big_point_world_size_factor = 0.1;
+  /// Opacity reset period in iterations; 0 = never (Photo-SLAM RGB-D configs), 3000 in 3DGS.
+  int opacity_reset_interval = 0;
+  /// Paper's Transmittance-Preserving Densification: on clone, parent and clone opacity become
+  /// 1 - sqrt(1 - alpha) (Eq. opacity_correction). Off = Photo-SLAM baseline.
+  bool transmittance_preserving = false;
+
+  void Check() const;
+};
+
+/// Where new Gaussians come from and how they are initialised.
+struct SeedingOptions {
+  /// Depth range accepted for seeding and for ED (metres; Photo-SLAM RGBD.min_depth/max_depth).
+  double min_depth = 1e-10;
+  double max_depth = 40.0;
+  /// Map points of the SLAM map become Gaussians (Photo-SLAM increasePcd from local-BA operations).
+  bool from_map_points = true;
+  /// Photo-SLAM adds a batch of map points only if it has at least this many (30).
+  int min_map_points_per_batch = 30;
+  /// Photo-SLAM RGB-D "inactive geometric densification": back-project the depth at the keyframe's
+  /// keypoints (here: the pixels where its new map points project). Accumulated over `depth_cache_keyframes`
+  /// keyframes before insertion (Mapper.depth_cache = 10).
+  bool from_depth_at_keypoints = true;
+  int depth_cache_keyframes = 10;
+  /// Keyframes without any map point (mapping-only mode from ground-truth poses) are seeded from the depth
+  /// at a regular pixel grid with this stride (pixels at training resolution); 0 disables the fallback.
+  int depth_grid_stride = 8;
+  /// Opacity of new Gaussians (Photo-SLAM / 3DGS: inverse_sigmoid(0.1)).
+  double initial_opacity = 0.1;
+  ScaleInitRule scale_rule = ScaleInitRule::kKnn;
+  int knn_k = 3;  ///< neighbours of the k-NN rule (3DGS distCUDA2 uses 3)
+  /// Paper's CS coverage factor lambda (Tab. ours_hparams: 1.0).
+  double cs_lambda = 1.0;
+
+  void Check() const;
+};
+
+/// Paper's Error-guided Densification (Sec. "Error-guided Densification").
+struct ErrorGuidedDensificationOptions {
+  bool enabled = false;
+  int period = 100;  ///< K_ED: run every this many mapping iterations
+  /// tau: candidate pixels have residual e > tau, with e = mean over R,G,B of |I_hat - I| for colours in
+  /// [0, 1] (our normalisation of the paper's ||.||_1, so that e is in [0, 1] and tau = 0.02 ~ 5 grey levels).
+  double residual_threshold = 0.02;
+  /// delta: candidates need depth-edge score g < delta, g = max(|D(u+1,v) - D(u,v)|, |D(u,v+1) - D(u,v)|)
+  /// in metres (paper's finite differences). A neighbour without valid depth counts as an edge.
+  double depth_edge_threshold = 0.5;
+  /// N = ceil(sample_fraction * |candidates|) pixels drawn without replacement with probability
+  /// proportional to e (paper: 50%).
+  double sample_fraction = 0.5;
+  /// Upper bound on Gaussians spawned per ED step (keeps memory bounded on large, badly fit frames).
+  int max_spawn_per_step = 20000;
+  double initial_opacity = 0.1;  ///< alpha_0 (paper: 0.1)
+  /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda is seeding.cs_lambda.
+
+  void Check() const;
+};
+
+/// Iteration budget, resolution, determinism.
+struct MapperTrainingOptions {
+  IterationBudget budget = IterationBudget::kContinuous;
+  /// Continuous budget: Photo-SLAM's Optimization.max_num_iterations (30100 for RGB-D TUM/Replica).
+  int max_num_iterations = 30100;
+  /// Fixed budget: iterations added by each keyframe (paper's ablation: 50, 100, 200, 300).
+  int iterations_per_keyframe = 100;
+  /// Images are trained at this fraction of the input size: 1, 0.5 or 0.25 (CPU runs use 0.5 or 0.25).
+  double resolution_scale = 1.0;
+  /// Deterministic mode: fixed budget, seeded sampling; run through the synchronous step API so the same
+  /// inputs give the same map on the same device.
+  bool deterministic = false;
+  uint64_t seed = 0;  ///< seeds keyframe shuffling and ED sampling
+  double z_near = 0.01;  ///< Camera.z_near (metres)
+  double z_far = 100.0;  ///< Camera.z_far (metres)
+  bool white_background = false;  ///< Model.white_background
+
+  void Check() const;
+};
+
+/// What the mapper records.
+struct MapperOutputOptions {
+  int log_interval = 10;           ///< a training-log row every this many iterations (1 = every iteration)
+  bool save_keyframe_renders = true;  ///< save() writes a PNG render of every keyframe
+
+  void Check() const;
+};
+
+struct GaussianMapperOptions {
+  KeyframeScheduleOptions keyframes;
+  MapperOptimizationOptions optimization;
+  MapperDensificationOptions densification;
+  SeedingOptions seeding;
+  ErrorGuidedDensificationOptions error_guided;
+  MapperTrainingOptions training;
+  MapperOutputOptions output;
+
+  /// Checks every section and the cross-section rules; throws geogs::InputError naming the field.
+  void Check() const;
+};
+
+/// Reads a mapper YAML file. Errors name the file, the line, the key and the offending value.
+GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path);
+/// Same, from YAML text; `where` names the source in error messages.
+GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where);
+
+const char* toString(ScaleInitRule rule);
+const char* toString(IterationBudget budget);
+
+}  // namespace geogs::mapper
