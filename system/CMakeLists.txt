@@ -1,1 +1,40 @@
-# owned by the module's author; see README
+# system/: the thin layer that wires the tracker to the Gaussian mapper, plus what the example
+# binaries share.
+#
+#   geogs_system_core : depends on geogs_core only (argument parsing, run statistics and
+#                       summary.json, --realtime pacing, Ctrl-C, the ground-truth keyframe feeder,
+#                       CPU image metrics, PNG plots). Always built, so its tests always run.
+#   geogs_system      : SlamSystem (tracker in the caller's thread -> listener -> mapper thread) and
+#                       the shared example driver. Needs the tracker, the mapper and the datasets;
+#                       it appears once those targets exist.
+add_library(geogs_system_core
+  ${CMAKE_CURRENT_SOURCE_DIR}/gt_feeder.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/image_metrics.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/pacing.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/plots.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/run_args.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/run_stats.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/stop_signal.cpp)
+target_include_directories(geogs_system_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(geogs_system_core PUBLIC geogs_core Eigen3::Eigen Threads::Threads)
+geogs_set_warnings(geogs_system_core)
+
+set(GEOGS_SYSTEM_FULL OFF)
+if(TARGET geogs_tracking AND TARGET geogs_mapper AND TARGET geogs_datasets
+   AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp)
+  set(GEOGS_SYSTEM_FULL ON)
+endif()
+set(GEOGS_SYSTEM_FULL ${GEOGS_SYSTEM_FULL} PARENT_SCOPE)
+
+if(GEOGS_SYSTEM_FULL)
+  add_library(geogs_system
+    ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/rgbd_driver.cpp)
+  target_include_directories(geogs_system PUBLIC ${PROJECT_SOURCE_DIR})
+  # The mapper is linked here and into examples only, never into orb_slam3.
+  target_link_libraries(geogs_system PUBLIC geogs_system_core geogs_tracking geogs_mapper geogs_datasets)
+  geogs_set_warnings(geogs_system)
+else()
+  message(STATUS "GeoGS: geogs_system (SlamSystem, example driver) waits for geogs_tracking, geogs_mapper "
+                 "and geogs_datasets")
+endif()

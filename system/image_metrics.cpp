@@ -1,0 +1,163 @@
+#include "system/image_metrics.h"
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+
+namespace geogs::system {
+namespace {
+
+void checkSameSize(const ImageF& a, const ImageF& b, const char* what) {
+  if (a.empty() || b.empty()) throwInputError(what, "image", "empty", "must be non-empty");
+  if (a.width() != b.width() || a.height() != b.height() || a.channels() != b.channels())
+    throwInputError(what, "size",
+                    std::to_string(a.width()) + "x" + std::to_string(a.height()) + "x" + std::to_string(a.channels()) +
+                        " vs " + std::to_string(b.width()) + "x" + std::to_string(b.height()) + "x" +
+                        std::to_string(b.channels()),
+                    "must be equal");
+}
+
+std::vector<double> gaussianWindow(int n, double sigma) {
+  std::vector<double> g(n);
+  double sum = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = i - (n - 1) / 2.0;
+    g[i] = std::exp(-x * x / (2 * sigma * sigma));
+    sum += g[i];
+  }
+  for (double& v : g) v /= sum;
+  return g;
+}
+
+// "Same" separable convolution with zero padding of a single-channel w x h plane.
+std::vector<double> blur(const std::vector<double>& in, int w, int h, const std::vector<double>& g) {
+  const int r = static_cast<int>(g.size()) / 2;
+  std::vector<double> tmp(in.size(), 0.0), out(in.size(), 0.0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      double s = 0;
+      for (int k = -r; k <= r; ++k) {
+        const int xx = x + k;
+        if (xx >= 0 && xx < w) s += g[k + r] * in[static_cast<size_t>(y) * w + xx];
+      }
+      tmp[static_cast<size_t>(y) * w + x] = s;
+    }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      double s = 0;
+      for (int k = -r; k <= r; ++k) {
+        const int yy = y + k;
+        if (yy >= 0 && yy < h) s += g[k + r] * tmp[static_cast<size_t>(yy) * w + x];
+      }
+      out[static_cast<size_t>(y) * w + x] = s;
+    }
+  return out;
+}
+
+}  // namespace
+
+ImageF toFloat01(const ImageRGB8& rgb) {
+  ImageF out(rgb.width(), rgb.height(), rgb.channels());
+  for (size_t i = 0; i < rgb.size(); ++i) out.data()[i] = rgb.data()[i] / 255.0f;
+  return out;
+}
+
+ImageRGB8 toRgb8(const ImageF& img) {
+  ImageRGB8 out(img.width(), img.height(), img.channels());
+  for (size_t i = 0; i < img.size(); ++i) {
+    const float v = img.data()[i];
+    const float c = std::isfinite(v) ? std::min(1.0f, std::max(0.0f, v)) : 0.0f;
+    out.data()[i] = static_cast<uint8_t>(std::lround(c * 255.0f));
+  }
+  return out;
+}
+
+double meanSquaredError(const ImageF& a, const ImageF& b) {
+  checkSameSize(a, b, "meanSquaredError");
+  double s = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const double d = static_cast<double>(a.data()[i]) - static_cast<double>(b.data()[i]);
+    s += d * d;
+  }
+  return s / static_cast<double>(a.size());
+}
+
+double psnr(const ImageF& a, const ImageF& b) {
+  const double mse = meanSquaredError(a, b);
+  if (mse <= 0) return std::numeric_limits<double>::infinity();
+  return 10.0 * std::log10(1.0 / mse);
+}
+
+void SsimOptions::Check() const {
+  const char* s = "SsimOptions";
+  GEOGS_CHECK_OPTION(s, *this, window, window >= 1 && window % 2 == 1, "odd and >= 1");
+  GEOGS_CHECK_OPTION(s, *this, sigma, std::isfinite(sigma) && sigma > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, k1, std::isfinite(k1) && k1 > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, k2, std::isfinite(k2) && k2 > 0, "finite and > 0");
+}
+
+namespace {
+
+// Per-pixel SSIM averaged over channels, in double precision.
+std::vector<double> ssimMapDouble(const ImageF& a, const ImageF& b, const SsimOptions& o) {
+  o.Check();
+  checkSameSize(a, b, "ssim");
+  const int w = a.width(), h = a.height(), C = a.channels();
+  const auto g = gaussianWindow(o.window, o.sigma);
+  const double c1 = o.k1 * o.k1, c2 = o.k2 * o.k2;
+  const size_t n = static_cast<size_t>(w) * h;
+  std::vector<double> map(n, 0.0);
+  std::vector<double> x(n), y(n), xx(n), yy(n), xy(n);
+  for (int c = 0; c < C; ++c) {
+    for (size_t i = 0; i < n; ++i) {
+      x[i] = static_cast<double>(a.data()[i * C + c]);
+      y[i] = static_cast<double>(b.data()[i * C + c]);
+      xx[i] = x[i] * x[i];
+      yy[i] = y[i] * y[i];
+      xy[i] = x[i] * y[i];
+    }
+    const auto mx = blur(x, w, h, g), my = blur(y, w, h, g);
+    const auto sxx = blur(xx, w, h, g), syy = blur(yy, w, h, g), sxy = blur(xy, w, h, g);
+    for (size_t i = 0; i < n; ++i) {
+      // Wang et al. 2004 Eq. 13 with local statistics from the Gaussian window.
+      const double vx = sxx[i] - mx[i] * mx[i], vy = syy[i] - my[i] * my[i], cxy = sxy[i] - mx[i] * my[i];
+      const double s = ((2 * mx[i] * my[i] + c1) * (2 * cxy + c2)) /
+                       ((mx[i] * mx[i] + my[i] * my[i] + c1) * (vx + vy + c2));
+      map[i] += s / C;
+    }
+  }
+  return map;
+}
+
+}  // namespace
+
+ImageF ssimMap(const ImageF& a, const ImageF& b, const SsimOptions& o) {
+  const std::vector<double> m = ssimMapDouble(a, b, o);
+  ImageF out(a.width(), a.height(), 1);
+  for (size_t i = 0; i < m.size(); ++i) out.data()[i] = static_cast<float>(m[i]);
+  return out;
+}
+
+double ssim(const ImageF& a, const ImageF& b, const SsimOptions& o) {
+  const std::vector<double> m = ssimMapDouble(a, b, o);
+  double s = 0;
+  for (double v : m) s += v;
+  return s / static_cast<double>(m.size());
+}
+
+ImageF absResidual(const ImageF& a, const ImageF& b) {
+  checkSameSize(a, b, "absResidual");
+  const int C = a.channels();
+  ImageF out(a.width(), a.height(), 1, 0.0f);
+  for (size_t i = 0; i < out.size(); ++i) {
+    double s = 0;
+    for (int c = 0; c < C; ++c) s += std::fabs(static_cast<double>(a.data()[i * C + c]) - static_cast<double>(b.data()[i * C + c]));
+    out.data()[i] = static_cast<float>(s / C);
+  }
+  return out;
+}
+
+}  // namespace geogs::system

@@ -1,0 +1,110 @@
+#include "system/run_args.h"
+
+#include <cerrno>
+#include <cstdlib>
+
+#include "core/error.h"
+
+namespace geogs::system {
+namespace {
+
+int64_t parseInt(const std::string& flag, const std::string& text) {
+  errno = 0;
+  char* end = nullptr;
+  long long v = std::strtoll(text.c_str(), &end, 10);
+  if (text.empty() || end == nullptr || *end != '\0' || errno != 0)
+    throwInputError("command line", flag, text, "must be an integer");
+  return v;
+}
+
+}  // namespace
+
+void RunArgs::Check() const {
+  const char* where = "RunArgs";
+  if (camera_yaml.empty()) throwInputError(where, "camera_yaml", "''", "must be a path");
+  if (mapper_yaml.empty()) throwInputError(where, "mapper_yaml", "''", "must be a path");
+  if (sequence_dir.empty()) throwInputError(where, "sequence_dir", "''", "must be a path");
+  if (output_dir.empty()) throwInputError(where, "output_dir", "''", "must be a path");
+  if (device != "cpu" && device != "cuda") throwInputError(where, "device", device, "must be 'cpu' or 'cuda'");
+  if (max_frames == 0 || max_frames < -1) throwInputError(where, "max_frames", max_frames, "must be -1 (all) or >= 1");
+  if (keyframe_every < 1) throwInputError(where, "keyframe_every", keyframe_every, "must be >= 1");
+  if (seed_stride < 1) throwInputError(where, "seed_stride", seed_stride, "must be >= 1");
+  if (gt_poses && no_mapping)
+    throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
+}
+
+std::string runUsage(const std::string& program) {
+  return "usage: " + program +
+         " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
+         "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
+         "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S] [--quiet]\n"
+         "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
+         "  --realtime          feed frames at their recorded rate\n"
+         "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
+         "  --no-mapping        tracking only\n"
+         "  --gt-poses          mapping only from ground-truth poses (every K-th frame a keyframe)\n"
+         "  --device            Gaussian mapper device (default cpu)\n"
+         "  --max-frames N      stop after N frames\n"
+         "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
+         "  --seed-stride S     --gt-poses seed-point pixel stride (default 8)\n"
+         "  --quiet             no progress line\n"
+         "Ctrl-C stops and saves everything computed so far.\n";
+}
+
+RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
+  RunArgs r;
+  if (help) *help = false;
+  std::vector<std::string> positional;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    auto needValue = [&](const std::string& flag) -> std::string {
+      if (i + 1 >= args.size()) throwInputError("command line", flag, "(missing)", "needs a value");
+      return args[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      if (help) *help = true;
+      return r;
+    } else if (a == "--association") {
+      r.association = needValue(a);
+    } else if (a == "--realtime") {
+      r.realtime = true;
+    } else if (a == "--deterministic") {
+      r.deterministic = true;
+    } else if (a == "--no-mapping") {
+      r.no_mapping = true;
+    } else if (a == "--gt-poses") {
+      r.gt_poses = true;
+    } else if (a == "--device") {
+      r.device = needValue(a);
+    } else if (a == "--max-frames") {
+      r.max_frames = parseInt(a, needValue(a));
+    } else if (a == "--keyframe-every") {
+      r.keyframe_every = static_cast<int>(parseInt(a, needValue(a)));
+    } else if (a == "--seed-stride") {
+      r.seed_stride = static_cast<int>(parseInt(a, needValue(a)));
+    } else if (a == "--quiet") {
+      r.quiet = true;
+    } else if (a.size() > 1 && a[0] == '-') {
+      throwInputError("command line", "flag", a, "is not a known option (see --help)");
+    } else {
+      positional.push_back(a);
+    }
+  }
+  if (positional.size() != 4)
+    throwInputError("command line", "positional arguments", positional.size(),
+                    "must be exactly 4: <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>");
+  r.camera_yaml = positional[0];
+  r.mapper_yaml = positional[1];
+  r.sequence_dir = positional[2];
+  r.output_dir = positional[3];
+  r.Check();
+  return r;
+}
+
+RunArgs parseRunArgs(int argc, char** argv, bool* help) {
+  std::vector<std::string> args;
+  for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
+  return parseRunArgs(args, help);
+}
+
+}  // namespace geogs::system

@@ -1,0 +1,44 @@
+// Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd):
+//   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
+//   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
+//   [--keyframe-every K] [--seed-stride S] [--quiet]
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace geogs::system {
+
+struct RunArgs {
+  std::string camera_yaml;   ///< tracker settings (ORB-SLAM3 style camera + ORB parameters)
+  std::string mapper_yaml;   ///< Gaussian mapper options
+  std::string sequence_dir;  ///< dataset sequence folder
+  std::string output_dir;    ///< created if missing
+  std::optional<std::string> association;  ///< TUM associations file (rgb <-> depth), optional
+  bool realtime = false;       ///< pace frames by their timestamps
+  bool deterministic = false;  ///< tracker without threads + mapper fixed budget and seeded sampling
+  bool no_mapping = false;     ///< tracking only (no Gaussian mapper)
+  bool gt_poses = false;       ///< mapping only, keyframes from the ground-truth poses (no tracking)
+  std::string device = "cpu";  ///< mapper device: "cpu" or "cuda"
+  int64_t max_frames = -1;     ///< stop after this many frames (-1: the whole sequence)
+  /// --gt-poses: every k-th frame becomes a keyframe. 10 = 3 keyframes per second at 30 Hz, the
+  /// rate at which ORB-SLAM3 typically inserts keyframes on hand-held RGB-D sequences.
+  int keyframe_every = 10;
+  /// --gt-poses: seed points are back-projected on a grid of this pixel stride (see GtFeederOptions).
+  int seed_stride = 8;
+  bool quiet = false;          ///< no progress line
+
+  /// Throws InputError naming the field, its value and the rule.
+  void Check() const;
+};
+
+/// Usage text for `program` (argv[0]).
+std::string runUsage(const std::string& program);
+
+/// Parses argv. Throws InputError for unknown flags, missing flag values, wrong positional count
+/// or values that fail RunArgs::Check(). "--help"/"-h" sets *help (if given) and returns defaults.
+RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help = nullptr);
+RunArgs parseRunArgs(int argc, char** argv, bool* help = nullptr);
+
+}  // namespace geogs::system

@@ -1,0 +1,101 @@
+#include "system/run_stats.h"
+
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "core/error.h"
+#include "system/json_writer.h"
+
+namespace geogs::system {
+namespace {
+
+// Reads a "<Key>:   <n> kB" line of /proc/self/status.
+uint64_t procStatusKb(const std::string& key) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.compare(0, key.size(), key) == 0 && line.size() > key.size() && line[key.size()] == ':') {
+      std::istringstream is(line.substr(key.size() + 1));
+      uint64_t kb = 0;
+      is >> kb;
+      return kb * 1024;
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+uint64_t peakResidentBytes() { return procStatusKb("VmHWM"); }
+uint64_t currentResidentBytes() { return procStatusKb("VmRSS"); }
+
+std::string RunSummary::toJson() const {
+  JsonWriter w(true);
+  w.beginObject();
+  w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("mode", mode).field("device", device);
+  w.field("deterministic", deterministic).field("realtime", realtime).field("interrupted", interrupted);
+  w.field("frames", frames).field("frames_lost", frames_lost).field("keyframes", keyframes);
+  w.field("map_points", map_points).field("gaussians", gaussians).field("mapping_iterations", mapping_iterations);
+  w.field("tracking_seconds_total", tracking_seconds_total).field("tracking_fps", tracking_fps);
+  w.field("wall_time_s", wall_seconds);
+  w.field("peak_memory_bytes", static_cast<unsigned long long>(peak_memory_bytes));
+  w.field("peak_memory_mb", static_cast<double>(peak_memory_bytes) / (1024.0 * 1024.0));
+  w.field("peak_gpu_memory_bytes", static_cast<long long>(peak_gpu_memory_bytes));
+  w.key("ate_rmse_m");
+  if (ate_rmse_m) w.value(*ate_rmse_m); else w.null();
+  w.field("ate_pairs", ate_pairs);
+  w.endObject();
+  return w.str();
+}
+
+void RunSummary::write(const std::string& path) const {
+  std::ofstream out(path);
+  if (!out) throwInputError(path, "cannot open for writing");
+  out << toJson() << '\n';
+  if (!out) throwInputError(path, "write failed");
+}
+
+ProgressLine::ProgressLine(std::FILE* out, std::optional<bool> force_tty, std::chrono::milliseconds tty_period,
+                           std::chrono::milliseconds log_period)
+    : out_(out), tty_(force_tty ? *force_tty : (out != nullptr && isatty(fileno(out)) != 0)),
+      period_(tty_ ? tty_period : log_period) {}
+
+std::string ProgressLine::format(const Values& v) {
+  char buf[256];
+  std::snprintf(buf, sizeof(buf), "frame %lld/%lld | %.1f FPS | keyframes %lld | Gaussians %lld | mapping iters %lld",
+                static_cast<long long>(v.frame), static_cast<long long>(v.total_frames), v.fps,
+                static_cast<long long>(v.keyframes), static_cast<long long>(v.gaussians),
+                static_cast<long long>(v.mapping_iterations));
+  return buf;
+}
+
+void ProgressLine::update(const Values& v) {
+  if (out_ == nullptr) return;
+  auto now = std::chrono::steady_clock::now();
+  if (last_ && now - *last_ < period_) return;
+  last_ = now;
+  print(v, false);
+}
+
+void ProgressLine::finish(const Values& v) {
+  if (out_ == nullptr) return;
+  print(v, true);
+}
+
+void ProgressLine::print(const Values& v, bool final_line) {
+  std::string s = format(v);
+  if (tty_) {
+    // Pad with blanks so a shorter line fully overwrites the previous one.
+    std::string padded = s;
+    if (padded.size() < last_width_) padded.append(last_width_ - padded.size(), ' ');
+    last_width_ = s.size();
+    std::fprintf(out_, "\r%s%s", padded.c_str(), final_line ? "\n" : "");
+  } else {
+    std::fprintf(out_, "%s\n", s.c_str());
+  }
+  std::fflush(out_);
+}
+
+}  // namespace geogs::system

@@ -1,0 +1,76 @@
+// Run bookkeeping shared by the example binaries: peak memory, the terminal progress line and
+// summary.json.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <optional>
+#include <string>
+
+namespace geogs::system {
+
+/// Peak resident set size of this process in bytes (VmHWM of /proc/self/status; Linux). Returns
+/// 0 where that file does not exist. This is host memory; GPU memory is reported by the mapper.
+uint64_t peakResidentBytes();
+/// Current resident set size in bytes (VmRSS), 0 if unknown.
+uint64_t currentResidentBytes();
+
+/// What summary.json holds (issue 6): one object per run.
+struct RunSummary {
+  std::string dataset;           ///< "tum", "replica", "sevenscenes", "synthetic"
+  std::string sequence_dir;
+  std::string mode;              ///< "slam", "tracking_only" (--no-mapping), "mapping_gt_poses" (--gt-poses)
+  std::string device;            ///< "cpu" or "cuda"
+  bool deterministic = false;
+  bool realtime = false;
+  bool interrupted = false;      ///< stopped by Ctrl-C (SIGINT) before the sequence ended
+  int64_t frames = 0;            ///< frames fed to tracking (or to the ground-truth feeder)
+  int64_t frames_lost = 0;       ///< frames whose tracking state was not OK
+  int64_t keyframes = 0;
+  int64_t map_points = 0;        ///< sparse SLAM map points (0 without tracking)
+  int64_t gaussians = 0;
+  int64_t mapping_iterations = 0;
+  double tracking_seconds_total = 0;  ///< sum of per-frame tracking times
+  double tracking_fps = 0;       ///< frames / tracking_seconds_total (throughput of the tracker alone)
+  double wall_seconds = 0;       ///< first frame to everything saved
+  uint64_t peak_memory_bytes = 0;      ///< host VmHWM
+  int64_t peak_gpu_memory_bytes = -1;  ///< from the mapper, -1 if not applicable
+  std::optional<double> ate_rmse_m;    ///< when the sequence has ground truth
+  int64_t ate_pairs = 0;
+
+  std::string toJson() const;
+  /// Writes toJson() to `path`; throws InputError naming the path if it cannot be written.
+  void write(const std::string& path) const;
+};
+
+/// The progress line (frame, FPS, keyframes, Gaussians, mapping iterations). On a terminal it
+/// rewrites one line with '\r' at most every `tty_period`; otherwise (a log file, CI) it prints a
+/// plain line every `log_period`, so that logs stay short but show progress.
+class ProgressLine {
+ public:
+  struct Values {
+    int64_t frame = 0, total_frames = 0;
+    double fps = 0;
+    int64_t keyframes = 0, gaussians = 0, mapping_iterations = 0;
+  };
+  /// `out` is the stream written to (stderr in the binaries); `force_tty` overrides isatty().
+  explicit ProgressLine(std::FILE* out, std::optional<bool> force_tty = std::nullopt,
+                        std::chrono::milliseconds tty_period = std::chrono::milliseconds(200),
+                        std::chrono::milliseconds log_period = std::chrono::milliseconds(10000));
+  /// Prints if the period has passed (always prints the first call).
+  void update(const Values& v);
+  /// Prints the final state and ends the line.
+  void finish(const Values& v);
+  static std::string format(const Values& v);
+
+ private:
+  void print(const Values& v, bool final_line);
+  std::FILE* out_;
+  bool tty_;
+  std::chrono::milliseconds period_;
+  std::optional<std::chrono::steady_clock::time_point> last_;
+  size_t last_width_ = 0;
+};
+
+}  // namespace geogs::system

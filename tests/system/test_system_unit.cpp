@@ -1,0 +1,310 @@
+// Unit tests of the system layer's core-only parts: command line, summary.json, peak memory,
+// realtime pacing, Ctrl-C flag, and the ground-truth keyframe feeder (mapping-only mode).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <csignal>
+#include <cstring>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "core/error.h"
+#include "system/gt_feeder.h"
+#include "system/json_writer.h"
+#include "system/pacing.h"
+#include "system/run_args.h"
+#include "system/run_stats.h"
+#include "system/stop_signal.h"
+
+using namespace geogs;
+using namespace geogs::system;
+
+namespace {
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(RunArgs, ParsesPositionalsAndFlags) {
+  RunArgs a = parseRunArgs({"cam.yaml", "map.yaml", "seq", "out", "--association", "assoc.txt", "--realtime",
+                            "--deterministic", "--gt-poses", "--device", "cuda", "--max-frames", "25",
+                            "--keyframe-every", "5", "--seed-stride", "4", "--quiet"});
+  EXPECT_EQ(a.camera_yaml, "cam.yaml");
+  EXPECT_EQ(a.mapper_yaml, "map.yaml");
+  EXPECT_EQ(a.sequence_dir, "seq");
+  EXPECT_EQ(a.output_dir, "out");
+  ASSERT_TRUE(a.association.has_value());
+  EXPECT_EQ(*a.association, "assoc.txt");
+  EXPECT_TRUE(a.realtime && a.deterministic && a.gt_poses && a.quiet);
+  EXPECT_FALSE(a.no_mapping);
+  EXPECT_EQ(a.device, "cuda");
+  EXPECT_EQ(a.max_frames, 25);
+  EXPECT_EQ(a.keyframe_every, 5);
+  EXPECT_EQ(a.seed_stride, 4);
+}
+
+TEST(RunArgs, DefaultsMatchDocumentation) {
+  RunArgs a = parseRunArgs({"c", "m", "s", "o"});
+  EXPECT_FALSE(a.realtime || a.deterministic || a.no_mapping || a.gt_poses || a.quiet);
+  EXPECT_FALSE(a.association.has_value());
+  EXPECT_EQ(a.device, "cpu");
+  EXPECT_EQ(a.max_frames, -1);
+  EXPECT_EQ(a.keyframe_every, 10);
+}
+
+TEST(RunArgs, RejectsBadInputNamingTheProblem) {
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--bogus"}); }).find("--bogus"), std::string::npos);
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s"}); }).find("positional"), std::string::npos);
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--association"}); }).find("--association"),
+            std::string::npos);
+  const std::string dev = errorOf([] { parseRunArgs({"c", "m", "s", "o", "--device", "tpu"}); });
+  EXPECT_NE(dev.find("device"), std::string::npos);
+  EXPECT_NE(dev.find("tpu"), std::string::npos);
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--max-frames", "12x"}); }).find("12x"),
+            std::string::npos);
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--max-frames", "0"}); }).find("max_frames"),
+            std::string::npos);
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--no-mapping"}); }).find("gt_poses"),
+            std::string::npos);
+  bool help = false;
+  parseRunArgs({"--help"}, &help);
+  EXPECT_TRUE(help);
+  EXPECT_NE(runUsage("tum_rgbd").find("--gt-poses"), std::string::npos);
+}
+
+TEST(JsonWriter, EscapesAndNests) {
+  JsonWriter w;
+  w.beginObject().field("s", std::string("a\"b\\c\n\x01")).field("n", 3).field("x", 0.5);
+  w.field("nan", std::nan("")).array("v", std::vector<int>{1, 2}).key("o").beginObject().endObject().endObject();
+  EXPECT_EQ(w.str(), "{\"s\":\"a\\\"b\\\\c\\n\\u0001\",\"n\":3,\"x\":0.5,\"nan\":null,\"v\":[1,2],\"o\":{}}");
+}
+
+TEST(RunSummary, JsonHasEveryIssue6Field) {
+  RunSummary s;
+  s.frames = 120;
+  s.keyframes = 12;
+  s.gaussians = 34567;
+  s.tracking_fps = 25.5;
+  s.mapping_iterations = 900;
+  s.wall_seconds = 7.25;
+  s.peak_memory_bytes = 3u << 20;
+  s.ate_rmse_m = 0.0123;
+  const std::string j = s.toJson();
+  for (const char* key : {"\"frames\": 120", "\"keyframes\": 12", "\"gaussians\": 34567", "\"tracking_fps\": 25.5",
+                          "\"mapping_iterations\": 900", "\"wall_time_s\": 7.25", "\"peak_memory_mb\": 3",
+                          "\"ate_rmse_m\": 0.0123"})
+    EXPECT_NE(j.find(key), std::string::npos) << key << " missing in\n" << j;
+  EXPECT_NE(errorOf([&] { s.write("/nonexistent-dir/summary.json"); }).find("/nonexistent-dir"), std::string::npos);
+}
+
+TEST(PeakMemory, HighWaterMarkCoversATouchedAllocation) {
+  const uint64_t before = peakResidentBytes();
+  ASSERT_GT(before, 0u) << "/proc/self/status has no VmHWM";
+  const size_t bytes = 64u << 20;
+  std::vector<char> block(bytes);
+  std::memset(block.data(), 1, bytes);  // touch every page so it becomes resident
+  const uint64_t rss = currentResidentBytes();
+  const uint64_t after = peakResidentBytes();
+  EXPECT_GE(rss, bytes);
+  EXPECT_GE(after, rss);
+  EXPECT_GE(after, before);
+  volatile char sink = block[bytes / 2];
+  (void)sink;
+}
+
+TEST(RealtimePacer, SleepsUntilEachFrameIsDueAndCountsLateFrames) {
+  using Clock = RealtimePacer::Clock;
+  std::vector<Clock::time_point> sleeps;
+  RealtimePacer pacer([&](Clock::time_point t) { sleeps.push_back(t); });
+  const Clock::time_point t0 = Clock::now();
+  auto ms = [](double v) { return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(v)); };
+  // Frame timestamps 100.000, 100.033, 100.066 s; the processing of frame 1 took 10 ms.
+  EXPECT_EQ(pacer.waitFor(100.000, t0), t0);
+  EXPECT_TRUE(sleeps.empty());
+  const auto due1 = pacer.waitFor(100.033, t0 + ms(10));
+  const double due1_ms = std::chrono::duration<double, std::milli>(due1 - t0).count();
+  EXPECT_NEAR(due1_ms, 33.0, 1e-3);
+  ASSERT_EQ(sleeps.size(), 1u);
+  EXPECT_EQ(sleeps[0], due1);
+  // Frame 2 arrives 50 ms late: no sleep, counted as late.
+  pacer.waitFor(100.066, t0 + ms(116));
+  EXPECT_EQ(sleeps.size(), 1u);
+  EXPECT_EQ(pacer.lateFrames(), 1);
+}
+
+TEST(StopSignal, SigintSetsTheFlagInsteadOfKilling) {
+  clearStopRequest();
+  installStopSignalHandlers();
+  EXPECT_FALSE(stopRequested());
+  std::raise(SIGINT);
+  EXPECT_TRUE(stopRequested());
+  clearStopRequest();
+  installStopSignalHandlers();  // the handler re-armed the default action; restore ours
+  requestStop();
+  EXPECT_TRUE(stopRequested());
+  clearStopRequest();
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+
+namespace {
+
+PinholeIntrinsics testIntrinsics(int w = 64, int h = 48) {
+  PinholeIntrinsics k;
+  k.width = w;
+  k.height = h;
+  k.fx = 50;
+  k.fy = 52;
+  k.cx = 31.5;
+  k.cy = 23.25;
+  return k;
+}
+
+Eigen::Isometry3d testPose() {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1, -0.4).normalized()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.5, -0.2, 1.3);
+  return T;
+}
+
+}  // namespace
+
+TEST(GtKeyframeFeeder, EveryKthFrameAndSeedsReprojectToTheirPixelAndDepth) {
+  const PinholeIntrinsics k = testIntrinsics();
+  ImageRGB8 rgb(k.width, k.height, 3);
+  ImageF depth(k.width, k.height, 1);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> ud(0.5f, 4.0f);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      depth.at(u, v) = ud(rng);
+      for (int c = 0; c < 3; ++c) rgb.at(u, v, c) = static_cast<uint8_t>((u * 3 + v * 5 + c * 70) % 256);
+    }
+  depth.at(4, 4) = 0.0f;                              // invalid: must not seed
+  depth.at(12, 4) = std::numeric_limits<float>::quiet_NaN();  // invalid
+  GtFeederOptions o;
+  o.keyframe_every = 3;
+  o.seed_stride = 8;
+  o.voxel_size_m = 0;  // no de-duplication: every valid grid pixel seeds
+  GtKeyframeFeeder feeder(o);
+  const Eigen::Isometry3d T_world_cam = testPose();
+  std::vector<uint64_t> ids;
+  for (int f = 0; f < 7; ++f) {
+    auto kf = feeder.offer(f, 10.0 + f / 30.0, T_world_cam, k, rgb, depth);
+    ASSERT_EQ(kf.has_value(), f % 3 == 0) << "frame " << f;
+    if (!kf) continue;
+    ids.push_back(kf->id);
+    EXPECT_DOUBLE_EQ(kf->timestamp, 10.0 + f / 30.0);
+    EXPECT_TRUE((kf->T_cam_world * T_world_cam).matrix().isIdentity(1e-12));
+    // 8 x 6 grid cells, two invalid pixels.
+    EXPECT_EQ(kf->new_points.size(), 8u * 6u - 2u);
+    for (const MapPointSeed& s : kf->new_points) {
+      const Eigen::Vector3d p = kf->T_cam_world * s.point_in_world;
+      const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
+      const int ui = static_cast<int>(std::lround(u)), vi = static_cast<int>(std::lround(v));
+      EXPECT_NEAR(u, ui, 1e-9);
+      EXPECT_NEAR(v, vi, 1e-9);
+      EXPECT_EQ((ui - 4) % 8, 0);
+      EXPECT_EQ((vi - 4) % 8, 0);
+      EXPECT_NEAR(p.z(), depth.at(ui, vi), 1e-6);
+      EXPECT_NEAR(s.depth_in_keyframe, depth.at(ui, vi), 1e-6);
+      EXPECT_NEAR(s.color.x() * 255.0f, rgb.at(ui, vi, 0), 1e-3);
+      EXPECT_NEAR(s.color.z() * 255.0f, rgb.at(ui, vi, 2), 1e-3);
+    }
+  }
+  EXPECT_EQ(ids, (std::vector<uint64_t>{0, 1, 2}));
+}
+
+TEST(GtKeyframeFeeder, VoxelSetKeepsRepeatedSurfaceOut) {
+  const PinholeIntrinsics k = testIntrinsics();
+  ImageRGB8 rgb(k.width, k.height, 3, 128);
+  ImageF depth(k.width, k.height, 1, 2.1f);  // fronto-parallel plane at 2.1 m
+  GtFeederOptions o;
+  o.keyframe_every = 1;
+  o.seed_stride = 1;     // 2.1 / 50 = 0.042 m between neighbouring seeds...
+  o.voxel_size_m = 0.2;  // ...so several seeds share a voxel: one seed per voxel survives
+  GtKeyframeFeeder feeder(o);
+  auto first = feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth);
+  auto again = feeder.offer(1, 1, Eigen::Isometry3d::Identity(), k, rgb, depth);
+  ASSERT_TRUE(first && again);
+  // Independent count of the distinct voxels the plane's pixels fall into.
+  const double d = static_cast<double>(2.1f);
+  std::set<std::pair<int, int>> voxels;
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u)
+      voxels.insert({static_cast<int>(std::floor(d * (u - k.cx) / k.fx / 0.2)),
+                     static_cast<int>(std::floor(d * (v - k.cy) / k.fy / 0.2))});
+  EXPECT_EQ(first->new_points.size(), voxels.size());
+  EXPECT_EQ(again->new_points.size(), 0u) << "the same surface seen again must not be seeded twice";
+  // Moving the camera 1 m along +x reveals new surface on that side only.
+  double max_x_first = -1e9;
+  for (const auto& s : first->new_points) max_x_first = std::max(max_x_first, s.point_in_world.x());
+  Eigen::Isometry3d moved = Eigen::Isometry3d::Identity();
+  moved.translation() = Eigen::Vector3d(1.0, 0, 0);
+  auto shifted = feeder.offer(2, 2, moved, k, rgb, depth);
+  ASSERT_TRUE(shifted);
+  EXPECT_GT(shifted->new_points.size(), 0u);
+  EXPECT_LT(shifted->new_points.size(), first->new_points.size());
+  const double first_voxel_end = (std::floor(max_x_first / 0.2) + 1) * 0.2;
+  for (const auto& s : shifted->new_points) EXPECT_GE(s.point_in_world.x(), first_voxel_end - 1e-9);
+}
+
+TEST(GtKeyframeFeeder, RejectsMismatchedInputsAndBadOptions) {
+  const PinholeIntrinsics k = testIntrinsics();
+  GtKeyframeFeeder feeder({});
+  ImageRGB8 rgb(k.width, k.height, 3);
+  ImageF depth(k.width - 1, k.height, 1);
+  EXPECT_NE(errorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth); }).find("depth size"),
+            std::string::npos);
+  ImageRGB8 small(10, 10, 3);
+  EXPECT_NE(errorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, small, depth); }).find("rgb size"),
+            std::string::npos);
+  GtFeederOptions bad;
+  bad.keyframe_every = 0;
+  const std::string msg = errorOf([&] { bad.Check(); });
+  EXPECT_NE(msg.find("GtFeederOptions"), std::string::npos);
+  EXPECT_NE(msg.find("keyframe_every = 0"), std::string::npos);
+  bad = {};
+  bad.max_depth_m = 0.05;
+  EXPECT_NE(errorOf([&] { bad.Check(); }).find("max_depth_m"), std::string::npos);
+}
+
+TEST(UndistortRgbd, MovesADistortedSampleToItsPinholeProjection) {
+  PinholeIntrinsics k = testIntrinsics(160, 120);
+  k.fx = 120;
+  k.fy = 121;
+  k.cx = 80;
+  k.cy = 60;
+  // Barrel distortion of a typical wide-angle webcam (k1 k2 p1 p2 k3), with some tangential part.
+  k.dist = {-0.28, 0.07, 0.002, -0.001, 0.0};
+  // A 3D point off the optical axis; the distorted camera sees it at the forward-distorted pixel.
+  const Eigen::Vector3d p(0.4, -0.3, 1.0);
+  const double x = p.x() / p.z(), y = p.y() / p.z(), r2 = x * x + y * y;
+  const double radial = 1 + k.dist[0] * r2 + k.dist[1] * r2 * r2 + k.dist[4] * r2 * r2 * r2;
+  const double xd = x * radial + 2 * k.dist[2] * x * y + k.dist[3] * (r2 + 2 * x * x);
+  const double yd = y * radial + k.dist[2] * (r2 + 2 * y * y) + 2 * k.dist[3] * x * y;
+  const int ud = static_cast<int>(std::lround(k.fx * xd + k.cx)), vd = static_cast<int>(std::lround(k.fy * yd + k.cy));
+  ImageRGB8 rgb(k.width, k.height, 3, 0);
+  ImageF depth(k.width, k.height, 1, 0.0f);
+  depth.at(ud, vd) = 1.0f;
+  const PinholeIntrinsics ku = undistortRgbd(k, rgb, depth);
+  EXPECT_FALSE(ku.hasDistortion());
+  double su = 0, sv = 0;
+  int n = 0;
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u)
+      if (depth.at(u, v) > 0) { su += u; sv += v; ++n; }
+  ASSERT_GT(n, 0);
+  const double u_pin = k.fx * x + k.cx, v_pin = k.fy * y + k.cy;
+  EXPECT_GT(std::hypot(u_pin - ud, v_pin - vd), 3.0) << "test point should move noticeably";
+  EXPECT_NEAR(su / n, u_pin, 1.0);
+  EXPECT_NEAR(sv / n, v_pin, 1.0);
+}
