@@ -31,10 +31,14 @@
 //     i.e. the 3-sigma ellipse, shrunk to the contour where opacity * G = 1/255 when that is
 //     smaller. radii[i] = radius (int32), or 0 when culled.
 //  6. Tiles: kTileSize x kTileSize pixels, grid_x = ceil(W / 16), grid_y = ceil(H / 16). A
-//     Gaussian covers the tile rectangle [x0, x1) x [y0, y1) (3DGS getRect):
-//       x0 = clamp(floor((u - radius) / 16), 0, grid_x),  x1 = clamp(floor((u + radius + 15) / 16), 0, grid_x)
-//     (same for y with v, grid_y); culled (radius 0) when the rectangle is empty ("misses the image").
-//     Pixels of a covered tile evaluate the Gaussian; pixels of other tiles never do.
+//     Gaussian covers the tile rectangle [x0, x1) x [y0, y1):
+//       x0 = clamp(floor((u - radius) / 16), 0, grid_x),  x1 = clamp(floor((u + radius + 16) / 16), 0, grid_x)
+//     (same for y with v, grid_y), i.e. exactly the tiles holding a pixel with |px - u| <= radius;
+//     culled (radius 0) when the rectangle is empty ("misses the image"). Pixels of a covered tile
+//     evaluate the Gaussian; pixels of other tiles never do. NOTE: this is NOT 3DGS getRect's
+//     "+ BLOCK_X - 1" form, which drops the tile of the last pixel column/row inside the radius
+//     whenever frac((u + radius) / 16) < 1/16 (a visible cut, and the image then changes under an
+//     integer shift of the principal point; test PrincipalPoint.ArbitraryIntegerShift...).
 //  7. Per-tile order: ascending view-space depth z = t_c.z; equal depths are ordered by ascending
 //     Gaussian index (stable), which is what a stable radix sort of (tile | depth) keys built
 //     in index order gives.

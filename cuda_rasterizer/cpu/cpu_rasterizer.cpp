@@ -1,2 +1,387 @@
-// Placeholder until the CPU reference rasterizer lands.
+// CPU reference rasterizer (the oracle of the CUDA kernels and the rasterizer of CPU-only runs).
+// Pipeline (rules of rasterizer.h): per-Gaussian projection -> tile binning -> per-tile depth
+// sort -> per-pixel front-to-back blending. OpenMP across Gaussians (projection, reduction) and
+// across tiles (blending).
+//
+// Backward recomputes projection, binning and the per-pixel forward pass, then walks each
+// pixel's contributors back to front. Per-(tile, Gaussian) pair gradients are written to a slot
+// owned by that pair (no races, no atomics) and summed per Gaussian afterwards in a fixed order,
+// so the result is bitwise independent of the thread count.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numeric>
+#include <string>
+#include <vector>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+#include "core/error.h"
+#include "cuda_rasterizer/cpu/raster_math.h"
 #include "cuda_rasterizer/rasterizer.h"
+
+namespace geogs::raster {
+namespace {
+
+using detail::CameraT;
+using detail::GaussianView;
+using detail::Projected;
+using detail::ProjectedGrad;
+
+template <typename T>
+inline bool isFinite(T x) {
+  return std::isfinite(x);
+}
+
+/// Validates camera, settings and every Gaussian value; names the offending index and field.
+template <typename T>
+void checkInputs(const char* where, const CameraParams& cam, const RasterSettings& settings,
+                 const GaussianInputs<T>& in) {
+  cam.Check();
+  settings.Check();
+  if (in.num_gaussians < 0) throwInputError(where, "in.num_gaussians", in.num_gaussians, "must be >= 0");
+  if (in.num_gaussians == 0) return;
+  if (!in.means || !in.scales || !in.rotations || !in.opacities || !in.sh)
+    throwInputError(where, "GaussianInputs: means, scales, rotations, opacities and sh must all be non-null");
+  const int N = in.num_gaussians, K = settings.sh_coeffs;
+  // First bad Gaussian (parallel scan, then a serial look at that one for the message).
+  auto bad = [&](int i) {
+    for (int k = 0; k < 3; ++k)
+      if (!isFinite(in.means[3 * i + k]) || !isFinite(in.scales[3 * i + k]) || !(in.scales[3 * i + k] >= 0))
+        return true;
+    T qq = 0;
+    for (int k = 0; k < 4; ++k) {
+      if (!isFinite(in.rotations[4 * i + k])) return true;
+      qq += in.rotations[4 * i + k] * in.rotations[4 * i + k];
+    }
+    if (!(qq > 0)) return true;
+    if (!(in.opacities[i] >= 0 && in.opacities[i] <= 1)) return true;
+    const T* sh = in.sh + static_cast<size_t>(i) * K * 3;
+    for (int k = 0; k < 3 * K; ++k)
+      if (!isFinite(sh[k])) return true;
+    return false;
+  };
+  int first_bad = N;
+#pragma omp parallel for reduction(min : first_bad) schedule(static)
+  for (int i = 0; i < N; ++i)
+    if (i < first_bad && bad(i)) first_bad = i;
+  if (first_bad == N) return;
+  const int i = first_bad;
+  const std::string g = std::string(where) + ": Gaussian " + std::to_string(i);
+  for (int k = 0; k < 3; ++k) {
+    if (!isFinite(in.means[3 * i + k]))
+      throwInputError(g, "means[" + std::to_string(k) + "]", in.means[3 * i + k], "must be finite");
+    if (!isFinite(in.scales[3 * i + k]) || !(in.scales[3 * i + k] >= 0))
+      throwInputError(g, "scales[" + std::to_string(k) + "]", in.scales[3 * i + k],
+                      "must be finite and >= 0 (activated scale)");
+  }
+  for (int k = 0; k < 4; ++k)
+    if (!isFinite(in.rotations[4 * i + k]))
+      throwInputError(g, "rotations[" + std::to_string(k) + "]", in.rotations[4 * i + k], "must be finite");
+  if (!(in.opacities[i] >= 0 && in.opacities[i] <= 1))
+    throwInputError(g, "opacities", in.opacities[i], "must be in [0, 1] (activated opacity)");
+  const T* sh = in.sh + static_cast<size_t>(i) * K * 3;
+  for (int k = 0; k < 3 * K; ++k)
+    if (!isFinite(sh[k]))
+      throwInputError(g, "sh[" + std::to_string(k / 3) + "][" + std::to_string(k % 3) + "]", sh[k],
+                      "must be finite");
+  throwInputError(g, "rotations: quaternion (w, x, y, z) has zero norm");
+}
+
+/// Projection and binning of one frame: everything up to (but excluding) blending.
+template <typename T>
+struct Frame {
+  int W = 0, H = 0, grid_x = 0, grid_y = 0;
+  std::vector<Projected<T>> proj;          // per Gaussian
+  std::vector<int64_t> pair_offset;        // per Gaussian: first pair index (size N + 1)
+  std::vector<int> pair_gaussian;          // per pair (Gaussian-major order): the Gaussian
+  std::vector<int64_t> tile_offset;        // per tile: first entry in tile_pairs (size tiles + 1)
+  std::vector<int64_t> tile_pairs;         // per tile, pair indices; sorted by (z, index) per tile
+};
+
+template <typename T>
+void prepareFrame(const CameraT<T>& cam, const RasterSettings& settings, const GaussianInputs<T>& in, Frame<T>* f) {
+  const int N = in.num_gaussians, K = settings.sh_coeffs;
+  f->W = cam.width;
+  f->H = cam.height;
+  f->grid_x = (cam.width + kTileSize - 1) / kTileSize;
+  f->grid_y = (cam.height + kTileSize - 1) / kTileSize;
+  const int num_tiles = f->grid_x * f->grid_y;
+  f->proj.assign(static_cast<size_t>(N), Projected<T>());
+  f->pair_offset.assign(static_cast<size_t>(N) + 1, 0);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < N; ++i) {
+    const GaussianView<T> g(in, K, i);
+    const Projected<T> p = detail::projectGaussian(cam, settings.sh_degree, g, f->grid_x, f->grid_y);
+    f->proj[i] = p;
+    f->pair_offset[i + 1] =
+        p.radius > 0 ? int64_t(p.tile_x1 - p.tile_x0) * int64_t(p.tile_y1 - p.tile_y0) : int64_t(0);
+  }
+  std::partial_sum(f->pair_offset.begin(), f->pair_offset.end(), f->pair_offset.begin());
+  const int64_t num_pairs = f->pair_offset[N];
+  f->pair_gaussian.resize(static_cast<size_t>(num_pairs));
+  std::vector<int> pair_tile(static_cast<size_t>(num_pairs));
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < N; ++i) {
+    const Projected<T>& p = f->proj[i];
+    if (p.radius <= 0) continue;
+    int64_t k = f->pair_offset[i];
+    for (int ty = p.tile_y0; ty < p.tile_y1; ++ty)
+      for (int tx = p.tile_x0; tx < p.tile_x1; ++tx, ++k) {
+        f->pair_gaussian[k] = i;
+        pair_tile[k] = ty * f->grid_x + tx;
+      }
+  }
+  // Counting sort of pairs by tile; within a tile the entries stay in Gaussian-index order,
+  // which makes the depth sort below a stable one (rule 7).
+  f->tile_offset.assign(static_cast<size_t>(num_tiles) + 1, 0);
+  for (int64_t k = 0; k < num_pairs; ++k) ++f->tile_offset[pair_tile[k] + 1];
+  std::partial_sum(f->tile_offset.begin(), f->tile_offset.end(), f->tile_offset.begin());
+  f->tile_pairs.resize(static_cast<size_t>(num_pairs));
+  std::vector<int64_t> fill(f->tile_offset.begin(), f->tile_offset.end() - 1);
+  for (int64_t k = 0; k < num_pairs; ++k) f->tile_pairs[fill[pair_tile[k]]++] = k;
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int t = 0; t < num_tiles; ++t) {
+    auto first = f->tile_pairs.begin() + f->tile_offset[t], last = f->tile_pairs.begin() + f->tile_offset[t + 1];
+    std::sort(first, last, [f](int64_t pa, int64_t pb) {
+      const int ga = f->pair_gaussian[pa], gb = f->pair_gaussian[pb];
+      const T za = f->proj[ga].z, zb = f->proj[gb].z;
+      return za < zb || (za == zb && ga < gb);
+    });
+  }
+}
+
+/// The per-tile Gaussian data in structure-of-arrays form (cache-friendly pixel loop).
+template <typename T>
+struct TileData {
+  std::vector<T> u, v, A, B, C, opacity, z, r, g, b;
+  // Conservative early-out: power below log(kAlphaMin / opacity) - kSkipMargin certainly gives
+  // alpha < kAlphaMin, so exp() is not evaluated. The margin (alpha is then < 0.99 kAlphaMin)
+  // keeps the exact rule 8 test authoritative near the threshold despite exp/log rounding.
+  std::vector<T> min_power;
+  void gather(const Frame<T>& f, int tile) {
+    const int64_t begin = f.tile_offset[tile], n = f.tile_offset[tile + 1] - begin;
+    for (auto* vec : {&u, &v, &A, &B, &C, &opacity, &z, &r, &g, &b, &min_power}) vec->resize(static_cast<size_t>(n));
+    const T kSkipMargin = T(0.01);
+    for (int64_t j = 0; j < n; ++j) {
+      const Projected<T>& p = f.proj[f.pair_gaussian[f.tile_pairs[begin + j]]];
+      u[j] = p.u, v[j] = p.v, A[j] = p.conic_a, B[j] = p.conic_b, C[j] = p.conic_c;
+      opacity[j] = p.opacity, z[j] = p.z, r[j] = p.color[0], g[j] = p.color[1], b[j] = p.color[2];
+      min_power[j] = std::log(T(kAlphaMin) / p.opacity) - kSkipMargin;
+    }
+  }
+  int size() const { return static_cast<int>(u.size()); }
+};
+
+/// One contributor of a pixel, as recorded by the forward pass for backward.
+template <typename T>
+struct Contribution {
+  int j;           // index into the tile list
+  T alpha, G, T_before, dx, dy;
+  bool clamped;    // opacity * G > kAlphaMax
+};
+
+/// Rule 8 for one pixel. Calls record(j, alpha, G, T_before, dx, dy, clamped) per blended
+/// Gaussian; returns the final transmittance.
+template <typename T, typename Record>
+inline T blendPixel(const TileData<T>& td, T px, T py, Record&& record) {
+  T trans = 1;
+  const int n = td.size();
+  for (int j = 0; j < n; ++j) {
+    const T dx = td.u[j] - px, dy = td.v[j] - py;
+    const T power = T(-0.5) * (td.A[j] * dx * dx + td.C[j] * dy * dy) - td.B[j] * dx * dy;
+    if (power > 0 || power < td.min_power[j]) continue;
+    const T G = std::exp(power);
+    const T raw = td.opacity[j] * G;
+    const bool clamped = raw > T(kAlphaMax);
+    const T alpha = clamped ? T(kAlphaMax) : raw;
+    if (alpha < T(kAlphaMin)) continue;
+    const T test_T = trans * (T(1) - alpha);
+    if (test_T < T(kTransmittanceMin)) break;
+    record(j, alpha, G, trans, dx, dy, clamped);
+    trans = test_T;
+  }
+  return trans;
+}
+
+template <typename T>
+void checkFrameBuffersForward(const RenderOutputs<T>& out) {
+  if (!out.color) throwInputError("forwardCpu", "RenderOutputs.color must be non-null");
+}
+
+}  // namespace
+
+template <typename T>
+void forwardCpu(const CameraParams& cam_params, const RasterSettings& settings, const GaussianInputs<T>& in,
+                const RenderOutputs<T>& out) {
+  checkInputs("forwardCpu", cam_params, settings, in);
+  checkFrameBuffersForward(out);
+  const CameraT<T> cam(cam_params);
+  Frame<T> f;
+  prepareFrame(cam, settings, in, &f);
+  const int W = f.W, H = f.H;
+  const size_t HW = static_cast<size_t>(W) * static_cast<size_t>(H);
+  if (out.radii)
+    for (int i = 0; i < in.num_gaussians; ++i) out.radii[i] = f.proj[i].radius;
+  const T bg[3] = {T(settings.background[0]), T(settings.background[1]), T(settings.background[2])};
+  const int num_tiles = f.grid_x * f.grid_y;
+#pragma omp parallel
+  {
+    TileData<T> td;
+#pragma omp for schedule(dynamic, 1)
+    for (int t = 0; t < num_tiles; ++t) {
+      td.gather(f, t);
+      const int x0 = (t % f.grid_x) * kTileSize, y0 = (t / f.grid_x) * kTileSize;
+      const int x1 = std::min(x0 + kTileSize, W), y1 = std::min(y0 + kTileSize, H);
+      for (int py = y0; py < y1; ++py)
+        for (int px = x0; px < x1; ++px) {
+          T c0 = 0, c1 = 0, c2 = 0, d = 0;
+          const T trans = blendPixel(td, T(px), T(py), [&](int j, T alpha, T, T T_before, T, T, bool) {
+            const T w = alpha * T_before;
+            c0 += td.r[j] * w, c1 += td.g[j] * w, c2 += td.b[j] * w, d += td.z[j] * w;
+          });
+          const size_t pix = static_cast<size_t>(py) * W + px;
+          out.color[pix] = c0 + trans * bg[0];
+          out.color[HW + pix] = c1 + trans * bg[1];
+          out.color[2 * HW + pix] = c2 + trans * bg[2];
+          if (out.depth) out.depth[pix] = d;
+          if (out.alpha) out.alpha[pix] = T(1) - trans;
+        }
+    }
+  }
+}
+
+template <typename T>
+void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings, const GaussianInputs<T>& in,
+                 const OutputGrads<T>& dout, const GaussianGrads<T>& grads) {
+  checkInputs("backwardCpu", cam_params, settings, in);
+  if (!dout.dL_dcolor) throwInputError("backwardCpu", "OutputGrads.dL_dcolor must be non-null");
+  const int N = in.num_gaussians, K = settings.sh_coeffs;
+  if (N > 0 && (!grads.dL_dmeans || !grads.dL_dscales || !grads.dL_drotations || !grads.dL_dopacities ||
+                !grads.dL_dsh))
+    throwInputError("backwardCpu",
+                    "GaussianGrads: dL_dmeans, dL_dscales, dL_drotations, dL_dopacities and dL_dsh must be "
+                    "non-null (only dL_dmeans2d may be null)");
+  const CameraT<T> cam(cam_params);
+  Frame<T> f;
+  prepareFrame(cam, settings, in, &f);
+  const int W = f.W, H = f.H;
+  const size_t HW = static_cast<size_t>(W) * static_cast<size_t>(H);
+  const T bg[3] = {T(settings.background[0]), T(settings.background[1]), T(settings.background[2])};
+  const int num_tiles = f.grid_x * f.grid_y;
+
+  // Per pair: dL/d(u, v, A, B, C, opacity, r, g, b, z).
+  constexpr int kPairGrad = 10;
+  std::vector<T> pair_grad(static_cast<size_t>(f.pair_gaussian.size()) * kPairGrad, T(0));
+#pragma omp parallel
+  {
+    TileData<T> td;
+    std::vector<T> tile_grad;
+    std::vector<Contribution<T>> contrib;
+#pragma omp for schedule(dynamic, 1)
+    for (int t = 0; t < num_tiles; ++t) {
+      td.gather(f, t);
+      const int n = td.size();
+      if (n == 0) continue;
+      tile_grad.assign(static_cast<size_t>(n) * kPairGrad, T(0));
+      const int x0 = (t % f.grid_x) * kTileSize, y0 = (t / f.grid_x) * kTileSize;
+      const int x1 = std::min(x0 + kTileSize, W), y1 = std::min(y0 + kTileSize, H);
+      for (int py = y0; py < y1; ++py)
+        for (int px = x0; px < x1; ++px) {
+          contrib.clear();
+          const T T_final =
+              blendPixel(td, T(px), T(py), [&](int j, T alpha, T G, T T_before, T dx, T dy, bool clamped) {
+                contrib.push_back({j, alpha, G, T_before, dx, dy, clamped});
+              });
+          const size_t pix = static_cast<size_t>(py) * W + px;
+          const T gC[3] = {dout.dL_dcolor[pix], dout.dL_dcolor[HW + pix], dout.dL_dcolor[2 * HW + pix]};
+          const T gD = dout.dL_ddepth ? dout.dL_ddepth[pix] : T(0);
+          const T gAl = dout.dL_dalpha ? dout.dL_dalpha[pix] : T(0);
+          // Suffix sums over later contributors of c_j w_j and z_j w_j.
+          T suf[3] = {0, 0, 0}, suf_d = 0;
+          for (int k = static_cast<int>(contrib.size()) - 1; k >= 0; --k) {
+            const Contribution<T>& cb = contrib[k];
+            const int j = cb.j;
+            T* gr = &tile_grad[static_cast<size_t>(j) * kPairGrad];
+            const T w = cb.alpha * cb.T_before;
+            const T col[3] = {td.r[j], td.g[j], td.b[j]};
+            gr[6] += w * gC[0], gr[7] += w * gC[1], gr[8] += w * gC[2];
+            gr[9] += w * gD;
+            // dC/dalpha_i = c_i T_i - (sum_{j>i} c_j w_j + T_final bg) / (1 - alpha_i); same for
+            // depth (bg = 0); d(1 - T_final)/dalpha_i = T_final / (1 - alpha_i).
+            const T inv_1ma = T(1) / (T(1) - cb.alpha);
+            T g_alpha = 0;
+            for (int ch = 0; ch < 3; ++ch)
+              g_alpha += gC[ch] * (col[ch] * cb.T_before - (suf[ch] + T_final * bg[ch]) * inv_1ma);
+            g_alpha += gD * (td.z[j] * cb.T_before - suf_d * inv_1ma);
+            g_alpha += gAl * T_final * inv_1ma;
+            for (int ch = 0; ch < 3; ++ch) suf[ch] += col[ch] * w;
+            suf_d += td.z[j] * w;
+            if (cb.clamped) continue;  // alpha = kAlphaMax is constant (rule 11)
+            // alpha = opacity * G, G = exp(power).
+            gr[5] += cb.G * g_alpha;
+            const T g_power = td.opacity[j] * g_alpha * cb.G;
+            const T dx = cb.dx, dy = cb.dy;
+            gr[0] += -g_power * (td.A[j] * dx + td.B[j] * dy);
+            gr[1] += -g_power * (td.C[j] * dy + td.B[j] * dx);
+            gr[2] += T(-0.5) * g_power * dx * dx;
+            gr[3] += -g_power * dx * dy;
+            gr[4] += T(-0.5) * g_power * dy * dy;
+          }
+        }
+      const int64_t begin = f.tile_offset[t];
+      for (int j = 0; j < n; ++j)
+        std::memcpy(&pair_grad[static_cast<size_t>(f.tile_pairs[begin + j]) * kPairGrad],
+                    &tile_grad[static_cast<size_t>(j) * kPairGrad], sizeof(T) * kPairGrad);
+    }
+  }
+
+  // Reduce per Gaussian (its pairs are contiguous) and chain to the inputs.
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < N; ++i) {
+    const Projected<T>& p = f.proj[i];
+    T* dsh = grads.dL_dsh + static_cast<size_t>(i) * K * 3;
+    auto zero_all = [&]() {
+      for (int k = 0; k < 3; ++k) grads.dL_dmeans[3 * i + k] = grads.dL_dscales[3 * i + k] = 0;
+      for (int k = 0; k < 4; ++k) grads.dL_drotations[4 * i + k] = 0;
+      grads.dL_dopacities[i] = 0;
+      for (int k = 0; k < 3 * K; ++k) dsh[k] = 0;
+      if (grads.dL_dmeans2d) grads.dL_dmeans2d[2 * i] = grads.dL_dmeans2d[2 * i + 1] = 0;
+    };
+    if (p.radius <= 0) {
+      zero_all();
+      continue;
+    }
+    T acc[kPairGrad] = {};
+    for (int64_t k = f.pair_offset[i]; k < f.pair_offset[i + 1]; ++k)
+      for (int c = 0; c < kPairGrad; ++c) acc[c] += pair_grad[static_cast<size_t>(k) * kPairGrad + c];
+    ProjectedGrad<T> pg;
+    pg.u = acc[0], pg.v = acc[1], pg.conic_a = acc[2], pg.conic_b = acc[3], pg.conic_c = acc[4];
+    pg.opacity = acc[5], pg.color[0] = acc[6], pg.color[1] = acc[7], pg.color[2] = acc[8], pg.z = acc[9];
+    const GaussianView<T> g(in, K, i);
+    const detail::InputGrad<T> ig = detail::projectGaussianBackward(cam, settings.sh_degree, K, g, p, pg, dsh);
+    for (int k = 0; k < 3; ++k) {
+      grads.dL_dmeans[3 * i + k] = ig.mean[k];
+      grads.dL_dscales[3 * i + k] = ig.scale[k];
+    }
+    for (int k = 0; k < 4; ++k) grads.dL_drotations[4 * i + k] = ig.quat[k];
+    grads.dL_dopacities[i] = ig.opacity;
+    if (grads.dL_dmeans2d) {  // rule 12: du/du_ndc = W / 2
+      grads.dL_dmeans2d[2 * i] = pg.u * T(0.5) * T(W);
+      grads.dL_dmeans2d[2 * i + 1] = pg.v * T(0.5) * T(H);
+    }
+  }
+}
+
+template void forwardCpu<float>(const CameraParams&, const RasterSettings&, const GaussianInputs<float>&,
+                                const RenderOutputs<float>&);
+template void forwardCpu<double>(const CameraParams&, const RasterSettings&, const GaussianInputs<double>&,
+                                 const RenderOutputs<double>&);
+template void backwardCpu<float>(const CameraParams&, const RasterSettings&, const GaussianInputs<float>&,
+                                 const OutputGrads<float>&, const GaussianGrads<float>&);
+template void backwardCpu<double>(const CameraParams&, const RasterSettings&, const GaussianInputs<double>&,
+                                  const OutputGrads<double>&, const GaussianGrads<double>&);
+
+}  // namespace geogs::raster
