@@ -1,0 +1,318 @@
+// CUDA forward pass of the Gaussian rasterizer (rasterizer.h rules 1-10).
+//
+// Pipeline (one host synchronisation: reading the number of tile-Gaussian pairs):
+//   1. preprocess: one thread per Gaussian projects it (EWA), computes its opacity-aware radius,
+//      tile rectangle and SH colour, and counts the tiles it touches;
+//   2. inclusive prefix sum of the counts (cub) -> each Gaussian's slot range in the pair list;
+//   3. duplicate: each Gaussian writes one 64-bit key (tile << 32 | depth bits) per touched tile;
+//   4. stable radix sort of the keys on the bits actually used (cub);
+//   5. per-tile [begin, end) ranges from the sorted keys;
+//   6. render: one 16x16 block per tile, Gaussians streamed front to back through shared memory
+//      in batches of 256, one thread per pixel.
+#include <cub/cub.cuh>
+
+#include <string>
+
+#include "cuda_rasterizer/cuda/raster_common.cuh"
+
+namespace geogs::raster {
+namespace detail {
+namespace {
+
+__global__ void __launch_bounds__(256)
+    preprocessKernel(int n, DeviceCamera cam, int sh_degree, int sh_coeffs, const float* __restrict__ means,
+                     const float* __restrict__ scales, const float* __restrict__ rotations,
+                     const float* __restrict__ opacities, const float* __restrict__ sh, GeometryState g,
+                     int32_t* __restrict__ out_radii) {
+  const int i = blockIdx.x * blockDim.x + threadIdx.x;
+  if (i >= n) return;
+  g.radii[i] = 0;
+  g.tiles_touched[i] = 0;
+  if (out_radii) out_radii[i] = 0;
+
+  Projected p;
+  if (!projectGaussian(cam, means + 3 * i, scales + 3 * i, rotations + 4 * i, p)) return;
+  const float opacity = opacities[i];
+  const float iz = 1.f / p.tc[2];
+  const float u = cam.fx * p.tc[0] * iz + cam.cx;  // rule 1
+  const float v = cam.fy * p.tc[1] * iz + cam.cy;
+  int2 rmin, rmax;
+  const int radius = screenRadius(cam, p, opacity, u, v, rmin, rmax);
+  if (radius == 0) return;
+
+  // Rule 9: colour from SH along the world-frame viewing direction.
+  const float* m = means + 3 * i;
+  float dir[3] = {m[0] - cam.campos[0], m[1] - cam.campos[1], m[2] - cam.campos[2]};
+  const float inv_len = rsqrtf(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+  float basis[kMaxShCoeffs];
+  shBasis(sh_degree, dir[0] * inv_len, dir[1] * inv_len, dir[2] * inv_len, basis);
+  const int used = (sh_degree + 1) * (sh_degree + 1);
+  const float* coeffs = sh + static_cast<size_t>(i) * sh_coeffs * 3;
+  float rgb[3] = {0.5f, 0.5f, 0.5f};
+#pragma unroll  // constant indices keep basis[] in registers
+  for (int k = 0; k < kMaxShCoeffs; ++k) {
+    if (k < used) {
+      rgb[0] += basis[k] * coeffs[3 * k];
+      rgb[1] += basis[k] * coeffs[3 * k + 1];
+      rgb[2] += basis[k] * coeffs[3 * k + 2];
+    }
+  }
+  uint8_t clamped = 0;
+  for (int c = 0; c < 3; ++c) {
+    if (rgb[c] < 0.f) {
+      clamped |= static_cast<uint8_t>(1u << c);
+      rgb[c] = 0.f;
+    }
+  }
+
+  const float inv_det = 1.f / p.det;
+  g.means2d[i] = make_float2(u, v);
+  g.conic_opacity[i] = make_float4(p.c * inv_det, -p.b * inv_det, p.a * inv_det, opacity);
+  g.rgbd[i] = make_float4(rgb[0], rgb[1], rgb[2], p.tc[2]);
+  g.clamped[i] = clamped;
+  g.radii[i] = radius;
+  g.tiles_touched[i] = static_cast<uint32_t>((rmax.x - rmin.x) * (rmax.y - rmin.y));
+  if (out_radii) out_radii[i] = radius;
+}
+
+// Rule 6/7: one key per (tile, Gaussian); keys are written in Gaussian-index order so that the
+// stable sort orders equal depths by index.
+__global__ void __launch_bounds__(256)
+    duplicateKernel(int n, DeviceCamera cam, GeometryState g, uint64_t* __restrict__ keys,
+                    uint32_t* __restrict__ values) {
+  const int i = blockIdx.x * blockDim.x + threadIdx.x;
+  if (i >= n || g.radii[i] == 0) return;
+  uint32_t off = i == 0 ? 0u : g.point_offsets[i - 1];
+  const float2 uv = g.means2d[i];
+  const float radius_f = static_cast<float>(g.radii[i]);
+  constexpr float kTs = static_cast<float>(kTileSize);
+  const int x0 = min(cam.grid_x, max(0, static_cast<int>(floorf((uv.x - radius_f) / kTs))));
+  const int x1 = min(cam.grid_x, max(0, static_cast<int>(floorf((uv.x + radius_f + kTs - 1.f) / kTs))));
+  const int y0 = min(cam.grid_y, max(0, static_cast<int>(floorf((uv.y - radius_f) / kTs))));
+  const int y1 = min(cam.grid_y, max(0, static_cast<int>(floorf((uv.y + radius_f + kTs - 1.f) / kTs))));
+  // Positive IEEE floats order like their bit patterns, so the depth sorts as an integer.
+  const uint64_t depth_bits = __float_as_uint(g.rgbd[i].w);
+  for (int ty = y0; ty < y1; ++ty)
+    for (int tx = x0; tx < x1; ++tx) {
+      keys[off] = (static_cast<uint64_t>(ty * cam.grid_x + tx) << 32) | depth_bits;
+      values[off] = static_cast<uint32_t>(i);
+      ++off;
+    }
+}
+
+__global__ void __launch_bounds__(256)
+    tileRangesKernel(int pairs, const uint64_t* __restrict__ keys, uint2* __restrict__ ranges) {
+  const int idx = blockIdx.x * blockDim.x + threadIdx.x;
+  if (idx >= pairs) return;
+  const uint32_t tile = static_cast<uint32_t>(keys[idx] >> 32);
+  if (idx == 0) {
+    ranges[tile].x = 0;
+  } else {
+    const uint32_t prev = static_cast<uint32_t>(keys[idx - 1] >> 32);
+    if (prev != tile) {
+      ranges[prev].y = static_cast<uint32_t>(idx);
+      ranges[tile].x = static_cast<uint32_t>(idx);
+    }
+  }
+  if (idx == pairs - 1) ranges[tile].y = static_cast<uint32_t>(pairs);
+}
+
+// Rule 8, front to back. One block per tile, one thread per pixel.
+__global__ void __launch_bounds__(kBlockThreads)
+    renderForwardKernel(DeviceCamera cam, float3 background, const uint2* __restrict__ ranges,
+                        const uint32_t* __restrict__ point_list, const float2* __restrict__ means2d,
+                        const float4* __restrict__ conic_opacity, const float4* __restrict__ rgbd,
+                        float* __restrict__ out_color, float* __restrict__ out_depth,
+                        float* __restrict__ out_alpha, float* __restrict__ final_T,
+                        uint32_t* __restrict__ n_contrib, uint32_t* __restrict__ max_contrib) {
+  __shared__ float2 s_xy[kBlockThreads];
+  __shared__ float4 s_co[kBlockThreads];
+  __shared__ float4 s_rgbd[kBlockThreads];
+  __shared__ uint32_t s_max_contrib;
+
+  const int tile = blockIdx.y * cam.grid_x + blockIdx.x;
+  const int tid = threadIdx.y * kTileSize + threadIdx.x;
+  const int px = blockIdx.x * kTileSize + threadIdx.x;
+  const int py = blockIdx.y * kTileSize + threadIdx.y;
+  const bool inside = px < cam.width && py < cam.height;
+  const float pxf = static_cast<float>(px), pyf = static_cast<float>(py);
+  if (tid == 0) s_max_contrib = 0;
+
+  const uint2 range = ranges[tile];
+  const int total = static_cast<int>(range.y - range.x);
+  bool done = !inside;
+  float T = 1.f, C0 = 0.f, C1 = 0.f, C2 = 0.f, D = 0.f;
+  uint32_t contributor = 0, last = 0;
+
+  for (int base = 0; base < total; base += kBlockThreads) {
+    // Whole tile saturated: stop streaming (the barrier also protects the shared batch).
+    if (__syncthreads_count(done) == kBlockThreads) break;
+    const int fetch = base + tid;
+    if (fetch < total) {
+      const uint32_t id = point_list[range.x + fetch];
+      s_xy[tid] = means2d[id];
+      s_co[tid] = conic_opacity[id];
+      s_rgbd[tid] = rgbd[id];
+    }
+    __syncthreads();
+    const int batch = min(kBlockThreads, total - base);
+    for (int j = 0; !done && j < batch; ++j) {
+      ++contributor;
+      const float2 xy = s_xy[j];
+      const float4 co = s_co[j];
+      const float dx = __fsub_rn(xy.x, pxf), dy = __fsub_rn(xy.y, pyf);
+      const float power = blendPower(co.x, co.y, co.z, dx, dy);
+      if (power > 0.f) continue;
+      float G, raw;
+      const float alpha = blendAlpha(co.w, power, G, raw);
+      if (alpha < kAlphaMin) continue;
+      const float test_T = T * (1.f - alpha);
+      if (test_T < kTransmittanceMin) {
+        done = true;
+        continue;
+      }
+      const float w = alpha * T;
+      const float4 c = s_rgbd[j];
+      C0 += c.x * w;
+      C1 += c.y * w;
+      C2 += c.z * w;
+      D += c.w * w;
+      T = test_T;
+      last = contributor;
+    }
+  }
+  if (inside) {
+    const int pix = py * cam.width + px;
+    const int hw = cam.width * cam.height;
+    final_T[pix] = T;
+    n_contrib[pix] = last;
+    out_color[pix] = C0 + T * background.x;
+    out_color[hw + pix] = C1 + T * background.y;
+    out_color[2 * hw + pix] = C2 + T * background.z;
+    if (out_depth) out_depth[pix] = D;
+    if (out_alpha) out_alpha[pix] = 1.f - T;
+  }
+  // s_max_contrib was initialised before the first barrier of the batch loop; one more barrier
+  // covers tiles with no Gaussians at all.
+  __syncthreads();
+  atomicMax(&s_max_contrib, last);
+  __syncthreads();
+  if (tid == 0) max_contrib[tile] = s_max_contrib;
+}
+
+int bitsFor(uint32_t x) {
+  int bits = 0;
+  while (bits < 32 && (x >> bits) != 0) ++bits;
+  return bits;
+}
+
+}  // namespace
+
+void checkCudaInputs(const char* fn, const CameraParams& cam, const RasterSettings& settings,
+                     const GaussianInputs<float>& in) {
+  cam.Check();
+  settings.Check();
+  const std::string where = std::string(fn) + ": GaussianInputs";
+  if (in.num_gaussians < 0) throwInputError(where, "num_gaussians", in.num_gaussians, "must be >= 0");
+  if (in.num_gaussians > 0 &&
+      (!in.means || !in.scales || !in.rotations || !in.opacities || !in.sh))
+    throwInputError(where, "a device pointer (means/scales/rotations/opacities/sh) is null with num_gaussians = " +
+                               std::to_string(in.num_gaussians));
+}
+
+}  // namespace detail
+
+bool cudaKernelsAvailable() {
+  int count = 0;
+  if (cudaGetDeviceCount(&count) != cudaSuccess) {
+    (void)cudaGetLastError();  // clear the sticky "no device" error
+    return false;
+  }
+  return count > 0;
+}
+
+CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& settings,
+                             const GaussianInputs<float>& in, const RenderOutputs<float>& out,
+                             const BufferAlloc& geometry_alloc, const BufferAlloc& binning_alloc,
+                             const BufferAlloc& image_alloc, void* stream_ptr) {
+  using namespace detail;
+  checkCudaInputs("forwardCuda", cam, settings, in);
+  if (!out.color) throwInputError("forwardCuda: RenderOutputs", "color is null (required, (3, H, W))");
+  cudaStream_t stream = static_cast<cudaStream_t>(stream_ptr);
+  const int n = in.num_gaussians;
+  const DeviceCamera dcam = makeDeviceCamera(cam);
+  const int tiles = dcam.grid_x * dcam.grid_y;
+  const int pixels = cam.width * cam.height;
+
+  // Geometry buffer.
+  size_t scan_bytes = 0;
+  if (n > 0)
+    GEOGS_CUDA_CHECK(cub::DeviceScan::InclusiveSum(nullptr, scan_bytes, static_cast<uint32_t*>(nullptr),
+                                                   static_cast<uint32_t*>(nullptr), n, stream));
+  size_t geom_bytes = 0;
+  GeometryState::carve(nullptr, n, scan_bytes, &geom_bytes);
+  char* geom_base = geometry_alloc(geom_bytes);
+  GeometryState geom = GeometryState::carve(alignUp(geom_base), n, scan_bytes, nullptr);
+
+  size_t img_bytes = 0;
+  ImageState::carve(nullptr, tiles, pixels, &img_bytes);
+  char* img_base = image_alloc(img_bytes);
+  ImageState img = ImageState::carve(alignUp(img_base), tiles, pixels, nullptr);
+
+  int num_rendered = 0;
+  if (n > 0) {
+    preprocessKernel<<<(n + 255) / 256, 256, 0, stream>>>(n, dcam, settings.sh_degree, settings.sh_coeffs,
+                                                          in.means, in.scales, in.rotations, in.opacities,
+                                                          in.sh, geom, out.radii);
+    GEOGS_CUDA_CHECK_LAUNCH();
+    GEOGS_CUDA_CHECK(cub::DeviceScan::InclusiveSum(geom.scan_temp, scan_bytes, geom.tiles_touched,
+                                                   geom.point_offsets, n, stream));
+    uint32_t total = 0;
+    GEOGS_CUDA_CHECK(cudaMemcpyAsync(&total, geom.point_offsets + (n - 1), sizeof(uint32_t),
+                                     cudaMemcpyDeviceToHost, stream));
+    GEOGS_CUDA_CHECK(cudaStreamSynchronize(stream));  // the one host sync: sizes the sort buffer
+    if (total > static_cast<uint32_t>(INT32_MAX))
+      throw std::runtime_error("forwardCuda: " + std::to_string(total) +
+                               " tile-Gaussian pairs exceed the int32 range of CudaForwardState::num_rendered");
+    num_rendered = static_cast<int>(total);
+  }
+
+  // Binning buffer.
+  const int end_bit = 32 + bitsFor(static_cast<uint32_t>(tiles));
+  size_t sort_bytes = 0;
+  if (num_rendered > 0)
+    GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(
+        nullptr, sort_bytes, static_cast<uint64_t*>(nullptr), static_cast<uint64_t*>(nullptr),
+        static_cast<uint32_t*>(nullptr), static_cast<uint32_t*>(nullptr), num_rendered, 0, end_bit, stream));
+  size_t bin_bytes = 0;
+  BinningState::carve(nullptr, static_cast<size_t>(num_rendered), sort_bytes, &bin_bytes);
+  char* bin_base = binning_alloc(bin_bytes);
+  BinningState bin = BinningState::carve(alignUp(bin_base), static_cast<size_t>(num_rendered), sort_bytes, nullptr);
+
+  GEOGS_CUDA_CHECK(cudaMemsetAsync(img.ranges, 0, sizeof(uint2) * tiles, stream));
+  if (num_rendered > 0) {
+    duplicateKernel<<<(n + 255) / 256, 256, 0, stream>>>(n, dcam, geom, bin.keys_unsorted, bin.values_unsorted);
+    GEOGS_CUDA_CHECK_LAUNCH();
+    GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(bin.sort_temp, sort_bytes, bin.keys_unsorted, bin.keys,
+                                                     bin.values_unsorted, bin.values, num_rendered, 0, end_bit,
+                                                     stream));
+    tileRangesKernel<<<(num_rendered + 255) / 256, 256, 0, stream>>>(num_rendered, bin.keys, img.ranges);
+    GEOGS_CUDA_CHECK_LAUNCH();
+  }
+
+  const dim3 grid(dcam.grid_x, dcam.grid_y), block(kTileSize, kTileSize);
+  const float3 bg = make_float3(settings.background[0], settings.background[1], settings.background[2]);
+  renderForwardKernel<<<grid, block, 0, stream>>>(dcam, bg, img.ranges, bin.values, geom.means2d,
+                                                  geom.conic_opacity, geom.rgbd, out.color, out.depth,
+                                                  out.alpha, img.final_T, img.n_contrib, img.max_contrib);
+  GEOGS_CUDA_CHECK_LAUNCH();
+
+  CudaForwardState state;
+  state.geometry = geom_base;
+  state.binning = bin_base;
+  state.image = img_base;
+  state.num_rendered = num_rendered;
+  return state;
+}
+
+}  // namespace geogs::raster

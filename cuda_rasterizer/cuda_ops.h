@@ -1,0 +1,82 @@
+// Fused CUDA operations for the mapping step, beside the rasterizer (cuda/cuda_ops.cu):
+//   * l1DssimLossCuda: the photometric loss (1 - lambda) L1 + lambda (1 - SSIM) of 3DGS /
+//     Photo-SLAM and its gradient w.r.t. the rendered image, in two kernels and one workspace;
+//   * adamStepCuda: one Adam step (torch.optim.Adam semantics) fused with the chain rule through
+//     the parameter's activation and the re-activation of the updated parameter.
+// Plain C++ declarations (no CUDA or libtorch headers); all pointers are device pointers and
+// `stream` is a cudaStream_t. Defined only in CUDA builds of geogs_raster_cuda: call them under
+// `#if GEOGS_HAVE_CUDA_KERNELS` (the target's public compile definition).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "core/error.h"
+
+namespace geogs::raster {
+
+constexpr int kSsimWindow = 11;       // 11x11 Gaussian window (Wang et al. 2004; 3DGS ssim())
+constexpr float kSsimSigma = 1.5f;    // its standard deviation in pixels
+
+struct L1DssimOptions {
+  /// loss = (1 - lambda_dssim) * mean|image - target| + lambda_dssim * (1 - mean SSIM).
+  /// 0.2: the weight of 3DGS (Kerbl et al. 2023, Sec. 7.1) and Photo-SLAM.
+  float lambda_dssim = 0.2f;
+  /// SSIM stabilisers (K1 L)^2 and (K2 L)^2 with K1 = 0.01, K2 = 0.03 and dynamic range L = 1
+  /// (Wang et al. 2004), as 3DGS uses for images in [0, 1].
+  float c1 = 0.0001f;
+  float c2 = 0.0009f;
+
+  /// Throws geogs::InputError "L1DssimOptions: <field> = <value>: must be <rule>".
+  void Check() const {
+    GEOGS_CHECK_OPTION("L1DssimOptions", *this, lambda_dssim, lambda_dssim >= 0.f && lambda_dssim <= 1.f,
+                       "in [0, 1]");
+    GEOGS_CHECK_OPTION("L1DssimOptions", *this, c1, c1 > 0.f && c1 < 1.f, "in (0, 1)");
+    GEOGS_CHECK_OPTION("L1DssimOptions", *this, c2, c2 > 0.f && c2 < 1.f, "in (0, 1)");
+  }
+};
+
+/// Device workspace the loss needs for a (channels, height, width) image, in bytes.
+size_t l1DssimWorkspaceBytes(int channels, int height, int width);
+
+/// SSIM is computed per channel with the normalised 11x11 Gaussian window and zero padding outside
+/// the image (torch conv2d with padding 5, as in 3DGS's ssim()), averaged over all C*H*W values.
+/// image, target: (C, H, W) planar. Writes the scalar loss to `loss` (device float) and, when
+/// dL_dimage is non-null, the gradient of that scalar w.r.t. `image` ((C, H, W), overwritten).
+/// No host synchronisation.
+void l1DssimLossCuda(const float* image, const float* target, int channels, int height, int width,
+                     const L1DssimOptions& options, float* loss, float* dL_dimage, void* workspace,
+                     void* stream);
+
+struct AdamOptions {
+  float beta1 = 0.9f;    // first-moment decay (Kingma & Ba 2015; torch default)
+  float beta2 = 0.999f;  // second-moment decay (torch default)
+  /// Denominator guard. 1e-15: the value 3DGS and Photo-SLAM use (their gradients are tiny, a
+  /// torch-default 1e-8 would damp the updates of barely visible Gaussians).
+  float eps = 1e-15f;
+
+  void Check() const {
+    GEOGS_CHECK_OPTION("AdamOptions", *this, beta1, beta1 >= 0.f && beta1 < 1.f, "in [0, 1)");
+    GEOGS_CHECK_OPTION("AdamOptions", *this, beta2, beta2 >= 0.f && beta2 < 1.f, "in [0, 1)");
+    GEOGS_CHECK_OPTION("AdamOptions", *this, eps, eps > 0.f, "> 0");
+  }
+};
+
+/// How the optimised (raw) parameter maps to the value the rasterizer consumes.
+enum class Activation : int {
+  kIdentity = 0,  // means, SH, quaternions
+  kExp = 1,       // log-scales -> scales
+  kSigmoid = 2,   // opacity logits -> opacities
+};
+
+/// One Adam step on n raw parameters `param`, given `grad` = dL/d act(param) (what backwardCuda
+/// returns); the chain rule d act / d param is applied inside. torch.optim.Adam update, bias
+/// corrected with `step` (>= 1, the count including this step):
+///   g = grad * act'(param); m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2;
+///   param -= lr / (1 - b1^step) * m / (sqrt(v) / sqrt(1 - b2^step) + eps).
+/// When `activated` is non-null, act(param) of the updated parameter is written there (the next
+/// forward's input), saving a separate activation pass.
+void adamStepCuda(float* param, const float* grad, float* exp_avg, float* exp_avg_sq, size_t n, float lr,
+                  int step, Activation activation, float* activated, const AdamOptions& options, void* stream);
+
+}  // namespace geogs::raster
