@@ -7,6 +7,7 @@
 #   geogs_system      : SlamSystem (tracker in the caller's thread -> listener -> mapper thread) and
 #                       the shared example driver. Needs the tracker, the mapper and the datasets;
 #                       it appears once those targets exist.
+#   geogs_system_render : renders a saved PLY map at given poses (evaluation tools); needs the mapper.
 add_library(geogs_system_core
   ${CMAKE_CURRENT_SOURCE_DIR}/gt_feeder.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/image_metrics.cpp
@@ -18,6 +19,13 @@ add_library(geogs_system_core
 target_include_directories(geogs_system_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(geogs_system_core PUBLIC geogs_core Eigen3::Eigen Threads::Threads)
 geogs_set_warnings(geogs_system_core)
+
+if(TARGET geogs_mapper)
+  add_library(geogs_system_render ${CMAKE_CURRENT_SOURCE_DIR}/map_render.cpp)
+  target_include_directories(geogs_system_render PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(geogs_system_render PUBLIC geogs_system_core geogs_mapper)
+  geogs_set_warnings(geogs_system_render)
+endif()
 
 set(GEOGS_SYSTEM_FULL OFF)
 if(TARGET geogs_tracking AND TARGET geogs_mapper AND TARGET geogs_datasets
@@ -32,7 +40,8 @@ if(GEOGS_SYSTEM_FULL)
     ${CMAKE_CURRENT_SOURCE_DIR}/rgbd_driver.cpp)
   target_include_directories(geogs_system PUBLIC ${PROJECT_SOURCE_DIR})
   # The mapper is linked here and into examples only, never into orb_slam3.
-  target_link_libraries(geogs_system PUBLIC geogs_system_core geogs_tracking geogs_mapper geogs_datasets)
+  target_link_libraries(geogs_system PUBLIC geogs_system_core geogs_system_render geogs_tracking geogs_mapper
+                        geogs_datasets)
   geogs_set_warnings(geogs_system)
 else()
   message(STATUS "GeoGS: geogs_system (SlamSystem, example driver) waits for geogs_tracking, geogs_mapper "

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -119,5 +120,31 @@ class JsonWriter {
   std::vector<bool> first_;  // per open container: no element written yet
   std::ostringstream os_;
 };
+
+}  // namespace geogs::system
+
+namespace geogs::system {
+
+/// Reads the string value of a top-level `"key": "value"` pair from JSON text that this project
+/// wrote (summary.json: flat object, escaped with jsonEscape). Not a general JSON parser: it is
+/// only used to find the dataset format and camera file of a finished run. nullopt if absent.
+inline std::optional<std::string> jsonStringField(const std::string& text, const std::string& key) {
+  const std::string pattern = "\"" + jsonEscape(key) + "\":";
+  size_t p = text.find(pattern);
+  if (p == std::string::npos) return std::nullopt;
+  p += pattern.size();
+  while (p < text.size() && (text[p] == ' ' || text[p] == '\n' || text[p] == '\t')) ++p;
+  if (p >= text.size() || text[p] != '"') return std::nullopt;
+  std::string out;
+  for (++p; p < text.size() && text[p] != '"'; ++p) {
+    if (text[p] == '\\' && p + 1 < text.size()) {
+      const char e = text[++p];
+      out += e == 'n' ? '\n' : (e == 't' ? '\t' : (e == 'r' ? '\r' : e));
+    } else {
+      out += text[p];
+    }
+  }
+  return out;
+}
 
 }  // namespace geogs::system

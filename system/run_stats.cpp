@@ -31,10 +31,11 @@ uint64_t procStatusKb(const std::string& key) {
 uint64_t peakResidentBytes() { return procStatusKb("VmHWM"); }
 uint64_t currentResidentBytes() { return procStatusKb("VmRSS"); }
 
-std::string RunSummary::toJson() const {
-  JsonWriter w(true);
+std::string RunSummary::toJson(bool pretty) const {
+  JsonWriter w(pretty);
   w.beginObject();
-  w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("mode", mode).field("device", device);
+  w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("camera_yaml", camera_yaml);
+  w.field("mapper_yaml", mapper_yaml).field("mode", mode).field("device", device);
   w.field("deterministic", deterministic).field("realtime", realtime).field("interrupted", interrupted);
   w.field("frames", frames).field("frames_lost", frames_lost).field("keyframes", keyframes);
   w.field("map_points", map_points).field("gaussians", gaussians).field("mapping_iterations", mapping_iterations);

@@ -20,6 +20,8 @@ uint64_t currentResidentBytes();
 struct RunSummary {
   std::string dataset;           ///< "tum", "replica", "sevenscenes", "synthetic"
   std::string sequence_dir;
+  std::string camera_yaml;       ///< recorded so that evaluate_rendering uses the run's intrinsics
+  std::string mapper_yaml;
   std::string mode;              ///< "slam", "tracking_only" (--no-mapping), "mapping_gt_poses" (--gt-poses)
   std::string device;            ///< "cpu" or "cuda"
   bool deterministic = false;
@@ -39,7 +41,7 @@ struct RunSummary {
   std::optional<double> ate_rmse_m;    ///< when the sequence has ground truth
   int64_t ate_pairs = 0;
 
-  std::string toJson() const;
+  std::string toJson(bool pretty = true) const;
   /// Writes toJson() to `path`; throws InputError naming the path if it cannot be written.
   void write(const std::string& path) const;
 };

@@ -1,0 +1,310 @@
+// evaluate_rendering: full-trajectory rendering evaluation of a finished run, as the Photo-SLAM
+// evaluation toolkit does it, built in (issue 5 / issue 6).
+//
+//   evaluate_rendering <output_dir> <sequence_dir> [--format tum|replica|sevenscenes] [--camera FILE]
+//       [--association FILE] [--lpips FILE] [--strips N] [--stride S] [--background black|white]
+//       [--device cpu|cuda] [--max-dt SECONDS]
+//
+// Renders <output_dir>/map.ply at EVERY pose of <output_dir>/CameraTrajectory_TUM.txt (not only
+// keyframes), associates each pose with the dataset frame by timestamp (|dt| < max-dt, the TUM
+// tools' greedy association), and compares the render with that frame: PSNR, SSIM (11x11 Gaussian
+// window, sigma 1.5) and, only with --lpips, LPIPS from a TorchScript module called as
+// module(x, y) with x, y of shape (1, 3, H, W) scaled to [-1, 1] (the LPIPS package's convention);
+// without it LPIPS is reported as not computed. Distorted datasets (TUM fr1/fr3) are undistorted
+// first, as the mapper trained on undistorted keyframes.
+//
+// Writes into <output_dir>/eval/: per_frame.csv, summary.json, psnr_along_trajectory.png,
+// trajectory_topdown.png (the estimate rigidly aligned to ground truth, as for the ATE) and
+// strip_<timestamp>.png (ground truth | render | residual heat map) for a few frames. Frames that
+// are keyframes are marked, so the held-out (non-keyframe) PSNR is reported separately.
+// The last stdout line is a JSON object with frames, psnr, ssim (and lpips, keyframe split, ATE).
+#include <torch/script.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "core/image_io.h"
+#include "core/trajectory_eval.h"
+#include "core/trajectory_io.h"
+#include "datasets/sequence.h"
+#include "gaussian_mapper/ply_io.h"
+#include "system/gt_feeder.h"
+#include "system/image_metrics.h"
+#include "system/json_writer.h"
+#include "system/map_render.h"
+#include "system/plots.h"
+
+namespace fs = std::filesystem;
+using namespace geogs;
+using namespace geogs::system;
+
+namespace {
+
+struct EvalArgs {
+  std::string output_dir, sequence_dir;
+  std::string format;       ///< empty: from summary.json
+  std::string camera;       ///< empty: summary.json's camera_yaml, else the dataset default
+  std::string association;
+  std::string lpips;
+  int strips = 4;           ///< side-by-side strips for this many evenly spaced frames
+  int stride = 1;           ///< evaluate every stride-th pose (1 = every pose, the protocol)
+  std::string background = "black";
+  std::string device = "cpu";
+  double max_dt = 0.02;     ///< association threshold (s): the TUM tools' default
+  /// Residual that saturates the heat map: a mean absolute error of 0.25 (a quarter of the range)
+  /// per pixel; large enough that typical errors (0.01-0.1) use most of the colour scale.
+  double heat_max = 0.25;
+};
+
+const char* kUsage =
+    "usage: evaluate_rendering <output_dir> <sequence_dir> [--format tum|replica|sevenscenes] [--camera FILE]\n"
+    "          [--association FILE] [--lpips FILE] [--strips N] [--stride S] [--background black|white]\n"
+    "          [--device cpu|cuda] [--max-dt SECONDS]\n";
+
+EvalArgs parseArgs(int argc, char** argv) {
+  EvalArgs a;
+  std::vector<std::string> pos;
+  for (int i = 1; i < argc; ++i) {
+    const std::string s = argv[i];
+    auto val = [&]() -> std::string {
+      if (i + 1 >= argc) throwInputError("command line", s, "(missing)", "needs a value");
+      return argv[++i];
+    };
+    auto num = [&](const std::string& text) {
+      char* end = nullptr;
+      const double v = std::strtod(text.c_str(), &end);
+      if (text.empty() || *end != '\0' || !std::isfinite(v)) throwInputError("command line", s, text, "must be a number");
+      return v;
+    };
+    if (s == "--format") a.format = val();
+    else if (s == "--camera") a.camera = val();
+    else if (s == "--association") a.association = val();
+    else if (s == "--lpips") a.lpips = val();
+    else if (s == "--strips") a.strips = static_cast<int>(num(val()));
+    else if (s == "--stride") a.stride = static_cast<int>(num(val()));
+    else if (s == "--background") a.background = val();
+    else if (s == "--device") a.device = val();
+    else if (s == "--max-dt") a.max_dt = num(val());
+    else if (s == "-h" || s == "--help") { std::cout << kUsage; std::exit(0); }
+    else if (s.size() > 1 && s[0] == '-') throwInputError("command line", "flag", s, "is not a known option");
+    else pos.push_back(s);
+  }
+  if (pos.size() != 2) throwInputError("command line", "positional arguments", pos.size(), "must be 2: <output_dir> <sequence_dir>");
+  a.output_dir = pos[0];
+  a.sequence_dir = pos[1];
+  if (a.strips < 0) throwInputError("command line", "--strips", a.strips, "must be >= 0");
+  if (a.stride < 1) throwInputError("command line", "--stride", a.stride, "must be >= 1");
+  if (a.background != "black" && a.background != "white") throwInputError("command line", "--background", a.background, "must be black or white");
+  if (!(a.max_dt > 0)) throwInputError("command line", "--max-dt", a.max_dt, "must be > 0");
+  return a;
+}
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string fmtTs(double t) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.6f", t);
+  return buf;
+}
+
+double mean(const std::vector<double>& v) {
+  if (v.empty()) return std::nan("");
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+// LPIPS through a TorchScript module: module(x, y) -> distance, inputs (1,3,H,W) in [-1, 1].
+double lpipsDistance(torch::jit::script::Module& module, const ImageF& a, const ImageF& b, torch::Device device) {
+  auto toTensor = [&](const ImageF& im) {
+    torch::Tensor t = torch::from_blob(const_cast<float*>(im.data()), {im.height(), im.width(), 3}, torch::kFloat)
+                          .clone().permute({2, 0, 1}).unsqueeze(0).to(device);
+    return t * 2.0 - 1.0;
+  };
+  torch::NoGradGuard no_grad;
+  const torch::Tensor d = module.forward({toTensor(a), toTensor(b)}).toTensor();
+  return d.mean().item<double>();
+}
+
+int run(const EvalArgs& args) {
+  const fs::path out(args.output_dir);
+  const fs::path eval_dir = out / "eval";
+  const std::string summary_text = readFile((out / "summary.json").string());
+  std::string format = args.format;
+  if (format.empty()) {
+    auto f = jsonStringField(summary_text, "dataset");
+    if (!f) throwInputError((out / "summary.json").string(), "dataset", "(missing)", "give --format tum|replica|sevenscenes");
+    format = *f;
+  }
+  std::string camera = args.camera;
+  if (camera.empty()) {
+    if (auto c = jsonStringField(summary_text, "camera_yaml"); c && fs::exists(*c)) camera = *c;
+  }
+  SequenceOptions so;
+  so.camera_file = camera;
+  so.association_file = args.association;
+  const std::unique_ptr<Sequence> seq = openSequence(format, args.sequence_dir, so);
+
+  const torch::Device device = parseTorchDevice(args.device, "--device");
+  const mapper::GaussianModel model = mapper::loadPly((out / "map.ply").string(), device);
+  const Trajectory est = readTumTrajectory((out / "CameraTrajectory_TUM.txt").string());
+  std::set<std::string> keyframe_ts;
+  if (fs::exists(out / "KeyFrameTrajectory_TUM.txt"))
+    for (const auto& p : readTumTrajectory((out / "KeyFrameTrajectory_TUM.txt").string())) keyframe_ts.insert(fmtTs(p.timestamp));
+
+  std::optional<torch::jit::script::Module> lpips;
+  if (!args.lpips.empty()) {
+    try {
+      lpips = torch::jit::load(args.lpips, device);
+      lpips->eval();
+    } catch (const c10::Error& e) {
+      throwInputError(args.lpips, std::string("cannot load TorchScript LPIPS module: ") + e.what_without_backtrace());
+    }
+  }
+
+  std::vector<double> est_ts;
+  for (const auto& p : est) est_ts.push_back(p.timestamp);
+  const auto matches = associateTimestamps(est_ts, seq->timestamps(), args.max_dt);
+  if (matches.empty())
+    throwInputError((out / "CameraTrajectory_TUM.txt").string(), "no pose associates with a frame of " + args.sequence_dir +
+                                                                     " within " + std::to_string(args.max_dt) + " s");
+  fs::create_directories(eval_dir);
+  MapRenderOptions ro;
+  ro.white_background = args.background == "white";
+
+  // Frames for the side-by-side strips: evenly spaced over the evaluated poses.
+  std::vector<size_t> eval_idx;
+  for (size_t m = 0; m < matches.size(); m += static_cast<size_t>(args.stride)) eval_idx.push_back(m);
+  std::set<size_t> strip_at;
+  for (int s = 0; s < args.strips && !eval_idx.empty(); ++s)
+    strip_at.insert(eval_idx[std::min(eval_idx.size() - 1, static_cast<size_t>((s + 0.5) * eval_idx.size() / args.strips))]);
+
+  std::ofstream csv((eval_dir / "per_frame.csv").string());
+  if (!csv) throwInputError((eval_dir / "per_frame.csv").string(), "cannot open for writing");
+  csv << "frame_index,timestamp,keyframe,psnr,ssim,lpips\n";
+  std::vector<double> psnrs, ssims, lpipss, psnr_kf, psnr_nonkf, ssim_nonkf, xs;
+  PinholeIntrinsics intrinsics_u;
+  for (size_t m : eval_idx) {
+    const auto [ei, fi] = matches[m];
+    Frame frame = seq->frame(fi);
+    ImageF no_depth;
+    intrinsics_u = undistortRgbd(seq->intrinsics(), frame.rgb, no_depth);
+    const ImageF gt = toFloat01(frame.rgb);
+    const ImageF render = renderMap(model, est[ei].T_world_cam.inverse(), intrinsics_u, ro);
+    const double p = psnr(render, gt), s = ssim(render, gt);
+    const bool is_kf = keyframe_ts.count(fmtTs(est[ei].timestamp)) > 0;
+    psnrs.push_back(p);
+    ssims.push_back(s);
+    xs.push_back(static_cast<double>(fi));
+    (is_kf ? psnr_kf : psnr_nonkf).push_back(p);
+    if (!is_kf) ssim_nonkf.push_back(s);
+    csv << fi << ',' << fmtTs(frame.timestamp) << ',' << (is_kf ? 1 : 0) << ',' << p << ',' << s << ',';
+    if (lpips) {
+      const double l = lpipsDistance(*lpips, render, gt, device);
+      lpipss.push_back(l);
+      csv << l;
+    }
+    csv << '\n';
+    if (strip_at.count(m)) {
+      const ImageRGB8 strip = hconcat({frame.rgb, toRgb8(render), heatMap(absResidual(render, gt), args.heat_max)});
+      Canvas c(strip);
+      char label[128];
+      std::snprintf(label, sizeof(label), "GT | RENDER | RESIDUAL (0-%.2f)   PSNR %.2f DB", args.heat_max, p);
+      c.fillRect(0, 0, Canvas::textWidth(label, 2) + 8, 20, {0, 0, 0});
+      c.text(4, 3, label, {255, 255, 255}, 2);
+      writePNG((eval_dir / ("strip_" + fmtTs(frame.timestamp) + ".png")).string(), c.image());
+    }
+  }
+  csv.close();
+
+  // Plots.
+  LinePlotOptions lp;
+  lp.title = "PSNR ALONG THE TRAJECTORY";
+  lp.x_label = "FRAME";
+  lp.y_label = "PSNR (DB)";
+  lp.reference_y = mean(psnrs);
+  writePNG((eval_dir / "psnr_along_trajectory.png").string(), linePlot(xs, psnrs, lp));
+  std::optional<TrajectoryEvalResult> ate;
+  std::vector<Eigen::Vector3d> est_pos, gt_pos;
+  if (seq->hasGroundTruth()) {
+    try {
+      ate = evaluateTrajectory(seq->groundTruth(), est);
+    } catch (const InputError& e) {
+      std::cerr << "ATE / aligned path not computed: " << e.what() << "\n";
+    }
+  }
+  if (ate) {
+    const Trajectory gt = seq->groundTruth();
+    for (const auto& [gi, ei] : ate->matches) {
+      gt_pos.push_back(gt[gi].T_world_cam.translation());
+      est_pos.push_back(ate->alignment.apply(est[ei].T_world_cam.translation()));
+    }
+  } else {
+    for (const auto& p : est) est_pos.push_back(p.T_world_cam.translation());
+  }
+  writePNG((eval_dir / "trajectory_topdown.png").string(),
+           topDownPlot(est_pos, gt_pos, ate ? "ESTIMATED VS GROUND TRUTH (ALIGNED)" : "ESTIMATED (NO GROUND TRUTH)"));
+
+  // Summary.
+  const double psnr_mean = mean(psnrs), ssim_mean = mean(ssims);
+  JsonWriter w(true);
+  auto fill = [&](JsonWriter& j) {
+    j.beginObject().field("frames", static_cast<int64_t>(psnrs.size())).field("psnr", psnr_mean).field("ssim", ssim_mean);
+    j.key("lpips");
+    if (lpips) j.value(mean(lpipss)); else j.null();
+    j.field("lpips_computed", lpips.has_value());
+    j.field("keyframes", static_cast<int64_t>(psnr_kf.size())).field("psnr_keyframes", mean(psnr_kf));
+    j.field("non_keyframes", static_cast<int64_t>(psnr_nonkf.size())).field("psnr_non_keyframes", mean(psnr_nonkf));
+    j.field("ssim_non_keyframes", mean(ssim_nonkf));
+    j.field("gaussians", static_cast<int64_t>(model.size()));
+    j.key("ate_rmse_m");
+    if (ate) j.value(ate->ate.rmse); else j.null();
+    j.field("stride", args.stride).field("poses_in_trajectory", static_cast<int64_t>(est.size()));
+    j.field("poses_associated", static_cast<int64_t>(matches.size()));
+    j.endObject();
+  };
+  fill(w);
+  std::ofstream((eval_dir / "summary.json").string()) << w.str() << '\n';
+
+  std::printf("evaluated %zu of %zu poses (%zu associated with frames), %lld Gaussians\n", psnrs.size(), est.size(),
+              matches.size(), static_cast<long long>(model.size()));
+  std::printf("PSNR %.3f dB  SSIM %.4f  (keyframes: %zu, PSNR %.3f; held-out non-keyframes: %zu, PSNR %.3f)\n", psnr_mean,
+              ssim_mean, psnr_kf.size(), mean(psnr_kf), psnr_nonkf.size(), mean(psnr_nonkf));
+  if (lpips) std::printf("LPIPS %.4f\n", mean(lpipss));
+  else std::printf("LPIPS not computed (pass --lpips <TorchScript module>)\n");
+  if (ate) std::printf("ATE RMSE %.4f m over %zu poses\n", ate->ate.rmse, ate->matches.size());
+  std::printf("per-frame CSV, plots and strips in %s\n", eval_dir.string().c_str());
+  JsonWriter line(false);
+  fill(line);
+  std::printf("%s\n", line.str().c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(parseArgs(argc, argv));
+  } catch (const InputError& e) {
+    std::cerr << "evaluate_rendering: " << e.what() << "\n" << kUsage;
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "evaluate_rendering: error: " << e.what() << "\n";
+    return 1;
+  }
+}

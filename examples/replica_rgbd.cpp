@@ -1,0 +1,5 @@
+// replica_rgbd: RGB-D SLAM (ORB-SLAM3-style tracking + Gaussian mapping) on a Replica sequence.
+// Usage: see system/run_args.h or run with --help.
+#include "system/rgbd_driver.h"
+
+int main(int argc, char** argv) { return geogs::system::rgbdExampleMain(argc, argv, geogs::DatasetFormat::kReplica); }

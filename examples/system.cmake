@@ -1,0 +1,17 @@
+# System binaries (owner: system). The RGB-D examples share system/rgbd_driver.cpp; the evaluation
+# tools render saved maps through geogs_system_render. Each appears once its libraries exist.
+if(TARGET geogs_system)
+  foreach(example tum_rgbd replica_rgbd sevenscenes_rgbd)
+    add_executable(${example} ${CMAKE_CURRENT_LIST_DIR}/${example}.cpp)
+    target_link_libraries(${example} PRIVATE geogs_system)
+    geogs_set_warnings(${example})
+  endforeach()
+endif()
+if(TARGET geogs_system_render AND TARGET geogs_datasets)
+  add_executable(evaluate_rendering ${CMAKE_CURRENT_LIST_DIR}/evaluate_rendering.cpp)
+  target_link_libraries(evaluate_rendering PRIVATE geogs_system_render geogs_datasets)
+  geogs_set_warnings(evaluate_rendering)
+  add_executable(render_trajectory ${CMAKE_CURRENT_LIST_DIR}/render_trajectory.cpp)
+  target_link_libraries(render_trajectory PRIVATE geogs_system_render geogs_core)
+  geogs_set_warnings(render_trajectory)
+endif()

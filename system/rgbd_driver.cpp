@@ -1,0 +1,155 @@
+#include "system/rgbd_driver.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "core/error.h"
+#include "core/trajectory_eval.h"
+#include "gaussian_mapper/mapper_options.h"
+#include "orb_slam3/settings.h"
+#include "system/pacing.h"
+#include "system/slam_system.h"
+#include "system/stop_signal.h"
+
+namespace geogs::system {
+
+RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
+  args.Check();
+  const auto wall_start = std::chrono::steady_clock::now();
+  SequenceOptions so;
+  so.camera_file = args.camera_yaml;  // the tracker's camera file also defines the loader's intrinsics
+  if (args.association) so.association_file = *args.association;
+  std::unique_ptr<Sequence> seq = openSequence(format, args.sequence_dir, so);
+  if (seq->size() == 0) throwInputError(args.sequence_dir, "sequence has no frames");
+  const PinholeIntrinsics intrinsics = seq->intrinsics();
+
+  SlamSystemOptions sys;
+  sys.mode = args.gt_poses ? SystemMode::kMappingGtPoses
+                           : (args.no_mapping ? SystemMode::kTrackingOnly : SystemMode::kSlam);
+  sys.deterministic = args.deterministic;
+  sys.device = args.device;
+  sys.gt_feeder.keyframe_every = args.keyframe_every;
+  sys.gt_feeder.seed_stride = args.seed_stride;
+  if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth())
+    throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none");
+
+  std::optional<orb::OrbSlamSettings> tracker_settings;
+  if (sys.mode != SystemMode::kMappingGtPoses) tracker_settings = orb::loadOrbSlamSettings(args.camera_yaml);
+  std::optional<mapper::GaussianMapperOptions> mapper_options;
+  if (sys.mode != SystemMode::kTrackingOnly) mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
+
+  std::error_code ec;
+  std::filesystem::create_directories(args.output_dir, ec);
+  if (ec) throwInputError(args.output_dir, "cannot create output directory: " + ec.message());
+
+  installStopSignalHandlers();
+  SlamSystem system(sys, tracker_settings, mapper_options);
+
+  const int64_t total =
+      args.max_frames > 0 ? std::min<int64_t>(args.max_frames, static_cast<int64_t>(seq->size())) : static_cast<int64_t>(seq->size());
+  ProgressLine progress(args.quiet ? nullptr : stderr);
+  RealtimePacer pacer;
+  const auto loop_start = std::chrono::steady_clock::now();
+  bool interrupted = false;
+  auto progressValues = [&](int64_t frame) {
+    const SystemCounters c = system.counters();
+    ProgressLine::Values v;
+    v.frame = frame;
+    v.total_frames = total;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - loop_start).count();
+    v.fps = elapsed > 0 ? frame / elapsed : 0;  // end-to-end frame rate (what the user sees)
+    v.keyframes = c.keyframes;
+    v.gaussians = c.gaussians;
+    v.mapping_iterations = c.mapping_iterations;
+    return v;
+  };
+  int64_t done = 0;
+  for (int64_t i = 0; i < total; ++i) {
+    if (stopRequested()) {
+      interrupted = true;
+      break;
+    }
+    Frame frame = seq->frame(static_cast<size_t>(i));
+    if (args.realtime) pacer.waitFor(frame.timestamp);
+    system.processFrame(frame, intrinsics);
+    done = i + 1;
+    progress.update(progressValues(done));
+  }
+  if (stopRequested()) interrupted = true;
+  if (interrupted && !args.quiet) std::fprintf(stderr, "\nstopping (Ctrl-C): saving what exists...\n");
+  system.finish(interrupted);
+  progress.finish(progressValues(done));
+  system.save(args.output_dir, intrinsics);
+
+  const SystemCounters c = system.counters();
+  RunSummary s;
+  s.dataset = toString(format);
+  s.sequence_dir = args.sequence_dir;
+  s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
+  s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
+  s.mode = toString(sys.mode);
+  s.device = args.device;
+  s.deterministic = args.deterministic;
+  s.realtime = args.realtime;
+  s.interrupted = interrupted;
+  s.frames = c.frames;
+  s.frames_lost = c.frames_lost;
+  s.keyframes = c.keyframes;
+  s.map_points = c.map_points;
+  s.gaussians = c.gaussians;
+  s.mapping_iterations = c.mapping_iterations;
+  s.tracking_seconds_total = c.tracking_seconds_total;
+  s.tracking_fps = c.tracking_seconds_total > 0 ? c.frames / c.tracking_seconds_total : 0;
+  s.peak_gpu_memory_bytes = c.peak_gpu_memory_bytes;
+  if (sys.mode != SystemMode::kMappingGtPoses && seq->hasGroundTruth()) {
+    const Trajectory est = system.cameraTrajectory();
+    try {
+      const TrajectoryEvalResult ev = evaluateTrajectory(seq->groundTruth(), est);
+      s.ate_rmse_m = ev.ate.rmse;
+      s.ate_pairs = static_cast<int64_t>(ev.matches.size());
+    } catch (const InputError& e) {
+      std::fprintf(stderr, "ATE not computed: %s\n", e.what());
+    }
+  }
+  s.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  s.peak_memory_bytes = peakResidentBytes();
+  s.write((std::filesystem::path(args.output_dir) / "summary.json").string());
+  return s;
+}
+
+int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
+  const std::string program = argc > 0 ? std::filesystem::path(argv[0]).filename().string() : "rgbd";
+  RunArgs args;
+  try {
+    bool help = false;
+    args = parseRunArgs(argc, argv, &help);
+    if (help) {
+      std::cout << runUsage(program);
+      return 0;
+    }
+  } catch (const InputError& e) {
+    std::cerr << program << ": " << e.what() << "\n" << runUsage(program);
+    return 2;
+  }
+  try {
+    const RunSummary s = runRgbdSequence(args, format);
+    std::printf("frames %lld  keyframes %lld  Gaussians %lld  mapping iterations %lld  tracking %.1f FPS  wall %.1f s  peak RSS %.0f MB\n",
+                static_cast<long long>(s.frames), static_cast<long long>(s.keyframes),
+                static_cast<long long>(s.gaussians), static_cast<long long>(s.mapping_iterations), s.tracking_fps,
+                s.wall_seconds, static_cast<double>(s.peak_memory_bytes) / (1024.0 * 1024.0));
+    if (s.ate_rmse_m) std::printf("ATE RMSE %.4f m over %lld poses\n", *s.ate_rmse_m, static_cast<long long>(s.ate_pairs));
+    std::printf("outputs in %s\n", args.output_dir.c_str());
+    // Last line: the summary as one JSON line for scripts.
+    std::printf("%s\n", s.toJson(false).c_str());
+    return s.interrupted ? 130 : 0;
+  } catch (const InputError& e) {
+    std::cerr << program << ": " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << program << ": error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace geogs::system

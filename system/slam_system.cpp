@@ -1,0 +1,279 @@
+#include "system/slam_system.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+#include "core/trajectory_io.h"
+#include "system/json_writer.h"
+#include "system/stop_signal.h"
+
+namespace geogs::system {
+namespace {
+
+torch::Device parseDevice(const std::string& name) {
+  if (name == "cpu") return torch::Device(torch::kCPU);
+  if (name == "cuda") {
+    if (!torch::cuda::is_available())
+      throwInputError("--device", "device", name, "needs a CUDA-enabled libtorch and a visible GPU");
+    return torch::Device(torch::kCUDA, 0);
+  }
+  throwInputError("--device", "device", name, "must be 'cpu' or 'cuda'");
+}
+
+Trajectory toTrajectory(const std::vector<std::pair<double, Eigen::Isometry3d>>& poses) {
+  Trajectory t;
+  t.reserve(poses.size());
+  for (const auto& [ts, T] : poses) t.push_back({ts, T});
+  return t;
+}
+
+// cameras.json in the layout 3DGS writes (and its viewers read): per camera the centre
+// ("position") and the camera-to-world rotation ("rotation", rows), size and focal lengths.
+void writeCamerasJson(const std::string& path, const Trajectory& keyframes, const PinholeIntrinsics& k) {
+  JsonWriter w(true);
+  w.beginArray();
+  for (size_t i = 0; i < keyframes.size(); ++i) {
+    const Eigen::Isometry3d& T = keyframes[i].T_world_cam;
+    char name[64];
+    std::snprintf(name, sizeof(name), "%.6f", keyframes[i].timestamp);
+    w.beginObject().field("id", static_cast<int64_t>(i)).field("img_name", std::string(name));
+    w.field("width", k.width).field("height", k.height);
+    w.key("position").beginArray();
+    for (int r = 0; r < 3; ++r) w.value(T.translation()(r));
+    w.endArray();
+    w.key("rotation").beginArray();
+    for (int r = 0; r < 3; ++r) {
+      w.beginArray();
+      for (int c = 0; c < 3; ++c) w.value(T.linear()(r, c));
+      w.endArray();
+    }
+    w.endArray();
+    w.field("fx", k.fx).field("fy", k.fy).field("timestamp", keyframes[i].timestamp).endObject();
+  }
+  w.endArray();
+  std::ofstream out(path);
+  if (!out) throwInputError(path, "cannot open for writing");
+  out << w.str() << '\n';
+}
+
+}  // namespace
+
+const char* toString(SystemMode mode) {
+  switch (mode) {
+    case SystemMode::kSlam: return "slam";
+    case SystemMode::kTrackingOnly: return "tracking_only";
+    case SystemMode::kMappingGtPoses: return "mapping_gt_poses";
+  }
+  return "?";
+}
+
+void SlamSystemOptions::Check() const {
+  const char* s = "SlamSystemOptions";
+  GEOGS_CHECK_OPTION(s, *this, device, device == "cpu" || device == "cuda", "'cpu' or 'cuda'");
+  GEOGS_CHECK_OPTION(s, *this, stats_poll_ms, stats_poll_ms >= 1, ">= 1");
+  if (mode == SystemMode::kMappingGtPoses) gt_feeder.Check();
+}
+
+void FanOutListener::add(KeyframeListener* listener) {
+  if (listener == nullptr) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  listeners_.push_back(listener);
+}
+
+void FanOutListener::onNewKeyframe(KeyframeMessage kf) {
+  keyframes_.fetch_add(1);
+  std::lock_guard<std::mutex> lock(mutex_);
+  // The last listener gets the message moved in; the others a copy (images are shared by value).
+  for (size_t i = 0; i < listeners_.size(); ++i) {
+    if (i + 1 == listeners_.size()) listeners_[i]->onNewKeyframe(std::move(kf));
+    else listeners_[i]->onNewKeyframe(kf);
+  }
+}
+
+void FanOutListener::onKeyframePosesChanged(KeyframePoseUpdate update) {
+  pose_updates_.fetch_add(1);
+  if (update.loop_closure) loop_updates_.fetch_add(1);
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (size_t i = 0; i < listeners_.size(); ++i) {
+    if (i + 1 == listeners_.size()) listeners_[i]->onKeyframePosesChanged(std::move(update));
+    else listeners_[i]->onKeyframePosesChanged(update);
+  }
+}
+
+SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSettings> tracker_settings,
+                       std::optional<mapper::GaussianMapperOptions> mapper_options)
+    : options_(std::move(options)) {
+  options_.Check();
+  const bool need_tracker = options_.mode != SystemMode::kMappingGtPoses;
+  const bool need_mapper = options_.mode != SystemMode::kTrackingOnly;
+  if (need_mapper) {
+    if (!mapper_options) throwInputError("SlamSystem", "mapper options are required in mode " + std::string(toString(options_.mode)));
+    mapper::GaussianMapperOptions mo = *mapper_options;
+    if (options_.deterministic) {
+      // --deterministic is shared with tracking: fixed per-keyframe budget and seeded sampling.
+      mo.training.deterministic = true;
+      mo.training.budget = mapper::IterationBudget::kFixedPerKeyframe;
+    }
+    mo.Check();
+    mapper_ = std::make_unique<mapper::GaussianMapper>(mo, parseDevice(options_.device));
+    mapper_listener_ = std::make_unique<mapper::GaussianMapperListener>(*mapper_);
+    fan_out_.add(mapper_listener_.get());
+  }
+  if (need_tracker) {
+    if (!tracker_settings) throwInputError("SlamSystem", "tracker settings are required in mode " + std::string(toString(options_.mode)));
+    orb::TrackerOptions to;
+    to.deterministic = options_.deterministic;
+    if (options_.deterministic) to.local_mapping_thread = false;
+    to.publish_images = need_mapper;
+    to.Check();
+    tracker_ = std::make_unique<orb::Tracker>(*tracker_settings, to, &fan_out_);
+  } else {
+    gt_feeder_ = std::make_unique<GtKeyframeFeeder>(options_.gt_feeder);
+  }
+  if (mapper_ && !options_.deterministic) mapper_->start();
+  monitor_ = std::thread([this] { monitorMain(); });
+}
+
+SlamSystem::~SlamSystem() {
+  try {
+    finish(true);
+  } catch (...) {
+    // Destructors must not throw; finish() already stopped what it could.
+  }
+}
+
+void SlamSystem::pollMapperStats() {
+  if (!mapper_) return;
+  const mapper::MapperStats st = mapper_->stats();
+  gaussians_.store(st.gaussians);
+  mapping_iterations_.store(st.iterations);
+  peak_gpu_memory_.store(st.peak_gpu_memory_bytes);
+}
+
+void SlamSystem::monitorMain() {
+  bool stop_forwarded = false;
+  std::unique_lock<std::mutex> lock(monitor_mutex_);
+  while (!monitor_stop_) {
+    monitor_cv_.wait_for(lock, std::chrono::milliseconds(options_.stats_poll_ms));
+    if (monitor_stop_) break;
+    lock.unlock();
+    // Ctrl-C while the caller is blocked in finish() (the mapper's remaining budget): stop the
+    // mapper after its current iteration so that saving starts promptly.
+    if (mapper_ && !stop_forwarded && stopRequested()) {
+      mapper_->requestStop();
+      stop_forwarded = true;
+    }
+    if (!options_.deterministic) pollMapperStats();
+    lock.lock();
+  }
+}
+
+FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics) {
+  if (finished_) throwInputError("SlamSystem::processFrame", "called after finish()");
+  FrameOutcome out;
+  out.frame_index = frame.index;
+  out.timestamp = frame.timestamp;
+  ++frames_;
+  if (tracker_) {
+    const orb::TrackResult r = tracker_->track(frame.rgb, frame.depth, frame.timestamp);
+    out.tracked = r.state == orb::TrackingState::Ok;
+    out.keyframe = r.new_keyframe;
+    out.T_world_cam = r.T_cam_world.inverse();
+    out.tracking_seconds = r.seconds;
+    tracking_seconds_total_ += r.seconds;
+  } else {
+    if (frame.T_world_cam) {
+      out.tracked = true;
+      out.T_world_cam = *frame.T_world_cam;
+      gt_mode_trajectory_.push_back({frame.timestamp, *frame.T_world_cam});
+      std::optional<KeyframeMessage> kf = gt_feeder_->offer(static_cast<int64_t>(frame.index), frame.timestamp,
+                                                            *frame.T_world_cam, intrinsics, frame.rgb, frame.depth);
+      if (kf) {
+        out.keyframe = true;
+        gt_mode_keyframes_.push_back({frame.timestamp, *frame.T_world_cam});
+        fan_out_.onNewKeyframe(std::move(*kf));
+      }
+    }
+  }
+  if (!out.tracked) ++frames_lost_;
+  if (mapper_ && options_.deterministic) {
+    // Synchronous mapping in step with the frames: the same inputs give the same map.
+    mapper_->processQueuedMessages();
+    mapper_->runRemainingBudget();
+    pollMapperStats();
+  }
+  if (observer_) observer_(out);
+  return out;
+}
+
+void SlamSystem::finish(bool interrupted) {
+  if (finished_) return;
+  finished_ = true;
+  if (tracker_) tracker_->shutdown();  // joins local mapping / loop closing: their last keyframes reach the queue
+  if (mapper_) {
+    if (options_.deterministic) {
+      if (!interrupted) {
+        mapper_->processQueuedMessages();
+        if (!mapper_->stats().training_started) mapper_->forceInitialMapping();
+        mapper_->runRemainingBudget();
+      }
+    } else {
+      if (interrupted) mapper_->requestStop();
+      mapper_->finish();
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(monitor_mutex_);
+    monitor_stop_ = true;
+  }
+  monitor_cv_.notify_all();
+  if (monitor_.joinable()) monitor_.join();
+  pollMapperStats();
+}
+
+Trajectory SlamSystem::cameraTrajectory() const {
+  if (tracker_) return toTrajectory(tracker_->cameraTrajectory());
+  return gt_mode_trajectory_;
+}
+
+Trajectory SlamSystem::keyframeTrajectory() const {
+  if (tracker_) return toTrajectory(tracker_->keyFrameTrajectory());
+  return gt_mode_keyframes_;
+}
+
+SystemCounters SlamSystem::counters() const {
+  SystemCounters c;
+  c.frames = frames_;
+  c.frames_lost = frames_lost_;
+  c.keyframes = static_cast<int64_t>(fan_out_.keyframes());
+  if (tracker_ && finished_) {
+    c.keyframes = static_cast<int64_t>(tracker_->numKeyframes());
+    c.map_points = static_cast<int64_t>(tracker_->numMapPoints());
+  }
+  c.tracking_seconds_total = tracking_seconds_total_;
+  c.gaussians = gaussians_.load();
+  c.mapping_iterations = mapping_iterations_.load();
+  c.peak_gpu_memory_bytes = mapper_ ? peak_gpu_memory_.load() : -1;
+  return c;
+}
+
+void SlamSystem::save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const {
+  namespace fs = std::filesystem;
+  const fs::path dir(out_dir);
+  if (tracker_) {
+    tracker_->saveCameraTrajectoryTUM((dir / "CameraTrajectory_TUM.txt").string());
+    tracker_->saveKeyFrameTrajectoryTUM((dir / "KeyFrameTrajectory_TUM.txt").string());
+    tracker_->saveTrackingTimes((dir / "TrackingTime.txt").string());
+  } else {
+    if (!gt_mode_trajectory_.empty()) writeTumTrajectory((dir / "CameraTrajectory_TUM.txt").string(), gt_mode_trajectory_);
+    if (!gt_mode_keyframes_.empty()) writeTumTrajectory((dir / "KeyFrameTrajectory_TUM.txt").string(), gt_mode_keyframes_);
+  }
+  if (mapper_) {
+    mapper_->save(out_dir);
+  } else {
+    writeCamerasJson((dir / "cameras.json").string(), keyframeTrajectory(), intrinsics);
+  }
+}
+
+}  // namespace geogs::system

@@ -1,0 +1,152 @@
+// SlamSystem: Photo-SLAM's decoupled design wired together.
+//
+//   caller's thread:  frames -> orb::Tracker::track()  (local mapping + loop closing in the
+//                     tracker's own threads, or in step with tracking when deterministic)
+//                             |  KeyframeListener (FanOutListener: mapper + optional observers)
+//                             v
+//   mapper thread:    mapper::GaussianMapper (its lock-protected BlockingQueue, its own thread)
+//   monitor thread:   polls the mapper's stats for the progress line, so that the tracking thread
+//                     never waits on the mapper's model mutex.
+//
+// Three modes (issue 6 / issue 5): full SLAM, tracking only (--no-mapping), and mapping only from
+// ground-truth poses (--gt-poses, GtKeyframeFeeder replaces the tracker).
+// Deterministic mode runs everything in the caller's thread: tracking in step, then the mapper's
+// synchronous step API drains the queue and spends the fixed per-keyframe budget after each frame,
+// so the map depends on the inputs only, not on thread timing.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/keyframe_messages.h"
+#include "datasets/sequence.h"
+#include "gaussian_mapper/gaussian_mapper.h"
+#include "orb_slam3/settings.h"
+#include "orb_slam3/tracker.h"
+#include "system/gt_feeder.h"
+
+namespace geogs::system {
+
+enum class SystemMode { kSlam, kTrackingOnly, kMappingGtPoses };
+const char* toString(SystemMode mode);  ///< "slam", "tracking_only", "mapping_gt_poses"
+
+struct SlamSystemOptions {
+  SystemMode mode = SystemMode::kSlam;
+  /// In-step tracking and synchronous mapping in the caller's thread (see the header comment).
+  bool deterministic = false;
+  std::string device = "cpu";  ///< mapper device, "cpu" or "cuda"
+  GtFeederOptions gt_feeder;   ///< kMappingGtPoses only
+  /// Monitor-thread polling period for the progress counters (ms). 200 ms = the progress line's
+  /// refresh rate on a terminal; cheap (one mutex acquisition of the mapper per poll).
+  int stats_poll_ms = 200;
+  void Check() const;
+};
+
+/// Forwards every keyframe and pose update to several listeners (the mapper now, a live viewer
+/// later). Thread-safe: the tracker's threads call it concurrently; listeners must be too.
+class FanOutListener : public KeyframeListener {
+ public:
+  void add(KeyframeListener* listener);
+  void onNewKeyframe(KeyframeMessage kf) override;
+  void onKeyframePosesChanged(KeyframePoseUpdate update) override;
+  uint64_t keyframes() const { return keyframes_.load(); }
+  uint64_t poseUpdates() const { return pose_updates_.load(); }
+  uint64_t loopUpdates() const { return loop_updates_.load(); }
+
+ private:
+  std::mutex mutex_;
+  std::vector<KeyframeListener*> listeners_;
+  std::atomic<uint64_t> keyframes_{0}, pose_updates_{0}, loop_updates_{0};
+};
+
+/// Per-frame result handed to an optional observer (e.g. a viewer) and to the driver.
+struct FrameOutcome {
+  size_t frame_index = 0;
+  double timestamp = 0;
+  bool tracked = false;           ///< tracking state OK (or a ground-truth pose in kMappingGtPoses)
+  bool keyframe = false;          ///< this frame became a keyframe
+  Eigen::Isometry3d T_world_cam = Eigen::Isometry3d::Identity();
+  double tracking_seconds = 0;    ///< time of Tracker::track (0 in kMappingGtPoses)
+};
+
+struct SystemCounters {
+  int64_t frames = 0, frames_lost = 0, keyframes = 0, map_points = 0;
+  int64_t gaussians = 0, mapping_iterations = 0;
+  double tracking_seconds_total = 0;
+  int64_t peak_gpu_memory_bytes = -1;
+};
+
+class SlamSystem {
+ public:
+  /// `tracker_settings` is required unless kMappingGtPoses; `mapper_options` unless kTrackingOnly.
+  SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSettings> tracker_settings,
+             std::optional<mapper::GaussianMapperOptions> mapper_options);
+  ~SlamSystem();
+  SlamSystem(const SlamSystem&) = delete;
+  SlamSystem& operator=(const SlamSystem&) = delete;
+
+  /// Extra listener for keyframes / pose updates (a viewer). Call before the first frame.
+  void addListener(KeyframeListener* listener) { fan_out_.add(listener); }
+  /// Called in the caller's thread after every frame.
+  void setFrameObserver(std::function<void(const FrameOutcome&)> observer) { observer_ = std::move(observer); }
+
+  /// Tracks (or, with ground-truth poses, feeds) one frame in the caller's thread. Throws
+  /// InputError for a frame whose size disagrees with the camera.
+  FrameOutcome processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics);
+
+  /// Stops everything. interrupted=false: tracker shuts down after draining, the mapper drains its
+  /// queue and runs the remaining budget. interrupted=true (Ctrl-C): the mapper stops after its
+  /// current iteration. Idempotent.
+  void finish(bool interrupted);
+
+  /// Writes what exists into out_dir (which must exist): CameraTrajectory_TUM.txt,
+  /// KeyFrameTrajectory_TUM.txt, TrackingTime.txt (when tracking ran), the mapper's outputs
+  /// (map.ply, cameras.json, renders/, training_log.csv, mapper_stats.json) or, without a mapper,
+  /// cameras.json from the keyframe trajectory. Call after finish().
+  void save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const;
+
+  /// Estimated (or, in kMappingGtPoses, ground-truth) camera trajectory of every processed frame.
+  Trajectory cameraTrajectory() const;
+  Trajectory keyframeTrajectory() const;
+
+  /// Counters; mapper values are the monitor thread's last poll (exact after finish()).
+  SystemCounters counters() const;
+  SystemMode mode() const { return options_.mode; }
+  const mapper::GaussianMapper* gaussianMapper() const { return mapper_.get(); }
+  const orb::Tracker* tracker() const { return tracker_.get(); }
+
+ private:
+  void pollMapperStats();
+  void monitorMain();
+
+  SlamSystemOptions options_;
+  FanOutListener fan_out_;
+  std::unique_ptr<mapper::GaussianMapper> mapper_;
+  std::unique_ptr<mapper::GaussianMapperListener> mapper_listener_;
+  std::unique_ptr<orb::Tracker> tracker_;
+  std::unique_ptr<GtKeyframeFeeder> gt_feeder_;
+  std::function<void(const FrameOutcome&)> observer_;
+
+  // Bookkeeping of the caller's thread.
+  int64_t frames_ = 0, frames_lost_ = 0;
+  double tracking_seconds_total_ = 0;
+  uint64_t keyframes_seen_ = 0;
+  Trajectory gt_mode_trajectory_, gt_mode_keyframes_;
+  bool finished_ = false;
+
+  // Mapper counters, written by the monitor thread (or after synchronous steps).
+  std::atomic<int64_t> gaussians_{0}, mapping_iterations_{0}, peak_gpu_memory_{-1};
+  std::thread monitor_;
+  std::mutex monitor_mutex_;
+  std::condition_variable monitor_cv_;
+  bool monitor_stop_ = false;
+};
+
+}  // namespace geogs::system
