@@ -1,0 +1,120 @@
+// Tracking-only run over an RGB-D dataset (issue #4):
+//   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir>
+//                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--quiet]
+// Prints per-frame progress, writes CameraTrajectory_TUM.txt, KeyFrameTrajectory_TUM.txt and
+// TrackingTime.txt to output_dir, evaluates ATE against the sequence's ground truth, and prints a
+// table and a final JSON line.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "core/trajectory_eval.h"
+#include "datasets/sequence.h"
+#include "orb_slam3/tracker.h"
+
+namespace {
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const double idx = p * static_cast<double>(v.size() - 1);
+  const size_t lo = static_cast<size_t>(idx), hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (v[hi] - v[lo]) * (idx - static_cast<double>(lo));
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 5) {
+    std::fprintf(stderr,
+                 "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
+                 "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--quiet]\n",
+                 argv[0]);
+    return 2;
+  }
+  try {
+    geogs::orb::TrackerOptions opt;
+    size_t max_frames = SIZE_MAX;
+    bool quiet = false;
+    for (int i = 5; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == "--deterministic") opt.deterministic = true;
+      else if (a == "--no-loop") opt.loop_closing = false;
+      else if (a == "--no-thread") opt.local_mapping_thread = false;
+      else if (a == "--quiet") quiet = true;
+      else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
+      else geogs::throwInputError("command line", "argument", a, "is not a known option");
+    }
+    geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(argv[1]);
+    geogs::SequenceOptions so;
+    so.camera_file = std::filesystem::absolute(argv[1]).string();
+    auto seq = geogs::openSequence(argv[2], argv[3], so);
+    const std::string out_dir = argv[4];
+    std::filesystem::create_directories(out_dir);
+    // The sequence's image size wins (the yaml may be shared between resolutions).
+    settings.camera.width = seq->intrinsics().width;
+    settings.camera.height = seq->intrinsics().height;
+    geogs::orb::Tracker tracker(settings, opt, nullptr);
+    const size_t n = std::min(max_frames, seq->size());
+    size_t lost = 0, keyframes = 0;
+    double load_s = 0;
+    const auto t_start = std::chrono::steady_clock::now();
+    for (size_t i = 0; i < n; ++i) {
+      const auto tl = std::chrono::steady_clock::now();
+      geogs::Frame f = seq->frame(i);
+      load_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
+      auto r = tracker.track(f.rgb, f.depth, f.timestamp);
+      lost += r.state != geogs::orb::TrackingState::Ok;
+      keyframes += r.new_keyframe;
+      if (!quiet && (i % 20 == 0 || i + 1 == n || r.state != geogs::orb::TrackingState::Ok))
+        std::printf("frame %5zu/%zu  t=%.3f  %-14s  %6.1f ms  kfs=%zu  points=%zu\n", i + 1, n, f.timestamp,
+                    geogs::orb::toString(r.state), r.seconds * 1e3, tracker.numKeyframes(), tracker.numMapPoints());
+    }
+    tracker.shutdown();
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    tracker.saveCameraTrajectoryTUM(out_dir + "/CameraTrajectory_TUM.txt");
+    tracker.saveKeyFrameTrajectoryTUM(out_dir + "/KeyFrameTrajectory_TUM.txt");
+    tracker.saveTrackingTimes(out_dir + "/TrackingTime.txt");
+
+    std::vector<double> times;
+    {
+      FILE* fp = std::fopen((out_dir + "/TrackingTime.txt").c_str(), "r");
+      double t;
+      while (fp && std::fscanf(fp, "%lf", &t) == 1) times.push_back(t);
+      if (fp) std::fclose(fp);
+    }
+    geogs::Trajectory est;
+    for (auto& [t, T] : tracker.cameraTrajectory()) est.push_back({t, T});
+    double ate = -1, ate_max = -1;
+    size_t matched = 0;
+    if (seq->hasGroundTruth() && est.size() >= 3) {
+      auto ev = geogs::evaluateTrajectory(seq->groundTruth(), est);
+      ate = ev.ate.rmse;
+      ate_max = ev.ate.max;
+      matched = ev.matches.size();
+    }
+    const auto st = tracker.stats();
+    const double med = percentile(times, 0.5) * 1e3, p95 = percentile(times, 0.95) * 1e3;
+    std::printf("\n| sequence | frames | tracked | lost | keyframes | map points | loops | ATE RMSE (cm) | "
+                "ATE max (cm) | median ms | p95 ms |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    std::printf("| %s | %zu | %zu | %zu | %zu | %zu | %zu | %.2f | %.2f | %.1f | %.1f |\n", seq->name().c_str(), n,
+                est.size(), lost, tracker.numKeyframes(), tracker.numMapPoints(), st.loops_closed, ate * 100,
+                ate_max * 100, med, p95);
+    std::printf(
+        "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"ate_matched\":%zu,"
+        "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
+        "\"resets\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,"
+        "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
+        seq->name().c_str(), n, est.size(), lost, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
+        st.loops_closed, st.relocalisations, st.map_resets, ate, ate_max, med, p95, wall, load_s,
+        opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_tracking: %s\n", e.what());
+    return 1;
+  }
+}

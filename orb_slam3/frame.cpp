@@ -1,0 +1,143 @@
+#include "orb_slam3/frame.h"
+
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+
+#include "orb_slam3/map.h"
+
+namespace geogs::orb {
+
+std::shared_ptr<FrameCalibration> FrameCalibration::create(const PinholeIntrinsics& camera, double bf,
+                                                           double th_depth, const OrbExtractor& extractor) {
+  auto c = std::make_shared<FrameCalibration>();
+  c->camera = camera;
+  c->bf = bf;
+  c->th_depth = th_depth;
+  c->scale_factors = extractor.scaleFactors();
+  c->level_sigma2 = extractor.levelSigma2();
+  c->inv_level_sigma2 = extractor.invLevelSigma2();
+  c->n_levels = static_cast<int>(c->scale_factors.size());
+  c->log_scale_factor = static_cast<float>(std::log(extractor.options().scale_factor));
+  const float w = static_cast<float>(camera.width), h = static_cast<float>(camera.height);
+  if (camera.hasDistortion()) {
+    std::vector<cv::Point2f> corners = {{0, 0}, {w, 0}, {0, h}, {w, h}};
+    auto un = c->undistort(corners);
+    c->min_x = std::min(un[0].x, un[2].x);
+    c->max_x = std::max(un[1].x, un[3].x);
+    c->min_y = std::min(un[0].y, un[1].y);
+    c->max_y = std::max(un[2].y, un[3].y);
+  } else {
+    c->min_x = 0;
+    c->max_x = w;
+    c->min_y = 0;
+    c->max_y = h;
+  }
+  c->grid_inv_w = Features::kGridCols / (c->max_x - c->min_x);
+  c->grid_inv_h = Features::kGridRows / (c->max_y - c->min_y);
+  return c;
+}
+
+std::vector<cv::Point2f> FrameCalibration::undistort(const std::vector<cv::Point2f>& pts) const {
+  if (!camera.hasDistortion() || pts.empty()) return pts;
+  cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  cv::Mat D = (cv::Mat_<double>(1, 5) << camera.dist[0], camera.dist[1], camera.dist[2], camera.dist[3],
+               camera.dist[4]);
+  std::vector<cv::Point2f> out;
+  // P = K maps the normalised undistorted points back to pixels of the same pinhole camera.
+  cv::undistortPoints(pts, out, K, D, cv::noArray(), K);
+  return out;
+}
+
+bool Features::posInGrid(const cv::KeyPoint& kp, int* gx, int* gy) const {
+  *gx = static_cast<int>(std::lround((kp.pt.x - calib->min_x) * calib->grid_inv_w));
+  *gy = static_cast<int>(std::lround((kp.pt.y - calib->min_y) * calib->grid_inv_h));
+  return *gx >= 0 && *gx < kGridCols && *gy >= 0 && *gy < kGridRows;
+}
+
+std::vector<size_t> Features::featuresInArea(float x, float y, float r, int min_level, int max_level) const {
+  std::vector<size_t> idx;
+  const FrameCalibration& c = *calib;
+  const int min_cx = std::max(0, static_cast<int>(std::floor((x - c.min_x - r) * c.grid_inv_w)));
+  const int max_cx = std::min(kGridCols - 1, static_cast<int>(std::ceil((x - c.min_x + r) * c.grid_inv_w)));
+  const int min_cy = std::max(0, static_cast<int>(std::floor((y - c.min_y - r) * c.grid_inv_h)));
+  const int max_cy = std::min(kGridRows - 1, static_cast<int>(std::ceil((y - c.min_y + r) * c.grid_inv_h)));
+  if (min_cx >= kGridCols || max_cx < 0 || min_cy >= kGridRows || max_cy < 0) return idx;
+  const bool check_levels = (min_level > 0) || (max_level >= 0);
+  for (int ix = min_cx; ix <= max_cx; ++ix)
+    for (int iy = min_cy; iy <= max_cy; ++iy)
+      for (size_t i : grid[ix][iy]) {
+        const cv::KeyPoint& kp = keys_un[i];
+        if (check_levels) {
+          if (kp.octave < min_level) continue;
+          if (max_level >= 0 && kp.octave > max_level) continue;
+        }
+        if (std::fabs(kp.pt.x - x) < r && std::fabs(kp.pt.y - y) < r) idx.push_back(i);
+      }
+  return idx;
+}
+
+Eigen::Vector3d Features::unproject(size_t i) const {
+  const double z = depth[i];
+  const double x = (keys_un[i].pt.x - calib->cx()) * z / calib->fx();
+  const double y = (keys_un[i].pt.y - calib->cy()) * z / calib->fy();
+  return {x, y, z};
+}
+
+Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
+             std::shared_ptr<const FrameCalibration> calib)
+    : id(frame_id), timestamp(ts) {
+  auto f = std::make_shared<Features>();
+  f->calib = calib;
+  extractor.extract(gray, &f->keys, &f->descriptors);
+  const size_t n = f->keys.size();
+  std::vector<cv::Point2f> pts(n);
+  for (size_t i = 0; i < n; ++i) pts[i] = f->keys[i].pt;
+  auto un = calib->undistort(pts);
+  f->keys_un = f->keys;
+  for (size_t i = 0; i < n; ++i) f->keys_un[i].pt = un[i];
+  // Depth is registered to the (distorted) colour image, so it is read at the detected position.
+  f->depth.assign(n, -1.0f);
+  f->u_right.assign(n, -1.0f);
+  for (size_t i = 0; i < n; ++i) {
+    const int x = static_cast<int>(std::lround(f->keys[i].pt.x)), y = static_cast<int>(std::lround(f->keys[i].pt.y));
+    if (x < 0 || y < 0 || x >= depth_m.cols || y >= depth_m.rows) continue;
+    const float d = depth_m.at<float>(y, x);
+    if (d > 0 && std::isfinite(d)) {
+      f->depth[i] = d;
+      f->u_right[i] = static_cast<float>(f->keys_un[i].pt.x - calib->bf / d);
+    }
+  }
+  f->grid.assign(Features::kGridCols, std::vector<std::vector<size_t>>(Features::kGridRows));
+  for (size_t i = 0; i < n; ++i) {
+    int gx, gy;
+    if (f->posInGrid(f->keys_un[i], &gx, &gy)) f->grid[gx][gy].push_back(i);
+  }
+  feat = f;
+  map_points.assign(n, nullptr);
+  outlier.assign(n, false);
+}
+
+bool Frame::isInFrustum(MapPoint* mp, float view_cos_limit) const {
+  mp->track_in_view = false;
+  const Eigen::Vector3d P = mp->pos();
+  const Eigen::Vector3d Pc = T_cam_world * P;
+  if (Pc.z() < 0) return false;
+  const FrameCalibration& c = *feat->calib;
+  const double inv_z = 1.0 / Pc.z();
+  const double u = c.fx() * Pc.x() * inv_z + c.cx(), v = c.fy() * Pc.y() * inv_z + c.cy();
+  if (u < c.min_x || u > c.max_x || v < c.min_y || v > c.max_y) return false;
+  const Eigen::Vector3d PO = P - cameraCenter();
+  const double dist = PO.norm();
+  if (dist < mp->minDistance() || dist > mp->maxDistance()) return false;
+  const double view_cos = PO.dot(mp->normal()) / dist;
+  if (view_cos < view_cos_limit) return false;
+  mp->track_in_view = true;
+  mp->track_proj_x = static_cast<float>(u);
+  mp->track_proj_y = static_cast<float>(v);
+  mp->track_proj_xr = static_cast<float>(u - c.bf * inv_z);
+  mp->track_scale_level = mp->predictScale(static_cast<float>(dist), c);
+  mp->track_view_cos = static_cast<float>(view_cos);
+  return true;
+}
+
+}  // namespace geogs::orb

@@ -1,0 +1,84 @@
+// RGB-D frames (ORB-SLAM3's Frame for the RGB-D sensor): ORB features, explicit keypoint undistortion,
+// the depth at each keypoint, its virtual right coordinate u_r = u - bf / d, the close/far split
+// (ThDepth) and a grid over the undistorted image for fast area queries.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "orb_slam3/orb_extractor.h"
+
+namespace geogs::orb {
+
+class MapPoint;
+class KeyFrame;
+
+/// Calibration shared by frames: undistorted pinhole, virtual baseline and the undistorted image bounds.
+struct FrameCalibration {
+  PinholeIntrinsics camera;  ///< with the original distortion
+  double bf = 0;             ///< baseline * fx
+  double th_depth = 0;       ///< close/far threshold (m)
+  float min_x = 0, max_x = 0, min_y = 0, max_y = 0;  ///< bounds of the undistorted image
+  float grid_inv_w = 0, grid_inv_h = 0;              ///< cells per pixel
+  std::vector<float> scale_factors, level_sigma2, inv_level_sigma2;
+  float log_scale_factor = 0;
+  int n_levels = 8;
+  double fx() const { return camera.fx; }
+  double fy() const { return camera.fy; }
+  double cx() const { return camera.cx; }
+  double cy() const { return camera.cy; }
+  /// Computes the undistorted bounds (by undistorting the image corners) and the grid factors.
+  static std::shared_ptr<FrameCalibration> create(const PinholeIntrinsics& camera, double bf, double th_depth,
+                                                  const OrbExtractor& extractor);
+  /// Undistorts pixel positions with OpenCV's iterative model (k1 k2 p1 p2 k3).
+  std::vector<cv::Point2f> undistort(const std::vector<cv::Point2f>& pts) const;
+};
+
+/// The feature part of a frame, shared (immutable) with the keyframe made from it.
+struct Features {
+  static constexpr int kGridCols = 64, kGridRows = 48;
+  std::shared_ptr<const FrameCalibration> calib;
+  std::vector<cv::KeyPoint> keys;     ///< as detected (distorted)
+  std::vector<cv::KeyPoint> keys_un;  ///< undistorted
+  std::vector<float> depth;           ///< metres, <= 0 when unknown
+  std::vector<float> u_right;         ///< virtual right coordinate, < 0 when unknown
+  cv::Mat descriptors;                ///< N x 32, CV_8U
+  std::vector<std::vector<std::vector<size_t>>> grid;  ///< [col][row] -> keypoint indices
+
+  size_t size() const { return keys_un.size(); }
+  /// Keypoints whose undistorted position lies within r of (x, y) (square window), optionally
+  /// restricted to octaves [min_level, max_level] (negative = no bound).
+  std::vector<size_t> featuresInArea(float x, float y, float r, int min_level = -1, int max_level = -1) const;
+  /// Back-projects keypoint i with its depth into the camera frame (requires depth[i] > 0).
+  Eigen::Vector3d unproject(size_t i) const;
+  bool posInGrid(const cv::KeyPoint& kp, int* gx, int* gy) const;
+};
+
+class Frame {
+ public:
+  Frame() = default;
+  /// Extracts ORB features from `gray`, looks up depth (metres) at each keypoint.
+  Frame(uint64_t id, double timestamp, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
+        std::shared_ptr<const FrameCalibration> calib);
+
+  uint64_t id = 0;
+  double timestamp = 0;
+  std::shared_ptr<const Features> feat;
+  std::vector<MapPoint*> map_points;
+  std::vector<bool> outlier;
+  Eigen::Isometry3d T_cam_world = Eigen::Isometry3d::Identity();
+  bool has_pose = false;
+  KeyFrame* ref_kf = nullptr;
+
+  size_t size() const { return feat ? feat->size() : 0; }
+  Eigen::Vector3d cameraCenter() const { return T_cam_world.inverse().translation(); }
+  /// ORB-SLAM's isInFrustum: projects `mp`, checks image bounds, depth range and viewing angle
+  /// (cos > view_cos_limit), and fills the map point's track_* fields. Returns false if not visible.
+  bool isInFrustum(MapPoint* mp, float view_cos_limit) const;
+};
+
+}  // namespace geogs::orb

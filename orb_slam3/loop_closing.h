@@ -1,0 +1,84 @@
+// Place recognition and loop closing without a prebuilt vocabulary: an online-trained flat vocabulary
+// with an inverted index (KeyFrameDatabase) proposes candidates (ORB-SLAM2's scoring: shared words,
+// covisibility-accumulated scores, temporal consistency), an SE(3) RANSAC on 3D-3D matches verifies
+// them (depth makes the scale observable, so no Sim(3) is needed), and the correction propagates
+// over the covisible window, fuses the duplicated points and optimises the essential graph.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "orb_slam3/map.h"
+#include "orb_slam3/matcher.h"
+#include "orb_slam3/optimizer.h"
+#include "orb_slam3/vocabulary.h"
+
+namespace geogs::orb {
+
+class KeyFrameDatabase {
+ public:
+  bool trained() const { return vocab_.trained(); }
+  const Vocabulary& vocabulary() const { return vocab_; }
+  /// Trains the vocabulary on the descriptors of `kfs` and indexes them. Caller holds the map mutex.
+  void train(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options);
+  /// Computes kf->bow (if needed) and adds it to the inverted index.
+  void add(KeyFrame* kf);
+  void clear();
+  /// Keyframes not covisible with kf that look like it (score >= min_score), best of each covisible group.
+  std::vector<KeyFrame*> detectLoopCandidates(KeyFrame* kf, double min_score) const;
+  /// Keyframes that look like a frame with BoW `bow` (query id = frame id).
+  std::vector<KeyFrame*> detectRelocalizationCandidates(const BowVector& bow, uint64_t query_id) const;
+
+ private:
+  Vocabulary vocab_;
+  std::vector<std::vector<KeyFrame*>> inverted_;
+};
+
+/// Result of the SE(3) RANSAC between two keyframes' matched map points.
+struct Se3RansacResult {
+  bool ok = false;
+  Eigen::Isometry3d T_1_2 = Eigen::Isometry3d::Identity();  ///< point_in_cam1 = T_1_2 * point_in_cam2
+  std::vector<bool> inlier;
+  int num_inliers = 0;
+};
+
+/// 3-point SE(3) RANSAC (Horn/Umeyama closed form) over 3D-3D correspondences p1[i] ~ T * p2[i]; a pair is
+/// an inlier when it reprojects within chi2(2 dof, 99%) = 9.21 sigma^2 in both images. Refits on inliers.
+Se3RansacResult se3Ransac(const std::vector<Eigen::Vector3d>& p1, const std::vector<Eigen::Vector3d>& p2,
+                          const std::vector<cv::Point2f>& uv1, const std::vector<cv::Point2f>& uv2,
+                          const std::vector<float>& sigma2_1, const std::vector<float>& sigma2_2,
+                          const FrameCalibration& calib, int iterations, int min_inliers, std::mt19937_64* rng);
+
+class Tracker;
+
+class LoopCloser {
+ public:
+  LoopCloser(Tracker* tracker, KeyFrameDatabase* db);
+  /// Processes one keyframe: detects a loop and corrects it. Returns true if a loop was closed.
+  bool process(KeyFrame* kf);
+  void reset();
+
+ private:
+  bool detectLoop(KeyFrame* kf);
+  bool computeSE3(KeyFrame* kf);
+  void correctLoop(KeyFrame* kf);
+
+  Tracker* tracker_;
+  KeyFrameDatabase* db_;
+  std::mt19937_64 rng_;
+  uint64_t last_loop_kf_id_ = 0;
+  struct Group {
+    std::set<KeyFrame*, IdLess<KeyFrame>> kfs;
+    int consistency;
+  };
+  std::vector<Group> consistent_groups_;
+  std::vector<KeyFrame*> enough_consistent_;
+  KeyFrame* matched_kf_ = nullptr;
+  Eigen::Isometry3d T_cw_corrected_ = Eigen::Isometry3d::Identity();
+  std::vector<MapPoint*> current_matched_points_;  ///< per keypoint of the current keyframe
+  std::vector<MapPoint*> loop_map_points_;
+};
+
+}  // namespace geogs::orb

@@ -1,0 +1,428 @@
+#include "orb_slam3/optimizer.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <cmath>
+
+#include "core/error.h"
+
+namespace geogs::orb {
+namespace {
+
+template <typename T>
+void transformPoint(const T* pose, const T* P, T* Pc) {
+  ceres::AngleAxisRotatePoint(pose, P, Pc);
+  Pc[0] += pose[3];
+  Pc[1] += pose[4];
+  Pc[2] += pose[5];
+}
+
+/// Reprojection residual of a point observed at (u, v[, u_r]), whitened by 1 / sigma_level.
+struct ReprojectionResidual {
+  double u, v, ur, fx, fy, cx, cy, bf, w;
+  bool stereo;
+  template <typename T>
+  bool project(const T* pose, const T* P, T* r) const {
+    T Pc[3];
+    transformPoint(pose, P, Pc);
+    const T inv_z = T(1.0) / Pc[2];
+    const T pu = T(fx) * Pc[0] * inv_z + T(cx);
+    const T pv = T(fy) * Pc[1] * inv_z + T(cy);
+    r[0] = T(w) * (T(u) - pu);
+    r[1] = T(w) * (T(v) - pv);
+    if (stereo) r[2] = T(w) * (T(ur) - (pu - T(bf) * inv_z));
+    return true;
+  }
+};
+
+struct MovingPointResidual : ReprojectionResidual {
+  template <typename T>
+  bool operator()(const T* pose, const T* P, T* r) const { return project(pose, P, r); }
+};
+
+struct FixedPointResidual : ReprojectionResidual {
+  double X[3];
+  template <typename T>
+  bool operator()(const T* pose, T* r) const {
+    const T P[3] = {T(X[0]), T(X[1]), T(X[2])};
+    return project(pose, P, r);
+  }
+};
+
+// Squared whitened reprojection error (the chi2 statistic ORB-SLAM thresholds).
+double chi2(const ReprojectionResidual& e, const double* pose, const double* P, bool* behind) {
+  double Pc[3];
+  transformPoint(pose, P, Pc);
+  *behind = Pc[2] <= 0;
+  double r[3] = {0, 0, 0};
+  e.project(pose, P, r);
+  return r[0] * r[0] + r[1] * r[1] + (e.stereo ? r[2] * r[2] : 0.0);
+}
+
+ReprojectionResidual makeResidual(const Features& f, size_t i) {
+  const FrameCalibration& c = *f.calib;
+  const cv::KeyPoint& kp = f.keys_un[i];
+  ReprojectionResidual e{};
+  e.u = kp.pt.x;
+  e.v = kp.pt.y;
+  e.ur = f.u_right[i];
+  e.stereo = f.u_right[i] >= 0;
+  e.fx = c.fx();
+  e.fy = c.fy();
+  e.cx = c.cx();
+  e.cy = c.cy();
+  e.bf = c.bf;
+  e.w = std::sqrt(static_cast<double>(c.inv_level_sigma2[kp.octave]));
+  return e;
+}
+
+ceres::Solver::Options solverOptions(int iterations, ceres::LinearSolverType type) {
+  ceres::Solver::Options o;
+  o.max_num_iterations = iterations;
+  o.linear_solver_type = type;
+  o.num_threads = 1;  // deterministic results and no contention with tracking on 2 cores
+  o.logging_type = ceres::SILENT;
+  o.minimizer_progress_to_stdout = false;
+  if (type == ceres::SPARSE_SCHUR || type == ceres::SPARSE_NORMAL_CHOLESKY) {
+    if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE))
+      o.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+    else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE))
+      o.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+    else
+      o.linear_solver_type = ceres::DENSE_SCHUR;
+  }
+  return o;
+}
+
+class AbortCallback : public ceres::IterationCallback {
+ public:
+  explicit AbortCallback(const std::atomic<bool>* abort) : abort_(abort) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return (abort_ && abort_->load()) ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  const std::atomic<bool>* abort_;
+};
+
+}  // namespace
+
+void OptimizerOptions::Check() const {
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, chi2_mono, chi2_mono > 0, "> 0");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, chi2_stereo, chi2_stereo > 0, "> 0");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_rounds, pose_rounds >= 1 && pose_rounds <= 20, "in [1, 20]");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_iterations, pose_iterations >= 1, ">= 1");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_iterations_first, ba_iterations_first >= 1, ">= 1");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_iterations_second, ba_iterations_second >= 0, ">= 0");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, essential_graph_min_weight, essential_graph_min_weight >= 1, ">= 1");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_graph_iterations, pose_graph_iterations >= 1, ">= 1");
+}
+
+void poseToParams(const Eigen::Isometry3d& T, double* p) {
+  Eigen::AngleAxisd aa(T.rotation());
+  const Eigen::Vector3d v = aa.axis() * aa.angle();
+  p[0] = v.x();
+  p[1] = v.y();
+  p[2] = v.z();
+  p[3] = T.translation().x();
+  p[4] = T.translation().y();
+  p[5] = T.translation().z();
+}
+
+Eigen::Isometry3d paramsToPose(const double* p) {
+  Eigen::Matrix3d R;
+  ceres::AngleAxisToRotationMatrix(p, ceres::ColumnMajorAdapter3x3(R.data()));
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R;
+  T.translation() = Eigen::Vector3d(p[3], p[4], p[5]);
+  return T;
+}
+
+int optimizePose(Frame& F, const OptimizerOptions& opt) {
+  const Features& f = *F.feat;
+  struct Edge {
+    size_t idx;
+    FixedPointResidual e;
+  };
+  std::vector<Edge> edges;
+  for (size_t i = 0; i < F.size(); ++i) {
+    MapPoint* mp = F.map_points[i];
+    if (!mp) continue;
+    F.outlier[i] = false;
+    Edge ed{i, {}};
+    static_cast<ReprojectionResidual&>(ed.e) = makeResidual(f, i);
+    const Eigen::Vector3d P = mp->pos();
+    ed.e.X[0] = P.x();
+    ed.e.X[1] = P.y();
+    ed.e.X[2] = P.z();
+    edges.push_back(ed);
+  }
+  if (edges.size() < 3) return 0;
+  double pose[6];
+  poseToParams(F.T_cam_world, pose);
+  int n_bad = 0;
+  for (int round = 0; round < opt.pose_rounds; ++round) {
+    ceres::Problem problem;
+    int n_active = 0;
+    for (const Edge& ed : edges) {
+      if (F.outlier[ed.idx]) continue;
+      // Huber with delta = sqrt(chi2 bound) in the first rounds; plain least squares afterwards once
+      // the outliers are classified (ORB-SLAM drops the kernel at round 2).
+      const double delta = std::sqrt(ed.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
+      ceres::LossFunction* loss = (round < 2) ? new ceres::HuberLoss(delta) : nullptr;
+      ceres::CostFunction* cost =
+          ed.e.stereo ? static_cast<ceres::CostFunction*>(
+                            new ceres::AutoDiffCostFunction<FixedPointResidual, 3, 6>(new FixedPointResidual(ed.e)))
+                      : new ceres::AutoDiffCostFunction<FixedPointResidual, 2, 6>(new FixedPointResidual(ed.e));
+      problem.AddResidualBlock(cost, loss, pose);
+      ++n_active;
+    }
+    if (n_active < 10) break;
+    ceres::Solver::Summary summary;
+    ceres::Solve(solverOptions(opt.pose_iterations, ceres::DENSE_QR), &problem, &summary);
+    n_bad = 0;
+    for (const Edge& ed : edges) {
+      bool behind = false;
+      const double c2 = chi2(ed.e, pose, ed.e.X, &behind);
+      const bool bad = behind || c2 > (ed.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
+      F.outlier[ed.idx] = bad;
+      n_bad += bad;
+    }
+  }
+  F.T_cam_world = paramsToPose(pose);
+  return static_cast<int>(edges.size()) - n_bad;
+}
+
+std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const OptimizerOptions& opt,
+                                             const std::atomic<bool>* abort) {
+  struct Obs {
+    size_t kf_slot, mp_slot, kp_idx;
+    ReprojectionResidual e;
+  };
+  std::vector<KeyFrame*> kfs;  // local first, then fixed
+  size_t n_local = 0;
+  std::vector<MapPoint*> mps;
+  std::vector<Obs> obs;
+  std::vector<std::array<double, 6>> poses;
+  std::vector<std::array<double, 3>> points;
+  std::vector<bool> fixed;
+  int epoch = 0;
+  {
+    std::lock_guard<std::mutex> lock(map->mutex);
+    if (kf->isBad()) return {};
+    epoch = map->big_change.load();
+    kf->ba_local_for_kf = kf->id;
+    kfs.push_back(kf);
+    for (KeyFrame* n : kf->orderedCovisibles()) {
+      if (n->isBad() || n->ba_local_for_kf == kf->id) continue;
+      n->ba_local_for_kf = kf->id;
+      kfs.push_back(n);
+    }
+    n_local = kfs.size();
+    for (size_t k = 0; k < n_local; ++k)
+      for (MapPoint* mp : kfs[k]->mapPoints()) {
+        if (!mp || mp->isBad() || mp->ba_local_for_kf == kf->id) continue;
+        mp->ba_local_for_kf = kf->id;
+        mps.push_back(mp);
+      }
+    for (MapPoint* mp : mps)
+      for (auto& [okf, idx] : mp->observations()) {
+        if (okf->isBad() || okf->ba_local_for_kf == kf->id || okf->ba_fixed_for_kf == kf->id) continue;
+        okf->ba_fixed_for_kf = kf->id;
+        kfs.push_back(okf);
+      }
+    std::map<KeyFrame*, size_t, IdLess<KeyFrame>> slot;
+    for (size_t k = 0; k < kfs.size(); ++k) {
+      slot[kfs[k]] = k;
+      std::array<double, 6> p;
+      poseToParams(kfs[k]->T_cam_world(), p.data());
+      poses.push_back(p);
+      // The first keyframe of the map fixes the gauge (its pose is the world frame).
+      fixed.push_back(k >= n_local || kfs[k]->is_origin);
+    }
+    for (size_t m = 0; m < mps.size(); ++m) {
+      const Eigen::Vector3d P = mps[m]->pos();
+      points.push_back({P.x(), P.y(), P.z()});
+      for (auto& [okf, idx] : mps[m]->observations()) {
+        auto it = slot.find(okf);
+        if (it == slot.end()) continue;
+        obs.push_back({it->second, m, idx, makeResidual(*okf->feat, idx)});
+      }
+    }
+  }
+  if (n_local == 0 || obs.empty()) return {};
+  // Without any fixed keyframe (e.g. a map of two keyframes) the gauge is fixed by the oldest one.
+  if (std::none_of(fixed.begin(), fixed.end(), [](bool b) { return b; })) {
+    size_t oldest = 0;
+    for (size_t k = 1; k < kfs.size(); ++k)
+      if (kfs[k]->id < kfs[oldest]->id) oldest = k;
+    fixed[oldest] = true;
+  }
+
+  std::vector<bool> outlier(obs.size(), false);
+  auto solve = [&](int iterations, bool robust) {
+    ceres::Problem problem;
+    for (size_t o = 0; o < obs.size(); ++o) {
+      if (outlier[o]) continue;
+      const Obs& ob = obs[o];
+      const double delta = std::sqrt(ob.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
+      auto* functor = new MovingPointResidual();
+      static_cast<ReprojectionResidual&>(*functor) = ob.e;
+      ceres::CostFunction* cost =
+          ob.e.stereo ? static_cast<ceres::CostFunction*>(
+                            new ceres::AutoDiffCostFunction<MovingPointResidual, 3, 6, 3>(functor))
+                      : new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor);
+      problem.AddResidualBlock(cost, robust ? new ceres::HuberLoss(delta) : nullptr, poses[ob.kf_slot].data(),
+                               points[ob.mp_slot].data());
+    }
+    for (size_t k = 0; k < kfs.size(); ++k)
+      if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());
+    ceres::Solver::Options so = solverOptions(iterations, ceres::SPARSE_SCHUR);
+    // Schur elimination order: points first (group 0), then poses.
+    auto* ordering = new ceres::ParameterBlockOrdering;
+    for (auto& P : points)
+      if (problem.HasParameterBlock(P.data())) ordering->AddElementToGroup(P.data(), 0);
+    for (auto& p : poses)
+      if (problem.HasParameterBlock(p.data())) ordering->AddElementToGroup(p.data(), 1);
+    so.linear_solver_ordering.reset(ordering);
+    AbortCallback cb(abort);
+    so.callbacks.push_back(&cb);
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+  };
+  auto classify = [&]() {
+    for (size_t o = 0; o < obs.size(); ++o) {
+      bool behind = false;
+      const double c2 = chi2(obs[o].e, poses[obs[o].kf_slot].data(), points[obs[o].mp_slot].data(), &behind);
+      outlier[o] = behind || c2 > (obs[o].e.stereo ? opt.chi2_stereo : opt.chi2_mono);
+    }
+  };
+  solve(opt.ba_iterations_first, true);
+  if (!(abort && abort->load()) && opt.ba_iterations_second > 0) {
+    classify();
+    solve(opt.ba_iterations_second, false);
+  }
+  classify();
+
+  std::vector<KeyFrame*> changed;
+  std::lock_guard<std::mutex> lock(map->mutex);
+  // A loop correction or map reset happened meanwhile: our solution refers to stale poses.
+  if (map->big_change.load() != epoch) return changed;
+  for (size_t o = 0; o < obs.size(); ++o) {
+    if (!outlier[o]) continue;
+    KeyFrame* okf = kfs[obs[o].kf_slot];
+    MapPoint* mp = mps[obs[o].mp_slot];
+    if (okf->mapPoint(obs[o].kp_idx) == mp) {
+      okf->eraseMapPointMatch(obs[o].kp_idx);
+      mp->eraseObservation(okf);
+    }
+  }
+  for (size_t k = 0; k < n_local; ++k) {
+    if (fixed[k] || kfs[k]->isBad()) continue;
+    kfs[k]->setPose(paramsToPose(poses[k].data()));
+    changed.push_back(kfs[k]);
+  }
+  for (size_t m = 0; m < mps.size(); ++m) {
+    if (mps[m]->isBad()) continue;
+    mps[m]->setPos(Eigen::Vector3d(points[m][0], points[m][1], points[m][2]));
+    mps[m]->updateNormalAndDepth();
+  }
+  return changed;
+}
+
+namespace {
+/// Relative-pose residual: log of T_ij_meas^-1 * T_iw * T_jw^-1, as [rotation vector, translation].
+struct RelativePoseResidual {
+  Eigen::Matrix3d R_m;
+  Eigen::Vector3d t_m;
+  template <typename T>
+  bool operator()(const T* pi, const T* pj, T* r) const {
+    Eigen::Matrix<T, 3, 3> Ri, Rj;
+    ceres::AngleAxisToRotationMatrix(pi, ceres::ColumnMajorAdapter3x3(Ri.data()));
+    ceres::AngleAxisToRotationMatrix(pj, ceres::ColumnMajorAdapter3x3(Rj.data()));
+    const Eigen::Matrix<T, 3, 1> ti(pi[3], pi[4], pi[5]), tj(pj[3], pj[4], pj[5]);
+    const Eigen::Matrix<T, 3, 3> R_ij = Ri * Rj.transpose();
+    const Eigen::Matrix<T, 3, 1> t_ij = ti - R_ij * tj;
+    const Eigen::Matrix<T, 3, 3> R_e = R_m.transpose().cast<T>() * R_ij;
+    const Eigen::Matrix<T, 3, 1> t_e = R_m.transpose().cast<T>() * (t_ij - t_m.cast<T>());
+    ceres::RotationMatrixToAngleAxis(ceres::ColumnMajorAdapter3x3(R_e.data()), r);
+    r[3] = t_e[0];
+    r[4] = t_e[1];
+    r[5] = t_e[2];
+    return true;
+  }
+};
+}  // namespace
+
+std::vector<KeyFrame*> optimizeEssentialGraph(
+    Map* map, KeyFrame* loop_kf, KeyFrame* cur_kf,
+    const std::map<KeyFrame*, Eigen::Isometry3d, IdLess<KeyFrame>>& non_corrected,
+    const std::map<KeyFrame*, std::set<KeyFrame*, IdLess<KeyFrame>>, IdLess<KeyFrame>>& loop_connections,
+    const OptimizerOptions& opt) {
+  std::vector<KeyFrame*> kfs = map->keyFrames();
+  std::map<KeyFrame*, size_t, IdLess<KeyFrame>> slot;
+  std::vector<std::array<double, 6>> poses(kfs.size());
+  std::vector<Eigen::Isometry3d> before(kfs.size());
+  for (size_t k = 0; k < kfs.size(); ++k) {
+    slot[kfs[k]] = k;
+    before[k] = kfs[k]->T_cam_world();
+    poseToParams(before[k], poses[k].data());
+  }
+  // Measurements come from the poses before correction wherever available (they carry the local
+  // consistency), except for the new loop edges, which use the corrected poses.
+  auto uncorrected = [&](KeyFrame* k) {
+    auto it = non_corrected.find(k);
+    return it != non_corrected.end() ? it->second : k->T_cam_world();
+  };
+  ceres::Problem problem;
+  std::set<std::pair<uint64_t, uint64_t>> inserted;
+  auto addEdge = [&](KeyFrame* a, KeyFrame* b, const Eigen::Isometry3d& T_ab) {
+    if (!slot.count(a) || !slot.count(b)) return;
+    const auto key = std::minmax(a->id, b->id);
+    if (!inserted.insert(key).second) return;
+    auto* f = new RelativePoseResidual{T_ab.rotation(), T_ab.translation()};
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RelativePoseResidual, 6, 6, 6>(f), nullptr,
+                             poses[slot[a]].data(), poses[slot[b]].data());
+  };
+  for (auto& [a, set] : loop_connections)
+    for (KeyFrame* b : set) {
+      if (b->isBad()) continue;
+      const bool is_main_loop = (a == cur_kf && b == loop_kf) || (a == loop_kf && b == cur_kf);
+      if (!is_main_loop && a->weight(b) < opt.essential_graph_min_weight) continue;
+      addEdge(a, b, a->T_cam_world() * b->T_world_cam());
+    }
+  for (KeyFrame* a : kfs) {
+    const Eigen::Isometry3d Ta = uncorrected(a);
+    if (KeyFrame* p = a->parent()) addEdge(a, p, Ta * uncorrected(p).inverse());
+    for (KeyFrame* l : a->loopEdges())
+      if (l->id < a->id && !l->isBad()) addEdge(a, l, Ta * uncorrected(l).inverse());
+    for (KeyFrame* n : a->covisiblesByWeight(opt.essential_graph_min_weight))
+      if (!n->isBad() && n != a->parent() && n->id < a->id) addEdge(a, n, Ta * uncorrected(n).inverse());
+  }
+  for (size_t k = 0; k < kfs.size(); ++k) {
+    if (!problem.HasParameterBlock(poses[k].data())) continue;
+    if (kfs[k] == loop_kf || kfs[k]->is_origin) problem.SetParameterBlockConstant(poses[k].data());
+  }
+  ceres::Solver::Summary summary;
+  ceres::Solve(solverOptions(opt.pose_graph_iterations, ceres::SPARSE_NORMAL_CHOLESKY), &problem, &summary);
+
+  std::vector<KeyFrame*> changed;
+  for (size_t k = 0; k < kfs.size(); ++k) {
+    kfs[k]->setPose(paramsToPose(poses[k].data()));
+    changed.push_back(kfs[k]);
+  }
+  // Points follow their reference keyframe: P' = T_new^-1 * T_old * P; a point the loop correction
+  // already moved follows the keyframe that moved it.
+  for (MapPoint* mp : map->mapPoints()) {
+    if (mp->isBad()) continue;
+    KeyFrame* ref = (mp->corrected_by_kf == cur_kf->id) ? mp->corrected_ref : mp->refKeyFrame();
+    if (!ref || !slot.count(ref)) continue;
+    const size_t k = slot[ref];
+    mp->setPos(kfs[k]->T_world_cam() * (before[k] * mp->pos()));
+    mp->updateNormalAndDepth();
+  }
+  return changed;
+}
+
+}  // namespace geogs::orb

@@ -1,0 +1,56 @@
+// Non-linear least squares with Ceres (ORB-SLAM's g2o problems, re-expressed):
+//  * pose-only optimisation of a frame against fixed map points (Huber, 4 rounds of chi2 outlier
+//    classification with 5.991 for 2-dof monocular and 7.815 for 3-dof RGB-D residuals);
+//  * local bundle adjustment (sparse Schur) over a keyframe's covisible window;
+//  * essential-graph pose optimisation after a loop correction.
+// RGB-D residuals are ORB-SLAM's "stereo" ones: (u, v, u_r) with u_r = u - bf / z.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <atomic>
+#include <map>
+#include <set>
+#include <vector>
+
+#include "orb_slam3/frame.h"
+#include "orb_slam3/map.h"
+
+namespace geogs::orb {
+
+struct OptimizerOptions {
+  double chi2_mono = 5.991;    ///< chi2(2 dof) 95%: outlier bound for (u, v) residuals (in sigma units)
+  double chi2_stereo = 7.815;  ///< chi2(3 dof) 95%: outlier bound for (u, v, u_r) residuals
+  int pose_rounds = 4;         ///< outlier classification rounds of the pose-only optimisation
+  int pose_iterations = 10;    ///< Levenberg-Marquardt iterations per round
+  int ba_iterations_first = 5;    ///< local BA with Huber before outlier removal
+  int ba_iterations_second = 10;  ///< local BA after outlier removal
+  int essential_graph_min_weight = 100;  ///< covisibility edges of the essential graph (ORB-SLAM: 100)
+  int pose_graph_iterations = 20;
+  void Check() const;
+};
+
+/// [angle-axis, t] of T_cam_world, Ceres' parameterisation of poses here.
+void poseToParams(const Eigen::Isometry3d& T, double* p6);
+Eigen::Isometry3d paramsToPose(const double* p6);
+
+/// Pose-only optimisation of frame.T_cam_world against its matched map points; sets frame.outlier.
+/// Returns the number of inlier correspondences. The map mutex must be held.
+int optimizePose(Frame& frame, const OptimizerOptions& opt);
+
+/// Local BA around `kf` (it and its covisible keyframes move, keyframes that also see the points stay
+/// fixed). Takes the map mutex itself and releases it while solving. `abort` (may be null) stops the
+/// solve early. Returns the keyframes whose pose changed.
+std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const OptimizerOptions& opt,
+                                             const std::atomic<bool>* abort);
+
+/// Essential graph (spanning tree, loop edges, covisibility >= min weight, the new loop connections)
+/// optimised in SE(3); `non_corrected` holds poses before the loop correction (edge measurements),
+/// `loop_connections` the new edges. Map points follow their reference keyframe. The map mutex must be
+/// held. Returns the keyframes whose pose changed.
+std::vector<KeyFrame*> optimizeEssentialGraph(
+    Map* map, KeyFrame* loop_kf, KeyFrame* cur_kf,
+    const std::map<KeyFrame*, Eigen::Isometry3d, IdLess<KeyFrame>>& non_corrected,
+    const std::map<KeyFrame*, std::set<KeyFrame*, IdLess<KeyFrame>>, IdLess<KeyFrame>>& loop_connections,
+    const OptimizerOptions& opt);
+
+}  // namespace geogs::orb

@@ -1,0 +1,685 @@
+#include "orb_slam3/tracker.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "orb_slam3/local_mapping.h"
+
+namespace geogs::orb {
+
+const char* toString(TrackingState s) {
+  switch (s) {
+    case TrackingState::NotInitialized: return "NotInitialized";
+    case TrackingState::Ok: return "Ok";
+    case TrackingState::RecentlyLost: return "RecentlyLost";
+    case TrackingState::Lost: return "Lost";
+  }
+  return "?";
+}
+
+void TrackerOptions::Check() const {
+  const char* S = "TrackerOptions";
+  GEOGS_CHECK_OPTION(S, *this, min_init_features, min_init_features >= 10, ">= 10");
+  GEOGS_CHECK_OPTION(S, *this, min_tracking_inliers, min_tracking_inliers >= 6, ">= 6 (a pose has 6 dof)");
+  GEOGS_CHECK_OPTION(S, *this, min_reloc_inliers, min_reloc_inliers >= min_tracking_inliers, ">= min_tracking_inliers");
+  GEOGS_CHECK_OPTION(S, *this, reset_if_lost_below_keyframes, reset_if_lost_below_keyframes >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(S, *this, max_points_new_keyframe, max_points_new_keyframe >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(S, *this, covisible_for_triangulation, covisible_for_triangulation >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(S, *this, vocabulary_train_keyframes, vocabulary_train_keyframes >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(S, *this, vocabulary_words, vocabulary_words >= 2, ">= 2");
+  GEOGS_CHECK_OPTION(S, *this, loop_min_keyframe_gap, loop_min_keyframe_gap >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(S, *this, loop_min_matches, loop_min_matches >= 10, ">= 10");
+  GEOGS_CHECK_OPTION(S, *this, loop_ransac_iterations, loop_ransac_iterations >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(S, *this, loop_consistency, loop_consistency >= 0, ">= 0");
+  optimizer.Check();
+  matcher.Check();
+}
+
+namespace {
+OrbExtractorOptions extractorOptions(const OrbSlamSettings& s) {
+  OrbExtractorOptions o;
+  o.n_features = s.n_features;
+  o.scale_factor = s.scale_factor;
+  o.n_levels = s.n_levels;
+  o.ini_th_fast = s.ini_th_fast;
+  o.min_th_fast = s.min_th_fast;
+  return o;
+}
+const OrbSlamSettings& checked(const OrbSlamSettings& s) {
+  s.Check();
+  return s;
+}
+const TrackerOptions& checked(const TrackerOptions& o) {
+  o.Check();
+  return o;
+}
+}  // namespace
+
+Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListener* listener)
+    : settings_(checked(settings)),
+      options_(checked(options)),
+      listener_(listener),
+      extractor_(extractorOptions(settings_)),
+      matcher_(options_.matcher) {
+  calib_ = FrameCalibration::create(settings_.camera, settings_.bf(), settings_.thDepthMetres(), extractor_);
+  if (settings_.camera.hasDistortion()) {
+    const auto& k = settings_.camera;
+    cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+    cv::Mat D = (cv::Mat_<double>(1, 5) << k.dist[0], k.dist[1], k.dist[2], k.dist[3], k.dist[4]);
+    cv::initUndistortRectifyMap(K, D, cv::Mat(), K, cv::Size(k.width, k.height), CV_32FC1, undist_map1_, undist_map2_);
+  }
+  const bool threaded = options_.local_mapping_thread && !options_.deterministic;
+  local_mapper_ = std::make_unique<LocalMapper>(this, threaded);
+}
+
+Tracker::~Tracker() { shutdown(); }
+
+void Tracker::shutdown() {
+  if (shut_down_.exchange(true)) return;
+  if (local_mapper_) local_mapper_->finish();
+}
+
+TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double timestamp) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string where = "Tracker::track(t=" + std::to_string(timestamp) + ")";
+  if (shut_down_) throwInputError(where, "track() called after shutdown()");
+  if (rgb.channels() != 3 || rgb.width() != settings_.camera.width || rgb.height() != settings_.camera.height)
+    throwInputError(where, "rgb size", std::to_string(rgb.width()) + "x" + std::to_string(rgb.height()) + "x" +
+                                            std::to_string(rgb.channels()),
+                    "must be " + std::to_string(settings_.camera.width) + "x" + std::to_string(settings_.camera.height) +
+                        "x3 (Camera.width/height)");
+  if (depth.channels() != 1 || depth.width() != rgb.width() || depth.height() != rgb.height())
+    throwInputError(where, "depth size", std::to_string(depth.width()) + "x" + std::to_string(depth.height()),
+                    "must match the rgb image, 1 channel");
+  if (!std::isfinite(timestamp) || timestamp <= last_timestamp_)
+    throwInputError(where, "timestamp", timestamp, "must be finite and increase");
+  last_timestamp_ = timestamp;
+
+  cv::Mat rgb_mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data()));
+  cv::Mat gray;
+  cv::cvtColor(rgb_mat, gray, cv::COLOR_RGB2GRAY);
+  cv::Mat depth_mat(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
+  cur_ = Frame(frame_counter_++, timestamp, gray, depth_mat, extractor_, calib_);
+
+  TrackResult result;
+  bool reset_needed = false;
+  {
+    std::unique_lock<std::mutex> lock(map_.mutex);
+    if (state_ == TrackingState::NotInitialized) {
+      initialize(rgb, depth);
+      if (state_ == TrackingState::Ok) result.new_keyframe = true;
+    } else {
+      bool ok = false;
+      if (state_ == TrackingState::Ok) {
+        updateLastFrame();
+        if (!velocity_valid_ || cur_.id < last_reloc_frame_id_ + 2) {
+          ok = trackReferenceKeyFrame();
+        } else {
+          ok = trackWithMotionModel();
+          if (!ok) ok = trackReferenceKeyFrame();
+        }
+      } else {
+        ok = relocalize();
+      }
+      if (ok) {
+        cur_.ref_kf = ref_kf_;
+        ok = trackLocalMap();
+      }
+      if (ok) {
+        state_ = TrackingState::Ok;
+        velocity_ = cur_.T_cam_world * last_.T_cam_world.inverse();
+        velocity_valid_ = true;
+        // Temporary visual-odometry points are dropped again.
+        for (size_t i = 0; i < cur_.size(); ++i)
+          if (cur_.map_points[i] && cur_.map_points[i]->numObs() < 1) {
+            cur_.map_points[i] = nullptr;
+            cur_.outlier[i] = false;
+          }
+        temp_points_.clear();
+        if (needNewKeyFrame()) {
+          createNewKeyFrame(rgb, depth);
+          result.new_keyframe = true;
+        }
+        for (size_t i = 0; i < cur_.size(); ++i)
+          if (cur_.map_points[i] && cur_.outlier[i]) cur_.map_points[i] = nullptr;
+      } else {
+        velocity_valid_ = false;
+        for (auto& mp : cur_.map_points) mp = nullptr;
+        temp_points_.clear();
+        if (static_cast<int>(map_.numKeyFrames()) <= options_.reset_if_lost_below_keyframes) {
+          reset_needed = true;
+        } else {
+          state_ = TrackingState::Lost;
+        }
+      }
+    }
+    if (!cur_.ref_kf) cur_.ref_kf = ref_kf_;
+    result.state = reset_needed ? TrackingState::Lost : state_;
+    result.T_cam_world = cur_.T_cam_world;
+    {
+      std::lock_guard<std::mutex> rl(records_mutex_);
+      FrameRecord rec{timestamp, nullptr, Eigen::Isometry3d::Identity(), map_epoch_};
+      if (state_ == TrackingState::Ok && !reset_needed && cur_.ref_kf) {
+        rec.ref = cur_.ref_kf;
+        rec.T_cam_ref = cur_.T_cam_world * cur_.ref_kf->T_world_cam();
+      }
+      records_.push_back(rec);
+    }
+    last_ = cur_;
+    last_big_change_ = map_.big_change.load();
+  }
+  if (reset_needed) resetMap();
+  if (options_.deterministic || !options_.local_mapping_thread) local_mapper_->processAll();
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  {
+    std::lock_guard<std::mutex> rl(records_mutex_);
+    times_.push_back(result.seconds);
+  }
+  return result;
+}
+
+void Tracker::initialize(const ImageRGB8& rgb, const ImageF& depth) {
+  const Features& f = *cur_.feat;
+  int with_depth = 0;
+  for (float d : f.depth) with_depth += d > 0;
+  if (static_cast<int>(f.size()) < options_.min_init_features || with_depth < options_.min_init_features / 2) return;
+  cur_.T_cam_world = Eigen::Isometry3d::Identity();
+  KeyFrame* kf = map_.createKeyFrame(cur_);
+  for (size_t i = 0; i < f.size(); ++i) {
+    if (f.depth[i] <= 0) continue;
+    MapPoint* mp = map_.createMapPoint(kf->T_world_cam() * f.unproject(i), kf);
+    mp->addObservation(kf, i);
+    kf->addMapPoint(mp, i);
+    mp->computeDistinctiveDescriptor();
+    mp->updateNormalAndDepth();
+    const int x = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.x)), 0, rgb.width() - 1);
+    const int y = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.y)), 0, rgb.height() - 1);
+    mp->color = Eigen::Vector3f(rgb.at(x, y, 0), rgb.at(x, y, 1), rgb.at(x, y, 2)) / 255.0f;
+    mp->depth_in_first_kf = f.depth[i];
+    cur_.map_points[i] = mp;
+  }
+  local_mapper_->insert({kf, rgb, depth});
+  last_kf_ = ref_kf_ = kf;
+  cur_.ref_kf = kf;
+  last_kf_frame_id_ = cur_.id;
+  local_kfs_ = {kf};
+  local_mps_ = map_.mapPoints();
+  state_ = TrackingState::Ok;
+  velocity_valid_ = false;
+}
+
+void Tracker::updateLastFrame() {
+  // Re-anchor the last frame on its reference keyframe (which local BA / loop closing may have moved).
+  if (last_.ref_kf) {
+    std::lock_guard<std::mutex> rl(records_mutex_);
+    if (!records_.empty() && records_.back().ref) {
+      KeyFrame* ref = records_.back().ref;
+      Eigen::Isometry3d T = records_.back().T_cam_ref;
+      while (ref->isBad() && ref->parent()) {
+        T = T * ref->T_cam_parent;
+        ref = ref->parent();
+      }
+      last_.T_cam_world = T * ref->T_cam_world();
+    }
+  }
+  // ORB-SLAM3 RGB-D: if the last frame is not a keyframe, give its closest unmatched keypoints
+  // temporary points from depth so that the motion-model search has enough correspondences.
+  if (last_kf_ && last_kf_->frame_id == last_.id) return;
+  const Features& f = *last_.feat;
+  std::vector<std::pair<float, size_t>> by_depth;
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.depth[i] > 0) by_depth.emplace_back(f.depth[i], i);
+  std::sort(by_depth.begin(), by_depth.end());
+  const Eigen::Isometry3d T_wc = last_.T_cam_world.inverse();
+  int n_points = 0;
+  for (auto& [d, i] : by_depth) {
+    MapPoint* mp = last_.map_points[i];
+    if (!mp || mp->numObs() < 1) {
+      auto tmp = std::make_unique<MapPoint>(UINT64_MAX, T_wc * f.unproject(i), nullptr, nullptr);
+      tmp->setDescriptor(f.descriptors.row(static_cast<int>(i)));
+      last_.map_points[i] = tmp.get();
+      last_.outlier[i] = false;
+      temp_points_.push_back(std::move(tmp));
+    }
+    ++n_points;
+    if (d > calib_->th_depth && n_points > options_.max_points_new_keyframe) break;
+  }
+}
+
+bool Tracker::trackReferenceKeyFrame() {
+  KeyFrame* ref = ref_kf_;
+  std::vector<bool> mask(ref->feat->size());
+  for (size_t i = 0; i < mask.size(); ++i) mask[i] = ref->mapPoint(i) && !ref->mapPoint(i)->isBad();
+  // ORB-SLAM uses 0.7 for its BoW search here; ours is exhaustive, so the same ratio applies.
+  auto matches = matcher_.matchBruteForce(*ref->feat, *cur_.feat, mask, {}, 0.7f);
+  if (matches.size() < 15) return false;
+  std::fill(cur_.map_points.begin(), cur_.map_points.end(), nullptr);
+  for (auto& [i, j] : matches) cur_.map_points[j] = ref->mapPoint(i);
+  cur_.T_cam_world = last_.T_cam_world;
+  optimizePose(cur_, options_.optimizer);
+  int n_map = 0;
+  for (size_t i = 0; i < cur_.size(); ++i) {
+    MapPoint* mp = cur_.map_points[i];
+    if (!mp) continue;
+    if (cur_.outlier[i]) {
+      cur_.map_points[i] = nullptr;
+      cur_.outlier[i] = false;
+      mp->track_in_view = false;
+      mp->last_frame_seen = cur_.id;
+    } else if (mp->numObs() > 0) {
+      ++n_map;
+    }
+  }
+  return n_map >= 10;
+}
+
+bool Tracker::trackWithMotionModel() {
+  cur_.T_cam_world = velocity_ * last_.T_cam_world;
+  std::fill(cur_.map_points.begin(), cur_.map_points.end(), nullptr);
+  // RGB-D is not ORB-SLAM's "stereo" sensor, so its window is 15 px (7 for stereo).
+  constexpr float kTh = 15;
+  int n = matcher_.searchByProjection(cur_, last_, kTh);
+  if (n < 20) {
+    std::fill(cur_.map_points.begin(), cur_.map_points.end(), nullptr);
+    n = matcher_.searchByProjection(cur_, last_, 2 * kTh);
+  }
+  if (n < 20) return false;
+  optimizePose(cur_, options_.optimizer);
+  int n_map = 0;
+  for (size_t i = 0; i < cur_.size(); ++i) {
+    MapPoint* mp = cur_.map_points[i];
+    if (!mp) continue;
+    if (cur_.outlier[i]) {
+      cur_.map_points[i] = nullptr;
+      cur_.outlier[i] = false;
+      mp->track_in_view = false;
+      mp->last_frame_seen = cur_.id;
+    } else if (mp->numObs() > 0) {
+      ++n_map;
+    }
+  }
+  return n_map >= 10;
+}
+
+void Tracker::updateLocalMap() {
+  // Keyframes that see the frame's points, plus their neighbours (ORB-SLAM's UpdateLocalKeyFrames).
+  std::map<KeyFrame*, int, IdLess<KeyFrame>> counter;
+  for (size_t i = 0; i < cur_.size(); ++i) {
+    MapPoint* mp = cur_.map_points[i];
+    if (!mp) continue;
+    if (mp->isBad()) {
+      cur_.map_points[i] = nullptr;
+      continue;
+    }
+    for (auto& [kf, idx] : mp->observations()) counter[kf]++;
+  }
+  if (counter.empty()) return;
+  local_kfs_.clear();
+  KeyFrame* kf_max = nullptr;
+  int max = 0;
+  for (auto& [kf, n] : counter) {
+    if (kf->isBad()) continue;
+    if (n > max) {
+      max = n;
+      kf_max = kf;
+    }
+    local_kfs_.push_back(kf);
+    kf->track_ref_for_frame = cur_.id;
+  }
+  constexpr size_t kMaxLocalKeyFrames = 80;  // ORB-SLAM's bound on the local window
+  const size_t n_direct = local_kfs_.size();
+  for (size_t k = 0; k < n_direct && local_kfs_.size() < kMaxLocalKeyFrames; ++k) {
+    KeyFrame* kf = local_kfs_[k];
+    for (KeyFrame* n : kf->bestCovisibles(10)) {
+      if (!n->isBad() && n->track_ref_for_frame != cur_.id) {
+        n->track_ref_for_frame = cur_.id;
+        local_kfs_.push_back(n);
+        break;
+      }
+    }
+    for (KeyFrame* ch : kf->children()) {
+      if (!ch->isBad() && ch->track_ref_for_frame != cur_.id) {
+        ch->track_ref_for_frame = cur_.id;
+        local_kfs_.push_back(ch);
+        break;
+      }
+    }
+    KeyFrame* p = kf->parent();
+    if (p && !p->isBad() && p->track_ref_for_frame != cur_.id) {
+      p->track_ref_for_frame = cur_.id;
+      local_kfs_.push_back(p);
+    }
+  }
+  if (kf_max) {
+    ref_kf_ = kf_max;
+    cur_.ref_kf = kf_max;
+  }
+  local_mps_.clear();
+  for (KeyFrame* kf : local_kfs_)
+    for (MapPoint* mp : kf->mapPoints()) {
+      if (!mp || mp->isBad() || mp->track_ref_for_frame == cur_.id) continue;
+      mp->track_ref_for_frame = cur_.id;
+      local_mps_.push_back(mp);
+    }
+}
+
+void Tracker::searchLocalPoints() {
+  for (size_t i = 0; i < cur_.size(); ++i) {
+    MapPoint* mp = cur_.map_points[i];
+    if (!mp) continue;
+    if (mp->isBad()) {
+      cur_.map_points[i] = nullptr;
+      continue;
+    }
+    mp->increaseVisible();
+    mp->last_frame_seen = cur_.id;
+    mp->track_in_view = false;
+  }
+  int n_to_match = 0;
+  for (MapPoint* mp : local_mps_) {
+    if (mp->last_frame_seen == cur_.id || mp->isBad()) continue;
+    // Viewing angle within 60 degrees of the mean viewing direction (cos 0.5).
+    if (cur_.isInFrustum(mp, 0.5f)) {
+      mp->increaseVisible();
+      ++n_to_match;
+    }
+  }
+  if (n_to_match == 0) return;
+  // RGB-D window 3 px (5 just after a relocalisation).
+  const float th = (cur_.id < last_reloc_frame_id_ + 2) ? 5.0f : 3.0f;
+  matcher_.searchByProjection(cur_, local_mps_, th);
+}
+
+bool Tracker::trackLocalMap() {
+  updateLocalMap();
+  searchLocalPoints();
+  optimizePose(cur_, options_.optimizer);
+  matches_inliers_ = 0;
+  for (size_t i = 0; i < cur_.size(); ++i) {
+    MapPoint* mp = cur_.map_points[i];
+    if (!mp) continue;
+    if (!cur_.outlier[i]) {
+      mp->increaseFound();
+      if (mp->numObs() > 0) ++matches_inliers_;
+    } else {
+      cur_.map_points[i] = nullptr;  // RGB-D: outliers are dropped right away
+    }
+  }
+  if (cur_.id < last_reloc_frame_id_ + static_cast<uint64_t>(settings_.fps) && last_reloc_frame_id_ > 0 &&
+      matches_inliers_ < options_.min_reloc_inliers)
+    return false;
+  return matches_inliers_ >= options_.min_tracking_inliers;
+}
+
+bool Tracker::needNewKeyFrame() {
+  const size_t n_kfs = map_.numKeyFrames();
+  const uint64_t max_frames = static_cast<uint64_t>(settings_.fps);
+  if (cur_.id < last_reloc_frame_id_ + max_frames && n_kfs > max_frames && last_reloc_frame_id_ > 0) return false;
+  const int min_obs = n_kfs <= 2 ? 2 : 3;
+  const int n_ref_matches = ref_kf_ ? ref_kf_->trackedMapPoints(min_obs) : 0;
+  const bool lm_idle = local_mapper_->idle() && local_mapper_->queueSize() == 0;
+  // Close points: tracked vs. not tracked (depth below ThDepth).
+  int n_tracked_close = 0, n_non_tracked_close = 0;
+  const Features& f = *cur_.feat;
+  for (size_t i = 0; i < f.size(); ++i) {
+    if (f.depth[i] > 0 && f.depth[i] < calib_->th_depth) {
+      if (cur_.map_points[i] && !cur_.outlier[i]) ++n_tracked_close;
+      else ++n_non_tracked_close;
+    }
+  }
+  const bool need_close = n_tracked_close < 100 && n_non_tracked_close > 70;
+  const float th_ref_ratio = n_kfs < 2 ? 0.4f : 0.75f;
+  const bool c1a = cur_.id >= last_kf_frame_id_ + max_frames;
+  const bool c1b = cur_.id >= last_kf_frame_id_ && lm_idle;  // min frames = 0
+  const bool c1c = matches_inliers_ < n_ref_matches * 0.25 || need_close;
+  const bool c2 = (matches_inliers_ < n_ref_matches * th_ref_ratio || need_close) && matches_inliers_ > 15;
+  if ((c1a || c1b || c1c) && c2) {
+    if (lm_idle) return true;
+    local_mapper_->interruptBA();
+    return local_mapper_->queueSize() < 3;
+  }
+  return false;
+}
+
+void Tracker::createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth) {
+  KeyFrame* kf = map_.createKeyFrame(cur_);
+  ref_kf_ = kf;
+  cur_.ref_kf = kf;
+  const Features& f = *cur_.feat;
+  std::vector<std::pair<float, size_t>> by_depth;
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.depth[i] > 0) by_depth.emplace_back(f.depth[i], i);
+  std::sort(by_depth.begin(), by_depth.end());
+  const Eigen::Isometry3d T_wc = kf->T_world_cam();
+  int n_points = 0;
+  for (auto& [d, i] : by_depth) {
+    MapPoint* mp = cur_.map_points[i];
+    if (!mp || mp->numObs() < 1 || cur_.outlier[i]) {
+      mp = map_.createMapPoint(T_wc * f.unproject(i), kf);
+      mp->addObservation(kf, i);
+      kf->addMapPoint(mp, i);
+      mp->computeDistinctiveDescriptor();
+      mp->updateNormalAndDepth();
+      const int x = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.x)), 0, rgb.width() - 1);
+      const int y = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.y)), 0, rgb.height() - 1);
+      mp->color = Eigen::Vector3f(rgb.at(x, y, 0), rgb.at(x, y, 1), rgb.at(x, y, 2)) / 255.0f;
+      mp->depth_in_first_kf = d;
+      cur_.map_points[i] = mp;
+      cur_.outlier[i] = false;
+    }
+    ++n_points;
+    // All points closer than ThDepth, and at least max_points_new_keyframe of the closest.
+    if (d > calib_->th_depth && n_points > options_.max_points_new_keyframe) break;
+  }
+  // Points that were only matched keep their slot; local mapping adds their observations.
+  for (size_t i = 0; i < f.size(); ++i) kf->addMapPoint(cur_.outlier[i] ? nullptr : cur_.map_points[i], i);
+  local_mapper_->insert({kf, rgb, depth});
+  last_kf_ = kf;
+  last_kf_frame_id_ = cur_.id;
+}
+
+bool Tracker::relocalize() {
+  KeyFrameDatabase& db = local_mapper_->database();
+  if (!db.trained()) return false;
+  const BowVector bow = db.vocabulary().transform(cur_.feat->descriptors);
+  // Query ids for frames live above every keyframe id (the scratch field is shared).
+  auto candidates = db.detectRelocalizationCandidates(bow, (1ull << 40) + cur_.id);
+  const FrameCalibration& c = *calib_;
+  cv::Mat K = (cv::Mat_<double>(3, 3) << c.fx(), 0, c.cx(), 0, c.fy(), c.cy(), 0, 0, 1);
+  for (KeyFrame* kf : candidates) {
+    if (kf->isBad()) continue;
+    std::vector<bool> mask(kf->feat->size());
+    for (size_t i = 0; i < mask.size(); ++i) mask[i] = kf->mapPoint(i) && !kf->mapPoint(i)->isBad();
+    auto matches = matcher_.matchBruteForce(*kf->feat, *cur_.feat, mask, {}, 0.75f);
+    if (matches.size() < 15) continue;
+    std::vector<cv::Point3f> obj;
+    std::vector<cv::Point2f> img;
+    for (auto& [i, j] : matches) {
+      const Eigen::Vector3d P = kf->mapPoint(i)->pos();
+      obj.emplace_back(static_cast<float>(P.x()), static_cast<float>(P.y()), static_cast<float>(P.z()));
+      img.push_back(cur_.feat->keys_un[j].pt);
+    }
+    cv::Mat rvec, tvec;
+    std::vector<int> inliers;
+    // OpenCV's RANSAC seeds its own RNG with a constant, so this is deterministic.
+    if (!cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, 300, 4.0f, 0.99, inliers,
+                            cv::SOLVEPNP_EPNP) ||
+        inliers.size() < 10)
+      continue;
+    cv::Mat R;
+    cv::Rodrigues(rvec, R);
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    for (int r = 0; r < 3; ++r) {
+      for (int col = 0; col < 3; ++col) T.linear()(r, col) = R.at<double>(r, col);
+      T.translation()(r) = tvec.at<double>(r);
+    }
+    cur_.T_cam_world = T;
+    std::fill(cur_.map_points.begin(), cur_.map_points.end(), nullptr);
+    for (int k : inliers) cur_.map_points[matches[static_cast<size_t>(k)].second] = kf->mapPoint(matches[static_cast<size_t>(k)].first);
+    int n_good = optimizePose(cur_, options_.optimizer);
+    if (n_good < 10) continue;
+    for (size_t i = 0; i < cur_.size(); ++i)
+      if (cur_.outlier[i]) cur_.map_points[i] = nullptr;
+    if (n_good < options_.min_reloc_inliers) {
+      std::set<MapPoint*, IdLess<MapPoint>> found;
+      for (MapPoint* mp : cur_.map_points)
+        if (mp) found.insert(mp);
+      const int extra = matcher_.searchByProjection(cur_, kf, found, 10, 100);
+      if (extra + n_good >= options_.min_reloc_inliers) {
+        n_good = optimizePose(cur_, options_.optimizer);
+        for (size_t i = 0; i < cur_.size(); ++i)
+          if (cur_.outlier[i]) cur_.map_points[i] = nullptr;
+      }
+    }
+    if (n_good >= options_.min_reloc_inliers) {
+      last_reloc_frame_id_ = cur_.id;
+      ref_kf_ = kf;
+      std::lock_guard<std::mutex> sl(stats_mutex_);
+      stats_.relocalisations++;
+      return true;
+    }
+  }
+  return false;
+}
+
+void Tracker::resetMap() {
+  local_mapper_->reset();
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  map_.clear();
+  map_.big_change++;
+  state_ = TrackingState::NotInitialized;
+  ref_kf_ = last_kf_ = nullptr;
+  cur_.ref_kf = last_.ref_kf = nullptr;
+  std::fill(last_.map_points.begin(), last_.map_points.end(), nullptr);
+  local_kfs_.clear();
+  local_mps_.clear();
+  velocity_valid_ = false;
+  {
+    std::lock_guard<std::mutex> rl(records_mutex_);
+    ++map_epoch_;
+  }
+  std::lock_guard<std::mutex> sl(stats_mutex_);
+  stats_.map_resets++;
+}
+
+void Tracker::publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& depth) {
+  if (!listener_) return;
+  KeyframeMessage msg;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex);
+    if (kf->isBad()) return;
+    msg.id = kf->id;
+    msg.timestamp = kf->timestamp;
+    msg.T_cam_world = kf->T_cam_world();
+    for (MapPoint* mp : kf->mapPoints()) {
+      if (!mp || mp->isBad() || mp->first_kf_id != kf->id || mp->refKeyFrame() == nullptr) continue;
+      MapPointSeed s;
+      s.id = mp->id;
+      s.point_in_world = mp->pos();
+      s.color = mp->color;
+      s.depth_in_keyframe = mp->depth_in_first_kf;
+      msg.new_points.push_back(s);
+    }
+  }
+  msg.intrinsics = settings_.camera;
+  msg.intrinsics.dist = {0, 0, 0, 0, 0};
+  if (options_.publish_images) {
+    if (undist_map1_.empty()) {
+      msg.rgb = rgb;
+      msg.depth = depth;
+    } else {
+      msg.rgb = ImageRGB8(rgb.width(), rgb.height(), 3);
+      msg.depth = ImageF(depth.width(), depth.height(), 1);
+      cv::Mat src(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data()));
+      cv::Mat dst(rgb.height(), rgb.width(), CV_8UC3, msg.rgb.data());
+      cv::remap(src, dst, undist_map1_, undist_map2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+      cv::Mat dsrc(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
+      cv::Mat ddst(depth.height(), depth.width(), CV_32F, msg.depth.data());
+      // Nearest neighbour: interpolating depth across edges would invent surfaces.
+      cv::remap(dsrc, ddst, undist_map1_, undist_map2_, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+    }
+  }
+  listener_->onNewKeyframe(std::move(msg));
+}
+
+void Tracker::publishPoses(const std::vector<KeyFrame*>& kfs, bool loop) {
+  if (!listener_ || kfs.empty()) return;
+  KeyframePoseUpdate u;
+  u.loop_closure = loop;
+  for (KeyFrame* kf : kfs)
+    if (!kf->isBad()) u.T_cam_world.emplace_back(kf->id, kf->T_cam_world());
+  listener_->onKeyframePosesChanged(std::move(u));
+}
+
+std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::cameraTrajectory() const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  std::lock_guard<std::mutex> rl(records_mutex_);
+  std::vector<std::pair<double, Eigen::Isometry3d>> out;
+  for (const FrameRecord& r : records_) {
+    if (!r.ref || r.map_epoch != map_epoch_) continue;
+    KeyFrame* ref = r.ref;
+    Eigen::Isometry3d T = r.T_cam_ref;
+    while (ref->isBad() && ref->parent()) {
+      T = T * ref->T_cam_parent;
+      ref = ref->parent();
+    }
+    out.emplace_back(r.timestamp, (T * ref->T_cam_world()).inverse());
+  }
+  return out;
+}
+
+std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::keyFrameTrajectory() const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  std::vector<std::pair<double, Eigen::Isometry3d>> out;
+  for (KeyFrame* kf : map_.keyFrames()) out.emplace_back(kf->timestamp, kf->T_world_cam());
+  return out;
+}
+
+namespace {
+void writeTUM(const std::string& path, const std::vector<std::pair<double, Eigen::Isometry3d>>& poses) {
+  std::ofstream out(path);
+  if (!out) throwInputError(path, "cannot open for writing");
+  out << std::fixed;
+  for (auto& [t, T] : poses) {
+    const Eigen::Quaterniond q(T.rotation());
+    const Eigen::Vector3d p = T.translation();
+    out << std::setprecision(6) << t << std::setprecision(9) << " " << p.x() << " " << p.y() << " " << p.z() << " "
+        << q.x() << " " << q.y() << " " << q.z() << " " << q.w() << "\n";
+  }
+  if (!out) throwInputError(path, "write failed");
+}
+}  // namespace
+
+void Tracker::saveCameraTrajectoryTUM(const std::string& path) const { writeTUM(path, cameraTrajectory()); }
+void Tracker::saveKeyFrameTrajectoryTUM(const std::string& path) const { writeTUM(path, keyFrameTrajectory()); }
+
+void Tracker::saveTrackingTimes(const std::string& path) const {
+  std::ofstream out(path);
+  if (!out) throwInputError(path, "cannot open for writing");
+  std::lock_guard<std::mutex> rl(records_mutex_);
+  out << std::setprecision(9);
+  for (double t : times_) out << t << "\n";
+}
+
+size_t Tracker::numKeyframes() const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  return map_.numKeyFrames();
+}
+
+size_t Tracker::numMapPoints() const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  return map_.numMapPoints();
+}
+
+TrackerStats Tracker::stats() const {
+  std::lock_guard<std::mutex> sl(stats_mutex_);
+  return stats_;
+}
+
+}  // namespace geogs::orb

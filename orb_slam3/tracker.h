@@ -1,0 +1,158 @@
+// The RGB-D SLAM front end: tracking (this thread), local mapping and loop closing (own threads, or
+// run in step with tracking in deterministic mode), in ORB-SLAM3's design.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/image.h"
+#include "core/keyframe_messages.h"
+#include "orb_slam3/frame.h"
+#include "orb_slam3/map.h"
+#include "orb_slam3/matcher.h"
+#include "orb_slam3/optimizer.h"
+#include "orb_slam3/orb_extractor.h"
+#include "orb_slam3/settings.h"
+#include "orb_slam3/vocabulary.h"
+
+namespace geogs::orb {
+
+struct TrackerOptions {
+  bool deterministic = false;        ///< seeded RANSAC, local mapping + loop closing run in step with tracking
+  bool loop_closing = true;          ///< detect and correct loops
+  bool local_mapping_thread = true;  ///< false: local mapping runs inside track() (as in deterministic mode)
+  uint64_t seed = 42;                ///< RANSAC / vocabulary seed
+  int min_init_features = 500;       ///< keypoints needed (with depth) to initialise the map (ORB-SLAM3: 500)
+  int min_tracking_inliers = 30;     ///< local-map inliers for tracking to count as successful
+  int min_reloc_inliers = 50;        ///< inliers after a relocalisation / recently relocalised
+  int reset_if_lost_below_keyframes = 5;  ///< lost with <= this many keyframes: reset the map
+  int max_points_new_keyframe = 100;      ///< RGB-D keyframe: at least this many closest points created
+  int covisible_for_triangulation = 10;   ///< neighbours searched for new points (ORB-SLAM3 RGB-D: 10)
+  int vocabulary_train_keyframes = 10;    ///< keyframes whose descriptors train the online vocabulary
+  int vocabulary_words = 1000;
+  int loop_min_keyframe_gap = 10;         ///< no loop detection until the map has this many keyframes
+  int loop_min_matches = 40;              ///< matches (after SE(3) + projection) to accept a loop
+  int loop_ransac_iterations = 300;
+  double loop_consistency = 3;            ///< consecutive consistent detections needed (ORB-SLAM2: 3)
+  bool publish_images = true;             ///< undistorted RGB + depth in KeyframeMessage
+  OptimizerOptions optimizer;
+  MatcherOptions matcher;
+  void Check() const;
+};
+
+enum class TrackingState { NotInitialized, Ok, RecentlyLost, Lost };
+const char* toString(TrackingState s);
+
+struct TrackResult {
+  TrackingState state = TrackingState::NotInitialized;
+  Eigen::Isometry3d T_cam_world = Eigen::Isometry3d::Identity();
+  bool new_keyframe = false;
+  double seconds = 0;  ///< wall time of track()
+};
+
+/// Counters for benchmarks and tests.
+struct TrackerStats {
+  size_t loops_closed = 0;
+  size_t relocalisations = 0;
+  size_t map_resets = 0;
+  size_t keyframes_culled = 0;
+  std::vector<std::pair<uint64_t, uint64_t>> loop_pairs;  ///< (current kf, loop kf) ids
+};
+
+class LocalMapper;
+class LoopCloser;
+
+class Tracker {
+ public:
+  Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListener* listener);
+  ~Tracker();
+  Tracker(const Tracker&) = delete;
+  Tracker& operator=(const Tracker&) = delete;
+
+  /// rgb: 3 channels (R, G, B); depth_m: metres, 0 = invalid, same size. Timestamps must increase.
+  TrackResult track(const ImageRGB8& rgb, const ImageF& depth_m, double timestamp);
+  /// Joins the local mapping and loop closing threads (after they drain their queues). Idempotent.
+  void shutdown();
+
+  /// Every tracked frame: pose stored relative to its reference keyframe (so corrections reach it).
+  void saveCameraTrajectoryTUM(const std::string& path) const;
+  void saveKeyFrameTrajectoryTUM(const std::string& path) const;
+  void saveTrackingTimes(const std::string& path) const;
+  size_t numKeyframes() const;
+  size_t numMapPoints() const;
+
+  /// (timestamp, T_world_cam) of every tracked frame, as saved by saveCameraTrajectoryTUM.
+  std::vector<std::pair<double, Eigen::Isometry3d>> cameraTrajectory() const;
+  std::vector<std::pair<double, Eigen::Isometry3d>> keyFrameTrajectory() const;
+  TrackerStats stats() const;
+  const OrbSlamSettings& settings() const { return settings_; }
+
+ private:
+  friend class LocalMapper;
+  friend class LoopCloser;
+  void initialize(const ImageRGB8& rgb, const ImageF& depth);
+  bool trackWithMotionModel();
+  bool trackReferenceKeyFrame();
+  bool trackLocalMap();
+  bool relocalize();
+  void updateLocalMap();
+  void searchLocalPoints();
+  bool needNewKeyFrame();
+  void createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth);
+  void updateLastFrame();
+  void resetMap();
+  void publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& depth);
+  void publishPoses(const std::vector<KeyFrame*>& kfs, bool loop);
+
+  OrbSlamSettings settings_;
+  TrackerOptions options_;
+  KeyframeListener* listener_;
+  OrbExtractor extractor_;
+  std::shared_ptr<FrameCalibration> calib_;
+  Matcher matcher_;
+  mutable Map map_;
+  cv::Mat undist_map1_, undist_map2_;  ///< image undistortion maps for the published keyframe images
+
+  TrackingState state_ = TrackingState::NotInitialized;
+  Frame cur_, last_;
+  uint64_t frame_counter_ = 0;
+  KeyFrame* ref_kf_ = nullptr;
+  KeyFrame* last_kf_ = nullptr;
+  uint64_t last_kf_frame_id_ = 0;
+  uint64_t last_reloc_frame_id_ = 0;
+  int matches_inliers_ = 0;
+  bool velocity_valid_ = false;
+  Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();  ///< T_cur_last of the last step
+  std::vector<std::unique_ptr<MapPoint>> temp_points_;  ///< visual-odometry points of the last frame
+  std::vector<KeyFrame*> local_kfs_;
+  std::vector<MapPoint*> local_mps_;
+  int last_big_change_ = 0;
+  double last_timestamp_ = -1;
+
+  // Trajectory records.
+  struct FrameRecord {
+    double timestamp;
+    KeyFrame* ref;               ///< null: not tracked
+    Eigen::Isometry3d T_cam_ref;
+    uint64_t map_epoch;          ///< frames before a map reset are not reported
+  };
+  std::vector<FrameRecord> records_;
+  std::vector<double> times_;
+  uint64_t map_epoch_ = 0;
+  mutable std::mutex records_mutex_;
+
+  std::unique_ptr<LocalMapper> local_mapper_;
+  std::unique_ptr<LoopCloser> loop_closer_;
+  std::atomic<bool> shut_down_{false};
+  mutable std::mutex stats_mutex_;
+  TrackerStats stats_;
+};
+
+}  // namespace geogs::orb
