@@ -153,57 +153,107 @@ void prepareFrame(const CameraT<T>& cam, const RasterSettings& settings, const G
   }
 }
 
-/// The per-tile Gaussian data in structure-of-arrays form (cache-friendly pixel loop).
+/// The per-tile Gaussian data in structure-of-arrays form (cache-friendly blending loops).
 template <typename T>
 struct TileData {
-  std::vector<T> u, v, A, B, C, opacity, z, r, g, b;
-  // Conservative early-out: power below log(kAlphaMin / opacity) - kSkipMargin certainly gives
-  // alpha < kAlphaMin, so exp() is not evaluated. The margin (alpha is then < 0.99 kAlphaMin)
-  // keeps the exact rule 8 test authoritative near the threshold despite exp/log rounding.
-  std::vector<T> min_power;
+  std::vector<T> u, v, A, B, C, opacity, z, r, g, b, power_cut;
   void gather(const Frame<T>& f, int tile) {
     const int64_t begin = f.tile_offset[tile], n = f.tile_offset[tile + 1] - begin;
-    for (auto* vec : {&u, &v, &A, &B, &C, &opacity, &z, &r, &g, &b, &min_power}) vec->resize(static_cast<size_t>(n));
-    const T kSkipMargin = T(0.01);
+    for (auto* vec : {&u, &v, &A, &B, &C, &opacity, &z, &r, &g, &b, &power_cut}) vec->resize(static_cast<size_t>(n));
     for (int64_t j = 0; j < n; ++j) {
       const Projected<T>& p = f.proj[f.pair_gaussian[f.tile_pairs[begin + j]]];
       u[j] = p.u, v[j] = p.v, A[j] = p.conic_a, B[j] = p.conic_b, C[j] = p.conic_c;
       opacity[j] = p.opacity, z[j] = p.z, r[j] = p.color[0], g[j] = p.color[1], b[j] = p.color[2];
-      min_power[j] = std::log(T(kAlphaMin) / p.opacity) - kSkipMargin;
+      power_cut[j] = p.power_cut;
     }
   }
   int size() const { return static_cast<int>(u.size()); }
 };
 
-/// One contributor of a pixel, as recorded by the forward pass for backward.
+/// Pixel rectangle of a tile.
+struct TileRect {
+  int x0, y0, x1, y1;
+  int width() const { return x1 - x0; }
+  int pixels() const { return (x1 - x0) * (y1 - y0); }
+};
+
+/// Rule 8 for all pixels of a tile. Equivalent to running the per-pixel loop of rule 8 for every
+/// pixel (each pixel still sees the tile's Gaussians front to back, and its sums are formed in
+/// the same order), but Gaussian-outer: Gaussian j visits only the pixels of each row inside its
+/// ellipse q(d) = A dx^2 + 2 B dx dy + C dy^2 <= power_cut (a superset of the pixels where its
+/// alpha can reach kAlphaMin), and pixels that terminated are skipped.
+/// Calls blend(j, pixel, alpha, G, T_before, dx, dy, clamped) per blended (Gaussian, pixel);
+/// trans[pixel] (tile-local, row-major) ends as the final transmittance.
+template <typename T, typename Blend>
+void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* trans_buf, std::vector<char>* done_buf,
+               Blend&& blend) {
+  const int npix = rect.pixels(), tw = rect.width();
+  trans_buf->assign(static_cast<size_t>(npix), T(1));
+  done_buf->assign(static_cast<size_t>(npix), 0);
+  T* trans = trans_buf->data();
+  char* done = done_buf->data();
+  int num_done = 0;
+  const int n = td.size();
+  const T kSlack = T(1e-2);  // px, absorbs rounding of the span bounds below
+  for (int j = 0; j < n && num_done < npix; ++j) {
+    const T A = td.A[j], B = td.B[j], C = td.C[j], k = td.power_cut[j];
+    if (!(k > 0)) continue;
+    const T u = td.u[j], v = td.v[j];
+    // Rows: q >= (AC - B^2) dy^2 / A for every dx, so |dy| <= sqrt(A k / (AC - B^2)).
+    const T det_conic = A * C - B * B;
+    if (!(det_conic > 0)) continue;
+    const T dy_max = std::sqrt(A * k / det_conic) + kSlack;
+    const int py_lo = std::max(rect.y0, static_cast<int>(std::ceil(v - dy_max)));
+    const int py_hi = std::min(rect.y1 - 1, static_cast<int>(std::floor(v + dy_max)));
+    for (int py = py_lo; py <= py_hi; ++py) {
+      const T dy = v - T(py);
+      // q(dx) <= k  <=>  dx in [(-B dy - s) / A, (-B dy + s) / A],  s^2 = A k - det_conic dy^2.
+      const T disc = A * k - det_conic * dy * dy;
+      if (disc < 0) continue;
+      const T sq = std::sqrt(disc);
+      const T dx_lo = (-B * dy - sq) / A, dx_hi = (-B * dy + sq) / A;
+      // dx = u - px  =>  px in [u - dx_hi, u - dx_lo].
+      const int px_lo = std::max(rect.x0, static_cast<int>(std::ceil(u - dx_hi - kSlack)));
+      const int px_hi = std::min(rect.x1 - 1, static_cast<int>(std::floor(u - dx_lo + kSlack)));
+      const int row = (py - rect.y0) * tw - rect.x0;
+      for (int px = px_lo; px <= px_hi; ++px) {
+        const int pix = row + px;
+        if (done[pix]) continue;
+        const T dx = u - T(px);
+        const T power = T(-0.5) * (A * dx * dx + C * dy * dy) - B * dx * dy;
+        if (power > 0) continue;
+        const T G = std::exp(power);
+        const T raw = td.opacity[j] * G;
+        const bool clamped = raw > T(kAlphaMax);
+        const T alpha = clamped ? T(kAlphaMax) : raw;
+        if (alpha < T(kAlphaMin)) continue;
+        const T test_T = trans[pix] * (T(1) - alpha);
+        if (test_T < T(kTransmittanceMin)) {  // this Gaussian is not blended; the pixel stops
+          done[pix] = 1;
+          ++num_done;
+          continue;
+        }
+        blend(j, pix, alpha, G, trans[pix], dx, dy, clamped);
+        trans[pix] = test_T;
+      }
+    }
+  }
+}
+
+/// One blended (Gaussian, pixel) pair, recorded by backward's forward pass.
 template <typename T>
 struct Contribution {
   int j;           // index into the tile list
+  int pix;         // tile-local pixel
   T alpha, G, T_before, dx, dy;
   bool clamped;    // opacity * G > kAlphaMax
 };
 
-/// Rule 8 for one pixel. Calls record(j, alpha, G, T_before, dx, dy, clamped) per blended
-/// Gaussian; returns the final transmittance.
-template <typename T, typename Record>
-inline T blendPixel(const TileData<T>& td, T px, T py, Record&& record) {
-  T trans = 1;
-  const int n = td.size();
-  for (int j = 0; j < n; ++j) {
-    const T dx = td.u[j] - px, dy = td.v[j] - py;
-    const T power = T(-0.5) * (td.A[j] * dx * dx + td.C[j] * dy * dy) - td.B[j] * dx * dy;
-    if (power > 0 || power < td.min_power[j]) continue;
-    const T G = std::exp(power);
-    const T raw = td.opacity[j] * G;
-    const bool clamped = raw > T(kAlphaMax);
-    const T alpha = clamped ? T(kAlphaMax) : raw;
-    if (alpha < T(kAlphaMin)) continue;
-    const T test_T = trans * (T(1) - alpha);
-    if (test_T < T(kTransmittanceMin)) break;
-    record(j, alpha, G, trans, dx, dy, clamped);
-    trans = test_T;
-  }
-  return trans;
+TileRect tileRect(int t, int grid_x, int W, int H) {
+  TileRect r;
+  r.x0 = (t % grid_x) * kTileSize, r.y0 = (t / grid_x) * kTileSize;
+  r.x1 = std::min(r.x0 + kTileSize, W), r.y1 = std::min(r.y0 + kTileSize, H);
+  return r;
 }
 
 template <typename T>
@@ -230,24 +280,31 @@ void forwardCpu(const CameraParams& cam_params, const RasterSettings& settings, 
 #pragma omp parallel
   {
     TileData<T> td;
+    std::vector<T> trans, acc;
+    std::vector<char> done;
 #pragma omp for schedule(dynamic, 1)
     for (int t = 0; t < num_tiles; ++t) {
       td.gather(f, t);
-      const int x0 = (t % f.grid_x) * kTileSize, y0 = (t / f.grid_x) * kTileSize;
-      const int x1 = std::min(x0 + kTileSize, W), y1 = std::min(y0 + kTileSize, H);
-      for (int py = y0; py < y1; ++py)
-        for (int px = x0; px < x1; ++px) {
-          T c0 = 0, c1 = 0, c2 = 0, d = 0;
-          const T trans = blendPixel(td, T(px), T(py), [&](int j, T alpha, T, T T_before, T, T, bool) {
-            const T w = alpha * T_before;
-            c0 += td.r[j] * w, c1 += td.g[j] * w, c2 += td.b[j] * w, d += td.z[j] * w;
-          });
+      const TileRect rect = tileRect(t, f.grid_x, W, H);
+      const int npix = rect.pixels();
+      acc.assign(static_cast<size_t>(4) * npix, T(0));  // r, g, b, depth planes
+      T* acc_r = acc.data();
+      T* acc_g = acc_r + npix;
+      T* acc_b = acc_g + npix;
+      T* acc_d = acc_b + npix;
+      blendTile(td, rect, &trans, &done, [&](int j, int pix, T alpha, T, T T_before, T, T, bool) {
+        const T w = alpha * T_before;
+        acc_r[pix] += td.r[j] * w, acc_g[pix] += td.g[j] * w, acc_b[pix] += td.b[j] * w, acc_d[pix] += td.z[j] * w;
+      });
+      for (int py = rect.y0; py < rect.y1; ++py)
+        for (int px = rect.x0; px < rect.x1; ++px) {
+          const int lp = (py - rect.y0) * rect.width() + (px - rect.x0);
           const size_t pix = static_cast<size_t>(py) * W + px;
-          out.color[pix] = c0 + trans * bg[0];
-          out.color[HW + pix] = c1 + trans * bg[1];
-          out.color[2 * HW + pix] = c2 + trans * bg[2];
-          if (out.depth) out.depth[pix] = d;
-          if (out.alpha) out.alpha[pix] = T(1) - trans;
+          out.color[pix] = acc_r[lp] + trans[lp] * bg[0];
+          out.color[HW + pix] = acc_g[lp] + trans[lp] * bg[1];
+          out.color[2 * HW + pix] = acc_b[lp] + trans[lp] * bg[2];
+          if (out.depth) out.depth[pix] = acc_d[lp];
+          if (out.alpha) out.alpha[pix] = T(1) - trans[lp];
         }
     }
   }
@@ -278,59 +335,66 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
 #pragma omp parallel
   {
     TileData<T> td;
-    std::vector<T> tile_grad;
+    std::vector<T> tile_grad, trans, pix_grad, suffix;
+    std::vector<char> done;
     std::vector<Contribution<T>> contrib;
 #pragma omp for schedule(dynamic, 1)
     for (int t = 0; t < num_tiles; ++t) {
       td.gather(f, t);
       const int n = td.size();
       if (n == 0) continue;
-      tile_grad.assign(static_cast<size_t>(n) * kPairGrad, T(0));
-      const int x0 = (t % f.grid_x) * kTileSize, y0 = (t / f.grid_x) * kTileSize;
-      const int x1 = std::min(x0 + kTileSize, W), y1 = std::min(y0 + kTileSize, H);
-      for (int py = y0; py < y1; ++py)
-        for (int px = x0; px < x1; ++px) {
-          contrib.clear();
-          const T T_final =
-              blendPixel(td, T(px), T(py), [&](int j, T alpha, T G, T T_before, T dx, T dy, bool clamped) {
-                contrib.push_back({j, alpha, G, T_before, dx, dy, clamped});
-              });
+      const TileRect rect = tileRect(t, f.grid_x, W, H);
+      const int npix = rect.pixels(), tw = rect.width();
+      contrib.clear();
+      blendTile(td, rect, &trans, &done, [&](int j, int pix, T alpha, T G, T T_before, T dx, T dy, bool clamped) {
+        contrib.push_back({j, pix, alpha, G, T_before, dx, dy, clamped});
+      });
+      // Per pixel: dL/d(r, g, b, depth, alpha) and the background term T_final * <bg, dL/dC>.
+      pix_grad.resize(static_cast<size_t>(6) * npix);
+      for (int py = rect.y0; py < rect.y1; ++py)
+        for (int px = rect.x0; px < rect.x1; ++px) {
+          const int lp = (py - rect.y0) * tw + (px - rect.x0);
           const size_t pix = static_cast<size_t>(py) * W + px;
-          const T gC[3] = {dout.dL_dcolor[pix], dout.dL_dcolor[HW + pix], dout.dL_dcolor[2 * HW + pix]};
-          const T gD = dout.dL_ddepth ? dout.dL_ddepth[pix] : T(0);
-          const T gAl = dout.dL_dalpha ? dout.dL_dalpha[pix] : T(0);
-          // Suffix sums over later contributors of c_j w_j and z_j w_j.
-          T suf[3] = {0, 0, 0}, suf_d = 0;
-          for (int k = static_cast<int>(contrib.size()) - 1; k >= 0; --k) {
-            const Contribution<T>& cb = contrib[k];
-            const int j = cb.j;
-            T* gr = &tile_grad[static_cast<size_t>(j) * kPairGrad];
-            const T w = cb.alpha * cb.T_before;
-            const T col[3] = {td.r[j], td.g[j], td.b[j]};
-            gr[6] += w * gC[0], gr[7] += w * gC[1], gr[8] += w * gC[2];
-            gr[9] += w * gD;
-            // dC/dalpha_i = c_i T_i - (sum_{j>i} c_j w_j + T_final bg) / (1 - alpha_i); same for
-            // depth (bg = 0); d(1 - T_final)/dalpha_i = T_final / (1 - alpha_i).
-            const T inv_1ma = T(1) / (T(1) - cb.alpha);
-            T g_alpha = 0;
-            for (int ch = 0; ch < 3; ++ch)
-              g_alpha += gC[ch] * (col[ch] * cb.T_before - (suf[ch] + T_final * bg[ch]) * inv_1ma);
-            g_alpha += gD * (td.z[j] * cb.T_before - suf_d * inv_1ma);
-            g_alpha += gAl * T_final * inv_1ma;
-            for (int ch = 0; ch < 3; ++ch) suf[ch] += col[ch] * w;
-            suf_d += td.z[j] * w;
-            if (cb.clamped) continue;  // alpha = kAlphaMax is constant (rule 11)
-            // alpha = opacity * G, G = exp(power).
-            gr[5] += cb.G * g_alpha;
-            const T g_power = td.opacity[j] * g_alpha * cb.G;
-            const T dx = cb.dx, dy = cb.dy;
-            gr[0] += -g_power * (td.A[j] * dx + td.B[j] * dy);
-            gr[1] += -g_power * (td.C[j] * dy + td.B[j] * dx);
-            gr[2] += T(-0.5) * g_power * dx * dx;
-            gr[3] += -g_power * dx * dy;
-            gr[4] += T(-0.5) * g_power * dy * dy;
-          }
+          T* pg = &pix_grad[static_cast<size_t>(6) * lp];
+          pg[0] = dout.dL_dcolor[pix], pg[1] = dout.dL_dcolor[HW + pix], pg[2] = dout.dL_dcolor[2 * HW + pix];
+          pg[3] = dout.dL_ddepth ? dout.dL_ddepth[pix] : T(0);
+          pg[4] = dout.dL_dalpha ? dout.dL_dalpha[pix] : T(0);
+          pg[5] = trans[lp] * (bg[0] * pg[0] + bg[1] * pg[1] + bg[2] * pg[2]);
         }
+      // Suffix sums per pixel over later contributors of c_j w_j (3) and z_j w_j (1).
+      suffix.assign(static_cast<size_t>(4) * npix, T(0));
+      tile_grad.assign(static_cast<size_t>(n) * kPairGrad, T(0));
+      // Contributions are Gaussian-major in front-to-back order; walking them backwards visits
+      // every pixel's contributors back to front.
+      for (auto it = contrib.rbegin(); it != contrib.rend(); ++it) {
+        const Contribution<T>& cb = *it;
+        const int j = cb.j, lp = cb.pix;
+        T* gr = &tile_grad[static_cast<size_t>(j) * kPairGrad];
+        const T* pg = &pix_grad[static_cast<size_t>(6) * lp];
+        T* suf = &suffix[static_cast<size_t>(4) * lp];
+        const T T_final = trans[lp];
+        const T w = cb.alpha * cb.T_before;
+        const T col[3] = {td.r[j], td.g[j], td.b[j]};
+        gr[6] += w * pg[0], gr[7] += w * pg[1], gr[8] += w * pg[2];
+        gr[9] += w * pg[3];
+        // dC/dalpha_i = c_i T_i - (sum_{j>i} c_j w_j + T_final bg) / (1 - alpha_i); same for
+        // depth (bg = 0); d(1 - T_final)/dalpha_i = T_final / (1 - alpha_i).
+        const T inv_1ma = T(1) / (T(1) - cb.alpha);
+        T g_alpha = (pg[0] * col[0] + pg[1] * col[1] + pg[2] * col[2] + pg[3] * td.z[j]) * cb.T_before;
+        g_alpha -= (pg[0] * suf[0] + pg[1] * suf[1] + pg[2] * suf[2] + pg[3] * suf[3] + pg[5]) * inv_1ma;
+        g_alpha += pg[4] * T_final * inv_1ma;
+        suf[0] += col[0] * w, suf[1] += col[1] * w, suf[2] += col[2] * w, suf[3] += td.z[j] * w;
+        if (cb.clamped) continue;  // alpha = kAlphaMax is constant (rule 11)
+        // alpha = opacity * G, G = exp(power).
+        gr[5] += cb.G * g_alpha;
+        const T g_power = td.opacity[j] * g_alpha * cb.G;
+        const T dx = cb.dx, dy = cb.dy;
+        gr[0] += -g_power * (td.A[j] * dx + td.B[j] * dy);
+        gr[1] += -g_power * (td.C[j] * dy + td.B[j] * dx);
+        gr[2] += T(-0.5) * g_power * dx * dx;
+        gr[3] += -g_power * dx * dy;
+        gr[4] += T(-0.5) * g_power * dy * dy;
+      }
       const int64_t begin = f.tile_offset[t];
       for (int j = 0; j < n; ++j)
         std::memcpy(&pair_grad[static_cast<size_t>(f.tile_pairs[begin + j]) * kPairGrad],

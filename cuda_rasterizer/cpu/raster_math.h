@@ -140,6 +140,11 @@ struct Projected {
   T color[3] = {0, 0, 0};
   bool color_clamped[3] = {false, false, false};  // pre-clamp value < 0 (rule 9/11)
   int radius = 0;                  // 0 = culled
+  // Blending work bound (not a rule): pixels with A dx^2 + 2 B dx dy + C dy^2 > power_cut certainly
+  // have alpha < kAlphaMin, so the CPU blender never visits them. power_cut = 2 (ln(255 opacity)
+  // + kSkipMargin): the margin (alpha is then below 0.99 kAlphaMin) keeps the exact rule 8 test
+  // authoritative near the threshold despite exp/log/sqrt rounding.
+  T power_cut = 0;
   int tile_x0 = 0, tile_x1 = 0, tile_y0 = 0, tile_y1 = 0;  // covered tiles [x0, x1) x [y0, y1)
 };
 
@@ -232,6 +237,8 @@ Projected<T> projectGaussian(const CameraT<T>& cam, int sh_degree, const Gaussia
   // r >= 1 here (extent > 0); the min() only guards absurd covariances against int overflow.
   p.radius = static_cast<int>(std::min(r, T(1 << 30)));
   p.opacity = g.opacity;
+  const T kSkipMargin = T(0.01);
+  p.power_cut = T(2) * (std::log(T(255) * g.opacity) + kSkipMargin);
 
   // Rule 9: colour from SH along the viewing direction.
   const Vec3<T> view = g.mean - cam.campos;
