@@ -16,6 +16,7 @@ PACKAGES=(
   libtorch-dev
   libstb-dev libpng-dev libjpeg-dev
   libnanoflann-dev ccache
+  python3  # scripts/benchmark.sh aggregates its results into Markdown tables
 )
 
 missing=()

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -145,6 +146,21 @@ inline std::optional<std::string> jsonStringField(const std::string& text, const
     }
   }
   return out;
+}
+
+/// Reads the numeric value of a top-level `"key": number` pair (same scope as jsonStringField).
+/// nullopt if absent or null.
+inline std::optional<double> jsonNumberField(const std::string& text, const std::string& key) {
+  const std::string pattern = "\"" + jsonEscape(key) + "\":";
+  size_t p = text.find(pattern);
+  if (p == std::string::npos) return std::nullopt;
+  p += pattern.size();
+  while (p < text.size() && (text[p] == ' ' || text[p] == '\n' || text[p] == '\t')) ++p;
+  const char* begin = text.c_str() + p;
+  char* end = nullptr;
+  const double v = std::strtod(begin, &end);
+  if (end == begin) return std::nullopt;
+  return v;
 }
 
 }  // namespace geogs::system

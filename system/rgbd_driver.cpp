@@ -37,7 +37,13 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   std::optional<orb::OrbSlamSettings> tracker_settings;
   if (sys.mode != SystemMode::kMappingGtPoses) tracker_settings = orb::loadOrbSlamSettings(args.camera_yaml);
   std::optional<mapper::GaussianMapperOptions> mapper_options;
-  if (sys.mode != SystemMode::kTrackingOnly) mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
+  if (sys.mode != SystemMode::kTrackingOnly) {
+    mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
+    if (args.iterations_per_keyframe > 0) {
+      mapper_options->training.budget = mapper::IterationBudget::kFixedPerKeyframe;
+      mapper_options->training.iterations_per_keyframe = args.iterations_per_keyframe;
+    }
+  }
 
   std::error_code ec;
   std::filesystem::create_directories(args.output_dir, ec);

@@ -29,6 +29,8 @@ void RunArgs::Check() const {
   if (max_frames == 0 || max_frames < -1) throwInputError(where, "max_frames", max_frames, "must be -1 (all) or >= 1");
   if (keyframe_every < 1) throwInputError(where, "keyframe_every", keyframe_every, "must be >= 1");
   if (seed_stride < 1) throwInputError(where, "seed_stride", seed_stride, "must be >= 1");
+  if (iterations_per_keyframe == 0 || iterations_per_keyframe < -1)
+    throwInputError(where, "iterations_per_keyframe", iterations_per_keyframe, "must be -1 (use the YAML) or >= 1");
   if (gt_poses && no_mapping)
     throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
 }
@@ -37,7 +39,8 @@ std::string runUsage(const std::string& program) {
   return "usage: " + program +
          " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
-         "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S] [--quiet]\n"
+         "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S]\n"
+         "         [--iterations-per-keyframe N] [--quiet]\n"
          "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
          "  --realtime          feed frames at their recorded rate\n"
          "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
@@ -47,6 +50,7 @@ std::string runUsage(const std::string& program) {
          "  --max-frames N      stop after N frames\n"
          "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
          "  --seed-stride S     --gt-poses seed-point pixel stride (default 8)\n"
+         "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
          "  --quiet             no progress line\n"
          "Ctrl-C stops and saves everything computed so far.\n";
 }
@@ -82,6 +86,8 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.keyframe_every = static_cast<int>(parseInt(a, needValue(a)));
     } else if (a == "--seed-stride") {
       r.seed_stride = static_cast<int>(parseInt(a, needValue(a)));
+    } else if (a == "--iterations-per-keyframe") {
+      r.iterations_per_keyframe = static_cast<int>(parseInt(a, needValue(a)));
     } else if (a == "--quiet") {
       r.quiet = true;
     } else if (a.size() > 1 && a[0] == '-') {

@@ -1,7 +1,7 @@
 // Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd):
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
 //   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
-//   [--keyframe-every K] [--seed-stride S] [--quiet]
+//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--quiet]
 #pragma once
 
 #include <optional>
@@ -28,6 +28,9 @@ struct RunArgs {
   /// --gt-poses: seed points are back-projected on a grid of this pixel stride (see GtFeederOptions).
   int seed_stride = 8;
   bool quiet = false;          ///< no progress line
+  /// Overrides the mapper YAML: fixed budget of this many iterations per keyframe (the paper's
+  /// iteration ablation, 50/100/200/300). -1 keeps the YAML's budget.
+  int iterations_per_keyframe = -1;
 
   /// Throws InputError naming the field, its value and the rule.
   void Check() const;

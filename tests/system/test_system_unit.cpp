@@ -36,7 +36,8 @@ std::string errorOf(const std::function<void()>& f) {
 TEST(RunArgs, ParsesPositionalsAndFlags) {
   RunArgs a = parseRunArgs({"cam.yaml", "map.yaml", "seq", "out", "--association", "assoc.txt", "--realtime",
                             "--deterministic", "--gt-poses", "--device", "cuda", "--max-frames", "25",
-                            "--keyframe-every", "5", "--seed-stride", "4", "--quiet"});
+                            "--keyframe-every", "5", "--seed-stride", "4", "--iterations-per-keyframe", "200",
+                            "--quiet"});
   EXPECT_EQ(a.camera_yaml, "cam.yaml");
   EXPECT_EQ(a.mapper_yaml, "map.yaml");
   EXPECT_EQ(a.sequence_dir, "seq");
@@ -49,6 +50,7 @@ TEST(RunArgs, ParsesPositionalsAndFlags) {
   EXPECT_EQ(a.max_frames, 25);
   EXPECT_EQ(a.keyframe_every, 5);
   EXPECT_EQ(a.seed_stride, 4);
+  EXPECT_EQ(a.iterations_per_keyframe, 200);
 }
 
 TEST(RunArgs, DefaultsMatchDocumentation) {
@@ -58,6 +60,7 @@ TEST(RunArgs, DefaultsMatchDocumentation) {
   EXPECT_EQ(a.device, "cpu");
   EXPECT_EQ(a.max_frames, -1);
   EXPECT_EQ(a.keyframe_every, 10);
+  EXPECT_EQ(a.iterations_per_keyframe, -1);
 }
 
 TEST(RunArgs, RejectsBadInputNamingTheProblem) {
@@ -85,6 +88,18 @@ TEST(JsonWriter, EscapesAndNests) {
   w.beginObject().field("s", std::string("a\"b\\c\n\x01")).field("n", 3).field("x", 0.5);
   w.field("nan", std::nan("")).array("v", std::vector<int>{1, 2}).key("o").beginObject().endObject().endObject();
   EXPECT_EQ(w.str(), "{\"s\":\"a\\\"b\\\\c\\n\\u0001\",\"n\":3,\"x\":0.5,\"nan\":null,\"v\":[1,2],\"o\":{}}");
+}
+
+TEST(JsonWriter, FieldReadersFindWhatTheWriterWrote) {
+  JsonWriter w(true);
+  w.beginObject().field("dataset", std::string("tum")).field("path", std::string("a \"b\"")).field("psnr", 27.125);
+  w.key("lpips").null().endObject();
+  const std::string j = w.str();
+  EXPECT_EQ(jsonStringField(j, "dataset").value_or(""), "tum");
+  EXPECT_EQ(jsonStringField(j, "path").value_or(""), "a \"b\"");
+  EXPECT_DOUBLE_EQ(jsonNumberField(j, "psnr").value_or(0), 27.125);
+  EXPECT_FALSE(jsonNumberField(j, "lpips").has_value());
+  EXPECT_FALSE(jsonStringField(j, "missing").has_value());
 }
 
 TEST(RunSummary, JsonHasEveryIssue6Field) {

@@ -1,0 +1,210 @@
+// End to end: generate a short synthetic sequence with exact ground truth, run the full system
+// (tum_rgbd: tracking + Gaussian mapping, deterministic), check every output file, the ATE against
+// the generator's ground truth and the rendering PSNR of evaluate_rendering on the whole
+// trajectory; then mapping only from ground-truth poses (--gt-poses) and a Ctrl-C run.
+//
+// Until the tracker, the mapper and the generator exist this binary is built with
+// GEOGS_E2E_READY=0 and every test skips, naming what is missing.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "system/json_writer.h"
+
+#ifndef GEOGS_E2E_READY
+#define GEOGS_E2E_READY 0
+#endif
+#ifndef GEOGS_E2E_MISSING
+#define GEOGS_E2E_MISSING ""
+#endif
+
+namespace fs = std::filesystem;
+using geogs::system::jsonNumberField;
+using geogs::system::jsonStringField;
+
+namespace {
+
+const std::string kBin = std::string(GEOGS_BINARY_DIR) + "/bin/";
+
+// Sequence used by every test: 320x240 (a quarter of the Kinect's pixels, CPU-friendly), 90 frames
+// = 3 s at 30 Hz of the generator's hand-held motion.
+constexpr int kFrames = 90;
+
+struct Run {
+  int rc = -1;
+  std::string output;
+};
+
+Run shell(const std::string& cmd) {
+  Run r;
+  const std::string full = cmd + " 2>&1";
+  FILE* p = popen(full.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
+  const int status = pclose(p);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  return r;
+}
+
+std::string lastLine(const std::string& s) {
+  std::string t = s;
+  while (!t.empty() && t.back() == '\n') t.pop_back();
+  const size_t p = t.rfind('\n');
+  return p == std::string::npos ? t : t.substr(p + 1);
+}
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+size_t countDataLines(const fs::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  size_t n = 0;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] != '#') ++n;
+  return n;
+}
+
+class EndToEnd : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!GEOGS_E2E_READY) return;
+    root_ = fs::temp_directory_path() / ("geogs_e2e_" + std::to_string(::getpid()));
+    fs::create_directories(root_);
+    const Run g = shell(kBin + "generate_synthetic --out " + (root_ / "seq").string() +
+                        " --format tum --frames " + std::to_string(kFrames) + " --width 320 --height 240 --seed 5");
+    generated_ = g.rc == 0;
+    generator_log_ = g.output;
+    if (!generated_) return;
+    // Tracker camera file: the generator's intrinsics + depth factor, plus the ORB-SLAM3 RGB-D
+    // parameters of the repository's Kinect camera files.
+    std::string cam = readFile(root_ / "seq" / "camera.yaml");
+    std::ofstream c(root_ / "camera.yaml");
+    c << cam << "\n";
+    std::ifstream ref(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/sevenscenes.yaml");
+    std::string line;
+    while (std::getline(ref, line))
+      if (line.rfind("ORBextractor.", 0) == 0 || line.rfind("Stereo.", 0) == 0 || line.rfind("Camera.fps", 0) == 0 ||
+          line.rfind("Camera.RGB", 0) == 0)
+        c << line << "\n";
+    // Mapper: a small fixed budget at half resolution so that the test stays quick on 2 CPU cores.
+    std::ofstream m(root_ / "mapper.yaml");
+    m << "training:\n  budget: fixed_per_keyframe\n  iterations_per_keyframe: 40\n  resolution_scale: 0.5\n"
+         "output:\n  save_keyframe_renders: false\n";
+  }
+  static void TearDownTestSuite() {
+    if (!root_.empty() && std::getenv("GEOGS_KEEP_E2E") == nullptr) fs::remove_all(root_);
+  }
+  void SetUp() override {
+    if (!GEOGS_E2E_READY) GTEST_SKIP() << "end-to-end test not built: missing targets: " << GEOGS_E2E_MISSING;
+    ASSERT_TRUE(generated_) << generator_log_;
+  }
+  static std::string args(const std::string& out) {
+    return (root_ / "camera.yaml").string() + " " + (root_ / "mapper.yaml").string() + " " + (root_ / "seq").string() +
+           " " + (root_ / out).string();
+  }
+  static fs::path root_;
+  static bool generated_;
+  static std::string generator_log_;
+};
+fs::path EndToEnd::root_;
+bool EndToEnd::generated_ = false;
+std::string EndToEnd::generator_log_;
+
+}  // namespace
+
+TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
+  const Run r = shell(kBin + "tum_rgbd " + args("slam") + " --deterministic --quiet");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const fs::path out = root_ / "slam";
+  for (const char* f : {"CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "TrackingTime.txt", "map.ply",
+                        "cameras.json", "summary.json"})
+    EXPECT_TRUE(fs::exists(out / f)) << f << " missing";
+  const std::string summary = readFile(out / "summary.json");
+  EXPECT_EQ(jsonStringField(summary, "mode").value_or(""), "slam");
+  EXPECT_EQ(jsonNumberField(summary, "frames").value_or(0), kFrames);
+  EXPECT_GE(jsonNumberField(summary, "keyframes").value_or(0), 2);
+  EXPECT_GT(jsonNumberField(summary, "gaussians").value_or(0), 1000);
+  EXPECT_GT(jsonNumberField(summary, "mapping_iterations").value_or(0), 0);
+  EXPECT_GT(jsonNumberField(summary, "tracking_fps").value_or(0), 0);
+  EXPECT_GT(jsonNumberField(summary, "peak_memory_bytes").value_or(0), 0);
+  // The whole trajectory is tracked, and its ATE against the exact ground truth is small: 2 cm is
+  // a tenth of the synthetic room's texture scale and ~3x what ORB-SLAM3 reaches on TUM fr1/xyz.
+  EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), static_cast<size_t>(kFrames));
+  const double ate = jsonNumberField(summary, "ate_rmse_m").value_or(1e9);
+  EXPECT_LT(ate, 0.02) << summary;
+  EXPECT_EQ(lastLine(r.output).front(), '{');
+
+  const Run e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 2");
+  ASSERT_EQ(e.rc, 0) << e.output;
+  const std::string j = lastLine(e.output);
+  EXPECT_EQ(jsonNumberField(j, "frames").value_or(0), kFrames) << j;
+  // Every pose rendered, not only keyframes; a map trained for 40 iterations per keyframe at half
+  // resolution is far from converged, but well above an unfitted render (< 12 dB on this room).
+  EXPECT_GT(jsonNumberField(j, "psnr").value_or(0), 18.0) << j;
+  EXPECT_GT(jsonNumberField(j, "ssim").value_or(0), 0.5) << j;
+  EXPECT_GT(jsonNumberField(j, "non_keyframes").value_or(0), 0) << j;
+  EXPECT_NE(e.output.find("LPIPS not computed"), std::string::npos);
+  EXPECT_EQ(countDataLines(out / "eval" / "per_frame.csv"), static_cast<size_t>(kFrames) + 1);  // + header
+  for (const char* f : {"psnr_along_trajectory.png", "trajectory_topdown.png", "summary.json"})
+    EXPECT_TRUE(fs::exists(out / "eval" / f)) << f;
+  int strips = 0;
+  for (const auto& entry : fs::directory_iterator(out / "eval"))
+    if (entry.path().filename().string().rfind("strip_", 0) == 0) ++strips;
+  EXPECT_EQ(strips, 2);
+}
+
+TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
+  const Run r = shell(kBin + "tum_rgbd " + args("gt") + " --gt-poses --keyframe-every 10 --deterministic --quiet");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const fs::path out = root_ / "gt";
+  const std::string summary = readFile(out / "summary.json");
+  EXPECT_EQ(jsonStringField(summary, "mode").value_or(""), "mapping_gt_poses");
+  EXPECT_EQ(jsonNumberField(summary, "keyframes").value_or(0), kFrames / 10);
+  EXPECT_FALSE(fs::exists(out / "TrackingTime.txt"));  // no tracking ran
+  const Run e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 0");
+  ASSERT_EQ(e.rc, 0) << e.output;
+  const std::string j = lastLine(e.output);
+  // Held-out views: the 81 frames between the keyframes were never trained on.
+  EXPECT_EQ(jsonNumberField(j, "non_keyframes").value_or(0), kFrames - kFrames / 10) << j;
+  EXPECT_GT(jsonNumberField(j, "psnr_non_keyframes").value_or(0), 18.0) << j;
+  EXPECT_NEAR(jsonNumberField(j, "ate_rmse_m").value_or(1), 0.0, 1e-6) << "ground-truth trajectory vs itself";
+}
+
+TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
+  // --realtime paces 90 frames over 3 s; SIGINT after 1.5 s interrupts mid-sequence.
+  const Run r = shell("timeout --preserve-status -s INT 1.5 " + kBin + "tum_rgbd " + args("interrupted") +
+                      " --realtime --quiet");
+  EXPECT_EQ(r.rc, 130) << r.output;
+  const fs::path out = root_ / "interrupted";
+  const std::string summary = readFile(out / "summary.json");
+  ASSERT_FALSE(summary.empty()) << r.output;
+  EXPECT_NE(summary.find("\"interrupted\": true"), std::string::npos) << summary;
+  const double frames = jsonNumberField(summary, "frames").value_or(0);
+  EXPECT_GT(frames, 0);
+  EXPECT_LT(frames, kFrames);
+  EXPECT_TRUE(fs::exists(out / "CameraTrajectory_TUM.txt"));
+  EXPECT_TRUE(fs::exists(out / "map.ply"));
+}
+
+TEST_F(EndToEnd, BadInputIsReportedWithTheFileName) {
+  const Run r = shell(kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " + (root_ / "nope.yaml").string() +
+                      " " + (root_ / "seq").string() + " " + (root_ / "bad").string() + " --quiet");
+  EXPECT_EQ(r.rc, 2) << r.output;
+  EXPECT_NE(r.output.find("nope.yaml"), std::string::npos) << r.output;
+  const Run u = shell(kBin + "tum_rgbd a b c d --device tpu");
+  EXPECT_EQ(u.rc, 2);
+  EXPECT_NE(u.output.find("tpu"), std::string::npos) << u.output;
+}
