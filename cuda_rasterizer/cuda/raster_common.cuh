@@ -107,7 +107,7 @@ __device__ __forceinline__ float blendAlpha(float opacity, float power, float& G
 }
 
 /// Rule 3: rotation matrix (row-major) of the normalised quaternion (w, x, y, z).
-__device__ __forceinline__ void quatToRot(float w, float x, float y, float z, float* Rq) {
+__host__ __device__ __forceinline__ void quatToRot(float w, float x, float y, float z, float* Rq) {
   Rq[0] = 1.f - 2.f * (y * y + z * z);
   Rq[1] = 2.f * (x * y - w * z);
   Rq[2] = 2.f * (x * z + w * y);
@@ -185,7 +185,7 @@ struct Projected {
 };
 
 /// Rules 1-4. Returns false when the Gaussian is culled by depth or a non-positive determinant.
-__device__ __forceinline__ bool projectGaussian(const DeviceCamera& cam, const float* mean, const float* scale,
+__host__ __device__ __forceinline__ bool projectGaussian(const DeviceCamera& cam, const float* mean, const float* scale,
                                                 const float* rot, Projected& p) {
   const float* R = cam.R;
   for (int r = 0; r < 3; ++r)
@@ -247,22 +247,29 @@ __device__ __forceinline__ bool projectGaussian(const DeviceCamera& cam, const f
   return p.det > 0.f;
 }
 
+/// Rule 6: the tiles holding a pixel with |px - u| <= radius (and likewise in y):
+/// [floor((u - r) / 16), floor((u + r + 16) / 16)) clamped to the grid (not 3DGS getRect's
+/// "+ 15", which drops the last tile when frac((u + r) / 16) < 1/16).
+__host__ __device__ __forceinline__ void tileRect(const DeviceCamera& cam, float u, float v, float radius_f,
+                                                  int2& rect_min, int2& rect_max) {
+  constexpr float kTs = static_cast<float>(kTileSize);
+  rect_min.x = min(cam.grid_x, max(0, static_cast<int>(floorf((u - radius_f) / kTs))));
+  rect_max.x = min(cam.grid_x, max(0, static_cast<int>(floorf((u + radius_f + kTs) / kTs))));
+  rect_min.y = min(cam.grid_y, max(0, static_cast<int>(floorf((v - radius_f) / kTs))));
+  rect_max.y = min(cam.grid_y, max(0, static_cast<int>(floorf((v + radius_f + kTs) / kTs))));
+}
+
 /// Rules 5-6: opacity-aware radius and tile rectangle. Returns the radius (0 = culled).
-__device__ __forceinline__ int screenRadius(const DeviceCamera& cam, const Projected& p, float opacity, float u,
+__host__ __device__ __forceinline__ int screenRadius(const DeviceCamera& cam, const Projected& p, float opacity, float u,
                                             float v, int2& rect_min, int2& rect_max) {
   if (!(255.f * opacity > 1.f)) return 0;
   const float half_diff = 0.5f * (p.a - p.c);
   const float lambda_max = 0.5f * (p.a + p.c) + sqrtf(fmaxf(0.f, half_diff * half_diff + p.b * p.b));
   const float k = fminf(3.f, sqrtf(2.f * logf(255.f * opacity)));
   const float radius_f = ceilf(sqrtf(lambda_max) * k);
-  const int radius = static_cast<int>(radius_f);
-  constexpr float kTs = static_cast<float>(kTileSize);
-  rect_min.x = min(cam.grid_x, max(0, static_cast<int>(floorf((u - radius_f) / kTs))));
-  rect_max.x = min(cam.grid_x, max(0, static_cast<int>(floorf((u + radius_f + kTs - 1.f) / kTs))));
-  rect_min.y = min(cam.grid_y, max(0, static_cast<int>(floorf((v - radius_f) / kTs))));
-  rect_max.y = min(cam.grid_y, max(0, static_cast<int>(floorf((v + radius_f + kTs - 1.f) / kTs))));
-  if ((rect_max.x - rect_min.x) * (rect_max.y - rect_min.y) == 0) return 0;
-  return radius;
+  tileRect(cam, u, v, radius_f, rect_min, rect_max);
+  if (rect_max.x <= rect_min.x || rect_max.y <= rect_min.y) return 0;
+  return static_cast<int>(radius_f);
 }
 
 // ---------------------------------------------------------------------------------------------

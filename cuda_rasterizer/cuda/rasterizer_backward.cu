@@ -152,25 +152,17 @@ __global__ void __launch_bounds__(kBlockThreads)
   }
 }
 
-__global__ void __launch_bounds__(256)
-    gaussianBackwardKernel(int n, DeviceCamera cam, int sh_degree, int sh_coeffs, const float* __restrict__ means,
-                           const float* __restrict__ scales, const float* __restrict__ rotations,
-                           const float* __restrict__ sh, const int32_t* __restrict__ radii,
-                           const uint8_t* __restrict__ clamped, const float* __restrict__ scratch,
-                           float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
-                           float* __restrict__ dL_drotations, float* __restrict__ dL_dopacities,
-                           float* __restrict__ dL_dsh, float* __restrict__ dL_dmeans2d) {
-  const int i = blockIdx.x * blockDim.x + threadIdx.x;
-  if (i >= n) return;
-  float* g_sh = dL_dsh + static_cast<size_t>(i) * sh_coeffs * 3;
-  if (radii[i] == 0) {
-    for (int k = 0; k < 3; ++k) dL_dmeans[3 * i + k] = dL_dscales[3 * i + k] = 0.f;
-    for (int k = 0; k < 4; ++k) dL_drotations[4 * i + k] = 0.f;
-    dL_dopacities[i] = 0.f;
-    for (int k = 0; k < 3 * sh_coeffs; ++k) g_sh[k] = 0.f;
-    if (dL_dmeans2d) dL_dmeans2d[2 * i] = dL_dmeans2d[2 * i + 1] = 0.f;
-    return;
-  }
+/// Gradients of one rendered Gaussian; `sh_row` holds its K x 3 coefficients on entry and its
+/// SH gradients on exit.
+__device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& cam, int sh_degree, int sh_coeffs,
+                                                    const float* __restrict__ means, const float* __restrict__ scales,
+                                                    const float* __restrict__ rotations,
+                                                    const uint8_t* __restrict__ clamped,
+                                                    const float* __restrict__ scratch, float* sh_row,
+                                                    float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
+                                                    float* __restrict__ dL_drotations,
+                                                    float* __restrict__ dL_dopacities,
+                                                    float* __restrict__ dL_dmeans2d) {
   const float* acc = scratch + static_cast<size_t>(i) * kGradScratch;
   const float g_u = acc[0], g_v = acc[1];
   const float gA = acc[2], gB = acc[3], gC = acc[4];
@@ -274,19 +266,19 @@ __global__ void __launch_bounds__(256)
   float basis[kMaxShCoeffs];
   shBasis(sh_degree, dn[0], dn[1], dn[2], basis);
   const int used = (sh_degree + 1) * (sh_degree + 1);
-  const float* coeffs = sh + static_cast<size_t>(i) * sh_coeffs * 3;
   float g_basis[kMaxShCoeffs];
 #pragma unroll  // constant indices keep basis / g_basis in registers
   for (int k = 0; k < kMaxShCoeffs; ++k) {
     g_basis[k] = 0.f;
     if (k < used) {
-      g_sh[3 * k] = g_rgb[0] * basis[k];
-      g_sh[3 * k + 1] = g_rgb[1] * basis[k];
-      g_sh[3 * k + 2] = g_rgb[2] * basis[k];
-      g_basis[k] = g_rgb[0] * coeffs[3 * k] + g_rgb[1] * coeffs[3 * k + 1] + g_rgb[2] * coeffs[3 * k + 2];
+      // Read the coefficients before the row is overwritten with their gradients.
+      g_basis[k] = g_rgb[0] * sh_row[3 * k] + g_rgb[1] * sh_row[3 * k + 1] + g_rgb[2] * sh_row[3 * k + 2];
+      sh_row[3 * k] = g_rgb[0] * basis[k];
+      sh_row[3 * k + 1] = g_rgb[1] * basis[k];
+      sh_row[3 * k + 2] = g_rgb[2] * basis[k];
     }
   }
-  for (int k = 3 * used; k < 3 * sh_coeffs; ++k) g_sh[k] = 0.f;
+  for (int k = 3 * used; k < 3 * sh_coeffs; ++k) sh_row[k] = 0.f;
   if (sh_degree > 0) {
     float gd[3];
     shBasisGradDir(sh_degree, dn[0], dn[1], dn[2], g_basis, gd);
@@ -297,6 +289,49 @@ __global__ void __launch_bounds__(256)
   for (int k = 0; k < 3; ++k) dL_dmeans[3 * i + k] = g_mean[k];
 }
 
+
+constexpr int kGaussThreads = 128;
+constexpr int kShStride = 3 * kMaxShCoeffs + 1;  // 49 floats: an odd row stride is bank-conflict free
+
+/// Per-Gaussian chain rule. The (N, K, 3) SH rows of a warp's 32 consecutive Gaussians form one
+/// contiguous block; it is read and written through shared memory so that global accesses are
+/// coalesced (a thread-per-row access pattern would issue 32 scattered 4-byte accesses each).
+__global__ void __launch_bounds__(kGaussThreads)
+    gaussianBackwardKernel(int n, DeviceCamera cam, int sh_degree, int sh_coeffs, const float* __restrict__ means,
+                           const float* __restrict__ scales, const float* __restrict__ rotations,
+                           const float* __restrict__ sh, const int32_t* __restrict__ radii,
+                           const uint8_t* __restrict__ clamped, const float* __restrict__ scratch,
+                           float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
+                           float* __restrict__ dL_drotations, float* __restrict__ dL_dopacities,
+                           float* __restrict__ dL_dsh, float* __restrict__ dL_dmeans2d) {
+  __shared__ float s_sh[kGaussThreads / 32][32 * kShStride];
+  const int lane = threadIdx.x & 31;
+  const int warp_base = blockIdx.x * kGaussThreads + (threadIdx.x & ~31);
+  if (warp_base >= n) return;  // uniform per warp
+  const int row = 3 * sh_coeffs;
+  const int count = min(32, n - warp_base);
+  float* stage = s_sh[threadIdx.x >> 5];
+  const float* sh_block = sh + static_cast<size_t>(warp_base) * row;
+  for (int idx = lane; idx < count * row; idx += 32) stage[(idx / row) * kShStride + idx % row] = sh_block[idx];
+  __syncwarp();
+  float* my_sh = stage + lane * kShStride;  // this Gaussian's coefficients, then its gradients
+  const int i = warp_base + lane;
+  if (i < n) {
+    if (radii[i] == 0) {
+      for (int k = 0; k < 3; ++k) dL_dmeans[3 * i + k] = dL_dscales[3 * i + k] = 0.f;
+      for (int k = 0; k < 4; ++k) dL_drotations[4 * i + k] = 0.f;
+      dL_dopacities[i] = 0.f;
+      for (int k = 0; k < row; ++k) my_sh[k] = 0.f;
+      if (dL_dmeans2d) dL_dmeans2d[2 * i] = dL_dmeans2d[2 * i + 1] = 0.f;
+    } else {
+      gaussianBackwardOne(i, cam, sh_degree, sh_coeffs, means, scales, rotations, clamped, scratch, my_sh,
+                          dL_dmeans, dL_dscales, dL_drotations, dL_dopacities, dL_dmeans2d);
+    }
+  }
+  __syncwarp();
+  float* g_block = dL_dsh + static_cast<size_t>(warp_base) * row;
+  for (int idx = lane; idx < count * row; idx += 32) g_block[idx] = stage[(idx / row) * kShStride + idx % row];
+}
 }  // namespace
 }  // namespace detail
 
@@ -334,7 +369,7 @@ void backwardCuda(const CameraParams& cam, const RasterSettings& settings, const
                                                      dout.dL_dalpha, geom.grad_scratch);
     GEOGS_CUDA_CHECK_LAUNCH();
   }
-  gaussianBackwardKernel<<<(n + 255) / 256, 256, 0, stream>>>(
+  gaussianBackwardKernel<<<(n + kGaussThreads - 1) / kGaussThreads, kGaussThreads, 0, stream>>>(
       n, dcam, settings.sh_degree, settings.sh_coeffs, in.means, in.scales, in.rotations, in.sh, geom.radii,
       geom.clamped, geom.grad_scratch, grads.dL_dmeans, grads.dL_dscales, grads.dL_drotations,
       grads.dL_dopacities, grads.dL_dsh, grads.dL_dmeans2d);

@@ -84,12 +84,9 @@ __global__ void __launch_bounds__(256)
   if (i >= n || g.radii[i] == 0) return;
   uint32_t off = i == 0 ? 0u : g.point_offsets[i - 1];
   const float2 uv = g.means2d[i];
-  const float radius_f = static_cast<float>(g.radii[i]);
-  constexpr float kTs = static_cast<float>(kTileSize);
-  const int x0 = min(cam.grid_x, max(0, static_cast<int>(floorf((uv.x - radius_f) / kTs))));
-  const int x1 = min(cam.grid_x, max(0, static_cast<int>(floorf((uv.x + radius_f + kTs - 1.f) / kTs))));
-  const int y0 = min(cam.grid_y, max(0, static_cast<int>(floorf((uv.y - radius_f) / kTs))));
-  const int y1 = min(cam.grid_y, max(0, static_cast<int>(floorf((uv.y + radius_f + kTs - 1.f) / kTs))));
+  int2 rmin, rmax;
+  tileRect(cam, uv.x, uv.y, static_cast<float>(g.radii[i]), rmin, rmax);
+  const int x0 = rmin.x, x1 = rmax.x, y0 = rmin.y, y1 = rmax.y;
   // Positive IEEE floats order like their bit patterns, so the depth sorts as an integer.
   const uint64_t depth_bits = __float_as_uint(g.rgbd[i].w);
   for (int ty = y0; ty < y1; ++ty)

@@ -132,7 +132,8 @@ void expectParity(int width, int height, float f, int n, uint32_t seed) {
               rendered, n, radius_mismatch);
   std::printf("  color max|d| %.3e (>1e-4: %zu)  alpha max|d| %.3e (%zu)  depth max|d| %.3e (tol %.1e, %zu)\n",
               dc.max_abs, dc.over, da.max_abs, da.over, dd.max_abs, kImageTol * max_depth, dd.over);
-  EXPECT_GT(rendered, n / 2) << "scene generator should put most Gaussians on screen";
+  // About 40% land on screen (means spread over 1.6x the image per axis, 3% behind the camera).
+  EXPECT_GT(rendered, n / 4) << "scene generator should put many Gaussians on screen";
   // A radius is ceil() of a float expression; CPU and GPU roundings may straddle an integer
   // only for a vanishing fraction of Gaussians.
   EXPECT_LE(radius_mismatch, std::max(1, n / 1000));
