@@ -148,14 +148,6 @@ void checkWritable(const std::string& path, const Image<uint8_t>& image, const c
 
 }  // namespace
 
-void writePNG(const std::string& path, const Image<uint8_t>& image) {
-  checkWritable(path, image, "PNG");
-  const int c = image.channels();
-  if (c != 1 && c != 3 && c != 4) throwInputError(path, "channels", c, "must be 1, 3 or 4 for an 8-bit PNG");
-  if (!stbi_write_png(path.c_str(), image.width(), image.height(), c, image.data(), image.width() * c))
-    throwInputError(path, "cannot write PNG (directory missing or not writable?)");
-}
-
 void writePNGGray(const std::string& path, const Image<uint8_t>& gray) {
   if (gray.channels() != 1) throwInputError(path, "channels", gray.channels(), "must be 1 for a gray PNG");
   writePNG(path, gray);
@@ -185,8 +177,8 @@ void pngWarningFn(png_structp, png_const_charp) {}
 
 // All C++ objects with destructors live outside this function: libpng reports errors by
 // longjmp, which must not skip destructors.
-bool writePng16Raw(FILE* fp, const ImageU16& image, int level, PngWriteError* err,
-                   std::vector<png_bytep>* rows) {
+bool writePngRaw(FILE* fp, int width, int height, int bit_depth, int color_type, int level, PngWriteError* err,
+                 std::vector<png_bytep>* rows) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, err, pngErrorFn, pngWarningFn);
   if (!png) {
     err->message = "png_create_write_struct failed";
@@ -204,8 +196,8 @@ bool writePng16Raw(FILE* fp, const ImageU16& image, int level, PngWriteError* er
   }
   png_init_io(png, fp);
   png_set_compression_level(png, level);
-  png_set_IHDR(png, info, static_cast<png_uint_32>(image.width()), static_cast<png_uint_32>(image.height()), 16,
-               PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_IHDR(png, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), bit_depth, color_type,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
   png_write_image(png, rows->data());
   png_write_end(png, nullptr);
@@ -235,7 +227,27 @@ void writePNG16(const std::string& path, const ImageU16& image, int compression_
   FILE* fp = std::fopen(path.c_str(), "wb");
   if (!fp) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
   PngWriteError err;
-  const bool ok = writePng16Raw(fp, image, compression_level, &err, &rows);
+  const bool ok = writePngRaw(fp, image.width(), image.height(), 16, PNG_COLOR_TYPE_GRAY, compression_level, &err, &rows);
+  const bool closed = std::fclose(fp) == 0;
+  if (!ok) throwInputError(path, "libpng error while writing: " + err.message);
+  if (!closed) throwInputError(path, "I/O error while closing file (disk full?)");
+}
+
+void writePNG(const std::string& path, const Image<uint8_t>& image, int compression_level) {
+  checkWritable(path, image, "PNG");
+  const int c = image.channels();
+  if (c != 1 && c != 3 && c != 4) throwInputError(path, "channels", c, "must be 1, 3 or 4 for an 8-bit PNG");
+  if (compression_level < 0 || compression_level > 9)
+    throwInputError(path, "compression_level", compression_level, "must be in [0, 9]");
+  const int type = c == 1 ? PNG_COLOR_TYPE_GRAY : c == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGBA;
+  std::vector<png_bytep> rows(static_cast<size_t>(image.height()));
+  Image<uint8_t> copy = image;  // libpng takes non-const row pointers
+  for (int y = 0; y < image.height(); ++y)
+    rows[static_cast<size_t>(y)] = copy.data() + static_cast<size_t>(y) * image.width() * c;
+  FILE* fp = std::fopen(path.c_str(), "wb");
+  if (!fp) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
+  PngWriteError err;
+  const bool ok = writePngRaw(fp, image.width(), image.height(), 8, type, compression_level, &err, &rows);
   const bool closed = std::fclose(fp) == 0;
   if (!ok) throwInputError(path, "libpng error while writing: " + err.message);
   if (!closed) throwInputError(path, "I/O error while closing file (disk full?)");

@@ -35,8 +35,9 @@ ImageU16 readPNG16(const std::string& path);
 /// Raw 0 and 65535 are "no measurement" (7-Scenes uses 65535) and become 0.
 ImageF readDepthPNG16(const std::string& path, double depth_scale);
 
-/// Writes an 8-bit PNG with 1 (gray), 3 (RGB) or 4 (RGBA) channels.
-void writePNG(const std::string& path, const Image<uint8_t>& image);
+/// Writes an 8-bit PNG with 1 (gray), 3 (RGB) or 4 (RGBA) channels (libpng; zlib level 0..9,
+/// 3 is ~3x faster than the default 6 at ~10 % larger files).
+void writePNG(const std::string& path, const Image<uint8_t>& image, int compression_level = 3);
 /// Alias of writePNG for a 1-channel image (checks the channel count).
 void writePNGGray(const std::string& path, const Image<uint8_t>& gray);
 /// Writes a baseline JPEG (1 or 3 channels); quality in [1, 100].

@@ -1,0 +1,83 @@
+// Synthetic RGB-D sequences with exact ground truth: a SyntheticRoom ray-cast along a camera
+// motion, written in the TUM, Replica (NICE-SLAM) or 7-Scenes layout, so that every loader of
+// datasets/sequence.h reads it back. The output directory also gets `camera.yaml` (ORB-SLAM3 style
+// intrinsics + depth factor: the loaders use it) and `synthetic.txt` (the generator's settings).
+#pragma once
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "datasets/sequence.h"
+#include "datasets/synthetic_motion.h"
+#include "datasets/synthetic_scene.h"
+
+namespace geogs {
+
+struct DepthNoiseOptions {
+  /// Kinect-like axial noise: depth += N(0, (sigma * z^2)^2), sigma in 1/m (0 = exact depth).
+  /// Kinect v1 measures about 0.0012-0.0019 (Nguyen et al., 3DIMPVT 2012).
+  double sigma = 0.0;
+  /// Structured holes as a Kinect makes them: grazing surfaces, depth discontinuities, out-of-range
+  /// and random blob dropouts.
+  bool holes = false;
+  double min_range = 0.4;  ///< Kinect v1 returns nothing closer than ~0.4-0.5 m
+  double max_range = 8.0;  ///< nor farther than ~8 m
+  /// Grazing-angle cut: no return when |cos(incidence)| < this (0.1 = 84 deg from the normal).
+  double min_cos_incidence = 0.1;
+  /// Depth discontinuity: a pixel whose 4-neighbour is nearer by more than this fraction of its depth
+  /// is dropped (the IR projector/camera baseline shadows edges).
+  double edge_fraction = 0.04;
+  double dropout_fraction = 0.02;  ///< fraction of pixels in random blob dropouts
+  void Check() const;
+};
+
+struct SyntheticOptions {
+  std::string out_dir;
+  DatasetFormat format = DatasetFormat::kTum;
+  int frames = 300;
+  int width = 640;
+  int height = 480;
+  /// Focal length in pixels; 0 = 525 * width / 640 (the Kinect / TUM ROS default).
+  double focal = 0.0;
+  uint32_t seed = 1;
+  MotionOptions motion;
+  RoomOptions room;
+  DepthNoiseOptions noise;
+  /// Rays per pixel per axis for the RGB image (1 = one ray; textures are band-limited anyway,
+  /// 2 anti-aliases silhouettes at 4x the cost). Depth always uses the pixel-centre ray.
+  int supersample = 1;
+  int jpeg_quality = 95;  ///< Replica / 7-Scenes colour JPEGs
+  double first_timestamp = 0.0;  ///< TUM timestamps are first_timestamp + i / fps
+  /// Camera path clearance (m): furniture closer than this to any camera position is removed.
+  double clearance = 0.35;
+  void Check() const;
+};
+
+struct SyntheticResult {
+  PinholeIntrinsics intrinsics;
+  std::vector<Eigen::Isometry3d> T_world_cam;  ///< per frame
+  std::vector<double> timestamps;
+  int removed_objects = 0;
+  double seconds = 0.0;  ///< wall time
+};
+
+/// Renders and writes the whole sequence. Throws InputError for bad options or unwritable output.
+SyntheticResult generateSyntheticSequence(const SyntheticOptions& options);
+
+/// Intrinsics the generator uses for these options.
+PinholeIntrinsics syntheticIntrinsics(const SyntheticOptions& options);
+
+/// Renders one view: linear-shaded sRGB image, exact depth (z in the camera, metres; 0 where the ray
+/// escapes, which cannot happen inside the room) and |cos| of the incidence angle.
+void renderView(const SyntheticRoom& room, const PinholeIntrinsics& K, const Eigen::Isometry3d& T_world_cam,
+                int supersample, ImageRGB8* rgb, ImageF* depth, ImageF* cos_incidence);
+
+/// Applies DepthNoiseOptions to an exact depth map; deterministic in (seed, frame).
+void applyDepthNoise(const DepthNoiseOptions& options, const ImageF& cos_incidence, uint64_t seed, int frame,
+                     ImageF* depth);
+
+}  // namespace geogs
