@@ -12,22 +12,25 @@
 namespace geogs {
 namespace {
 
-// Returns the first of `keys` present in the map, or a null node.
-YAML::Node findKey(const YAML::Node& root, std::initializer_list<const char*> keys, std::string* used) {
+// Finds the first of `keys` present in the map (a default YAML::Node is a defined null, so
+// presence is reported separately).
+bool findKey(const YAML::Node& root, std::initializer_list<const char*> keys, std::string* used, YAML::Node* out) {
   for (const char* k : keys) {
-    if (root[k]) {
+    const YAML::Node n = root[k];
+    if (n.IsDefined()) {
       *used = k;
-      return root[k];
+      *out = n;
+      return true;
     }
   }
-  return YAML::Node();
+  return false;
 }
 
 double readNumber(const std::string& path, const YAML::Node& root, std::initializer_list<const char*> keys,
                   bool required, double fallback) {
   std::string key;
-  const YAML::Node n = findKey(root, keys, &key);
-  if (!n) {
+  YAML::Node n;
+  if (!findKey(root, keys, &key, &n)) {
     if (!required) return fallback;
     throwInputError(path, std::string("missing key ") + *keys.begin());
   }

@@ -1,0 +1,216 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+#include "core/error.h"
+#include "core/image_io.h"
+
+namespace fs = std::filesystem;
+using namespace geogs;
+
+namespace {
+
+std::string tempDir() {
+  const fs::path p = fs::temp_directory_path() /
+                     ("geogs_image_io_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+                      ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  fs::create_directories(p);
+  return p.string();
+}
+
+ImageRGB8 randomImage(int w, int h, int c, unsigned seed) {
+  std::mt19937 rng(seed);
+  ImageRGB8 img(w, h, c);
+  for (auto& v : img.vector()) v = static_cast<uint8_t>(rng() & 0xFF);
+  return img;
+}
+
+void truncateFile(const std::string& path, double keep_fraction) {
+  const auto size = fs::file_size(path);
+  fs::resize_file(path, static_cast<uintmax_t>(static_cast<double>(size) * keep_fraction));
+}
+
+template <typename F>
+std::string errorOf(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(ImageIO, PngRgbRoundTripIsExact) {
+  const std::string dir = tempDir();
+  const ImageRGB8 img = randomImage(37, 23, 3, 1);
+  writePNG(dir + "/a.png", img);
+  const ImageRGB8 back = readImageRGB8(dir + "/a.png");
+  ASSERT_EQ(back.width(), 37);
+  ASSERT_EQ(back.height(), 23);
+  ASSERT_EQ(back.channels(), 3);
+  EXPECT_EQ(back.vector(), img.vector());
+  const ImageFileInfo info = readImageInfo(dir + "/a.png");
+  EXPECT_EQ(info.width, 37);
+  EXPECT_EQ(info.channels, 3);
+  EXPECT_FALSE(info.is_16bit);
+}
+
+TEST(ImageIO, GrayIsReplicatedAndAlphaDropped) {
+  const std::string dir = tempDir();
+  const ImageRGB8 gray = randomImage(16, 9, 1, 2);
+  writePNGGray(dir + "/g.png", gray);
+  const ImageRGB8 g3 = readImageRGB8(dir + "/g.png");
+  for (int y = 0; y < 9; ++y)
+    for (int x = 0; x < 16; ++x)
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(g3.at(x, y, c), gray.at(x, y));
+  const ImageRGB8 rgba = randomImage(8, 5, 4, 3);
+  writePNG(dir + "/a.png", rgba);
+  const ImageRGB8 rgb = readImageRGB8(dir + "/a.png");
+  for (int y = 0; y < 5; ++y)
+    for (int x = 0; x < 8; ++x)
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(rgb.at(x, y, c), rgba.at(x, y, c));
+}
+
+TEST(ImageIO, Png16RoundTripPreservesEveryValueIncludingByteOrder) {
+  const std::string dir = tempDir();
+  ImageU16 raw(256, 3, 1);
+  // Every high byte and low byte combination appears: 0x0000..0xFFFF in steps of 257 plus odd values.
+  for (int x = 0; x < 256; ++x) {
+    raw.at(x, 0) = static_cast<uint16_t>(x * 257);
+    raw.at(x, 1) = static_cast<uint16_t>(0x1234 + x);
+    raw.at(x, 2) = static_cast<uint16_t>(65535 - x);
+  }
+  writePNG16(dir + "/d.png", raw);
+  const ImageU16 back = readPNG16(dir + "/d.png");
+  EXPECT_EQ(back.vector(), raw.vector());
+  EXPECT_TRUE(readImageInfo(dir + "/d.png").is_16bit);
+}
+
+TEST(ImageIO, DepthMetresRoundTripAndInvalidMarkers) {
+  const std::string dir = tempDir();
+  const double scale = 5000.0;
+  ImageF depth(10, 4, 1, 0.0f);
+  for (int x = 0; x < 10; ++x) {
+    depth.at(x, 0) = 0.5f + 0.37f * static_cast<float>(x);
+    depth.at(x, 1) = 0.0f;                      // invalid stays invalid
+    depth.at(x, 2) = -1.0f;                     // negative -> invalid
+    depth.at(x, 3) = std::nanf("");             // NaN -> invalid
+  }
+  writeDepthPNG16(dir + "/d.png", depth, scale);
+  const ImageF back = readDepthPNG16(dir + "/d.png", scale);
+  for (int x = 0; x < 10; ++x) {
+    // Quantisation: raw = round(d * scale), so |error| <= 0.5 / scale.
+    EXPECT_NEAR(back.at(x, 0), depth.at(x, 0), 0.5 / scale + 1e-7);
+    EXPECT_EQ(back.at(x, 1), 0.0f);
+    EXPECT_EQ(back.at(x, 2), 0.0f);
+    EXPECT_EQ(back.at(x, 3), 0.0f);
+  }
+  // 65535 is the 7-Scenes "invalid" marker.
+  ImageU16 raw(2, 1, 1);
+  raw.at(0, 0) = 65535;
+  raw.at(1, 0) = 1234;
+  writePNG16(dir + "/r.png", raw);
+  const ImageF d2 = readDepthPNG16(dir + "/r.png", 1000.0);
+  EXPECT_EQ(d2.at(0, 0), 0.0f);
+  EXPECT_FLOAT_EQ(d2.at(1, 0), 1.234f);
+}
+
+TEST(ImageIO, JpegRoundTripIsCloseAtHighQuality) {
+  const std::string dir = tempDir();
+  // Smooth image (JPEG is meant for those): error must be small.
+  ImageRGB8 img(64, 48, 3);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x)
+      for (int c = 0; c < 3; ++c) img.at(x, y, c) = static_cast<uint8_t>((x * 3 + y * 2 + c * 40) % 256 / 2 + 60);
+  writeJPEG(dir + "/a.jpg", img, 95);
+  const ImageRGB8 back = readImageRGB8(dir + "/a.jpg");
+  ASSERT_EQ(back.width(), 64);
+  double err = 0;
+  for (size_t i = 0; i < img.size(); ++i) err += std::abs(int(back.vector()[i]) - int(img.vector()[i]));
+  EXPECT_LT(err / static_cast<double>(img.size()), 3.0);
+}
+
+TEST(ImageIO, ReadsSharedRealImages) {
+  const std::string root = GEOGS_SHARED_DATA;
+  if (!fs::exists(root + "/7scenes-redkitchen-0000-0399/frame-000000.color.jpg")) GTEST_SKIP() << "no shared data";
+  const ImageRGB8 rgb = readImageRGB8(root + "/7scenes-redkitchen-0000-0399/frame-000000.color.jpg");
+  EXPECT_EQ(rgb.width(), 640);
+  EXPECT_EQ(rgb.height(), 480);
+  const ImageU16 raw = readPNG16(root + "/7scenes-redkitchen-0000-0399/frame-000000.depth.png");
+  const ImageF d = readDepthPNG16(root + "/7scenes-redkitchen-0000-0399/frame-000000.depth.png", 1000.0);
+  size_t valid = 0, marked = 0;
+  for (size_t i = 0; i < raw.size(); ++i) {
+    const uint16_t r = raw.vector()[i];
+    if (r == 0 || r == 65535) {
+      ++marked;
+      ASSERT_EQ(d.vector()[i], 0.0f);
+    } else {
+      ++valid;
+      ASSERT_FLOAT_EQ(d.vector()[i], static_cast<float>(r / 1000.0));
+      ASSERT_GT(d.vector()[i], 0.2f);  // a Kinect v1 measures from ~0.4 m ...
+      ASSERT_LT(d.vector()[i], 10.0f);  // ... to a few metres
+    }
+  }
+  EXPECT_GT(valid, raw.size() / 2);
+  const ImageRGB8 tum = readImageRGB8(root + "/tum-fr2-desk-2frames/rgb/1.png");
+  EXPECT_EQ(tum.width(), 640);
+  const ImageF tum_d = readDepthPNG16(root + "/tum-fr2-desk-2frames/depth/1.png", 5000.0);
+  EXPECT_EQ(tum_d.height(), 480);
+}
+
+TEST(ImageIOErrors, MissingEmptyGarbageAndTruncatedFilesNameTheFile) {
+  const std::string dir = tempDir();
+  const std::string missing = dir + "/nope.png";
+  EXPECT_NE(errorOf([&] { readImageRGB8(missing); }).find(missing), std::string::npos);
+
+  { std::ofstream(dir + "/empty.png"); }
+  EXPECT_NE(errorOf([&] { readImageRGB8(dir + "/empty.png"); }).find("empty"), std::string::npos);
+
+  { std::ofstream(dir + "/text.png") << "this is not an image at all"; }
+  EXPECT_NE(errorOf([&] { readImageRGB8(dir + "/text.png"); }).find("not a PNG or JPEG"), std::string::npos);
+
+  writePNG(dir + "/t.png", randomImage(64, 64, 3, 4));
+  truncateFile(dir + "/t.png", 0.6);
+  const std::string e1 = errorOf([&] { readImageRGB8(dir + "/t.png"); });
+  EXPECT_NE(e1.find(dir + "/t.png"), std::string::npos) << e1;
+  EXPECT_NE(e1.find("truncated"), std::string::npos) << e1;
+
+  writeJPEG(dir + "/t.jpg", randomImage(64, 64, 3, 5), 90);
+  truncateFile(dir + "/t.jpg", 0.6);
+  const std::string e2 = errorOf([&] { readImageRGB8(dir + "/t.jpg"); });
+  EXPECT_NE(e2.find("truncated"), std::string::npos) << e2;
+
+  ImageU16 raw(32, 32, 1, 1000);
+  writePNG16(dir + "/d.png", raw);
+  truncateFile(dir + "/d.png", 0.5);
+  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", 5000.0); }).find("truncated"), std::string::npos);
+}
+
+TEST(ImageIOErrors, WrongKindOfImageForDepth) {
+  const std::string dir = tempDir();
+  writePNG(dir + "/rgb.png", randomImage(8, 8, 3, 6));
+  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/rgb.png", 5000.0); }).find("bit depth"), std::string::npos);
+  writeJPEG(dir + "/rgb.jpg", randomImage(8, 8, 3, 6));
+  EXPECT_NE(errorOf([&] { readPNG16(dir + "/rgb.jpg"); }).find("JPEG"), std::string::npos);
+  ImageU16 raw(4, 4, 1, 7);
+  writePNG16(dir + "/d.png", raw);
+  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", std::nan("")); }).find("depth_scale"), std::string::npos);
+  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", 0.0); }).find("depth_scale"), std::string::npos);
+}
+
+TEST(ImageIOErrors, WritingOutOfRangeOrToMissingDirectory) {
+  const std::string dir = tempDir();
+  ImageF far(2, 2, 1, 20.0f);  // 20 m * 5000 > 65534
+  EXPECT_NE(errorOf([&] { writeDepthPNG16(dir + "/far.png", far, 5000.0); }).find("16-bit range"), std::string::npos);
+  EXPECT_THROW(writePNG(dir + "/no/such/dir/a.png", randomImage(4, 4, 3, 1)), InputError);
+  EXPECT_THROW(writePNG16(dir + "/no/such/dir/a.png", ImageU16(4, 4, 1)), InputError);
+  EXPECT_THROW(writePNG(dir + "/e.png", ImageRGB8()), InputError);
+  EXPECT_THROW(writeJPEG(dir + "/q.jpg", randomImage(4, 4, 3, 1), 0), InputError);
+}
