@@ -134,18 +134,27 @@ void KeyframeStore::reshuffle() {
 MapperKeyframe* KeyframeStore::useNextKeyframe() {
   if (keyframes_.empty()) return nullptr;
   if (!shuffled_) reshuffle();
-  const size_t start = cursor_;
-  MapperKeyframe* kf = nullptr;
-  do {
-    cursor_ = (cursor_ + 1) % order_.size();
-    // A full pass without an available keyframe: one more use for every keyframe (Photo-SLAM).
-    if (cursor_ == start)
-      for (auto& kv : keyframes_) kv.second.remaining_times_of_use += 1;
-    kf = &keyframes_.at(order_[cursor_]);
-  } while (kf->remaining_times_of_use <= 0);
-  --kf->remaining_times_of_use;
-  ++kf->times_used;
-  return kf;
+  const size_t n = order_.size();
+  // Next keyframe in the permutation with uses left. Photo-SLAM's loop grants the refill as soon as it
+  // wraps back to its start index, before looking at that index, so a keyframe with uses left sitting at
+  // the start position triggers a needless refill of every keyframe; the intent ("add one use to all if
+  // they are all unavailable") is implemented here: refill only when a full pass finds none.
+  for (size_t step = 1; step <= n; ++step) {
+    const size_t idx = (cursor_ + step) % n;
+    MapperKeyframe& kf = keyframes_.at(order_[idx]);
+    if (kf.remaining_times_of_use > 0) {
+      cursor_ = idx;
+      --kf.remaining_times_of_use;
+      ++kf.times_used;
+      return &kf;
+    }
+  }
+  for (auto& kv : keyframes_) kv.second.remaining_times_of_use += 1;
+  cursor_ = (cursor_ + 1) % n;
+  MapperKeyframe& kf = keyframes_.at(order_[cursor_]);
+  --kf.remaining_times_of_use;
+  ++kf.times_used;
+  return &kf;
 }
 
 TrainingView KeyframeStore::takeTrainingView(MapperKeyframe& kf) const {

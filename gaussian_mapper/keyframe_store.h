@@ -8,7 +8,8 @@
 //  * keyframes are visited in a random permutation (re-drawn whenever a keyframe is added); the next
 //    keyframe in the permutation with remaining uses > 0 is chosen and one use is consumed;
 //  * if a full pass finds none available, every keyframe gets one more use (so training never starves
-//    and old keyframes keep being revisited).
+//    and old keyframes keep being revisited). (Photo-SLAM's loop refills on wrapping to its start index
+//    even when that keyframe still has uses; we refill only when none has any, as its comment intends.)
 // Pyramid (GausPyramid.*): a keyframe's first sub_level_times_of_use uses train at level 0 (factor
 // 0.5^L of the training resolution), the next ones at level 1, ..., then at full training resolution.
 #pragma once

@@ -114,6 +114,8 @@ void MapperTrainingOptions::Check() const {
                      "one of 1, 0.5, 0.25");
   GEOGS_CHECK_OPTION(s, *this, z_near, std::isfinite(z_near) && z_near > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, z_far, std::isfinite(z_far) && z_far > z_near, "finite and > z_near");
+  GEOGS_CHECK_OPTION(s, *this, min_scene_extent, std::isfinite(min_scene_extent) && min_scene_extent > 0,
+                     "finite and > 0");
   if (deterministic && budget != IterationBudget::kFixedPerKeyframe)
     throwInputError(s, "budget", toString(budget), "must be fixed_per_keyframe when deterministic is true");
 }
@@ -279,6 +281,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"z_near", doubleField(t.z_near)},
       {"z_far", doubleField(t.z_far)},
       {"white_background", boolField(t.white_background)},
+      {"min_scene_extent", doubleField(t.min_scene_extent)},
   };
   auto& u = o.output;
   s["output"] = {

@@ -166,6 +166,10 @@ struct MapperTrainingOptions {
   double z_near = 0.01;  ///< Camera.z_near (metres)
   double z_far = 100.0;  ///< Camera.z_far (metres)
   bool white_background = false;  ///< Model.white_background
+  /// Floor of the scene extent (metres). 3DGS's extent is 1.1 x the largest distance of a camera centre
+  /// from their mean; when the first keyframes share one centre that is 0, which would zero the position
+  /// learning rate and the clone/split boundary. 1 m is 3DGS's extent for a unit-sized capture.
+  double min_scene_extent = 1.0;
 
   void Check() const;
 };

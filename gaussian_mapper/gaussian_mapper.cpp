@@ -1,0 +1,446 @@
+#include "gaussian_mapper/gaussian_mapper.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include "core/error.h"
+#include "core/image_io.h"
+#include "gaussian_mapper/density_control.h"
+#include "gaussian_mapper/error_guided_densification.h"
+#include "gaussian_mapper/losses.h"
+#include "gaussian_mapper/mapper_outputs.h"
+#include "gaussian_mapper/ply_io.h"
+#include "gaussian_mapper/rasterize_function.h"
+
+namespace geogs::mapper {
+
+namespace {
+
+constexpr double kEmaNew = 0.4;  // Photo-SLAM: ema = 0.4 * loss + 0.6 * ema
+/// Pixels with accumulated alpha below this have no surface to report a depth for.
+constexpr float kDepthAlphaMin = 0.01f;
+
+std::array<float, 3> background(const GaussianMapperOptions& o) {
+  const float b = o.training.white_background ? 1.0f : 0.0f;
+  return {b, b, b};
+}
+
+}  // namespace
+
+GaussianMapper::GaussianMapper(GaussianMapperOptions options, torch::Device device)
+    : options_(std::move(options)),
+      device_(device),
+      schedule_(options_),
+      store_(options_.keyframes, options_.training.resolution_scale, device, options_.training.seed),
+      model_(options_.optimization.sh_degree, device, torch::kFloat32) {
+  options_.Check();
+  if (options_.training.deterministic) torch::manual_seed(options_.training.seed);
+}
+
+GaussianMapper::~GaussianMapper() {
+  if (thread_.joinable()) {
+    requestStop();
+    queue_.close();
+    thread_.join();
+  }
+}
+
+void GaussianMapper::pushKeyframe(KeyframeMessage keyframe) {
+  Message m;
+  m.keyframe = std::make_unique<KeyframeMessage>(std::move(keyframe));
+  if (!queue_.push(std::move(m)))
+    throwInputError("GaussianMapper::pushKeyframe", "the mapper was finished; keyframe dropped");
+}
+
+void GaussianMapper::pushPoseUpdate(KeyframePoseUpdate update) {
+  Message m;
+  m.pose_update = std::make_unique<KeyframePoseUpdate>(std::move(update));
+  if (!queue_.push(std::move(m)))
+    throwInputError("GaussianMapper::pushPoseUpdate", "the mapper was finished; pose update dropped");
+}
+
+// ------------------------------------------------------------------------------------------------
+// Messages
+// ------------------------------------------------------------------------------------------------
+size_t GaussianMapper::processQueuedMessages() {
+  size_t n = 0;
+  while (auto m = queue_.tryPop()) {
+    handleMessage(std::move(*m));
+    ++n;
+  }
+  return n;
+}
+
+void GaussianMapper::handleMessage(Message&& m) {
+  if (m.keyframe) handleKeyframe(std::move(*m.keyframe));
+  if (m.pose_update) handlePoseUpdate(*m.pose_update);
+}
+
+void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  MapperKeyframe& kf = store_.add(msg, iteration_);
+  const SeedingOptions& so = options_.seeding;
+
+  // Map points (Photo-SLAM increasePcd: a batch is used only if it has >= 30 points).
+  GaussianSeeds map_seeds = seedsFromMapPoints(msg.new_points, kf.T_cam_world, kf.intrinsics, kf.id, so, device_);
+  if (so.from_map_points && map_seeds.size() >= so.min_map_points_per_batch && !map_seeds.empty()) {
+    if (initialized_) addSeeds(map_seeds, initialScales(map_seeds, so), so.initial_opacity);
+    else pending_seeds_.append(map_seeds);
+  }
+  // Depth at keypoints (Photo-SLAM RGB-D inactive geometric densification), or at a pixel grid when the
+  // keyframe carries no map point at all (mapping-only from ground-truth poses).
+  torch::Tensor pixels;
+  if (so.from_depth_at_keypoints && !map_seeds.empty())
+    pixels = projectToPixels(map_seeds.points_in_world, kf.T_cam_world, kf.intrinsics);
+  else if (map_seeds.empty() && so.depth_grid_stride > 0)
+    pixels = gridPixels(kf.intrinsics.width, kf.intrinsics.height, so.depth_grid_stride, device_);
+  if (pixels.defined() && pixels.numel() > 0) {
+    GaussianSeeds depth_seeds =
+        seedsFromDepthAtPixels(kf.depth, kf.image, pixels, kf.intrinsics, kf.T_world_cam(), kf.id, so);
+    if (initialized_) {
+      depth_cache_.append(depth_seeds);
+      ++depth_cache_count_;
+      flushDepthCache(false);
+    } else {
+      pending_seeds_.append(depth_seeds);
+    }
+  }
+  kf.seeded = true;
+  if (!initialized_ && store_.size() >= static_cast<size_t>(options_.keyframes.min_num_initial_map_kfs))
+    initialMapping();
+  stats_.keyframes = store_.size();
+  stats_.budget = schedule_.budget(store_.size());
+}
+
+void GaussianMapper::handlePoseUpdate(const KeyframePoseUpdate& update) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const auto& [id, T_cam_world_new] : update.T_cam_world) {
+    if (!store_.contains(id)) continue;  // e.g. a keyframe the tracker culled before it reached the mapper
+    MapperKeyframe& kf = store_.at(id);
+    if (update.loop_closure) {
+      // Gaussians created by this keyframe keep their position relative to it:
+      // point_new = T_world_cam_new * T_cam_world_old * point_old.
+      const Eigen::Isometry3d T_new_old = T_cam_world_new.inverse() * kf.T_cam_world;
+      if (model_.size() > 0) {
+        const torch::Tensor mask = model_.keyframeIds() == static_cast<int64_t>(id);
+        model_.transformGaussians(mask, T_new_old);
+      }
+      for (GaussianSeeds* s : {&pending_seeds_, &depth_cache_}) {
+        if (s->empty()) continue;
+        const torch::Tensor mask = s->source_keyframe == static_cast<int64_t>(id);
+        const torch::Tensor moved = transformPoints(T_new_old, s->points_in_world);
+        s->points_in_world = torch::where(mask.unsqueeze(1), moved, s->points_in_world);
+      }
+      store_.increaseTimesOfUse(id, options_.keyframes.loop_closure_increased_times_of_use);
+    } else {
+      store_.increaseTimesOfUse(id, options_.keyframes.local_ba_increased_times_of_use);
+    }
+    store_.setPose(id, T_cam_world_new);
+  }
+}
+
+void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity) {
+  if (seeds.empty()) return;
+  const int64_t n = seeds.size();
+  const torch::Tensor s3 = scales.reshape({n, 1}).expand({n, 3}).contiguous();
+  const torch::Tensor op = torch::full({n, 1}, opacity, torch::TensorOptions().dtype(torch::kFloat32).device(device_));
+  model_.add(seeds.points_in_world, seeds.colors, s3, op, seeds.source_keyframe, adam_.get());
+}
+
+void GaussianMapper::flushDepthCache(bool force) {
+  if (depth_cache_.empty()) return;
+  if (!force && depth_cache_count_ < options_.seeding.depth_cache_keyframes) return;
+  addSeeds(depth_cache_, initialScales(depth_cache_, options_.seeding), options_.seeding.initial_opacity);
+  depth_cache_ = GaussianSeeds();
+  depth_cache_count_ = 0;
+}
+
+void GaussianMapper::initialMapping() {
+  // Scene extent (3DGS getNerfppNorm): 1.1 x the largest distance of a camera centre from their mean.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& kv : store_.keyframes()) mean += kv.second.T_world_cam().translation();
+  mean /= static_cast<double>(std::max<size_t>(1, store_.size()));
+  double radius = 0;
+  for (const auto& kv : store_.keyframes())
+    radius = std::max(radius, (kv.second.T_world_cam().translation() - mean).norm());
+  scene_extent_ = std::max(1.1 * radius, options_.training.min_scene_extent);
+
+  addSeeds(pending_seeds_, initialScales(pending_seeds_, options_.seeding), options_.seeding.initial_opacity);
+  pending_seeds_ = GaussianSeeds();
+  adam_ = std::make_unique<Adam>(model_.makeOptimizer(schedule_.learningRates(), scene_extent_));
+  initialized_ = true;
+  stats_.training_started = true;
+}
+
+void GaussianMapper::forceInitialMapping() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!initialized_ && !store_.empty()) initialMapping();
+}
+
+// ------------------------------------------------------------------------------------------------
+// Training
+// ------------------------------------------------------------------------------------------------
+bool GaussianMapper::budgetLeft() const {
+  if (!initialized_) return false;
+  return iteration_ < schedule_.budget(store_.size());
+}
+
+void GaussianMapper::trainOneIteration() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!initialized_) return;
+  if (!train_start_) train_start_ = std::chrono::steady_clock::now();
+  const auto t0 = std::chrono::steady_clock::now();
+  ++iteration_;
+  MapperKeyframe* kf = store_.useNextKeyframe();
+  const TrainingView view = options_.keyframes.pyramid_enabled ? store_.takeTrainingView(*kf)
+                                                                : KeyframeStore::fullView(*kf);
+  model_.setActiveShDegree(schedule_.shDegree(iteration_));
+  // Photo-SLAM: the position-lr step is the chosen keyframe's use count (capped at max_steps).
+  GaussianModel::updateLearningRate(*adam_, schedule_.learningRates(), schedule_.positionLrStep(kf->times_used),
+                                    scene_extent_);
+
+  double loss_value = 0, l1_value = 0;
+  if (model_.size() > 0) {
+    const raster::CameraParams cam =
+        makeCameraParams(view.intrinsics, kf->T_cam_world, static_cast<float>(options_.training.z_near),
+                         static_cast<float>(options_.training.z_far));
+    RenderResult r = model_.render(cam, background(options_));
+    PhotometricLossOptions lo;
+    lo.lambda_dssim = options_.optimization.lambda_dssim;
+    torch::Tensor loss = photometricLoss(r.color, view.image, lo);
+    loss.backward();
+    {
+      torch::NoGradGuard no_grad;
+      l1_value = l1Loss(r.color.detach(), view.image).item<double>();
+      loss_value = loss.item<double>();
+      if (schedule_.gatherDensificationStats(iteration_)) model_.addDensificationStats(r);
+      // The optimiser steps before density control (3DGS steps after it, but its fresh tensors have no
+      // gradient, so the densifying iteration's gradient would be wasted on the changed rows).
+      adam_->step(r.visibility);
+      adam_->zeroGrad();
+    }
+  }
+  {
+    torch::NoGradGuard no_grad;
+    if (schedule_.densify(iteration_) && model_.size() > 0) {
+      const int64_t seed =
+          options_.training.deterministic ? static_cast<int64_t>(options_.training.seed) + iteration_ : -1;
+      const DensifySummary s =
+          densifyAndPrune(model_, adam_.get(), schedule_.densityControl(iteration_), scene_extent_, seed);
+      ++stats_.densify_steps;
+      stats_.cloned += s.cloned;
+      stats_.split += s.split;
+      stats_.pruned += s.pruned;
+    }
+    if (schedule_.resetOpacity(iteration_) && model_.size() > 0) resetOpacity(model_, adam_.get());
+    if (schedule_.errorGuided(iteration_)) runErrorGuided(*kf);
+  }
+
+  const auto t1 = std::chrono::steady_clock::now();
+  stats_.training_seconds += std::chrono::duration<double>(t1 - t0).count();
+  stats_.iterations = iteration_;
+  stats_.last_loss = loss_value;
+  stats_.ema_loss = iteration_ == 1 ? loss_value : kEmaNew * loss_value + (1 - kEmaNew) * stats_.ema_loss;
+  stats_.gaussians = model_.size();
+  if (iteration_ % options_.output.log_interval == 0 || iteration_ == 1) {
+    TrainingLogRow row;
+    row.iteration = iteration_;
+    row.loss = loss_value;
+    row.l1 = l1_value;
+    row.gaussians = model_.size();
+    row.time_s = std::chrono::duration<double>(t1 - *train_start_).count();
+    row.keyframe_id = kf->id;
+    row.level = view.level;
+    log_.push_back(row);
+    updateMemoryStats();
+  }
+}
+
+void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
+  const TrainingView view = KeyframeStore::fullView(kf);
+  torch::Tensor rendered;
+  if (model_.size() > 0) {
+    const raster::CameraParams cam =
+        makeCameraParams(view.intrinsics, kf.T_cam_world, static_cast<float>(options_.training.z_near),
+                         static_cast<float>(options_.training.z_far));
+    rendered = model_.render(cam, background(options_)).color.detach();
+  } else {
+    const auto bg = background(options_);
+    rendered = torch::full_like(view.image, bg[0]);
+  }
+  // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
+  const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
+  EdStepResult ed = errorGuidedSeeds(rendered, view.image, kf.depth, view.intrinsics, kf.T_world_cam(), kf.id,
+                                     options_.error_guided, options_.seeding, seed);
+  // ED Gaussians: camera-aware scale lambda * d / f (paper Eq. cone), opacity alpha_0.
+  addSeeds(ed.seeds, cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal, options_.seeding.cs_lambda),
+           options_.error_guided.initial_opacity);
+  ++stats_.ed_steps;
+  stats_.ed_spawned += ed.seeds.size();
+}
+
+int64_t GaussianMapper::trainIterations(int64_t n) {
+  int64_t done = 0;
+  for (; done < n && !stop_requested_; ++done) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!initialized_) break;
+    }
+    trainOneIteration();
+  }
+  return done;
+}
+
+int64_t GaussianMapper::runRemainingBudget() {
+  const int64_t start = iteration_;
+  if (options_.training.budget == IterationBudget::kFixedPerKeyframe) {
+    while (!stop_requested_) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (!budgetLeft()) break;
+      }
+      trainOneIteration();
+    }
+  } else {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!initialized_) return 0;
+      tail_stop_iteration_ = iteration_;
+    }
+    while (!stop_requested_ && schedule_.continueTail(iteration_, tail_stop_iteration_)) trainOneIteration();
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    flushDepthCache(true);  // what the cache still holds enters the saved map
+    stats_.gaussians = model_.size();
+    updateMemoryStats();
+  }
+  return iteration_ - start;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Thread
+// ------------------------------------------------------------------------------------------------
+void GaussianMapper::start() {
+  if (thread_.joinable()) throwInputError("GaussianMapper::start", "the mapper thread is already running");
+  thread_ = std::thread([this] { threadMain(); });
+}
+
+void GaussianMapper::threadMain() {
+  while (!stop_requested_) {
+    bool can_train;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      can_train = budgetLeft();
+    }
+    if (can_train) {
+      processQueuedMessages();
+      if (queue_.closed() && queue_.size() == 0) break;  // finish(): the tail below takes over
+      trainOneIteration();
+    } else {
+      // Nothing to train (not started, or the budget is spent): wait for the producer.
+      auto m = queue_.popFor(std::chrono::milliseconds(20));
+      if (m) handleMessage(std::move(*m));
+      else if (queue_.closed()) break;
+    }
+  }
+  if (stop_requested_) return;
+  processQueuedMessages();
+  forceInitialMapping();  // a short run with fewer than min_num_initial_map_kfs keyframes still gets mapped
+  runRemainingBudget();
+}
+
+void GaussianMapper::finish() {
+  queue_.close();
+  if (thread_.joinable()) thread_.join();
+}
+
+void GaussianMapper::requestStop() {
+  stop_requested_ = true;
+  queue_.close();
+}
+
+// ------------------------------------------------------------------------------------------------
+// Results
+// ------------------------------------------------------------------------------------------------
+void GaussianMapper::updateMemoryStats() {
+  stats_.peak_rss_bytes = peakRssBytes();
+  stats_.peak_gpu_memory_bytes = std::max(stats_.peak_gpu_memory_bytes, peakCudaBytes(device_));
+}
+
+MapperStats GaussianMapper::stats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  MapperStats s = stats_;
+  s.keyframes = store_.size();
+  s.gaussians = model_.size();
+  s.peak_rss_bytes = peakRssBytes();
+  return s;
+}
+
+std::vector<TrainingLogRow> GaussianMapper::trainingLog() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return log_;
+}
+
+ImageRGB8 GaussianMapper::render(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
+                                 ImageF* depth) const {
+  intrinsics.check("GaussianMapper::render intrinsics");
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto bg = background(options_);
+  if (model_.size() == 0) {
+    if (depth) *depth = ImageF(intrinsics.width, intrinsics.height, 1, 0.0f);
+    return ImageRGB8(intrinsics.width, intrinsics.height, 3, static_cast<uint8_t>(std::lround(bg[0] * 255)));
+  }
+  torch::NoGradGuard no_grad;
+  const raster::CameraParams cam =
+      makeCameraParams(intrinsics, T_cam_world, static_cast<float>(options_.training.z_near),
+                       static_cast<float>(options_.training.z_far));
+  const RenderResult r = model_.render(cam, bg);
+  if (depth) {
+    const torch::Tensor a = r.alpha.detach();
+    *depth = tensorToImageF(torch::where(a >= kDepthAlphaMin, r.depth.detach() / a.clamp_min(kDepthAlphaMin),
+                                         torch::zeros_like(a)));
+  }
+  return tensorToRgb8(r.color);
+}
+
+double GaussianMapper::psnrAt(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
+                              const ImageRGB8& rgb) const {
+  const ImageRGB8 img = render(T_cam_world, intrinsics);
+  // Both as 8-bit images, so the figure is what a saved PNG would score.
+  return psnr(rgbToTensor(img, torch::kCPU), rgbToTensor(rgb, torch::kCPU));
+}
+
+void GaussianMapper::save(const std::string& out_dir) const {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throwInputError(out_dir, "cannot create output directory: " + ec.message());
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    savePly(model_, (fs::path(out_dir) / "map.ply").string());
+    writeCamerasJson((fs::path(out_dir) / "cameras.json").string(), store_);
+    writeTrainingLogCsv((fs::path(out_dir) / "training_log.csv").string(), log_);
+    MapperStats s = stats_;
+    s.keyframes = store_.size();
+    s.gaussians = model_.size();
+    s.peak_rss_bytes = peakRssBytes();
+    s.peak_gpu_memory_bytes = std::max(s.peak_gpu_memory_bytes, peakCudaBytes(device_));
+    writeMapperStatsJson((fs::path(out_dir) / "mapper_stats.json").string(), s);
+  }
+  if (!options_.output.save_keyframe_renders) return;
+  fs::create_directories(fs::path(out_dir) / "renders", ec);
+  if (ec) throwInputError(out_dir + "/renders", "cannot create directory: " + ec.message());
+  std::vector<std::pair<uint64_t, std::pair<Eigen::Isometry3d, PinholeIntrinsics>>> views;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [id, kf] : store_.keyframes()) views.push_back({id, {kf.T_cam_world, kf.intrinsics}});
+  }
+  for (const auto& [id, v] : views)
+    writePNG((fs::path(out_dir) / "renders" / ("kf_" + std::to_string(id) + ".png")).string(),
+             render(v.first, v.second));
+}
+
+}  // namespace geogs::mapper

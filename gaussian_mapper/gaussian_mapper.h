@@ -1,0 +1,177 @@
+// The Gaussian mapping thread (Photo-SLAM's decoupled mapper with the paper's TPD, CS and ED switches).
+//
+// The tracker (or a mapping-only feeder that replays ground-truth poses) pushes keyframes and pose updates
+// through a geogs::BlockingQueue, the lock-protected hand-off; the mapper thread drains it between
+// optimisation steps. One iteration trains on one keyframe chosen by Photo-SLAM's times-of-use schedule
+// (keyframe_store.h), coarse-to-fine for a keyframe's first uses, with loss (1 - l) L1 + l (1 - SSIM),
+// Adam with 3DGS learning rates, SH degree +1 every 1000 iterations, density control every 100 iterations
+// inside [densify_from_iter, densify_until_iter], and, when enabled, ED every K_ED iterations.
+//
+// Two ways to drive it:
+//  * threaded: start(); push...; finish() (drain, run the remaining budget, join) or requestStop();
+//  * synchronous (deterministic mode, tests): push...; processQueuedMessages(); trainIterations(n) /
+//    runRemainingBudget(). With training.deterministic, a fixed budget and seeded sampling make two runs on
+//    the same device produce the same map.
+//
+// Thread safety: push*, requestStop, stats, save and render may be called from any thread while the
+// mapper thread runs; model access is serialised by an internal mutex.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <Eigen/Geometry>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/blocking_queue.h"
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/keyframe_messages.h"
+#include "gaussian_mapper/adam.h"
+#include "gaussian_mapper/gaussian_model.h"
+#include "gaussian_mapper/initialization.h"
+#include "gaussian_mapper/keyframe_store.h"
+#include "gaussian_mapper/mapper_options.h"
+#include "gaussian_mapper/training_schedule.h"
+
+namespace geogs::mapper {
+
+struct MapperStats {
+  size_t keyframes = 0;
+  int64_t gaussians = 0;
+  int64_t iterations = 0;
+  double last_loss = 0.0;       ///< loss of the last iteration (at that iteration's pyramid level)
+  double ema_loss = 0.0;        ///< Photo-SLAM's 0.4 / 0.6 exponential moving average of the loss
+  bool training_started = false;
+  int64_t budget = 0;           ///< iterations the budget currently allows
+  int64_t ed_steps = 0;         ///< ED steps run
+  int64_t ed_spawned = 0;       ///< Gaussians added by ED
+  int64_t densify_steps = 0;
+  int64_t cloned = 0, split = 0, pruned = 0;
+  int64_t peak_gpu_memory_bytes = 0;  ///< CUDA caching allocator peak (0 on CPU)
+  int64_t peak_rss_bytes = 0;         ///< process peak resident set size
+  double training_seconds = 0.0;      ///< wall time spent in training iterations
+};
+
+/// One row of training_log.csv.
+struct TrainingLogRow {
+  int64_t iteration = 0;
+  double loss = 0.0;
+  double l1 = 0.0;
+  int64_t gaussians = 0;
+  double time_s = 0.0;  ///< wall seconds since the first training iteration
+  uint64_t keyframe_id = 0;
+  int level = 0;        ///< pyramid level of the iteration
+};
+
+class GaussianMapper {
+ public:
+  GaussianMapper(GaussianMapperOptions options, torch::Device device);
+  ~GaussianMapper();  // requests a stop and joins if the thread still runs
+  GaussianMapper(const GaussianMapper&) = delete;
+  GaussianMapper& operator=(const GaussianMapper&) = delete;
+
+  // ---- hand-off (thread-safe) ---------------------------------------------------------------
+  void pushKeyframe(KeyframeMessage keyframe);
+  void pushPoseUpdate(KeyframePoseUpdate update);
+
+  // ---- threaded mode --------------------------------------------------------------------------
+  void start();
+  /// Closes the queue, lets the thread drain it and run the remaining budget, then joins.
+  void finish();
+  /// Fast shutdown (Ctrl-C): the thread stops after the current iteration; call save() afterwards.
+  void requestStop();
+  bool running() const { return thread_.joinable(); }
+
+  // ---- synchronous step API (deterministic mode, tests; do not mix with start()) ----------------
+  /// Handles every queued message now; returns how many.
+  size_t processQueuedMessages();
+  /// Runs up to n iterations (fewer if training has not started); returns how many ran.
+  int64_t trainIterations(int64_t n);
+  /// Runs until the budget is spent (fixed budget) or the Photo-SLAM tail is done (continuous).
+  int64_t runRemainingBudget();
+  /// Starts training with the keyframes received so far even if fewer than min_num_initial_map_kfs.
+  void forceInitialMapping();
+
+  // ---- results (thread-safe) ----------------------------------------------------------------------
+  MapperStats stats() const;
+  std::vector<TrainingLogRow> trainingLog() const;
+  /// Writes map.ply, cameras.json, renders/<keyframe id>.png, training_log.csv, mapper_stats.json.
+  void save(const std::string& out_dir) const;
+  /// Renders the current map (no gradients). `depth` (optional) receives the alpha-normalised depth
+  /// sum_i z_i w_i / alpha in metres, 0 where alpha < 0.01. Background-only image before training starts.
+  ImageRGB8 render(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
+                   ImageF* depth = nullptr) const;
+  /// PSNR (dB) of the current map against an RGB image at a pose (evaluation helper, training-free).
+  double psnrAt(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
+                const ImageRGB8& rgb) const;
+
+  // ---- inspection (call only when the thread is not running) ---------------------------------------
+  const GaussianModel& model() const { return model_; }
+  const KeyframeStore& keyframeStore() const { return store_; }
+  const GaussianMapperOptions& options() const { return options_; }
+  double sceneExtent() const { return scene_extent_; }
+  int64_t iteration() const { return iteration_; }
+
+ private:
+  /// One queued item: exactly one of the two is set. (Heap-held so that the queue moves pointers, not
+  /// images, under its lock.)
+  struct Message {
+    std::unique_ptr<KeyframeMessage> keyframe;
+    std::unique_ptr<KeyframePoseUpdate> pose_update;
+  };
+
+  void threadMain();
+  void handleMessage(Message&& m);
+  void handleKeyframe(KeyframeMessage&& kf);
+  void handlePoseUpdate(const KeyframePoseUpdate& update);
+  void initialMapping();
+  void addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity);
+  void flushDepthCache(bool force);
+  void trainOneIteration();
+  void runErrorGuided(const MapperKeyframe& kf);
+  bool budgetLeft() const;
+  void updateMemoryStats();
+
+  GaussianMapperOptions options_;
+  torch::Device device_;
+  TrainingSchedule schedule_;
+
+  BlockingQueue<Message> queue_;
+  std::thread thread_;
+  std::atomic<bool> stop_requested_{false};
+
+  mutable std::mutex mutex_;  // guards everything below
+  KeyframeStore store_;
+  GaussianModel model_;
+  std::unique_ptr<Adam> adam_;
+  GaussianSeeds pending_seeds_;      // seeds of keyframes received before training started
+  GaussianSeeds depth_cache_;        // Photo-SLAM depth cache (depth-at-keypoint seeds)
+  int depth_cache_count_ = 0;
+  bool initialized_ = false;
+  double scene_extent_ = 1.0;
+  int64_t iteration_ = 0;
+  int64_t tail_stop_iteration_ = -1;
+  MapperStats stats_;
+  std::vector<TrainingLogRow> log_;
+  std::optional<std::chrono::steady_clock::time_point> train_start_;
+};
+
+/// Adapter: a KeyframeListener (what the tracker publishes to) that forwards into a GaussianMapper.
+class GaussianMapperListener : public KeyframeListener {
+ public:
+  explicit GaussianMapperListener(GaussianMapper& mapper) : mapper_(mapper) {}
+  void onNewKeyframe(KeyframeMessage kf) override { mapper_.pushKeyframe(std::move(kf)); }
+  void onKeyframePosesChanged(KeyframePoseUpdate update) override { mapper_.pushPoseUpdate(std::move(update)); }
+
+ private:
+  GaussianMapper& mapper_;
+};
+
+}  // namespace geogs::mapper

@@ -1,0 +1,38 @@
+// What a mapping run leaves on disk:
+//   map.ply            the final map in the standard 3DGS PLY layout (ply_io.h)
+//   cameras.json       keyframe cameras in 3DGS's cameras.json layout (id, img_name, width, height,
+//                      position = camera centre in world, rotation = R_world_cam rows, fx, fy) plus
+//                      timestamp and the row-major 4x4 T_cam_world
+//   renders/kf_<id>.png  a render of every keyframe at training resolution
+//   training_log.csv   iteration,loss,l1,gaussians,time_s,keyframe_id,level
+//   mapper_stats.json  keyframes, Gaussians, iterations, losses, ED/densify counts, peak memory
+#pragma once
+
+#include <torch/torch.h>
+
+#include <string>
+#include <vector>
+
+#include "core/image.h"
+#include "gaussian_mapper/keyframe_store.h"
+
+namespace geogs::mapper {
+
+struct MapperStats;
+struct TrainingLogRow;
+
+/// (3, H, W) float in [0, 1] (any device) -> 8-bit RGB (rounded, clamped).
+ImageRGB8 tensorToRgb8(const torch::Tensor& image);
+/// (H, W) or (1, H, W) float -> ImageF.
+ImageF tensorToImageF(const torch::Tensor& image);
+
+void writeCamerasJson(const std::string& path, const KeyframeStore& store);
+void writeTrainingLogCsv(const std::string& path, const std::vector<TrainingLogRow>& rows);
+void writeMapperStatsJson(const std::string& path, const MapperStats& stats);
+
+/// Current peak resident set size of this process in bytes (getrusage).
+int64_t peakRssBytes();
+/// Peak bytes allocated by the CUDA caching allocator on `device` (0 on CPU or CPU-only builds).
+int64_t peakCudaBytes(const torch::Device& device);
+
+}  // namespace geogs::mapper

@@ -1,0 +1,177 @@
+// Error-guided densification: residual, depth-edge score and candidate rules against closed forms; the
+// sampling distribution against pi ∝ e with a chi-square test over many seeded draws.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <set>
+
+#include "gaussian_mapper/error_guided_densification.h"
+
+using namespace geogs;
+using namespace geogs::mapper;
+
+namespace {
+
+/// Upper quantile of chi-square(df) by the Wilson-Hilferty approximation, z the normal quantile.
+double chiSquareQuantile(int df, double z) {
+  const double k = df;
+  const double a = 1.0 - 2.0 / (9.0 * k) + z * std::sqrt(2.0 / (9.0 * k));
+  return k * a * a * a;
+}
+
+struct Scene {
+  torch::Tensor rendered, target, depth;
+  torch::Tensor expected_candidates;  // built by hand, independently of the code under test
+};
+
+/// 12 x 10 image. Residual e(u, v) = 0.005 + 0.01 * ((u + 2 v) % 9), 0.005..0.085, with hand-set
+/// exclusions: e <= tau on some pixels, invalid depth on some, a depth step (edge) along one column.
+Scene makeScene() {
+  const int H = 10, W = 12;
+  Scene s;
+  s.target = torch::full({3, H, W}, 0.5f);
+  s.rendered = s.target.clone();
+  s.depth = torch::full({H, W}, 2.0f);
+  s.expected_candidates = torch::zeros({H, W}, torch::kBool);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const float e = 0.005f + 0.01f * static_cast<float>((u + 2 * v) % 9);
+      // Put the whole residual into the red channel: mean over channels = e requires |diff_R| = 3 e.
+      s.rendered[0][v][u] = 0.5f + 3.0f * e;
+    }
+  // Depth step of 1 m between columns 7 and 8: g(7, v) = 1 > delta = 0.5 (forward difference to u+1).
+  s.depth.index_put_({torch::indexing::Slice(), torch::indexing::Slice(8, torch::indexing::None)}, 3.0f);
+  // Invalid depth: zero and NaN; their left/upper neighbours see an invalid neighbour (edge, +inf).
+  s.depth[4][3] = 0.0f;
+  s.depth[6][5] = std::numeric_limits<float>::quiet_NaN();
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const float e = 0.005f + 0.01f * static_cast<float>((u + 2 * v) % 9);
+      bool ok = e > 0.02f;  // tau = 0.02; e takes values 0.005, 0.015, 0.025, ... (none near tau)
+      if (u == 7) ok = false;                                  // depth edge to the right
+      if ((v == 4 && u == 3) || (v == 6 && u == 5)) ok = false;  // invalid depth itself
+      if ((v == 4 && u == 2) || (v == 3 && u == 3)) ok = false;  // neighbour (u+1 / v+1) invalid
+      if ((v == 6 && u == 4) || (v == 5 && u == 5)) ok = false;
+      s.expected_candidates[v][u] = ok;
+    }
+  return s;
+}
+
+}  // namespace
+
+TEST(ErrorGuided, ResidualIsMeanAbsoluteDifferenceOverChannels) {
+  const torch::Tensor a = torch::tensor({0.1f, 0.5f, 0.9f}).reshape({3, 1, 1});
+  const torch::Tensor b = torch::tensor({0.4f, 0.5f, 0.3f}).reshape({3, 1, 1});
+  const torch::Tensor e = edResidualMap(a, b);
+  EXPECT_NEAR(e[0][0].item<float>(), (0.3 + 0.0 + 0.6) / 3.0, 1e-6);
+}
+
+TEST(ErrorGuided, DepthEdgeScoreIsForwardDifferenceMax) {
+  const torch::Tensor d = torch::tensor({{1.0f, 1.2f, 2.0f}, {1.1f, 1.0f, 0.0f}});
+  const torch::Tensor g = edDepthEdgeScore(d);
+  EXPECT_NEAR(g[0][0].item<float>(), std::max(0.2, 0.1), 1e-6);   // right 0.2, down 0.1
+  EXPECT_NEAR(g[0][1].item<float>(), std::max(0.8, 0.2), 1e-6);   // right 0.8, down 0.2
+  EXPECT_TRUE(std::isinf(g[0][2].item<float>()));                  // down neighbour invalid
+  EXPECT_NEAR(g[1][0].item<float>(), 0.1, 1e-6);                   // right only (last row)
+  EXPECT_TRUE(std::isinf(g[1][1].item<float>()));                  // right neighbour invalid
+  EXPECT_FLOAT_EQ(g[1][2].item<float>(), 0.0f);                    // corner: no forward neighbours
+}
+
+TEST(ErrorGuided, CandidatesRespectTauDeltaAndInvalidDepth) {
+  const Scene s = makeScene();
+  ErrorGuidedDensificationOptions o;
+  const torch::Tensor e = edResidualMap(s.rendered, s.target);
+  const torch::Tensor c = edCandidateMask(e, s.depth, o, 1e-10, 40.0);
+  EXPECT_TRUE(torch::equal(c, s.expected_candidates))
+      << "got " << c.sum().item<int64_t>() << " expected " << s.expected_candidates.sum().item<int64_t>();
+}
+
+TEST(ErrorGuided, SamplesHalfOfTheCandidatesDistinctAndInsideV) {
+  const Scene s = makeScene();
+  ErrorGuidedDensificationOptions o;
+  const torch::Tensor e = edResidualMap(s.rendered, s.target);
+  const torch::Tensor c = edCandidateMask(e, s.depth, o, 1e-10, 40.0);
+  const int64_t nv = c.sum().item<int64_t>();
+  ASSERT_GT(nv, 20);
+  for (uint64_t seed : {1ull, 2ull, 3ull}) {
+    const torch::Tensor uv = edSamplePixels(e, c, o, seed);
+    EXPECT_EQ(uv.size(0), static_cast<int64_t>(std::ceil(0.5 * static_cast<double>(nv))));
+    std::set<std::pair<int64_t, int64_t>> seen;
+    for (int64_t i = 0; i < uv.size(0); ++i) {
+      const int64_t u = uv[i][0].item<int64_t>(), v = uv[i][1].item<int64_t>();
+      EXPECT_TRUE(s.expected_candidates[v][u].item<bool>()) << u << "," << v;
+      EXPECT_TRUE(seen.insert({u, v}).second) << "pixel drawn twice: " << u << "," << v;
+    }
+  }
+  // The cap.
+  o.max_spawn_per_step = 5;
+  EXPECT_EQ(edSamplePixels(e, c, o, 1).size(0), 5);
+  // Same seed, same draw (deterministic mode).
+  o.max_spawn_per_step = 20000;
+  EXPECT_TRUE(torch::equal(edSamplePixels(e, c, o, 42), edSamplePixels(e, c, o, 42)));
+}
+
+TEST(ErrorGuided, DrawsFollowTheResidualDistributionChiSquare) {
+  // With one draw per step the drawn pixel has probability e / sum_V e exactly; over many seeded draws the
+  // counts must pass a chi-square goodness-of-fit test at p = 1e-4, and must FAIL one against the uniform
+  // distribution on V (so the test has power: uniform sampling over the candidates would be caught).
+  const Scene s = makeScene();
+  ErrorGuidedDensificationOptions o;
+  o.max_spawn_per_step = 1;
+  const torch::Tensor e = edResidualMap(s.rendered, s.target);
+  const torch::Tensor c = edCandidateMask(e, s.depth, o, 1e-10, 40.0);
+  const int H = 10, W = 12;
+  std::vector<int> counts(H * W, 0);
+  const int draws = 12000;
+  for (int k = 0; k < draws; ++k) {
+    const torch::Tensor uv = edSamplePixels(e, c, o, static_cast<uint64_t>(k) + 1000);
+    ASSERT_EQ(uv.size(0), 1);
+    ++counts[uv[0][1].item<int64_t>() * W + uv[0][0].item<int64_t>()];
+  }
+  double sum_e = 0;
+  int nv = 0;
+  for (int i = 0; i < H * W; ++i)
+    if (s.expected_candidates.reshape({-1})[i].item<bool>()) {
+      sum_e += e.reshape({-1})[i].item<double>();
+      ++nv;
+    }
+  double chi2 = 0, chi2_uniform = 0;
+  for (int i = 0; i < H * W; ++i) {
+    if (!s.expected_candidates.reshape({-1})[i].item<bool>()) {
+      EXPECT_EQ(counts[i], 0) << "non-candidate pixel drawn";
+      continue;
+    }
+    const double p = e.reshape({-1})[i].item<double>() / sum_e;
+    const double expect = p * draws;
+    chi2 += (counts[i] - expect) * (counts[i] - expect) / expect;
+    const double expect_u = static_cast<double>(draws) / nv;
+    chi2_uniform += (counts[i] - expect_u) * (counts[i] - expect_u) / expect_u;
+  }
+  const double crit = chiSquareQuantile(nv - 1, 3.719);  // z for upper tail 1e-4
+  EXPECT_LT(chi2, crit) << "df " << nv - 1;
+  EXPECT_GT(chi2_uniform, crit) << "the test cannot tell pi ∝ e from uniform";
+}
+
+TEST(ErrorGuided, SeedsBackProjectAtObservedDepthWithObservedColour) {
+  const Scene s = makeScene();
+  PinholeIntrinsics K;
+  K.width = 12;
+  K.height = 10;
+  K.fx = K.fy = 10.0;
+  K.cx = 5.5;
+  K.cy = 4.5;
+  Eigen::Isometry3d T_world_cam = Eigen::Isometry3d::Identity();
+  T_world_cam.translation() = Eigen::Vector3d(1, 2, 3);
+  ErrorGuidedDensificationOptions o;
+  SeedingOptions so;
+  const EdStepResult r = errorGuidedSeeds(s.rendered, s.target, s.depth, K, T_world_cam, 5, o, so, 7);
+  EXPECT_EQ(r.num_candidates, s.expected_candidates.sum().item<int64_t>());
+  ASSERT_EQ(r.seeds.size(), static_cast<int64_t>(std::ceil(0.5 * static_cast<double>(r.num_candidates))));
+  for (int64_t i = 0; i < r.seeds.size(); ++i) {
+    const float z = r.seeds.points_in_world[i][2].item<float>() - 3.0f;  // camera z = depth
+    EXPECT_NEAR(z, r.seeds.depths[i].item<float>(), 1e-5);
+    EXPECT_NEAR(r.seeds.colors[i][0].item<float>(), 0.5f, 1e-6);  // colour from I, not from I_hat
+    EXPECT_EQ(r.seeds.source_keyframe[i].item<int64_t>(), 5);
+  }
+}

@@ -1,0 +1,308 @@
+// The mapping thread: pose updates (keyframes and their Gaussians), determinism, threaded hand-off and
+// outputs, and CPU end-to-end mapping on a synthetic sequence evaluated on held-out (non-keyframe) views.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "datasets/synthetic_dataset.h"
+#include "datasets/synthetic_motion.h"
+#include "datasets/synthetic_scene.h"
+#include "gaussian_mapper/gaussian_mapper.h"
+#include "gaussian_mapper/losses.h"
+#include "gaussian_mapper/mapper_outputs.h"
+
+using namespace geogs;
+using namespace geogs::mapper;
+
+namespace {
+
+/// Held-out PSNR every variant must reach on the synthetic sequence (measured values are printed).
+constexpr double kStatedPsnr = 20.0;
+
+/// A short synthetic RGB-D sequence rendered in memory from datasets/' procedural room (exact depth,
+/// Lambertian shading: every view of a point agrees, so held-out PSNR measures the map, not noise).
+struct SyntheticFrames {
+  PinholeIntrinsics K;
+  std::vector<Eigen::Isometry3d> T_world_cam;
+  std::vector<ImageRGB8> rgb;
+  std::vector<ImageF> depth;
+};
+
+SyntheticFrames makeFrames(int frames, int width, int height, double fps) {
+  SyntheticOptions so;
+  so.width = width;
+  so.height = height;
+  so.frames = frames;
+  so.motion.fps = fps;
+  SyntheticRoom room(so.room, so.seed);
+  SyntheticFrames f;
+  f.K = syntheticIntrinsics(so);
+  f.T_world_cam = generateMotion(so.motion, frames, so.room.size, so.seed);
+  std::vector<Eigen::Vector3d> centres;
+  for (const auto& T : f.T_world_cam) centres.push_back(T.translation());
+  room.clearAround(centres, so.clearance);
+  for (int i = 0; i < frames; ++i) {
+    ImageRGB8 rgb;
+    ImageF depth, cosi;
+    renderView(room, f.K, f.T_world_cam[static_cast<size_t>(i)], 1, &rgb, &depth, &cosi);
+    f.rgb.push_back(std::move(rgb));
+    f.depth.push_back(std::move(depth));
+  }
+  return f;
+}
+
+const SyntheticFrames& sharedFrames() {
+  // 48 frames at 96x72 (trained at 48x36), 10 fps: about 4.8 s of the generator's hand-held sweep.
+  static const SyntheticFrames frames = makeFrames(48, 96, 72, 10.0);
+  return frames;
+}
+
+KeyframeMessage keyframeOf(const SyntheticFrames& f, int i) {
+  KeyframeMessage m;
+  m.id = static_cast<uint64_t>(i);
+  m.timestamp = i / 10.0;
+  m.T_cam_world = f.T_world_cam[static_cast<size_t>(i)].inverse();
+  m.intrinsics = f.K;
+  m.rgb = f.rgb[static_cast<size_t>(i)];
+  m.depth = f.depth[static_cast<size_t>(i)];
+  return m;  // no map points: mapping-only mode seeds from the depth grid
+}
+
+GaussianMapperOptions testOptions(bool tpd_cs, bool ed) {
+  GaussianMapperOptions o;
+  o.keyframes.min_num_initial_map_kfs = 2;
+  o.keyframes.new_keyframe_times_of_use = 8;
+  o.keyframes.pyramid_num_sub_levels = 1;
+  o.keyframes.pyramid_sub_level_times_of_use = 4;
+  o.training.budget = IterationBudget::kFixedPerKeyframe;
+  o.training.iterations_per_keyframe = 60;
+  o.training.resolution_scale = 0.5;
+  o.training.deterministic = true;
+  o.training.seed = 3;
+  o.seeding.depth_grid_stride = 3;
+  o.seeding.depth_cache_keyframes = 1;
+  o.densification.densify_from_iter = 100;
+  o.densification.densify_until_iter = 100000;
+  o.densification.prune_big_point_after_iter = 300;
+  o.densification.densify_grad_threshold = 0.0005;
+  o.densification.transmittance_preserving = tpd_cs;
+  o.seeding.scale_rule = tpd_cs ? ScaleInitRule::kCameraAware : ScaleInitRule::kKnn;
+  o.error_guided.enabled = ed;
+  o.output.log_interval = 1;
+  return o;
+}
+
+/// Held-out PSNR: mean over frames that were NOT keyframes, rendered at the training resolution against
+/// the ground-truth image box-downsampled the same way the mapper downsamples its keyframes.
+double heldOutPsnr(const GaussianMapper& mapper, const SyntheticFrames& f, int keyframe_every) {
+  const int factor = mapper.keyframeStore().downsampleFactor();
+  const PinholeIntrinsics K = downsampleIntrinsics(f.K, factor);
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < f.rgb.size(); ++i) {
+    if (static_cast<int>(i) % keyframe_every == 0) continue;
+    const ImageRGB8 gt = tensorToRgb8(downsampleImage(rgbToTensor(f.rgb[i], torch::kCPU), factor));
+    sum += mapper.psnrAt(f.T_world_cam[i].inverse(), K, gt);
+    ++n;
+  }
+  return sum / n;
+}
+
+struct RunResult {
+  double psnr_first = 0, psnr_final = 0;
+  int64_t gaussians = 0, iterations = 0, ed_spawned = 0;
+};
+
+/// Mapping-only: every `every`-th frame a keyframe, pushed one at a time; after each, the mapper handles
+/// the queue and spends that keyframe's fixed budget (the deterministic synchronous mode).
+RunResult runMappingOnly(const GaussianMapperOptions& o, int every) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapper mapper(o, torch::kCPU);
+  RunResult r;
+  bool first = true;
+  for (int i = 0; i < static_cast<int>(f.rgb.size()); i += every) {
+    mapper.pushKeyframe(keyframeOf(f, i));
+    mapper.processQueuedMessages();
+    if (first && mapper.stats().training_started) {
+      mapper.trainIterations(1);
+      r.psnr_first = heldOutPsnr(mapper, f, every);
+      first = false;
+    }
+    mapper.runRemainingBudget();
+  }
+  r.psnr_final = heldOutPsnr(mapper, f, every);
+  const MapperStats s = mapper.stats();
+  r.gaussians = s.gaussians;
+  r.iterations = s.iterations;
+  r.ed_spawned = s.ed_spawned;
+  return r;
+}
+
+GaussianMapperOptions smallOptions() {
+  GaussianMapperOptions o = testOptions(false, false);
+  o.keyframes.min_num_initial_map_kfs = 1;
+  o.training.iterations_per_keyframe = 5;
+  return o;
+}
+
+}  // namespace
+
+TEST(GaussianMapper, LoopClosureMovesKeyframeAndItsGaussiansRigidly) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapper mapper(smallOptions(), torch::kCPU);
+  mapper.pushKeyframe(keyframeOf(f, 0));
+  mapper.pushKeyframe(keyframeOf(f, 8));
+  mapper.processQueuedMessages();
+  ASSERT_TRUE(mapper.stats().training_started);
+  const torch::Tensor ids = mapper.model().keyframeIds().clone();
+  const torch::Tensor means0 = mapper.model().means().detach().clone();
+  const torch::Tensor of8 = ids == 8;
+  ASSERT_GT(of8.sum().item<int64_t>(), 0);
+  ASSERT_GT((ids == 0).sum().item<int64_t>(), 0);
+
+  // Local-BA style update (not a loop closure): the keyframe moves, the Gaussians stay.
+  Eigen::Isometry3d T_small = mapper.keyframeStore().at(8).T_cam_world;
+  T_small.translation() += Eigen::Vector3d(0.01, 0, 0);
+  KeyframePoseUpdate ba;
+  ba.T_cam_world.push_back({8, T_small});
+  mapper.pushPoseUpdate(ba);
+  mapper.processQueuedMessages();
+  EXPECT_TRUE(mapper.keyframeStore().at(8).T_cam_world.isApprox(T_small));
+  EXPECT_TRUE(torch::equal(mapper.model().means().detach(), means0));
+
+  // Loop closure: keyframe 8 is corrected; its Gaussians follow T_world_cam_new * T_cam_world_old.
+  const Eigen::Isometry3d T_old = mapper.keyframeStore().at(8).T_cam_world;
+  Eigen::Isometry3d T_new = T_old;
+  T_new.linear() = (Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY()) * T_old.linear()).eval();
+  T_new.translation() += Eigen::Vector3d(0.3, -0.1, 0.05);
+  KeyframePoseUpdate loop;
+  loop.loop_closure = true;
+  loop.T_cam_world.push_back({8, T_new});
+  mapper.pushPoseUpdate(loop);
+  mapper.processQueuedMessages();
+  EXPECT_TRUE(mapper.keyframeStore().at(8).T_cam_world.isApprox(T_new));
+  const torch::Tensor means1 = mapper.model().means().detach();
+  const Eigen::Isometry3d T_move = T_new.inverse() * T_old;
+  auto a0 = means0.accessor<float, 2>();
+  auto a1 = means1.accessor<float, 2>();
+  auto id = ids.accessor<int64_t, 1>();
+  int moved = 0;
+  for (int64_t i = 0; i < means0.size(0); ++i) {
+    const Eigen::Vector3d p0(a0[i][0], a0[i][1], a0[i][2]);
+    const Eigen::Vector3d p1(a1[i][0], a1[i][1], a1[i][2]);
+    if (id[i] == 8) {
+      ASSERT_LT((p1 - T_move * p0).norm(), 1e-4) << i;
+      // Its position relative to the corrected keyframe is what it was relative to the old pose.
+      ASSERT_LT((T_new * p1 - T_old * p0).norm(), 1e-4) << i;
+      ++moved;
+    } else {
+      ASSERT_EQ(p1, p0) << "a Gaussian of another keyframe moved: " << i;
+    }
+  }
+  EXPECT_EQ(moved, of8.sum().item<int64_t>());
+  // Unknown keyframe ids are ignored (e.g. culled by the tracker before reaching the mapper).
+  KeyframePoseUpdate unknown;
+  unknown.T_cam_world.push_back({12345, T_new});
+  mapper.pushPoseUpdate(unknown);
+  EXPECT_NO_THROW(mapper.processQueuedMessages());
+}
+
+TEST(GaussianMapper, DeterministicModeGivesIdenticalMaps) {
+  auto run = [] {
+    const SyntheticFrames& f = sharedFrames();
+    GaussianMapperOptions o = testOptions(true, true);
+    o.training.iterations_per_keyframe = 30;
+    o.error_guided.period = 20;
+    o.densification.densify_from_iter = 30;
+    o.densification.densification_interval = 25;
+    GaussianMapper mapper(o, torch::kCPU);
+    for (int i = 0; i < 24; i += 8) {
+      mapper.pushKeyframe(keyframeOf(f, i));
+      mapper.processQueuedMessages();
+      mapper.runRemainingBudget();
+    }
+    EXPECT_GT(mapper.stats().ed_spawned, 0);
+    EXPECT_GT(mapper.stats().densify_steps, 0);
+    return std::make_pair(mapper.model().means().detach().clone(), mapper.model().opacityLogits().detach().clone());
+  };
+  const auto a = run();
+  const auto b = run();
+  ASSERT_EQ(a.first.size(0), b.first.size(0));
+  EXPECT_TRUE(torch::equal(a.first, b.first));
+  EXPECT_TRUE(torch::equal(a.second, b.second));
+}
+
+TEST(GaussianMapper, ThreadedRunDrainsQueueSpendsBudgetAndSaves) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.training.deterministic = false;
+  GaussianMapper mapper(o, torch::kCPU);
+  mapper.start();
+  int pushed = 0;
+  for (int i = 0; i < 24; i += 6, ++pushed) mapper.pushKeyframe(keyframeOf(f, i));
+  mapper.finish();
+  const MapperStats s = mapper.stats();
+  EXPECT_EQ(s.keyframes, static_cast<size_t>(pushed));
+  EXPECT_EQ(s.iterations, static_cast<int64_t>(pushed) * o.training.iterations_per_keyframe);
+  EXPECT_GT(s.gaussians, 0);
+  EXPECT_GT(s.peak_rss_bytes, 0);
+  EXPECT_THROW(mapper.pushKeyframe(keyframeOf(f, 30)), InputError);  // finished: the hand-off is closed
+
+  const std::filesystem::path out = std::filesystem::path(GEOGS_BINARY_DIR) / "test_mapper_out";
+  std::filesystem::remove_all(out);
+  mapper.save(out.string());
+  for (const char* name : {"map.ply", "cameras.json", "training_log.csv", "mapper_stats.json"})
+    EXPECT_TRUE(std::filesystem::exists(out / name)) << name;
+  for (int i = 0; i < 24; i += 6)
+    EXPECT_TRUE(std::filesystem::exists(out / "renders" / ("kf_" + std::to_string(i) + ".png"))) << i;
+  std::ifstream csv(out / "training_log.csv");
+  std::string line;
+  int rows = -1;  // header
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, s.iterations);  // log_interval 1
+}
+
+TEST(GaussianMapper, RequestStopEndsQuickly) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.training.deterministic = false;
+  o.training.budget = IterationBudget::kContinuous;
+  o.training.max_num_iterations = 1000000;
+  GaussianMapper mapper(o, torch::kCPU);
+  mapper.start();
+  mapper.pushKeyframe(keyframeOf(f, 0));
+  while (mapper.stats().iterations < 3) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  mapper.requestStop();
+  mapper.finish();
+  EXPECT_LT(mapper.stats().iterations, 1000000);
+  EXPECT_FALSE(mapper.running());
+}
+
+TEST(GaussianMapper, EndToEndHeldOutPsnrBaselineTpdCsEd) {
+  // Mapping-only on the synthetic sequence: every 4th frame a keyframe (12 keyframes x 60 iterations),
+  // PSNR on the 36 frames that were never trained on.
+  const int every = 4;
+  const RunResult base = runMappingOnly(testOptions(false, false), every);
+  const RunResult tc = runMappingOnly(testOptions(true, false), every);
+  const RunResult ted = runMappingOnly(testOptions(true, true), every);
+  std::printf("held-out PSNR (dB)  first-iteration -> final, Gaussians, iterations\n");
+  std::printf("  baseline   %6.2f -> %6.2f  %7lld %5lld\n", base.psnr_first, base.psnr_final,
+              static_cast<long long>(base.gaussians), static_cast<long long>(base.iterations));
+  std::printf("  tpd_cs     %6.2f -> %6.2f  %7lld %5lld\n", tc.psnr_first, tc.psnr_final,
+              static_cast<long long>(tc.gaussians), static_cast<long long>(tc.iterations));
+  std::printf("  tpd_cs_ed  %6.2f -> %6.2f  %7lld %5lld (ED spawned %lld)\n", ted.psnr_first, ted.psnr_final,
+              static_cast<long long>(ted.gaussians), static_cast<long long>(ted.iterations),
+              static_cast<long long>(ted.ed_spawned));
+  for (const RunResult* r : {&base, &tc, &ted}) {
+    EXPECT_EQ(r->iterations, 12 * 60);
+    EXPECT_GT(r->psnr_final, kStatedPsnr);
+    EXPECT_GT(r->psnr_final, r->psnr_first + 5.0);
+  }
+  EXPECT_GT(ted.ed_spawned, 0);
+}

@@ -1,0 +1,173 @@
+// Keyframe store: Photo-SLAM's times-of-use schedule, the coarse-to-fine pyramid, resizing rules, and
+// input validation; training schedule switches.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <string>
+
+#include "core/error.h"
+#include "gaussian_mapper/keyframe_store.h"
+#include "gaussian_mapper/training_schedule.h"
+
+using namespace geogs;
+using namespace geogs::mapper;
+
+namespace {
+
+KeyframeMessage makeKeyframe(uint64_t id, int w = 32, int h = 24) {
+  KeyframeMessage m;
+  m.id = id;
+  m.timestamp = 0.1 * static_cast<double>(id);
+  m.intrinsics.width = w;
+  m.intrinsics.height = h;
+  m.intrinsics.fx = m.intrinsics.fy = 30.0;
+  m.intrinsics.cx = (w - 1) / 2.0;
+  m.intrinsics.cy = (h - 1) / 2.0;
+  m.rgb = ImageRGB8(w, h, 3, 100);
+  m.depth = ImageF(w, h, 1, 1.5f);
+  return m;
+}
+
+}  // namespace
+
+TEST(KeyframeSchedule, NewKeyframesGetTheirUsesBeforeAnyRefill) {
+  KeyframeScheduleOptions o;
+  o.new_keyframe_times_of_use = 3;
+  o.pyramid_enabled = false;
+  KeyframeStore store(o, 1.0, torch::kCPU, 5);
+  for (uint64_t id = 0; id < 4; ++id) store.add(makeKeyframe(id), 0);
+  // 4 keyframes x 3 uses: the first 12 picks use each exactly 3 times (no refill happens while any is left).
+  std::map<uint64_t, int> used;
+  for (int i = 0; i < 12; ++i) ++used[store.useNextKeyframe()->id];
+  for (uint64_t id = 0; id < 4; ++id) EXPECT_EQ(used[id], 3) << id;
+  for (const auto& kv : store.keyframes()) EXPECT_EQ(kv.second.remaining_times_of_use, 0);
+  // Now all are exhausted: the next pick refills every keyframe with one use (Photo-SLAM), so the next 4
+  // picks visit each keyframe once.
+  std::map<uint64_t, int> next;
+  for (int i = 0; i < 4; ++i) ++next[store.useNextKeyframe()->id];
+  for (uint64_t id = 0; id < 4; ++id) EXPECT_EQ(next[id], 1) << id;
+  // A new keyframe is preferred: it is the only one with uses left.
+  store.add(makeKeyframe(9), 0);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(store.useNextKeyframe()->id, 9u);
+  EXPECT_EQ(store.at(9).times_used, 3);
+}
+
+TEST(KeyframeSchedule, OrderIsRandomisedButSeeded) {
+  KeyframeScheduleOptions o;
+  o.new_keyframe_times_of_use = 1;
+  o.pyramid_enabled = false;
+  auto sequence = [&](uint64_t seed) {
+    KeyframeStore store(o, 1.0, torch::kCPU, seed);
+    for (uint64_t id = 0; id < 8; ++id) store.add(makeKeyframe(id), 0);
+    std::string s;
+    for (int i = 0; i < 8; ++i) s += std::to_string(store.useNextKeyframe()->id);
+    return s;
+  };
+  EXPECT_EQ(sequence(1), sequence(1));
+  EXPECT_NE(sequence(1), sequence(2));
+  EXPECT_NE(sequence(1), "01234567");
+}
+
+TEST(KeyframeSchedule, PyramidCoarseToFine) {
+  KeyframeScheduleOptions o;
+  o.pyramid_num_sub_levels = 2;
+  o.pyramid_sub_level_times_of_use = 2;
+  KeyframeStore store(o, 1.0, torch::kCPU, 0);
+  MapperKeyframe& kf = store.add(makeKeyframe(0, 32, 24), 0);
+  std::vector<int> levels, widths;
+  for (int i = 0; i < 6; ++i) {
+    const TrainingView v = store.takeTrainingView(kf);
+    levels.push_back(v.level);
+    widths.push_back(static_cast<int>(v.image.size(2)));
+    EXPECT_EQ(v.intrinsics.width, v.image.size(2));
+    EXPECT_EQ(v.intrinsics.height, v.image.size(1));
+  }
+  EXPECT_EQ(levels, (std::vector<int>{0, 0, 1, 1, 2, 2}));
+  EXPECT_EQ(widths, (std::vector<int>{8, 8, 16, 16, 32, 32}));  // 1/4, 1/2, full (Photo-SLAM 0.5^(L-l))
+  // Intrinsics follow the pixel-centre convention: c' = (c + 0.5) / 4 - 0.5.
+  EXPECT_NEAR(kf.pyramid_intrinsics[0].cx, (15.5 + 0.5) / 4 - 0.5, 1e-12);
+  EXPECT_NEAR(kf.pyramid_intrinsics[0].fx, 30.0 / 4, 1e-12);
+}
+
+TEST(KeyframeStore, TrainingResolutionAndDepthDownsamplingIgnoreInvalid) {
+  KeyframeScheduleOptions o;
+  o.pyramid_enabled = false;
+  KeyframeStore store(o, 0.5, torch::kCPU, 0);
+  KeyframeMessage m = makeKeyframe(0, 32, 24);
+  // Block (0,0) of the 2x2 downsampling: depths 1, 0 (invalid), 3, 0 -> mean of the valid ones = 2.
+  m.depth.at(0, 0) = 1.0f;
+  m.depth.at(1, 0) = 0.0f;
+  m.depth.at(0, 1) = 3.0f;
+  m.depth.at(1, 1) = 0.0f;
+  // Block (1,0) fully invalid -> 0.
+  for (int y = 0; y < 2; ++y)
+    for (int x = 2; x < 4; ++x) m.depth.at(x, y) = 0.0f;
+  m.rgb.at(0, 0, 0) = 255;  // red channel of block (0,0): (255 + 3 * 100) / 4
+  const MapperKeyframe& kf = store.add(m, 0);
+  EXPECT_EQ(kf.intrinsics.width, 16);
+  EXPECT_EQ(kf.intrinsics.height, 12);
+  EXPECT_NEAR(kf.intrinsics.fx, 15.0, 1e-12);
+  EXPECT_FLOAT_EQ(kf.depth[0][0].item<float>(), 2.0f);
+  EXPECT_FLOAT_EQ(kf.depth[0][1].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(kf.depth[5][5].item<float>(), 1.5f);
+  EXPECT_NEAR(kf.image[0][0][0].item<float>(), (255.0 + 300.0) / 4.0 / 255.0, 1e-6);
+}
+
+TEST(KeyframeStore, RejectsBadKeyframesNamingIdAndField) {
+  KeyframeStore store(KeyframeScheduleOptions{}, 1.0, torch::kCPU, 0);
+  auto expectError = [&](KeyframeMessage m, const std::string& field) {
+    try {
+      store.add(m, 0);
+      ADD_FAILURE() << "accepted a bad keyframe (" << field << ")";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("keyframe 7"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  KeyframeMessage m = makeKeyframe(7);
+  m.depth = ImageF(10, 10, 1, 1.0f);
+  expectError(m, "depth size");
+  m = makeKeyframe(7);
+  m.rgb = ImageRGB8(32, 24, 1);
+  expectError(m, "rgb.channels");
+  m = makeKeyframe(7);
+  m.intrinsics.fx = std::numeric_limits<double>::quiet_NaN();
+  expectError(m, "fx");
+  m = makeKeyframe(7);
+  m.T_cam_world.translation().x() = std::numeric_limits<double>::infinity();
+  expectError(m, "T_cam_world");
+  store.add(makeKeyframe(7), 0);
+  expectError(makeKeyframe(7), "already");
+}
+
+TEST(TrainingSchedule, SwitchesFollowTheIterationCounter) {
+  GaussianMapperOptions o;
+  o.densification.densify_from_iter = 500;
+  o.densification.densify_until_iter = 15000;
+  o.densification.prune_big_point_after_iter = 3000;
+  o.densification.opacity_reset_interval = 3000;
+  o.error_guided.enabled = true;
+  o.training.budget = IterationBudget::kFixedPerKeyframe;
+  o.training.iterations_per_keyframe = 100;
+  const TrainingSchedule s(o);
+  EXPECT_EQ(s.shDegree(1), 0);
+  EXPECT_EQ(s.shDegree(999), 0);
+  EXPECT_EQ(s.shDegree(1000), 1);
+  EXPECT_EQ(s.shDegree(2500), 2);
+  EXPECT_EQ(s.shDegree(99999), 3);
+  EXPECT_FALSE(s.densify(500));   // strictly after densify_from_iter
+  EXPECT_TRUE(s.densify(600));
+  EXPECT_FALSE(s.densify(650));
+  EXPECT_FALSE(s.densify(15000));
+  EXPECT_FALSE(s.densityControl(3000).max_screen_size > 0);
+  EXPECT_TRUE(s.densityControl(3100).max_screen_size > 0);  // big-point pruning actually runs (Photo-SLAM's never did)
+  EXPECT_TRUE(s.resetOpacity(3000));
+  EXPECT_FALSE(s.resetOpacity(3001));
+  EXPECT_TRUE(s.errorGuided(200));
+  EXPECT_FALSE(s.errorGuided(250));
+  EXPECT_EQ(s.budget(7), 700);
+  EXPECT_EQ(s.positionLrStep(5), 5);
+  EXPECT_EQ(s.positionLrStep(500), 24);
+  o.densification.transmittance_preserving = true;
+  EXPECT_TRUE(TrainingSchedule(o).densityControl(1).tpd);
+}

@@ -1,0 +1,154 @@
+// Mapper options: defaults are valid, YAML errors name file, line, key and value, shipped configs load.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "core/error.h"
+#include "gaussian_mapper/mapper_options.h"
+
+using namespace geogs;
+using namespace geogs::mapper;
+
+namespace {
+
+/// Runs `f`, expects InputError, returns its message.
+template <typename F>
+std::string errorOf(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no InputError thrown";
+  return "";
+}
+
+}  // namespace
+
+TEST(MapperOptions, DefaultsArePhotoSlamAndPaperValues) {
+  GaussianMapperOptions o;
+  EXPECT_NO_THROW(o.Check());
+  EXPECT_EQ(o.densification.densification_interval, 100);
+  EXPECT_DOUBLE_EQ(o.optimization.lambda_dssim, 0.2);
+  EXPECT_EQ(o.optimization.sh_increase_interval, 1000);
+  EXPECT_DOUBLE_EQ(o.seeding.initial_opacity, 0.1);
+  EXPECT_EQ(o.seeding.knn_k, 3);
+  EXPECT_DOUBLE_EQ(o.seeding.cs_lambda, 1.0);
+  EXPECT_EQ(o.error_guided.period, 100);
+  EXPECT_DOUBLE_EQ(o.error_guided.residual_threshold, 0.02);
+  EXPECT_DOUBLE_EQ(o.error_guided.depth_edge_threshold, 0.5);
+  EXPECT_DOUBLE_EQ(o.error_guided.sample_fraction, 0.5);
+}
+
+TEST(MapperOptions, ParsesEverySection) {
+  const std::string y =
+      "keyframes: {min_num_initial_map_kfs: 3, new_keyframe_times_of_use: 8}\n"
+      "optimization: {lambda_dssim: 0.3, sh_degree: 2}\n"
+      "densification: {transmittance_preserving: true, densify_from_iter: 500}\n"
+      "seeding: {scale_rule: camera_aware, cs_lambda: 1.5}\n"
+      "error_guided: {enabled: true, max_spawn_per_step: 77}\n"
+      "training: {budget: fixed_per_keyframe, iterations_per_keyframe: 50, resolution_scale: 0.25, seed: 9}\n"
+      "output: {log_interval: 5}\n";
+  const GaussianMapperOptions o = parseGaussianMapperOptions(y, "test.yaml");
+  EXPECT_EQ(o.keyframes.min_num_initial_map_kfs, 3);
+  EXPECT_EQ(o.keyframes.new_keyframe_times_of_use, 8);
+  EXPECT_DOUBLE_EQ(o.optimization.lambda_dssim, 0.3);
+  EXPECT_EQ(o.optimization.sh_degree, 2);
+  EXPECT_TRUE(o.densification.transmittance_preserving);
+  EXPECT_EQ(o.densification.densify_from_iter, 500);
+  EXPECT_EQ(o.seeding.scale_rule, ScaleInitRule::kCameraAware);
+  EXPECT_DOUBLE_EQ(o.seeding.cs_lambda, 1.5);
+  EXPECT_TRUE(o.error_guided.enabled);
+  EXPECT_EQ(o.error_guided.max_spawn_per_step, 77);
+  EXPECT_EQ(o.training.budget, IterationBudget::kFixedPerKeyframe);
+  EXPECT_EQ(o.training.iterations_per_keyframe, 50);
+  EXPECT_DOUBLE_EQ(o.training.resolution_scale, 0.25);
+  EXPECT_EQ(o.training.seed, 9u);
+  EXPECT_EQ(o.output.log_interval, 5);
+}
+
+TEST(MapperOptions, UnknownKeyNamesFileLineAndKey) {
+  // Photo-SLAM's silent defect: a misspelt key. Here it fails and says where.
+  const std::string msg = errorOf([] {
+    parseGaussianMapperOptions("densification:\n  densification_interval: 100\n  densify_from_iter_: 1000\n", "m.yaml");
+  });
+  EXPECT_NE(msg.find("m.yaml:3"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("densification.densify_from_iter_"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("unknown key"), std::string::npos) << msg;
+}
+
+TEST(MapperOptions, UnknownSectionIsAnError) {
+  const std::string msg = errorOf([] { parseGaussianMapperOptions("optimisation: {feature_lr: 0.1}\n", "m.yaml"); });
+  EXPECT_NE(msg.find("optimisation"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("m.yaml:1"), std::string::npos) << msg;
+}
+
+TEST(MapperOptions, WrongTypeNamesKeyAndValue) {
+  const std::string msg =
+      errorOf([] { parseGaussianMapperOptions("training:\n  iterations_per_keyframe: lots\n", "m.yaml"); });
+  EXPECT_NE(msg.find("training.iterations_per_keyframe"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("lots"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("m.yaml:2"), std::string::npos) << msg;
+  const std::string msg2 = errorOf([] { parseGaussianMapperOptions("seeding: {scale_rule: big}\n", "m.yaml"); });
+  EXPECT_NE(msg2.find("seeding.scale_rule"), std::string::npos) << msg2;
+  EXPECT_NE(msg2.find("big"), std::string::npos) << msg2;
+  const std::string msg3 = errorOf([] { parseGaussianMapperOptions("error_guided: {enabled: maybe}\n", "m.yaml"); });
+  EXPECT_NE(msg3.find("maybe"), std::string::npos) << msg3;
+  const std::string msg4 = errorOf([] { parseGaussianMapperOptions("training: {z_far: .nan}\n", "m.yaml"); });
+  EXPECT_NE(msg4.find("training.z_far"), std::string::npos) << msg4;
+}
+
+TEST(MapperOptions, OutOfRangeValueNamesFieldValueAndRule) {
+  const std::string msg = errorOf([] { parseGaussianMapperOptions("training: {resolution_scale: 0.3}\n", "m.yaml"); });
+  EXPECT_NE(msg.find("m.yaml"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("resolution_scale"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("0.3"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("0.25"), std::string::npos) << msg;  // the rule lists the allowed values
+  const std::string msg2 =
+      errorOf([] { parseGaussianMapperOptions("error_guided: {sample_fraction: 1.5}\n", "m.yaml"); });
+  EXPECT_NE(msg2.find("sample_fraction = 1.5"), std::string::npos) << msg2;
+  const std::string msg3 =
+      errorOf([] { parseGaussianMapperOptions("densification: {densify_from_iter: 10, densify_until_iter: 5}\n", "m"); });
+  EXPECT_NE(msg3.find("densify_until_iter = 5"), std::string::npos) << msg3;
+  const std::string msg4 =
+      errorOf([] { parseGaussianMapperOptions("training: {deterministic: true, budget: continuous}\n", "m"); });
+  EXPECT_NE(msg4.find("deterministic"), std::string::npos) << msg4;
+}
+
+TEST(MapperOptions, SyntaxErrorAndMissingFile) {
+  const std::string msg = errorOf([] { parseGaussianMapperOptions("training: {seed: 1\nfoo: [\n", "bad.yaml"); });
+  EXPECT_NE(msg.find("bad.yaml:"), std::string::npos) << msg;
+  const std::string msg2 = errorOf([] { loadGaussianMapperOptions("/nonexistent/mapper.yaml"); });
+  EXPECT_NE(msg2.find("/nonexistent/mapper.yaml"), std::string::npos) << msg2;
+}
+
+TEST(MapperOptions, ShippedConfigsLoadAndDifferOnlyInTheSwitches) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(GEOGS_SOURCE_DIR) / "cfg" / "gaussian_mapper";
+  if (!fs::exists(dir)) GTEST_SKIP() << dir << " not present";
+  int loaded = 0;
+  for (const char* ds : {"tum", "replica", "sevenscenes", "synthetic"}) {
+    const fs::path base = dir / (std::string(ds) + "_baseline.yaml");
+    if (!fs::exists(base)) continue;
+    const auto b = loadGaussianMapperOptions(base.string());
+    const auto t = loadGaussianMapperOptions((dir / (std::string(ds) + "_tpd_cs.yaml")).string());
+    const auto e = loadGaussianMapperOptions((dir / (std::string(ds) + "_tpd_cs_ed.yaml")).string());
+    loaded += 3;
+    EXPECT_FALSE(b.densification.transmittance_preserving) << ds;
+    EXPECT_EQ(b.seeding.scale_rule, ScaleInitRule::kKnn) << ds;
+    EXPECT_FALSE(b.error_guided.enabled) << ds;
+    EXPECT_TRUE(t.densification.transmittance_preserving) << ds;
+    EXPECT_EQ(t.seeding.scale_rule, ScaleInitRule::kCameraAware) << ds;
+    EXPECT_FALSE(t.error_guided.enabled) << ds;
+    EXPECT_TRUE(e.densification.transmittance_preserving) << ds;
+    EXPECT_EQ(e.seeding.scale_rule, ScaleInitRule::kCameraAware) << ds;
+    EXPECT_TRUE(e.error_guided.enabled) << ds;
+    // Everything else identical: the ablation changes only the paper's switches.
+    EXPECT_EQ(b.training.iterations_per_keyframe, e.training.iterations_per_keyframe) << ds;
+    EXPECT_EQ(b.training.resolution_scale, e.training.resolution_scale) << ds;
+    EXPECT_EQ(b.densification.densify_grad_threshold, e.densification.densify_grad_threshold) << ds;
+    EXPECT_EQ(b.keyframes.new_keyframe_times_of_use, e.keyframes.new_keyframe_times_of_use) << ds;
+  }
+  EXPECT_GE(loaded, 9);
+}
