@@ -50,7 +50,7 @@ struct Workspace {
 };
 
 Workspace carveWorkspace(void* base, int c, int h, int w, size_t* total) {
-  geogs::raster::detail::Carver cv(static_cast<char*>(base));
+  geogs::raster::cuda_detail::Carver cv(static_cast<char*>(base));
   Workspace ws{};
   ws.sums = cv.take<double>(2);
   ws.maps = cv.take<float>(3 * static_cast<size_t>(c) * h * w);
@@ -293,7 +293,7 @@ void l1DssimLossCuda(const float* image, const float* target, int channels, int 
   if (!image || !target || !loss || !workspace)
     throwInputError("l1DssimLossCuda", "image, target, loss and workspace must be non-null device pointers");
   cudaStream_t stream = static_cast<cudaStream_t>(stream_ptr);
-  const Workspace ws = carveWorkspace(detail::alignUp(static_cast<char*>(workspace)), channels, height, width, nullptr);
+  const Workspace ws = carveWorkspace(cuda_detail::alignUp(static_cast<char*>(workspace)), channels, height, width, nullptr);
   const double count = static_cast<double>(channels) * height * width;
   const float lambda = options.lambda_dssim;
   const Window win = makeWindow();

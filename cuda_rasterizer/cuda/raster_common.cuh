@@ -13,13 +13,13 @@
 #define GEOGS_CUDA_CHECK(expr)                                                                  \
   do {                                                                                          \
     const cudaError_t geogs_err_ = (expr);                                                      \
-    if (geogs_err_ != cudaSuccess) ::geogs::raster::detail::throwCuda(#expr, geogs_err_, __FILE__, __LINE__); \
+    if (geogs_err_ != cudaSuccess) ::geogs::raster::cuda_detail::throwCuda(#expr, geogs_err_, __FILE__, __LINE__); \
   } while (0)
 
 // After every launch: catches configuration errors without synchronising.
 #define GEOGS_CUDA_CHECK_LAUNCH() GEOGS_CUDA_CHECK(cudaGetLastError())
 
-namespace geogs::raster::detail {
+namespace geogs::raster::cuda_detail {
 
 [[noreturn]] inline void throwCuda(const char* expr, cudaError_t err, const char* file, int line) {
   std::ostringstream os;
@@ -103,20 +103,73 @@ __device__ __forceinline__ float blendPower(float A, float B, float C, float dx,
 __device__ __forceinline__ float blendAlpha(float opacity, float power, float& G, float& raw) {
   G = accurateExp(power);
   raw = __fmul_rn(opacity, G);
+  // Within 1e-5 (relative) of the kAlphaMin skip threshold -- 30x accurateExp's error -- take the
+  // correctly rounded exp (double, then rounded to float: what the CPU's std::exp returns) so
+  // that both back-ends take the same skip decision. Rare, so it costs nothing measurable.
+  if (fabsf(raw - kAlphaMin) < 1e-5f * kAlphaMin) {
+    G = static_cast<float>(exp(static_cast<double>(power)));
+    raw = __fmul_rn(opacity, G);
+  }
   return fminf(kAlphaMax, raw);
+}
+
+// IEEE round-to-nearest arithmetic that nvcc may not contract into FMAs or approximate under
+// --use_fast_math (host: plain operators; the host compiler does not contract in ISO C++ mode).
+// The projection below is written with these in the evaluation order of the CPU reference
+// (Eigen's coefficient-wise products sum three terms as e0 + (e1 + e2)), so that both back-ends
+// get bit-identical pixel means and conics. The alpha threshold of rule 8 is a discrete decision
+// whose outcome is most sensitive to the mean: one float ulp of u ~ 500 px is 3e-5 px.
+__host__ __device__ __forceinline__ float mulRn(float a, float b) {
+#ifdef __CUDA_ARCH__
+  return __fmul_rn(a, b);
+#else
+  return a * b;
+#endif
+}
+__host__ __device__ __forceinline__ float addRn(float a, float b) {
+#ifdef __CUDA_ARCH__
+  return __fadd_rn(a, b);
+#else
+  return a + b;
+#endif
+}
+__host__ __device__ __forceinline__ float subRn(float a, float b) {
+#ifdef __CUDA_ARCH__
+  return __fsub_rn(a, b);
+#else
+  return a - b;
+#endif
+}
+__host__ __device__ __forceinline__ float divRn(float a, float b) {
+#ifdef __CUDA_ARCH__
+  return __fdiv_rn(a, b);
+#else
+  return a / b;
+#endif
+}
+__host__ __device__ __forceinline__ float sqrtRn(float a) {
+#ifdef __CUDA_ARCH__
+  return __fsqrt_rn(a);
+#else
+  return sqrtf(a);
+#endif
+}
+/// e0 + (e1 + e2) of the products a_k b_k (Eigen's unrolled 3-term reduction).
+__host__ __device__ __forceinline__ float dot3Rn(float a0, float b0, float a1, float b1, float a2, float b2) {
+  return addRn(mulRn(a0, b0), addRn(mulRn(a1, b1), mulRn(a2, b2)));
 }
 
 /// Rule 3: rotation matrix (row-major) of the normalised quaternion (w, x, y, z).
 __host__ __device__ __forceinline__ void quatToRot(float w, float x, float y, float z, float* Rq) {
-  Rq[0] = 1.f - 2.f * (y * y + z * z);
-  Rq[1] = 2.f * (x * y - w * z);
-  Rq[2] = 2.f * (x * z + w * y);
-  Rq[3] = 2.f * (x * y + w * z);
-  Rq[4] = 1.f - 2.f * (x * x + z * z);
-  Rq[5] = 2.f * (y * z - w * x);
-  Rq[6] = 2.f * (x * z - w * y);
-  Rq[7] = 2.f * (y * z + w * x);
-  Rq[8] = 1.f - 2.f * (x * x + y * y);
+  Rq[0] = subRn(1.f, mulRn(2.f, addRn(mulRn(y, y), mulRn(z, z))));
+  Rq[1] = mulRn(2.f, subRn(mulRn(x, y), mulRn(w, z)));
+  Rq[2] = mulRn(2.f, addRn(mulRn(x, z), mulRn(w, y)));
+  Rq[3] = mulRn(2.f, addRn(mulRn(x, y), mulRn(w, z)));
+  Rq[4] = subRn(1.f, mulRn(2.f, addRn(mulRn(x, x), mulRn(z, z))));
+  Rq[5] = mulRn(2.f, subRn(mulRn(y, z), mulRn(w, x)));
+  Rq[6] = mulRn(2.f, subRn(mulRn(x, z), mulRn(w, y)));
+  Rq[7] = mulRn(2.f, addRn(mulRn(y, z), mulRn(w, x)));
+  Rq[8] = subRn(1.f, mulRn(2.f, addRn(mulRn(x, x), mulRn(y, y))));
 }
 
 /// Real SH basis of 3DGS (rule 9) at the unit direction (x, y, z); out[k] for k < (deg + 1)^2.
@@ -173,6 +226,7 @@ __device__ __forceinline__ void shBasisGradDir(int deg, float x, float y, float 
 /// passes see bit-identical geometry.
 struct Projected {
   float tc[3];        // point_in_cam
+  float u, v;         // projected mean in pixels (rule 1)
   float rx, ry;       // clamped ratios of rule 4
   bool clamp_x, clamp_y;
   float J[6];         // rows [J00 J01 J02; J10 J11 J12]
@@ -182,31 +236,34 @@ struct Projected {
   float Sigma[6];     // 3D covariance: xx xy xz yy yz zz
   float a, b, c;      // 2D covariance incl. low-pass
   float det;
+  float A, B, C;      // conic (inverse 2D covariance)
 };
 
 /// Rules 1-4. Returns false when the Gaussian is culled by depth or a non-positive determinant.
 __host__ __device__ __forceinline__ bool projectGaussian(const DeviceCamera& cam, const float* mean, const float* scale,
-                                                const float* rot, Projected& p) {
+                                                         const float* rot, Projected& p) {
   const float* R = cam.R;
   for (int r = 0; r < 3; ++r)
-    p.tc[r] = R[3 * r] * mean[0] + R[3 * r + 1] * mean[1] + R[3 * r + 2] * mean[2] + cam.t[r];
+    p.tc[r] = addRn(dot3Rn(R[3 * r], mean[0], R[3 * r + 1], mean[1], R[3 * r + 2], mean[2]), cam.t[r]);
   const float z = p.tc[2];
   if (!(z > cam.near_plane) || z > cam.far_plane) return false;
+  const float iz = divRn(1.f, z);
+  p.u = addRn(mulRn(mulRn(cam.fx, p.tc[0]), iz), cam.cx);
+  p.v = addRn(mulRn(mulRn(cam.fy, p.tc[1]), iz), cam.cy);
 
   const float qw = rot[0], qx = rot[1], qy = rot[2], qz = rot[3];
-  p.qnorm = sqrtf(qw * qw + qx * qx + qy * qy + qz * qz);
-  const float inv = 1.f / p.qnorm;
-  p.qn[0] = qw * inv;
-  p.qn[1] = qx * inv;
-  p.qn[2] = qy * inv;
-  p.qn[3] = qz * inv;
+  p.qnorm = sqrtRn(addRn(addRn(addRn(mulRn(qw, qw), mulRn(qx, qx)), mulRn(qy, qy)), mulRn(qz, qz)));
+  p.qn[0] = divRn(qw, p.qnorm);
+  p.qn[1] = divRn(qx, p.qnorm);
+  p.qn[2] = divRn(qy, p.qnorm);
+  p.qn[3] = divRn(qz, p.qnorm);
   quatToRot(p.qn[0], p.qn[1], p.qn[2], p.qn[3], p.Rq);
   // Sigma = M M^T with M = Rq diag(s) (Kerbl et al. 2023 Eq. 6).
   float M[9];
   for (int r = 0; r < 3; ++r)
-    for (int k = 0; k < 3; ++k) M[3 * r + k] = p.Rq[3 * r + k] * scale[k];
+    for (int k = 0; k < 3; ++k) M[3 * r + k] = mulRn(p.Rq[3 * r + k], scale[k]);
   auto dotRow = [&](int r0, int r1) {
-    return M[3 * r0] * M[3 * r1] + M[3 * r0 + 1] * M[3 * r1 + 1] + M[3 * r0 + 2] * M[3 * r1 + 2];
+    return dot3Rn(M[3 * r0], M[3 * r1], M[3 * r0 + 1], M[3 * r1 + 1], M[3 * r0 + 2], M[3 * r1 + 2]);
   };
   p.Sigma[0] = dotRow(0, 0);
   p.Sigma[1] = dotRow(0, 1);
@@ -216,35 +273,37 @@ __host__ __device__ __forceinline__ bool projectGaussian(const DeviceCamera& cam
   p.Sigma[5] = dotRow(2, 2);
 
   // Rule 4: perspective Jacobian at the clamped ratios.
-  const float ux = p.tc[0] / z, uy = p.tc[1] / z;
+  const float ux = mulRn(p.tc[0], iz), uy = mulRn(p.tc[1], iz);
   p.rx = fminf(fmaxf(ux, -cam.lim_x_neg), cam.lim_x_pos);
   p.ry = fminf(fmaxf(uy, -cam.lim_y_neg), cam.lim_y_pos);
   p.clamp_x = p.rx != ux;
   p.clamp_y = p.ry != uy;
-  const float iz = 1.f / z;
-  p.J[0] = cam.fx * iz;
+  p.J[0] = mulRn(cam.fx, iz);
   p.J[1] = 0.f;
-  p.J[2] = -cam.fx * p.rx * iz;
+  p.J[2] = mulRn(mulRn(-cam.fx, p.rx), iz);
   p.J[3] = 0.f;
-  p.J[4] = cam.fy * iz;
-  p.J[5] = -cam.fy * p.ry * iz;
+  p.J[4] = mulRn(cam.fy, iz);
+  p.J[5] = mulRn(mulRn(-cam.fy, p.ry), iz);
   for (int r = 0; r < 2; ++r)
     for (int k = 0; k < 3; ++k)
-      p.T[3 * r + k] = p.J[3 * r] * R[k] + p.J[3 * r + 1] * R[3 + k] + p.J[3 * r + 2] * R[6 + k];
-  // cov2D = T Sigma T^T (Kerbl et al. 2023 Eq. 5).
+      p.T[3 * r + k] = dot3Rn(p.J[3 * r], R[k], p.J[3 * r + 1], R[3 + k], p.J[3 * r + 2], R[6 + k]);
+  // cov2D = (T Sigma) T^T (Kerbl et al. 2023 Eq. 5), the inner product evaluated first.
   const float* S = p.Sigma;
-  float TS[6];  // T * Sigma (2x3)
-  for (int r = 0; r < 2; ++r) {
-    const float t0 = p.T[3 * r], t1 = p.T[3 * r + 1], t2 = p.T[3 * r + 2];
-    TS[3 * r + 0] = t0 * S[0] + t1 * S[1] + t2 * S[2];
-    TS[3 * r + 1] = t0 * S[1] + t1 * S[3] + t2 * S[4];
-    TS[3 * r + 2] = t0 * S[2] + t1 * S[4] + t2 * S[5];
-  }
-  p.a = TS[0] * p.T[0] + TS[1] * p.T[1] + TS[2] * p.T[2] + kLowPass;
-  p.b = TS[0] * p.T[3] + TS[1] * p.T[4] + TS[2] * p.T[5];
-  p.c = TS[3] * p.T[3] + TS[4] * p.T[4] + TS[5] * p.T[5] + kLowPass;
-  p.det = p.a * p.c - p.b * p.b;
-  return p.det > 0.f;
+  const float Sg[9] = {S[0], S[1], S[2], S[1], S[3], S[4], S[2], S[4], S[5]};
+  float TS[6];
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 3; ++c)
+      TS[3 * r + c] = dot3Rn(p.T[3 * r], Sg[c], p.T[3 * r + 1], Sg[3 + c], p.T[3 * r + 2], Sg[6 + c]);
+  p.a = addRn(dot3Rn(TS[0], p.T[0], TS[1], p.T[1], TS[2], p.T[2]), kLowPass);
+  p.b = dot3Rn(TS[0], p.T[3], TS[1], p.T[4], TS[2], p.T[5]);
+  p.c = addRn(dot3Rn(TS[3], p.T[3], TS[4], p.T[4], TS[5], p.T[5]), kLowPass);
+  p.det = subRn(mulRn(p.a, p.c), mulRn(p.b, p.b));
+  if (!(p.det > 0.f)) return false;
+  const float inv_det = divRn(1.f, p.det);
+  p.A = mulRn(p.c, inv_det);
+  p.B = mulRn(-p.b, inv_det);
+  p.C = mulRn(p.a, inv_det);
+  return true;
 }
 
 /// Rule 6: the tiles holding a pixel with |px - u| <= radius (and likewise in y):
@@ -376,4 +435,4 @@ struct ImageState {
 void checkCudaInputs(const char* fn, const CameraParams& cam, const RasterSettings& settings,
                      const GaussianInputs<float>& in);
 
-}  // namespace geogs::raster::detail
+}  // namespace geogs::raster::cuda_detail

@@ -14,7 +14,7 @@
 #include "cuda_rasterizer/cuda/raster_common.cuh"
 
 namespace geogs::raster {
-namespace detail {
+namespace cuda_detail {
 namespace {
 
 constexpr unsigned kFullMask = 0xffffffffu;
@@ -184,8 +184,7 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
   // Conic = inverse(cov2D). With Gm the gradient w.r.t. the symmetric conic matrix
   // ([[gA, gB/2], [gB/2, gC]]: B appears twice in d^T Conic d), d(inv X) = -inv X dX inv X gives
   // Gcov = -Conic Gm Conic.
-  const float inv_det = 1.f / p.det;
-  const float A = p.c * inv_det, B = -p.b * inv_det, C = p.a * inv_det;
+  const float A = p.A, B = p.B, C = p.C;
   const float gm01 = 0.5f * gB;
   // P = Conic * Gm
   const float P00 = A * gA + B * gm01, P01 = A * gm01 + B * gC;
@@ -333,12 +332,12 @@ __global__ void __launch_bounds__(kGaussThreads)
   for (int idx = lane; idx < count * row; idx += 32) g_block[idx] = stage[(idx / row) * kShStride + idx % row];
 }
 }  // namespace
-}  // namespace detail
+}  // namespace cuda_detail
 
 void backwardCuda(const CameraParams& cam, const RasterSettings& settings, const GaussianInputs<float>& in,
                   const CudaForwardState& state, const OutputGrads<float>& dout,
                   const GaussianGrads<float>& grads, void* stream_ptr) {
-  using namespace detail;
+  using namespace cuda_detail;
   checkCudaInputs("backwardCuda", cam, settings, in);
   const int n = in.num_gaussians;
   if (!dout.dL_dcolor) throwInputError("backwardCuda: OutputGrads", "dL_dcolor is null (required, (3, H, W))");

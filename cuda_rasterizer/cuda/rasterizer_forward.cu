@@ -16,7 +16,7 @@
 #include "cuda_rasterizer/cuda/raster_common.cuh"
 
 namespace geogs::raster {
-namespace detail {
+namespace cuda_detail {
 namespace {
 
 __global__ void __launch_bounds__(256)
@@ -33,9 +33,7 @@ __global__ void __launch_bounds__(256)
   Projected p;
   if (!projectGaussian(cam, means + 3 * i, scales + 3 * i, rotations + 4 * i, p)) return;
   const float opacity = opacities[i];
-  const float iz = 1.f / p.tc[2];
-  const float u = cam.fx * p.tc[0] * iz + cam.cx;  // rule 1
-  const float v = cam.fy * p.tc[1] * iz + cam.cy;
+  const float u = p.u, v = p.v;  // rule 1
   int2 rmin, rmax;
   const int radius = screenRadius(cam, p, opacity, u, v, rmin, rmax);
   if (radius == 0) return;
@@ -65,9 +63,8 @@ __global__ void __launch_bounds__(256)
     }
   }
 
-  const float inv_det = 1.f / p.det;
   g.means2d[i] = make_float2(u, v);
-  g.conic_opacity[i] = make_float4(p.c * inv_det, -p.b * inv_det, p.a * inv_det, opacity);
+  g.conic_opacity[i] = make_float4(p.A, p.B, p.C, opacity);
   g.rgbd[i] = make_float4(rgb[0], rgb[1], rgb[2], p.tc[2]);
   g.clamped[i] = clamped;
   g.radii[i] = radius;
@@ -217,7 +214,7 @@ void checkCudaInputs(const char* fn, const CameraParams& cam, const RasterSettin
                                std::to_string(in.num_gaussians));
 }
 
-}  // namespace detail
+}  // namespace cuda_detail
 
 bool cudaKernelsAvailable() {
   int count = 0;
@@ -232,7 +229,7 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
                              const GaussianInputs<float>& in, const RenderOutputs<float>& out,
                              const BufferAlloc& geometry_alloc, const BufferAlloc& binning_alloc,
                              const BufferAlloc& image_alloc, void* stream_ptr) {
-  using namespace detail;
+  using namespace cuda_detail;
   checkCudaInputs("forwardCuda", cam, settings, in);
   if (!out.color) throwInputError("forwardCuda: RenderOutputs", "color is null (required, (3, H, W))");
   cudaStream_t stream = static_cast<cudaStream_t>(stream_ptr);

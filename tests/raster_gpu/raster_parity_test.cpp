@@ -162,6 +162,8 @@ TEST(RasterGpuParity, Replica1200x680) { expectParity(1200, 680, 600.f, 14000, 2
 
 TEST(RasterGpuParity, Vga640x480SecondSeed) { expectParity(640, 480, 525.f, 6000, 97); }
 
+TEST(RasterGpuParity, Replica1200x680SecondSeed) { expectParity(1200, 680, 600.f, 14000, 57); }
+
 TEST(RasterGpu, EmptySceneRendersBackground) {
   if (!cudaKernelsAvailable()) GTEST_SKIP() << "no CUDA device";
   HostScene s = makeRandomScene(50, 37, 40.f, 0, 1);  // odd size: partial tiles
