@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
     geogs::orb::Tracker tracker(settings, opt, nullptr);
     const size_t n = std::min(max_frames, seq->size());
     size_t lost = 0, keyframes = 0;
-    double load_s = 0;
+    double load_s = 0, extract_s = 0, wait_s = 0;
     const auto t_start = std::chrono::steady_clock::now();
     for (size_t i = 0; i < n; ++i) {
       const auto tl = std::chrono::steady_clock::now();
@@ -69,6 +69,8 @@ int main(int argc, char** argv) {
       load_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
       auto r = tracker.track(f.rgb, f.depth, f.timestamp);
       lost += r.state != geogs::orb::TrackingState::Ok;
+      extract_s += r.extract_seconds;
+      wait_s += r.wait_seconds;
       keyframes += r.new_keyframe;
       if (!quiet && (i % 20 == 0 || i + 1 == n || r.state != geogs::orb::TrackingState::Ok))
         std::printf("frame %5zu/%zu  t=%.3f  %-14s  %6.1f ms  kfs=%zu  points=%zu\n", i + 1, n, f.timestamp,
@@ -81,6 +83,8 @@ int main(int argc, char** argv) {
     tracker.saveTrackingTimes(out_dir + "/TrackingTime.txt");
 
     std::vector<double> times;
+    std::printf("mean extraction %.1f ms, mean wait for map lock %.1f ms\n", 1e3 * extract_s / static_cast<double>(n),
+                1e3 * wait_s / static_cast<double>(n));
     {
       FILE* fp = std::fopen((out_dir + "/TrackingTime.txt").c_str(), "r");
       double t;

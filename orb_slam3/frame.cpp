@@ -3,6 +3,7 @@
 #include <cmath>
 #include <opencv2/calib3d.hpp>
 
+#include "core/error.h"
 #include "orb_slam3/map.h"
 
 namespace geogs::orb {
@@ -83,28 +84,26 @@ Eigen::Vector3d Features::unproject(size_t i) const {
   return {x, y, z};
 }
 
-Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
-             std::shared_ptr<const FrameCalibration> calib)
-    : id(frame_id), timestamp(ts) {
+namespace {
+std::shared_ptr<Features> buildFeatures(std::vector<cv::KeyPoint> keys, cv::Mat descriptors, std::vector<float> depth,
+                                        std::shared_ptr<const FrameCalibration> calib) {
   auto f = std::make_shared<Features>();
   f->calib = calib;
-  extractor.extract(gray, &f->keys, &f->descriptors);
+  f->keys = std::move(keys);
+  f->descriptors = std::move(descriptors);
   const size_t n = f->keys.size();
   std::vector<cv::Point2f> pts(n);
   for (size_t i = 0; i < n; ++i) pts[i] = f->keys[i].pt;
   auto un = calib->undistort(pts);
   f->keys_un = f->keys;
   for (size_t i = 0; i < n; ++i) f->keys_un[i].pt = un[i];
-  // Depth is registered to the (distorted) colour image, so it is read at the detected position.
-  f->depth.assign(n, -1.0f);
+  f->depth = std::move(depth);
   f->u_right.assign(n, -1.0f);
   for (size_t i = 0; i < n; ++i) {
-    const int x = static_cast<int>(std::lround(f->keys[i].pt.x)), y = static_cast<int>(std::lround(f->keys[i].pt.y));
-    if (x < 0 || y < 0 || x >= depth_m.cols || y >= depth_m.rows) continue;
-    const float d = depth_m.at<float>(y, x);
-    if (d > 0 && std::isfinite(d)) {
-      f->depth[i] = d;
-      f->u_right[i] = static_cast<float>(f->keys_un[i].pt.x - calib->bf / d);
+    if (f->depth[i] > 0 && std::isfinite(f->depth[i])) {
+      f->u_right[i] = static_cast<float>(f->keys_un[i].pt.x - calib->bf / f->depth[i]);
+    } else {
+      f->depth[i] = -1.0f;
     }
   }
   f->grid.assign(Features::kGridCols, std::vector<std::vector<size_t>>(Features::kGridRows));
@@ -112,9 +111,41 @@ Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& d
     int gx, gy;
     if (f->posInGrid(f->keys_un[i], &gx, &gy)) f->grid[gx][gy].push_back(i);
   }
-  feat = f;
-  map_points.assign(n, nullptr);
-  outlier.assign(n, false);
+  return f;
+}
+}  // namespace
+
+Frame Frame::fromKeypoints(uint64_t frame_id, double ts, std::vector<cv::KeyPoint> keys, cv::Mat descriptors,
+                           const std::vector<float>& depth, std::shared_ptr<const FrameCalibration> calib) {
+  if (depth.size() != keys.size() || descriptors.rows != static_cast<int>(keys.size()))
+    throwInputError("Frame::fromKeypoints", "depth.size() / descriptors.rows", depth.size(),
+                    "must equal the number of keypoints (" + std::to_string(keys.size()) + ")");
+  Frame fr;
+  fr.id = frame_id;
+  fr.timestamp = ts;
+  fr.feat = buildFeatures(std::move(keys), std::move(descriptors), depth, std::move(calib));
+  fr.map_points.assign(fr.feat->size(), nullptr);
+  fr.outlier.assign(fr.feat->size(), false);
+  return fr;
+}
+
+Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
+             std::shared_ptr<const FrameCalibration> calib)
+    : id(frame_id), timestamp(ts) {
+  std::vector<cv::KeyPoint> keys;
+  cv::Mat desc;
+  extractor.extract(gray, &keys, &desc);
+  // Depth is registered to the (distorted) colour image, so it is read at the detected position.
+  std::vector<float> depth(keys.size(), -1.0f);
+  for (size_t i = 0; i < keys.size(); ++i) {
+    const int x = static_cast<int>(std::lround(keys[i].pt.x)), y = static_cast<int>(std::lround(keys[i].pt.y));
+    if (x < 0 || y < 0 || x >= depth_m.cols || y >= depth_m.rows) continue;
+    const float d = depth_m.at<float>(y, x);
+    if (d > 0 && std::isfinite(d)) depth[i] = d;
+  }
+  feat = buildFeatures(std::move(keys), std::move(desc), std::move(depth), std::move(calib));
+  map_points.assign(feat->size(), nullptr);
+  outlier.assign(feat->size(), false);
 }
 
 bool Frame::isInFrustum(MapPoint* mp, float view_cos_limit) const {

@@ -65,6 +65,11 @@ class Frame {
   Frame(uint64_t id, double timestamp, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
         std::shared_ptr<const FrameCalibration> calib);
 
+  /// Builds a frame from given (distorted) keypoints, descriptors and a per-keypoint depth (m, <= 0 =
+  /// none): undistortion, virtual right coordinate and grid as for extracted features (tests, tools).
+  static Frame fromKeypoints(uint64_t id, double timestamp, std::vector<cv::KeyPoint> keys, cv::Mat descriptors,
+                             const std::vector<float>& depth, std::shared_ptr<const FrameCalibration> calib);
+
   uint64_t id = 0;
   double timestamp = 0;
   std::shared_ptr<const Features> feat;

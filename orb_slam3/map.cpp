@@ -2,14 +2,24 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace geogs::orb {
 
 int descriptorDistance(const uchar* a, const uchar* b) {
-  const uint64_t* pa = reinterpret_cast<const uint64_t*>(a);
-  const uint64_t* pb = reinterpret_cast<const uint64_t*>(b);
+  // SWAR bit count (Hacker's Delight 5-1): without -mpopcnt, __builtin_popcount becomes a libgcc call
+  // that dominated the profile.
   int d = 0;
-  for (int i = 0; i < 4; ++i) d += __builtin_popcountll(pa[i] ^ pb[i]);
+  for (int i = 0; i < 4; ++i) {
+    uint64_t x, y;
+    std::memcpy(&x, a + 8 * i, 8);
+    std::memcpy(&y, b + 8 * i, 8);
+    uint64_t v = x ^ y;
+    v = v - ((v >> 1) & 0x5555555555555555ULL);
+    v = (v & 0x3333333333333333ULL) + ((v >> 2) & 0x3333333333333333ULL);
+    v = (v + (v >> 4)) & 0x0F0F0F0F0F0F0F0FULL;
+    d += static_cast<int>((v * 0x0101010101010101ULL) >> 56);
+  }
   return d;
 }
 

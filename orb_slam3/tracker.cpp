@@ -106,11 +106,14 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   cv::cvtColor(rgb_mat, gray, cv::COLOR_RGB2GRAY);
   cv::Mat depth_mat(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
   cur_ = Frame(frame_counter_++, timestamp, gray, depth_mat, extractor_, calib_);
+  const auto t1 = std::chrono::steady_clock::now();
 
   TrackResult result;
+  result.extract_seconds = std::chrono::duration<double>(t1 - t0).count();
   bool reset_needed = false;
   {
     std::unique_lock<std::mutex> lock(map_.mutex);
+    result.wait_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     if (state_ == TrackingState::NotInitialized) {
       initialize(rgb, depth);
       if (state_ == TrackingState::Ok) result.new_keyframe = true;

@@ -55,6 +55,8 @@ struct TrackResult {
   Eigen::Isometry3d T_cam_world = Eigen::Isometry3d::Identity();
   bool new_keyframe = false;
   double seconds = 0;  ///< wall time of track()
+  double extract_seconds = 0;  ///< of which ORB extraction
+  double wait_seconds = 0;     ///< of which waiting for the map lock (local mapping / loop closing)
 };
 
 /// Counters for benchmarks and tests.

@@ -1,0 +1,115 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "core/error.h"
+#include "orb_slam3/settings.h"
+
+namespace geogs::orb {
+namespace {
+
+const char* kValid = R"(%YAML:1.0
+File.version: "1.0"
+Camera.type: "PinHole"
+Camera1.fx: 517.306408
+Camera1.fy: 516.469215
+Camera1.cx: 318.643040
+Camera1.cy: 255.313989
+Camera1.k1: 0.262383
+Camera1.k2: -0.953104
+Camera1.p1: -0.005358
+Camera1.p2: 0.002628
+Camera1.k3: 1.163314
+Camera.width: 640
+Camera.height: 480
+Camera.fps: 30
+Camera.RGB: 1
+Stereo.ThDepth: 40.0
+Stereo.b: 0.07732
+RGBD.DepthMapFactor: 5000.0
+ORBextractor.nFeatures: 1000
+ORBextractor.scaleFactor: 1.2
+ORBextractor.nLevels: 8
+ORBextractor.iniThFAST: 20
+ORBextractor.minThFAST: 7
+)";
+
+TEST(OrbSlamSettings, ParsesOpenCvStyleFile) {
+  OrbSlamSettings s = parseOrbSlamSettings(kValid, "tum_fr1.yaml");
+  EXPECT_DOUBLE_EQ(s.camera.fx, 517.306408);
+  EXPECT_DOUBLE_EQ(s.camera.cy, 255.313989);
+  EXPECT_DOUBLE_EQ(s.camera.dist[0], 0.262383);
+  EXPECT_DOUBLE_EQ(s.camera.dist[4], 1.163314);
+  EXPECT_EQ(s.camera.width, 640);
+  EXPECT_EQ(s.n_levels, 8);
+  EXPECT_DOUBLE_EQ(s.depth_map_factor, 5000.0);
+  // ORB-SLAM3: bf = b * fx and ThDepth is in baselines.
+  EXPECT_NEAR(s.bf(), 0.07732 * 517.306408, 1e-9);
+  EXPECT_NEAR(s.thDepthMetres(), 40.0 * 0.07732, 1e-12);
+}
+
+TEST(OrbSlamSettings, PlainYamlWithoutDirectiveAndWithoutOptionalKeys) {
+  std::string text = kValid;
+  text = text.substr(text.find('\n') + 1);  // drop %YAML:1.0
+  for (const char* k : {"Camera1.k3: 1.163314\n", "Camera.fps: 30\n"}) text.erase(text.find(k), std::string(k).size());
+  OrbSlamSettings s = parseOrbSlamSettings(text, "plain.yaml");
+  EXPECT_EQ(s.camera.dist[4], 0.0);
+  EXPECT_EQ(s.fps, 30.0);
+}
+
+TEST(OrbSlamSettings, MissingKeyIsNamed) {
+  std::string text = kValid;
+  text.erase(text.find("Camera1.fy"), std::string("Camera1.fy: 516.469215\n").size());
+  try {
+    parseOrbSlamSettings(text, "cam.yaml");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cam.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("Camera1.fy"), std::string::npos) << e.what();
+  }
+}
+
+TEST(OrbSlamSettings, BadValueNamesLineKeyAndValue) {
+  std::string text = kValid;
+  const std::string key = "ORBextractor.nLevels: 8";
+  text.replace(text.find(key), key.size(), "ORBextractor.nLevels: eight");
+  try {
+    parseOrbSlamSettings(text, "cam.yaml");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("cam.yaml:22"), std::string::npos) << w;
+    EXPECT_NE(w.find("ORBextractor.nLevels"), std::string::npos) << w;
+    EXPECT_NE(w.find("eight"), std::string::npos) << w;
+  }
+}
+
+TEST(OrbSlamSettings, OutOfRangeValueNamesRule) {
+  std::string text = kValid;
+  const std::string key = "ORBextractor.scaleFactor: 1.2";
+  text.replace(text.find(key), key.size(), "ORBextractor.scaleFactor: 0.9");
+  EXPECT_THROW(parseOrbSlamSettings(text, "cam.yaml"), InputError);
+  try {
+    parseOrbSlamSettings(text, "cam.yaml");
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("ORBextractor.scaleFactor = 0.9"), std::string::npos) << e.what();
+  }
+}
+
+TEST(OrbSlamSettings, BrokenYamlAndMissingFile) {
+  EXPECT_THROW(parseOrbSlamSettings("Camera1.fx: [1, 2\n", "broken.yaml"), InputError);
+  EXPECT_THROW(loadOrbSlamSettings("/nonexistent/cam.yaml"), InputError);
+}
+
+TEST(OrbSlamSettings, ShippedCameraFilesLoad) {
+  for (const char* name : {"tum_fr1.yaml", "tum_fr2.yaml", "tum_fr3.yaml", "replica.yaml", "sevenscenes.yaml",
+                           "synthetic.yaml"}) {
+    SCOPED_TRACE(name);
+    const OrbSlamSettings s = loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name);
+    EXPECT_GT(s.camera.fx, 0);
+    EXPECT_EQ(s.n_levels, 8);
+  }
+}
+
+}  // namespace
+}  // namespace geogs::orb

@@ -1,0 +1,178 @@
+// End-to-end tracking on rendered sequences with exact ground truth: ATE bound, determinism, loop
+// detection on a revisit (and none without one), listener contract, input validation.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <mutex>
+
+#include "core/error.h"
+#include "core/trajectory_eval.h"
+#include "orb_slam3/tracker.h"
+#include "synthetic_room.h"
+
+namespace geogs::orb {
+namespace {
+
+struct Sequence {
+  std::vector<ImageRGB8> rgb;
+  std::vector<ImageF> depth;
+  std::vector<Eigen::Isometry3d> T_world_cam;
+  std::vector<double> t;
+};
+
+const Sequence& sequence(const std::string& name) {
+  static std::map<std::string, Sequence> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return it->second;
+  std::vector<Eigen::Isometry3d> path;
+  if (name == "arc") path = test::circlePath(240, 1.0, 0.5), path.resize(70);        // 105 deg
+  else if (name == "loop") path = test::circlePath(150, 1.0, 0.5), path.resize(170);  // wraps past the start
+  if (name == "loop")
+    for (int i = 150; i < 170; ++i) path[i] = test::circlePath(150, 1.0, 0.5)[i - 150];
+  Sequence s;
+  for (size_t i = 0; i < path.size(); ++i) {
+    ImageRGB8 rgb;
+    ImageF depth;
+    test::renderRoom(test::Room{}, test::testIntrinsics(), path[i], &rgb, &depth);
+    s.rgb.push_back(std::move(rgb));
+    s.depth.push_back(std::move(depth));
+    s.T_world_cam.push_back(path[i]);
+    s.t.push_back(static_cast<double>(i) / 30.0);
+  }
+  return cache[name] = std::move(s);
+}
+
+OrbSlamSettings settings() { return loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/synthetic.yaml"); }
+
+double ate(const Sequence& s, const std::vector<std::pair<double, Eigen::Isometry3d>>& est_poses) {
+  Trajectory gt, est;
+  for (size_t i = 0; i < s.t.size(); ++i) gt.push_back({s.t[i], s.T_world_cam[i]});
+  for (auto& [t, T] : est_poses) est.push_back({t, T});
+  return evaluateTrajectory(gt, est).ate.rmse;
+}
+
+struct RunResult {
+  std::vector<std::pair<double, Eigen::Isometry3d>> traj;
+  TrackerStats stats;
+  size_t lost = 0;
+  size_t keyframes = 0;
+};
+
+RunResult run(const Sequence& s, TrackerOptions opt, size_t frames = SIZE_MAX, KeyframeListener* listener = nullptr) {
+  Tracker tracker(settings(), opt, listener);
+  RunResult r;
+  for (size_t i = 0; i < std::min(frames, s.rgb.size()); ++i) {
+    auto res = tracker.track(s.rgb[i], s.depth[i], s.t[i]);
+    r.lost += res.state != TrackingState::Ok;
+  }
+  tracker.shutdown();
+  r.traj = tracker.cameraTrajectory();
+  r.stats = tracker.stats();
+  r.keyframes = tracker.numKeyframes();
+  return r;
+}
+
+TEST(TrackerSynthetic, ShortSequenceAteBelowHalfCentimetre) {
+  const Sequence& s = sequence("arc");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  RunResult r = run(s, opt);
+  EXPECT_EQ(r.lost, 0u);
+  ASSERT_EQ(r.traj.size(), s.t.size());
+  const double e = ate(s, r.traj);
+  std::printf("arc: %zu frames, %zu keyframes, ATE %.4f m\n", s.t.size(), r.keyframes, e);
+  EXPECT_LT(e, 0.005);
+  // The first frame defines the world: identity pose.
+  EXPECT_LT((r.traj.front().second.matrix() - Eigen::Matrix4d::Identity()).norm(), 1e-9);
+}
+
+TEST(TrackerSynthetic, DeterministicModeGivesIdenticalTrajectories) {
+  const Sequence& s = sequence("arc");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  RunResult a = run(s, opt, 45), b = run(s, opt, 45);
+  ASSERT_EQ(a.traj.size(), b.traj.size());
+  for (size_t i = 0; i < a.traj.size(); ++i) {
+    EXPECT_EQ(a.traj[i].first, b.traj[i].first);
+    EXPECT_TRUE(a.traj[i].second.matrix() == b.traj[i].second.matrix()) << "frame " << i;
+  }
+  EXPECT_EQ(a.keyframes, b.keyframes);
+}
+
+TEST(TrackerSynthetic, LoopIsDetectedOnRevisitOnly) {
+  TrackerOptions opt;
+  opt.deterministic = true;
+  const Sequence& loop = sequence("loop");
+  RunResult r = run(loop, opt);
+  std::printf("loop: %zu keyframes, %zu loops, ATE %.4f m\n", r.keyframes, r.stats.loops_closed, ate(loop, r.traj));
+  ASSERT_GE(r.stats.loops_closed, 1u);
+  // The loop joins the end of the circle to its beginning: keyframes far apart in id.
+  const auto [cur, old] = r.stats.loop_pairs.front();
+  EXPECT_GT(cur, old + 10);
+  EXPECT_EQ(r.lost, 0u);
+  EXPECT_LT(ate(loop, r.traj), 0.01);
+
+  RunResult n = run(sequence("arc"), opt);
+  EXPECT_EQ(n.stats.loops_closed, 0u);
+}
+
+class RecordingListener : public KeyframeListener {
+ public:
+  void onNewKeyframe(KeyframeMessage kf) override {
+    std::lock_guard<std::mutex> l(m);
+    ids.push_back(kf.id);
+    sizes_ok = sizes_ok && kf.rgb.width() == 640 && kf.depth.height() == 480 && kf.rgb.channels() == 3;
+    points += kf.new_points.size();
+    for (auto& p : kf.new_points) {
+      // A seed lies at its recorded depth in front of its keyframe.
+      const double z = (kf.T_cam_world * p.point_in_world).z();
+      if (p.depth_in_keyframe > 0 && std::abs(z - p.depth_in_keyframe) > 0.05) ++bad_depth;
+    }
+  }
+  void onKeyframePosesChanged(KeyframePoseUpdate u) override {
+    std::lock_guard<std::mutex> l(m);
+    updates += 1;
+    for (auto& [id, T] : u.T_cam_world) known_update_ids += std::find(ids.begin(), ids.end(), id) != ids.end();
+    updated_poses += u.T_cam_world.size();
+  }
+  std::mutex m;
+  std::vector<uint64_t> ids;
+  bool sizes_ok = true;
+  size_t points = 0, bad_depth = 0, updates = 0, updated_poses = 0, known_update_ids = 0;
+};
+
+TEST(TrackerSynthetic, ThreadedRunPublishesKeyframesAndPoseChanges) {
+  const Sequence& s = sequence("arc");
+  RecordingListener listener;
+  TrackerOptions opt;  // threads on
+  RunResult r = run(s, opt, SIZE_MAX, &listener);
+  EXPECT_EQ(r.lost, 0u);
+  ASSERT_GE(listener.ids.size(), 3u);
+  for (size_t i = 1; i < listener.ids.size(); ++i) EXPECT_GT(listener.ids[i], listener.ids[i - 1]);
+  EXPECT_TRUE(listener.sizes_ok);
+  EXPECT_GT(listener.points, 500u);
+  EXPECT_LT(listener.bad_depth, listener.points / 50 + 1);  // BA moves few seeds by > 5 cm
+  EXPECT_GT(listener.updates, 0u);
+  EXPECT_EQ(listener.known_update_ids, listener.updated_poses);  // updates only name published keyframes
+  EXPECT_LT(ate(s, r.traj), 0.01);
+}
+
+TEST(TrackerSynthetic, RejectsBadInput) {
+  TrackerOptions opt;
+  opt.deterministic = true;
+  Tracker tracker(settings(), opt, nullptr);
+  ImageRGB8 small(320, 240, 3);
+  ImageF depth(320, 240, 1);
+  EXPECT_THROW(tracker.track(small, depth, 0.0), InputError);
+  const Sequence& s = sequence("arc");
+  tracker.track(s.rgb[0], s.depth[0], 1.0);
+  EXPECT_THROW(tracker.track(s.rgb[1], s.depth[1], 1.0), InputError);  // timestamp must increase
+  TrackerOptions bad;
+  bad.min_tracking_inliers = 2;
+  EXPECT_THROW(Tracker(settings(), bad, nullptr), InputError);
+  tracker.shutdown();
+  tracker.shutdown();  // idempotent
+}
+
+}  // namespace
+}  // namespace geogs::orb
