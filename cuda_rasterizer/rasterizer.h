@@ -38,7 +38,7 @@
 //     evaluate the Gaussian; pixels of other tiles never do. NOTE: this is NOT 3DGS getRect's
 //     "+ BLOCK_X - 1" form, which drops the tile of the last pixel column/row inside the radius
 //     whenever frac((u + radius) / 16) < 1/16 (a visible cut, and the image then changes under an
-//     integer shift of the principal point; test PrincipalPoint.ArbitraryIntegerShift...).
+//     integer shift of the principal point; test RasterCpuPrincipalPoint.ArbitraryIntegerShift...).
 //  7. Per-tile order: ascending view-space depth z = t_c.z; equal depths are ordered by ascending
 //     Gaussian index (stable), which is what a stable radix sort of (tile | depth) keys built
 //     in index order gives.

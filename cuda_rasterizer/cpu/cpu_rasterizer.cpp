@@ -30,6 +30,12 @@ using detail::GaussianView;
 using detail::Projected;
 using detail::ProjectedGrad;
 
+// Work below which a loop runs on the calling thread: an OpenMP fork/join costs ~10 us on idle
+// cores and up to a scheduler time slice (ms) on an oversubscribed machine, which would dominate
+// small renders (tests, thumbnails). Results do not depend on the choice (see the header comment).
+constexpr int kMinGaussiansForThreads = 4096;
+constexpr int64_t kMinPairsForThreads = 2048;
+
 template <typename T>
 inline bool isFinite(T x) {
   return std::isfinite(x);
@@ -64,7 +70,7 @@ void checkInputs(const char* where, const CameraParams& cam, const RasterSetting
     return false;
   };
   int first_bad = N;
-#pragma omp parallel for reduction(min : first_bad) schedule(static)
+#pragma omp parallel for reduction(min : first_bad) schedule(static) if (N >= kMinGaussiansForThreads)
   for (int i = 0; i < N; ++i)
     if (i < first_bad && bad(i)) first_bad = i;
   if (first_bad == N) return;
@@ -111,7 +117,7 @@ void prepareFrame(const CameraT<T>& cam, const RasterSettings& settings, const G
   const int num_tiles = f->grid_x * f->grid_y;
   f->proj.assign(static_cast<size_t>(N), Projected<T>());
   f->pair_offset.assign(static_cast<size_t>(N) + 1, 0);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (N >= kMinGaussiansForThreads)
   for (int i = 0; i < N; ++i) {
     const GaussianView<T> g(in, K, i);
     const Projected<T> p = detail::projectGaussian(cam, settings.sh_degree, g, f->grid_x, f->grid_y);
@@ -123,7 +129,7 @@ void prepareFrame(const CameraT<T>& cam, const RasterSettings& settings, const G
   const int64_t num_pairs = f->pair_offset[N];
   f->pair_gaussian.resize(static_cast<size_t>(num_pairs));
   std::vector<int> pair_tile(static_cast<size_t>(num_pairs));
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (N >= kMinGaussiansForThreads)
   for (int i = 0; i < N; ++i) {
     const Projected<T>& p = f->proj[i];
     if (p.radius <= 0) continue;
@@ -134,23 +140,24 @@ void prepareFrame(const CameraT<T>& cam, const RasterSettings& settings, const G
         pair_tile[k] = ty * f->grid_x + tx;
       }
   }
-  // Counting sort of pairs by tile; within a tile the entries stay in Gaussian-index order,
-  // which makes the depth sort below a stable one (rule 7).
+  // Rule 7 as one global sort plus a stable counting sort: order the rendered Gaussians by
+  // (z, index), then distribute their pairs to the tiles in that order, so every tile list comes
+  // out sorted by (z, index) - the (tile | depth) key order of a stable radix sort.
+  std::vector<int> order;
+  order.reserve(static_cast<size_t>(N));
+  for (int i = 0; i < N; ++i)
+    if (f->proj[i].radius > 0) order.push_back(i);
+  std::sort(order.begin(), order.end(), [f](int a, int b) {
+    const T za = f->proj[a].z, zb = f->proj[b].z;
+    return za < zb || (za == zb && a < b);
+  });
   f->tile_offset.assign(static_cast<size_t>(num_tiles) + 1, 0);
   for (int64_t k = 0; k < num_pairs; ++k) ++f->tile_offset[pair_tile[k] + 1];
   std::partial_sum(f->tile_offset.begin(), f->tile_offset.end(), f->tile_offset.begin());
   f->tile_pairs.resize(static_cast<size_t>(num_pairs));
   std::vector<int64_t> fill(f->tile_offset.begin(), f->tile_offset.end() - 1);
-  for (int64_t k = 0; k < num_pairs; ++k) f->tile_pairs[fill[pair_tile[k]]++] = k;
-#pragma omp parallel for schedule(dynamic, 4)
-  for (int t = 0; t < num_tiles; ++t) {
-    auto first = f->tile_pairs.begin() + f->tile_offset[t], last = f->tile_pairs.begin() + f->tile_offset[t + 1];
-    std::sort(first, last, [f](int64_t pa, int64_t pb) {
-      const int ga = f->pair_gaussian[pa], gb = f->pair_gaussian[pb];
-      const T za = f->proj[ga].z, zb = f->proj[gb].z;
-      return za < zb || (za == zb && ga < gb);
-    });
-  }
+  for (int i : order)
+    for (int64_t k = f->pair_offset[i]; k < f->pair_offset[i + 1]; ++k) f->tile_pairs[fill[pair_tile[k]]++] = k;
 }
 
 /// The per-tile Gaussian data in structure-of-arrays form (cache-friendly blending loops).
@@ -277,7 +284,7 @@ void forwardCpu(const CameraParams& cam_params, const RasterSettings& settings, 
     for (int i = 0; i < in.num_gaussians; ++i) out.radii[i] = f.proj[i].radius;
   const T bg[3] = {T(settings.background[0]), T(settings.background[1]), T(settings.background[2])};
   const int num_tiles = f.grid_x * f.grid_y;
-#pragma omp parallel
+#pragma omp parallel if (static_cast<int64_t>(f.pair_gaussian.size()) >= kMinPairsForThreads)
   {
     TileData<T> td;
     std::vector<T> trans, acc;
@@ -332,7 +339,7 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
   // Per pair: dL/d(u, v, A, B, C, opacity, r, g, b, z).
   constexpr int kPairGrad = 10;
   std::vector<T> pair_grad(static_cast<size_t>(f.pair_gaussian.size()) * kPairGrad, T(0));
-#pragma omp parallel
+#pragma omp parallel if (static_cast<int64_t>(f.pair_gaussian.size()) >= kMinPairsForThreads)
   {
     TileData<T> td;
     std::vector<T> tile_grad, trans, pix_grad, suffix;
@@ -403,7 +410,7 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
   }
 
   // Reduce per Gaussian (its pairs are contiguous) and chain to the inputs.
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (N >= kMinGaussiansForThreads)
   for (int i = 0; i < N; ++i) {
     const Projected<T>& p = f.proj[i];
     T* dsh = grads.dL_dsh + static_cast<size_t>(i) * K * 3;

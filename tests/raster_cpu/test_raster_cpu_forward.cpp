@@ -33,11 +33,11 @@ CameraParams centredCamera() { return makeCamera(64, 48, 60.f, 60.f, 32.f, 24.f)
 // Closed forms at the centre pixel (d = 0, so G = 1 and alpha = min(0.99, opacity)).
 // -------------------------------------------------------------------------------------------
 template <typename T>
-class ClosedForm : public ::testing::Test {};
+class RasterCpuClosedForm : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
-TYPED_TEST_SUITE(ClosedForm, Scalars);
+TYPED_TEST_SUITE(RasterCpuClosedForm, Scalars);
 
-TYPED_TEST(ClosedForm, SingleGaussianCentrePixelIsAlphaColourPlusBackground) {
+TYPED_TEST(RasterCpuClosedForm, SingleGaussianCentrePixelIsAlphaColourPlusBackground) {
   using T = TypeParam;
   const CameraParams cam = centredCamera();
   RasterSettings st;
@@ -54,7 +54,7 @@ TYPED_TEST(ClosedForm, SingleGaussianCentrePixelIsAlphaColourPlusBackground) {
   EXPECT_GT(r.radii[0], 0);
 }
 
-TYPED_TEST(ClosedForm, TwoOverlappingGaussiansCompositeFrontToBack) {
+TYPED_TEST(RasterCpuClosedForm, TwoOverlappingGaussiansCompositeFrontToBack) {
   using T = TypeParam;
   const CameraParams cam = centredCamera();
   RasterSettings st;
@@ -75,7 +75,7 @@ TYPED_TEST(ClosedForm, TwoOverlappingGaussiansCompositeFrontToBack) {
   EXPECT_NEAR(r.alphaAt(32, 24), 1 - (1 - a1) * (1 - a2), tol);
 }
 
-TYPED_TEST(ClosedForm, EqualDepthsAreOrderedByIndex) {
+TYPED_TEST(RasterCpuClosedForm, EqualDepthsAreOrderedByIndex) {
   using T = TypeParam;
   const CameraParams cam = centredCamera();
   const RasterSettings st;
@@ -91,7 +91,7 @@ TYPED_TEST(ClosedForm, EqualDepthsAreOrderedByIndex) {
   EXPECT_NEAR(r2.at(0, 32, 24), c1 * 0.5 + c0 * 0.8 * 0.5, 1e-6);
 }
 
-TYPED_TEST(ClosedForm, EarlyTerminationDropsTheGaussianThatWouldPassTheThreshold) {
+TYPED_TEST(RasterCpuClosedForm, EarlyTerminationDropsTheGaussianThatWouldPassTheThreshold) {
   using T = TypeParam;
   const CameraParams cam = centredCamera();
   RasterSettings st;
@@ -116,7 +116,7 @@ TYPED_TEST(ClosedForm, EarlyTerminationDropsTheGaussianThatWouldPassTheThreshold
   EXPECT_NEAR(r.alphaAt(32, 24), 1 - trans, tol);
 }
 
-TYPED_TEST(ClosedForm, AlphaIsClampedTo099) {
+TYPED_TEST(RasterCpuClosedForm, AlphaIsClampedTo099) {
   using T = TypeParam;
   const CameraParams cam = centredCamera();
   const RasterSettings st;
@@ -129,7 +129,7 @@ TYPED_TEST(ClosedForm, AlphaIsClampedTo099) {
 
 // Rule 5 for an isotropic Gaussian on the optical axis: the 2D covariance is
 // (f s / z)^2 I + 0.3 I, so radius = ceil(sqrt(f^2 s^2 / z^2 + 0.3) * min(3, sqrt(2 ln(255 o)))).
-TEST(Radius, OpacityAwareRadiusMatchesClosedForm) {
+TEST(RasterCpuRadius, OpacityAwareRadiusMatchesClosedForm) {
   const CameraParams cam = makeCamera(160, 120, 70.f, 90.f, 80.f, 60.f);
   const RasterSettings st;
   const double s = 0.05, z = 1.5;
@@ -179,7 +179,7 @@ ReferenceSplat referenceSplat(const CameraParams& cam, const Eigen::Vector3d& me
   return {cam.fx * pc.x() / pc.z() + cam.cx, cam.fy * pc.y() / pc.z() + cam.cy, pc.z(), opacity, cov.inverse()};
 }
 
-TEST(Reference, SingleGaussianAcrossTileCornerMatchesIndependentEvaluationEverywhere) {
+TEST(RasterCpuReference, SingleGaussianAcrossTileCornerMatchesIndependentEvaluationEverywhere) {
   CameraParams cam = makeCamera(48, 40, 55.f, 50.f, 22.7f, 18.4f);
   setPose(&cam, 1.0, 0.4, -0.3, 0.25, 0.05, 0.1, -0.2);
   RasterSettings st;
@@ -247,7 +247,7 @@ void expectShifted(const Render<double>& a, const Render<double>& b, int dx, int
   EXPECT_GT(compared, a.W * a.H / 2);
 }
 
-TEST(PrincipalPoint, ArbitraryIntegerShiftMovesTheImageRigidly) {
+TEST(RasterCpuPrincipalPoint, ArbitraryIntegerShiftMovesTheImageRigidly) {
   // Low opacities: every visible pixel is inside the opacity-aware radius, so the tile grid
   // (which does not move) cannot change the image, and a 5 x 3 px shift must be exact.
   const CameraParams cam = makeCamera(80, 64, 70.f, 70.f, 30.f, 28.f);
@@ -259,7 +259,7 @@ TEST(PrincipalPoint, ArbitraryIntegerShiftMovesTheImageRigidly) {
   expectShifted(render(cam, st, s), render(shifted, st, s), 5, 3, 1e-12);
 }
 
-TEST(PrincipalPoint, TileSizedShiftIsExactEvenWithTileCutoffs) {
+TEST(RasterCpuPrincipalPoint, TileSizedShiftIsExactEvenWithTileCutoffs) {
   // Opaque Gaussians (3-sigma cap, tile-level cut-offs): shifting by one tile moves the tile
   // assignment along with the splats, so the image still shifts exactly.
   const CameraParams cam = makeCamera(80, 64, 70.f, 70.f, 30.f, 28.f);
@@ -270,7 +270,7 @@ TEST(PrincipalPoint, TileSizedShiftIsExactEvenWithTileCutoffs) {
   expectShifted(render(cam, st, s), render(shifted, st, s), kTileSize, kTileSize, 1e-12);
 }
 
-TEST(PrincipalPoint, OffCentrePrincipalPointMovesTheSplat) {
+TEST(RasterCpuPrincipalPoint, OffCentrePrincipalPointMovesTheSplat) {
   for (const float cx : {10.f, 50.f})
     for (const float cy : {7.f, 33.f}) {
       const CameraParams cam = makeCamera(64, 48, 60.f, 60.f, cx, cy);
@@ -291,7 +291,7 @@ TEST(PrincipalPoint, OffCentrePrincipalPointMovesTheSplat) {
 // -------------------------------------------------------------------------------------------
 // Culling and empty scenes.
 // -------------------------------------------------------------------------------------------
-TEST(Culling, BehindNearFarAndOffImageGaussiansAreCulledAndGetZeroGradients) {
+TEST(RasterCpuCulling, BehindNearFarAndOffImageGaussiansAreCulledAndGetZeroGradients) {
   CameraParams cam = centredCamera();
   cam.near_plane = 0.1f, cam.far_plane = 10.f;
   RasterSettings st;
@@ -316,7 +316,7 @@ TEST(Culling, BehindNearFarAndOffImageGaussiansAreCulledAndGetZeroGradients) {
     for (double x : *v) ASSERT_EQ(x, 0.0);
 }
 
-TEST(Culling, GaussianCentredOffImageStillRendersItsVisiblePart) {
+TEST(RasterCpuCulling, GaussianCentredOffImageStillRendersItsVisiblePart) {
   const CameraParams cam = centredCamera();
   Scene<double> s;
   s.add((-4 - 32) * 2.0 / 60, 0, 2, 0.2, 0.2, 0.2, 1, 0, 0, 0, 0.9, 1, 1, 1);  // u = -4, sigma = 6 px
@@ -325,7 +325,7 @@ TEST(Culling, GaussianCentredOffImageStillRendersItsVisiblePart) {
   EXPECT_GT(r.alphaAt(0, 24), 0.5);
 }
 
-TEST(Empty, EmptySceneIsBackgroundAndBackwardIsANoOp) {
+TEST(RasterCpuEmpty, EmptySceneIsBackgroundAndBackwardIsANoOp) {
   const CameraParams cam = centredCamera();
   RasterSettings st;
   st.background[0] = 0.9f, st.background[1] = 0.8f, st.background[2] = 0.7f;
@@ -343,7 +343,7 @@ TEST(Empty, EmptySceneIsBackgroundAndBackwardIsANoOp) {
 // SH basis: orthonormal over the sphere (independent of the sign convention), and the rendered
 // colour uses the world direction camera-centre -> mean.
 // -------------------------------------------------------------------------------------------
-TEST(ShBasis, IsOrthonormalOverTheSphere) {
+TEST(RasterCpuShBasis, IsOrthonormalOverTheSphere) {
   // Fibonacci-sphere quadrature, 40000 equal-area points: error ~1e-4 for degree <= 6 products.
   const int kPoints = 40000;
   double gram[16][16] = {};
@@ -360,7 +360,7 @@ TEST(ShBasis, IsOrthonormalOverTheSphere) {
     for (int k = 0; k < 16; ++k) EXPECT_NEAR(gram[j][k], j == k ? 1.0 : 0.0, 2e-3) << j << "," << k;
 }
 
-TEST(ShBasis, RenderedColourUsesTheWorldViewingDirection) {
+TEST(RasterCpuShBasis, RenderedColourUsesTheWorldViewingDirection) {
   CameraParams cam = centredCamera();
   setPose(&cam, 0.2, 1.0, -0.4, 0.9, 0.3, -0.1, 0.5);
   RasterSettings st;
@@ -408,7 +408,7 @@ double cosine(const std::vector<double>& a, const std::vector<double>& b, double
   return ab / std::sqrt(aa * bb);
 }
 
-TEST(Precision, FloatAgreesWithDouble) {
+TEST(RasterCpuPrecision, FloatAgreesWithDouble) {
   CameraParams cam = makeCamera(96, 80, 85.f, 80.f, 47.f, 41.f);
   RasterSettings st;
   st.sh_degree = 3;
@@ -441,12 +441,13 @@ TEST(Precision, FloatAgreesWithDouble) {
 }
 
 #ifdef _OPENMP
-TEST(Determinism, BackwardIsBitwiseIndependentOfThreadCount) {
-  const CameraParams cam = makeCamera(96, 80, 85.f, 80.f, 47.f, 41.f);
+TEST(RasterCpuDeterminism, BackwardIsBitwiseIndependentOfThreadCount) {
+  // Large enough (N >= 4096, thousands of tile pairs) for every loop to actually run threaded.
+  const CameraParams cam = makeCamera(160, 128, 140.f, 130.f, 79.f, 66.f);
   RasterSettings st;
   st.sh_degree = 2;
   st.sh_coeffs = 9;
-  const Scene<double> s = randomScene(31u, 300, 9, cam, 1.5, 6.0, 0.02, 0.3, 0.05, 0.99);
+  const Scene<double> s = randomScene(31u, 6000, 9, cam, 1.5, 6.0, 0.01, 0.1, 0.05, 0.99);
   const size_t HW = static_cast<size_t>(cam.width) * cam.height;
   const std::vector<double> wc = randomWeights(1, 3 * HW), wd = randomWeights(2, HW);
   const int keep = omp_get_max_threads();
@@ -475,7 +476,7 @@ std::string errorOf(const std::function<void()>& f) {
   return "<no InputError>";
 }
 
-TEST(Validation, BadInputsNameTheFieldAndValue) {
+TEST(RasterCpuValidation, BadInputsNameTheFieldAndValue) {
   const CameraParams cam = centredCamera();
   const RasterSettings st;
   Scene<double> s;

@@ -103,9 +103,9 @@ Scene<double> smoothScene(const CameraParams& cam, int sh_degree) {
   return s;
 }
 
-class GradientCheck : public ::testing::TestWithParam<std::tuple<int, Output>> {};
+class RasterCpuGradientCheck : public ::testing::TestWithParam<std::tuple<int, Output>> {};
 
-TEST_P(GradientCheck, EveryInputMatchesFiniteDifferences) {
+TEST_P(RasterCpuGradientCheck, EveryInputMatchesFiniteDifferences) {
   const int deg = std::get<0>(GetParam());
   const Output o = std::get<1>(GetParam());
   const CameraParams cam = testCamera();
@@ -141,7 +141,7 @@ TEST_P(GradientCheck, EveryInputMatchesFiniteDifferences) {
       }
 }
 
-INSTANTIATE_TEST_SUITE_P(AllDegreesAllOutputs, GradientCheck,
+INSTANTIATE_TEST_SUITE_P(AllDegreesAllOutputs, RasterCpuGradientCheck,
                          ::testing::Combine(::testing::Values(0, 1, 2, 3),
                                             ::testing::Values(Output::kColor, Output::kDepth, Output::kAlpha)),
                          [](const auto& param_info) {
@@ -152,7 +152,7 @@ INSTANTIATE_TEST_SUITE_P(AllDegreesAllOutputs, GradientCheck,
 // A Gaussian whose mean lies outside the Jacobian clamp window (x/z beyond the image border
 // + 0.15 W, rule 4) but whose footprint reaches into the image: the exact derivative of the
 // clamped projection (rule 11) must match finite differences.
-TEST(GradientCheckSpecial, JacobianClampIsDifferentiatedExactly) {
+TEST(RasterCpuGradientCheckSpecial, JacobianClampIsDifferentiatedExactly) {
   const CameraParams cam = makeCamera(48, 40, 40.f, 40.f, 24.f, 20.f);
   RasterSettings st;
   st.sh_degree = 1;
@@ -177,7 +177,7 @@ TEST(GradientCheckSpecial, JacobianClampIsDifferentiatedExactly) {
 // dL_dmeans2d (NDC units, rule 12): shifting the principal point by delta moves every projected
 // mean by delta pixels and nothing else (away from the Jacobian clamp), so
 // dL/dcx = sum_i dL/du_i = sum_i dL_dmeans2d[i].x * 2 / W (and likewise for cy, v, H).
-TEST(GradientCheckSpecial, Means2dIsThePixelMeanGradientInNdcUnits) {
+TEST(RasterCpuGradientCheckSpecial, Means2dIsThePixelMeanGradientInNdcUnits) {
   CameraParams cam = makeCamera(45, 38, 52.f, 48.f, 21.f, 19.f);
   RasterSettings st;
   const Scene<double> s = randomScene(11u, 8, 1, cam, 2.0, 3.0, 0.05, 0.2, 0.15, 0.34);
