@@ -174,6 +174,34 @@ TEST(RasterCpuGradientCheckSpecial, JacobianClampIsDifferentiatedExactly) {
   checkArray("clamp rotations", cam, st, s, &Scene<double>::rotations, g.rotations, loss);
 }
 
+// Alpha clamp (rule 11): where opacity * G > 0.99 alpha is the constant 0.99, so those pixels
+// contribute no gradient to the front Gaussian's opacity and geometry, while the Gaussian behind
+// still sees the clamped transmittance. Exact derivative vs finite differences.
+TEST(RasterCpuGradientCheckSpecial, AlphaClampIsDifferentiatedExactly) {
+  const CameraParams cam = makeCamera(64, 48, 60.f, 60.f, 32.f, 24.f);
+  RasterSettings st;
+  st.background[0] = 0.3f, st.background[1] = 0.6f, st.background[2] = 0.1f;
+  Scene<double> s;
+  // sigma ~ 60 * 0.6 / 3 = 12 px; the clamped disk (|d| < 0.12 sigma) holds a few pixels.
+  s.add(0.3 * 3 / 60, 0.2 * 3 / 60, 3.0, 0.6, 0.5, 0.05, 0.9, 0.1, 0.2, -0.1, 0.997, 0.9, -0.4, 0.3);
+  s.add(0.1, -0.05, 4.0, 0.5, 0.6, 0.3, 0.8, -0.2, 0.1, 0.3, 0.3, -0.6, 1.2, 0.4);
+  // Count the clamped pixels of the front Gaussian alone (alpha output exactly 0.99).
+  int clamped = 0;
+  Scene<double> front_only = s;
+  for (auto* v : {&front_only.means, &front_only.scales, &front_only.rotations, &front_only.sh}) v->resize(v->size() / 2);
+  front_only.opacities.resize(1);
+  const Render<double> rf = render(cam, st, front_only);
+  for (double a : rf.alpha) clamped += std::fabs(a - static_cast<double>(kAlphaMax)) < 1e-12;
+  ASSERT_GE(clamped, 1) << "the test must exercise the clamp";
+  const Loss loss = makeLoss(cam, Output::kAll, 77u);
+  const Grads<double> g = backward(cam, st, s, loss.wc, loss.wd, loss.wa);
+  checkArray("clamp2 means", cam, st, s, &Scene<double>::means, g.means, loss);
+  checkArray("clamp2 scales", cam, st, s, &Scene<double>::scales, g.scales, loss);
+  checkArray("clamp2 rotations", cam, st, s, &Scene<double>::rotations, g.rotations, loss);
+  checkArray("clamp2 opacities", cam, st, s, &Scene<double>::opacities, g.opacities, loss);
+  checkArray("clamp2 sh", cam, st, s, &Scene<double>::sh, g.sh, loss);
+}
+
 // dL_dmeans2d (NDC units, rule 12): shifting the principal point by delta moves every projected
 // mean by delta pixels and nothing else (away from the Jacobian clamp), so
 // dL/dcx = sum_i dL/du_i = sum_i dL_dmeans2d[i].x * 2 / W (and likewise for cy, v, H).
