@@ -240,6 +240,13 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
                              const BufferAlloc& image_alloc, void* stream);
 
 /// Gradient buffers must be zeroed by the caller (kernels accumulate with atomics where needed).
+/// [rastercuda] The CUDA implementation (cuda/rasterizer_backward.cu) in fact overwrites every
+/// element of every gradient buffer, like the CPU (culled Gaussians get 0), so zeroing is
+/// harmless but not needed; dL_ddepth, dL_dalpha and dL_dmeans2d may be null. Backward keeps its
+/// per-Gaussian accumulators in scratch space inside `state.geometry`: do not run two backward
+/// passes on one forward state concurrently (sequential repeats are fine). forwardCuda
+/// validates cam / settings / pointers on the host (InputError) but not the values in device
+/// memory (that would need a device-to-host copy).
 void backwardCuda(const CameraParams& cam, const RasterSettings& settings, const GaussianInputs<float>& in,
                   const CudaForwardState& state, const OutputGrads<float>& dout,
                   const GaussianGrads<float>& grads, void* stream);
