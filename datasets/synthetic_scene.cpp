@@ -165,9 +165,13 @@ Eigen::Matrix3d yawRotation(double yaw) { return Eigen::AngleAxisd(yaw, Eigen::V
 
 // Ray / oriented box (slab method in the box frame). Returns the entry distance (or the exit
 // distance when the origin is inside) within (t_min, t_max).
-bool intersectBox(const SceneBox& b, const Eigen::Matrix3d& Rt, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+// (c, s) = (cos yaw, sin yaw): the box frame is rotated by yaw about z, so box_from_world is the
+// 2D rotation by -yaw in the xy plane.
+bool intersectBox(const SceneBox& b, double c, double s, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
                   double t_min, double t_max, double* t_out, int* axis_out, double* sign_out) {
-  const Eigen::Vector3d ol = Rt * (o - b.center), dl = Rt * d;
+  const Eigen::Vector3d q = o - b.center;
+  const Eigen::Vector3d ol(c * q.x() + s * q.y(), -s * q.x() + c * q.y(), q.z());
+  const Eigen::Vector3d dl(c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z());
   double tn = -1e300, tf = 1e300;
   int an = -1, af = -1;
   for (int k = 0; k < 3; ++k) {
@@ -179,7 +183,7 @@ bool intersectBox(const SceneBox& b, const Eigen::Matrix3d& Rt, const Eigen::Vec
     if (t1 > t2) std::swap(t1, t2);
     if (t1 > tn) { tn = t1; an = k; }
     if (t2 < tf) { tf = t2; af = k; }
-    if (tn > tf) return false;
+    if (tn > tf || tn >= t_max || tf <= t_min) return false;
   }
   double t;
   int axis;
@@ -409,10 +413,12 @@ void SyntheticRoom::buildAccel() {
   prims_.clear();
   nodes_.clear();
   box_Rt_.clear();
+  box_cs_.clear();
   for (size_t i = 0; i < boxes_.size(); ++i) {
     const SceneBox& b = boxes_[i];
     const Eigen::Matrix3d R = yawRotation(b.yaw);
     box_Rt_.push_back(R.transpose());
+    box_cs_.emplace_back(std::cos(b.yaw), std::sin(b.yaw));
     // World AABB of the rotated box: half extents |R| * half.
     const Eigen::Vector3d ext = R.cwiseAbs() * b.half;
     prims_.push_back({0, static_cast<int>(i), b.center - ext, b.center + ext});
@@ -446,11 +452,73 @@ int SyntheticRoom::buildNode(int first, int count) {
     nodes_[static_cast<size_t>(id)].count = count;
     return id;
   }
-  int axis = 0;
-  (chi - clo).maxCoeff(&axis);
-  const int half = count / 2;
-  std::nth_element(prims_.begin() + first, prims_.begin() + first + half, prims_.begin() + first + count,
-                   [axis](const Prim& x, const Prim& y) { return x.lo[axis] + x.hi[axis] < y.lo[axis] + y.hi[axis]; });
+  // Binned surface-area heuristic (16 bins per axis): split where area(L) n_L + area(R) n_R is
+  // least. Furniture stands along the four walls, and SAH separates those clusters where a median
+  // split would leave two long, overlapping boxes. Falls back to a median split.
+  auto area = [](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+    const Eigen::Vector3d e = (hi - lo).cwiseMax(0.0);
+    return e.x() * e.y() + e.y() * e.z() + e.z() * e.x();
+  };
+  constexpr int kBins = 16;
+  double best_cost = 1e300;
+  int best_axis = -1;
+  double best_split = 0;
+  for (int ax = 0; ax < 3; ++ax) {
+    const double extent = chi[ax] - clo[ax];
+    if (extent <= 1e-12) continue;
+    Eigen::Vector3d blo[kBins], bhi[kBins];
+    int bn[kBins] = {0};
+    for (int b = 0; b < kBins; ++b) {
+      blo[b] = Eigen::Vector3d::Constant(1e300);
+      bhi[b] = Eigen::Vector3d::Constant(-1e300);
+    }
+    for (int i = first; i < first + count; ++i) {
+      const Prim& p = prims_[static_cast<size_t>(i)];
+      const double c = 0.5 * (p.lo[ax] + p.hi[ax]);
+      const int b = std::min(kBins - 1, static_cast<int>((c - clo[ax]) / extent * kBins));
+      ++bn[b];
+      blo[b] = blo[b].cwiseMin(p.lo);
+      bhi[b] = bhi[b].cwiseMax(p.hi);
+    }
+    for (int split = 1; split < kBins; ++split) {
+      Eigen::Vector3d llo = Eigen::Vector3d::Constant(1e300), lhi = Eigen::Vector3d::Constant(-1e300);
+      Eigen::Vector3d rlo = llo, rhi = lhi;
+      int nl = 0, nr = 0;
+      for (int b = 0; b < kBins; ++b) {
+        if (bn[b] == 0) continue;
+        if (b < split) {
+          nl += bn[b];
+          llo = llo.cwiseMin(blo[b]);
+          lhi = lhi.cwiseMax(bhi[b]);
+        } else {
+          nr += bn[b];
+          rlo = rlo.cwiseMin(blo[b]);
+          rhi = rhi.cwiseMax(bhi[b]);
+        }
+      }
+      if (nl == 0 || nr == 0) continue;
+      const double cost = area(llo, lhi) * nl + area(rlo, rhi) * nr;
+      if (cost < best_cost) {
+        best_cost = cost;
+        best_axis = ax;
+        best_split = clo[ax] + extent * split / kBins;
+      }
+    }
+  }
+  int half = count / 2;
+  if (best_axis >= 0) {
+    const int ax = best_axis;
+    auto mid = std::partition(prims_.begin() + first, prims_.begin() + first + count,
+                              [&](const Prim& p) { return 0.5 * (p.lo[ax] + p.hi[ax]) < best_split; });
+    half = static_cast<int>(mid - (prims_.begin() + first));
+  }
+  if (half <= 0 || half >= count) {
+    int axis = 0;
+    (chi - clo).maxCoeff(&axis);
+    half = count / 2;
+    std::nth_element(prims_.begin() + first, prims_.begin() + first + half, prims_.begin() + first + count,
+                     [axis](const Prim& x, const Prim& y) { return x.lo[axis] + x.hi[axis] < y.lo[axis] + y.hi[axis]; });
+  }
   const int l = buildNode(first, half);
   const int r = buildNode(first + half, count - half);
   nodes_[static_cast<size_t>(id)].left = l;
@@ -526,8 +594,8 @@ int SyntheticRoom::traverse(const Eigen::Vector3d& o, const Eigen::Vector3d& d, 
       int a = -1;
       bool h;
       if (p.type == 0)
-        h = intersectBox(boxes_[static_cast<size_t>(p.index)], box_Rt_[static_cast<size_t>(p.index)], o, d, t_min,
-                         *t_best, &t, &a, &s);
+        h = intersectBox(boxes_[static_cast<size_t>(p.index)], box_cs_[static_cast<size_t>(p.index)].first,
+                         box_cs_[static_cast<size_t>(p.index)].second, o, d, t_min, *t_best, &t, &a, &s);
       else
         h = intersectSphere(spheres_[static_cast<size_t>(p.index)], o, d, t_min, *t_best, &t);
       if (h) {

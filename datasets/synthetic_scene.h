@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace geogs {
@@ -117,6 +118,7 @@ class SyntheticRoom {
   std::vector<Prim> prims_;
   std::vector<Node> nodes_;
   std::vector<Eigen::Matrix3d> box_Rt_;  ///< box_from_world rotation per box
+  std::vector<std::pair<double, double>> box_cs_;  ///< (cos yaw, sin yaw) per box
   RoomOptions options_;
   Material walls_[6];  ///< -x, +x, -y, +y, floor (-z), ceiling (+z)
   std::vector<SceneBox> boxes_;
