@@ -210,8 +210,10 @@ void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* tran
     const T det_conic = A * C - B * B;
     if (!(det_conic > 0)) continue;
     const T dy_max = std::sqrt(A * k / det_conic) + kSlack;
-    const int py_lo = std::max(rect.y0, static_cast<int>(std::ceil(v - dy_max)));
-    const int py_hi = std::min(rect.y1 - 1, static_cast<int>(std::floor(v + dy_max)));
+    // Bounds are clamped in floating point before the int conversion (a huge splat may reach
+    // beyond the int range; the conversion would be undefined).
+    const int py_lo = static_cast<int>(std::max(T(rect.y0), std::ceil(v - dy_max)));
+    const int py_hi = static_cast<int>(std::min(T(rect.y1 - 1), std::floor(v + dy_max)));
     for (int py = py_lo; py <= py_hi; ++py) {
       const T dy = v - T(py);
       // q(dx) <= k  <=>  dx in [(-B dy - s) / A, (-B dy + s) / A],  s^2 = A k - det_conic dy^2.
@@ -220,8 +222,8 @@ void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* tran
       const T sq = std::sqrt(disc);
       const T dx_lo = (-B * dy - sq) / A, dx_hi = (-B * dy + sq) / A;
       // dx = u - px  =>  px in [u - dx_hi, u - dx_lo].
-      const int px_lo = std::max(rect.x0, static_cast<int>(std::ceil(u - dx_hi - kSlack)));
-      const int px_hi = std::min(rect.x1 - 1, static_cast<int>(std::floor(u - dx_lo + kSlack)));
+      const int px_lo = static_cast<int>(std::max(T(rect.x0), std::ceil(u - dx_hi - kSlack)));
+      const int px_hi = static_cast<int>(std::min(T(rect.x1 - 1), std::floor(u - dx_lo + kSlack)));
       const int row = (py - rect.y0) * tw - rect.x0;
       for (int px = px_lo; px <= px_hi; ++px) {
         const int pix = row + px;

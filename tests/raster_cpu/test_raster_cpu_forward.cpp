@@ -325,6 +325,38 @@ TEST(RasterCpuCulling, GaussianCentredOffImageStillRendersItsVisiblePart) {
   EXPECT_GT(r.alphaAt(0, 24), 0.5);
 }
 
+TEST(RasterCpuCulling, DegenerateGaussiansKeepOutputsAndGradientsFinite) {
+  const CameraParams cam = centredCamera();
+  for (const bool use_float : {false, true}) {
+    Scene<double> s;
+    s.add(0, 0, 2, 0, 0, 0, 1, 0, 0, 0, 0.5, 1, 1, 1);                    // zero scale: low-pass only
+    s.add(0.1, 0, 3, 1e20, 1e20, 1e-20, 1, 0, 0, 0, 0.5, 1, 1, 1);        // astronomically large
+    s.add(0, 0.1, 2, 0.1, 0.2, 0.3, 1e10, -3e10, 2e10, 1e10, 0.5, 1, 1, 1);  // huge raw quaternion
+    s.add(50, 0, 0.0101, 0.5, 0.5, 0.5, 1, 0, 0, 0, 0.9, 1, 1, 1);        // just past near, far off-axis
+    s.add(0, 0, 1e6, 1e5, 1e5, 1e5, 1, 0, 0, 0, 0.9, 1, 1, 1);            // far but not culled
+    const size_t HW = 64 * 48;
+    const std::vector<double> wc = randomWeights(1, 3 * HW), wd = randomWeights(2, HW), wa = randomWeights(3, HW);
+    auto finite = [](const auto& v) {
+      for (const auto x : v)
+        if (!std::isfinite(x)) return false;
+      return true;
+    };
+    if (use_float) {
+      const Scene<float> sf = s.cast<float>();
+      const Render<float> r = render(cam, RasterSettings(), sf);
+      EXPECT_TRUE(finite(r.color) && finite(r.depth) && finite(r.alpha));
+      const Grads<float> g = backward(cam, RasterSettings(), sf, std::vector<float>(wc.begin(), wc.end()),
+                                      std::vector<float>(wd.begin(), wd.end()), std::vector<float>(wa.begin(), wa.end()));
+      EXPECT_TRUE(finite(g.means) && finite(g.scales) && finite(g.rotations) && finite(g.opacities) && finite(g.sh));
+    } else {
+      const Render<double> r = render(cam, RasterSettings(), s);
+      EXPECT_TRUE(finite(r.color) && finite(r.depth) && finite(r.alpha));
+      const Grads<double> g = backward(cam, RasterSettings(), s, wc, wd, wa);
+      EXPECT_TRUE(finite(g.means) && finite(g.scales) && finite(g.rotations) && finite(g.opacities) && finite(g.sh));
+    }
+  }
+}
+
 TEST(RasterCpuEmpty, EmptySceneIsBackgroundAndBackwardIsANoOp) {
   const CameraParams cam = centredCamera();
   RasterSettings st;
