@@ -1,7 +1,10 @@
 // evaluate_trajectory GT EST [--max-dt 0.02] [--offset 0] [--sim3] [--rpe-delta 1.0] [--rpe-frames]
-//                    [--aligned OUT.txt]
+//                    [--aligned OUT.txt] [--load-frames]
 // ATE (as the TUM benchmark's evaluate_ate.py) and RPE of a TUM-format estimate against ground truth.
-// Prints a table, then, as the last line, one JSON object.
+// GT is a TUM file, or FORMAT:DIR (tum:, replica:, sevenscenes:) to take the ground truth of a
+// dataset through its loader (per-frame poses at the frames' timestamps); --load-frames then also
+// decodes every frame and reports image/depth statistics. Prints a table, then, as the last line,
+// one JSON object.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -11,6 +14,7 @@
 #include "core/error.h"
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
+#include "datasets/sequence.h"
 
 namespace {
 
@@ -23,7 +27,9 @@ void usage() {
                "  --offset     time offset added to EST timestamps (default 0)\n"
                "  --sim3       align with scale (monocular); default rigid\n"
                "  --rpe-delta  RPE interval (default 1.0 s; frames with --rpe-frames)\n"
-               "  --aligned    write the aligned EST trajectory (TUM format)\n");
+               "  --aligned    write the aligned EST trajectory (TUM format)\n"
+               "  GT may be FORMAT:DIR (tum:, replica:, sevenscenes:) to use a dataset's ground truth;\n"
+               "  --load-frames then decodes every frame of it and prints depth statistics\n");
 }
 
 double parseArg(const std::string& flag, const char* v) {
@@ -38,6 +44,7 @@ double parseArg(const std::string& flag, const char* v) {
 int main(int argc, char** argv) {
   try {
     std::string gt_path, est_path, aligned_path;
+    bool load_frames = false;
     geogs::TrajectoryEvalOptions opt;
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
@@ -51,6 +58,7 @@ int main(int argc, char** argv) {
       else if (a == "--rpe-delta") opt.rpe_delta = parseArg(a, next());
       else if (a == "--rpe-frames") opt.rpe_delta_in_frames = true;
       else if (a == "--aligned") aligned_path = next();
+      else if (a == "--load-frames") load_frames = true;
       else if (a == "-h" || a == "--help") { usage(); return 0; }
       else if (!a.empty() && a[0] == '-') { usage(); geogs::throwInputError("command line", "unknown option " + a); }
       else if (gt_path.empty()) gt_path = a;
@@ -61,7 +69,40 @@ int main(int argc, char** argv) {
       usage();
       return 2;
     }
-    const geogs::Trajectory gt = geogs::readTumTrajectory(gt_path);
+    geogs::Trajectory gt;
+    std::string dataset_json;
+    const size_t colon = gt_path.find(':');
+    if (colon != std::string::npos && colon > 1) {  // FORMAT:DIR (a 1-letter prefix would be a drive)
+      const auto seq = geogs::openSequence(gt_path.substr(0, colon), gt_path.substr(colon + 1));
+      gt = seq->groundTruth();
+      if (gt.empty()) geogs::throwInputError(gt_path, "the dataset has no ground-truth poses");
+      const geogs::PinholeIntrinsics& K = seq->intrinsics();
+      std::printf("dataset %s: %zu frames, %dx%d, fx %.3f fy %.3f cx %.3f cy %.3f, depth factor %g\n",
+                  gt_path.c_str(), seq->size(), K.width, K.height, K.fx, K.fy, K.cx, K.cy, seq->depthFactor());
+      char buf[256];
+      std::snprintf(buf, sizeof(buf), ", \"dataset_frames\": %zu", seq->size());
+      dataset_json = buf;
+      if (load_frames) {
+        double valid = 0, depth_sum = 0, pixels = 0;
+        for (size_t i = 0; i < seq->size(); ++i) {
+          const geogs::Frame f = seq->frame(i);
+          for (float d : f.depth.vector()) {
+            pixels += 1;
+            if (d > 0) {
+              valid += 1;
+              depth_sum += static_cast<double>(d);
+            }
+          }
+        }
+        std::printf("loaded %zu frames: valid depth %.2f %%, mean depth %.3f m\n", seq->size(), 100.0 * valid / pixels,
+                    valid > 0 ? depth_sum / valid : 0.0);
+        std::snprintf(buf, sizeof(buf), ", \"valid_depth_fraction\": %.6f, \"mean_depth_m\": %.6f", valid / pixels,
+                      valid > 0 ? depth_sum / valid : 0.0);
+        dataset_json += buf;
+      }
+    } else {
+      gt = geogs::readTumTrajectory(gt_path);
+    }
     const geogs::Trajectory est = geogs::readTumTrajectory(est_path);
     const geogs::TrajectoryEvalResult r = geogs::evaluateTrajectory(gt, est, opt);
 
@@ -95,10 +136,10 @@ int main(int argc, char** argv) {
     std::printf(
         "{\"pairs\": %zu, \"ate_rmse_m\": %.9f, \"ate_mean_m\": %.9f, \"ate_median_m\": %.9f, \"ate_std_m\": %.9f, "
         "\"ate_max_m\": %.9f, \"scale\": %.9f, \"sim3\": %s, \"rpe_pairs\": %zu, \"rpe_trans_rmse_m\": %.9f, "
-        "\"rpe_rot_rmse_deg\": %.9f, \"rpe_delta\": %g, \"rpe_delta_unit\": \"%s\", \"gt_length_m\": %.6f}\n",
+        "\"rpe_rot_rmse_deg\": %.9f, \"rpe_delta\": %g, \"rpe_delta_unit\": \"%s\", \"gt_length_m\": %.6f%s}\n",
         r.matches.size(), r.ate.rmse, r.ate.mean, r.ate.median, r.ate.stddev, r.ate.max, r.alignment.scale,
         opt.sim3 ? "true" : "false", r.rpe_trans.count, r.rpe_trans.rmse, r.rpe_rot_deg.rmse, opt.rpe_delta,
-        unit.c_str(), r.gt_length_m);
+        unit.c_str(), r.gt_length_m, dataset_json.c_str());
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "evaluate_trajectory: error: %s\n", e.what());

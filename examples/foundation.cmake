@@ -1,7 +1,7 @@
 # Foundation tools: synthetic sequence generator and trajectory evaluation (binaries in build/bin/).
-if(TARGET geogs_core)
+if(TARGET geogs_datasets)
   add_executable(evaluate_trajectory ${CMAKE_CURRENT_LIST_DIR}/evaluate_trajectory.cpp)
-  target_link_libraries(evaluate_trajectory PRIVATE geogs_core)
+  target_link_libraries(evaluate_trajectory PRIVATE geogs_datasets)
   geogs_set_warnings(evaluate_trajectory)
 endif()
 if(TARGET geogs_datasets AND EXISTS ${CMAKE_CURRENT_LIST_DIR}/generate_synthetic.cpp)

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Demo, stage 1 (foundation): builds the tools if needed, generates the embedded default synthetic
 # sequence (a textured room, 300 frames 640x480, TUM layout, exact ground truth) into out/demo,
-# loads it back through the TUM loader's format, and evaluates a trajectory against the ground
-# truth: here a copy of the ground truth with a known perturbation (1 cm noise + a 2 deg yaw drift),
+# loads it back through the TUM loader (decoding every frame), and evaluates a trajectory against its
+# ground truth: here a copy of the ground truth with a known perturbation (1 cm noise + a 2 deg yaw drift),
 # standing in for the SLAM estimate that the full system will produce.
 #   scripts/demo.sh                       # BUILD_DIR=build, OUT=out/demo, FRAMES=300
 #   FRAMES=60 WIDTH=320 HEIGHT=240 scripts/demo.sh
@@ -54,5 +54,5 @@ awk -v frames="$FRAMES" 'BEGIN { srand(7); pi = atan2(0, -1) }
     printf "%s %.6f %.6f %.6f %s %s %s %s\n", $1, x + e[0], y + e[1], z + e[2], $5, $6, $7, $8 }' \
   "$OUT/groundtruth.txt" > "$EST"
 
-echo "== evaluation: ground truth vs perturbed estimate (rigid alignment)"
-"$BUILD_DIR/bin/evaluate_trajectory" "$OUT/groundtruth.txt" "$EST" --max-dt 0.02 | tee "$OUT/evaluation.txt"
+echo "== load the dataset back (TUM loader, every frame decoded) and evaluate the perturbed estimate"
+"$BUILD_DIR/bin/evaluate_trajectory" "tum:$OUT" "$EST" --max-dt 0.02 --load-frames | tee "$OUT/evaluation.txt"
