@@ -321,11 +321,20 @@ __host__ __device__ __forceinline__ void tileRect(const DeviceCamera& cam, float
 /// Rules 5-6: opacity-aware radius and tile rectangle. Returns the radius (0 = culled).
 __host__ __device__ __forceinline__ int screenRadius(const DeviceCamera& cam, const Projected& p, float opacity, float u,
                                             float v, int2& rect_min, int2& rect_max) {
-  if (!(255.f * opacity > 1.f)) return 0;
-  const float half_diff = 0.5f * (p.a - p.c);
-  const float lambda_max = 0.5f * (p.a + p.c) + sqrtf(fmaxf(0.f, half_diff * half_diff + p.b * p.b));
-  const float k = fminf(3.f, sqrtf(2.f * logf(255.f * opacity)));
-  const float radius_f = ceilf(sqrtf(lambda_max) * k);
+  // Same operation order and rounding as the CPU reference: the radius is ceil() of this value
+  // and a +-1 px difference can add a tile column that changes the image.
+  const float o255 = mulRn(255.f, opacity);
+  if (!(o255 > 1.f)) return 0;
+  const float half_diff = mulRn(0.5f, subRn(p.a, p.c));
+  const float lambda_max =
+      addRn(mulRn(0.5f, addRn(p.a, p.c)), sqrtRn(fmaxf(0.f, addRn(mulRn(half_diff, half_diff), mulRn(p.b, p.b)))));
+#ifdef __CUDA_ARCH__
+  const float log_o = static_cast<float>(log(static_cast<double>(o255)));  // correctly rounded, as std::log
+#else
+  const float log_o = logf(o255);
+#endif
+  const float k = fminf(3.f, sqrtRn(mulRn(2.f, log_o)));
+  const float radius_f = ceilf(mulRn(sqrtRn(lambda_max), k));
   tileRect(cam, u, v, radius_f, rect_min, rect_max);
   if (rect_max.x <= rect_min.x || rect_max.y <= rect_min.y) return 0;
   return static_cast<int>(radius_f);
