@@ -13,3 +13,10 @@ if(TARGET generate_synthetic)
            COMMAND generate_synthetic --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad --frames 0)
   set_tests_properties(cli_generate_synthetic_bad_frames PROPERTIES LABELS cpu WILL_FAIL TRUE)
 endif()
+
+# ORB-trackability of the synthetic images (OpenCV's ORB, as the tracker uses).
+if(TARGET opencv_features2d)
+  geogs_add_test(datasets_orb_tests
+    SOURCES test_synthetic_orb.cpp
+    LIBS geogs_datasets opencv_core opencv_features2d)
+endif()
