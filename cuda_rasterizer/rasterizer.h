@@ -206,6 +206,20 @@ struct GaussianGrads {
 // ----------------------------------------------------------------------------------------------
 // CPU reference (OpenMP across tiles). Backward recomputes what it needs from the inputs, so the
 // only state is the inputs themselves. All output/grad buffers are overwritten (not accumulated).
+//  * Precision: T = float or double; every constant above is used at its float value in both
+//    (e.g. the double path adds 0.3f, not 0.3), so double differs from float by rounding only.
+//  * Buffers: out.color is required; out.depth, out.alpha, out.radii may be null (not written).
+//    dout.dL_dcolor is required; dL_ddepth / dL_dalpha may be null (= zero). All GaussianGrads
+//    pointers are required except dL_dmeans2d. Culled Gaussians get exact zeros.
+//  * Validation: cam.Check(), settings.Check(), and every Gaussian value (finite means, SH and
+//    quaternions, scales >= 0, opacities in [0, 1], non-zero quaternion) before any work; throws
+//    geogs::InputError naming the Gaussian index, the field and the value.
+//  * Threads: results are bitwise independent of the thread count (per-(tile, Gaussian) gradient
+//    slots reduced in a fixed order; no atomics). Small problems (< 4096 Gaussians / < 2048
+//    tile pairs) run on the calling thread.
+//  * Work: each Gaussian visits only the pixels of its tiles inside its alpha >= ~kAlphaMin ellipse
+//    (exact per-row spans with a safety margin), front to back per tile; the result is identical to
+//    evaluating rule 8 for every pixel of every covered tile.
 // ----------------------------------------------------------------------------------------------
 template <typename T>
 void forwardCpu(const CameraParams& cam, const RasterSettings& settings, const GaussianInputs<T>& in,
