@@ -177,6 +177,25 @@ struct TileData {
   int size() const { return static_cast<int>(u.size()); }
 };
 
+/// floor(x) clamped to [lo, hi], and ceil(x) clamped to [lo, hi], for the span bounds. Clamping in
+/// floating point first keeps the int conversion defined for huge or NaN x (NaN -> lo); truncation
+/// plus a correction replaces the libm floor/ceil calls, which dominate span set-up on CPUs
+/// without SSE4.1 rounding instructions in the baseline ISA.
+template <typename T>
+inline int clampedFloor(T x, int lo, int hi) {
+  if (!(x > T(lo))) return lo;
+  if (x >= T(hi)) return hi;
+  const int i = static_cast<int>(x);
+  return i - (T(i) > x ? 1 : 0);
+}
+template <typename T>
+inline int clampedCeil(T x, int lo, int hi) {
+  if (!(x > T(lo))) return lo;
+  if (x >= T(hi)) return hi;
+  const int i = static_cast<int>(x);
+  return i + (T(i) < x ? 1 : 0);
+}
+
 /// Pixel rectangle of a tile.
 struct TileRect {
   int x0, y0, x1, y1;
@@ -210,10 +229,8 @@ void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* tran
     const T det_conic = A * C - B * B;
     if (!(det_conic > 0)) continue;
     const T dy_max = std::sqrt(A * k / det_conic) + kSlack;
-    // Bounds are clamped in floating point before the int conversion (a huge splat may reach
-    // beyond the int range; the conversion would be undefined).
-    const int py_lo = static_cast<int>(std::max(T(rect.y0), std::ceil(v - dy_max)));
-    const int py_hi = static_cast<int>(std::min(T(rect.y1 - 1), std::floor(v + dy_max)));
+    const int py_lo = clampedCeil(v - dy_max, rect.y0, rect.y1);
+    const int py_hi = clampedFloor(v + dy_max, rect.y0 - 1, rect.y1 - 1);
     for (int py = py_lo; py <= py_hi; ++py) {
       const T dy = v - T(py);
       // q(dx) <= k  <=>  dx in [(-B dy - s) / A, (-B dy + s) / A],  s^2 = A k - det_conic dy^2.
@@ -222,8 +239,8 @@ void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* tran
       const T sq = std::sqrt(disc);
       const T dx_lo = (-B * dy - sq) / A, dx_hi = (-B * dy + sq) / A;
       // dx = u - px  =>  px in [u - dx_hi, u - dx_lo].
-      const int px_lo = static_cast<int>(std::max(T(rect.x0), std::ceil(u - dx_hi - kSlack)));
-      const int px_hi = static_cast<int>(std::min(T(rect.x1 - 1), std::floor(u - dx_lo + kSlack)));
+      const int px_lo = clampedCeil(u - dx_hi - kSlack, rect.x0, rect.x1);
+      const int px_hi = clampedFloor(u - dx_lo + kSlack, rect.x0 - 1, rect.x1 - 1);
       const int row = (py - rect.y0) * tw - rect.x0;
       for (int px = px_lo; px <= px_hi; ++px) {
         const int pix = row + px;
