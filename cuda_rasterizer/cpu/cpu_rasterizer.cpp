@@ -1,12 +1,14 @@
 // CPU reference rasterizer (the oracle of the CUDA kernels and the rasterizer of CPU-only runs).
-// Pipeline (rules of rasterizer.h): per-Gaussian projection -> tile binning -> per-tile depth
-// sort -> per-pixel front-to-back blending. OpenMP across Gaussians (projection, reduction) and
-// across tiles (blending).
+// Pipeline (rules of rasterizer.h): per-Gaussian projection (raster_math.h) -> tile pairs ->
+// global (z, index) sort + stable distribution to tiles -> per-tile front-to-back blending,
+// Gaussian-outer over exact ellipse spans. OpenMP across Gaussians (projection, validation,
+// reduction) and across tiles (blending), each only when the problem is big enough.
 //
-// Backward recomputes projection, binning and the per-pixel forward pass, then walks each
-// pixel's contributors back to front. Per-(tile, Gaussian) pair gradients are written to a slot
-// owned by that pair (no races, no atomics) and summed per Gaussian afterwards in a fixed order,
-// so the result is bitwise independent of the thread count.
+// Backward recomputes projection, binning and the forward blending (recording every blended
+// (Gaussian, pixel) pair with its alpha and transmittance), then walks the records in reverse,
+// which visits each pixel's contributors back to front. Per-(tile, Gaussian) pair gradients are
+// written to a slot owned by that pair (no races, no atomics) and summed per Gaussian afterwards
+// in a fixed order, so the result is bitwise independent of the thread count.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
