@@ -180,7 +180,7 @@ ReferenceSplat referenceSplat(const CameraParams& cam, const Eigen::Vector3d& me
 }
 
 TEST(RasterCpuReference, SingleGaussianAcrossTileCornerMatchesIndependentEvaluationEverywhere) {
-  CameraParams cam = makeCamera(48, 40, 55.f, 50.f, 22.7f, 18.4f);
+  CameraParams cam = makeCamera(96, 80, 55.f, 50.f, 46.7f, 38.4f);
   setPose(&cam, 1.0, 0.4, -0.3, 0.25, 0.05, 0.1, -0.2);
   RasterSettings st;
   st.background[0] = 0.3f, st.background[1] = 0.2f, st.background[2] = 0.1f;
@@ -194,7 +194,7 @@ TEST(RasterCpuReference, SingleGaussianAcrossTileCornerMatchesIndependentEvaluat
   }
   const Eigen::Vector3d pc((u - cam.cx) * z / cam.fx, (v - cam.cy) * z / cam.fy, z);
   const Eigen::Vector3d mean = R.transpose() * (pc - t);
-  const Eigen::Vector3d scale(0.16, 0.05, 0.09);
+  const Eigen::Vector3d scale(0.48, 0.15, 0.27);  // major sigma ~10 px: reaches beyond its 3x3 tiles
   const Eigen::Quaterniond q(0.7, 0.3, -0.5, 0.2);  // unnormalised on purpose
   for (double opacity : {0.3, 0.9}) {
     Scene<double> s;
@@ -209,12 +209,14 @@ TEST(RasterCpuReference, SingleGaussianAcrossTileCornerMatchesIndependentEvaluat
     for (int py = 0; py < cam.height; ++py)
       for (int px = 0; px < cam.width; ++px) {
         // With opacity 0.3 the opacity-aware radius bounds every pixel with alpha >= 1/255, so
-        // the image is exactly the per-pixel formula. With 0.9 the 3-sigma cap applies: compare
-        // inside the radius (always in covered tiles) and require background beyond the tiles.
-        const double dist = std::hypot(px - ref.u, py - ref.v);
-        if (opacity > 0.35 && dist > r.radii[0]) continue;
-        double a = ref.alphaAt(px, py);
-        if (a < 1.0 / 255) a = 0;
+        // the image is exactly the per-pixel formula. With 0.9 the 3-sigma cap applies: pixels of
+        // the covered tiles (rule 6, recomputed here from the returned radius) follow the
+        // formula even beyond the radius, all other pixels are background.
+        const double rad = r.radii[0];
+        const bool covered = px / 16 >= std::floor((ref.u - rad) / 16) && px / 16 < std::floor((ref.u + rad + 16) / 16) &&
+                             py / 16 >= std::floor((ref.v - rad) / 16) && py / 16 < std::floor((ref.v + rad + 16) / 16);
+        double a = covered ? ref.alphaAt(px, py) : 0.0;
+        if (a < static_cast<double>(kAlphaMin)) a = 0;
         for (int ch = 0; ch < 3; ++ch)
           ASSERT_NEAR(r.at(ch, px, py), a * c[ch] + (1 - a) * st.background[ch], 1e-9)
               << "pixel " << px << "," << py << " opacity " << opacity;
@@ -228,7 +230,29 @@ TEST(RasterCpuReference, SingleGaussianAcrossTileCornerMatchesIndependentEvaluat
     for (bool b : tile_lit) tiles_touched += b;
     EXPECT_EQ(tiles_touched, 4) << "the splat must straddle the tile corner";
     EXPECT_GT(lit, 50);
+
   }
+}
+
+// Rule 5/6 with an opaque Gaussian: its radius is the 3-sigma cap, and pixels between 3 and
+// 3.33 sigma (alpha still >= 1/255) are drawn inside the covered tiles and cut beyond them.
+TEST(RasterCpuReference, ThreeSigmaCapCutsExactlyAtTheCoveredTiles) {
+  // The mean sits on the optical axis (x = y = 0), so J has no off-diagonal term and the 2D
+  // covariance is exactly diag((f s / z)^2) + 0.3; the off-centre principal point puts it at u = 16.4.
+  const CameraParams cam = makeCamera(96, 64, 60.f, 60.f, 16.4f, 32.f);
+  const double z = 2, u = static_cast<double>(16.4f);
+  // sigma_x = 10.2 px (radius ceil(30.6) = 31): tiles x in [floor(-14.6/16), floor(63.4/16)) = [0, 3),
+  // so pixels 48.. are cut although alpha stays >= 1/255 up to u + 3.33 sigma = 50.4.
+  const double sx = std::sqrt(10.2 * 10.2 - static_cast<double>(kLowPass)) * z / 60, sy = 0.1;
+  Scene<double> s;
+  s.add(0, 0, z, sx, sy, 0.1, 1, 0, 0, 0, 1.0, 0.5, 0.5, 0.5);
+  const Render<double> r = render(cam, RasterSettings(), s);
+  ASSERT_EQ(r.radii[0], 31);
+  const double G47 = std::exp(-0.5 * (47 - u) * (47 - u) / (10.2 * 10.2));
+  const double G48 = std::exp(-0.5 * (48 - u) * (48 - u) / (10.2 * 10.2));
+  ASSERT_GT(G48, static_cast<double>(kAlphaMin));  // would be visible without the cut
+  EXPECT_NEAR(r.alphaAt(47, 32), G47, 1e-9);       // beyond the radius (30.6 px) but in a covered tile
+  EXPECT_EQ(r.alphaAt(48, 32), 0.0);               // first pixel of the uncovered tile
 }
 
 // -------------------------------------------------------------------------------------------
