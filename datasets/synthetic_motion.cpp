@@ -63,7 +63,9 @@ std::vector<Eigen::Isometry3d> generateMotion(const MotionOptions& o, int frames
   const Eigen::Vector3d c = 0.5 * S;
   const double h = std::clamp(o.camera_height, 0.5, S.z() - 0.5);
   std::mt19937 rng(seed ^ 0x5EED1234u);
-  std::uniform_real_distribution<double> phase(0.0, kTwoPi);
+  // std::mt19937's output is fixed by the standard, std::uniform_real_distribution's mapping is not:
+  // map the 32-bit words by hand so that sequences are identical with every standard library.
+  auto phase = [](std::mt19937& g) { return kTwoPi * (static_cast<double>(g()) + 0.5) / 4294967296.0; };
   double ph[16];
   for (double& p : ph) p = phase(rng);
   std::vector<Eigen::Isometry3d> poses;

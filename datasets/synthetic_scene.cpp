@@ -221,8 +221,9 @@ bool intersectSphere(const SceneSphere& s, const Eigen::Vector3d& o, const Eigen
 SyntheticRoom::SyntheticRoom(const RoomOptions& options, uint32_t seed) : options_(options) {
   options_.Check();
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  auto uni = [&](double a, double b) { return a + (b - a) * U(rng); };
+  // std::mt19937's output is fixed by the standard, std::uniform_real_distribution's mapping is not:
+  // map the 32-bit words by hand so that rooms are identical with every standard library.
+  auto uni = [&](double a, double b) { return a + (b - a) * ((static_cast<double>(rng()) + 0.5) / 4294967296.0); };
   auto color = [&](float h_lo, float h_hi, float s_lo, float s_hi, float v_lo, float v_hi) {
     return hsv(static_cast<float>(uni(h_lo, h_hi)), static_cast<float>(uni(s_lo, s_hi)),
                static_cast<float>(uni(v_lo, v_hi)));

@@ -2,6 +2,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <string>
+
+#include <unistd.h>
 
 #include "core/camera_yaml.h"
 #include "core/error.h"
@@ -11,7 +14,7 @@ using namespace geogs;
 
 namespace {
 std::string writeTemp(const std::string& name, const std::string& text) {
-  const fs::path dir = fs::temp_directory_path() / "geogs_camera_yaml";
+  const fs::path dir = fs::temp_directory_path() / ("geogs_camera_yaml_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const std::string p = (dir / name).string();
   std::ofstream(p) << text;

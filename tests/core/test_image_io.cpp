@@ -7,6 +7,8 @@
 #include <random>
 #include <string>
 
+#include <unistd.h>
+
 #include "core/error.h"
 #include "core/image_io.h"
 
@@ -17,7 +19,7 @@ namespace {
 
 std::string tempDir() {
   const fs::path p = fs::temp_directory_path() /
-                     ("geogs_image_io_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+                     ("geogs_image_io_" + std::to_string(::getpid()) + "_" +
                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
   fs::create_directories(p);
   return p.string();

@@ -3,6 +3,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <string>
+
+#include <unistd.h>
 #include <random>
 
 #include "core/error.h"
@@ -15,7 +18,7 @@ using namespace geogs;
 namespace {
 
 std::string writeTemp(const std::string& name, const std::string& text) {
-  const fs::path dir = fs::temp_directory_path() / "geogs_traj_io";
+  const fs::path dir = fs::temp_directory_path() / ("geogs_traj_io_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const std::string p = (dir / name).string();
   std::ofstream(p) << text;
