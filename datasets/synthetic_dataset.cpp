@@ -128,8 +128,8 @@ void renderView(const SyntheticRoom& room, const PinholeIntrinsics& K, const Eig
           // at 1/0.15 so that grazing floors keep some detail instead of going flat).
           const double footprint = dist * inv_f / (ss * std::max(cosi, 0.15));
           acc += room.shade(hit, footprint);
-          const bool centre = (ss % 2 == 1) ? (sx == ss / 2 && sy == ss / 2) : (sx == ss / 2 && sy == ss / 2);
-          if (centre || ss == 1) {
+          // With an odd grid the middle sample is the pixel centre: it gives the depth.
+          if (ss % 2 == 1 && sx == ss / 2 && sy == ss / 2) {
             depth->at(x, y) = static_cast<float>(hit.t);
             cos_incidence->at(x, y) = static_cast<float>(cosi);
           }

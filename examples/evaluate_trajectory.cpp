@@ -5,6 +5,7 @@
 // dataset through its loader (per-frame poses at the frames' timestamps); --load-frames then also
 // decodes every frame and reports image/depth statistics. Prints a table, then, as the last line,
 // one JSON object.
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -83,6 +84,7 @@ int main(int argc, char** argv) {
       std::snprintf(buf, sizeof(buf), ", \"dataset_frames\": %zu", seq->size());
       dataset_json = buf;
       if (load_frames) {
+        const auto t0 = std::chrono::steady_clock::now();
         double valid = 0, depth_sum = 0, pixels = 0;
         for (size_t i = 0; i < seq->size(); ++i) {
           const geogs::Frame f = seq->frame(i);
@@ -94,10 +96,11 @@ int main(int argc, char** argv) {
             }
           }
         }
-        std::printf("loaded %zu frames: valid depth %.2f %%, mean depth %.3f m\n", seq->size(), 100.0 * valid / pixels,
-                    valid > 0 ? depth_sum / valid : 0.0);
-        std::snprintf(buf, sizeof(buf), ", \"valid_depth_fraction\": %.6f, \"mean_depth_m\": %.6f", valid / pixels,
-                      valid > 0 ? depth_sum / valid : 0.0);
+        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::printf("loaded %zu frames in %.2f s (%.1f frames/s): valid depth %.2f %%, mean depth %.3f m\n", seq->size(),
+                    secs, seq->size() / secs, 100.0 * valid / pixels, valid > 0 ? depth_sum / valid : 0.0);
+        std::snprintf(buf, sizeof(buf), ", \"valid_depth_fraction\": %.6f, \"mean_depth_m\": %.6f, \"load_seconds\": %.3f",
+                      valid / pixels, valid > 0 ? depth_sum / valid : 0.0, secs);
         dataset_json += buf;
       }
     } else {

@@ -110,6 +110,34 @@ TEST(SyntheticRender, DeterministicPerSeedAndTextured) {
   EXPECT_LT(saturated, n / 20);
 }
 
+TEST(SyntheticRender, SupersamplingKeepsPixelCentreDepthAndAveragesColour) {
+  RoomOptions ro;
+  SyntheticRoom room(ro, 3);
+  const Eigen::Vector3d c = room.center();
+  const Eigen::Isometry3d T = lookAt(c, c + Eigen::Vector3d(1, 0.5, -0.4));
+  PinholeIntrinsics K;
+  K.width = 64;
+  K.height = 48;
+  K.fx = K.fy = 52.5;
+  K.cx = 31.5;
+  K.cy = 23.5;
+  ImageRGB8 rgb1, rgb2, rgb3;
+  ImageF d1, d2, d3, c1, c2, c3;
+  renderView(room, K, T, 1, &rgb1, &d1, &c1);
+  renderView(room, K, T, 2, &rgb2, &d2, &c2);
+  renderView(room, K, T, 3, &rgb3, &d3, &c3);
+  EXPECT_EQ(d1.vector(), d2.vector());  // depth is always the exact pixel-centre ray
+  EXPECT_EQ(d1.vector(), d3.vector());
+  // Colours: supersampling only filters, so the mean colour barely moves (< 3 levels).
+  double m1 = 0, m3 = 0;
+  for (size_t i = 0; i < rgb1.size(); ++i) {
+    m1 += rgb1.vector()[i];
+    m3 += rgb3.vector()[i];
+  }
+  EXPECT_NEAR(m1 / static_cast<double>(rgb1.size()), m3 / static_cast<double>(rgb3.size()), 3.0);
+  EXPECT_NE(rgb1.vector(), rgb3.vector());
+}
+
 TEST(SyntheticDataset, TumRoundTripHasExactGroundTruthAndConsistentGeometry) {
   const std::string d = freshDir("syn_tum");
   SyntheticOptions o = smallOptions(d, DatasetFormat::kTum);
