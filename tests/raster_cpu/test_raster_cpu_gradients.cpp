@@ -202,6 +202,43 @@ TEST(RasterCpuGradientCheckSpecial, AlphaClampIsDifferentiatedExactly) {
   checkArray("clamp2 sh", cam, st, s, &Scene<double>::sh, g.sh, loss);
 }
 
+// Early termination (rule 8): five nearly opaque layers over the image centre, so most central
+// pixels stop after three or four of them. The terminating Gaussian and those behind it get
+// nothing from such a pixel; the ones in front see the truncated composite. Exact derivative of
+// that piecewise-smooth function vs finite differences.
+TEST(RasterCpuGradientCheckSpecial, EarlyTerminationIsDifferentiatedExactly) {
+  const CameraParams cam = makeCamera(40, 32, 40.f, 40.f, 19.6f, 15.3f);
+  RasterSettings st;
+  st.background[1] = 0.7f;
+  Scene<double> s;
+  for (int k = 0; k < 5; ++k)
+    s.add(0.03 * k - 0.05, 0.02 * (2 - k), 2.0 + 0.4 * k, 0.35 + 0.03 * k, 0.3, 0.2, 1, 0.1 * k, -0.2, 0.05 * k,
+          0.93 + 0.01 * k, 0.2 * k - 0.4, 0.8 - 0.3 * k, 0.1);
+  // Proof that termination happens: pixels where the back layer alone is clearly visible, yet the
+  // five-layer image equals the image of the front four exactly (the back layer was never blended).
+  auto subset = [&](int first, int count) {
+    Scene<double> t;
+    t.K = s.K;
+    for (int i = first; i < first + count; ++i)
+      t.add(s.means[3 * i], s.means[3 * i + 1], s.means[3 * i + 2], s.scales[3 * i], s.scales[3 * i + 1],
+            s.scales[3 * i + 2], s.rotations[4 * i], s.rotations[4 * i + 1], s.rotations[4 * i + 2],
+            s.rotations[4 * i + 3], s.opacities[i], s.sh[3 * i], s.sh[3 * i + 1], s.sh[3 * i + 2]);
+    return t;
+  };
+  const Render<double> r5 = render(cam, st, s), r4 = render(cam, st, subset(0, 4)), rb = render(cam, st, subset(4, 1));
+  int terminated = 0;
+  for (size_t k = 0; k < r5.alpha.size(); ++k)
+    terminated += rb.alpha[k] > 0.5 && r5.alpha[k] == r4.alpha[k] && r5.color[k] == r4.color[k];
+  ASSERT_GE(terminated, 10) << "the test must exercise early termination";
+  const Loss loss = makeLoss(cam, Output::kAll, 55u);
+  const Grads<double> g = backward(cam, st, s, loss.wc, loss.wd, loss.wa);
+  checkArray("term means", cam, st, s, &Scene<double>::means, g.means, loss);
+  checkArray("term scales", cam, st, s, &Scene<double>::scales, g.scales, loss);
+  checkArray("term rotations", cam, st, s, &Scene<double>::rotations, g.rotations, loss);
+  checkArray("term opacities", cam, st, s, &Scene<double>::opacities, g.opacities, loss);
+  checkArray("term sh", cam, st, s, &Scene<double>::sh, g.sh, loss);
+}
+
 // dL_dmeans2d (NDC units, rule 12): shifting the principal point by delta moves every projected
 // mean by delta pixels and nothing else (away from the Jacobian clamp), so
 // dL/dcx = sum_i dL/du_i = sum_i dL_dmeans2d[i].x * 2 / W (and likewise for cy, v, H).
