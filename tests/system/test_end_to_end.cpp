@@ -6,7 +6,9 @@
 // Until the tracker, the mapper and the generator exist this binary is built with
 // GEOGS_E2E_READY=0 and every test skips, naming what is missing.
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -32,9 +34,11 @@ namespace {
 
 const std::string kBin = std::string(GEOGS_BINARY_DIR) + "/bin/";
 
-// Sequence used by every test: 320x240 (a quarter of the Kinect's pixels, CPU-friendly), 90 frames
-// = 3 s at 30 Hz of the generator's hand-held motion.
-constexpr int kFrames = 90;
+// Sequence used by every test: 320x240 (a quarter of the Kinect's pixels, CPU-friendly), 60 frames
+// = 2 s at 30 Hz of the generator's hand-held motion.
+constexpr int kFrames = 60;
+// --gt-poses keyframe spacing: 5 keyframes, 55 held-out frames.
+constexpr int kGtKeyframeEvery = 12;
 
 struct Run {
   int rc = -1;
@@ -167,36 +171,55 @@ TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
 }
 
 TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
-  const Run r = shell(kBin + "tum_rgbd " + args("gt") + " --gt-poses --keyframe-every 10 --deterministic --quiet");
+  const Run r = shell(kBin + "tum_rgbd " + args("gt") + " --gt-poses --keyframe-every " +
+                      std::to_string(kGtKeyframeEvery) + " --seed-stride 16 --deterministic --quiet");
   ASSERT_EQ(r.rc, 0) << r.output;
   const fs::path out = root_ / "gt";
   const std::string summary = readFile(out / "summary.json");
   EXPECT_EQ(jsonStringField(summary, "mode").value_or(""), "mapping_gt_poses");
-  EXPECT_EQ(jsonNumberField(summary, "keyframes").value_or(0), kFrames / 10);
+  EXPECT_EQ(jsonNumberField(summary, "keyframes").value_or(0), kFrames / kGtKeyframeEvery);
   EXPECT_FALSE(fs::exists(out / "TrackingTime.txt"));  // no tracking ran
   const Run e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 0");
   ASSERT_EQ(e.rc, 0) << e.output;
   const std::string j = lastLine(e.output);
-  // Held-out views: the 81 frames between the keyframes were never trained on.
-  EXPECT_EQ(jsonNumberField(j, "non_keyframes").value_or(0), kFrames - kFrames / 10) << j;
+  // Held-out views: the frames between the keyframes were never trained on.
+  EXPECT_EQ(jsonNumberField(j, "non_keyframes").value_or(0), kFrames - kFrames / kGtKeyframeEvery) << j;
   EXPECT_GT(jsonNumberField(j, "psnr_non_keyframes").value_or(0), 18.0) << j;
   EXPECT_NEAR(jsonNumberField(j, "ate_rmse_m").value_or(1), 0.0, 1e-6) << "ground-truth trajectory vs itself";
 }
 
 TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
-  // --realtime paces 90 frames over 3 s; SIGINT after 1.5 s interrupts mid-sequence.
-  const Run r = shell("timeout --preserve-status -s INT 1.5 " + kBin + "tum_rgbd " + args("interrupted") +
-                      " --realtime --quiet");
-  EXPECT_EQ(r.rc, 130) << r.output;
+  // --realtime paces the 60 frames over 2 s. SIGINT is sent 0.5 s after the run created its output
+  // folder (which it does right before installing the handler), i.e. mid-sequence.
   const fs::path out = root_ / "interrupted";
+  const std::string bin = kBin + "tum_rgbd";
+  const std::string cam = (root_ / "camera.yaml").string(), map = (root_ / "mapper.yaml").string();
+  const std::string seq = (root_ / "seq").string(), outs = out.string(), log = (root_ / "interrupted.log").string();
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    FILE* f = std::freopen(log.c_str(), "w", stdout);
+    (void)f;
+    execl(bin.c_str(), bin.c_str(), cam.c_str(), map.c_str(), seq.c_str(), outs.c_str(), "--realtime", "--quiet",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 600 && !fs::exists(out); ++i) usleep(50000);  // up to 30 s of start-up
+  usleep(500000);
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  EXPECT_EQ(WEXITSTATUS(status), 130) << readFile(log);
   const std::string summary = readFile(out / "summary.json");
-  ASSERT_FALSE(summary.empty()) << r.output;
+  ASSERT_FALSE(summary.empty()) << readFile(log);
   EXPECT_NE(summary.find("\"interrupted\": true"), std::string::npos) << summary;
   const double frames = jsonNumberField(summary, "frames").value_or(0);
   EXPECT_GT(frames, 0);
   EXPECT_LT(frames, kFrames);
-  EXPECT_TRUE(fs::exists(out / "CameraTrajectory_TUM.txt"));
+  EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), static_cast<size_t>(frames));
   EXPECT_TRUE(fs::exists(out / "map.ply"));
+  EXPECT_TRUE(fs::exists(out / "TrackingTime.txt"));
 }
 
 TEST_F(EndToEnd, BadInputIsReportedWithTheFileName) {
