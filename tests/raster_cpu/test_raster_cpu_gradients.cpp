@@ -3,7 +3,9 @@
 // seeded random scenes chosen to be smooth: opacities below 0.35 so that the opacity-aware radius
 // (not the 3-sigma cap, rasterizer.h rule 5) bounds every visible pixel and tile membership cannot
 // change the image; no alpha clamp; no early termination; colours away from the 0 clamp except
-// for one deliberately clamped channel.
+// for one deliberately clamped channel. Separate scenes then exercise, one at a time, the
+// non-smooth rules whose derivative rule 11 fixes: the Jacobian clamp, the 0.99 alpha clamp and
+// early termination; and dL_dmeans2d is checked against a principal-point shift.
 #include <gtest/gtest.h>
 
 #include <algorithm>
