@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -23,7 +24,9 @@ using namespace geogs::mapper;
 namespace {
 
 /// Held-out PSNR every variant must reach on the synthetic sequence (measured values are printed).
-constexpr double kStatedPsnr = 20.0;
+/// Measured on CPU (libtorch 1.13, 2 cores): baseline 36.9, +TPD+CS 38.5, +TPD+CS+ED 38.2 dB, from
+/// 6.7-10.2 dB after the first iteration.
+constexpr double kStatedPsnr = 30.0;
 
 /// A short synthetic RGB-D sequence rendered in memory from datasets/' procedural room (exact depth,
 /// Lambertian shading: every view of a point agrees, so held-out PSNR measures the map, not noise).
@@ -89,7 +92,11 @@ GaussianMapperOptions testOptions(bool tpd_cs, bool ed) {
   o.seeding.depth_cache_keyframes = 1;
   o.densification.densify_from_iter = 100;
   o.densification.densify_until_iter = 100000;
-  o.densification.prune_big_point_after_iter = 300;
+  // Big-point pruning off, as Photo-SLAM effectively ran (its 30000 never fell inside the densification
+  // window). With it on after iteration 300, the world-size rule (0.1 x extent = 0.1 m here) removes the
+  // baseline's k-NN-sized Gaussians of this sparse 48x36 seeding wholesale: held-out 16.2 dB baseline vs
+  // 37.4 dB +TPD+CS (measured), a pruning artefact rather than the effect under test.
+  o.densification.prune_big_point_after_iter = 100000;
   o.densification.densify_grad_threshold = 0.0005;
   o.densification.transmittance_preserving = tpd_cs;
   o.seeding.scale_rule = tpd_cs ? ScaleInitRule::kCameraAware : ScaleInitRule::kKnn;
@@ -121,7 +128,7 @@ struct RunResult {
 
 /// Mapping-only: every `every`-th frame a keyframe, pushed one at a time; after each, the mapper handles
 /// the queue and spends that keyframe's fixed budget (the deterministic synchronous mode).
-RunResult runMappingOnly(const GaussianMapperOptions& o, int every) {
+RunResult runMappingOnly(const GaussianMapperOptions& o, int every, const std::string& name) {
   const SyntheticFrames& f = sharedFrames();
   GaussianMapper mapper(o, torch::kCPU);
   RunResult r;
@@ -137,6 +144,8 @@ RunResult runMappingOnly(const GaussianMapperOptions& o, int every) {
     mapper.runRemainingBudget();
   }
   r.psnr_final = heldOutPsnr(mapper, f, every);
+  // Optional inspection: GEOGS_MAPPER_TEST_OUT=<dir> saves each variant's map, renders and training log.
+  if (const char* dir = std::getenv("GEOGS_MAPPER_TEST_OUT")) mapper.save(std::string(dir) + "/" + name);
   const MapperStats s = mapper.stats();
   r.gaussians = s.gaussians;
   r.iterations = s.iterations;
@@ -288,9 +297,9 @@ TEST(GaussianMapper, EndToEndHeldOutPsnrBaselineTpdCsEd) {
   // Mapping-only on the synthetic sequence: every 4th frame a keyframe (12 keyframes x 60 iterations),
   // PSNR on the 36 frames that were never trained on.
   const int every = 4;
-  const RunResult base = runMappingOnly(testOptions(false, false), every);
-  const RunResult tc = runMappingOnly(testOptions(true, false), every);
-  const RunResult ted = runMappingOnly(testOptions(true, true), every);
+  const RunResult base = runMappingOnly(testOptions(false, false), every, "baseline");
+  const RunResult tc = runMappingOnly(testOptions(true, false), every, "tpd_cs");
+  const RunResult ted = runMappingOnly(testOptions(true, true), every, "tpd_cs_ed");
   std::printf("held-out PSNR (dB)  first-iteration -> final, Gaussians, iterations\n");
   std::printf("  baseline   %6.2f -> %6.2f  %7lld %5lld\n", base.psnr_first, base.psnr_final,
               static_cast<long long>(base.gaussians), static_cast<long long>(base.iterations));
