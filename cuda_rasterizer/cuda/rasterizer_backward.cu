@@ -289,6 +289,8 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
 }
 
 
+// 128 threads: four warps x 32 rows x 49 floats of SH staging = 25 KB of static shared memory
+// (256 threads would exceed the 48 KB static limit).
 constexpr int kGaussThreads = 128;
 constexpr int kShStride = 3 * kMaxShCoeffs + 1;  // 49 floats: an odd row stride is bank-conflict free
 
