@@ -224,7 +224,7 @@ void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* tran
   const int n = td.size();
   const T kSlack = T(1e-2);  // px, absorbs rounding of the span bounds below
   for (int j = 0; j < n && num_done < npix; ++j) {
-    const T A = td.A[j], B = td.B[j], C = td.C[j], k = td.power_cut[j];
+    const T A = td.A[j], B = td.B[j], C = td.C[j], k = td.power_cut[j], opacity = td.opacity[j];
     if (!(k > 0)) continue;
     const T u = td.u[j], v = td.v[j];
     // Rows: q >= (AC - B^2) dy^2 / A for every dx, so |dy| <= sqrt(A k / (AC - B^2)).
@@ -251,7 +251,7 @@ void blendTile(const TileData<T>& td, const TileRect& rect, std::vector<T>* tran
         const T power = T(-0.5) * (A * dx * dx + C * dy * dy) - B * dx * dy;
         if (power > 0) continue;
         const T G = std::exp(power);
-        const T raw = td.opacity[j] * G;
+        const T raw = opacity * G;
         const bool clamped = raw > T(kAlphaMax);
         const T alpha = clamped ? T(kAlphaMax) : raw;
         if (alpha < T(kAlphaMin)) continue;
@@ -320,9 +320,14 @@ void forwardCpu(const CameraParams& cam_params, const RasterSettings& settings, 
       T* acc_g = acc_r + npix;
       T* acc_b = acc_g + npix;
       T* acc_d = acc_b + npix;
+      const T* col_r = td.r.data();
+      const T* col_g = td.g.data();
+      const T* col_b = td.b.data();
+      const T* depth_z = td.z.data();
       blendTile(td, rect, &trans, &done, [&](int j, int pix, T alpha, T, T T_before, T, T, bool) {
         const T w = alpha * T_before;
-        acc_r[pix] += td.r[j] * w, acc_g[pix] += td.g[j] * w, acc_b[pix] += td.b[j] * w, acc_d[pix] += td.z[j] * w;
+        acc_r[pix] += col_r[j] * w, acc_g[pix] += col_g[j] * w, acc_b[pix] += col_b[j] * w;
+        acc_d[pix] += depth_z[j] * w;
       });
       for (int py = rect.y0; py < rect.y1; ++py)
         for (int px = rect.x0; px < rect.x1; ++px) {
