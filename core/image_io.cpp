@@ -42,11 +42,15 @@ namespace {
 enum class FileKind { kPng, kJpeg };
 
 std::vector<unsigned char> readWholeFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throwInputError(path, "cannot open image file (missing or unreadable)");
-  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throwInputError(path, "I/O error while reading image file");
-  if (bytes.empty()) throwInputError(path, "image file is empty");
+  const std::streamoff size = in.tellg();
+  if (size < 0) throwInputError(path, "cannot determine the file size (not a regular file?)");
+  if (size == 0) throwInputError(path, "image file is empty");
+  std::vector<unsigned char> bytes(static_cast<size_t>(size));
+  in.seekg(0);
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), size))
+    throwInputError(path, "I/O error while reading image file");
   return bytes;
 }
 
@@ -81,6 +85,100 @@ struct StbFree {
 
 }  // namespace
 
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// PNG decoding through libpng (zlib's inflate is ~2-3x faster than stb_image's). libpng reports
+// errors by longjmp: the function that calls setjmp owns no objects with destructors, everything
+// it fills lives in the caller.
+// ---------------------------------------------------------------------------------------------
+
+struct PngReadState {
+  const unsigned char* data = nullptr;
+  size_t size = 0, pos = 0;
+  std::string error;
+};
+
+void pngReadErrorFn(png_structp png, png_const_charp msg) {
+  auto* st = static_cast<PngReadState*>(png_get_error_ptr(png));
+  st->error = msg ? msg : "unknown libpng error";
+  png_longjmp(png, 1);
+}
+void pngReadWarningFn(png_structp, png_const_charp) {}
+void pngReadFromMemory(png_structp png, png_bytep out, png_size_t len) {
+  auto* st = static_cast<PngReadState*>(png_get_io_ptr(png));
+  if (st->pos + len > st->size) png_error(png, "unexpected end of data (truncated file)");
+  std::memcpy(out, st->data + st->pos, len);
+  st->pos += len;
+}
+
+enum class PngTarget { kRgb8, kGray16 };
+
+struct PngDecoded {
+  int width = 0, height = 0;
+  int file_bit_depth = 0, file_color_type = 0;
+  std::vector<unsigned char> pixels;  ///< RGB8, or host-endian uint16 for kGray16
+  std::vector<png_bytep> rows;
+  bool wrong_kind = false;  ///< kGray16 requested but the file is not single-channel 16-bit
+};
+
+bool decodePngRaw(PngReadState* st, PngTarget target, PngDecoded* out) {
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, st, pngReadErrorFn, pngReadWarningFn);
+  if (!png) {
+    st->error = "png_create_read_struct failed";
+    return false;
+  }
+  png_infop info = png_create_info_struct(png);
+  if (!info) {
+    png_destroy_read_struct(&png, nullptr, nullptr);
+    st->error = "png_create_info_struct failed";
+    return false;
+  }
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    return false;
+  }
+  png_set_read_fn(png, st, pngReadFromMemory);
+  png_read_info(png, info);
+  out->width = static_cast<int>(png_get_image_width(png, info));
+  out->height = static_cast<int>(png_get_image_height(png, info));
+  out->file_bit_depth = png_get_bit_depth(png, info);
+  out->file_color_type = png_get_color_type(png, info);
+  const int ct = out->file_color_type, bd = out->file_bit_depth;
+  int channels = 3, bytes_per_sample = 1;
+  if (target == PngTarget::kGray16) {
+    if (bd != 16 || ct != PNG_COLOR_TYPE_GRAY) {
+      out->wrong_kind = true;
+      png_destroy_read_struct(&png, &info, nullptr);
+      return false;
+    }
+    const uint16_t probe = 1;
+    if (*reinterpret_cast<const unsigned char*>(&probe) == 1) png_set_swap(png);  // PNG is big-endian
+    channels = 1;
+    bytes_per_sample = 2;
+  } else {
+    if (ct == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+    if (ct == PNG_COLOR_TYPE_GRAY && bd < 8) png_set_expand_gray_1_2_4_to_8(png);
+    if (bd == 16) png_set_strip_16(png);  // keep the high byte, as documented in image_io.h
+    if (ct == PNG_COLOR_TYPE_GRAY || ct == PNG_COLOR_TYPE_GRAY_ALPHA) png_set_gray_to_rgb(png);
+    if (ct & PNG_COLOR_MASK_ALPHA) png_set_strip_alpha(png);
+  }
+  png_set_interlace_handling(png);
+  png_read_update_info(png, info);
+  const size_t rowbytes = png_get_rowbytes(png, info);
+  const size_t expected = static_cast<size_t>(out->width) * channels * bytes_per_sample;
+  if (rowbytes != expected) png_error(png, "unexpected row size after conversion");
+  out->pixels.resize(rowbytes * static_cast<size_t>(out->height));
+  out->rows.resize(static_cast<size_t>(out->height));
+  for (int y = 0; y < out->height; ++y) out->rows[static_cast<size_t>(y)] = out->pixels.data() + rowbytes * y;
+  png_read_image(png, out->rows.data());
+  png_read_end(png, nullptr);
+  png_destroy_read_struct(&png, &info, nullptr);
+  return true;
+}
+
+}  // namespace
+
 ImageFileInfo readImageInfo(const std::string& path) {
   const std::vector<unsigned char> bytes = readWholeFile(path);
   checkSignatureAndEnd(path, bytes);
@@ -94,9 +192,16 @@ ImageFileInfo readImageInfo(const std::string& path) {
 
 ImageRGB8 readImageRGB8(const std::string& path) {
   const std::vector<unsigned char> bytes = readWholeFile(path);
-  checkSignatureAndEnd(path, bytes);
+  if (checkSignatureAndEnd(path, bytes) == FileKind::kPng) {
+    PngReadState st{bytes.data(), bytes.size(), 0, {}};
+    PngDecoded d;
+    if (!decodePngRaw(&st, PngTarget::kRgb8, &d)) throwInputError(path, "cannot decode PNG: " + st.error);
+    ImageRGB8 img(d.width, d.height, 3);
+    std::memcpy(img.data(), d.pixels.data(), img.size());
+    return img;
+  }
   int w = 0, h = 0, n = 0;
-  // Desired 3 channels: stb replicates gray and drops alpha.
+  // JPEG through stb. Desired 3 channels: stb replicates gray.
   std::unique_ptr<unsigned char, StbFree> px(
       stbi_load_from_memory(bytes.data(), static_cast<int>(bytes.size()), &w, &h, &n, 3));
   if (!px) throwInputError(path, std::string("cannot decode image: ") + stbi_failure_reason());
@@ -109,17 +214,18 @@ ImageU16 readPNG16(const std::string& path) {
   const std::vector<unsigned char> bytes = readWholeFile(path);
   if (checkSignatureAndEnd(path, bytes) != FileKind::kPng)
     throwInputError(path, "expected a 16-bit PNG, got a JPEG");
-  const int len = static_cast<int>(bytes.size());
-  int w = 0, h = 0, n = 0;
-  if (!stbi_info_from_memory(bytes.data(), len, &w, &h, &n))
-    throwInputError(path, std::string("corrupt PNG header: ") + stbi_failure_reason());
-  if (!stbi_is_16_bit_from_memory(bytes.data(), len))
-    throwInputError(path, "bit depth", 8, "must be 16 (a depth PNG stores 16-bit samples)");
-  if (n != 1) throwInputError(path, "channels", n, "must be 1 (single-channel 16-bit depth PNG)");
-  std::unique_ptr<stbi_us, StbFree> px(stbi_load_16_from_memory(bytes.data(), len, &w, &h, &n, 1));
-  if (!px) throwInputError(path, std::string("cannot decode PNG: ") + stbi_failure_reason());
-  ImageU16 img(w, h, 1);
-  std::memcpy(img.data(), px.get(), img.size() * sizeof(uint16_t));
+  PngReadState st{bytes.data(), bytes.size(), 0, {}};
+  PngDecoded d;
+  if (!decodePngRaw(&st, PngTarget::kGray16, &d)) {
+    if (d.wrong_kind) {
+      if (d.file_bit_depth != 16)
+        throwInputError(path, "bit depth", d.file_bit_depth, "must be 16 (a depth PNG stores 16-bit samples)");
+      throwInputError(path, "color type", d.file_color_type, "must be 0 (single-channel gray 16-bit depth PNG)");
+    }
+    throwInputError(path, "cannot decode PNG: " + st.error);
+  }
+  ImageU16 img(d.width, d.height, 1);
+  std::memcpy(img.data(), d.pixels.data(), img.size() * sizeof(uint16_t));
   return img;
 }
 

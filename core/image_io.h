@@ -1,5 +1,6 @@
-// Image file input/output without OpenCV: PNG/JPEG decoding through stb_image, 16-bit PNG
-// writing through libpng, 8-bit PNG/JPEG writing through stb_image_write.
+// Image file input/output without OpenCV: PNG reading and writing through libpng (chunk CRCs are
+// verified, so corrupted data is an error rather than a silently wrong image), JPEG decoding
+// through stb_image and JPEG writing through stb_image_write.
 //
 // Every function throws geogs::InputError naming the file on a missing, unreadable, corrupt or
 // truncated file, or on an image of the wrong kind (e.g. an 8-bit PNG where 16-bit depth is expected).

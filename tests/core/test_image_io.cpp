@@ -195,6 +195,28 @@ TEST(ImageIOErrors, MissingEmptyGarbageAndTruncatedFilesNameTheFile) {
   EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", 5000.0); }).find("truncated"), std::string::npos);
 }
 
+TEST(ImageIOErrors, CorruptedPngDataFailsItsCrc) {
+  const std::string dir = tempDir();
+  ImageU16 raw(64, 64, 1, 0);
+  for (size_t i = 0; i < raw.size(); ++i) raw.vector()[i] = static_cast<uint16_t>(i * 37);
+  writePNG16(dir + "/d.png", raw);
+  // Flip one byte in the middle of the file (inside the IDAT data): the length and the IEND
+  // trailer are intact; libpng rejects it (zlib/filter check or the chunk CRC, whichever fires
+  // first) instead of returning a wrong image.
+  std::fstream f(dir + "/d.png", std::ios::in | std::ios::out | std::ios::binary);
+  const auto size = static_cast<std::streamoff>(fs::file_size(dir + "/d.png"));
+  f.seekg(size / 2);
+  char c = 0;
+  f.read(&c, 1);
+  c = static_cast<char>(c ^ 0x5A);
+  f.seekp(size / 2);
+  f.write(&c, 1);
+  f.close();
+  const std::string e = errorOf([&] { readPNG16(dir + "/d.png"); });
+  EXPECT_NE(e.find(dir + "/d.png"), std::string::npos) << e;
+  EXPECT_NE(e.find("cannot decode PNG"), std::string::npos) << e;
+}
+
 TEST(ImageIOErrors, WrongKindOfImageForDepth) {
   const std::string dir = tempDir();
   writePNG(dir + "/rgb.png", randomImage(8, 8, 3, 6));
