@@ -1,0 +1,92 @@
+#include "gaussian_mapper/losses.h"
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "core/error.h"
+#include "gaussian_mapper/torch_utils.h"
+
+namespace geogs::mapper {
+
+namespace F = torch::nn::functional;
+
+void SsimOptions::Check() const {
+  GEOGS_CHECK_OPTION("SsimOptions", *this, window_size, window_size >= 1 && window_size % 2 == 1, "odd and >= 1");
+  GEOGS_CHECK_OPTION("SsimOptions", *this, sigma, std::isfinite(sigma) && sigma > 0.0, "> 0 and finite");
+  GEOGS_CHECK_OPTION("SsimOptions", *this, c1, std::isfinite(c1) && c1 > 0.0, "> 0 and finite");
+  GEOGS_CHECK_OPTION("SsimOptions", *this, c2, std::isfinite(c2) && c2 > 0.0, "> 0 and finite");
+}
+
+void PhotometricLossOptions::Check() const {
+  GEOGS_CHECK_OPTION("PhotometricLossOptions", *this, lambda_dssim, lambda_dssim >= 0.0 && lambda_dssim <= 1.0, "in [0, 1]");
+  ssim.Check();
+}
+
+namespace {
+void checkPair(const torch::Tensor& a, const torch::Tensor& b, const std::string& where) {
+  if (!a.defined() || !b.defined()) throwInputError(where, "images", "<undefined>", "must be defined");
+  if (a.sizes() != b.sizes()) throwInputError(where, "shapes", shapeString(a) + " vs " + shapeString(b), "must match");
+  if (a.device() != b.device()) throwInputError(where, "devices", a.device(), "must match");
+}
+}  // namespace
+
+torch::Tensor gaussianWindow1d(int size, double sigma, const torch::TensorOptions& options) {
+  // g_i = exp(-(i - size/2)^2 / (2 sigma^2)), normalised to sum 1 (3DGS gaussian()).
+  const torch::Tensor x = torch::arange(size, torch::TensorOptions().dtype(torch::kFloat64)) - static_cast<double>(size / 2);
+  torch::Tensor g = torch::exp(-(x * x) / (2.0 * sigma * sigma));
+  g = g / g.sum();
+  return g.to(options);
+}
+
+torch::Tensor l1Loss(const torch::Tensor& a, const torch::Tensor& b) {
+  checkPair(a, b, "l1Loss");
+  return (a - b).abs().mean();
+}
+
+torch::Tensor ssimMap(const torch::Tensor& a_in, const torch::Tensor& b_in, const SsimOptions& o) {
+  o.Check();
+  checkPair(a_in, b_in, "ssim");
+  if (a_in.dim() != 3 && a_in.dim() != 4)
+    throwInputError("ssim", "image shape", shapeString(a_in), "must be (C,H,W) or (B,C,H,W)");
+  const bool batched = a_in.dim() == 4;
+  const torch::Tensor a = batched ? a_in : a_in.unsqueeze(0);
+  const torch::Tensor b = batched ? b_in : b_in.unsqueeze(0);
+  const int64_t c = a.size(1);
+  // Separable 2D window w w^T, one per channel (depthwise conv, groups = C).
+  const torch::Tensor g = gaussianWindow1d(o.window_size, o.sigma, a.options().requires_grad(false));
+  const torch::Tensor window = torch::outer(g, g).expand({c, 1, o.window_size, o.window_size}).contiguous();
+  const auto conv = [&](const torch::Tensor& x) {
+    return F::conv2d(x, window, F::Conv2dFuncOptions().padding(o.window_size / 2).groups(c));
+  };
+  // Wang et al. 2004 Eq. 13 with local Gaussian-weighted statistics:
+  // SSIM = (2 mu_a mu_b + C1)(2 sigma_ab + C2) / ((mu_a^2 + mu_b^2 + C1)(sigma_a^2 + sigma_b^2 + C2))
+  const torch::Tensor mu_a = conv(a), mu_b = conv(b);
+  const torch::Tensor mu_a2 = mu_a * mu_a, mu_b2 = mu_b * mu_b, mu_ab = mu_a * mu_b;
+  const torch::Tensor s_a = conv(a * a) - mu_a2;
+  const torch::Tensor s_b = conv(b * b) - mu_b2;
+  const torch::Tensor s_ab = conv(a * b) - mu_ab;
+  const torch::Tensor map = ((2.0 * mu_ab + o.c1) * (2.0 * s_ab + o.c2)) / ((mu_a2 + mu_b2 + o.c1) * (s_a + s_b + o.c2));
+  return batched ? map : map.squeeze(0);
+}
+
+torch::Tensor ssim(const torch::Tensor& a, const torch::Tensor& b, const SsimOptions& options) {
+  return ssimMap(a, b, options).mean();
+}
+
+torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor& target, const PhotometricLossOptions& o) {
+  o.Check();
+  const torch::Tensor l1 = l1Loss(rendered, target);
+  if (o.lambda_dssim == 0.0) return l1;
+  return (1.0 - o.lambda_dssim) * l1 + o.lambda_dssim * (1.0 - ssim(rendered, target, o.ssim));
+}
+
+double psnr(const torch::Tensor& a, const torch::Tensor& b, double max_value) {
+  checkPair(a, b, "psnr");
+  if (!(max_value > 0.0)) throwInputError("psnr", "max_value", max_value, "must be > 0");
+  const double mse = (a.detach().to(torch::kFloat64) - b.detach().to(torch::kFloat64)).pow(2).mean().item<double>();
+  if (mse == 0.0) return std::numeric_limits<double>::infinity();
+  return 10.0 * std::log10(max_value * max_value / mse);
+}
+
+}  // namespace geogs::mapper

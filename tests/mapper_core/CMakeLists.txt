@@ -1,0 +1,8 @@
+# Mapper core: Gaussian map, Adam, autograd rasterize function, losses, density control, PLY.
+# geogs_mapper is globbed from gaussian_mapper/*.cpp and exists only once sources are there.
+if(TARGET geogs_mapper)
+  geogs_add_test(test_mapper_core
+    SOURCES test_adam.cpp test_gaussian_model.cpp test_density_control.cpp test_rasterize_function.cpp
+            test_losses.cpp test_ply_io.cpp
+    LIBS geogs_mapper)
+endif()
