@@ -96,7 +96,14 @@ inline void axisAngleToRot(double ax, double ay, double az, double R[9]) {
 /// quaternions, opacities in (0.02, 0.98) with 1% below 1/255 (culled), 3% behind the near plane,
 /// means up to 30% of the image outside it on each side (clamp window and tile clipping), SH
 /// degree 3 with negative colours (clamp masks).
-inline HostScene makeRandomScene(int width, int height, float f, int n, uint32_t seed) {
+struct SceneKnobs {
+  double opacity_hi = 0.98;  // upper end of the opacity range; > 0.99 exercises the alpha clamp
+  double sigma_px_lo = 0.3, sigma_px_ratio = 40.0;  // screen sigmas log-uniform in [lo, lo * ratio]
+  int sh_degree = 3;                                // coefficients stored: always K = 16
+};
+
+inline HostScene makeRandomScene(int width, int height, float f, int n, uint32_t seed,
+                                 const SceneKnobs& knobs = SceneKnobs()) {
   HostScene s;
   s.cam.width = width;
   s.cam.height = height;
@@ -111,7 +118,7 @@ inline HostScene makeRandomScene(int width, int height, float f, int n, uint32_t
     for (int c = 0; c < 3; ++c) s.cam.T_cam_world[4 * r + c] = static_cast<float>(R[3 * r + c]);
     s.cam.T_cam_world[4 * r + 3] = static_cast<float>(t[r]);
   }
-  s.settings.sh_degree = 3;
+  s.settings.sh_degree = knobs.sh_degree;
   s.settings.sh_coeffs = 16;
   s.settings.background[0] = 0.1f;
   s.settings.background[1] = 0.25f;
@@ -134,7 +141,7 @@ inline HostScene makeRandomScene(int width, int height, float f, int n, uint32_t
     for (int r = 0; r < 3; ++r)  // point_in_world = R^T (point_in_cam - t)
       s.means[3 * i + r] = static_cast<float>(R[r] * (pc[0] - t[0]) + R[3 + r] * (pc[1] - t[1]) +
                                               R[6 + r] * (pc[2] - t[2]));
-    const double sigma_px = 0.3 * std::pow(40.0, U(rng));
+    const double sigma_px = knobs.sigma_px_lo * std::pow(knobs.sigma_px_ratio, U(rng));
     const double sigma_m = sigma_px * std::abs(z) / static_cast<double>(f);
     const bool flat = U(rng) < 0.3;
     for (int k = 0; k < 3; ++k) {
@@ -146,7 +153,7 @@ inline HostScene makeRandomScene(int width, int height, float f, int n, uint32_t
     for (double& qk : q) qk = N01(rng), qn += qk * qk;
     const double target_norm = 0.5 + 1.5 * U(rng);  // unnormalised on purpose
     for (int k = 0; k < 4; ++k) s.rotations[4 * i + k] = static_cast<float>(q[k] / std::sqrt(qn) * target_norm);
-    s.opacities[i] = static_cast<float>(U(rng) < 0.01 ? 0.003 * U(rng) : 0.02 + 0.96 * U(rng));
+    s.opacities[i] = static_cast<float>(U(rng) < 0.01 ? 0.003 * U(rng) : 0.02 + (knobs.opacity_hi - 0.02) * U(rng));
     float* sh = &s.sh[static_cast<size_t>(i) * 48];
     for (int c = 0; c < 3; ++c) sh[c] = static_cast<float>(1.2 * N01(rng));
     for (int k = 3; k < 48; ++k) sh[k] = static_cast<float>(0.15 * N01(rng));

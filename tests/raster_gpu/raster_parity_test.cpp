@@ -110,9 +110,9 @@ ImageDiff imageDiff(const std::vector<float>& a, const std::vector<float>& b, do
   return d;
 }
 
-void expectParity(int width, int height, float f, int n, uint32_t seed) {
-  if (!cudaKernelsAvailable()) GTEST_SKIP() << "no CUDA device";
-  const HostScene s = makeRandomScene(width, height, f, n, seed);
+/// Returns the fraction of pixels whose accumulated alpha exceeds 0.999 (near early termination).
+double expectParity(int width, int height, float f, int n, uint32_t seed, const SceneKnobs& knobs = SceneKnobs()) {
+  const HostScene s = makeRandomScene(width, height, f, n, seed, knobs);
   const Upstream up = makeUpstream(width, height, seed + 1);
   const Rendered cpu = runCpu(s, up);
   const Rendered gpu = runCuda(s, up);
@@ -128,8 +128,11 @@ void expectParity(int width, int height, float f, int n, uint32_t seed) {
   const ImageDiff dc = imageDiff(gpu.color, cpu.color, kImageTol);
   const ImageDiff da = imageDiff(gpu.alpha, cpu.alpha, kImageTol);
   const ImageDiff dd = imageDiff(gpu.depth, cpu.depth, kImageTol * max_depth);
-  std::printf("[parity %dx%d N=%d seed=%u] rendered %d/%d, radius mismatches %d\n", width, height, n, seed,
-              rendered, n, radius_mismatch);
+  size_t saturated = 0;
+  for (float a : cpu.alpha) saturated += a > 0.999f;
+  const double saturated_frac = static_cast<double>(saturated) / static_cast<double>(cpu.alpha.size());
+  std::printf("[parity %dx%d N=%d seed=%u sh=%d] rendered %d/%d, radius mismatches %d, alpha>0.999: %.1f%%\n",
+              width, height, n, seed, s.settings.sh_degree, rendered, n, radius_mismatch, 100.0 * saturated_frac);
   std::printf("  color max|d| %.3e (>1e-4: %zu)  alpha max|d| %.3e (%zu)  depth max|d| %.3e (tol %.1e, %zu)\n",
               dc.max_abs, dc.over, da.max_abs, da.over, dd.max_abs, kImageTol * max_depth, dd.over);
   // About 40% land on screen (means spread over 1.6x the image per axis, 3% behind the camera).
@@ -154,15 +157,53 @@ void expectParity(int width, int height, float f, int n, uint32_t seed) {
     EXPECT_GE(c.cosine, 0.9999) << name;
     EXPECT_LE(c.rel_norm_diff, 1e-3) << name;
   }
+  return saturated_frac;
 }
 
-TEST(RasterGpuParity, Vga640x480) { expectParity(640, 480, 525.f, 6000, 11); }
+bool haveGpu() { return cudaKernelsAvailable(); }
 
-TEST(RasterGpuParity, Replica1200x680) { expectParity(1200, 680, 600.f, 14000, 23); }
+TEST(RasterGpuParity, Vga640x480) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  expectParity(640, 480, 525.f, 6000, 11);
+}
 
-TEST(RasterGpuParity, Vga640x480SecondSeed) { expectParity(640, 480, 525.f, 6000, 97); }
+TEST(RasterGpuParity, Replica1200x680) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  expectParity(1200, 680, 600.f, 14000, 23);
+}
 
-TEST(RasterGpuParity, Replica1200x680SecondSeed) { expectParity(1200, 680, 600.f, 14000, 57); }
+TEST(RasterGpuParity, Vga640x480SecondSeed) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  expectParity(640, 480, 525.f, 6000, 97);
+}
+
+TEST(RasterGpuParity, Replica1200x680SecondSeed) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  expectParity(1200, 680, 600.f, 14000, 57);
+}
+
+// Dense, nearly opaque and large: most pixels terminate early (T < 1e-4), many evaluations hit the
+// 0.99 alpha clamp (masked gradients), large splats span dozens of tiles.
+TEST(RasterGpuParity, DenseOpaqueSaturated640x480) {
+  SceneKnobs k;
+  k.opacity_hi = 0.9995;
+  k.sigma_px_lo = 2.0;
+  k.sigma_px_ratio = 20.0;
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  const double saturated = expectParity(640, 480, 525.f, 20000, 131, k);
+  EXPECT_GT(saturated, 0.2) << "scene meant to drive most pixels to early termination";
+}
+
+// Lower SH degrees with K = 16 stored rows (unused rows must get zero gradient); odd image size
+// with partial tiles on both axes.
+TEST(RasterGpuParity, ShDegrees0To2OddSize) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  for (int deg = 0; deg <= 2; ++deg) {
+    SceneKnobs k;
+    k.sh_degree = deg;
+    expectParity(333, 217, 300.f, 3000, 200 + static_cast<uint32_t>(deg), k);
+  }
+}
 
 TEST(RasterGpu, EmptySceneRendersBackground) {
   if (!cudaKernelsAvailable()) GTEST_SKIP() << "no CUDA device";
