@@ -129,6 +129,7 @@ struct RasterSettings {
 inline void CameraParams::Check() const {
   const char* kWhere = "CameraParams";
   auto finite = [](float x) { return x - x == 0.0f; };  // false for NaN and +-inf
+  // 32768: far above any camera, and keeps W * H and tile indices well inside int32.
   GEOGS_CHECK_OPTION(kWhere, *this, width, width >= 1 && width <= 32768, "in [1, 32768]");
   GEOGS_CHECK_OPTION(kWhere, *this, height, height >= 1 && height <= 32768, "in [1, 32768]");
   GEOGS_CHECK_OPTION(kWhere, *this, fx, finite(fx) && fx > 0, "finite and > 0");
