@@ -1,6 +1,7 @@
 // Tracking-only run over an RGB-D dataset (issue #4):
 //   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir>
-//                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--quiet]
+//                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]
+// --depth-sigma K: depth noise sigma_z = K z^2 of the RGB-D residual (0 = ORB-SLAM's u_r residual).
 // Prints per-frame progress, writes CameraTrajectory_TUM.txt, KeyFrameTrajectory_TUM.txt and
 // TrackingTime.txt to output_dir, evaluates ATE against the sequence's ground truth, and prints a
 // table and a final JSON line.
@@ -32,7 +33,7 @@ int main(int argc, char** argv) {
   if (argc < 5) {
     std::fprintf(stderr,
                  "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
-                 "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--quiet]\n",
+                 "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]\n",
                  argv[0]);
     return 2;
   }
@@ -40,6 +41,7 @@ int main(int argc, char** argv) {
     geogs::orb::TrackerOptions opt;
     size_t max_frames = SIZE_MAX;
     bool quiet = false;
+    double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
     for (int i = 5; i < argc; ++i) {
       const std::string a = argv[i];
       if (a == "--deterministic") opt.deterministic = true;
@@ -47,9 +49,14 @@ int main(int argc, char** argv) {
       else if (a == "--no-thread") opt.local_mapping_thread = false;
       else if (a == "--quiet") quiet = true;
       else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
+      else if (a == "--depth-sigma" && i + 1 < argc) depth_sigma = std::stod(argv[++i]);
       else geogs::throwInputError("command line", "argument", a, "is not a known option");
     }
     geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(argv[1]);
+    if (depth_sigma >= 0) {
+      settings.depth_noise_coeff = depth_sigma;
+      opt.optimizer.depth_sigma_coeff = depth_sigma;
+    }
     geogs::SequenceOptions so;
     so.camera_file = std::filesystem::absolute(argv[1]).string();
     auto seq = geogs::openSequence(argv[2], argv[3], so);

@@ -240,7 +240,11 @@ bool LoopCloser::process(KeyFrame* kf) {
   std::unique_lock<std::mutex> lock(tracker_->map_.mutex);
   if (kf->isBad()) return false;
   if (!detectLoop(kf)) return false;
-  if (!computeSE3(kf)) return false;
+  if (!computeSE3(kf)) {
+    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
+    tracker_->stats_.loop_rejected_geometry++;
+    return false;
+  }
   correctLoop(kf);
   return true;
 }
@@ -263,6 +267,10 @@ bool LoopCloser::detectLoop(KeyFrame* kf) {
   if (candidates.empty()) {
     consistent_groups_.clear();
     return false;
+  }
+  {
+    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
+    tracker_->stats_.loop_candidates++;
   }
   // Temporal consistency: a candidate's covisible group must overlap a group that was consistent
   // for the previous keyframes.
@@ -294,8 +302,13 @@ bool LoopCloser::detectLoop(KeyFrame* kf) {
       }
     }
     if (!consistent_for_some) current_groups.push_back({g.kfs, 0});
+    if (o.loop_consistency <= 0 && !enough) enough_consistent_.push_back(cand);
   }
   consistent_groups_ = current_groups;
+  if (!enough_consistent_.empty()) {
+    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
+    tracker_->stats_.loop_consistent++;
+  }
   return !enough_consistent_.empty();
 }
 
@@ -344,6 +357,20 @@ bool LoopCloser::computeSE3(KeyFrame* kf) {
     int total = 0;
     for (MapPoint* mp : matched) total += mp != nullptr;
     if (total < o.loop_min_matches) continue;
+    // ORB-SLAM3-style geometric confirmation: the corrected pose must also explain the loop points in
+    // a covisible keyframe of the current one (moved rigidly with it).
+    bool confirmed = kf->orderedCovisibles().empty();
+    for (KeyFrame* n : kf->bestCovisibles(2)) {
+      if (n->isBad()) continue;
+      const Eigen::Isometry3d T_nw = (n->T_cam_world() * kf->T_world_cam()) * T_cw;
+      std::vector<MapPoint*> matched_n(n->feat->size(), nullptr);
+      const int m = matcher.searchByProjection(n, T_nw, loop_points, &matched_n, 10);
+      if (2 * m >= o.loop_min_matches) {
+        confirmed = true;
+        break;
+      }
+    }
+    if (!confirmed) continue;
     matched_kf_ = cand;
     T_cw_corrected_ = T_cw;
     current_matched_points_ = matched;

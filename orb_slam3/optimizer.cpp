@@ -21,6 +21,7 @@ void transformPoint(const T* pose, const T* P, T* Pc) {
 /// Reprojection residual of a point observed at (u, v[, u_r]), whitened by 1 / sigma_level.
 struct ReprojectionResidual {
   double u, v, ur, fx, fy, cx, cy, bf, w;
+  double w_disp;  ///< > 0: third residual is the disparity (u - u_r) whitened by 1 / sigma_disparity
   bool stereo;
   template <typename T>
   bool project(const T* pose, const T* P, T* r) const {
@@ -31,7 +32,10 @@ struct ReprojectionResidual {
     const T pv = T(fy) * Pc[1] * inv_z + T(cy);
     r[0] = T(w) * (T(u) - pu);
     r[1] = T(w) * (T(v) - pv);
-    if (stereo) r[2] = T(w) * (T(ur) - (pu - T(bf) * inv_z));
+    if (stereo) {
+      if (w_disp > 0) r[2] = T(w_disp) * (T(u - ur) - T(bf) * inv_z);  // disparity from the depth sensor
+      else r[2] = T(w) * (T(ur) - (pu - T(bf) * inv_z));               // ORB-SLAM's u_r residual
+    }
     return true;
   }
 };
@@ -60,7 +64,7 @@ double chi2(const ReprojectionResidual& e, const double* pose, const double* P, 
   return r[0] * r[0] + r[1] * r[1] + (e.stereo ? r[2] * r[2] : 0.0);
 }
 
-ReprojectionResidual makeResidual(const Features& f, size_t i) {
+ReprojectionResidual makeResidual(const Features& f, size_t i, const OptimizerOptions& opt) {
   const FrameCalibration& c = *f.calib;
   const cv::KeyPoint& kp = f.keys_un[i];
   ReprojectionResidual e{};
@@ -74,6 +78,8 @@ ReprojectionResidual makeResidual(const Features& f, size_t i) {
   e.cy = c.cy();
   e.bf = c.bf;
   e.w = std::sqrt(static_cast<double>(c.inv_level_sigma2[kp.octave]));
+  // Depth noise sigma_z = k z^2 gives a disparity noise bf k / 1, independent of depth.
+  e.w_disp = opt.depth_sigma_coeff > 0 ? 1.0 / (c.bf * opt.depth_sigma_coeff) : 0.0;
   return e;
 }
 
@@ -111,6 +117,8 @@ class AbortCallback : public ceres::IterationCallback {
 void OptimizerOptions::Check() const {
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, chi2_mono, chi2_mono > 0, "> 0");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, chi2_stereo, chi2_stereo > 0, "> 0");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, depth_sigma_coeff, depth_sigma_coeff >= 0 && depth_sigma_coeff < 1,
+                     "in [0, 1)");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_rounds, pose_rounds >= 1 && pose_rounds <= 20, "in [1, 20]");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_iterations, pose_iterations >= 1, ">= 1");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_iterations_first, ba_iterations_first >= 1, ">= 1");
@@ -151,7 +159,7 @@ int optimizePose(Frame& F, const OptimizerOptions& opt) {
     if (!mp) continue;
     F.outlier[i] = false;
     Edge ed{i, {}};
-    static_cast<ReprojectionResidual&>(ed.e) = makeResidual(f, i);
+    static_cast<ReprojectionResidual&>(ed.e) = makeResidual(f, i, opt);
     const Eigen::Vector3d P = mp->pos();
     ed.e.X[0] = P.x();
     ed.e.X[1] = P.y();
@@ -247,7 +255,7 @@ std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const Optim
       for (auto& [okf, idx] : mps[m]->observations()) {
         auto it = slot.find(okf);
         if (it == slot.end()) continue;
-        obs.push_back({it->second, m, idx, makeResidual(*okf->feat, idx)});
+        obs.push_back({it->second, m, idx, makeResidual(*okf->feat, idx, opt)});
       }
     }
   }

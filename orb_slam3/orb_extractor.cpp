@@ -266,7 +266,7 @@ void OrbExtractor::extract(const cv::Mat& gray, std::vector<cv::KeyPoint>* keypo
       kp.octave = level;
       kp.size = kPatchSize * scale;
       kp.angle = intensityCentroidAngle(img, kp.pt);
-      kp.pt *= scale;  // to level-0 pixels
+      kp.pt *= scale;  // OpenCV ORB's convention (it samples the level at pt / scale)
       all.push_back(kp);
     }
   }
@@ -282,6 +282,16 @@ void OrbExtractor::extract(const cv::Mat& gray, std::vector<cv::KeyPoint>* keypo
   for (size_t i = 0; i < kps.size(); ++i) {
     cv::KeyPoint kp = all[static_cast<size_t>(kps[i].class_id)];  // our angle/octave, in case OpenCV changed them
     kp.class_id = -1;
+    // Level-0 position of the level pixel centre: cv::resize aligns pixel centres, so level pixel x_l
+    // covers level-0 pixels around (x_l + 0.5) s - 0.5, not x_l s (ORB-SLAM's convention).
+    // The chained resizes use the ratios of the rounded level sizes, so the exact level-0 scale of
+    // level l is W / W_l (e.g. 640 / 179 = 3.575 instead of 1.2^7 = 3.583: 1.3 px at the border).
+    const float s = scale_factors_[kp.octave];
+    const cv::Mat& lvl = pyr[static_cast<size_t>(kp.octave)];
+    const float sx = static_cast<float>(gray.cols) / static_cast<float>(lvl.cols);
+    const float sy = static_cast<float>(gray.rows) / static_cast<float>(lvl.rows);
+    kp.pt.x = (kp.pt.x / s + 0.5f) * sx - 0.5f;
+    kp.pt.y = (kp.pt.y / s + 0.5f) * sy - 0.5f;
     keypoints->push_back(kp);
     desc.row(static_cast<int>(i)).copyTo(descriptors->row(static_cast<int>(i)));
   }

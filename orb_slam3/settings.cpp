@@ -62,6 +62,8 @@ void OrbSlamSettings::Check() const {
   if (!(baseline_m > 0)) throwInputError(w, "Stereo.b", baseline_m, "must be > 0 (virtual stereo baseline, m)");
   if (!(th_depth_factor > 0)) throwInputError(w, "Stereo.ThDepth", th_depth_factor, "must be > 0");
   if (!(depth_map_factor > 0)) throwInputError(w, "RGBD.DepthMapFactor", depth_map_factor, "must be > 0");
+  if (!(depth_noise_coeff >= 0 && depth_noise_coeff < 1))
+    throwInputError(w, "RGBD.DepthNoiseCoeff", depth_noise_coeff, "must be in [0, 1) (sigma_z = k z^2, 1/m)");
   if (!(n_features >= 50 && n_features <= 20000))
     throwInputError(w, "ORBextractor.nFeatures", n_features, "must be in [50, 20000]");
   if (!(scale_factor > 1.0 && scale_factor <= 2.0))
@@ -120,6 +122,7 @@ OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::st
     throwInputError(where, "missing required key 'Stereo.b' (or ORB-SLAM2 'Camera.bf')");
   }
   s.depth_map_factor = readScalar<double>(root, where, {"RGBD.DepthMapFactor", "DepthMapFactor"}, false, 1.0);
+  s.depth_noise_coeff = readScalar<double>(root, where, {"RGBD.DepthNoiseCoeff"}, false, 0.0);
   s.n_features = readScalar<int>(root, where, {"ORBextractor.nFeatures"}, true, 0);
   s.scale_factor = readScalar<double>(root, where, {"ORBextractor.scaleFactor"}, true, 0);
   s.n_levels = readScalar<int>(root, where, {"ORBextractor.nLevels"}, true, 0);

@@ -16,6 +16,11 @@ struct OrbSlamSettings {
   double baseline_m = 0.08;       ///< Stereo.b: virtual stereo baseline in metres
   double th_depth_factor = 40.0;  ///< Stereo.ThDepth: close/far threshold in baselines
   double depth_map_factor = 1.0;  ///< RGBD.DepthMapFactor: raw depth units per metre (informational)
+  /// RGBD.DepthNoiseCoeff (our extension, ignored by ORB-SLAM3): depth noise sigma_z = k z^2 in 1/m.
+  /// > 0 selects the disparity residual with that noise for bundle adjustment and pose optimisation
+  /// (sensors with accurate, registered depth: synthetic, Replica); 0 (default) keeps ORB-SLAM's u_r
+  /// residual (raw Kinect data, whose depth is not registered to the colour image).
+  double depth_noise_coeff = 0.0;
   int n_features = 1000;          ///< ORBextractor.nFeatures
   double scale_factor = 1.2;      ///< ORBextractor.scaleFactor
   int n_levels = 8;               ///< ORBextractor.nLevels

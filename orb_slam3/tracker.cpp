@@ -55,7 +55,9 @@ const OrbSlamSettings& checked(const OrbSlamSettings& s) {
   s.Check();
   return s;
 }
-const TrackerOptions& checked(const TrackerOptions& o) {
+TrackerOptions withSensorModel(TrackerOptions o, const OrbSlamSettings& s) {
+  // The depth noise model is a property of the sensor: the camera file's value wins.
+  if (s.depth_noise_coeff > 0) o.optimizer.depth_sigma_coeff = s.depth_noise_coeff;
   o.Check();
   return o;
 }
@@ -63,7 +65,7 @@ const TrackerOptions& checked(const TrackerOptions& o) {
 
 Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListener* listener)
     : settings_(checked(settings)),
-      options_(checked(options)),
+      options_(withSensorModel(options, settings_)),
       listener_(listener),
       extractor_(extractorOptions(settings_)),
       matcher_(options_.matcher) {
@@ -165,6 +167,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
     if (!cur_.ref_kf) cur_.ref_kf = ref_kf_;
     result.state = reset_needed ? TrackingState::Lost : state_;
     result.T_cam_world = cur_.T_cam_world;
+    result.inliers = matches_inliers_;
     {
       std::lock_guard<std::mutex> rl(records_mutex_);
       FrameRecord rec{timestamp, nullptr, Eigen::Isometry3d::Identity(), map_epoch_};

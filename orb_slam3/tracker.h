@@ -40,7 +40,9 @@ struct TrackerOptions {
   int loop_min_keyframe_gap = 10;         ///< no loop detection until the map has this many keyframes
   int loop_min_matches = 40;              ///< matches (after SE(3) + projection) to accept a loop
   int loop_ransac_iterations = 300;
-  double loop_consistency = 3;            ///< consecutive consistent detections needed (ORB-SLAM2: 3)
+  /// Consecutive keyframes whose candidates must overlap before verification (ORB-SLAM2: 3). ORB-SLAM3
+  /// verifies geometrically in covisible keyframes instead, as we also do, so 1 suffices; 0 = none.
+  int loop_consistency = 1;
   bool publish_images = true;             ///< undistorted RGB + depth in KeyframeMessage
   OptimizerOptions optimizer;
   MatcherOptions matcher;
@@ -56,6 +58,7 @@ struct TrackResult {
   bool new_keyframe = false;
   double seconds = 0;  ///< wall time of track()
   double extract_seconds = 0;  ///< of which ORB extraction
+  int inliers = 0;              ///< map points matched as inliers after local-map tracking
   double wait_seconds = 0;     ///< of which waiting for the map lock (local mapping / loop closing)
 };
 
@@ -65,6 +68,9 @@ struct TrackerStats {
   size_t relocalisations = 0;
   size_t map_resets = 0;
   size_t keyframes_culled = 0;
+  size_t loop_candidates = 0;        ///< keyframes with place-recognition candidates
+  size_t loop_consistent = 0;        ///< ... that passed the temporal consistency check
+  size_t loop_rejected_geometry = 0; ///< ... whose SE(3) verification failed
   std::vector<std::pair<uint64_t, uint64_t>> loop_pairs;  ///< (current kf, loop kf) ids
 };
 

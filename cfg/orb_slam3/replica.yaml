@@ -18,6 +18,8 @@ Camera.RGB: 1
 Stereo.ThDepth: 40.0
 Stereo.b: 0.08
 RGBD.DepthMapFactor: 6553.5
+# Rendered depth is exact and registered: trust it (sigma_z = k z^2; see OptimizerOptions).
+RGBD.DepthNoiseCoeff: 0.003
 ORBextractor.nFeatures: 1000
 ORBextractor.scaleFactor: 1.2
 ORBextractor.nLevels: 8
