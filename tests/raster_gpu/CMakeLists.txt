@@ -5,4 +5,10 @@ if(GEOGS_CUDA_KERNELS AND TARGET geogs_raster_cuda AND TARGET geogs_raster_cpu)
     SOURCES raster_parity_test.cpp cuda_ops_test.cpp
     LIBS geogs_raster_cuda geogs_raster_cpu CUDA::cudart
     LABELS gpu)
+  # Host-only (label cpu, runs in CI): the CUDA projection helpers compiled for the host must match
+  # the CPU reference bit for bit.
+  geogs_add_test(test_raster_cuda_host
+    SOURCES projection_bits_test.cu
+    LIBS geogs_raster_cpu CUDA::cudart)
+  target_compile_options(test_raster_cuda_host PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr>)
 endif()
