@@ -178,7 +178,16 @@ PinholeIntrinsics resolveIntrinsics(DatasetFormat format, const std::string& dir
     const CameraFile cf = readCameraYaml(cam_path);
     k = cf.intrinsics;
     file_df = cf.depth_factor;
-  } else if (format == DatasetFormat::kSevenScenes && fileExists(joinPath(dir, "camera-intrinsics.txt"))) {
+  }
+  // The depth scale belongs to the data files: a camera.yaml stored with the data (the synthetic
+  // generator writes one) outranks the DepthMapFactor of an external camera_file, which describes a
+  // camera setup that may be shared by data in several formats (e.g. synthetic TUM and Replica).
+  const std::string own_yaml = joinPath(dir, "camera.yaml");
+  if (!opt.camera_file.empty() && fileExists(own_yaml) && cam_path != own_yaml) {
+    const CameraFile own = readCameraYaml(own_yaml);
+    if (own.depth_factor) file_df = own.depth_factor;
+  }
+  if (cam_path.empty() && format == DatasetFormat::kSevenScenes && fileExists(joinPath(dir, "camera-intrinsics.txt"))) {
     const std::string kp = joinPath(dir, "camera-intrinsics.txt");
     const std::vector<double> K = readNumbers(kp, 9);
     if (K[1] != 0 || K[3] != 0 || K[6] != 0 || K[7] != 0 || K[8] != 1)

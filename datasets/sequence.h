@@ -17,6 +17,8 @@
 // calibration chosen by "freiburgN" in the directory name, else the TUM ROS default 525/525/319.5/239.5;
 // Replica: 600/600/599.5/339.5; 7-Scenes: camera-intrinsics.txt, else 585/585/320/240). Width and
 // height always come from the first RGB image; a camera file that disagrees is an error.
+// Depth factor, in order: options.depth_factor, the DepthMapFactor of <dir>/camera.yaml (it belongs
+// to the data), that of options.camera_file, the format default.
 #pragma once
 
 #include <Eigen/Geometry>
@@ -57,8 +59,8 @@ struct FrameRecord {
 };
 
 struct SequenceOptions {
-  /// Raw depth units per metre. 0 = camera yaml's DepthMapFactor if present, else the format
-  /// default (TUM 5000, Replica 6553.5, 7-Scenes 1000).
+  /// Raw depth units per metre. 0 = DepthMapFactor of <dir>/camera.yaml (the data's own file) if
+  /// present, else of camera_file, else the format default (TUM 5000, Replica 6553.5, 7-Scenes 1000).
   double depth_factor = 0.0;
   /// TUM only: ORB-SLAM3-style associations file (absolute, or relative to the sequence dir).
   /// Empty = associate rgb.txt and depth.txt by timestamp.

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/camera_yaml.h"
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "datasets/sequence.h"
@@ -204,6 +205,13 @@ TEST(SyntheticDataset, ReplicaAndSevenScenesLayoutsLoadBack) {
     renderView(room, seq->intrinsics(), r.T_world_cam[5], 1, &rgb, &depth, &cosi);
     const double q = 0.5 / seq->depthFactor() + 1e-6;
     for (size_t i = 0; i < depth.size(); i += 7) ASSERT_NEAR(fr.depth.vector()[i], depth.vector()[i], q);
+    // An external camera file (a shared tracker config saying DepthMapFactor 5000) sets the
+    // intrinsics, but the data's own camera.yaml keeps the depth scale of its files.
+    const std::string ext = freshDir("syn_ext_cam_" + toString(f)) + "/cam.yaml";
+    writeCameraYaml(ext, seq->intrinsics(), 5000.0);
+    SequenceOptions so;
+    so.camera_file = ext;
+    EXPECT_DOUBLE_EQ(openSequence(f, d, so)->depthFactor(), seq->depthFactor());
   }
 }
 
