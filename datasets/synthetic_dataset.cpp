@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 
@@ -261,6 +262,19 @@ SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
 
   const double depth_factor = defaultDepthFactor(opt.format);
   const std::string& out = opt.out_dir;
+  if (directoryExists(out) && !std::filesystem::is_empty(out)) {
+    if (!opt.overwrite)
+      throwInputError(out, "output directory is not empty (pass overwrite / --overwrite to replace a dataset)");
+    std::error_code ec;
+    for (const char* sub : {"rgb", "depth", "results"}) std::filesystem::remove_all(joinPath(out, sub), ec);
+    for (const auto& entry : std::filesystem::directory_iterator(out)) {
+      const std::string name = entry.path().filename().string();
+      const bool index = name == "rgb.txt" || name == "depth.txt" || name == "groundtruth.txt" ||
+                         name == "associations.txt" || name == "traj.txt" || name == "camera.yaml" ||
+                         name == "camera-intrinsics.txt" || name == "synthetic.txt";
+      if (index || (name.rfind("frame-", 0) == 0 && entry.is_regular_file())) std::filesystem::remove(entry.path(), ec);
+    }
+  }
   makeDirectories(out);
   if (opt.format == DatasetFormat::kTum) {
     makeDirectories(joinPath(out, "rgb"));

@@ -54,6 +54,10 @@ struct SyntheticOptions {
   double first_timestamp = 0.0;  ///< TUM timestamps are first_timestamp + i / fps
   /// Camera path clearance (m): furniture closer than this to any camera position is removed.
   double clearance = 0.35;
+  /// A non-empty out_dir is an error (stale frames of an older, longer sequence would be read back
+  /// as part of this one) unless overwrite is set: then the dataset files of every format are
+  /// removed first (rgb/, depth/, results/, frame-* files, index files); nothing else is touched.
+  bool overwrite = false;
   void Check() const;
 };
 

@@ -23,12 +23,13 @@ void usage() {
                "usage: generate_synthetic --out DIR [--format tum|replica|sevenscenes] [--frames N] [--width W]\n"
                "         [--height H] [--seed S] [--trajectory TUM_FILE | --motion handheld|loop]\n"
                "         [--depth-noise SIGMA] [--holes] [--focal F] [--supersample K] [--room X Y Z] [--fps F]\n"
-               "         [--no-shadows] [--motion-wander M]\n"
+               "         [--no-shadows] [--motion-wander M] [--overwrite]\n"
                "  defaults: tum, 300 frames, 640x480, seed 1, handheld motion, exact depth, focal 525*W/640\n"
                "  --trajectory    follow a TUM ground-truth file (re-centred in the room)\n"
                "  --motion loop   one closed loop: the last frame's pose equals the first's\n"
                "  --depth-noise   Kinect-like noise sigma*z^2 (sigma in 1/m, e.g. 0.0015)\n"
-               "  --holes         Kinect-like holes (grazing angles, edges, range, blob dropouts)\n");
+               "  --holes         Kinect-like holes (grazing angles, edges, range, blob dropouts)\n"
+               "  --overwrite     replace the dataset files in a non-empty --out directory\n");
 }
 
 double number(const std::string& flag, const char* v) {
@@ -81,6 +82,7 @@ int main(int argc, char** argv) {
       } else if (a == "--depth-noise") opt.noise.sigma = number(a, next());
       else if (a == "--holes") opt.noise.holes = true;
       else if (a == "--no-shadows") opt.room.shadows = false;
+      else if (a == "--overwrite") opt.overwrite = true;
       else if (a == "--motion-wander") opt.motion.wander = number(a, next());
       else if (a == "--focal") opt.focal = number(a, next());
       else if (a == "--supersample") opt.supersample = integer(a, next());

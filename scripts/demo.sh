@@ -29,9 +29,8 @@ if [[ -f "$OUT/groundtruth.txt" && -f "$OUT/.demo_settings" && "$(cat "$OUT/.dem
   echo "== $OUT is up to date ($SETTINGS)"
 else
   echo "== generating $OUT ($SETTINGS)"
-  rm -rf "$OUT"
   "$BUILD_DIR/bin/generate_synthetic" --out "$OUT" --format tum --frames "$FRAMES" --width "$WIDTH" \
-    --height "$HEIGHT" --seed "$SEED"
+    --height "$HEIGHT" --seed "$SEED" --overwrite
   echo "$SETTINGS" > "$OUT/.demo_settings"
 fi
 

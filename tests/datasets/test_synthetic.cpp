@@ -320,6 +320,21 @@ TEST(SyntheticNoise, KinectModelStatisticsAndHoles) {
   EXPECT_NE(other.vector(), noisy.vector());
 }
 
+TEST(SyntheticDataset, RefusesNonEmptyOutputUnlessOverwriting) {
+  const std::string d = freshDir("syn_overwrite");
+  SyntheticOptions o = smallOptions(d, DatasetFormat::kReplica);
+  generateSyntheticSequence(o);
+  geogs_test::writeText(d + "/notes.txt", "user file");
+  o.frames = 3;
+  EXPECT_INPUT_ERROR_MENTIONS(generateSyntheticSequence(o), "not empty");
+  o.overwrite = true;
+  generateSyntheticSequence(o);
+  // The longer sequence's frames are gone (the loader would otherwise read 6 frames) ...
+  EXPECT_EQ(openSequence("replica", d)->size(), 3u);
+  // ... and files that are not part of a dataset are kept.
+  EXPECT_TRUE(fs::exists(d + "/notes.txt"));
+}
+
 TEST(SyntheticOptionsCheck, BadValuesNameTheField) {
   SyntheticOptions o = smallOptions(freshDir("syn_bad"), DatasetFormat::kTum);
   o.frames = 0;
