@@ -10,7 +10,7 @@ namespace geogs::system {
 void GtFeederOptions::Check() const {
   const char* s = "GtFeederOptions";
   GEOGS_CHECK_OPTION(s, *this, keyframe_every, keyframe_every >= 1, ">= 1");
-  GEOGS_CHECK_OPTION(s, *this, seed_stride, seed_stride >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, seed_stride, seed_stride >= 0, ">= 0 (0 = no seeds)");
   GEOGS_CHECK_OPTION(s, *this, voxel_size_m, std::isfinite(voxel_size_m) && voxel_size_m >= 0,
                      "finite and >= 0 (0 disables de-duplication)");
   GEOGS_CHECK_OPTION(s, *this, min_depth_m, std::isfinite(min_depth_m) && min_depth_m >= 0, "finite and >= 0");
@@ -88,6 +88,7 @@ std::optional<KeyframeMessage> GtKeyframeFeeder::offer(int64_t frame_index, doub
   const PinholeIntrinsics& k = kf.intrinsics;
 
   const int s = options_.seed_stride;
+  if (s == 0) return kf;
   for (int v = s / 2; v < k.height; v += s) {
     for (int u = s / 2; u < k.width; u += s) {
       const double d = kf.depth.at(u, v);

@@ -27,7 +27,8 @@ struct GtFeederOptions {
   int keyframe_every = 10;
   /// Seed pixels lie on a grid with this stride (centre of each stride x stride cell). 8 gives
   /// 4800 candidates at 640x480, the order of ORB-SLAM3's per-keyframe point count (1000-2000
-  /// features, RGB-D creates points at most of them) times a few.
+  /// features, RGB-D creates points at most of them) times a few. 0 = no seeds: keyframes carry no
+  /// points and the mapper seeds from its own depth grid (SeedingOptions::depth_grid_stride).
   int seed_stride = 8;
   /// World voxel edge (metres) for the de-duplication set; 0 disables de-duplication. 0.02 m is
   /// the grid spacing seed_stride 8 yields at 1.5 m depth with f = 585 px (8 * 1.5 / 585).

@@ -28,7 +28,7 @@ void RunArgs::Check() const {
   if (device != "cpu" && device != "cuda") throwInputError(where, "device", device, "must be 'cpu' or 'cuda'");
   if (max_frames == 0 || max_frames < -1) throwInputError(where, "max_frames", max_frames, "must be -1 (all) or >= 1");
   if (keyframe_every < 1) throwInputError(where, "keyframe_every", keyframe_every, "must be >= 1");
-  if (seed_stride < 1) throwInputError(where, "seed_stride", seed_stride, "must be >= 1");
+  if (seed_stride < 0) throwInputError(where, "seed_stride", seed_stride, "must be >= 0 (0: the mapper seeds its own depth grid)");
   if (iterations_per_keyframe == 0 || iterations_per_keyframe < -1)
     throwInputError(where, "iterations_per_keyframe", iterations_per_keyframe, "must be -1 (use the YAML) or >= 1");
   if (gt_poses && no_mapping)
@@ -49,7 +49,7 @@ std::string runUsage(const std::string& program) {
          "  --device            Gaussian mapper device (default cpu)\n"
          "  --max-frames N      stop after N frames\n"
          "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
-         "  --seed-stride S     --gt-poses seed-point pixel stride (default 8)\n"
+         "  --seed-stride S     --gt-poses seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
          "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
          "  --quiet             no progress line\n"
          "Ctrl-C stops and saves everything computed so far.\n";

@@ -115,6 +115,11 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSett
       mo.training.deterministic = true;
       mo.training.budget = mapper::IterationBudget::kFixedPerKeyframe;
     }
+    if (options_.mode == SystemMode::kMappingGtPoses && options_.gt_feeder.seed_stride > 0) {
+      // The feeder's seeds already are de-duplicated depth back-projections; the mapper's
+      // depth-at-keypoints seeding would back-project the same pixels again and double every seed.
+      mo.seeding.from_depth_at_keypoints = false;
+    }
     mo.Check();
     mapper_ = std::make_unique<mapper::GaussianMapper>(mo, parseDevice(options_.device));
     mapper_listener_ = std::make_unique<mapper::GaussianMapperListener>(*mapper_);

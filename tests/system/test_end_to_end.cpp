@@ -40,13 +40,13 @@ constexpr int kFrames = 60;
 // --gt-poses keyframe spacing: 5 keyframes, 55 held-out frames.
 constexpr int kGtKeyframeEvery = 12;
 
-struct Run {
+struct ShellResult {
   int rc = -1;
   std::string output;
 };
 
-Run shell(const std::string& cmd) {
-  Run r;
+ShellResult shell(const std::string& cmd) {
+  ShellResult r;
   const std::string full = cmd + " 2>&1";
   FILE* p = popen(full.c_str(), "r");
   if (!p) return r;
@@ -87,7 +87,7 @@ class EndToEnd : public ::testing::Test {
     if (!GEOGS_E2E_READY) return;
     root_ = fs::temp_directory_path() / ("geogs_e2e_" + std::to_string(::getpid()));
     fs::create_directories(root_);
-    const Run g = shell(kBin + "generate_synthetic --out " + (root_ / "seq").string() +
+    const ShellResult g = shell(kBin + "generate_synthetic --out " + (root_ / "seq").string() +
                         " --format tum --frames " + std::to_string(kFrames) + " --width 320 --height 240 --seed 5");
     generated_ = g.rc == 0;
     generator_log_ = g.output;
@@ -130,7 +130,7 @@ std::string EndToEnd::generator_log_;
 }  // namespace
 
 TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
-  const Run r = shell(kBin + "tum_rgbd " + args("slam") + " --deterministic --quiet");
+  const ShellResult r = shell(kBin + "tum_rgbd " + args("slam") + " --deterministic --quiet");
   ASSERT_EQ(r.rc, 0) << r.output;
   const fs::path out = root_ / "slam";
   for (const char* f : {"CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "TrackingTime.txt", "map.ply",
@@ -151,7 +151,7 @@ TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
   EXPECT_LT(ate, 0.02) << summary;
   EXPECT_EQ(lastLine(r.output).front(), '{');
 
-  const Run e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 2");
+  const ShellResult e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 2");
   ASSERT_EQ(e.rc, 0) << e.output;
   const std::string j = lastLine(e.output);
   EXPECT_EQ(jsonNumberField(j, "frames").value_or(0), kFrames) << j;
@@ -171,7 +171,7 @@ TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
 }
 
 TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
-  const Run r = shell(kBin + "tum_rgbd " + args("gt") + " --gt-poses --keyframe-every " +
+  const ShellResult r = shell(kBin + "tum_rgbd " + args("gt") + " --gt-poses --keyframe-every " +
                       std::to_string(kGtKeyframeEvery) + " --seed-stride 16 --deterministic --quiet");
   ASSERT_EQ(r.rc, 0) << r.output;
   const fs::path out = root_ / "gt";
@@ -179,7 +179,7 @@ TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
   EXPECT_EQ(jsonStringField(summary, "mode").value_or(""), "mapping_gt_poses");
   EXPECT_EQ(jsonNumberField(summary, "keyframes").value_or(0), kFrames / kGtKeyframeEvery);
   EXPECT_FALSE(fs::exists(out / "TrackingTime.txt"));  // no tracking ran
-  const Run e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 0");
+  const ShellResult e = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() + " --strips 0");
   ASSERT_EQ(e.rc, 0) << e.output;
   const std::string j = lastLine(e.output);
   // Held-out views: the frames between the keyframes were never trained on.
@@ -223,11 +223,11 @@ TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
 }
 
 TEST_F(EndToEnd, BadInputIsReportedWithTheFileName) {
-  const Run r = shell(kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " + (root_ / "nope.yaml").string() +
+  const ShellResult r = shell(kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " + (root_ / "nope.yaml").string() +
                       " " + (root_ / "seq").string() + " " + (root_ / "bad").string() + " --quiet");
   EXPECT_EQ(r.rc, 2) << r.output;
   EXPECT_NE(r.output.find("nope.yaml"), std::string::npos) << r.output;
-  const Run u = shell(kBin + "tum_rgbd a b c d --device tpu");
+  const ShellResult u = shell(kBin + "tum_rgbd a b c d --device tpu");
   EXPECT_EQ(u.rc, 2);
   EXPECT_NE(u.output.find("tpu"), std::string::npos) << u.output;
 }

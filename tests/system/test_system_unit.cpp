@@ -236,6 +236,13 @@ TEST(GtKeyframeFeeder, EveryKthFrameAndSeedsReprojectToTheirPixelAndDepth) {
     }
   }
   EXPECT_EQ(ids, (std::vector<uint64_t>{0, 1, 2}));
+  // seed_stride 0: keyframes without points (the mapper seeds from its own depth grid).
+  o.seed_stride = 0;
+  GtKeyframeFeeder bare(o);
+  auto kf0 = bare.offer(0, 0, T_world_cam, k, rgb, depth);
+  ASSERT_TRUE(kf0);
+  EXPECT_TRUE(kf0->new_points.empty());
+  EXPECT_EQ(kf0->depth.width(), k.width);
 }
 
 TEST(GtKeyframeFeeder, VoxelSetKeepsRepeatedSurfaceOut) {
@@ -287,6 +294,9 @@ TEST(GtKeyframeFeeder, RejectsMismatchedInputsAndBadOptions) {
   const std::string msg = errorOf([&] { bad.Check(); });
   EXPECT_NE(msg.find("GtFeederOptions"), std::string::npos);
   EXPECT_NE(msg.find("keyframe_every = 0"), std::string::npos);
+  bad = {};
+  bad.seed_stride = -1;
+  EXPECT_NE(errorOf([&] { bad.Check(); }).find("seed_stride = -1"), std::string::npos);
   bad = {};
   bad.max_depth_m = 0.05;
   EXPECT_NE(errorOf([&] { bad.Check(); }).find("max_depth_m"), std::string::npos);
