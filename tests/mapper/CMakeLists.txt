@@ -13,3 +13,9 @@ if(TARGET geogs_mapper)
       LIBS geogs_mapper geogs_datasets)
   endif()
 endif()
+# Manual CPU-budget measurement on the shared 7-Scenes frames (DISABLED test; see the source).
+if(TARGET geogs_mapper AND TARGET geogs_datasets AND TARGET geogs_system_core)
+  geogs_add_test(mapper_sevenscenes_cpu_check
+    SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_sevenscenes_cpu_budget.cpp
+    LIBS geogs_mapper geogs_datasets geogs_system_core)
+endif()
