@@ -7,6 +7,13 @@
 #include "core/error.h"
 #include "gaussian_mapper/torch_utils.h"
 
+#if defined(GEOGS_MAPPER_CUDA) && defined(GEOGS_HAVE_CUDA_KERNELS)
+#include <c10/cuda/CUDAGuard.h>
+
+#include "cuda_rasterizer/cuda_ops.h"
+#define GEOGS_FUSED_LOSS 1
+#endif
+
 namespace geogs::mapper {
 
 namespace F = torch::nn::functional;
@@ -29,6 +36,41 @@ void checkPair(const torch::Tensor& a, const torch::Tensor& b, const std::string
   if (a.sizes() != b.sizes()) throwInputError(where, "shapes", shapeString(a) + " vs " + shapeString(b), "must match");
   if (a.device() != b.device()) throwInputError(where, "devices", a.device(), "must match");
 }
+#ifdef GEOGS_FUSED_LOSS
+using torch::autograd::AutogradContext;
+using torch::autograd::variable_list;
+
+// The fused kernel returns the loss and dL/dimage in one pass; backward scales the saved gradient.
+class FusedL1DssimFunction : public torch::autograd::Function<FusedL1DssimFunction> {
+ public:
+  static variable_list forward(AutogradContext* ctx, torch::Tensor image, torch::Tensor target, double lambda_dssim,
+                               double c1, double c2) {
+    const c10::cuda::CUDAGuard guard(image.device());
+    image = image.contiguous();
+    target = target.contiguous();
+    const int c = static_cast<int>(image.size(0)), h = static_cast<int>(image.size(1)), w = static_cast<int>(image.size(2));
+    raster::L1DssimOptions o;
+    o.lambda_dssim = static_cast<float>(lambda_dssim);
+    o.c1 = static_cast<float>(c1);
+    o.c2 = static_cast<float>(c2);
+    o.Check();
+    torch::Tensor workspace = torch::empty({static_cast<int64_t>(raster::l1DssimWorkspaceBytes(c, h, w))},
+                                           image.options().dtype(torch::kUInt8));
+    torch::Tensor loss = torch::empty({}, image.options());
+    torch::Tensor grad = torch::empty_like(image);
+    raster::l1DssimLossCuda(image.data_ptr<float>(), target.data_ptr<float>(), c, h, w, o, loss.data_ptr<float>(),
+                            grad.data_ptr<float>(), workspace.numel() ? workspace.data_ptr() : nullptr,
+                            currentCudaStream(image.device()));
+    ctx->save_for_backward({grad});
+    return {loss};
+  }
+  static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
+    const torch::Tensor grad = ctx->get_saved_variables()[0];
+    return {grad * grad_outputs[0], torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor()};
+  }
+};
+#endif
+
 }  // namespace
 
 torch::Tensor gaussianWindow1d(int size, double sigma, const torch::TensorOptions& options) {
@@ -76,6 +118,15 @@ torch::Tensor ssim(const torch::Tensor& a, const torch::Tensor& b, const SsimOpt
 
 torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor& target, const PhotometricLossOptions& o) {
   o.Check();
+#ifdef GEOGS_FUSED_LOSS
+  // The kernel hard-codes the 11x11 window with sigma 1.5 (raster::kSsimWindow / kSsimSigma).
+  if (o.fused_cuda && rendered.is_cuda() && rendered.scalar_type() == torch::kFloat32 && rendered.dim() == 3 &&
+      o.ssim.window_size == raster::kSsimWindow && o.ssim.sigma == static_cast<double>(raster::kSsimSigma) &&
+      !target.requires_grad()) {
+    checkPair(rendered, target, "photometricLoss");
+    return FusedL1DssimFunction::apply(rendered, target.to(torch::kFloat32), o.lambda_dssim, o.ssim.c1, o.ssim.c2)[0];
+  }
+#endif
   const torch::Tensor l1 = l1Loss(rendered, target);
   if (o.lambda_dssim == 0.0) return l1;
   return (1.0 - o.lambda_dssim) * l1 + o.lambda_dssim * (1.0 - ssim(rendered, target, o.ssim));

@@ -19,6 +19,10 @@ struct SsimOptions {
 struct PhotometricLossOptions {
   double lambda_dssim = 0.2;  ///< in [0, 1]: weight of (1 - SSIM) (3DGS / Photo-SLAM)
   SsimOptions ssim;
+  /// On CUDA float32 (C,H,W) images with the standard 11x11 / sigma 1.5 window and a target that
+  /// needs no gradient, use the fused L1 + D-SSIM kernel of cuda_rasterizer/cuda_ops.h (same
+  /// math, one pass, no intermediate tensors) instead of the conv2d formulation. CPU: ignored.
+  bool fused_cuda = true;
   void Check() const;
 };
 
