@@ -155,8 +155,9 @@ TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
   ASSERT_EQ(e.rc, 0) << e.output;
   const std::string j = lastLine(e.output);
   EXPECT_EQ(jsonNumberField(j, "frames").value_or(0), kFrames) << j;
-  // Every pose rendered, not only keyframes; a map trained for 40 iterations per keyframe at half
-  // resolution is far from converged, but well above an unfitted render (< 12 dB on this room).
+  // Every pose rendered, not only keyframes. A map trained for 40 iterations per keyframe at half
+  // resolution is far from converged: measured 20.0 dB over all poses (24.1 on the 4 keyframes);
+  // 18 dB is the floor. The mapping-only test below checks that training is what gets it there.
   EXPECT_GT(jsonNumberField(j, "psnr").value_or(0), 18.0) << j;
   EXPECT_GT(jsonNumberField(j, "ssim").value_or(0), 0.5) << j;
   EXPECT_GT(jsonNumberField(j, "non_keyframes").value_or(0), 0) << j;
@@ -186,6 +187,18 @@ TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
   EXPECT_EQ(jsonNumberField(j, "non_keyframes").value_or(0), kFrames - kFrames / kGtKeyframeEvery) << j;
   EXPECT_GT(jsonNumberField(j, "psnr_non_keyframes").value_or(0), 18.0) << j;
   EXPECT_NEAR(jsonNumberField(j, "ate_rmse_m").value_or(1), 0.0, 1e-6) << "ground-truth trajectory vs itself";
+  // The same seeds trained for 1 iteration per keyframe: the held-out PSNR must be clearly lower
+  // (measured: 24.8 dB after 40 iterations per keyframe).
+  const ShellResult r1 = shell(kBin + "tum_rgbd " + args("gt1") + " --gt-poses --keyframe-every " +
+                               std::to_string(kGtKeyframeEvery) +
+                               " --seed-stride 16 --deterministic --quiet --iterations-per-keyframe 1");
+  ASSERT_EQ(r1.rc, 0) << r1.output;
+  const ShellResult e1 = shell(kBin + "evaluate_rendering " + (root_ / "gt1").string() + " " + (root_ / "seq").string() +
+                               " --strips 0");
+  ASSERT_EQ(e1.rc, 0) << e1.output;
+  const std::string j1 = lastLine(e1.output);
+  EXPECT_GT(jsonNumberField(j, "psnr_non_keyframes").value_or(0), jsonNumberField(j1, "psnr_non_keyframes").value_or(99) + 2.0)
+      << "trained: " << j << "\n1 iteration/keyframe: " << j1;
 }
 
 TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
