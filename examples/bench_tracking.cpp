@@ -109,6 +109,9 @@ int main(int argc, char** argv) {
       matched = ev.matches.size();
     }
     const auto st = tracker.stats();
+    std::printf("local mapping: %.1f ms per keyframe, local BA %.1f ms per run (%zu runs)\n",
+                1e3 * st.local_mapping_seconds / std::max<double>(1.0, static_cast<double>(keyframes)),
+                1e3 * st.local_ba_seconds / std::max<double>(1.0, static_cast<double>(st.local_ba_runs)), st.local_ba_runs);
     const double med = percentile(times, 0.5) * 1e3, p95 = percentile(times, 0.95) * 1e3;
     std::printf("\n| sequence | frames | tracked | lost | keyframes | map points | loops | ATE RMSE (cm) | "
                 "ATE max (cm) | median ms | p95 ms |\n|---|---|---|---|---|---|---|---|---|---|---|\n");

@@ -1,6 +1,7 @@
 #include "orb_slam3/local_mapping.h"
 
 #include <Eigen/SVD>
+#include <chrono>
 #include <cmath>
 
 #include "orb_slam3/tracker.h"
@@ -124,6 +125,15 @@ void LocalMapper::reset() {
 
 void LocalMapper::processJob(KeyFrameJob& job) {
   std::lock_guard<std::mutex> pl(process_mutex_);
+  const auto t0 = std::chrono::steady_clock::now();
+  struct Timer {  // adds the elapsed time to the statistics however we leave
+    Tracker* t;
+    std::chrono::steady_clock::time_point t0;
+    ~Timer() {
+      std::lock_guard<std::mutex> sl(t->stats_mutex_);
+      t->stats_.local_mapping_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+  } timer{tracker_, t0};
   KeyFrame* kf = job.kf;
   Map& map = tracker_->map_;
   {
@@ -152,7 +162,13 @@ void LocalMapper::processJob(KeyFrameJob& job) {
       n_kfs = map.numKeyFrames();
     }
     if (n_kfs > 2) {
+      const auto tb = std::chrono::steady_clock::now();
       auto changed = localBundleAdjustment(kf, &map, tracker_->options_.optimizer, threaded_ ? &abort_ba_ : nullptr);
+      {
+        std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
+        tracker_->stats_.local_ba_runs++;
+        tracker_->stats_.local_ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count();
+      }
       if (!changed.empty()) {
         std::lock_guard<std::mutex> lock(map.mutex);
         tracker_->publishPoses(changed, false);

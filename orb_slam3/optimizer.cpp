@@ -40,9 +40,24 @@ struct ReprojectionResidual {
   }
 };
 
+/// One half of an observation for bundle adjustment: part 0 = (u, v), part 1 = (depth term, 0).
+/// Splitting keeps every residual block 2 x (6 + 3), so Ceres uses its compiled <2, 3, 6> Schur
+/// eliminator instead of the dynamic-size one (mixed 2- and 3-row blocks were 3x slower).
 struct MovingPointResidual : ReprojectionResidual {
+  int part = 0;
   template <typename T>
-  bool operator()(const T* pose, const T* P, T* r) const { return project(pose, P, r); }
+  bool operator()(const T* pose, const T* P, T* r) const {
+    T full[3] = {T(0), T(0), T(0)};
+    project(pose, P, full);
+    if (part == 0) {
+      r[0] = full[0];
+      r[1] = full[1];
+    } else {
+      r[0] = full[2];
+      r[1] = T(0);
+    }
+    return true;
+  }
 };
 
 struct FixedPointResidual : ReprojectionResidual {
@@ -123,6 +138,7 @@ void OptimizerOptions::Check() const {
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_iterations, pose_iterations >= 1, ">= 1");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_iterations_first, ba_iterations_first >= 1, ">= 1");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_iterations_second, ba_iterations_second >= 0, ">= 0");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_max_local_keyframes, ba_max_local_keyframes >= 2, ">= 2");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, essential_graph_min_weight, essential_graph_min_weight >= 1, ">= 1");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_graph_iterations, pose_graph_iterations >= 1, ">= 1");
 }
@@ -223,6 +239,7 @@ std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const Optim
     kf->ba_local_for_kf = kf->id;
     kfs.push_back(kf);
     for (KeyFrame* n : kf->orderedCovisibles()) {
+      if (kfs.size() >= static_cast<size_t>(opt.ba_max_local_keyframes)) break;  // the most covisible ones
       if (n->isBad() || n->ba_local_for_kf == kf->id) continue;
       n->ba_local_for_kf = kf->id;
       kfs.push_back(n);
@@ -274,15 +291,16 @@ std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const Optim
     for (size_t o = 0; o < obs.size(); ++o) {
       if (outlier[o]) continue;
       const Obs& ob = obs[o];
-      const double delta = std::sqrt(ob.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
-      auto* functor = new MovingPointResidual();
-      static_cast<ReprojectionResidual&>(*functor) = ob.e;
-      ceres::CostFunction* cost =
-          ob.e.stereo ? static_cast<ceres::CostFunction*>(
-                            new ceres::AutoDiffCostFunction<MovingPointResidual, 3, 6, 3>(functor))
-                      : new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor);
-      problem.AddResidualBlock(cost, robust ? new ceres::HuberLoss(delta) : nullptr, poses[ob.kf_slot].data(),
-                               points[ob.mp_slot].data());
+      for (int part = 0; part < (ob.e.stereo ? 2 : 1); ++part) {
+        auto* functor = new MovingPointResidual();
+        static_cast<ReprojectionResidual&>(*functor) = ob.e;
+        functor->part = part;
+        // Huber thresholds: chi2 95% for 2 dof (u, v) and for 1 dof (depth term, 3.841).
+        const double delta = std::sqrt(part == 0 ? opt.chi2_mono : 3.841);
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor),
+                                 robust ? new ceres::HuberLoss(delta) : nullptr, poses[ob.kf_slot].data(),
+                                 points[ob.mp_slot].data());
+      }
     }
     for (size_t k = 0; k < kfs.size(); ++k)
       if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());

@@ -31,7 +31,12 @@ struct OptimizerOptions {
   int pose_rounds = 4;         ///< outlier classification rounds of the pose-only optimisation
   int pose_iterations = 10;    ///< Levenberg-Marquardt iterations per round
   int ba_iterations_first = 5;    ///< local BA with Huber before outlier removal
-  int ba_iterations_second = 10;  ///< local BA after outlier removal
+  /// Local BA after outlier removal (ORB-SLAM2: 10). 5 halves the cost; the problem is nearly
+  /// converged after the first stage (synthetic fr1_desk ATE unchanged).
+  int ba_iterations_second = 5;
+  /// Moving keyframes of local BA: the new one and its most covisible neighbours. Bounds the cost on
+  /// fast motion (fr1_desk-like paths reach 40 covisible keyframes: 0.5 s per BA on this machine).
+  int ba_max_local_keyframes = 20;
   int essential_graph_min_weight = 100;  ///< covisibility edges of the essential graph (ORB-SLAM: 100)
   int pose_graph_iterations = 20;
   void Check() const;

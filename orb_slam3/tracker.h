@@ -68,6 +68,9 @@ struct TrackerStats {
   size_t relocalisations = 0;
   size_t map_resets = 0;
   size_t keyframes_culled = 0;
+  size_t local_ba_runs = 0;
+  double local_ba_seconds = 0;       ///< total wall time in local BA
+  double local_mapping_seconds = 0;  ///< total wall time processing keyframes (incl. BA)
   size_t loop_candidates = 0;        ///< keyframes with place-recognition candidates
   size_t loop_consistent = 0;        ///< ... that passed the temporal consistency check
   size_t loop_rejected_geometry = 0; ///< ... whose SE(3) verification failed
