@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Tracking-only benchmarks of issue #4 (results go to BENCHMARKS.md, section "Tracking").
+#   scripts/bench_tracking.sh                 # BUILD_DIR=build, OUT=/tmp/geogs_bench_tracking
+# Runs: 7-Scenes redkitchen (shared 400 frames) threaded and deterministic; synthetic sequences from
+# build/bin/generate_synthetic driven by the shared TUM fr1_desk trajectory and a closed loop (with and
+# without loop closing). Each run prints a table and a final JSON line; this script collects the JSON.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD_DIR=${BUILD_DIR:-build}
+OUT=${OUT:-/tmp/geogs_bench_tracking}
+DATA=${DATA:-$(cd .. && pwd)/shared/data}
+BIN="$BUILD_DIR/bin"
+mkdir -p "$OUT"
+if [[ ! -x "$BIN/bench_tracking" ]]; then
+  echo "missing $BIN/bench_tracking: cmake --build $BUILD_DIR --target bench_tracking generate_synthetic" >&2
+  exit 1
+fi
+: > "$OUT/results.jsonl"
+run() {  # name, then bench_tracking arguments
+  local name=$1
+  shift
+  echo "== $name"
+  "$BIN/bench_tracking" "$@" --quiet | tee "$OUT/$name.log" | tail -4
+  tail -1 "$OUT/$name.log" | sed "s/^{/{\"run\":\"$name\",/" >> "$OUT/results.jsonl"
+}
+
+SEVEN="$DATA/7scenes-redkitchen-0000-0399"
+if [[ -d "$SEVEN" ]]; then
+  run 7scenes_threaded cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_threaded"
+  run 7scenes_deterministic cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_det" --deterministic
+else
+  echo "skipping 7-Scenes: $SEVEN not found"
+fi
+
+if [[ -x "$BIN/generate_synthetic" ]]; then
+  DESK="$OUT/syn_fr1_desk"
+  LOOP="$OUT/syn_loop"
+  [[ -f "$DESK/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$DESK" --format tum --frames 300 \
+    --width 640 --height 480 --seed 1 --trajectory "$DATA/trajectories/freiburg1_desk-groundtruth.txt" > /dev/null
+  [[ -f "$LOOP/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$LOOP" --format tum --frames 360 \
+    --width 640 --height 480 --seed 2 --motion loop > /dev/null
+  run syn_fr1_desk_threaded cfg/orb_slam3/synthetic.yaml tum "$DESK" "$OUT/desk_threaded"
+  run syn_fr1_desk_deterministic cfg/orb_slam3/synthetic.yaml tum "$DESK" "$OUT/desk_det" --deterministic
+  run syn_loop_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_on" --deterministic
+  run syn_loop_no_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_off" --deterministic --no-loop
+else
+  echo "skipping synthetic sequences: $BIN/generate_synthetic not built"
+fi
+echo
+echo "JSON lines: $OUT/results.jsonl"
+cat "$OUT/results.jsonl"
