@@ -11,9 +11,9 @@
 //
 // Sparse (visibility-masked) mode: step(visible) with AdamOptions::sparse_visibility = true updates
 // only the rows (dim 0 = Gaussian) whose `visible` flag is set: their moments and values change,
-// invisible rows keep moments and values unchanged (as the sparse Adam of 3DGS / Taming-3DGS and
-// Photo-SLAM's visibility-masked step do). The step count is per group, so bias correction is the
-// group's global one.
+// invisible rows keep moments and values unchanged, as the SparseGaussianAdam of the current 3DGS
+// code base (from Taming 3DGS) does. Photo-SLAM itself steps a dense torch::optim::Adam, so the
+// default is off. The step count is per group, so bias correction is the group's global one.
 #pragma once
 
 #include <torch/torch.h>

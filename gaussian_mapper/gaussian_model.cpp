@@ -82,7 +82,8 @@ void GaussianModel::setParam(ParamGroup g, torch::Tensor value) {
 
 torch::Tensor GaussianModel::scales() const { return torch::exp(params_[kLogScales]); }
 torch::Tensor GaussianModel::rotations() const {
-  return params_[kRotations] / params_[kRotations].norm(2, {1}, true);
+  // q / max(|q|, 1e-12): torch F.normalize's guard, so a degenerate zero quaternion gives 0, not NaN.
+  return params_[kRotations] / params_[kRotations].norm(2, {1}, true).clamp_min(1e-12);
 }
 torch::Tensor GaussianModel::opacities() const { return torch::sigmoid(params_[kOpacityLogits]); }
 torch::Tensor GaussianModel::shs() const { return torch::cat({params_[kFeaturesDc], params_[kFeaturesRest]}, 1); }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "gaussian_mapper/torch_utils.h"
@@ -95,19 +96,27 @@ torch::Tensor ssimMap(const torch::Tensor& a_in, const torch::Tensor& b_in, cons
   const torch::Tensor a = batched ? a_in : a_in.unsqueeze(0);
   const torch::Tensor b = batched ? b_in : b_in.unsqueeze(0);
   const int64_t c = a.size(1);
-  // Separable 2D window w w^T, one per channel (depthwise conv, groups = C).
+  // The 2D window w w^T is separable, and zero padding commutes with the split (a pixel outside the
+  // image is 0 in both passes), so a vertical then a horizontal 1D depthwise conv equals the 11x11
+  // conv exactly at 22 instead of 121 taps per pixel. The five local moments are filtered in one
+  // call by stacking them as 5C channels.
   const torch::Tensor g = gaussianWindow1d(o.window_size, o.sigma, a.options().requires_grad(false));
-  const torch::Tensor window = torch::outer(g, g).expand({c, 1, o.window_size, o.window_size}).contiguous();
-  const auto conv = [&](const torch::Tensor& x) {
-    return F::conv2d(x, window, F::Conv2dFuncOptions().padding(o.window_size / 2).groups(c));
-  };
+  const int64_t ch = 5 * c;
+  const torch::Tensor wv = g.view({1, 1, o.window_size, 1}).expand({ch, 1, o.window_size, 1}).contiguous();
+  const torch::Tensor wh = g.view({1, 1, 1, o.window_size}).expand({ch, 1, 1, o.window_size}).contiguous();
+  const int64_t r = o.window_size / 2;
+  const torch::Tensor stacked = torch::cat({a, b, a * a, b * b, a * b}, 1);
+  const torch::Tensor filtered =
+      F::conv2d(F::conv2d(stacked, wv, F::Conv2dFuncOptions().padding({r, 0}).groups(ch)), wh,
+                F::Conv2dFuncOptions().padding({0, r}).groups(ch));
+  const std::vector<torch::Tensor> m = filtered.chunk(5, 1);
   // Wang et al. 2004 Eq. 13 with local Gaussian-weighted statistics:
   // SSIM = (2 mu_a mu_b + C1)(2 sigma_ab + C2) / ((mu_a^2 + mu_b^2 + C1)(sigma_a^2 + sigma_b^2 + C2))
-  const torch::Tensor mu_a = conv(a), mu_b = conv(b);
+  const torch::Tensor &mu_a = m[0], &mu_b = m[1];
   const torch::Tensor mu_a2 = mu_a * mu_a, mu_b2 = mu_b * mu_b, mu_ab = mu_a * mu_b;
-  const torch::Tensor s_a = conv(a * a) - mu_a2;
-  const torch::Tensor s_b = conv(b * b) - mu_b2;
-  const torch::Tensor s_ab = conv(a * b) - mu_ab;
+  const torch::Tensor s_a = m[2] - mu_a2;
+  const torch::Tensor s_b = m[3] - mu_b2;
+  const torch::Tensor s_ab = m[4] - mu_ab;
   const torch::Tensor map = ((2.0 * mu_ab + o.c1) * (2.0 * s_ab + o.c2)) / ((mu_a2 + mu_b2 + o.c1) * (s_a + s_b + o.c2));
   return batched ? map : map.squeeze(0);
 }
