@@ -79,8 +79,8 @@ std::vector<size_t> Features::featuresInArea(float x, float y, float r, int min_
 
 Eigen::Vector3d Features::unproject(size_t i) const {
   const double z = depth[i];
-  const double x = (keys_un[i].pt.x - calib->cx()) * z / calib->fx();
-  const double y = (keys_un[i].pt.y - calib->cy()) * z / calib->fy();
+  const double x = (static_cast<double>(keys_un[i].pt.x) - calib->cx()) * z / calib->fx();
+  const double y = (static_cast<double>(keys_un[i].pt.y) - calib->cy()) * z / calib->fy();
   return {x, y, z};
 }
 
@@ -101,7 +101,7 @@ std::shared_ptr<Features> buildFeatures(std::vector<cv::KeyPoint> keys, cv::Mat 
   f->u_right.assign(n, -1.0f);
   for (size_t i = 0; i < n; ++i) {
     if (f->depth[i] > 0 && std::isfinite(f->depth[i])) {
-      f->u_right[i] = static_cast<float>(f->keys_un[i].pt.x - calib->bf / f->depth[i]);
+      f->u_right[i] = static_cast<float>(static_cast<double>(f->keys_un[i].pt.x) - calib->bf / static_cast<double>(f->depth[i]));
     } else {
       f->depth[i] = -1.0f;
     }
@@ -156,12 +156,12 @@ bool Frame::isInFrustum(MapPoint* mp, float view_cos_limit) const {
   const FrameCalibration& c = *feat->calib;
   const double inv_z = 1.0 / Pc.z();
   const double u = c.fx() * Pc.x() * inv_z + c.cx(), v = c.fy() * Pc.y() * inv_z + c.cy();
-  if (u < c.min_x || u > c.max_x || v < c.min_y || v > c.max_y) return false;
+  if (u < static_cast<double>(c.min_x) || u > static_cast<double>(c.max_x) || v < static_cast<double>(c.min_y) || v > static_cast<double>(c.max_y)) return false;
   const Eigen::Vector3d PO = P - cameraCenter();
   const double dist = PO.norm();
-  if (dist < mp->minDistance() || dist > mp->maxDistance()) return false;
+  if (dist < static_cast<double>(mp->minDistance()) || dist > static_cast<double>(mp->maxDistance())) return false;
   const double view_cos = PO.dot(mp->normal()) / dist;
-  if (view_cos < view_cos_limit) return false;
+  if (view_cos < static_cast<double>(view_cos_limit)) return false;
   mp->track_in_view = true;
   mp->track_proj_x = static_cast<float>(u);
   mp->track_proj_y = static_cast<float>(v);

@@ -255,9 +255,9 @@ bool reprojectionOk(const Features& f, size_t i, const Eigen::Isometry3d& Tcw, c
   const double u = c.fx() * Pc.x() / Pc.z() + c.cx(), v = c.fy() * Pc.y() / Pc.z() + c.cy();
   const cv::KeyPoint& kp = f.keys_un[i];
   const double s2 = c.level_sigma2[kp.octave];
-  const double ex = u - kp.pt.x, ey = v - kp.pt.y;
+  const double ex = u - static_cast<double>(kp.pt.x), ey = v - static_cast<double>(kp.pt.y);
   if (f.u_right[i] < 0) return ex * ex + ey * ey <= 5.991 * s2;  // chi2(2) 95%
-  const double er = (u - c.bf / Pc.z()) - f.u_right[i];
+  const double er = (u - c.bf / Pc.z()) - static_cast<double>(f.u_right[i]);
   return ex * ex + ey * ey + er * er <= 7.8 * s2;  // chi2(3) 95%
 }
 
@@ -290,8 +290,8 @@ void LocalMapper::createNewMapPoints(KeyFrame* kf, const ImageRGB8& rgb) {
       const cv::KeyPoint& k1 = f1.keys_un[i1];
       const cv::KeyPoint& k2 = f2.keys_un[i2];
       const bool stereo1 = f1.depth[i1] > 0, stereo2 = f2.depth[i2] > 0;
-      const Eigen::Vector3d xn1((k1.pt.x - c.cx()) / c.fx(), (k1.pt.y - c.cy()) / c.fy(), 1.0);
-      const Eigen::Vector3d xn2((k2.pt.x - c.cx()) / c.fx(), (k2.pt.y - c.cy()) / c.fy(), 1.0);
+      const Eigen::Vector3d xn1((static_cast<double>(k1.pt.x) - c.cx()) / c.fx(), (static_cast<double>(k1.pt.y) - c.cy()) / c.fy(), 1.0);
+      const Eigen::Vector3d xn2((static_cast<double>(k2.pt.x) - c.cx()) / c.fx(), (static_cast<double>(k2.pt.y) - c.cy()) / c.fy(), 1.0);
       const Eigen::Vector3d ray1 = R_w1 * xn1, ray2 = R_w2 * xn2;
       const double cos_rays = ray1.dot(ray2) / (ray1.norm() * ray2.norm());
       // Parallax the virtual stereo pair would give: 2 atan(b/2 / d).
@@ -315,7 +315,7 @@ void LocalMapper::createNewMapPoints(KeyFrame* kf, const ImageRGB8& rgb) {
       if (d1 == 0 || d2 == 0) continue;
       const double ratio_dist = d2 / d1;
       const double ratio_octave = c.scale_factors[k1.octave] / c.scale_factors[k2.octave];
-      if (ratio_dist * ratio_factor < ratio_octave || ratio_dist > ratio_octave * ratio_factor) continue;
+      if (ratio_dist * static_cast<double>(ratio_factor) < ratio_octave || ratio_dist > ratio_octave * static_cast<double>(ratio_factor)) continue;
       MapPoint* mp = map.createMapPoint(X, kf);
       mp->addObservation(kf, i1);
       mp->addObservation(kf2, i2);
@@ -380,7 +380,7 @@ void LocalMapper::keyFrameCulling(KeyFrame* kf) {
     for (size_t i = 0; i < f.size(); ++i) {
       MapPoint* mp = k->mapPoint(i);
       if (!mp || mp->isBad()) continue;
-      if (f.depth[i] > th_depth || f.depth[i] < 0) continue;
+      if (static_cast<double>(f.depth[i]) > th_depth || f.depth[i] < 0) continue;
       ++n_mps;
       if (mp->numObs() <= kObsThreshold) continue;
       const int level = f.keys_un[i].octave;

@@ -170,11 +170,11 @@ Se3RansacResult se3Ransac(const std::vector<Eigen::Vector3d>& p1, const std::vec
     for (size_t i = 0; i < n; ++i) {
       double u, v;
       if (!project(T12 * p2[i], &u, &v)) continue;
-      const double e1 = (u - uv1[i].x) * (u - uv1[i].x) + (v - uv1[i].y) * (v - uv1[i].y);
-      if (e1 > kChi2 * sigma2_1[i]) continue;
+      const double e1 = (u - static_cast<double>(uv1[i].x)) * (u - static_cast<double>(uv1[i].x)) + (v - static_cast<double>(uv1[i].y)) * (v - static_cast<double>(uv1[i].y));
+      if (e1 > kChi2 * static_cast<double>(sigma2_1[i])) continue;
       if (!project(T21 * p1[i], &u, &v)) continue;
-      const double e2 = (u - uv2[i].x) * (u - uv2[i].x) + (v - uv2[i].y) * (v - uv2[i].y);
-      if (e2 > kChi2 * sigma2_2[i]) continue;
+      const double e2 = (u - static_cast<double>(uv2[i].x)) * (u - static_cast<double>(uv2[i].x)) + (v - static_cast<double>(uv2[i].y)) * (v - static_cast<double>(uv2[i].y));
+      if (e2 > kChi2 * static_cast<double>(sigma2_2[i])) continue;
       (*inl)[i] = true;
       ++count;
     }

@@ -120,7 +120,7 @@ void MapPoint::updateNormalAndDepth() {
   const int level = ref_kf_->feat->keys_un[it->second].octave;
   // A point seen at level l at distance d is expected at level 0 up to d * s^l and at the top level
   // down to d * s^l / s^(L-1).
-  max_dist_ = static_cast<float>(dist * c.scale_factors[level]);
+  max_dist_ = static_cast<float>(dist * static_cast<double>(c.scale_factors[level]));
   min_dist_ = max_dist_ / c.scale_factors[c.n_levels - 1];
 }
 

@@ -120,7 +120,7 @@ int Matcher::searchByProjection(Frame& cur, const Frame& last, float th) const {
     else if (backward) idx = f.featuresInArea(u, v, r, 0, last_octave);
     else idx = f.featuresInArea(u, v, r, last_octave - 1, last_octave + 1);
     if (idx.empty()) continue;
-    const float ur = static_cast<float>(u - c.bf * inv_z);
+    const float ur = static_cast<float>(static_cast<double>(u) - c.bf * inv_z);
     const uchar* d_mp = mp->descriptor().ptr();
     int best = 256;
     long best_idx = -1;
@@ -216,7 +216,7 @@ int Matcher::searchByProjection(KeyFrame* kf, const Eigen::Isometry3d& T_cw, con
     const Eigen::Vector3d PO = mp->pos() - Ow;
     const float dist = static_cast<float>(PO.norm());
     if (dist < mp->minDistance() || dist > mp->maxDistance()) continue;
-    if (PO.dot(mp->normal()) < 0.5 * dist) continue;  // viewing angle > 60 deg
+    if (PO.dot(mp->normal()) < 0.5 * static_cast<double>(dist)) continue;  // viewing angle > 60 deg
     const int level = mp->predictScale(dist, c);
     const float r = th * c.scale_factors[level];
     auto idx = f.featuresInArea(u, v, r);
@@ -325,11 +325,11 @@ std::vector<std::pair<size_t, size_t>> Matcher::searchForTriangulation(KeyFrame*
       const cv::KeyPoint& k2 = f2.keys_un[j];
       const bool stereo2 = f2.u_right[j] >= 0;
       if (!stereo2) {
-        const double dx = ex - k2.pt.x, dy = ey - k2.pt.y;
-        if (dx * dx + dy * dy < 100 * c.scale_factors[k2.octave]) continue;
+        const double dx = ex - static_cast<double>(k2.pt.x), dy = ey - static_cast<double>(k2.pt.y);
+        if (dx * dx + dy * dy < 100 * static_cast<double>(c.scale_factors[k2.octave])) continue;
       }
-      const double num = l2.x() * k2.pt.x + l2.y() * k2.pt.y + l2.z();
-      if (num * num / ln >= 3.84 * c.level_sigma2[k2.octave]) continue;
+      const double num = l2.x() * static_cast<double>(k2.pt.x) + l2.y() * static_cast<double>(k2.pt.y) + l2.z();
+      if (num * num / ln >= 3.84 * static_cast<double>(c.level_sigma2[k2.octave])) continue;
       best = d;
       best_j = static_cast<long>(j);
     }
@@ -375,7 +375,7 @@ long fuseCandidate(KeyFrame* kf, const Eigen::Isometry3d& T_cw, MapPoint* mp, fl
   const Eigen::Vector3d PO = P - T_cw.inverse().translation();
   const float dist = static_cast<float>(PO.norm());
   if (dist < mp->minDistance() || dist > mp->maxDistance()) return -1;
-  if (PO.dot(mp->normal()) < 0.5 * dist) return -1;
+  if (PO.dot(mp->normal()) < 0.5 * static_cast<double>(dist)) return -1;
   const int level = mp->predictScale(dist, c);
   const float r = th * c.scale_factors[level];
   auto idx = f.featuresInArea(static_cast<float>(u), static_cast<float>(v), r);
@@ -386,11 +386,11 @@ long fuseCandidate(KeyFrame* kf, const Eigen::Isometry3d& T_cw, MapPoint* mp, fl
     const cv::KeyPoint& kp = f.keys_un[j];
     if (kp.octave < level - 1 || kp.octave > level) continue;
     if (check_reproj) {
-      const double ex = u - kp.pt.x, ey = v - kp.pt.y;
+      const double ex = u - static_cast<double>(kp.pt.x), ey = v - static_cast<double>(kp.pt.y);
       if (f.u_right[j] >= 0) {
-        const double er = ur - f.u_right[j];
-        if ((ex * ex + ey * ey + er * er) * c.inv_level_sigma2[kp.octave] > 7.8) continue;  // chi2 3 dof 95%
-      } else if ((ex * ex + ey * ey) * c.inv_level_sigma2[kp.octave] > 5.99) {  // chi2 2 dof 95%
+        const double er = ur - static_cast<double>(f.u_right[j]);
+        if ((ex * ex + ey * ey + er * er) * static_cast<double>(c.inv_level_sigma2[kp.octave]) > 7.8) continue;  // chi2 3 dof 95%
+      } else if ((ex * ex + ey * ey) * static_cast<double>(c.inv_level_sigma2[kp.octave]) > 5.99) {  // chi2 2 dof 95%
         continue;
       }
     }

@@ -254,7 +254,7 @@ void Tracker::updateLastFrame() {
       temp_points_.push_back(std::move(tmp));
     }
     ++n_points;
-    if (d > calib_->th_depth && n_points > options_.max_points_new_keyframe) break;
+    if (static_cast<double>(d) > calib_->th_depth && n_points > options_.max_points_new_keyframe) break;
   }
 }
 
@@ -434,7 +434,7 @@ bool Tracker::needNewKeyFrame() {
   int n_tracked_close = 0, n_non_tracked_close = 0;
   const Features& f = *cur_.feat;
   for (size_t i = 0; i < f.size(); ++i) {
-    if (f.depth[i] > 0 && f.depth[i] < calib_->th_depth) {
+    if (f.depth[i] > 0 && static_cast<double>(f.depth[i]) < calib_->th_depth) {
       if (cur_.map_points[i] && !cur_.outlier[i]) ++n_tracked_close;
       else ++n_non_tracked_close;
     }
@@ -481,7 +481,7 @@ void Tracker::createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth) {
     }
     ++n_points;
     // All points closer than ThDepth, and at least max_points_new_keyframe of the closest.
-    if (d > calib_->th_depth && n_points > options_.max_points_new_keyframe) break;
+    if (static_cast<double>(d) > calib_->th_depth && n_points > options_.max_points_new_keyframe) break;
   }
   // Points that were only matched keep their slot; local mapping adds their observations.
   for (size_t i = 0; i < f.size(); ++i) kf->addMapPoint(cur_.outlier[i] ? nullptr : cur_.map_points[i], i);

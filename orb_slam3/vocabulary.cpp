@@ -111,9 +111,9 @@ BowVector Vocabulary::transform(const cv::Mat& desc) const {
   }
   BowVector v(acc.begin(), acc.end());
   double sum = 0;
-  for (auto& e : v) sum += std::fabs(e.second);
+  for (auto& e : v) sum += static_cast<double>(std::fabs(e.second));
   if (sum > 0)
-    for (auto& e : v) e.second = static_cast<float>(e.second / sum);
+    for (auto& e : v) e.second = static_cast<float>(static_cast<double>(e.second) / sum);
   return v;
 }
 
@@ -123,7 +123,7 @@ double Vocabulary::score(const BowVector& a, const BowVector& b) {
   auto ia = a.begin(), ib = b.begin();
   while (ia != a.end() && ib != b.end()) {
     if (ia->first == ib->first) {
-      s += std::fabs(ia->second) + std::fabs(ib->second) - std::fabs(ia->second - ib->second);
+      s += static_cast<double>(std::fabs(ia->second) + std::fabs(ib->second) - std::fabs(ia->second - ib->second));
       ++ia;
       ++ib;
     } else if (ia->first < ib->first) {

@@ -112,7 +112,7 @@ TEST(OrbExtractor, IntensityCentroidAngleMatchesGradientDirection) {
       for (int x = 0; x < 64; ++x)
         img.at<uchar>(y, x) = cv::saturate_cast<uchar>(128 + 3.5 * ((x - 32) * std::cos(th) + (y - 32) * std::sin(th)));
     const float a = ex.intensityCentroidAngle(img, {32, 32});
-    double diff = std::fabs(a - theta_deg);
+    double diff = std::fabs(static_cast<double>(a) - theta_deg);
     diff = std::min(diff, 360 - diff);
     EXPECT_LT(diff, 1.0) << "theta " << theta_deg << " got " << a;
   }

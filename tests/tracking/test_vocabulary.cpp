@@ -69,7 +69,7 @@ TEST(Vocabulary, ScoreRanksSimilarViewsHigher) {
   const double s_same = Vocabulary::score(va, va2), s_other = Vocabulary::score(va, vb);
   EXPECT_GT(s_same, 2 * s_other) << s_same << " vs " << s_other;
   double sum = 0;
-  for (auto& [w, x] : va) sum += x;
+  for (auto& [w, x] : va) sum += static_cast<double>(x);
   EXPECT_NEAR(sum, 1.0, 1e-5);  // L1-normalised
 }
 
