@@ -134,6 +134,49 @@ TEST(TrackerSynthetic, LoopIsDetectedOnRevisitOnly) {
   EXPECT_EQ(n.stats.loops_closed, 0u);
 }
 
+TEST(TrackerSynthetic, RelocalisesAfterLoss) {
+  const Sequence& s = sequence("arc");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  opt.vocabulary_train_keyframes = 4;  // the arc has ~7 keyframes
+  opt.reset_if_lost_below_keyframes = 2;
+  Tracker tracker(settings(), opt, nullptr);
+  double t = 0;
+  for (size_t i = 0; i < 60; ++i, t += 1.0 / 30) ASSERT_EQ(tracker.track(s.rgb[i], s.depth[i], t).state, TrackingState::Ok);
+  ASSERT_GE(tracker.numKeyframes(), 4u);
+  // A blank frame (no features) loses tracking; the map is kept.
+  const ImageRGB8 blank(640, 480, 3, 128);
+  const ImageF no_depth(640, 480, 1, 0.0f);
+  EXPECT_EQ(tracker.track(blank, no_depth, t += 1.0 / 30).state, TrackingState::Lost);
+  EXPECT_EQ(tracker.track(blank, no_depth, t += 1.0 / 30).state, TrackingState::Lost);
+  // Back at an earlier viewpoint: relocalisation against the map.
+  const size_t back = 20;
+  const TrackResult r = tracker.track(s.rgb[back], s.depth[back], t += 1.0 / 30);
+  ASSERT_EQ(r.state, TrackingState::Ok);
+  EXPECT_EQ(tracker.stats().relocalisations, 1u);
+  EXPECT_EQ(tracker.stats().map_resets, 0u);
+  const Eigen::Isometry3d gt = s.T_world_cam[0].inverse() * s.T_world_cam[back];
+  EXPECT_LT((r.T_cam_world.inverse().translation() - gt.translation()).norm(), 0.02);
+  // Tracking continues from there.
+  EXPECT_EQ(tracker.track(s.rgb[back + 1], s.depth[back + 1], t += 1.0 / 30).state, TrackingState::Ok);
+}
+
+TEST(TrackerSynthetic, EarlyLossResetsTheMap) {
+  const Sequence& s = sequence("arc");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  Tracker tracker(settings(), opt, nullptr);
+  double t = 0;
+  for (size_t i = 0; i < 3; ++i, t += 1.0 / 30) tracker.track(s.rgb[i], s.depth[i], t);
+  const ImageRGB8 blank(640, 480, 3, 128);
+  const ImageF no_depth(640, 480, 1, 0.0f);
+  tracker.track(blank, no_depth, t += 1.0 / 30);  // lost with <= 5 keyframes: reset
+  EXPECT_EQ(tracker.stats().map_resets, 1u);
+  EXPECT_EQ(tracker.numKeyframes(), 0u);
+  EXPECT_EQ(tracker.track(s.rgb[10], s.depth[10], t += 1.0 / 30).state, TrackingState::Ok);  // re-initialised
+  EXPECT_EQ(tracker.numKeyframes(), 1u);
+}
+
 class RecordingListener : public KeyframeListener {
  public:
   void onNewKeyframe(KeyframeMessage kf) override {
