@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 #include "core/error.h"
@@ -329,6 +330,25 @@ void GaussianMapper::start() {
 }
 
 void GaussianMapper::threadMain() {
+  try {
+    threadLoop();
+  } catch (...) {
+    thread_error_ = std::current_exception();
+  }
+}
+
+void GaussianMapper::handleMessageInThread(Message&& m) {
+  try {
+    handleMessage(std::move(m));
+  } catch (const InputError& e) {
+    // A bad keyframe must not take the mapping thread down: drop it, say why.
+    std::fprintf(stderr, "[GaussianMapper] dropped an invalid message: %s\n", e.what());
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++stats_.rejected_messages;
+  }
+}
+
+void GaussianMapper::threadLoop() {
   while (!stop_requested_) {
     bool can_train;
     {
@@ -336,18 +356,18 @@ void GaussianMapper::threadMain() {
       can_train = budgetLeft();
     }
     if (can_train) {
-      processQueuedMessages();
+      while (auto m = queue_.tryPop()) handleMessageInThread(std::move(*m));
       if (queue_.closed() && queue_.size() == 0) break;  // finish(): the tail below takes over
       trainOneIteration();
     } else {
       // Nothing to train (not started, or the budget is spent): wait for the producer.
       auto m = queue_.popFor(std::chrono::milliseconds(20));
-      if (m) handleMessage(std::move(*m));
+      if (m) handleMessageInThread(std::move(*m));
       else if (queue_.closed()) break;
     }
   }
   if (stop_requested_) return;
-  processQueuedMessages();
+  while (auto m = queue_.tryPop()) handleMessageInThread(std::move(*m));
   forceInitialMapping();  // a short run with fewer than min_num_initial_map_kfs keyframes still gets mapped
   runRemainingBudget();
 }
@@ -355,6 +375,11 @@ void GaussianMapper::threadMain() {
 void GaussianMapper::finish() {
   queue_.close();
   if (thread_.joinable()) thread_.join();
+  if (thread_error_) {
+    std::exception_ptr e = thread_error_;
+    thread_error_ = nullptr;
+    std::rethrow_exception(e);
+  }
 }
 
 void GaussianMapper::requestStop() {

@@ -21,6 +21,7 @@
 
 #include <Eigen/Geometry>
 #include <atomic>
+#include <exception>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -54,6 +55,7 @@ struct MapperStats {
   int64_t ed_spawned = 0;       ///< Gaussians added by ED
   int64_t densify_steps = 0;
   int64_t cloned = 0, split = 0, pruned = 0;
+  int64_t rejected_messages = 0;  ///< keyframes/updates dropped by the thread because they were invalid
   int64_t peak_gpu_memory_bytes = 0;  ///< CUDA caching allocator peak (0 on CPU)
   int64_t peak_rss_bytes = 0;         ///< process peak resident set size
   double training_seconds = 0.0;      ///< wall time spent in training iterations
@@ -83,7 +85,9 @@ class GaussianMapper {
 
   // ---- threaded mode --------------------------------------------------------------------------
   void start();
-  /// Closes the queue, lets the thread drain it and run the remaining budget, then joins.
+  /// Closes the queue, lets the thread drain it and run the remaining budget, then joins. An invalid
+  /// message is dropped by the thread (reported on stderr, counted in stats().rejected_messages); any other
+  /// error that ended the thread is rethrown here.
   void finish();
   /// Fast shutdown (Ctrl-C): the thread stops after the current iteration; call save() afterwards.
   void requestStop();
@@ -128,6 +132,8 @@ class GaussianMapper {
   };
 
   void threadMain();
+  void threadLoop();
+  void handleMessageInThread(Message&& m);
   void handleMessage(Message&& m);
   void handleKeyframe(KeyframeMessage&& kf);
   void handlePoseUpdate(const KeyframePoseUpdate& update);
@@ -146,6 +152,7 @@ class GaussianMapper {
   BlockingQueue<Message> queue_;
   std::thread thread_;
   std::atomic<bool> stop_requested_{false};
+  std::exception_ptr thread_error_;
 
   mutable std::mutex mutex_;  // guards everything below
   KeyframeStore store_;

@@ -315,3 +315,36 @@ TEST(GaussianMapper, EndToEndHeldOutPsnrBaselineTpdCsEd) {
   }
   EXPECT_GT(ted.ed_spawned, 0);
 }
+
+TEST(GaussianMapper, InvalidKeyframeIsRejectedNotFatal) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.training.deterministic = false;
+  // Synchronous API: the error reaches the caller, naming the keyframe and the field.
+  {
+    GaussianMapper mapper(o, torch::kCPU);
+    KeyframeMessage bad = keyframeOf(f, 0);
+    bad.depth = ImageF(10, 10, 1, 1.0f);
+    mapper.pushKeyframe(bad);
+    try {
+      mapper.processQueuedMessages();
+      ADD_FAILURE() << "invalid keyframe accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("keyframe 0"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("depth size"), std::string::npos) << e.what();
+    }
+  }
+  // Thread: the bad keyframe is dropped and counted, the good ones are mapped.
+  GaussianMapper mapper(o, torch::kCPU);
+  mapper.start();
+  KeyframeMessage bad = keyframeOf(f, 0);
+  bad.rgb = ImageRGB8(96, 72, 1);
+  mapper.pushKeyframe(bad);
+  mapper.pushKeyframe(keyframeOf(f, 6));
+  mapper.pushKeyframe(keyframeOf(f, 12));
+  EXPECT_NO_THROW(mapper.finish());
+  const MapperStats s = mapper.stats();
+  EXPECT_EQ(s.rejected_messages, 1);
+  EXPECT_EQ(s.keyframes, 2u);
+  EXPECT_EQ(s.iterations, 2 * o.training.iterations_per_keyframe);
+}
