@@ -121,10 +121,11 @@ int main(int argc, char** argv) {
     std::printf(
         "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"ate_matched\":%zu,"
         "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
-        "\"resets\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,"
+        "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,"
         "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
         seq->name().c_str(), n, est.size(), lost, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
-        st.loops_closed, st.relocalisations, st.map_resets, ate, ate_max, med, p95, wall, load_s,
+        st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
+        st.loop_rejected_geometry, ate, ate_max, med, p95, wall, load_s,
         opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
     return 0;
   } catch (const std::exception& e) {
