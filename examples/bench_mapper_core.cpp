@@ -1,0 +1,215 @@
+// Mapper-core benchmark: the per-iteration pieces of Gaussian mapping on one device (CPU, or CUDA
+// when built with GEOGS_MAPPER_CUDA and --device cuda), on a seeded indoor-like scene (Gaussians on
+// a back wall and a floor in front of the camera). Median and p90 over --iters after --warmup.
+// Prints a table and, as its last line, one JSON object.
+//
+//   bench_mapper_core [--width 320] [--height 240] [--gaussians 20000] [--iters 20] [--warmup 3]
+//                     [--threads 0 (= torch default)] [--seed 1] [--device cpu|cuda]
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "gaussian_mapper/adam.h"
+#include "gaussian_mapper/density_control.h"
+#include "gaussian_mapper/gaussian_model.h"
+#include "gaussian_mapper/losses.h"
+#include "gaussian_mapper/ply_io.h"
+#include "gaussian_mapper/rasterize_function.h"
+
+namespace {
+
+using namespace geogs::mapper;
+
+struct BenchOptions {
+  int width = 320;        // CPU-path resolution of issue #3
+  int height = 240;
+  int gaussians = 20000;  // issue #3's CPU-path scene size
+  int iters = 20;         // timed repetitions per row (median / p90)
+  int warmup = 3;         // untimed repetitions (allocator, thread pool start-up)
+  int threads = 0;        // torch intra-op threads; 0 = torch default
+  int seed = 1;
+  std::string device = "cpu";
+  void Check() const {
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, width, width >= 16 && width <= 8192, "in [16, 8192]");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, height, height >= 16 && height <= 8192, "in [16, 8192]");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, gaussians, gaussians >= 1, ">= 1");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, iters, iters >= 1, ">= 1");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, warmup, warmup >= 0, ">= 0");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, threads, threads >= 0, ">= 0");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, device, device == "cpu" || device == "cuda", "cpu or cuda");
+  }
+};
+
+int parseInt(const std::string& flag, const char* v) {
+  char* end = nullptr;
+  const long x = std::strtol(v, &end, 10);
+  if (!end || *end != '\0') geogs::throwInputError("bench_mapper_core", flag, v, "must be an integer");
+  return static_cast<int>(x);
+}
+
+BenchOptions parse(int argc, char** argv) {
+  BenchOptions o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (i + 1 >= argc) geogs::throwInputError("bench_mapper_core", a, "<missing>", "needs a value");
+    const char* v = argv[++i];
+    if (a == "--width") o.width = parseInt(a, v);
+    else if (a == "--height") o.height = parseInt(a, v);
+    else if (a == "--gaussians") o.gaussians = parseInt(a, v);
+    else if (a == "--iters") o.iters = parseInt(a, v);
+    else if (a == "--warmup") o.warmup = parseInt(a, v);
+    else if (a == "--threads") o.threads = parseInt(a, v);
+    else if (a == "--seed") o.seed = parseInt(a, v);
+    else if (a == "--device") o.device = v;
+    else geogs::throwInputError("bench_mapper_core", "argument", a, "must be one of the documented flags");
+  }
+  o.Check();
+  return o;
+}
+
+void sync(const torch::Device& d) {
+  if (d.is_cuda()) torch::cuda::synchronize();
+}
+
+struct Row {
+  std::string name;
+  double median_ms = 0, p90_ms = 0;
+};
+
+// Times `body` (after `prepare`, which is not timed) over warmup + iters repetitions.
+Row timeIt(const std::string& name, const BenchOptions& o, const torch::Device& dev, const std::function<void()>& prepare,
+           const std::function<void()>& body) {
+  std::vector<double> ms;
+  for (int i = 0; i < o.warmup + o.iters; ++i) {
+    prepare();
+    sync(dev);
+    const auto t0 = std::chrono::steady_clock::now();
+    body();
+    sync(dev);
+    const double t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (i >= o.warmup) ms.push_back(t);
+  }
+  std::sort(ms.begin(), ms.end());
+  const size_t p90 = std::min(ms.size() - 1, static_cast<size_t>(0.9 * static_cast<double>(ms.size())));
+  return {name, ms[ms.size() / 2], ms[p90]};
+}
+
+// Gaussians on a back wall (z = 4) and a floor (y = 1.2) in front of an identity camera, with
+// colours, small surface-aligned-ish scales (thin along the surface normal) and moderate opacity.
+GaussianModel makeScene(const BenchOptions& o, const torch::Device& dev) {
+  torch::manual_seed(static_cast<uint64_t>(o.seed));
+  const int64_t n = o.gaussians, n_wall = n / 2, n_floor = n - n_wall;
+  const torch::Tensor wall = torch::stack({(torch::rand({n_wall}) * 2 - 1) * 3.0, (torch::rand({n_wall}) * 2 - 1) * 1.2,
+                                           torch::full({n_wall}, 4.0)}, 1);
+  const torch::Tensor floor = torch::stack({(torch::rand({n_floor}) * 2 - 1) * 3.0, torch::full({n_floor}, 1.2),
+                                            0.5 + torch::rand({n_floor}) * 3.5}, 1);
+  const torch::Tensor means = torch::cat({wall, floor}, 0);
+  torch::Tensor scales = 0.01 + 0.03 * torch::rand({n, 3});
+  scales.narrow(0, 0, n_wall).select(1, 2).fill_(0.002);   // thin along the wall normal (z)
+  scales.narrow(0, n_wall, n_floor).select(1, 1).fill_(0.002);  // thin along the floor normal (y)
+  GaussianModel m(3, dev, torch::kFloat32);
+  m.add(means, torch::rand({n, 3}), scales, 0.2 + 0.6 * torch::rand({n}), 0);
+  m.setActiveShDegree(3);
+  return m;
+}
+
+GaussianModel deepCopy(const GaussianModel& src) {
+  GaussianModel m(src.maxShDegree(), src.device(), src.dtype());
+  m.append(src.rows(torch::arange(src.size(), torch::TensorOptions().device(src.device()))));
+  m.setActiveShDegree(src.activeShDegree());
+  return m;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const BenchOptions o = parse(argc, argv);
+    if (o.threads > 0) torch::set_num_threads(o.threads);
+    if (o.device == "cuda" && !torch::cuda::is_available())
+      geogs::throwInputError("bench_mapper_core", "--device", "cuda", "needs a CUDA libtorch build and a GPU");
+    const torch::Device dev = o.device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+    GaussianModel model = makeScene(o, dev);
+    geogs::PinholeIntrinsics k;
+    k.width = o.width;
+    k.height = o.height;
+    k.fx = k.fy = 0.8 * o.width;  // ~64 degree horizontal field of view, an indoor RGB-D camera
+    k.cx = 0.5 * o.width - 0.5;
+    k.cy = 0.5 * o.height - 0.5;
+    const geogs::raster::CameraParams cam = makeCameraParams(k, Eigen::Isometry3d::Identity());
+    torch::manual_seed(static_cast<uint64_t>(o.seed) + 1);
+    const torch::Tensor target = torch::rand({3, o.height, o.width}, torch::TensorOptions().device(dev));
+    AdamOptions ao;
+    Adam adam = model.makeOptimizer(GaussianLearningRates{}, 4.0, ao);
+    AdamOptions so;
+    so.sparse_visibility = true;
+    Adam sparse = model.makeOptimizer(GaussianLearningRates{}, 4.0, so);
+    const std::function<void()> none = [] {};
+
+    std::vector<Row> rows;
+    RenderResult last;
+    rows.push_back(timeIt("render forward (no grad)", o, dev, none, [&] {
+      torch::NoGradGuard ng;
+      last = model.render(cam);
+    }));
+    const double visible = last.visibility.to(torch::kFloat64).mean().item<double>();
+    rows.push_back(timeIt("render fwd + loss + backward", o, dev, [&] { adam.zeroGrad(); }, [&] {
+      RenderResult r = model.render(cam);
+      photometricLoss(r.color, target).backward();
+      last = r;
+    }));
+    rows.push_back(timeIt("photometric loss fwd + bwd", o, dev, none, [&] {
+      torch::Tensor img = target.flip({2}).clone().requires_grad_(true);
+      photometricLoss(img, target).backward();
+    }));
+    // Gradients for the optimizer rows (from the last backward).
+    rows.push_back(timeIt("adam step (dense)", o, dev, none, [&] { adam.step(); }));
+    rows.push_back(timeIt("adam step (sparse, visibility)", o, dev, none, [&] { sparse.step(last.visibility); }));
+    rows.push_back(timeIt("addDensificationStats", o, dev, none, [&] { model.addDensificationStats(last); }));
+    GaussianModel work = model;
+    Adam work_adam = adam;
+    DensifySummary ds;
+    DensityControlOptions dopt;
+    dopt.tpd = true;
+    dopt.grad_threshold = 1e-12;  // densify everything with a gradient: the worst case
+    rows.push_back(timeIt("densifyAndPrune (tpd, all grads)", o, dev, [&] {
+      work = deepCopy(model);
+      work_adam = work.makeOptimizer(GaussianLearningRates{}, 4.0);
+      work.addDensificationStats(last);
+    }, [&] { ds = densifyAndPrune(work, &work_adam, dopt, 4.0, 7); }));
+    const std::string ply = (std::filesystem::temp_directory_path() / "bench_mapper_core.ply").string();
+    rows.push_back(timeIt("savePly", o, dev, none, [&] { savePly(model, ply); }));
+    rows.push_back(timeIt("loadPly", o, dev, none, [&] { (void)loadPly(ply, dev); }));
+    std::filesystem::remove(ply);
+
+    std::printf("bench_mapper_core: device %s, %dx%d, N = %d (%.1f%% visible), threads %d, iters %d\n", o.device.c_str(),
+                o.width, o.height, o.gaussians, 100.0 * visible, torch::get_num_threads(), o.iters);
+    std::printf("densify worst case: cloned %lld, split %lld, pruned %lld, %lld -> %lld\n",
+                static_cast<long long>(ds.cloned), static_cast<long long>(ds.split), static_cast<long long>(ds.pruned),
+                static_cast<long long>(ds.before), static_cast<long long>(ds.after));
+    std::printf("%-36s %12s %12s\n", "operation", "median ms", "p90 ms");
+    for (const Row& r : rows) std::printf("%-36s %12.3f %12.3f\n", r.name.c_str(), r.median_ms, r.p90_ms);
+    std::printf("{\"bench\":\"mapper_core\",\"device\":\"%s\",\"width\":%d,\"height\":%d,\"gaussians\":%d,\"threads\":%d",
+                o.device.c_str(), o.width, o.height, o.gaussians, torch::get_num_threads());
+    for (const Row& r : rows) {
+      std::string key = r.name;
+      for (char& c : key)
+        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+      std::printf(",\"%s_median_ms\":%.4f,\"%s_p90_ms\":%.4f", key.c_str(), r.median_ms, key.c_str(), r.p90_ms);
+    }
+    std::printf("}\n");
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_mapper_core: %s\n", e.what());
+    return 1;
+  }
+}
