@@ -16,8 +16,9 @@
 #
 # Usage: scripts/benchmark.sh [--build-dir build] [--out DIR] [--data-dir DIR] [--shared DIR] [--runs 3]
 #          [--device cpu|cuda] [--mode slam|gt] [--datasets synthetic,sevenscenes,tum,replica]
-#          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--variants "baseline tpd_cs tpd_cs_ed"]
-#          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--no-eval-stride S]
+#          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--iter-runs N]
+#          [--variants "baseline tpd_cs tpd_cs_ed"]
+#          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--eval-stride S]
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
 #   tracking noise. Results: <out>/results.jsonl (one JSON per run), <out>/tables.md, run folders
 #   under <out>/runs/. The last stdout line is a JSON object (runs, failures, tables path).
@@ -37,6 +38,7 @@ DATASETS="synthetic,sevenscenes,tum,replica"
 MAX_FRAMES=""
 ITERS="50 100 200 300"
 ITER_SCENES=""
+ITER_RUNS=""
 VARIANTS="baseline tpd_cs tpd_cs_ed"
 SYN_FRAMES=300
 SYN_SIZE="640x480"
@@ -58,6 +60,7 @@ while (($#)); do
     --max-frames) MAX_FRAMES="$2"; shift 2 ;;
     --iters) ITERS="$2"; shift 2 ;;
     --iter-scenes) ITER_SCENES="$2"; shift 2 ;;
+    --iter-runs) ITER_RUNS="$2"; shift 2 ;;
     --variants) VARIANTS="$2"; shift 2 ;;
     --synthetic-frames) SYN_FRAMES="$2"; shift 2 ;;
     --synthetic-size) SYN_SIZE="$2"; shift 2 ;;
@@ -99,12 +102,11 @@ if has_dataset synthetic && [[ -x "$BIN/generate_synthetic" ]]; then
       "$BIN/generate_synthetic" --out "$dir" --format tum --frames "$SYN_FRAMES" --width "$W" --height "$H" \
         --seed "$seed" --motion "$motion" >> "$LOG" 2>&1 || { echo "generate_synthetic failed for $name (see $LOG)" >&2; continue; }
     fi
-    cam="$(find_cfg orb_slam3 '^synthetic.*\.yaml$')"
-    if [[ -z "$cam" ]]; then
-      # The generator's intrinsics + depth factor, plus the ORB-SLAM3 RGB-D keys of the Kinect files.
-      cam="$OUT/cfg/$name.camera.yaml"
-      { cat "$dir/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB)' "$ROOT/cfg/orb_slam3/sevenscenes.yaml"; } > "$cam"
-    fi
+    # Tracker camera file: the generator's intrinsics and size (any --synthetic-size) plus the ORB /
+    # RGB-D keys of cfg/orb_slam3/synthetic.yaml (or of the Kinect file if that is missing).
+    cam="$OUT/cfg/$name.camera.yaml"
+    orb_src="$ROOT/cfg/orb_slam3/synthetic.yaml"; [[ -f "$orb_src" ]] || orb_src="$ROOT/cfg/orb_slam3/sevenscenes.yaml"
+    { cat "$dir/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB|RGBD\.DepthNoise)' "$orb_src"; } > "$cam"
     prefix="synthetic"; [[ -f "$ROOT/cfg/gaussian_mapper/synthetic_baseline.yaml" ]] || prefix="tum"
     SCENES+=("$name|tum|tum_rgbd|$dir|$cam|$prefix")
   done
@@ -194,7 +196,7 @@ if [[ -n "$ITERS" ]]; then
   for line in "${ITER_LINES[@]}"; do
     for it in $ITERS; do
       for variant in baseline tpd_cs; do
-        for ((r = 1; r <= RUNS; ++r)); do run_one "$line" "$variant" "$r" "$it" iters; done
+        for ((r = 1; r <= ${ITER_RUNS:-$RUNS}; ++r)); do run_one "$line" "$variant" "$r" "$it" iters; done
       done
     done
   done

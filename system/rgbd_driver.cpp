@@ -58,12 +58,14 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   RealtimePacer pacer;
   const auto loop_start = std::chrono::steady_clock::now();
   bool interrupted = false;
+  std::optional<std::chrono::steady_clock::time_point> loop_end;  // set once the last frame is in
   auto progressValues = [&](int64_t frame) {
     const SystemCounters c = system.counters();
     ProgressLine::Values v;
     v.frame = frame;
     v.total_frames = total;
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - loop_start).count();
+    const double elapsed =
+        std::chrono::duration<double>(loop_end.value_or(std::chrono::steady_clock::now()) - loop_start).count();
     v.fps = elapsed > 0 ? frame / elapsed : 0;  // end-to-end frame rate (what the user sees)
     v.keyframes = c.keyframes;
     v.gaussians = c.gaussians;
@@ -83,6 +85,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
     progress.update(progressValues(done));
   }
   if (stopRequested()) interrupted = true;
+  loop_end = std::chrono::steady_clock::now();  // the final line's FPS excludes the mapper's tail
   if (interrupted && !args.quiet) std::fprintf(stderr, "\nstopping (Ctrl-C): saving what exists...\n");
   system.finish(interrupted);
   progress.finish(progressValues(done));
