@@ -17,8 +17,6 @@
 
 namespace geogs::mapper {
 
-namespace F = torch::nn::functional;
-
 void SsimOptions::Check() const {
   GEOGS_CHECK_OPTION("SsimOptions", *this, window_size, window_size >= 1 && window_size % 2 == 1, "odd and >= 1");
   GEOGS_CHECK_OPTION("SsimOptions", *this, sigma, std::isfinite(sigma) && sigma > 0.0, "> 0 and finite");
@@ -106,9 +104,12 @@ torch::Tensor ssimMap(const torch::Tensor& a_in, const torch::Tensor& b_in, cons
   const torch::Tensor wh = g.view({1, 1, 1, o.window_size}).expand({ch, 1, 1, o.window_size}).contiguous();
   const int64_t r = o.window_size / 2;
   const torch::Tensor stacked = torch::cat({a, b, a * a, b * b, a * b}, 1);
+  // at::conv2d(input, weight, bias, stride, padding, dilation, groups): same overload in 1.13 and 2.x.
+  const std::vector<int64_t> unit = {1, 1}, pad_v = {r, 0}, pad_h = {0, r};
+  const torch::IntArrayRef one(unit);
   const torch::Tensor filtered =
-      F::conv2d(F::conv2d(stacked, wv, F::Conv2dFuncOptions().padding({r, 0}).groups(ch)), wh,
-                F::Conv2dFuncOptions().padding({0, r}).groups(ch));
+      torch::conv2d(torch::conv2d(stacked, wv, torch::Tensor(), one, torch::IntArrayRef(pad_v), one, ch), wh,
+                    torch::Tensor(), one, torch::IntArrayRef(pad_h), one, ch);
   const std::vector<torch::Tensor> m = filtered.chunk(5, 1);
   // Wang et al. 2004 Eq. 13 with local Gaussian-weighted statistics:
   // SSIM = (2 mu_a mu_b + C1)(2 sigma_ab + C2) / ((mu_a^2 + mu_b^2 + C1)(sigma_a^2 + sigma_b^2 + C2))
