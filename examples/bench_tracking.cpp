@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
     const size_t n = std::min(max_frames, seq->size());
     size_t lost = 0, keyframes = 0;
     double load_s = 0, extract_s = 0, wait_s = 0;
+    std::vector<double> cpu_times;
     const auto t_start = std::chrono::steady_clock::now();
     for (size_t i = 0; i < n; ++i) {
       const auto tl = std::chrono::steady_clock::now();
@@ -77,6 +78,7 @@ int main(int argc, char** argv) {
       auto r = tracker.track(f.rgb, f.depth, f.timestamp);
       lost += r.state != geogs::orb::TrackingState::Ok;
       extract_s += r.extract_seconds;
+      cpu_times.push_back(r.cpu_seconds);
       wait_s += r.wait_seconds;
       keyframes += r.new_keyframe;
       if (!quiet && (i % 20 == 0 || i + 1 == n || r.state != geogs::orb::TrackingState::Ok))
@@ -113,6 +115,8 @@ int main(int argc, char** argv) {
                 1e3 * st.local_mapping_seconds / std::max<double>(1.0, static_cast<double>(keyframes)),
                 1e3 * st.local_ba_seconds / std::max<double>(1.0, static_cast<double>(st.local_ba_runs)), st.local_ba_runs);
     const double med = percentile(times, 0.5) * 1e3, p95 = percentile(times, 0.95) * 1e3;
+    const double cpu_med = percentile(cpu_times, 0.5) * 1e3, cpu_p95 = percentile(cpu_times, 0.95) * 1e3;
+    std::printf("tracking thread CPU time per frame: median %.1f ms, p95 %.1f ms\n", cpu_med, cpu_p95);
     std::printf("\n| sequence | frames | tracked | lost | keyframes | map points | loops | ATE RMSE (cm) | "
                 "ATE max (cm) | median ms | p95 ms |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     std::printf("| %s | %zu | %zu | %zu | %zu | %zu | %zu | %.2f | %.2f | %.1f | %.1f |\n", seq->name().c_str(), n,
@@ -121,11 +125,11 @@ int main(int argc, char** argv) {
     std::printf(
         "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"ate_matched\":%zu,"
         "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
-        "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,"
+        "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
         "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
         seq->name().c_str(), n, est.size(), lost, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
         st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
-        st.loop_rejected_geometry, ate, ate_max, med, p95, wall, load_s,
+        st.loop_rejected_geometry, ate, ate_max, med, p95, cpu_med, cpu_p95, wall, load_s,
         opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
     return 0;
   } catch (const std::exception& e) {

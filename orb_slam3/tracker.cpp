@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <fstream>
 #include <iomanip>
 #include <opencv2/calib3d.hpp>
@@ -87,8 +88,17 @@ void Tracker::shutdown() {
   if (local_mapper_) local_mapper_->finish();
 }
 
+namespace {
+double threadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
 TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double timestamp) {
   const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = threadCpuSeconds();
   const std::string where = "Tracker::track(t=" + std::to_string(timestamp) + ")";
   if (shut_down_) throwInputError(where, "track() called after shutdown()");
   if (rgb.channels() != 3 || rgb.width() != settings_.camera.width || rgb.height() != settings_.camera.height)
@@ -183,6 +193,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   if (reset_needed) resetMap();
   if (options_.deterministic || !options_.local_mapping_thread) local_mapper_->processAll();
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  result.cpu_seconds = threadCpuSeconds() - cpu0;
   {
     std::lock_guard<std::mutex> rl(records_mutex_);
     times_.push_back(result.seconds);

@@ -57,6 +57,7 @@ struct TrackResult {
   Eigen::Isometry3d T_cam_world = Eigen::Isometry3d::Identity();
   bool new_keyframe = false;
   double seconds = 0;  ///< wall time of track()
+  double cpu_seconds = 0;  ///< CPU time of the calling thread in track() (independent of machine load)
   double extract_seconds = 0;  ///< of which ORB extraction
   int inliers = 0;              ///< map points matched as inliers after local-map tracking
   double wait_seconds = 0;     ///< of which waiting for the map lock (local mapping / loop closing)
