@@ -193,6 +193,25 @@ TEST(GaussianModel, TransformGaussiansMovesMeansAndCovariances) {
   }
 }
 
+TEST(GaussianModel, ClearEmptiesModelAndOptimizer) {
+  GaussianModel m = randomModel(4, 10);
+  Adam adam = m.makeOptimizer(GaussianLearningRates{}, 1.0);
+  randomStep(m, adam, 11);
+  m.clear(&adam);
+  EXPECT_EQ(m.size(), 0);
+  EXPECT_EQ(m.keyframeIds().numel(), 0);
+  EXPECT_EQ(m.gradAccum().size(0), 0);
+  for (int g = 0; g < kNumParamGroups; ++g) {
+    EXPECT_EQ(adam.group(g).exp_avg.size(0), 0);
+    EXPECT_TRUE(adam.group(g).param.is_same(m.param(static_cast<ParamGroup>(g))));
+  }
+  // The same optimizer keeps serving the refilled model.
+  m.add(torch::randn({2, 3}, kD), torch::rand({2, 3}, kD), torch::full({2, 3}, 0.1, kD), torch::full({2}, 0.5, kD), 1, &adam);
+  randomStep(m, adam, 12);
+  EXPECT_EQ(adam.group(kMeans).exp_avg.size(0), 2);
+  EXPECT_GT(adam.group(kMeans).exp_avg.abs().min().item<double>(), 0.0);
+}
+
 TEST(GaussianModel, LearningRatesFollow3dgsSchedule) {
   GaussianLearningRates lr;
   const double extent = 2.5;
