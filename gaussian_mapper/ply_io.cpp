@@ -1,5 +1,6 @@
 #include "gaussian_mapper/ply_io.h"
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -84,17 +85,16 @@ void savePly(const GaussianModel& model, const std::string& path, const PlyWrite
   h << "end_header\n";
   const std::string header = h.str();
   f.write(header.data(), static_cast<std::streamsize>(header.size()));
-  const size_t float_bytes = static_cast<size_t>(n_float) * sizeof(float);
-  const size_t stride = float_bytes + (options.write_keyframe_ids ? sizeof(int32_t) : 0);
-  std::vector<char> buf(static_cast<size_t>(n) * stride);
-  const float* src = rows.data_ptr<float>();
-  const int32_t* kfp = options.write_keyframe_ids ? kf.data_ptr<int32_t>() : nullptr;
-  for (int64_t i = 0; i < n; ++i) {  // file serialisation: host loop over records is inherent
-    char* dst = buf.data() + static_cast<size_t>(i) * stride;
-    std::memcpy(dst, src + i * n_float, float_bytes);
-    if (kfp) std::memcpy(dst + float_bytes, kfp + i, sizeof(int32_t));
-  }
-  f.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  // Records are interleaved [62 floats | int32 keyframe id]: reinterpret both as bytes (one memcpy
+  // each) and concatenate the byte columns, so no host loop over Gaussians is needed.
+  auto asBytes = [n](const torch::Tensor& t, int64_t bytes_per_row) {
+    torch::Tensor b = torch::empty({n, bytes_per_row}, torch::kUInt8);
+    if (n > 0) std::memcpy(b.data_ptr<uint8_t>(), t.data_ptr(), static_cast<size_t>(n * bytes_per_row));
+    return b;
+  };
+  torch::Tensor records = asBytes(rows, n_float * static_cast<int64_t>(sizeof(float)));
+  if (options.write_keyframe_ids) records = torch::cat({records, asBytes(kf, sizeof(int32_t))}, 1).contiguous();
+  f.write(reinterpret_cast<const char*>(records.data_ptr<uint8_t>()), static_cast<std::streamsize>(records.numel()));
   if (!f) throwInputError(path, "write failed (disk full?)");
 }
 
@@ -187,25 +187,34 @@ GaussianModel loadPly(const std::string& path, torch::Device device) {
 
   // ---- data ----------------------------------------------------------------------------------
   const size_t bytes = static_cast<size_t>(n_vertices) * static_cast<size_t>(stride);
-  std::vector<char> buf(bytes);
+  std::vector<char> buf(std::max<size_t>(bytes, 1));  // >= 1 byte: a valid pointer for from_blob
   f.read(buf.data(), static_cast<std::streamsize>(bytes));
   if (static_cast<size_t>(f.gcount()) != bytes) {
     throwInputError(path, "vertex data", std::to_string(f.gcount()) + " of " + std::to_string(bytes) + " bytes",
                     "truncated: file ends inside vertex " + std::to_string(f.gcount() / std::max(stride, 1)));
   }
   const int64_t n_float = static_cast<int64_t>(offsets.size());
+  // Gather the needed byte columns of all records at once (index_select over a (N, stride) byte
+  // view of the data), then reinterpret them as floats with one memcpy: no host loop over records.
+  const torch::Tensor records =
+      torch::from_blob(buf.data(), {n_vertices, static_cast<int64_t>(stride)}, torch::kUInt8);
+  auto gatherColumns = [&](const std::vector<int>& offs, int64_t width) {
+    std::vector<int64_t> cols;
+    for (int o : offs)
+      for (int64_t b = 0; b < width; ++b) cols.push_back(o + b);
+    return records.index_select(1, torch::tensor(cols, torch::kInt64)).contiguous();
+  };
   torch::Tensor rows = torch::empty({n_vertices, n_float}, torch::kFloat32);
+  if (n_vertices > 0) {
+    const torch::Tensor float_bytes = gatherColumns(offsets, sizeof(float));
+    std::memcpy(rows.data_ptr<float>(), float_bytes.data_ptr<uint8_t>(), static_cast<size_t>(float_bytes.numel()));
+  }
   torch::Tensor kf = torch::full({n_vertices}, int64_t{-1}, torch::kInt64);
-  float* dst = rows.data_ptr<float>();
-  int64_t* kfd = kf.data_ptr<int64_t>();
-  for (int64_t i = 0; i < n_vertices; ++i) {  // file deserialisation: host loop over records is inherent
-    const char* rec = buf.data() + static_cast<size_t>(i) * static_cast<size_t>(stride);
-    for (int64_t j = 0; j < n_float; ++j) std::memcpy(dst + i * n_float + j, rec + offsets[static_cast<size_t>(j)], sizeof(float));
-    if (kf_it != props.end()) {
-      int32_t v = 0;
-      std::memcpy(&v, rec + kf_it->second.offset, sizeof(v));
-      kfd[i] = v;
-    }
+  if (kf_it != props.end() && n_vertices > 0) {
+    const torch::Tensor kf_bytes = gatherColumns({kf_it->second.offset}, sizeof(int32_t));
+    torch::Tensor kf32 = torch::empty({n_vertices}, torch::kInt32);
+    std::memcpy(kf32.data_ptr<int32_t>(), kf_bytes.data_ptr<uint8_t>(), static_cast<size_t>(kf_bytes.numel()));
+    kf = kf32.to(torch::kInt64);
   }
   // Non-finite values: name the first offending property and vertex.
   const torch::Tensor bad = torch::logical_not(torch::isfinite(rows));
