@@ -80,9 +80,10 @@ void Adam::step(const torch::Tensor& visible) {
     bshape.resize(static_cast<size_t>(g.param.dim()), 1);
     const torch::Tensor m = visible.to(g.param.scalar_type()).view(bshape);
     const torch::Tensor keep = 1.0 - m;
-    // m_t = visible ? beta1 m + (1-beta1) g : m
-    g.exp_avg.mul_(keep + m * options_.beta1).add_(grad * m, 1.0 - options_.beta1);
-    g.exp_avg_sq.mul_(keep + m * options_.beta2).addcmul_(grad * m, grad, 1.0 - options_.beta2);
+    // m_t = visible ? beta1 m + (1-beta1) g : m (and v likewise); mask is 0/1 so (g mask)^2 = mask g^2.
+    const torch::Tensor masked_grad = grad * m;
+    g.exp_avg.mul_(keep + m * options_.beta1).add_(masked_grad, 1.0 - options_.beta1);
+    g.exp_avg_sq.mul_(keep + m * options_.beta2).addcmul_(masked_grad, masked_grad, 1.0 - options_.beta2);
     const torch::Tensor denom = (g.exp_avg_sq.sqrt() * inv_sqrt_bc2).add_(options_.eps);
     g.param.addcdiv_(g.exp_avg * m, denom, -step_size);
   }
