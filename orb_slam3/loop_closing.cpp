@@ -47,13 +47,15 @@ void KeyFrameDatabase::clear() {
   inverted_.clear();
 }
 
-std::vector<KeyFrame*> KeyFrameDatabase::detectLoopCandidates(KeyFrame* kf, double min_score) const {
+std::vector<KeyFrame*> KeyFrameDatabase::detectLoopCandidates(KeyFrame* kf, double min_score,
+                                                              uint64_t min_id_gap) const {
   if (!trained() || !kf->has_bow) return {};
   const auto connected = kf->connectedSet();
   std::vector<KeyFrame*> sharing;
   for (auto& [w, v] : kf->bow)
     for (KeyFrame* ki : inverted_[static_cast<size_t>(w)]) {
       if (ki->isBad() || ki == kf || connected.count(ki)) continue;
+      if (ki->id + min_id_gap > kf->id) continue;  // recent keyframes: odometry, not a loop
       if (ki->loop_query != kf->id) {
         ki->loop_query = kf->id;
         ki->loop_words = 0;
@@ -263,7 +265,8 @@ bool LoopCloser::detectLoop(KeyFrame* kf) {
     if (n->isBad() || !n->has_bow) continue;
     min_score = std::min(min_score, Vocabulary::score(kf->bow, n->bow));
   }
-  std::vector<KeyFrame*> candidates = db_->detectLoopCandidates(kf, min_score);
+  std::vector<KeyFrame*> candidates =
+      db_->detectLoopCandidates(kf, min_score, static_cast<uint64_t>(o.loop_min_keyframe_gap));
   if (candidates.empty()) {
     consistent_groups_.clear();
     return false;
@@ -358,8 +361,11 @@ bool LoopCloser::computeSE3(KeyFrame* kf) {
     for (MapPoint* mp : matched) total += mp != nullptr;
     if (total < o.loop_min_matches) continue;
     // ORB-SLAM3-style geometric confirmation: the corrected pose must also explain the loop points in
-    // a covisible keyframe of the current one (moved rigidly with it).
-    bool confirmed = kf->orderedCovisibles().empty();
+    // a covisible keyframe of the current one (moved rigidly with it) - unless the evidence of this
+    // keyframe alone is overwhelming (twice the required matches, half the putative matches inliers),
+    // as at the last keyframe of a sequence whose neighbours look elsewhere.
+    bool confirmed = kf->orderedCovisibles().empty() ||
+                     (total >= 2 * o.loop_min_matches && 2 * static_cast<size_t>(r.num_inliers) >= matches.size());
     for (KeyFrame* n : kf->bestCovisibles(2)) {
       if (n->isBad()) continue;
       const Eigen::Isometry3d T_nw = (n->T_cam_world() * kf->T_world_cam()) * T_cw;

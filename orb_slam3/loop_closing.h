@@ -26,8 +26,9 @@ class KeyFrameDatabase {
   /// Computes kf->bow (if needed) and adds it to the inverted index.
   void add(KeyFrame* kf);
   void clear();
-  /// Keyframes not covisible with kf that look like it (score >= min_score), best of each covisible group.
-  std::vector<KeyFrame*> detectLoopCandidates(KeyFrame* kf, double min_score) const;
+  /// Keyframes not covisible with kf and at least min_id_gap keyframes older that look like it
+  /// (score >= min_score), the best of each covisible group.
+  std::vector<KeyFrame*> detectLoopCandidates(KeyFrame* kf, double min_score, uint64_t min_id_gap) const;
   /// Keyframes that look like a frame with BoW `bow` (query id = frame id).
   std::vector<KeyFrame*> detectRelocalizationCandidates(const BowVector& bow, uint64_t query_id) const;
 

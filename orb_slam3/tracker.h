@@ -37,12 +37,16 @@ struct TrackerOptions {
   int covisible_for_triangulation = 10;   ///< neighbours searched for new points (ORB-SLAM3 RGB-D: 10)
   int vocabulary_train_keyframes = 10;    ///< keyframes whose descriptors train the online vocabulary
   int vocabulary_words = 1000;
-  int loop_min_keyframe_gap = 10;         ///< no loop detection until the map has this many keyframes
+  /// No loop detection until the map has this many keyframes, nor with keyframes fewer than this
+  /// many ids older than the current one.
+  int loop_min_keyframe_gap = 10;
   int loop_min_matches = 40;              ///< matches (after SE(3) + projection) to accept a loop
   int loop_ransac_iterations = 300;
   /// Consecutive keyframes whose candidates must overlap before verification (ORB-SLAM2: 3). ORB-SLAM3
-  /// verifies geometrically in covisible keyframes instead, as we also do, so 1 suffices; 0 = none.
-  int loop_consistency = 1;
+  /// verifies geometrically in covisible keyframes instead, as we also do (SE(3) RANSAC, >= 40
+  /// projected matches, confirmation in a covisible keyframe), so 0 = none: a revisit seen by a single
+  /// keyframe (the last one of a sequence) still closes.
+  int loop_consistency = 0;
   bool publish_images = true;             ///< undistorted RGB + depth in KeyframeMessage
   OptimizerOptions optimizer;
   MatcherOptions matcher;
