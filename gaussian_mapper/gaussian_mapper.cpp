@@ -175,6 +175,11 @@ void GaussianMapper::initialMapping() {
   stats_.training_started = true;
 }
 
+void GaussianMapper::flushPendingSeeds() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (initialized_) flushDepthCache(true);
+}
+
 void GaussianMapper::forceInitialMapping() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (!initialized_ && !store_.empty()) initialMapping();
@@ -314,7 +319,6 @@ int64_t GaussianMapper::runRemainingBudget() {
   }
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    flushDepthCache(true);  // what the cache still holds enters the saved map
     stats_.gaussians = model_.size();
     updateMemoryStats();
   }
@@ -349,6 +353,27 @@ void GaussianMapper::handleMessageInThread(Message&& m) {
 }
 
 void GaussianMapper::threadLoop() {
+  if (options_.training.deterministic) {
+    // Deterministic mode: each message is handled and its budget spent before the next one is taken, so the
+    // map does not depend on how the producer's pushes interleave with training (same as the step API).
+    while (!stop_requested_) {
+      auto m = queue_.pop();  // blocks; nullopt once finish() closed the queue and it is drained
+      if (!m) break;
+      handleMessageInThread(std::move(*m));
+      while (!stop_requested_) {
+        {
+          std::lock_guard<std::mutex> lock(mutex_);
+          if (!budgetLeft()) break;
+        }
+        trainOneIteration();
+      }
+    }
+    if (stop_requested_) return;
+    forceInitialMapping();
+    flushPendingSeeds();
+    runRemainingBudget();
+    return;
+  }
   while (!stop_requested_) {
     bool can_train;
     {
@@ -369,6 +394,7 @@ void GaussianMapper::threadLoop() {
   if (stop_requested_) return;
   while (auto m = queue_.tryPop()) handleMessageInThread(std::move(*m));
   forceInitialMapping();  // a short run with fewer than min_num_initial_map_kfs keyframes still gets mapped
+  flushPendingSeeds();
   runRemainingBudget();
 }
 

@@ -102,6 +102,10 @@ class GaussianMapper {
   int64_t runRemainingBudget();
   /// Starts training with the keyframes received so far even if fewer than min_num_initial_map_kfs.
   void forceInitialMapping();
+  /// Inserts the depth seeds still waiting in the depth cache (Photo-SLAM inserts them only every
+  /// depth_cache_keyframes keyframes). finish() calls it before its final training (continuous tail or the
+  /// rest of the fixed budget); step-API users call it before their last runRemainingBudget().
+  void flushPendingSeeds();
 
   // ---- results (thread-safe) ----------------------------------------------------------------------
   MapperStats stats() const;

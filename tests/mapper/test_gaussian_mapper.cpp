@@ -245,6 +245,22 @@ TEST(GaussianMapper, DeterministicModeGivesIdenticalMaps) {
   ASSERT_EQ(a.first.size(0), b.first.size(0));
   EXPECT_TRUE(torch::equal(a.first, b.first));
   EXPECT_TRUE(torch::equal(a.second, b.second));
+  // The threaded mode in deterministic mode gives the same map as the step API, however the pushes
+  // interleave with training.
+  {
+    const SyntheticFrames& f = sharedFrames();
+    GaussianMapperOptions o = testOptions(true, true);
+    o.training.iterations_per_keyframe = 30;
+    o.error_guided.period = 20;
+    o.densification.densify_from_iter = 30;
+    o.densification.densification_interval = 25;
+    GaussianMapper mapper(o, torch::kCPU);
+    mapper.start();
+    for (int i = 0; i < 24; i += 8) mapper.pushKeyframe(keyframeOf(f, i));
+    mapper.finish();
+    ASSERT_EQ(mapper.model().size(), a.first.size(0));
+    EXPECT_TRUE(torch::equal(mapper.model().means().detach(), a.first));
+  }
 }
 
 TEST(GaussianMapper, ThreadedRunDrainsQueueSpendsBudgetAndSaves) {
