@@ -24,7 +24,7 @@ using namespace geogs::mapper;
 namespace {
 
 /// Held-out PSNR every variant must reach on the synthetic sequence (measured values are printed).
-/// Measured on CPU (libtorch 1.13, 2 cores): baseline 36.9, +TPD+CS 38.5, +TPD+CS+ED 38.2 dB, from
+/// Measured on CPU (libtorch 1.13, 2 cores, commit dfb6ce0): baseline 36.6, +TPD+CS 38.5, +TPD+CS+ED 38.5 dB, from
 /// 6.7-10.2 dB after the first iteration.
 constexpr double kStatedPsnr = 30.0;
 
