@@ -19,6 +19,7 @@
 #          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--iter-runs N]
 #          [--variants "baseline tpd_cs tpd_cs_ed"]
 #          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--eval-stride S]
+#          [--tables-only]   (re-aggregate <out>/results.jsonl into tables.md without running)
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
 #   tracking noise. Results: <out>/results.jsonl (one JSON per run), <out>/tables.md, run folders
 #   under <out>/runs/. The last stdout line is a JSON object (runs, failures, tables path).
@@ -45,6 +46,7 @@ SYN_SIZE="640x480"
 DETERMINISTIC=""
 EXTRA=""
 EVAL_STRIDE=1
+TABLES_ONLY=""
 
 usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
@@ -67,6 +69,7 @@ while (($#)); do
     --deterministic) DETERMINISTIC="--deterministic"; shift ;;
     --extra) EXTRA="$2"; shift 2 ;;
     --eval-stride) EVAL_STRIDE="$2"; shift 2 ;;
+    --tables-only) TABLES_ONLY=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "benchmark.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -82,6 +85,9 @@ done
 OUT="${OUT:-$ROOT/out/benchmark-$(date -u +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT/runs" "$OUT/data" "$OUT/cfg"
 RESULTS="$OUT/results.jsonl"
+FAILURES=0
+TOTAL=0
+if [[ -z "$TABLES_ONLY" ]]; then
 : > "$RESULTS"
 LOG="$OUT/benchmark.log"
 echo "benchmark: out=$OUT mode=$MODE device=$DEVICE runs=$RUNS" | tee "$LOG"
@@ -140,8 +146,6 @@ if ((${#SCENES[@]} == 0)); then
 fi
 printf 'scenes:\n' | tee -a "$LOG"; printf '  %s\n' "${SCENES[@]}" | tee -a "$LOG"
 
-FAILURES=0
-TOTAL=0
 # run_one <scene line> <variant> <run index> <iters or ''> <table tag>
 run_one() {
   local line="$1" variant="$2" run="$3" iters="$4" tag="$5"
@@ -202,6 +206,7 @@ if [[ -n "$ITERS" ]]; then
   done
 fi
 
+fi  # TABLES_ONLY
 COMMIT="$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo unknown)"
 CPU="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ //') x $(nproc)"
 GPU="$(command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name --format=csv,noheader | head -n1 || echo none)"
@@ -209,8 +214,10 @@ python3 - "$RESULTS" "$OUT/tables.md" "$MODE" "$DEVICE" "$COMMIT" "$CPU" "$GPU" 
 import json, math, sys, datetime
 results_path, tables_path, mode, device, commit, cpu, gpu, runs = sys.argv[1:9]
 rows = [json.loads(l) for l in open(results_path) if l.strip()]
+for r in rows:  # generated sequences are stored in TUM layout but form their own group
+    if r["scene"].startswith("synthetic"): r["dataset"] = "synthetic"
 VARIANTS = [("baseline", "Baseline (Photo-SLAM)"), ("tpd_cs", "+TPD+CS"), ("tpd_cs_ed", "+TPD+CS+ED")]
-DATASET_NAMES = {"tum": "TUM RGB-D / synthetic", "replica": "Replica", "sevenscenes": "7-Scenes"}
+DATASET_NAMES = {"tum": "TUM RGB-D", "replica": "Replica", "sevenscenes": "7-Scenes", "synthetic": "Synthetic"}
 
 def stats(vals):
     vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
