@@ -18,7 +18,6 @@ const char* toString(TrackingState s) {
   switch (s) {
     case TrackingState::NotInitialized: return "NotInitialized";
     case TrackingState::Ok: return "Ok";
-    case TrackingState::RecentlyLost: return "RecentlyLost";
     case TrackingState::Lost: return "Lost";
   }
   return "?";

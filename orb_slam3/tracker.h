@@ -53,7 +53,9 @@ struct TrackerOptions {
   void Check() const;
 };
 
-enum class TrackingState { NotInitialized, Ok, RecentlyLost, Lost };
+/// NotInitialized: no map yet (or after a reset). Ok: tracked. Lost: not tracked; every following
+/// frame tries to relocalise (ORB-SLAM3's RECENTLY_LOST interval is an IMU feature, not used here).
+enum class TrackingState { NotInitialized, Ok, Lost };
 const char* toString(TrackingState s);
 
 struct TrackResult {
