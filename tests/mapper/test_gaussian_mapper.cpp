@@ -364,3 +364,23 @@ TEST(GaussianMapper, InvalidKeyframeIsRejectedNotFatal) {
   EXPECT_EQ(s.keyframes, 2u);
   EXPECT_EQ(s.iterations, 2 * o.training.iterations_per_keyframe);
 }
+
+// Measurement, not a unit test (DISABLED; run with --gtest_also_run_disabled_tests): the paper's iteration
+// ablation (50 / 100 / 200 / 300 iterations per keyframe) on the synthetic sequence, baseline vs +TPD+CS,
+// held-out PSNR. Prints a table and a final JSON line.
+TEST(GaussianMapper, DISABLED_IterationAblationSynthetic) {
+  std::string json = "{\"ablation\": [";
+  std::printf("| iterations/kf | baseline dB | +TPD+CS dB | gain dB |\n|---|---|---|---|\n");
+  for (int per_kf : {50, 100, 200, 300}) {
+    GaussianMapperOptions b = testOptions(false, false), t = testOptions(true, false);
+    b.training.iterations_per_keyframe = t.training.iterations_per_keyframe = per_kf;
+    const RunResult rb = runMappingOnly(b, 4, "ablation_baseline_" + std::to_string(per_kf));
+    const RunResult rt = runMappingOnly(t, 4, "ablation_tpd_cs_" + std::to_string(per_kf));
+    std::printf("| %d | %.2f | %.2f | %+.2f |\n", per_kf, rb.psnr_final, rt.psnr_final, rt.psnr_final - rb.psnr_final);
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "%s{\"iterations_per_keyframe\": %d, \"baseline\": %.3f, \"tpd_cs\": %.3f}",
+                  per_kf == 50 ? "" : ", ", per_kf, rb.psnr_final, rt.psnr_final);
+    json += buf;
+  }
+  std::printf("%s]}\n", json.c_str());
+}
