@@ -21,6 +21,15 @@ void DensityControlOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, split_count, split_count >= 2, ">= 2");
 }
 
+torch::Tensor transmittancePreservingLogit(const torch::Tensor& logit) {
+  // alpha = sigmoid(l), 1 - alpha = sigmoid(-l). With h = log sqrt(1 - alpha) = 0.5 logsigmoid(-l):
+  //   alpha_hat = 1 - e^h = -expm1(h),  logit(alpha_hat) = log(-expm1(h)) - h.
+  // Finite for every finite l: large l gives ~ l/2 - log 1 = l/2; very negative l underflows
+  // -expm1(h) to 0, so it is floored at the smallest normal float (logit ~ -87, alpha ~ 1e-38).
+  const torch::Tensor h = 0.5 * torch::log_sigmoid(-logit);
+  return torch::log(torch::clamp_min(-torch::expm1(h), 1.17549435e-38)) - h;
+}
+
 torch::Tensor transmittancePreservingOpacity(const torch::Tensor& alpha) {
   // Paper Eq. (opacity_correction): (1 - a_hat)^2 = 1 - a  =>  a_hat = 1 - sqrt(1 - a).
   return 1.0 - torch::sqrt(1.0 - alpha);
@@ -95,8 +104,9 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
     if (o.tpd) {
       torch::NoGradGuard no_grad;
       // TPD (paper Eq. 11): parent and clone both get alpha_hat = 1 - sqrt(1 - alpha).
-      const torch::Tensor alpha_hat = transmittancePreservingOpacity(torch::sigmoid(clones.opacity_logits));
-      clones.opacity_logits = inverseSigmoid(alpha_hat);
+      // Evaluated in logit space: sigmoid(l) rounds to exactly 1 in float for l > ~17, and
+      // logit(1 - sqrt(1 - 1)) = +inf would poison the map (seen on GPU at full resolution).
+      clones.opacity_logits = transmittancePreservingLogit(clones.opacity_logits);
       model.assignRows(kOpacityLogits, clone_idx, clones.opacity_logits);
     }
     model.append(clones, adam);

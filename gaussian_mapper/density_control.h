@@ -65,5 +65,8 @@ void resetOpacity(GaussianModel& model, Adam* adam, double max_opacity = 0.01);
 
 /// TPD closed form: 1 - sqrt(1 - alpha) (paper Eq. opacity_correction).
 torch::Tensor transmittancePreservingOpacity(const torch::Tensor& alpha);
+/// The same map on opacity logits, numerically stable (finite for every finite logit, also where
+/// sigmoid(logit) rounds to 1): returns logit(1 - sqrt(1 - sigmoid(logit))).
+torch::Tensor transmittancePreservingLogit(const torch::Tensor& logit);
 
 }  // namespace geogs::mapper

@@ -155,6 +155,25 @@ TEST(DensityControl, TpdClonePreservesCentrePixelTransmittance) {
   EXPECT_NEAR(transmittancePreservingOpacity(torch::tensor({0.75}, kD)).item<double>(), 0.5, 1e-15);
 }
 
+TEST(DensityControl, TransmittancePreservingLogitIsStableAndMatchesClosedForm) {
+  // Moderate logits: equals logit(1 - sqrt(1 - sigmoid(l))) computed naively in double.
+  // (|l| <= 15: beyond, the naive double form itself loses digits to cancellation in 1 - a.)
+  const torch::Tensor l = torch::linspace(-15.0, 15.0, 61, kD);
+  const torch::Tensor a = torch::sigmoid(l);
+  const torch::Tensor naive = inverseSigmoid(1.0 - torch::sqrt(1.0 - a));
+  EXPECT_LT((transmittancePreservingLogit(l) - naive).abs().max().item<double>(), 1e-7);
+  // Saturated float logits: sigmoid rounds to 1 and the naive form is +inf; the stable one is
+  // finite and its opacity still satisfies (1 - a_hat)^2 = 1 - a (checked in double).
+  const torch::Tensor big = torch::tensor({17.0f, 30.0f, 80.0f, 1000.0f, -80.0f, -200.0f});
+  EXPECT_TRUE(std::isinf(inverseSigmoid(1.0 - torch::sqrt(1.0 - torch::sigmoid(big)))[1].item<float>()));
+  const torch::Tensor stable = transmittancePreservingLogit(big);
+  EXPECT_TRUE(torch::isfinite(stable).all().item<bool>());
+  const torch::Tensor bd = big.to(torch::kFloat64).slice(0, 0, 3);
+  const torch::Tensor one_minus_hat = torch::sigmoid(-stable.to(torch::kFloat64).slice(0, 0, 3));
+  const torch::Tensor one_minus_a = torch::sigmoid(-bd);
+  EXPECT_LT(((one_minus_hat * one_minus_hat - one_minus_a) / one_minus_a).abs().max().item<double>(), 1e-4);
+}
+
 TEST(DensityControl, OptimizerMomentsOfSurvivorsUnchangedAndNewOnesZero) {
   GaussianModel m = fourGaussians();
   Adam adam = m.makeOptimizer(GaussianLearningRates{}, 1.0);
