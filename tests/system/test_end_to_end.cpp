@@ -1,7 +1,8 @@
 // End to end: generate a short synthetic sequence with exact ground truth, run the full system
 // (tum_rgbd: tracking + Gaussian mapping, deterministic), check every output file, the ATE against
 // the generator's ground truth and the rendering PSNR of evaluate_rendering on the whole
-// trajectory; then mapping only from ground-truth poses (--gt-poses) and a Ctrl-C run.
+// trajectory; then mapping only from ground-truth poses (--gt-poses), tracking only (--no-mapping), a
+// Ctrl-C run and bad input.
 //
 // Until the tracker, the mapper and the generator exist this binary is built with
 // GEOGS_E2E_READY=0 and every test skips, naming what is missing.
@@ -233,6 +234,25 @@ TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
   EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), static_cast<size_t>(frames));
   EXPECT_TRUE(fs::exists(out / "map.ply"));
   EXPECT_TRUE(fs::exists(out / "TrackingTime.txt"));
+}
+
+TEST_F(EndToEnd, TrackingOnlyWritesTrajectoriesAndCamerasWithoutAMap) {
+  const ShellResult r = shell(kBin + "tum_rgbd " + args("tracking") + " --no-mapping --quiet");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const fs::path out = root_ / "tracking";
+  const std::string summary = readFile(out / "summary.json");
+  EXPECT_EQ(jsonStringField(summary, "mode").value_or(""), "tracking_only");
+  EXPECT_EQ(jsonNumberField(summary, "gaussians").value_or(-1), 0);
+  EXPECT_EQ(jsonNumberField(summary, "peak_gpu_memory_bytes").value_or(0), -1);  // no mapper
+  EXPECT_LT(jsonNumberField(summary, "ate_rmse_m").value_or(1e9), 0.02) << summary;
+  EXPECT_FALSE(fs::exists(out / "map.ply"));
+  EXPECT_TRUE(fs::exists(out / "TrackingTime.txt"));
+  // cameras.json comes from the keyframe trajectory: one entry per keyframe line.
+  const std::string cams = readFile(out / "cameras.json");
+  size_t entries = 0;
+  for (size_t p = cams.find("\"img_name\""); p != std::string::npos; p = cams.find("\"img_name\"", p + 1)) ++entries;
+  EXPECT_EQ(entries, countDataLines(out / "KeyFrameTrajectory_TUM.txt"));
+  EXPECT_GE(entries, 1u);
 }
 
 TEST_F(EndToEnd, BadInputIsReportedWithTheFileName) {
