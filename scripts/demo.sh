@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# Demo, stage 1 (foundation): builds the tools if needed, generates the embedded default synthetic
-# sequence (a textured room, 300 frames 640x480, TUM layout, exact ground truth) into out/demo,
-# loads it back through the TUM loader (decoding every frame), and evaluates a trajectory against its
-# ground truth: here a copy of the ground truth with a known perturbation (1 cm noise + a 2 deg yaw drift),
-# standing in for the SLAM estimate that the full system will produce.
-#   scripts/demo.sh                       # BUILD_DIR=build, OUT=out/demo, FRAMES=300
-#   FRAMES=60 WIDTH=320 HEIGHT=240 scripts/demo.sh
+# The main job (the README's first command): on a fresh Debian 12 machine it installs the dependencies,
+# builds, generates the embedded default synthetic sequence (a textured room, 300 frames 640x480, TUM
+# layout, exact ground truth) and runs the whole system on it: ORB-SLAM3-style tracking + the Gaussian
+# mapper (+TPD+CS by default) on the CPU, then full-trajectory evaluation. It prints the ATE and
+# PSNR/SSIM; outputs land in $OUT/run (trajectories, map.ply, cameras.json, summary.json, eval/).
+#   scripts/demo.sh                                  # BUILD_DIR=build OUT=out/demo FRAMES=300
+#   VARIANT=baseline scripts/demo.sh                 # baseline | tpd_cs | tpd_cs_ed
+#   FRAMES=60 WIDTH=320 HEIGHT=240 DEVICE=cuda scripts/demo.sh
+# Under 10 minutes on 2 CPU cores without a GPU.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
@@ -14,44 +16,49 @@ FRAMES=${FRAMES:-300}
 WIDTH=${WIDTH:-640}
 HEIGHT=${HEIGHT:-480}
 SEED=${SEED:-1}
+VARIANT=${VARIANT:-tpd_cs}
+DEVICE=${DEVICE:-cpu}
 JOBS=${JOBS:-$(nproc)}
+case "$VARIANT" in baseline|tpd_cs|tpd_cs_ed) ;; *) echo "demo.sh: VARIANT must be baseline, tpd_cs or tpd_cs_ed, got '$VARIANT'" >&2; exit 2 ;; esac
 
-if [[ ! -x "$BUILD_DIR/bin/generate_synthetic" || ! -x "$BUILD_DIR/bin/evaluate_trajectory" ]]; then
-  GEN=()
-  command -v ninja >/dev/null && GEN=(-G Ninja)
-  [[ -f "$BUILD_DIR/CMakeCache.txt" ]] || cmake -S . -B "$BUILD_DIR" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release
-  cmake --build "$BUILD_DIR" -j "$JOBS" --target generate_synthetic evaluate_trajectory
-fi
+bash scripts/install_deps.sh
+GEN=()
+command -v ninja >/dev/null && GEN=(-G Ninja)
+[[ -f "$BUILD_DIR/CMakeCache.txt" ]] || cmake -S . -B "$BUILD_DIR" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release
+cmake --build "$BUILD_DIR" -j "$JOBS" --target generate_synthetic tum_rgbd evaluate_rendering evaluate_trajectory
+BIN="$BUILD_DIR/bin"
+SEQ="$OUT/seq"
+RUN="$OUT/run"
 
 # Idempotent: regenerate only when the settings changed (the generator is deterministic per seed).
 SETTINGS="frames $FRAMES width $WIDTH height $HEIGHT seed $SEED"
-if [[ -f "$OUT/groundtruth.txt" && -f "$OUT/.demo_settings" && "$(cat "$OUT/.demo_settings")" == "$SETTINGS" ]]; then
-  echo "== $OUT is up to date ($SETTINGS)"
+if [[ -f "$SEQ/groundtruth.txt" && -f "$SEQ/.demo_settings" && "$(cat "$SEQ/.demo_settings")" == "$SETTINGS" ]]; then
+  echo "== $SEQ is up to date ($SETTINGS)"
 else
-  echo "== generating $OUT ($SETTINGS)"
-  "$BUILD_DIR/bin/generate_synthetic" --out "$OUT" --format tum --frames "$FRAMES" --width "$WIDTH" \
-    --height "$HEIGHT" --seed "$SEED" --overwrite
-  echo "$SETTINGS" > "$OUT/.demo_settings"
+  echo "== generating $SEQ ($SETTINGS)"
+  "$BIN/generate_synthetic" --out "$SEQ" --format tum --frames "$FRAMES" --width "$WIDTH" --height "$HEIGHT" \
+    --seed "$SEED" --overwrite | tail -n 3
+  echo "$SETTINGS" > "$SEQ/.demo_settings"
 fi
 
-echo "== dataset"
-echo "frames listed in rgb.txt:   $(grep -vc '^#' "$OUT/rgb.txt")"
-echo "frames listed in depth.txt: $(grep -vc '^#' "$OUT/depth.txt")"
-echo "ground-truth poses:         $(grep -vc '^#' "$OUT/groundtruth.txt")"
-echo "camera:                     $(grep -E 'Camera1.fx|Camera.width|Camera.height' "$OUT/camera.yaml" | tr '\n' ' ')"
+# The tracker's camera file: the generated sequence's own intrinsics (any size) + the ORB / RGB-D keys
+# of cfg/orb_slam3/synthetic.yaml.
+CAM="$OUT/camera.yaml"
+{ cat "$SEQ/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB|RGBD\.DepthNoise)' \
+    cfg/orb_slam3/synthetic.yaml; } > "$CAM"
 
-# A perturbed estimate: deterministic per-frame noise (1 cm std) plus a yaw drift growing to 2 deg,
-# applied to the ground truth positions (awk: no other tools needed).
-EST="$OUT/estimate_perturbed.txt"
-awk -v frames="$FRAMES" 'BEGIN { srand(7); pi = atan2(0, -1) }
-  /^#/ { next }
-  { n++; a = (n / frames) * 2 * pi / 180;  # yaw drift about the world z axis
-    x = $2 * cos(a) - $3 * sin(a); y = $2 * sin(a) + $3 * cos(a); z = $4;
-    # Box-Muller normal deviates, 1 cm standard deviation per axis.
-    for (k = 0; k < 3; k++) { u1 = rand(); if (u1 < 1e-12) u1 = 1e-12; u2 = rand();
-      e[k] = 0.01 * sqrt(-2 * log(u1)) * cos(2 * pi * u2) }
-    printf "%s %.6f %.6f %.6f %s %s %s %s\n", $1, x + e[0], y + e[1], z + e[2], $5, $6, $7, $8 }' \
-  "$OUT/groundtruth.txt" > "$EST"
+echo "== SLAM: tracking + Gaussian mapping ($VARIANT, device $DEVICE)"
+rm -rf "$RUN"
+"$BIN/tum_rgbd" "$CAM" "cfg/gaussian_mapper/synthetic_${VARIANT}.yaml" "$SEQ" "$RUN" --device "$DEVICE"
 
-echo "== load the dataset back (TUM loader, every frame decoded) and evaluate the perturbed estimate"
-"$BUILD_DIR/bin/evaluate_trajectory" "tum:$OUT" "$EST" --max-dt 0.02 --load-frames | tee "$OUT/evaluation.txt"
+echo "== trajectory accuracy (CameraTrajectory_TUM.txt vs ground truth)"
+"$BIN/evaluate_trajectory" "$SEQ/groundtruth.txt" "$RUN/CameraTrajectory_TUM.txt" --max-dt 0.02 | tee "$OUT/ate.txt"
+echo "== rendering quality on every frame of the trajectory"
+"$BIN/evaluate_rendering" "$RUN" "$SEQ" --device "$DEVICE" | tee "$OUT/rendering.txt"
+python3 - "$OUT/ate.txt" "$OUT/rendering.txt" <<'PY' || true
+import json, sys
+ate = json.loads(open(sys.argv[1]).read().strip().splitlines()[-1])
+ren = json.loads(open(sys.argv[2]).read().strip().splitlines()[-1])
+print(f"== demo result: ATE RMSE {100 * ate['ate_rmse_m']:.2f} cm over {ate['pairs']} poses; "
+      f"PSNR {ren['psnr']:.2f} dB, SSIM {ren['ssim']:.3f} over {ren['frames']} frames")
+PY
