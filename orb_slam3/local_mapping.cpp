@@ -104,6 +104,7 @@ void LocalMapper::finish() {
   } else {
     processAll();
   }
+  loop_closer_.waitGlobalBA();  // the final map includes the last loop's global BA
 }
 
 void LocalMapper::reset() {

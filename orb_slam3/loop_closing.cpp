@@ -1,5 +1,7 @@
 #include "orb_slam3/loop_closing.h"
 
+#include <chrono>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <map>
@@ -232,6 +234,7 @@ LoopCloser::LoopCloser(Tracker* tracker, KeyFrameDatabase* db)
     : tracker_(tracker), db_(db), rng_(tracker->options_.seed) {}
 
 void LoopCloser::reset() {
+  abort_gba_ = true;  // the map is being cleared: a running global BA must not merge
   consistent_groups_.clear();
   enough_consistent_.clear();
   last_loop_kf_id_ = 0;
@@ -239,16 +242,50 @@ void LoopCloser::reset() {
 }
 
 bool LoopCloser::process(KeyFrame* kf) {
-  std::unique_lock<std::mutex> lock(tracker_->map_.mutex);
-  if (kf->isBad()) return false;
-  if (!detectLoop(kf)) return false;
-  if (!computeSE3(kf)) {
-    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-    tracker_->stats_.loop_rejected_geometry++;
-    return false;
+  {
+    std::unique_lock<std::mutex> lock(tracker_->map_.mutex);
+    if (kf->isBad()) return false;
+    if (!detectLoop(kf)) return false;
+    if (!computeSE3(kf)) {
+      std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
+      tracker_->stats_.loop_rejected_geometry++;
+      return false;
+    }
+    abort_gba_ = true;  // a global BA of the previous loop is now stale (ORB-SLAM: mbStopGBA)
+    correctLoop(kf);
   }
-  correctLoop(kf);
+  if (!tracker_->options_.global_ba_after_loop) return true;
+  if (gba_thread_.joinable()) gba_thread_.join();  // aborted above; its merge sees the new epoch
+  abort_gba_ = false;
+  const bool threaded = tracker_->options_.local_mapping_thread && !tracker_->options_.deterministic;
+  if (threaded) gba_thread_ = std::thread([this] { runGlobalBA(); });
+  else runGlobalBA();
   return true;
+}
+
+LoopCloser::~LoopCloser() {
+  abort_gba_ = true;
+  if (gba_thread_.joinable()) gba_thread_.join();
+}
+
+void LoopCloser::waitGlobalBA() {
+  if (gba_thread_.joinable()) gba_thread_.join();
+}
+
+void LoopCloser::runGlobalBA() {
+  Map& map = tracker_->map_;
+  const auto t0 = std::chrono::steady_clock::now();
+  const GlobalBAResult r = globalBundleAdjustment(&map, tracker_->options_.optimizer, &abort_gba_);
+  std::lock_guard<std::mutex> lock(map.mutex);
+  const std::vector<KeyFrame*> changed = (abort_gba_.load()) ? std::vector<KeyFrame*>{}
+                                                             : applyGlobalBundleAdjustment(&map, r);
+  {
+    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
+    if (changed.empty()) tracker_->stats_.global_ba_aborted++;
+    else tracker_->stats_.global_ba_runs++;
+    tracker_->stats_.global_ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  tracker_->publishPoses(changed, true);
 }
 
 bool LoopCloser::detectLoop(KeyFrame* kf) {

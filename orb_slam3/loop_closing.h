@@ -6,6 +6,8 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <atomic>
+#include <thread>
 #include <random>
 #include <set>
 #include <vector>
@@ -57,14 +59,22 @@ class Tracker;
 class LoopCloser {
  public:
   LoopCloser(Tracker* tracker, KeyFrameDatabase* db);
-  /// Processes one keyframe: detects a loop and corrects it. Returns true if a loop was closed.
+  ~LoopCloser();
+  /// Processes one keyframe: detects a loop and corrects it, then runs a global BA (ORB-SLAM's
+  /// RunGlobalBundleAdjustment): in its own thread when local mapping is threaded (a newer loop
+  /// aborts it), synchronously otherwise (deterministic). Returns true if a loop was closed.
+  /// Caller must NOT hold the map mutex.
   bool process(KeyFrame* kf);
+  /// Aborts a running global BA (map reset); its result is discarded. Caller may hold the map mutex.
   void reset();
+  /// Waits for a running global BA to finish and merge (end of a sequence). No map mutex held.
+  void waitGlobalBA();
 
  private:
   bool detectLoop(KeyFrame* kf);
   bool computeSE3(KeyFrame* kf);
   void correctLoop(KeyFrame* kf);
+  void runGlobalBA();  ///< solve, then merge under the map mutex and publish the pose changes
 
   Tracker* tracker_;
   KeyFrameDatabase* db_;
@@ -80,6 +90,8 @@ class LoopCloser {
   Eigen::Isometry3d T_cw_corrected_ = Eigen::Isometry3d::Identity();
   std::vector<MapPoint*> current_matched_points_;  ///< per keypoint of the current keyframe
   std::vector<MapPoint*> loop_map_points_;
+  std::thread gba_thread_;
+  std::atomic<bool> abort_gba_{false};
 };
 
 }  // namespace geogs::orb

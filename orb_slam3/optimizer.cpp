@@ -141,6 +141,7 @@ void OptimizerOptions::Check() const {
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, ba_max_local_keyframes, ba_max_local_keyframes >= 2, ">= 2");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, essential_graph_min_weight, essential_graph_min_weight >= 1, ">= 1");
   GEOGS_CHECK_OPTION("OptimizerOptions", *this, pose_graph_iterations, pose_graph_iterations >= 1, ">= 1");
+  GEOGS_CHECK_OPTION("OptimizerOptions", *this, global_ba_iterations, global_ba_iterations >= 1, ">= 1");
 }
 
 void poseToParams(const Eigen::Isometry3d& T, double* p) {
@@ -448,6 +449,132 @@ std::vector<KeyFrame*> optimizeEssentialGraph(
     mp->setPos(kfs[k]->T_world_cam() * (before[k] * mp->pos()));
     mp->updateNormalAndDepth();
   }
+  return changed;
+}
+
+GlobalBAResult globalBundleAdjustment(Map* map, const OptimizerOptions& opt, const std::atomic<bool>* abort) {
+  GlobalBAResult result;
+  std::vector<KeyFrame*> kfs;
+  std::vector<MapPoint*> mps;
+  std::vector<std::array<double, 6>> poses;
+  std::vector<std::array<double, 3>> points;
+  struct Obs {
+    size_t kf_slot, mp_slot;
+    ReprojectionResidual e;
+  };
+  std::vector<Obs> obs;
+  std::vector<bool> fixed;
+  std::vector<Eigen::Isometry3d> T_fixed;
+  {
+    std::lock_guard<std::mutex> lock(map->mutex);
+    result.epoch = map->big_change.load();
+    std::map<KeyFrame*, size_t, IdLess<KeyFrame>> slot;
+    for (KeyFrame* kf : map->keyFrames()) {
+      if (kf->isBad()) continue;
+      slot[kf] = kfs.size();
+      kfs.push_back(kf);
+      std::array<double, 6> p;
+      poseToParams(kf->T_cam_world(), p.data());
+      poses.push_back(p);
+      T_fixed.push_back(kf->T_cam_world());
+      fixed.push_back(kf->is_origin);  // the map's first keyframe is the world frame (gauge)
+    }
+    for (MapPoint* mp : map->mapPoints()) {
+      if (mp->isBad()) continue;
+      const size_t m = mps.size();
+      size_t n_obs = 0;
+      for (auto& [okf, idx] : mp->observations()) {
+        auto it = slot.find(okf);
+        if (it == slot.end()) continue;
+        obs.push_back({it->second, m, makeResidual(*okf->feat, idx, opt)});
+        ++n_obs;
+      }
+      if (n_obs == 0) continue;
+      mps.push_back(mp);
+      const Eigen::Vector3d P = mp->pos();
+      points.push_back({P.x(), P.y(), P.z()});
+    }
+  }
+  if (kfs.size() < 2 || obs.empty()) return result;
+  if (std::none_of(fixed.begin(), fixed.end(), [](bool b) { return b; })) fixed[0] = true;  // oldest (id order)
+
+  ceres::Problem problem;
+  for (const Obs& ob : obs) {
+    for (int part = 0; part < (ob.e.stereo ? 2 : 1); ++part) {
+      auto* functor = new MovingPointResidual();
+      static_cast<ReprojectionResidual&>(*functor) = ob.e;
+      functor->part = part;
+      // Huber thresholds as in local BA: chi2 95% for 2 dof (u, v) and 1 dof (depth term, 3.841).
+      const double delta = std::sqrt(part == 0 ? opt.chi2_mono : 3.841);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor),
+                               new ceres::HuberLoss(delta), poses[ob.kf_slot].data(), points[ob.mp_slot].data());
+    }
+  }
+  for (size_t k = 0; k < kfs.size(); ++k)
+    if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());
+  ceres::Solver::Options so = solverOptions(opt.global_ba_iterations, ceres::SPARSE_SCHUR);
+  auto* ordering = new ceres::ParameterBlockOrdering;  // Schur: points eliminated first
+  for (auto& P : points) ordering->AddElementToGroup(P.data(), 0);
+  for (auto& p : poses)
+    if (problem.HasParameterBlock(p.data())) ordering->AddElementToGroup(p.data(), 1);
+  so.linear_solver_ordering.reset(ordering);
+  AbortCallback cb(abort);
+  so.callbacks.push_back(&cb);
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  if ((abort && abort->load()) || !std::isfinite(summary.final_cost)) return result;
+  result.initial_cost = summary.initial_cost;
+  result.final_cost = summary.final_cost;
+  // Fixed keyframes keep their exact pose (the angle-axis round trip is not bit-exact).
+  for (size_t k = 0; k < kfs.size(); ++k)
+    result.T_cam_world[kfs[k]] = fixed[k] ? T_fixed[k] : paramsToPose(poses[k].data());
+  for (size_t m = 0; m < mps.size(); ++m)
+    result.point_in_world[mps[m]] = Eigen::Vector3d(points[m][0], points[m][1], points[m][2]);
+  result.ok = true;
+  return result;
+}
+
+std::vector<KeyFrame*> applyGlobalBundleAdjustment(Map* map, const GlobalBAResult& r) {
+  std::vector<KeyFrame*> changed;
+  if (!r.ok || map->big_change.load() != r.epoch) return changed;
+  // Poses before the merge (they may have moved by local BA during the global one) and after it.
+  std::map<KeyFrame*, Eigen::Isometry3d, IdLess<KeyFrame>> T_before, T_after;
+  for (KeyFrame* kf : map->keyFrames()) {
+    if (kf->isBad()) continue;
+    T_before[kf] = kf->T_cam_world();
+    auto it = r.T_cam_world.find(kf);
+    if (it != r.T_cam_world.end()) T_after[kf] = it->second;
+  }
+  // Keyframes created during the BA: breadth-first down the spanning tree from corrected ones,
+  // keeping each child's pose relative to its parent: T_c_w' = (T_c_w * T_w_p) * T_p_w'.
+  std::vector<KeyFrame*> frontier;
+  for (auto& [kf, T] : T_after) frontier.push_back(kf);
+  for (size_t i = 0; i < frontier.size(); ++i) {
+    KeyFrame* p = frontier[i];
+    for (KeyFrame* c : p->children()) {
+      if (c->isBad() || T_after.count(c) || !T_before.count(c)) continue;
+      T_after[c] = (T_before[c] * T_before[p].inverse()) * T_after[p];
+      frontier.push_back(c);
+    }
+  }
+  for (auto& [kf, T] : T_after) {
+    kf->setPose(T);
+    changed.push_back(kf);
+  }
+  for (MapPoint* mp : map->mapPoints()) {
+    if (mp->isBad()) continue;
+    auto it = r.point_in_world.find(mp);
+    if (it != r.point_in_world.end()) {
+      mp->setPos(it->second);
+    } else {
+      // A point created during the BA moves rigidly with its reference keyframe.
+      KeyFrame* ref = mp->refKeyFrame();
+      if (!ref || !T_after.count(ref)) continue;
+      mp->setPos(T_after[ref].inverse() * (T_before[ref] * mp->pos()));
+    }
+    mp->updateNormalAndDepth();
+  }
+  map->big_change++;  // tracking re-reads its reference; local BA in flight discards its solution
   return changed;
 }
 

@@ -39,6 +39,9 @@ struct OptimizerOptions {
   int ba_max_local_keyframes = 20;
   int essential_graph_min_weight = 100;  ///< covisibility edges of the essential graph (ORB-SLAM: 100)
   int pose_graph_iterations = 20;
+  /// Levenberg-Marquardt iterations of the global BA that follows a loop correction (ORB-SLAM: 10;
+  /// the essential graph already brings it close, so it converges within them).
+  int global_ba_iterations = 10;
   void Check() const;
 };
 
@@ -65,5 +68,27 @@ std::vector<KeyFrame*> optimizeEssentialGraph(
     const std::map<KeyFrame*, Eigen::Isometry3d, IdLess<KeyFrame>>& non_corrected,
     const std::map<KeyFrame*, std::set<KeyFrame*, IdLess<KeyFrame>>, IdLess<KeyFrame>>& loop_connections,
     const OptimizerOptions& opt);
+
+/// Solution of a global bundle adjustment, before it is merged into the map.
+struct GlobalBAResult {
+  bool ok = false;  ///< false: nothing to optimise, or aborted
+  int epoch = 0;    ///< Map::big_change when the problem was read (the merge discards stale solutions)
+  std::map<KeyFrame*, Eigen::Isometry3d, IdLess<KeyFrame>> T_cam_world;
+  std::map<MapPoint*, Eigen::Vector3d, IdLess<MapPoint>> point_in_world;
+  double initial_cost = 0, final_cost = 0;  ///< Ceres costs (Huber), for tests and logs
+};
+
+/// ORB-SLAM's global BA: every keyframe and map point of the map, reprojection (+ depth) residuals
+/// with Huber kernels, sparse Schur, the origin keyframe fixed (the gauge: RGB-D fixes the scale).
+/// Takes the map mutex to read the problem and releases it while solving; `abort` (may be null)
+/// stops the solve, and then the result is not ok.
+GlobalBAResult globalBundleAdjustment(Map* map, const OptimizerOptions& opt, const std::atomic<bool>* abort);
+
+/// Merges a global BA solution into the map as ORB-SLAM's RunGlobalBundleAdjustment does: optimised
+/// keyframes and points take the solution; keyframes created during the BA follow their spanning-tree
+/// parent's correction (T_child_new = T_child_parent * T_parent_new), points not in the BA follow
+/// their reference keyframe's correction. Caller holds the map mutex. Returns the changed keyframes
+/// (empty if the map changed by a loop correction / reset since `r.epoch`); increments big_change.
+std::vector<KeyFrame*> applyGlobalBundleAdjustment(Map* map, const GlobalBAResult& r);
 
 }  // namespace geogs::orb

@@ -47,6 +47,9 @@ struct TrackerOptions {
   /// projected matches, confirmation in a covisible keyframe), so 0 = none: a revisit seen by a single
   /// keyframe (the last one of a sequence) still closes.
   int loop_consistency = 0;
+  /// After each loop correction, a global BA over all keyframes and points (ORB-SLAM's
+  /// RunGlobalBundleAdjustment; in its own thread unless deterministic / local_mapping_thread off).
+  bool global_ba_after_loop = true;
   bool publish_images = true;             ///< undistorted RGB + depth in KeyframeMessage
   OptimizerOptions optimizer;
   MatcherOptions matcher;
@@ -81,6 +84,9 @@ struct TrackerStats {
   size_t loop_candidates = 0;        ///< keyframes with place-recognition candidates
   size_t loop_consistent = 0;        ///< ... that passed the temporal consistency check
   size_t loop_rejected_geometry = 0; ///< ... whose SE(3) verification failed
+  size_t global_ba_runs = 0;         ///< global BAs merged into the map after a loop correction
+  size_t global_ba_aborted = 0;      ///< ... aborted or discarded (newer loop, map reset)
+  double global_ba_seconds = 0;      ///< total wall time in global BA (solve + merge)
   std::vector<std::pair<uint64_t, uint64_t>> loop_pairs;  ///< (current kf, loop kf) ids
 };
 

@@ -125,6 +125,17 @@ TEST(TrackerSynthetic, LoopIsDetectedOnRevisitOnly) {
   EXPECT_GE(cur, old + 10);
   EXPECT_EQ(r.lost, 0u);
   EXPECT_LT(ate(loop, r.traj), 0.01);
+  // Deterministic mode: each loop correction is followed by a synchronous global BA that merges.
+  EXPECT_EQ(r.stats.global_ba_runs, r.stats.loops_closed);
+  EXPECT_EQ(r.stats.global_ba_aborted, 0u);
+  {
+    TrackerOptions no_gba = opt;
+    no_gba.global_ba_after_loop = false;
+    RunResult g = run(loop, no_gba);
+    std::printf("loop without global BA: ATE %.4f m (with: %.4f m)\n", ate(loop, g.traj), ate(loop, r.traj));
+    EXPECT_EQ(g.stats.global_ba_runs, 0u);
+    EXPECT_LT(ate(loop, r.traj), ate(loop, g.traj));  // the global BA reduces the error left by the pose graph
+  }
 
   // The same circle stopped at 264 degrees: as many keyframes, no revisit, so no loop.
   RunResult n = run(loop, opt, 110);
