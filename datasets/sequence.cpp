@@ -163,13 +163,20 @@ std::vector<ListEntry> readTumList(const std::string& dir, const std::string& pa
   return out;
 }
 
+// A user-given file (camera file, association file): as given when it exists there (relative paths
+// are relative to the working directory, as on any command line), else relative to the sequence folder.
+std::string resolveUserPath(const std::string& dir, const std::string& path) {
+  if (path.empty() || path.front() == '/' || fileExists(path)) return path;
+  return joinPath(dir, path);
+}
+
 PinholeIntrinsics resolveIntrinsics(DatasetFormat format, const std::string& dir, const SequenceOptions& opt,
                                     const std::string& first_rgb, double* depth_factor) {
   PinholeIntrinsics k = defaultIntrinsics(format, dir);
   std::optional<double> file_df;
   std::string cam_path;
   if (!opt.camera_file.empty()) {
-    cam_path = joinPath(dir, opt.camera_file);
+    cam_path = resolveUserPath(dir, opt.camera_file);
     requireFile(cam_path, "SequenceOptions.camera_file");
   } else if (fileExists(joinPath(dir, "camera.yaml"))) {
     cam_path = joinPath(dir, "camera.yaml");
@@ -216,7 +223,7 @@ std::string sequenceName(const std::string& dir) {
 std::unique_ptr<Sequence> openTum(const std::string& dir, const SequenceOptions& opt) {
   std::vector<FrameRecord> recs;
   if (!opt.association_file.empty()) {
-    const std::string path = joinPath(dir, opt.association_file);
+    const std::string path = resolveUserPath(dir, opt.association_file);
     std::ifstream in(path);
     if (!in) throwInputError(path, "cannot open association file (missing or unreadable)");
     std::string line;

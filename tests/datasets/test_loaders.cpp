@@ -162,6 +162,19 @@ TEST(Tum, AssociationFileCameraYamlAndDepthFactorOptions) {
   EXPECT_FALSE(seq->intrinsics().hasDistortion());
   EXPECT_DOUBLE_EQ(seq->depthFactor(), 5208.0);  // from the yaml
   EXPECT_FALSE(seq->record(0).T_world_cam.has_value());  // GT covers 99.99-100.51 only
+  {
+    // A relative camera file that exists from the working directory (the usual command line,
+    // e.g. cfg/orb_slam3/tum_fr2.yaml) is used as given, not looked up inside the sequence folder.
+    const fs::path cwd = fs::current_path();
+    fs::current_path(fs::path(dir).parent_path());
+    SequenceOptions rel = o;
+    rel.camera_file = (fs::path(dir).filename() / "cam.yaml").string();
+    rel.association_file = (fs::path(dir).filename() / "associations.txt").string();
+    const auto seq_rel = openSequence("tum", dir, rel);
+    fs::current_path(cwd);
+    EXPECT_DOUBLE_EQ(seq_rel->intrinsics().fx, 500.0);
+    EXPECT_EQ(seq_rel->size(), 2u);
+  }
   o.depth_factor = 5000.0;  // explicit option wins over the yaml
   EXPECT_DOUBLE_EQ(openSequence("tum", dir, o)->depthFactor(), 5000.0);
   const Frame f2 = openSequence("tum", dir, o)->frame(1);
