@@ -279,6 +279,12 @@ bool Tracker::trackReferenceKeyFrame() {
   for (auto& [i, j] : matches) cur_.map_points[j] = ref->mapPoint(i);
   cur_.T_cam_world = last_.T_cam_world;
   optimizePose(cur_, options_.optimizer);
+  return discardOutliersAndCountMapMatches() >= 10;
+}
+
+int Tracker::discardOutliersAndCountMapMatches() {
+  // After a pose optimisation: drop the matches it flagged as outliers (so the local-map search may
+  // re-find them) and count the inliers that are real map points.
   int n_map = 0;
   for (size_t i = 0; i < cur_.size(); ++i) {
     MapPoint* mp = cur_.map_points[i];
@@ -292,7 +298,7 @@ bool Tracker::trackReferenceKeyFrame() {
       ++n_map;
     }
   }
-  return n_map >= 10;
+  return n_map;
 }
 
 bool Tracker::trackWithMotionModel() {
@@ -307,20 +313,7 @@ bool Tracker::trackWithMotionModel() {
   }
   if (n < 20) return false;
   optimizePose(cur_, options_.optimizer);
-  int n_map = 0;
-  for (size_t i = 0; i < cur_.size(); ++i) {
-    MapPoint* mp = cur_.map_points[i];
-    if (!mp) continue;
-    if (cur_.outlier[i]) {
-      cur_.map_points[i] = nullptr;
-      cur_.outlier[i] = false;
-      mp->track_in_view = false;
-      mp->last_frame_seen = cur_.id;
-    } else if (mp->numObs() > 0) {
-      ++n_map;
-    }
-  }
-  return n_map >= 10;
+  return discardOutliersAndCountMapMatches() >= 10;
 }
 
 void Tracker::updateLocalMap() {

@@ -123,6 +123,7 @@ class Tracker {
   friend class LoopCloser;
   void initialize(const ImageRGB8& rgb, const ImageF& depth);
   bool trackWithMotionModel();
+  int discardOutliersAndCountMapMatches();
   bool trackReferenceKeyFrame();
   bool trackLocalMap();
   bool relocalize();
