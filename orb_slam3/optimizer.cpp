@@ -60,6 +60,21 @@ struct MovingPointResidual : ReprojectionResidual {
   }
 };
 
+/// Adds one observation's residual blocks (u,v; plus the depth term for RGB-D points) to a bundle
+/// adjustment over (pose, point), shared by local and global BA. Huber thresholds: chi2 95% for
+/// 2 dof (u, v) and for 1 dof (depth term, 3.841); robust = false gives plain least squares.
+void addMovingPointBlocks(ceres::Problem& problem, const ReprojectionResidual& e, const OptimizerOptions& opt,
+                          bool robust, double* pose, double* point) {
+  for (int part = 0; part < (e.stereo ? 2 : 1); ++part) {
+    auto* functor = new MovingPointResidual();
+    static_cast<ReprojectionResidual&>(*functor) = e;
+    functor->part = part;
+    const double delta = std::sqrt(part == 0 ? opt.chi2_mono : 3.841);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor),
+                             robust ? new ceres::HuberLoss(delta) : nullptr, pose, point);
+  }
+}
+
 struct FixedPointResidual : ReprojectionResidual {
   double X[3];
   template <typename T>
@@ -292,16 +307,7 @@ std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const Optim
     for (size_t o = 0; o < obs.size(); ++o) {
       if (outlier[o]) continue;
       const Obs& ob = obs[o];
-      for (int part = 0; part < (ob.e.stereo ? 2 : 1); ++part) {
-        auto* functor = new MovingPointResidual();
-        static_cast<ReprojectionResidual&>(*functor) = ob.e;
-        functor->part = part;
-        // Huber thresholds: chi2 95% for 2 dof (u, v) and for 1 dof (depth term, 3.841).
-        const double delta = std::sqrt(part == 0 ? opt.chi2_mono : 3.841);
-        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor),
-                                 robust ? new ceres::HuberLoss(delta) : nullptr, poses[ob.kf_slot].data(),
-                                 points[ob.mp_slot].data());
-      }
+      addMovingPointBlocks(problem, ob.e, opt, robust, poses[ob.kf_slot].data(), points[ob.mp_slot].data());
     }
     for (size_t k = 0; k < kfs.size(); ++k)
       if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());
@@ -500,15 +506,7 @@ GlobalBAResult globalBundleAdjustment(Map* map, const OptimizerOptions& opt, con
 
   ceres::Problem problem;
   for (const Obs& ob : obs) {
-    for (int part = 0; part < (ob.e.stereo ? 2 : 1); ++part) {
-      auto* functor = new MovingPointResidual();
-      static_cast<ReprojectionResidual&>(*functor) = ob.e;
-      functor->part = part;
-      // Huber thresholds as in local BA: chi2 95% for 2 dof (u, v) and 1 dof (depth term, 3.841).
-      const double delta = std::sqrt(part == 0 ? opt.chi2_mono : 3.841);
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MovingPointResidual, 2, 6, 3>(functor),
-                               new ceres::HuberLoss(delta), poses[ob.kf_slot].data(), points[ob.mp_slot].data());
-    }
+    addMovingPointBlocks(problem, ob.e, opt, /*robust=*/true, poses[ob.kf_slot].data(), points[ob.mp_slot].data());
   }
   for (size_t k = 0; k < kfs.size(); ++k)
     if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());
