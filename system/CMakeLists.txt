@@ -18,6 +18,10 @@ add_library(geogs_system_core
   ${CMAKE_CURRENT_SOURCE_DIR}/stop_signal.cpp)
 target_include_directories(geogs_system_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(geogs_system_core PUBLIC geogs_core Eigen3::Eigen Threads::Threads)
+if(OpenMP_CXX_FOUND)
+  # image_metrics.cpp parallelises the SSIM window over rows (deterministic for any thread count).
+  target_link_libraries(geogs_system_core PRIVATE OpenMP::OpenMP_CXX)
+endif()
 geogs_set_warnings(geogs_system_core)
 
 if(TARGET geogs_mapper)

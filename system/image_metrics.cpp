@@ -36,6 +36,9 @@ std::vector<double> gaussianWindow(int n, double sigma) {
 std::vector<double> blur(const std::vector<double>& in, int w, int h, const std::vector<double>& g) {
   const int r = static_cast<int>(g.size()) / 2;
   std::vector<double> tmp(in.size(), 0.0), out(in.size(), 0.0);
+  // Rows (then columns) are independent, so the threads write disjoint outputs and the result is
+  // bitwise identical for any thread count (evaluate_rendering spends most of its time here).
+#pragma omp parallel for schedule(static)
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       double s = 0;
@@ -45,6 +48,7 @@ std::vector<double> blur(const std::vector<double>& in, int w, int h, const std:
       }
       tmp[static_cast<size_t>(y) * w + x] = s;
     }
+#pragma omp parallel for schedule(static)
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       double s = 0;
