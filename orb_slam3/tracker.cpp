@@ -37,6 +37,7 @@ void TrackerOptions::Check() const {
   GEOGS_CHECK_OPTION(S, *this, loop_min_matches, loop_min_matches >= 10, ">= 10");
   GEOGS_CHECK_OPTION(S, *this, loop_ransac_iterations, loop_ransac_iterations >= 1, ">= 1");
   GEOGS_CHECK_OPTION(S, *this, loop_consistency, loop_consistency >= 0, ">= 0");
+  GEOGS_CHECK_OPTION(S, *this, keyframe_min_overlap, keyframe_min_overlap >= 0 && keyframe_min_overlap < 1, "in [0, 1)");
   optimizer.Check();
   matcher.Check();
 }
@@ -447,7 +448,11 @@ bool Tracker::needNewKeyFrame() {
   const bool c1a = cur_.id >= last_kf_frame_id_ + max_frames;
   const bool c1b = cur_.id >= last_kf_frame_id_ && lm_idle;  // min frames = 0
   const bool c1c = matches_inliers_ < n_ref_matches * 0.25 || need_close;
-  const bool c2 = (matches_inliers_ < n_ref_matches * th_ref_ratio || need_close) && matches_inliers_ > 15;
+  // Overlap with the reference keyframe over all of its map points (each has a metric depth
+  // observation from its creation): see TrackerOptions::keyframe_min_overlap.
+  const int n_ref_points = ref_kf_ ? ref_kf_->trackedMapPoints(0) : 0;
+  const bool low_overlap = n_kfs >= 2 && matches_inliers_ < options_.keyframe_min_overlap * n_ref_points;
+  const bool c2 = (matches_inliers_ < n_ref_matches * th_ref_ratio || need_close || low_overlap) && matches_inliers_ > 15;
   if ((c1a || c1b || c1c) && c2) {
     if (lm_idle) return true;
     local_mapper_->interruptBA();

@@ -34,6 +34,16 @@ struct TrackerOptions {
   int min_reloc_inliers = 50;        ///< inliers after a relocalisation / recently relocalised
   int reset_if_lost_below_keyframes = 5;  ///< lost with <= this many keyframes: reset the map
   int max_points_new_keyframe = 100;      ///< RGB-D keyframe: at least this many closest points created
+  /// A new keyframe is also needed when the frame tracks fewer than this fraction of ALL map points of
+  /// its reference keyframe (0 = ORB-SLAM3's rule only). ORB-SLAM3 compares the inliers with 75% of
+  /// the reference keyframe's points seen by >= 2 keyframes (min_obs 3), which under sparse keyframes
+  /// is a small subset: on the generator's loop 85 of ~600 points, so that rule fired only after the
+  /// inliers had fallen from ~480 to ~120 (50 frames, ~1 m, between keyframes 11 and 12 there) and the
+  /// sparse keyframes carried 1.9 cm of error through the global BA. RGB-D points have metric depth
+  /// from their creation, so all of them measure the overlap. 0.3: chosen on the generated sequences
+  /// (loop: 19 -> 29 keyframes; fr1_desk: unchanged, ORB-SLAM's rule fires first there); 0.5 doubles
+  /// local-mapping work (75 keyframes on the loop) and the tracking thread's wall time under it.
+  double keyframe_min_overlap = 0.3;
   int covisible_for_triangulation = 10;   ///< neighbours searched for new points (ORB-SLAM3 RGB-D: 10)
   int vocabulary_train_keyframes = 10;    ///< keyframes whose descriptors train the online vocabulary
   int vocabulary_words = 1000;

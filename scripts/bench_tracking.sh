@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Tracking-only benchmarks of issue #4 (results go to BENCHMARKS.md, section "Tracking").
-#   scripts/bench_tracking.sh                 # BUILD_DIR=build, OUT=/tmp/geogs_bench_tracking
+#   scripts/bench_tracking.sh                 # BUILD_DIR=build, OUT=/tmp/geogs_bench_tracking,
+#                                             # SEVEN_THREADED_RUNS=3
 # Runs: 7-Scenes redkitchen (shared 400 frames) threaded and deterministic; synthetic sequences from
 # build/bin/generate_synthetic driven by the shared TUM fr1_desk trajectory and a closed loop (with and
 # without loop closing). Each run prints a table and a final JSON line; this script collects the JSON.
@@ -9,6 +10,7 @@ cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
 OUT=${OUT:-/tmp/geogs_bench_tracking}
 DATA=${DATA:-$(cd .. && pwd)/shared/data}
+SEVEN_THREADED_RUNS=${SEVEN_THREADED_RUNS:-3}
 BIN="$BUILD_DIR/bin"
 mkdir -p "$OUT"
 if [[ ! -x "$BIN/bench_tracking" ]]; then
@@ -26,7 +28,10 @@ run() {  # name, then bench_tracking arguments
 
 SEVEN="$DATA/7scenes-redkitchen-0000-0399"
 if [[ -d "$SEVEN" ]]; then
-  run 7scenes_threaded cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_threaded"
+  # Threaded runs differ with thread timing (which keyframes local BA sees): repeat them.
+  for r in $(seq 1 "$SEVEN_THREADED_RUNS"); do
+    run "7scenes_threaded_$r" cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_threaded_$r"
+  done
   run 7scenes_deterministic cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_det" --deterministic
 else
   echo "skipping 7-Scenes: $SEVEN not found"
