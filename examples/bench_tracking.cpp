@@ -2,6 +2,7 @@
 //   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir>
 //                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]
 // --depth-sigma K: depth noise sigma_z = K z^2 of the RGB-D residual (0 = ORB-SLAM's u_r residual).
+// --keyframe-min-overlap R: TrackerOptions::keyframe_min_overlap (0 = ORB-SLAM3's keyframe rule only).
 // Prints per-frame progress, writes CameraTrajectory_TUM.txt, KeyFrameTrajectory_TUM.txt and
 // TrackingTime.txt to output_dir, evaluates ATE against the sequence's ground truth, and prints a
 // table and a final JSON line.
@@ -33,7 +34,8 @@ int main(int argc, char** argv) {
   if (argc < 5) {
     std::fprintf(stderr,
                  "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
-                 "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]\n",
+                 "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] "
+                 "[--keyframe-min-overlap R] [--quiet]\n",
                  argv[0]);
     return 2;
   }
@@ -50,6 +52,7 @@ int main(int argc, char** argv) {
       else if (a == "--quiet") quiet = true;
       else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
       else if (a == "--depth-sigma" && i + 1 < argc) depth_sigma = std::stod(argv[++i]);
+      else if (a == "--keyframe-min-overlap" && i + 1 < argc) opt.keyframe_min_overlap = std::stod(argv[++i]);
       else geogs::throwInputError("command line", "argument", a, "is not a known option");
     }
     geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(argv[1]);
