@@ -94,6 +94,25 @@ double chi2(const ReprojectionResidual& e, const double* pose, const double* P, 
   return r[0] * r[0] + r[1] * r[1] + (e.stereo ? r[2] * r[2] : 0.0);
 }
 
+/// ORB-SLAM's chi2 outlier test of one observation, with the depth term classified on its own when
+/// it is a sensor measurement (the disparity residual, depth_sigma_coeff > 0) and
+/// opt.depth_outliers_to_mono is on: an observation whose image part (u, v) passes the 2-dof bound
+/// but whose depth does not (a raw-Kinect pixel misregistered at a depth edge, a mixed pixel) stays
+/// an inlier without its depth term, as ORB-SLAM treats keypoints without valid depth. Sets
+/// e->stereo to whether the depth term is used from now on; has_depth: the observation has depth.
+/// Returns true for an outlier.
+bool classifyObservation(ReprojectionResidual* e, bool has_depth, const double* pose, const double* P,
+                         const OptimizerOptions& opt) {
+  bool behind = false;
+  e->stereo = has_depth;
+  const double c2 = chi2(*e, pose, P, &behind);
+  if (behind) return true;
+  if (c2 <= (has_depth ? opt.chi2_stereo : opt.chi2_mono)) return false;
+  if (!(has_depth && e->w_disp > 0 && opt.depth_outliers_to_mono)) return true;
+  e->stereo = false;
+  return chi2(*e, pose, P, &behind) > opt.chi2_mono;
+}
+
 ReprojectionResidual makeResidual(const Features& f, size_t i, const OptimizerOptions& opt) {
   const FrameCalibration& c = *f.calib;
   const cv::KeyPoint& kp = f.keys_un[i];
@@ -184,18 +203,20 @@ int optimizePose(Frame& F, const OptimizerOptions& opt) {
   struct Edge {
     size_t idx;
     FixedPointResidual e;
+    bool has_depth;
   };
   std::vector<Edge> edges;
   for (size_t i = 0; i < F.size(); ++i) {
     MapPoint* mp = F.map_points[i];
     if (!mp) continue;
     F.outlier[i] = false;
-    Edge ed{i, {}};
+    Edge ed{i, {}, false};
     static_cast<ReprojectionResidual&>(ed.e) = makeResidual(f, i, opt);
     const Eigen::Vector3d P = mp->pos();
     ed.e.X[0] = P.x();
     ed.e.X[1] = P.y();
     ed.e.X[2] = P.z();
+    ed.has_depth = ed.e.stereo;
     edges.push_back(ed);
   }
   if (edges.size() < 3) return 0;
@@ -222,10 +243,8 @@ int optimizePose(Frame& F, const OptimizerOptions& opt) {
     ceres::Solver::Summary summary;
     ceres::Solve(solverOptions(opt.pose_iterations, ceres::DENSE_QR), &problem, &summary);
     n_bad = 0;
-    for (const Edge& ed : edges) {
-      bool behind = false;
-      const double c2 = chi2(ed.e, pose, ed.e.X, &behind);
-      const bool bad = behind || c2 > (ed.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
+    for (Edge& ed : edges) {
+      const bool bad = classifyObservation(&ed.e, ed.has_depth, pose, ed.e.X, opt);
       F.outlier[ed.idx] = bad;
       n_bad += bad;
     }
@@ -324,12 +343,12 @@ std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const Optim
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
   };
+  std::vector<bool> has_depth(obs.size());
+  for (size_t o = 0; o < obs.size(); ++o) has_depth[o] = obs[o].e.stereo;
   auto classify = [&]() {
-    for (size_t o = 0; o < obs.size(); ++o) {
-      bool behind = false;
-      const double c2 = chi2(obs[o].e, poses[obs[o].kf_slot].data(), points[obs[o].mp_slot].data(), &behind);
-      outlier[o] = behind || c2 > (obs[o].e.stereo ? opt.chi2_stereo : opt.chi2_mono);
-    }
+    for (size_t o = 0; o < obs.size(); ++o)
+      outlier[o] = classifyObservation(&obs[o].e, has_depth[o], poses[obs[o].kf_slot].data(),
+                                       points[obs[o].mp_slot].data(), opt);
   };
   solve(opt.ba_iterations_first, true);
   if (!(abort && abort->load()) && opt.ba_iterations_second > 0) {

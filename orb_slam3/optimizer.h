@@ -28,6 +28,12 @@ struct OptimizerOptions {
   /// 3.1 cm), but it under-uses exact depth (synthetic arc: 7.7 mm with k = 0, 2.5 mm with k = 0.003).
   /// The tracker takes it from the camera file's RGBD.DepthNoiseCoeff when that key is present.
   double depth_sigma_coeff = 0.0;
+  /// With the disparity residual (depth_sigma_coeff > 0): an observation whose depth term fails the
+  /// chi2 bound while its (u, v) passes the 2-dof bound is kept without its depth (instead of being
+  /// rejected as a whole). A depth noise model tight enough for the sensor's random noise
+  /// (Kinect v1: k ~ 0.0015) otherwise rejects every keypoint on a depth edge or a mixed pixel, and
+  /// the lost inliers trigger a keyframe nearly every frame. No effect on the u_r residual (k = 0).
+  bool depth_outliers_to_mono = true;
   int pose_rounds = 4;         ///< outlier classification rounds of the pose-only optimisation
   int pose_iterations = 10;    ///< Levenberg-Marquardt iterations per round
   int ba_iterations_first = 5;    ///< local BA with Huber before outlier removal

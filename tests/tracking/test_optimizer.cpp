@@ -37,9 +37,13 @@ struct PoseProblem {
   Frame frame;
   Eigen::Isometry3d T_cw_gt;
   std::vector<bool> planted_outlier;
+  std::vector<bool> planted_depth_outlier;  ///< right pixel, depth of another surface
 };
 
-void makePoseProblem(const Fixture& fx, int n, double outlier_fraction, PoseProblem* pp, std::mt19937& rng) {
+// depth_outlier_fraction: of the keypoints with depth, this fraction gets the depth of a surface 30%
+// farther (a raw-Kinect pixel misregistered across a depth edge) while (u, v) stay correct.
+void makePoseProblem(const Fixture& fx, int n, double outlier_fraction, PoseProblem* pp, std::mt19937& rng,
+                     double depth_outlier_fraction = 0.0) {
   std::uniform_real_distribution<double> ux(-2, 2), uy(-1.5, 1.5), uz(1.0, 4.0), u01(0, 1);
   std::normal_distribution<double> noise(0, 0.5);
   std::uniform_int_distribution<int> oct(0, 3);
@@ -62,7 +66,10 @@ void makePoseProblem(const Fixture& fx, int n, double outlier_fraction, PoseProb
       kp.pt.y = static_cast<float>(std::fmod(v + 60 + 150 * u01(rng), 440.0) + 20);
     }
     keys.push_back(kp);
-    depth.push_back(keys.size() % 2 ? static_cast<float>(Pc.z() * (1 + 0.002 * noise(rng))) : -1.0f);
+    const bool has_depth = keys.size() % 2;
+    const bool depth_outlier = depth_outlier_fraction > 0 && has_depth && !outlier && u01(rng) < depth_outlier_fraction;
+    depth.push_back(has_depth ? static_cast<float>(Pc.z() * (depth_outlier ? 1.3 : 1 + 0.002 * noise(rng))) : -1.0f);
+    pp->planted_depth_outlier.push_back(depth_outlier);
     world.push_back(T_wc * Pc);
     pp->planted_outlier.push_back(outlier);
   }
@@ -105,6 +112,40 @@ TEST(PoseOptimization, RejectsPlantedOutliers) {
   EXPECT_LT(false_alarm, 0.1 * clean);
   EXPECT_LT(rotErrDeg(pp.frame.T_cam_world, pp.T_cw_gt), 0.1);
   EXPECT_LT((pp.frame.T_cam_world.translation() - pp.T_cw_gt.translation()).norm(), 0.005);
+}
+
+// With a depth noise model (disparity residual), an observation whose depth is wrong but whose pixel is
+// right is kept without its depth term; with depth_outliers_to_mono off it is rejected as a whole.
+TEST(PoseOptimization, KeepsPixelOfObservationWithDepthOutlier) {
+  for (bool to_mono : {true, false}) {
+    SCOPED_TRACE(to_mono ? "depth outliers to mono" : "depth outliers rejected");
+    Fixture fx;
+    std::mt19937 rng(3);
+    PoseProblem pp;
+    makePoseProblem(fx, 400, 0.0, &pp, rng, 0.3);
+    pp.frame.T_cam_world = perturb(pp.T_cw_gt, 2.0, 0.05, rng);
+    OptimizerOptions opt;
+    opt.depth_sigma_coeff = 0.0015;  // Kinect v1 random depth noise, sigma_z ~ 1.5e-3 z^2 (Khoshelham & Elberink 2012)
+    opt.depth_outliers_to_mono = to_mono;
+    const int inliers = optimizePose(pp.frame, opt);
+    int planted = 0, kept = 0;
+    for (size_t i = 0; i < pp.planted_depth_outlier.size(); ++i)
+      if (pp.planted_depth_outlier[i]) {
+        ++planted;
+        kept += !pp.frame.outlier[i];
+      }
+    ASSERT_GT(planted, 40);
+    // A 30% depth error is > 40 sigma of the depth term at every depth here: never an inlier with depth.
+    if (to_mono) {
+      EXPECT_GE(kept, 0.9 * planted);
+      EXPECT_GE(inliers, 360);
+    } else {
+      EXPECT_EQ(kept, 0);
+      EXPECT_LE(inliers, 400 - planted);
+    }
+    EXPECT_LT(rotErrDeg(pp.frame.T_cam_world, pp.T_cw_gt), 0.1);
+    EXPECT_LT((pp.frame.T_cam_world.translation() - pp.T_cw_gt.translation()).norm(), 0.005);
+  }
 }
 
 TEST(LocalBundleAdjustment, ReducesPoseAndPointError) {
