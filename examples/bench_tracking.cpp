@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
                  "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] "
-                 "[--keyframe-min-overlap R] [--quiet]\n",
+                 "[--keyframe-min-overlap R] [--dense-weight W] [--dense-stride S] [--quiet]\n",
                  argv[0]);
     return 2;
   }
@@ -43,6 +43,7 @@ int main(int argc, char** argv) {
     geogs::orb::TrackerOptions opt;
     size_t max_frames = SIZE_MAX;
     bool quiet = false;
+    double dense_weight = -1;  // < 0: the camera file's Tracking.DenseDepthWeight (or off)
     double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
     for (int i = 5; i < argc; ++i) {
       const std::string a = argv[i];
@@ -52,6 +53,8 @@ int main(int argc, char** argv) {
       else if (a == "--quiet") quiet = true;
       else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
       else if (a == "--depth-sigma" && i + 1 < argc) depth_sigma = std::stod(argv[++i]);
+      else if (a == "--dense-weight" && i + 1 < argc) dense_weight = std::stod(argv[++i]);
+      else if (a == "--dense-stride" && i + 1 < argc) opt.dense.stride = std::stoi(argv[++i]);
       else if (a == "--keyframe-min-overlap" && i + 1 < argc) opt.keyframe_min_overlap = std::stod(argv[++i]);
       else geogs::throwInputError("command line", "argument", a, "is not a known option");
     }
@@ -59,6 +62,10 @@ int main(int argc, char** argv) {
     if (depth_sigma >= 0) {
       settings.depth_noise_coeff = depth_sigma;
       opt.optimizer.depth_sigma_coeff = depth_sigma;
+    }
+    if (dense_weight >= 0) {
+      settings.dense_depth_weight = dense_weight;
+      opt.dense.weight = dense_weight;
     }
     geogs::SequenceOptions so;
     so.camera_file = std::filesystem::absolute(argv[1]).string();

@@ -198,7 +198,7 @@ Eigen::Isometry3d paramsToPose(const double* p) {
   return T;
 }
 
-int optimizePose(Frame& F, const OptimizerOptions& opt) {
+int optimizePose(Frame& F, const OptimizerOptions& opt, DenseDepthTerm* dense) {
   const Features& f = *F.feat;
   struct Edge {
     size_t idx;
@@ -240,8 +240,15 @@ int optimizePose(Frame& F, const OptimizerOptions& opt) {
       ++n_active;
     }
     if (n_active < 10) break;
+    if (dense) {
+      dense->associate(paramsToPose(pose));
+      dense->addToProblem(&problem, pose);
+    }
     ceres::Solver::Summary summary;
-    ceres::Solve(solverOptions(opt.pose_iterations, ceres::DENSE_QR), &problem, &summary);
+    // With the dense term the Jacobian has thousands of rows on 6 columns: the normal equations (6 x 6)
+    // are far cheaper than a QR of the whole Jacobian and well conditioned for a single pose.
+    ceres::Solve(solverOptions(opt.pose_iterations, dense ? ceres::DENSE_NORMAL_CHOLESKY : ceres::DENSE_QR), &problem,
+                 &summary);
     n_bad = 0;
     for (Edge& ed : edges) {
       const bool bad = classifyObservation(&ed.e, ed.has_depth, pose, ed.e.X, opt);

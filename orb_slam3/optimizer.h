@@ -13,6 +13,7 @@
 #include <set>
 #include <vector>
 
+#include "orb_slam3/dense_depth.h"
 #include "orb_slam3/frame.h"
 #include "orb_slam3/map.h"
 
@@ -57,7 +58,9 @@ Eigen::Isometry3d paramsToPose(const double* p6);
 
 /// Pose-only optimisation of frame.T_cam_world against its matched map points; sets frame.outlier.
 /// Returns the number of inlier correspondences. The map mutex must be held.
-int optimizePose(Frame& frame, const OptimizerOptions& opt);
+/// `dense` (may be null): a dense depth term solved jointly with the features; it is re-associated
+/// at the pose estimate of every outlier round.
+int optimizePose(Frame& frame, const OptimizerOptions& opt, DenseDepthTerm* dense = nullptr);
 
 /// Local BA around `kf` (it and its covisible keyframes move, keyframes that also see the points stay
 /// fixed). Takes the map mutex itself and releases it while solving. `abort` (may be null) stops the

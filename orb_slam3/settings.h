@@ -21,6 +21,9 @@ struct OrbSlamSettings {
   /// (sensors with accurate, registered depth: synthetic, Replica); 0 (default) keeps ORB-SLAM's u_r
   /// residual (raw Kinect data, whose depth is not registered to the colour image).
   double depth_noise_coeff = 0.0;
+  /// Tracking.DenseDepthWeight (our extension): weight of the dense point-to-plane depth term in the
+  /// local-map pose optimisation (DenseDepthOptions::weight). 0 (default) = ORB-SLAM3's features only.
+  double dense_depth_weight = 0.0;
   int n_features = 1000;          ///< ORBextractor.nFeatures
   double scale_factor = 1.2;      ///< ORBextractor.scaleFactor
   int n_levels = 8;               ///< ORBextractor.nLevels

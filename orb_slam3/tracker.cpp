@@ -40,6 +40,7 @@ void TrackerOptions::Check() const {
   GEOGS_CHECK_OPTION(S, *this, keyframe_min_overlap, keyframe_min_overlap >= 0 && keyframe_min_overlap < 1, "in [0, 1)");
   optimizer.Check();
   matcher.Check();
+  dense.Check();
 }
 
 namespace {
@@ -59,6 +60,7 @@ const OrbSlamSettings& checked(const OrbSlamSettings& s) {
 TrackerOptions withSensorModel(TrackerOptions o, const OrbSlamSettings& s) {
   // The depth noise model is a property of the sensor: the camera file's value wins.
   if (s.depth_noise_coeff > 0) o.optimizer.depth_sigma_coeff = s.depth_noise_coeff;
+  if (s.dense_depth_weight > 0) o.dense.weight = s.dense_depth_weight;
   o.Check();
   return o;
 }
@@ -118,6 +120,10 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   cv::cvtColor(rgb_mat, gray, cv::COLOR_RGB2GRAY);
   cv::Mat depth_mat(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
   cur_ = Frame(frame_counter_++, timestamp, gray, depth_mat, extractor_, calib_);
+  if (options_.dense.weight > 0) {
+    if (!dense_rays_) dense_rays_ = std::make_shared<const RayTable>(settings_.camera);
+    cur_dense_ = std::make_shared<const DepthImageModel>(dense_rays_, depth_mat, options_.dense);
+  }
   const auto t1 = std::chrono::steady_clock::now();
 
   TrackResult result;
@@ -223,6 +229,7 @@ void Tracker::initialize(const ImageRGB8& rgb, const ImageF& depth) {
   }
   local_mapper_->insert({kf, rgb, depth});
   last_kf_ = ref_kf_ = kf;
+  ref_dense_ = cur_dense_;
   cur_.ref_kf = kf;
   last_kf_frame_id_ = cur_.id;
   local_kfs_ = {kf};
@@ -409,7 +416,13 @@ void Tracker::searchLocalPoints() {
 bool Tracker::trackLocalMap() {
   updateLocalMap();
   searchLocalPoints();
-  optimizePose(cur_, options_.optimizer);
+  if (options_.dense.weight > 0 && cur_dense_ && ref_dense_ && last_kf_ && !last_kf_->isBad()) {
+    // Dense depth alignment against the last keyframe's depth, jointly with the features.
+    DenseDepthTerm dense(ref_dense_, last_kf_->T_cam_world(), *cur_dense_, options_.dense);
+    optimizePose(cur_, options_.optimizer, &dense);
+  } else {
+    optimizePose(cur_, options_.optimizer);
+  }
   matches_inliers_ = 0;
   for (size_t i = 0; i < cur_.size(); ++i) {
     MapPoint* mp = cur_.map_points[i];
@@ -495,6 +508,7 @@ void Tracker::createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth) {
   for (size_t i = 0; i < f.size(); ++i) kf->addMapPoint(cur_.outlier[i] ? nullptr : cur_.map_points[i], i);
   local_mapper_->insert({kf, rgb, depth});
   last_kf_ = kf;
+  ref_dense_ = cur_dense_;
   last_kf_frame_id_ = cur_.id;
 }
 
@@ -569,6 +583,7 @@ void Tracker::resetMap() {
   map_.big_change++;
   state_ = TrackingState::NotInitialized;
   ref_kf_ = last_kf_ = nullptr;
+  ref_dense_.reset();
   cur_.ref_kf = last_.ref_kf = nullptr;
   std::fill(last_.map_points.begin(), last_.map_points.end(), nullptr);
   local_kfs_.clear();

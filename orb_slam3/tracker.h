@@ -16,6 +16,7 @@
 #include "core/keyframe_messages.h"
 #include "orb_slam3/frame.h"
 #include "orb_slam3/map.h"
+#include "orb_slam3/dense_depth.h"
 #include "orb_slam3/matcher.h"
 #include "orb_slam3/optimizer.h"
 #include "orb_slam3/orb_extractor.h"
@@ -63,6 +64,9 @@ struct TrackerOptions {
   bool publish_images = true;             ///< undistorted RGB + depth in KeyframeMessage
   OptimizerOptions optimizer;
   MatcherOptions matcher;
+  /// Dense depth term of the local-map pose optimisation (off by default: weight 0). The camera
+  /// file's Tracking.DenseDepthWeight, when present, sets dense.weight.
+  DenseDepthOptions dense;
   void Check() const;
 };
 
@@ -170,6 +174,10 @@ class Tracker {
   std::vector<MapPoint*> local_mps_;
   int last_big_change_ = 0;
   double last_timestamp_ = -1;
+  // Dense depth term (options_.dense.weight > 0): rays of the camera, the current frame's depth and
+  // the depth of the last keyframe (last_kf_), the reference of the dense alignment.
+  std::shared_ptr<const RayTable> dense_rays_;
+  std::shared_ptr<const DepthImageModel> cur_dense_, ref_dense_;
 
   // Trajectory records.
   struct FrameRecord {

@@ -96,6 +96,21 @@ TEST(OrbSlamSettings, OutOfRangeValueNamesRule) {
   }
 }
 
+TEST(OrbSlamSettings, DenseDepthWeightKey) {
+  EXPECT_EQ(parseOrbSlamSettings(kValid, "cam.yaml").dense_depth_weight, 0.0);  // absent: off
+  const std::string on = std::string(kValid) + "Tracking.DenseDepthWeight: 1.5\n";
+  EXPECT_DOUBLE_EQ(parseOrbSlamSettings(on, "cam.yaml").dense_depth_weight, 1.5);
+  const std::string bad = std::string(kValid) + "Tracking.DenseDepthWeight: -1\n";
+  try {
+    parseOrbSlamSettings(bad, "cam.yaml");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("Tracking.DenseDepthWeight"), std::string::npos) << m;
+    EXPECT_NE(m.find(">= 0"), std::string::npos) << m;
+  }
+}
+
 TEST(OrbSlamSettings, BrokenYamlAndMissingFile) {
   EXPECT_THROW(parseOrbSlamSettings("Camera1.fx: [1, 2\n", "broken.yaml"), InputError);
   EXPECT_THROW(loadOrbSlamSettings("/nonexistent/cam.yaml"), InputError);
