@@ -239,7 +239,8 @@ def metric(rs, key):
     out = []
     for r in rs:
         if key in ("psnr", "ssim", "lpips", "gaussians"): out.append(r["eval"].get(key))
-        elif key == "fps": out.append(r["summary"].get("tracking_fps"))
+        elif key == "fps":  # no tracker runs in mapping-only mode: n/a rather than 0
+            out.append(None if r["summary"].get("mode") == "mapping_gt_poses" else r["summary"].get("tracking_fps"))
         elif key == "ate": out.append(r["summary"].get("ate_rmse_m"))
         elif key == "mapgauss": out.append(r["summary"].get("gaussians"))
     return out
