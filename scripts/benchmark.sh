@@ -112,7 +112,7 @@ if has_dataset synthetic && [[ -x "$BIN/generate_synthetic" ]]; then
     # RGB-D keys of cfg/orb_slam3/synthetic.yaml (or of the Kinect file if that is missing).
     cam="$OUT/cfg/$name.camera.yaml"
     orb_src="$ROOT/cfg/orb_slam3/synthetic.yaml"; [[ -f "$orb_src" ]] || orb_src="$ROOT/cfg/orb_slam3/sevenscenes.yaml"
-    { cat "$dir/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB|RGBD\.DepthNoise)' "$orb_src"; } > "$cam"
+    { cat "$dir/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB|RGBD\.DepthNoise|Tracking\.)' "$orb_src"; } > "$cam"
     prefix="synthetic"; [[ -f "$ROOT/cfg/gaussian_mapper/synthetic_baseline.yaml" ]] || prefix="tum"
     SCENES+=("$name|tum|tum_rgbd|$dir|$cam|$prefix")
   done

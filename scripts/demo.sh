@@ -44,7 +44,7 @@ fi
 # The tracker's camera file: the generated sequence's own intrinsics (any size) + the ORB / RGB-D keys
 # of cfg/orb_slam3/synthetic.yaml.
 CAM="$OUT/camera.yaml"
-{ cat "$SEQ/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB|RGBD\.DepthNoise)' \
+{ cat "$SEQ/camera.yaml"; grep -E '^(ORBextractor\.|Stereo\.|Camera\.fps|Camera\.RGB|RGBD\.DepthNoise|Tracking\.)' \
     cfg/orb_slam3/synthetic.yaml; } > "$CAM"
 
 echo "== SLAM: tracking + Gaussian mapping ($VARIANT, device $DEVICE)"
