@@ -69,7 +69,7 @@ void MapperDensificationOptions::Check() const {
                      "in [0, 1)");
   GEOGS_CHECK_OPTION(s, *this, percent_dense, std::isfinite(percent_dense) && percent_dense > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, prune_big_point_after_iter, prune_big_point_after_iter >= 0, ">= 0");
-  GEOGS_CHECK_OPTION(s, *this, max_screen_size, max_screen_size >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, max_screen_size, max_screen_size >= 0, ">= 0 (0 = off)");
   GEOGS_CHECK_OPTION(s, *this, big_point_world_size_factor,
                      std::isfinite(big_point_world_size_factor) && big_point_world_size_factor > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, opacity_reset_interval, opacity_reset_interval >= 0, ">= 0 (0 = never)");

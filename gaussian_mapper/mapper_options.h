@@ -90,7 +90,13 @@ struct MapperDensificationOptions {
   /// runs below densify_until_iter, so big-point pruning never ran; we use the intended rule, and the
   /// configs set an iteration inside the densification window.
   int prune_big_point_after_iter = 3000;
-  int max_screen_size = 20;  ///< pixels (3DGS size_threshold)
+  /// Screen-radius limit in pixels of the training view (3DGS size_threshold); 0 = off, the default.
+  /// 3DGS's reference code zeroes max_radii2D in densification_postfix just before this test, so its
+  /// published results never used it (graphdeco-inria/gaussian-splatting issues 123 and 638). Enabled at
+  /// 20 px on 640x480 training views it prunes every wall-sized Gaussian at each density-control step after
+  /// prune_big_point_after_iter and the map collapses (BENCHMARKS.md, iteration table: ~21.8 -> ~15 dB).
+  /// The world-size rule below (which 3DGS does run) stays on.
+  int max_screen_size = 0;
   /// ... or whose largest world scale exceeds this fraction of the scene extent (3DGS 0.1).
   double big_point_world_size_factor = 0.1;
   /// Opacity reset period in iterations; 0 = never (Photo-SLAM RGB-D configs), 3000 in 3DGS.

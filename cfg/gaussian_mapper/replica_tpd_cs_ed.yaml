@@ -36,7 +36,7 @@ densification:
   densify_min_opacity: 0.02       # prune below this opacity
   percent_dense: 0.01           # clone if max scale <= 1% of the scene extent, else split (3DGS)
   prune_big_point_after_iter: 3000  # Photo-SLAM sets 30000 = densify_until_iter so big-point pruning never ran; intended: prune inside the window (3DGS: after 3000)
-  max_screen_size: 20           # px: big-point screen-radius limit (3DGS)
+  max_screen_size: 0            # px, 0 = off: 3DGS never ran it (its code zeroes max_radii2D first); at 20 px the map collapses after prune_big_point_after_iter (BENCHMARKS.md)
   big_point_world_size_factor: 0.1  # big-point world-scale limit, fraction of the scene extent (3DGS)
   opacity_reset_interval: 0     # 0 = never (Photo-SLAM RGB-D configs)
   transmittance_preserving: true   # TPD: on clone, parent and clone opacity -> 1 - sqrt(1 - alpha)

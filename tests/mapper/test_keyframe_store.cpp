@@ -159,8 +159,16 @@ TEST(TrainingSchedule, SwitchesFollowTheIterationCounter) {
   EXPECT_TRUE(s.densify(600));
   EXPECT_FALSE(s.densify(650));
   EXPECT_FALSE(s.densify(15000));
-  EXPECT_FALSE(s.densityControl(3000).max_screen_size > 0);
-  EXPECT_TRUE(s.densityControl(3100).max_screen_size > 0);  // big-point pruning actually runs (Photo-SLAM's never did)
+  // Big-point pruning actually runs after prune_big_point_after_iter (Photo-SLAM's never did): the world-size
+  // rule by default; the screen-size rule is off by default (3DGS never ran it) and gated the same way when set.
+  EXPECT_FALSE(s.densityControl(3000).max_world_size_factor > 0);
+  EXPECT_TRUE(s.densityControl(3100).max_world_size_factor > 0);
+  EXPECT_FALSE(s.densityControl(3100).max_screen_size > 0);
+  GaussianMapperOptions o_screen = o;
+  o_screen.densification.max_screen_size = 20;
+  const TrainingSchedule s_screen(o_screen);
+  EXPECT_FALSE(s_screen.densityControl(3000).max_screen_size > 0);
+  EXPECT_DOUBLE_EQ(s_screen.densityControl(3100).max_screen_size, 20.0);
   EXPECT_TRUE(s.resetOpacity(3000));
   EXPECT_FALSE(s.resetOpacity(3001));
   EXPECT_TRUE(s.errorGuided(200));
