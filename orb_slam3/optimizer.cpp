@@ -161,6 +161,25 @@ class AbortCallback : public ceres::IterationCallback {
   const std::atomic<bool>* abort_;
 };
 
+// Sparse-Schur bundle-adjustment solve shared by local and global BA: points are eliminated first
+// (ordering group 0), then poses; `abort` (may be null) stops the solver between iterations.
+ceres::Solver::Summary solveBundleAdjustment(ceres::Problem& problem, std::vector<std::array<double, 3>>& points,
+                                             std::vector<std::array<double, 6>>& poses, int iterations,
+                                             const std::atomic<bool>* abort) {
+  ceres::Solver::Options so = solverOptions(iterations, ceres::SPARSE_SCHUR);
+  auto* ordering = new ceres::ParameterBlockOrdering;
+  for (auto& P : points)
+    if (problem.HasParameterBlock(P.data())) ordering->AddElementToGroup(P.data(), 0);
+  for (auto& p : poses)
+    if (problem.HasParameterBlock(p.data())) ordering->AddElementToGroup(p.data(), 1);
+  so.linear_solver_ordering.reset(ordering);
+  AbortCallback cb(abort);
+  so.callbacks.push_back(&cb);
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  return summary;
+}
+
 }  // namespace
 
 void OptimizerOptions::Check() const {
@@ -337,18 +356,7 @@ std::vector<KeyFrame*> localBundleAdjustment(KeyFrame* kf, Map* map, const Optim
     }
     for (size_t k = 0; k < kfs.size(); ++k)
       if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());
-    ceres::Solver::Options so = solverOptions(iterations, ceres::SPARSE_SCHUR);
-    // Schur elimination order: points first (group 0), then poses.
-    auto* ordering = new ceres::ParameterBlockOrdering;
-    for (auto& P : points)
-      if (problem.HasParameterBlock(P.data())) ordering->AddElementToGroup(P.data(), 0);
-    for (auto& p : poses)
-      if (problem.HasParameterBlock(p.data())) ordering->AddElementToGroup(p.data(), 1);
-    so.linear_solver_ordering.reset(ordering);
-    AbortCallback cb(abort);
-    so.callbacks.push_back(&cb);
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
+    solveBundleAdjustment(problem, points, poses, iterations, abort);
   };
   std::vector<bool> has_depth(obs.size());
   for (size_t o = 0; o < obs.size(); ++o) has_depth[o] = obs[o].e.stereo;
@@ -536,16 +544,8 @@ GlobalBAResult globalBundleAdjustment(Map* map, const OptimizerOptions& opt, con
   }
   for (size_t k = 0; k < kfs.size(); ++k)
     if (fixed[k] && problem.HasParameterBlock(poses[k].data())) problem.SetParameterBlockConstant(poses[k].data());
-  ceres::Solver::Options so = solverOptions(opt.global_ba_iterations, ceres::SPARSE_SCHUR);
-  auto* ordering = new ceres::ParameterBlockOrdering;  // Schur: points eliminated first
-  for (auto& P : points) ordering->AddElementToGroup(P.data(), 0);
-  for (auto& p : poses)
-    if (problem.HasParameterBlock(p.data())) ordering->AddElementToGroup(p.data(), 1);
-  so.linear_solver_ordering.reset(ordering);
-  AbortCallback cb(abort);
-  so.callbacks.push_back(&cb);
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
+  const ceres::Solver::Summary summary =
+      solveBundleAdjustment(problem, points, poses, opt.global_ba_iterations, abort);
   if ((abort && abort->load()) || !std::isfinite(summary.final_cost)) return result;
   result.initial_cost = summary.initial_cost;
   result.final_cost = summary.final_cost;
