@@ -17,7 +17,7 @@
 # Usage: scripts/benchmark.sh [--build-dir build] [--out DIR] [--data-dir DIR] [--shared DIR] [--runs 3]
 #          [--device cpu|cuda] [--mode slam|gt] [--datasets synthetic,sevenscenes,tum,replica]
 #          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--iter-runs N]
-#          [--variants "baseline tpd_cs tpd_cs_ed"]
+#          [--variants "baseline tpd_cs tpd_cs_ed"] [--scenes "synthetic_loop 7s_redkitchen"]
 #          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--eval-stride S]
 #          [--tables-only]   (re-aggregate <out>/results.jsonl into tables.md without running)
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
@@ -41,6 +41,7 @@ ITERS="50 100 200 300"
 ITER_SCENES=""
 ITER_RUNS=""
 VARIANTS="baseline tpd_cs tpd_cs_ed"
+SCENE_FILTER=""
 SYN_FRAMES=300
 SYN_SIZE="640x480"
 DETERMINISTIC=""
@@ -64,6 +65,7 @@ while (($#)); do
     --iter-scenes) ITER_SCENES="$2"; shift 2 ;;
     --iter-runs) ITER_RUNS="$2"; shift 2 ;;
     --variants) VARIANTS="$2"; shift 2 ;;
+    --scenes) SCENE_FILTER="$2"; shift 2 ;;
     --synthetic-frames) SYN_FRAMES="$2"; shift 2 ;;
     --synthetic-size) SYN_SIZE="$2"; shift 2 ;;
     --deterministic) DETERMINISTIC="--deterministic"; shift ;;
@@ -93,6 +95,8 @@ LOG="$OUT/benchmark.log"
 echo "benchmark: out=$OUT mode=$MODE device=$DEVICE runs=$RUNS" | tee "$LOG"
 
 has_dataset() { [[ ",$DATASETS," == *",$1,"* ]]; }
+# --scenes keeps only the named scenes (all when empty); checked before a synthetic scene is generated.
+wanted() { [[ -z "$SCENE_FILTER" || " $SCENE_FILTER " == *" $1 "* ]]; }
 
 # First cfg file matching a case-insensitive pattern (ERE) in a cfg folder, else empty.
 find_cfg() { ls "$ROOT/cfg/$1" 2>/dev/null | grep -i -E "$2" | head -n1 | sed "s|^|$ROOT/cfg/$1/|"; }
@@ -103,6 +107,7 @@ if has_dataset synthetic && [[ -x "$BIN/generate_synthetic" ]]; then
   W="${SYN_SIZE%x*}"; H="${SYN_SIZE#*x}"
   for spec in "synthetic_handheld:1:handheld" "synthetic_loop:2:loop"; do
     IFS=: read -r name seed motion <<< "$spec"
+    wanted "$name" || continue
     dir="$OUT/data/$name"
     if [[ ! -f "$dir/camera.yaml" ]]; then
       "$BIN/generate_synthetic" --out "$dir" --format tum --frames "$SYN_FRAMES" --width "$W" --height "$H" \
@@ -140,8 +145,11 @@ if has_dataset replica; then
     SCENES+=("$s|replica|replica_rgbd|$d|$cam|replica")
   done
 fi
+FILTERED=()
+for line in "${SCENES[@]}"; do wanted "${line%%|*}" && FILTERED+=("$line"); done
+SCENES=("${FILTERED[@]}")
 if ((${#SCENES[@]} == 0)); then
-  echo "benchmark.sh: no dataset present (datasets: $DATASETS; data dir: $DATA_DIR; shared: $SHARED)" >&2
+  echo "benchmark.sh: no dataset present (datasets: $DATASETS; scenes: ${SCENE_FILTER:-all}; data dir: $DATA_DIR; shared: $SHARED)" >&2
   exit 2
 fi
 printf 'scenes:\n' | tee -a "$LOG"; printf '  %s\n' "${SCENES[@]}" | tee -a "$LOG"
