@@ -14,6 +14,7 @@
 #include "gaussian_mapper/mapper_outputs.h"
 #include "gaussian_mapper/ply_io.h"
 #include "gaussian_mapper/rasterize_function.h"
+#include "gaussian_mapper/smoothing_filter.h"
 
 namespace geogs::mapper {
 
@@ -203,6 +204,7 @@ void GaussianMapper::trainOneIteration() {
   const TrainingView view = options_.keyframes.pyramid_enabled ? store_.takeTrainingView(*kf)
                                                                 : KeyframeStore::fullView(*kf);
   model_.setActiveShDegree(schedule_.shDegree(iteration_));
+  if (options_.training.smoothing_filter_3d) refreshSmoothingFilter(false);
   // Photo-SLAM: the position-lr step is the chosen keyframe's use count (capped at max_steps).
   GaussianModel::updateLearningRate(*adam_, schedule_.learningRates(), schedule_.positionLrStep(kf->times_used),
                                     scene_extent_);
@@ -264,9 +266,39 @@ void GaussianMapper::trainOneIteration() {
   }
 }
 
+namespace {
+std::vector<SmoothingView> smoothingViews(const KeyframeStore& store) {
+  std::vector<SmoothingView> views;
+  views.reserve(store.size());
+  for (const auto& [id, kf] : store.keyframes()) views.push_back({kf.T_cam_world, kf.intrinsics});
+  return views;
+}
+}  // namespace
+
+void GaussianMapper::refreshSmoothingFilter(bool force) {
+  const torch::Tensor& var = model_.smoothingVariance();
+  if (!force && var.defined() && var.size(0) == model_.size() &&
+      iteration_ - smoothing_iteration_ < options_.training.smoothing_filter_interval)
+    return;
+  model_.setSmoothingVariance(smoothingFilterVariance(model_.means(), smoothingViews(store_),
+                                                      options_.training.smoothing_filter_variance,
+                                                      options_.training.z_near));
+  smoothing_iteration_ = iteration_;
+}
+
+GaussianModel GaussianMapper::modelForRendering() const {
+  if (!options_.training.smoothing_filter_3d) return model_;
+  GaussianModel m = model_;
+  m.setSmoothingVariance(smoothingFilterVariance(m.means(), smoothingViews(store_),
+                                                 options_.training.smoothing_filter_variance,
+                                                 options_.training.z_near));
+  return m;
+}
+
 void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
   const TrainingView view = KeyframeStore::fullView(kf);
   torch::Tensor rendered;
+  if (options_.training.smoothing_filter_3d) refreshSmoothingFilter(false);
   if (model_.size() > 0) {
     const raster::CameraParams cam =
         makeCameraParams(view.intrinsics, kf.T_cam_world, static_cast<float>(options_.training.z_near),
@@ -448,7 +480,7 @@ ImageRGB8 GaussianMapper::render(const Eigen::Isometry3d& T_cam_world, const Pin
   const raster::CameraParams cam =
       makeCameraParams(intrinsics, T_cam_world, static_cast<float>(options_.training.z_near),
                        static_cast<float>(options_.training.z_far));
-  const RenderResult r = model_.render(cam, bg);
+  const RenderResult r = modelForRendering().render(cam, bg);
   if (depth) {
     const torch::Tensor a = r.alpha.detach();
     *depth = tensorToImageF(torch::where(a >= kDepthAlphaMin, r.depth.detach() / a.clamp_min(kDepthAlphaMin),
@@ -471,7 +503,8 @@ void GaussianMapper::save(const std::string& out_dir) const {
   if (ec) throwInputError(out_dir, "cannot create output directory: " + ec.message());
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    savePly(model_, (fs::path(out_dir) / "map.ply").string());
+    // With the smoothing filter, the PLY holds the filtered scales and opacities (what was rendered).
+    savePly(modelForRendering().withSmoothingBaked(), (fs::path(out_dir) / "map.ply").string());
     writeCamerasJson((fs::path(out_dir) / "cameras.json").string(), store_);
     writeTrainingLogCsv((fs::path(out_dir) / "training_log.csv").string(), log_);
     MapperStats s = stats_;

@@ -146,6 +146,12 @@ class GaussianMapper {
   void flushDepthCache(bool force);
   void trainOneIteration();
   void runErrorGuided(const MapperKeyframe& kf);
+  /// training.smoothing_filter_3d: recomputes model_'s filter when the Gaussian count changed or
+  /// smoothing_filter_interval iterations have passed (always when `force`). Caller holds mutex_.
+  void refreshSmoothingFilter(bool force);
+  /// model_ with a filter computed now (a shallow copy; model_ itself when the filter is off). Caller
+  /// holds mutex_.
+  GaussianModel modelForRendering() const;
   bool budgetLeft() const;
   void updateMemoryStats();
 
@@ -168,6 +174,7 @@ class GaussianMapper {
   bool initialized_ = false;
   double scene_extent_ = 1.0;
   int64_t iteration_ = 0;
+  int64_t smoothing_iteration_ = -1;  ///< iteration of the last smoothing-filter update
   int64_t tail_stop_iteration_ = -1;
   MapperStats stats_;
   std::vector<TrainingLogRow> log_;

@@ -315,13 +315,51 @@ void GaussianModel::addDensificationStats(const RenderResult& r) {
   max_radii2d_ = torch::maximum(max_radii2d_, r.radii.to(device_).to(dtype_));
 }
 
+void GaussianModel::setSmoothingVariance(const torch::Tensor& variance) {
+  if (!variance.defined()) {
+    smoothing_var_ = torch::Tensor();
+    return;
+  }
+  checkShape(variance, {size(), 1}, "GaussianModel::setSmoothingVariance", "variance");
+  smoothing_var_ = variance.detach().to(device_).to(dtype_).clamp_min(0.0);
+}
+
+torch::Tensor GaussianModel::renderScales() const {
+  if (!smoothing_var_.defined()) return scales();
+  const torch::Tensor s = scales();
+  return torch::sqrt(s * s + smoothing_var_);
+}
+
+torch::Tensor GaussianModel::renderOpacities() const {
+  if (!smoothing_var_.defined()) return opacities();
+  const torch::Tensor s2 = scales().pow(2);
+  // sqrt(prod s^2 / prod (s^2 + var)), as a sum of logs (no underflow for tiny scales).
+  const torch::Tensor log_ratio = 0.5 * (torch::log(s2) - torch::log(s2 + smoothing_var_)).sum(1, true);
+  return opacities() * torch::exp(log_ratio);
+}
+
+GaussianModel GaussianModel::withSmoothingBaked() const {
+  GaussianModel out = *this;
+  if (!smoothing_var_.defined()) return out;
+  torch::NoGradGuard no_grad;
+  out.setParam(kLogScales, torch::log(renderScales()));
+  // logit(a) = log(a) - log(1 - a); a < sigmoid(logit) < 1, so 1 - a > 0 unless a rounds to 1.
+  const torch::Tensor a = renderOpacities().clamp(1e-12, 1.0 - 1e-7);
+  out.setParam(kOpacityLogits, torch::log(a) - torch::log1p(-a));
+  out.smoothing_var_ = torch::Tensor();
+  return out;
+}
+
 RenderResult GaussianModel::render(const raster::CameraParams& camera, const raster::RasterSettings& settings) const {
   if (settings.sh_degree < 0 || settings.sh_degree > max_sh_degree_)
     throwInputError("GaussianModel::render", "settings.sh_degree", settings.sh_degree,
                     "must be in [0, maxShDegree() = " + std::to_string(max_sh_degree_) + "]");
+  if (smoothing_var_.defined() && smoothing_var_.size(0) != size())
+    throwInputError("GaussianModel::render", "smoothingVariance() rows", smoothing_var_.size(0),
+                    "must equal size() = " + std::to_string(size()) + " (set it again after densification)");
   raster::RasterSettings s = settings;
   s.sh_coeffs = shCoeffs();
-  return rasterizeGaussians(means(), scales(), rotations(), opacities(), shs(), torch::Tensor(), camera, s);
+  return rasterizeGaussians(means(), renderScales(), rotations(), renderOpacities(), shs(), torch::Tensor(), camera, s);
 }
 
 RenderResult GaussianModel::render(const raster::CameraParams& camera, const std::array<float, 3>& background) const {

@@ -159,6 +159,21 @@ class GaussianModel {
   void addDensificationStats(const RenderResult& render);
   void resetDensificationStats();
 
+  // ---- 3D smoothing filter (Mip-Splatting eq. 9; MapperTrainingOptions::smoothing_filter_3d) --------
+  /// (N,1) variance added to every Gaussian's covariance at render time; undefined = no filter. It is
+  /// not resized by density control: set it again after the Gaussian count changes (render throws on
+  /// a size mismatch).
+  void setSmoothingVariance(const torch::Tensor& variance);
+  const torch::Tensor& smoothingVariance() const { return smoothing_var_; }
+  /// Scales and opacities as rendered: sqrt(s^2 + var) per axis (the covariance R S^2 R^T + var I has
+  /// eigenvalues s_i^2 + var), opacity x prod_i s_i / sqrt(s_i^2 + var) = sqrt(det S / det(S + var I)).
+  /// Without a filter: scales() and opacities().
+  torch::Tensor renderScales() const;
+  torch::Tensor renderOpacities() const;
+  /// A copy with the filter folded into log-scales and opacity logits (no filter left): renders the
+  /// same, and is what a plain 3DGS PLY can store.
+  GaussianModel withSmoothingBaked() const;
+
   // ---- rendering ---------------------------------------------------------------------------------
   /// Renders the map with settings.sh_degree (<= maxShDegree) and settings.background;
   /// settings.sh_coeffs is set to shCoeffs(). The result's means2d collects dL/dmeans2d.
@@ -177,6 +192,7 @@ class GaussianModel {
   std::array<torch::Tensor, kNumParamGroups> params_;
   torch::Tensor keyframe_ids_;
   torch::Tensor grad_accum_, grad_denom_, max_radii2d_;
+  torch::Tensor smoothing_var_;
 };
 
 /// Renders a model (free-function form of GaussianModel::render).

@@ -116,6 +116,9 @@ void MapperTrainingOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, z_far, std::isfinite(z_far) && z_far > z_near, "finite and > z_near");
   GEOGS_CHECK_OPTION(s, *this, min_scene_extent, std::isfinite(min_scene_extent) && min_scene_extent > 0,
                      "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, smoothing_filter_variance,
+                     std::isfinite(smoothing_filter_variance) && smoothing_filter_variance > 0, "finite and > 0 (px^2)");
+  GEOGS_CHECK_OPTION(s, *this, smoothing_filter_interval, smoothing_filter_interval >= 1, ">= 1");
   if (deterministic && budget != IterationBudget::kFixedPerKeyframe)
     throwInputError(s, "budget", toString(budget), "must be fixed_per_keyframe when deterministic is true");
 }
@@ -282,6 +285,9 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"z_far", doubleField(t.z_far)},
       {"white_background", boolField(t.white_background)},
       {"min_scene_extent", doubleField(t.min_scene_extent)},
+      {"smoothing_filter_3d", boolField(t.smoothing_filter_3d)},
+      {"smoothing_filter_variance", doubleField(t.smoothing_filter_variance)},
+      {"smoothing_filter_interval", intField(t.smoothing_filter_interval)},
   };
   auto& u = o.output;
   s["output"] = {

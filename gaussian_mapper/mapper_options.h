@@ -176,6 +176,19 @@ struct MapperTrainingOptions {
   /// from their mean; when the first keyframes share one centre that is 0, which would zero the position
   /// learning rate and the clone/split boundary. 1 m is 3DGS's extent for a unit-sized capture.
   double min_scene_extent = 1.0;
+  /// 3D smoothing filter (Mip-Splatting, Yu et al. CVPR 2024, Sec. 5.1; our extension, off = Photo-SLAM):
+  /// every Gaussian's covariance gets + var I at render time, var = smoothing_filter_variance x
+  /// (min over the keyframes that see it of depth / focal)^2, i.e. at least that many squared training
+  /// pixels of its best view, and its opacity is scaled by sqrt(det S / det(S + var I)). Keeps Gaussians
+  /// from shrinking below the training views' sampling limit, which shows as holes and needles when a map
+  /// trained at 1/4 resolution is rendered at full resolution (BENCHMARKS.md, CPU iteration table). The
+  /// saved PLY has the filter folded in, so any 3DGS viewer renders the same map.
+  bool smoothing_filter_3d = false;
+  /// Filter variance in squared training pixels (Mip-Splatting's 0.2: a little over a box pixel's 1/12).
+  double smoothing_filter_variance = 0.2;
+  /// Recomputed every this many iterations and whenever the Gaussian count changes (means move slowly;
+  /// Mip-Splatting recomputes it at every densification step, 100 iterations).
+  int smoothing_filter_interval = 100;
 
   void Check() const;
 };

@@ -6,6 +6,7 @@ if(TARGET geogs_mapper)
             ${CMAKE_CURRENT_SOURCE_DIR}/test_initialization.cpp
             ${CMAKE_CURRENT_SOURCE_DIR}/test_error_guided.cpp
             ${CMAKE_CURRENT_SOURCE_DIR}/test_keyframe_store.cpp
+            ${CMAKE_CURRENT_SOURCE_DIR}/test_smoothing_filter.cpp
     LIBS geogs_mapper)
   if(TARGET geogs_datasets)
     geogs_add_test(mapper_thread_tests
