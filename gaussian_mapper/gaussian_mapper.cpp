@@ -204,7 +204,7 @@ void GaussianMapper::trainOneIteration() {
   const TrainingView view = options_.keyframes.pyramid_enabled ? store_.takeTrainingView(*kf)
                                                                 : KeyframeStore::fullView(*kf);
   model_.setActiveShDegree(schedule_.shDegree(iteration_));
-  if (options_.training.smoothing_filter_3d) refreshSmoothingFilter(false);
+  if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   // Photo-SLAM: the position-lr step is the chosen keyframe's use count (capped at max_steps).
   GaussianModel::updateLearningRate(*adam_, schedule_.learningRates(), schedule_.positionLrStep(kf->times_used),
                                     scene_extent_);
@@ -266,39 +266,34 @@ void GaussianMapper::trainOneIteration() {
   }
 }
 
-namespace {
-std::vector<SmoothingView> smoothingViews(const KeyframeStore& store) {
+torch::Tensor GaussianMapper::smoothingVariance() const {
   std::vector<SmoothingView> views;
-  views.reserve(store.size());
-  for (const auto& [id, kf] : store.keyframes()) views.push_back({kf.T_cam_world, kf.intrinsics});
-  return views;
+  views.reserve(store_.size());
+  for (const auto& [id, kf] : store_.keyframes()) views.push_back({kf.T_cam_world, kf.intrinsics});
+  return smoothingFilterVariance(model_.means(), views, options_.training.smoothing_filter_variance,
+                                 options_.training.z_near);
 }
-}  // namespace
 
-void GaussianMapper::refreshSmoothingFilter(bool force) {
+void GaussianMapper::refreshSmoothingFilter() {
   const torch::Tensor& var = model_.smoothingVariance();
-  if (!force && var.defined() && var.size(0) == model_.size() &&
+  if (var.defined() && var.size(0) == model_.size() &&
       iteration_ - smoothing_iteration_ < options_.training.smoothing_filter_interval)
     return;
-  model_.setSmoothingVariance(smoothingFilterVariance(model_.means(), smoothingViews(store_),
-                                                      options_.training.smoothing_filter_variance,
-                                                      options_.training.z_near));
+  model_.setSmoothingVariance(smoothingVariance());
   smoothing_iteration_ = iteration_;
 }
 
 GaussianModel GaussianMapper::modelForRendering() const {
   if (!options_.training.smoothing_filter_3d) return model_;
   GaussianModel m = model_;
-  m.setSmoothingVariance(smoothingFilterVariance(m.means(), smoothingViews(store_),
-                                                 options_.training.smoothing_filter_variance,
-                                                 options_.training.z_near));
+  m.setSmoothingVariance(smoothingVariance());
   return m;
 }
 
 void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
   const TrainingView view = KeyframeStore::fullView(kf);
   torch::Tensor rendered;
-  if (options_.training.smoothing_filter_3d) refreshSmoothingFilter(false);
+  if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   if (model_.size() > 0) {
     const raster::CameraParams cam =
         makeCameraParams(view.intrinsics, kf.T_cam_world, static_cast<float>(options_.training.z_near),

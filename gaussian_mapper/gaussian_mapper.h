@@ -147,8 +147,10 @@ class GaussianMapper {
   void trainOneIteration();
   void runErrorGuided(const MapperKeyframe& kf);
   /// training.smoothing_filter_3d: recomputes model_'s filter when the Gaussian count changed or
-  /// smoothing_filter_interval iterations have passed (always when `force`). Caller holds mutex_.
-  void refreshSmoothingFilter(bool force);
+  /// smoothing_filter_interval iterations have passed. Caller holds mutex_.
+  void refreshSmoothingFilter();
+  /// The filter variance of model_'s Gaussians over the stored keyframes (smoothing_filter.h).
+  torch::Tensor smoothingVariance() const;
   /// model_ with a filter computed now (a shallow copy; model_ itself when the filter is off). Caller
   /// holds mutex_.
   GaussianModel modelForRendering() const;

@@ -74,6 +74,9 @@ training:
   z_far: 100.0                # Camera.z_far (m)
   white_background: false
   min_scene_extent: 1.0       # floor of the 3DGS scene extent (m) when the first keyframes barely move
+  smoothing_filter_3d: false  # Mip-Splatting 3D filter (ours; helps low-resolution training rendered at full size)
+  smoothing_filter_variance: 0.2  # filter variance in squared training pixels (Mip-Splatting)
+  smoothing_filter_interval: 100  # recompute every N iterations and on every size change
 
 output:
   log_interval: 10            # training_log.csv row every 10 iterations

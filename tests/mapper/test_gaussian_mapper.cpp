@@ -2,6 +2,7 @@
 // outputs, and CPU end-to-end mapping on a synthetic sequence evaluated on held-out (non-keyframe) views.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -17,6 +18,8 @@
 #include "gaussian_mapper/gaussian_mapper.h"
 #include "gaussian_mapper/losses.h"
 #include "gaussian_mapper/mapper_outputs.h"
+#include "gaussian_mapper/ply_io.h"
+#include "gaussian_mapper/rasterize_function.h"
 
 using namespace geogs;
 using namespace geogs::mapper;
@@ -291,6 +294,46 @@ TEST(GaussianMapper, ThreadedRunDrainsQueueSpendsBudgetAndSaves) {
   int rows = -1;  // header
   while (std::getline(csv, line)) ++rows;
   EXPECT_EQ(rows, s.iterations);  // log_interval 1
+}
+
+TEST(GaussianMapper, SmoothingFilterIsBakedIntoTheSavedMap) {
+  // training.smoothing_filter_3d: the saved PLY must render what the mapper renders (the filter folded
+  // into scales and opacities), and the filter must change the render (else the check proves nothing).
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.training.smoothing_filter_3d = true;
+  o.training.smoothing_filter_variance = 4.0;  // 2 training pixels std: a visible blur at this tiny size
+  o.training.iterations_per_keyframe = 20;
+  GaussianMapper mapper(o, torch::kCPU);
+  for (int i = 0; i < 24; i += 6) {
+    mapper.pushKeyframe(keyframeOf(f, i));
+    mapper.processQueuedMessages();
+    mapper.runRemainingBudget();
+  }
+  ASSERT_GT(mapper.stats().gaussians, 0);
+  const std::filesystem::path out = std::filesystem::path(GEOGS_BINARY_DIR) / "test_mapper_filter_out";
+  std::filesystem::remove_all(out);
+  mapper.save(out.string());
+  const GaussianModel loaded = loadPly((out / "map.ply").string());
+  EXPECT_FALSE(loaded.smoothingVariance().defined());
+  const Eigen::Isometry3d T_cam_world = f.T_world_cam[3].inverse();  // a frame between keyframes
+  const ImageRGB8 ref = mapper.render(T_cam_world, f.K);
+  torch::NoGradGuard no_grad;
+  const raster::CameraParams cam = makeCameraParams(f.K, T_cam_world, static_cast<float>(o.training.z_near),
+                                                    static_cast<float>(o.training.z_far));
+  const ImageRGB8 from_ply = tensorToRgb8(loaded.render(cam).color);
+  GaussianModel raw = mapper.model();
+  raw.setSmoothingVariance(torch::Tensor());
+  const ImageRGB8 unfiltered = tensorToRgb8(raw.render(cam).color);
+  int max_ply = 0, max_raw = 0;
+  for (int y = 0; y < ref.height(); ++y)
+    for (int x = 0; x < ref.width(); ++x)
+      for (int c = 0; c < 3; ++c) {
+        max_ply = std::max(max_ply, std::abs(int(ref.at(x, y, c)) - int(from_ply.at(x, y, c))));
+        max_raw = std::max(max_raw, std::abs(int(ref.at(x, y, c)) - int(unfiltered.at(x, y, c))));
+      }
+  EXPECT_LE(max_ply, 1);  // 8-bit rounding of float renders of the same Gaussians
+  EXPECT_GT(max_raw, 3);
 }
 
 TEST(GaussianMapper, RequestStopEndsQuickly) {
