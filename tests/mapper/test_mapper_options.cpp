@@ -39,6 +39,8 @@ TEST(MapperOptions, DefaultsArePhotoSlamAndPaperValues) {
   EXPECT_DOUBLE_EQ(o.error_guided.residual_threshold, 0.02);
   EXPECT_DOUBLE_EQ(o.error_guided.depth_edge_threshold, 0.5);
   EXPECT_DOUBLE_EQ(o.error_guided.sample_fraction, 0.5);
+  EXPECT_FALSE(o.training.smoothing_filter_3d);  // ours, off: Photo-SLAM's mapping
+  EXPECT_DOUBLE_EQ(o.training.smoothing_filter_variance, 0.2);  // Mip-Splatting's value
 }
 
 TEST(MapperOptions, ParsesEverySection) {
@@ -48,7 +50,8 @@ TEST(MapperOptions, ParsesEverySection) {
       "densification: {transmittance_preserving: true, densify_from_iter: 500}\n"
       "seeding: {scale_rule: camera_aware, cs_lambda: 1.5}\n"
       "error_guided: {enabled: true, max_spawn_per_step: 77}\n"
-      "training: {budget: fixed_per_keyframe, iterations_per_keyframe: 50, resolution_scale: 0.25, seed: 9}\n"
+      "training: {budget: fixed_per_keyframe, iterations_per_keyframe: 50, resolution_scale: 0.25, seed: 9,\n"
+      "           smoothing_filter_3d: true, smoothing_filter_variance: 0.3, smoothing_filter_interval: 50}\n"
       "output: {log_interval: 5}\n";
   const GaussianMapperOptions o = parseGaussianMapperOptions(y, "test.yaml");
   EXPECT_EQ(o.keyframes.min_num_initial_map_kfs, 3);
@@ -65,6 +68,9 @@ TEST(MapperOptions, ParsesEverySection) {
   EXPECT_EQ(o.training.iterations_per_keyframe, 50);
   EXPECT_DOUBLE_EQ(o.training.resolution_scale, 0.25);
   EXPECT_EQ(o.training.seed, 9u);
+  EXPECT_TRUE(o.training.smoothing_filter_3d);
+  EXPECT_DOUBLE_EQ(o.training.smoothing_filter_variance, 0.3);
+  EXPECT_EQ(o.training.smoothing_filter_interval, 50);
   EXPECT_EQ(o.output.log_interval, 5);
 }
 
@@ -114,6 +120,9 @@ TEST(MapperOptions, OutOfRangeValueNamesFieldValueAndRule) {
   const std::string msg4 =
       errorOf([] { parseGaussianMapperOptions("training: {deterministic: true, budget: continuous}\n", "m"); });
   EXPECT_NE(msg4.find("deterministic"), std::string::npos) << msg4;
+  const std::string msg5 =
+      errorOf([] { parseGaussianMapperOptions("training: {smoothing_filter_variance: -0.2}\n", "m"); });
+  EXPECT_NE(msg5.find("smoothing_filter_variance = -0.2"), std::string::npos) << msg5;
 }
 
 TEST(MapperOptions, SyntaxErrorAndMissingFile) {
