@@ -156,6 +156,17 @@ RunResult runMappingOnly(const GaussianMapperOptions& o, int every, const std::s
   return r;
 }
 
+/// Deterministic synchronous mapping of frames 0, step, ... < end of the shared sequence, each keyframe's
+/// budget spent before the next arrives.
+void mapKeyframes(GaussianMapper& mapper, int end, int step) {
+  const SyntheticFrames& f = sharedFrames();
+  for (int i = 0; i < end; i += step) {
+    mapper.pushKeyframe(keyframeOf(f, i));
+    mapper.processQueuedMessages();
+    mapper.runRemainingBudget();
+  }
+}
+
 GaussianMapperOptions smallOptions() {
   GaussianMapperOptions o = testOptions(false, false);
   o.keyframes.min_num_initial_map_kfs = 1;
@@ -227,18 +238,13 @@ TEST(GaussianMapper, LoopClosureMovesKeyframeAndItsGaussiansRigidly) {
 
 TEST(GaussianMapper, DeterministicModeGivesIdenticalMaps) {
   auto run = [] {
-    const SyntheticFrames& f = sharedFrames();
     GaussianMapperOptions o = testOptions(true, true);
     o.training.iterations_per_keyframe = 30;
     o.error_guided.period = 20;
     o.densification.densify_from_iter = 30;
     o.densification.densification_interval = 25;
     GaussianMapper mapper(o, torch::kCPU);
-    for (int i = 0; i < 24; i += 8) {
-      mapper.pushKeyframe(keyframeOf(f, i));
-      mapper.processQueuedMessages();
-      mapper.runRemainingBudget();
-    }
+    mapKeyframes(mapper, 24, 8);
     EXPECT_GT(mapper.stats().ed_spawned, 0);
     EXPECT_GT(mapper.stats().densify_steps, 0);
     return std::make_pair(mapper.model().means().detach().clone(), mapper.model().opacityLogits().detach().clone());
@@ -305,11 +311,7 @@ TEST(GaussianMapper, SmoothingFilterIsBakedIntoTheSavedMap) {
   o.training.smoothing_filter_variance = 4.0;  // 2 training pixels std: a visible blur at this tiny size
   o.training.iterations_per_keyframe = 20;
   GaussianMapper mapper(o, torch::kCPU);
-  for (int i = 0; i < 24; i += 6) {
-    mapper.pushKeyframe(keyframeOf(f, i));
-    mapper.processQueuedMessages();
-    mapper.runRemainingBudget();
-  }
+  mapKeyframes(mapper, 24, 6);
   ASSERT_GT(mapper.stats().gaussians, 0);
   const std::filesystem::path out = std::filesystem::path(GEOGS_BINARY_DIR) / "test_mapper_filter_out";
   std::filesystem::remove_all(out);
