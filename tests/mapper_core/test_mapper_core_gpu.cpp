@@ -1,7 +1,8 @@
 // GPU (ctest label gpu): the CUDA paths of the mapper core against their CPU counterparts.
 //  * the autograd rasterize function on CUDA vs CPU (float): images and every gradient;
 //  * the fused CUDA L1 + D-SSIM loss vs the conv2d formulation: value and gradient;
-//  * Adam (sparse) and densifyAndPrune on CUDA vs CPU.
+//  * Adam (sparse) and densifyAndPrune on CUDA vs CPU;
+//  * the 3D smoothing filter (variance, filtered render and its gradients) on CUDA vs CPU.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -9,6 +10,7 @@
 #include "gaussian_mapper/gaussian_model.h"
 #include "gaussian_mapper/losses.h"
 #include "gaussian_mapper/rasterize_function.h"
+#include "gaussian_mapper/smoothing_filter.h"
 #include "test_util.h"
 
 namespace geogs::mapper {
@@ -119,6 +121,60 @@ TEST_F(MapperCoreGpu, AdamAndDensityControlMatchCpu) {
   EXPECT_EQ(sc.after, sg.after);
   EXPECT_TRUE(torch::allclose(mc.means(), mg.means().cpu(), 1e-5, 1e-6));
   EXPECT_TRUE(torch::allclose(mc.opacities(), mg.opacities().cpu(), 1e-5, 1e-6));
+}
+
+TEST_F(MapperCoreGpu, SmoothingFilterMatchesCpu) {
+  // 2000 Gaussians 1.5-4.5 m in front of two views (one 0.5 m to the side, other intrinsics): the
+  // filter variance, the filtered render and the gradients through the filter agree across devices.
+  PinholeIntrinsics k;
+  k.width = 160;
+  k.height = 120;
+  k.fx = k.fy = 120;
+  k.cx = 80;
+  k.cy = 60;
+  PinholeIntrinsics k2 = k;
+  k2.fx = 150;
+  k2.fy = 140;
+  Eigen::Isometry3d T_side = Eigen::Isometry3d::Identity();
+  T_side.translation() = Eigen::Vector3d(-0.5, 0.0, 0.0);
+  const std::vector<SmoothingView> views = {{Eigen::Isometry3d::Identity(), k}, {T_side, k2}};
+  auto build = [](torch::Device dev) {
+    torch::manual_seed(12);
+    GaussianModel m(1, dev, torch::kFloat32);
+    const int n = 2000;
+    const torch::Tensor xy = (torch::rand({n, 2}) - 0.5) * 3.0, z = 1.5 + 3.0 * torch::rand({n, 1});
+    m.add(torch::cat({xy, z}, 1), torch::rand({n, 3}), 0.001 + 0.02 * torch::rand({n, 3}), 0.1 + 0.8 * torch::rand({n}), 0);
+    return m;
+  };
+  GaussianModel mc = build(torch::kCPU), mg = build(torch::kCUDA);
+  const double c = 0.2, z_near = 0.01;
+  const torch::Tensor vc = smoothingFilterVariance(mc.means().detach(), views, c, z_near);
+  const torch::Tensor vg = smoothingFilterVariance(mg.means().detach(), views, c, z_near);
+  ASSERT_TRUE(vg.is_cuda());
+  EXPECT_TRUE(torch::allclose(vc, vg.cpu(), 1e-5, 1e-12));
+  // Closed form for the first Gaussian's sharpest-view footprint is in tests/mapper; here: nonzero.
+  EXPECT_GT(vc.min().item<double>(), 0.0);
+  mc.setSmoothingVariance(vc);
+  mg.setSmoothingVariance(vg);
+  const raster::CameraParams cam = makeCameraParams(k, Eigen::Isometry3d::Identity());
+  torch::manual_seed(13);
+  const torch::Tensor w = torch::randn({3, k.height, k.width});
+  auto run = [&](GaussianModel& m) {
+    const RenderResult r = m.render(cam);
+    (r.color * w.to(m.device())).sum().backward();
+    return std::vector<torch::Tensor>{r.color.detach().cpu(), m.logScales().grad().cpu(), m.opacityLogits().grad().cpu()};
+  };
+  const std::vector<torch::Tensor> oc = run(mc), og = run(mg);
+  EXPECT_LE((oc[0] - og[0]).abs().max().item<float>(), 1e-4f);
+  const char* names[] = {"color", "log_scales", "opacity_logits"};
+  for (size_t i = 1; i < oc.size(); ++i) {
+    EXPECT_GE(cosine(oc[i], og[i]), 0.9999) << names[i];
+    EXPECT_LE((oc[i] - og[i]).norm().item<double>() / (oc[i].norm().item<double>() + 1e-30), 1e-3) << names[i];
+  }
+  // The filter is active: the same model unfiltered renders differently.
+  GaussianModel plain = build(torch::kCUDA);
+  torch::NoGradGuard no_grad;
+  EXPECT_GT((plain.render(cam).color.cpu() - oc[0]).abs().max().item<float>(), 1e-3f);
 }
 
 }  // namespace
