@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/image_io.h"
@@ -82,6 +83,9 @@ void GaussianMapper::handleMessage(Message&& m) {
 
 void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   std::lock_guard<std::mutex> lock(mutex_);
+  // A new keyframe grants new iterations: the previous iteration's structural steps run first, before
+  // its seeds join (so that they see the map that iteration left, and new seeds are not pruned untrained).
+  applyPendingStructuralSteps();
   MapperKeyframe& kf = store_.add(msg, iteration_);
   const SeedingOptions& so = options_.seeding;
 
@@ -178,7 +182,9 @@ void GaussianMapper::initialMapping() {
 
 void GaussianMapper::flushPendingSeeds() {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (initialized_) flushDepthCache(true);
+  if (!initialized_) return;
+  if (budgetLeft()) applyPendingStructuralSteps();  // training follows: keep the order of an ongoing run
+  flushDepthCache(true);
 }
 
 void GaussianMapper::forceInitialMapping() {
@@ -199,6 +205,7 @@ void GaussianMapper::trainOneIteration() {
   if (!initialized_) return;
   if (!train_start_) train_start_ = std::chrono::steady_clock::now();
   const auto t0 = std::chrono::steady_clock::now();
+  applyPendingStructuralSteps();
   ++iteration_;
   MapperKeyframe* kf = store_.useNextKeyframe();
   const TrainingView view = options_.keyframes.pyramid_enabled ? store_.takeTrainingView(*kf)
@@ -230,21 +237,11 @@ void GaussianMapper::trainOneIteration() {
       adam_->zeroGrad();
     }
   }
-  {
-    torch::NoGradGuard no_grad;
-    if (schedule_.densify(iteration_) && model_.size() > 0) {
-      const int64_t seed =
-          options_.training.deterministic ? static_cast<int64_t>(options_.training.seed) + iteration_ : -1;
-      const DensifySummary s =
-          densifyAndPrune(model_, adam_.get(), schedule_.densityControl(iteration_), scene_extent_, seed);
-      ++stats_.densify_steps;
-      stats_.cloned += s.cloned;
-      stats_.split += s.split;
-      stats_.pruned += s.pruned;
-    }
-    if (schedule_.resetOpacity(iteration_) && model_.size() > 0) resetOpacity(model_, adam_.get());
-    if (schedule_.errorGuided(iteration_)) runErrorGuided(*kf);
-  }
+  pending_steps_.iteration = iteration_;
+  pending_steps_.densify = schedule_.densify(iteration_);
+  pending_steps_.reset_opacity = schedule_.resetOpacity(iteration_);
+  pending_steps_.error_guided = schedule_.errorGuided(iteration_);
+  pending_steps_.error_guided_keyframe = kf->id;
 
   const auto t1 = std::chrono::steady_clock::now();
   stats_.training_seconds += std::chrono::duration<double>(t1 - t0).count();
@@ -288,6 +285,31 @@ GaussianModel GaussianMapper::modelForRendering() const {
   GaussianModel m = model_;
   m.setSmoothingVariance(smoothingVariance());
   return m;
+}
+
+void GaussianMapper::applyPendingStructuralSteps() {
+  if (!pending_steps_.any()) return;
+  const PendingStructuralSteps p = pending_steps_;
+  pending_steps_ = PendingStructuralSteps();
+  // Only training iterations change iteration_, so the step runs with the iteration that scheduled it
+  // (its seeds and the big-point rule depend on it).
+  if (p.iteration != iteration_)  // a programming error, not bad input
+    throw std::logic_error("GaussianMapper: structural steps of iteration " + std::to_string(p.iteration) +
+                           " pending at iteration " + std::to_string(iteration_));
+  torch::NoGradGuard no_grad;
+  if (p.densify && model_.size() > 0) {
+    const int64_t seed =
+        options_.training.deterministic ? static_cast<int64_t>(options_.training.seed) + p.iteration : -1;
+    const DensifySummary s =
+        densifyAndPrune(model_, adam_.get(), schedule_.densityControl(p.iteration), scene_extent_, seed);
+    ++stats_.densify_steps;
+    stats_.cloned += s.cloned;
+    stats_.split += s.split;
+    stats_.pruned += s.pruned;
+  }
+  if (p.reset_opacity && model_.size() > 0) resetOpacity(model_, adam_.get());
+  if (p.error_guided && store_.contains(p.error_guided_keyframe)) runErrorGuided(store_.at(p.error_guided_keyframe));
+  stats_.gaussians = model_.size();
 }
 
 void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {

@@ -6,6 +6,12 @@
 // (keyframe_store.h), coarse-to-fine for a keyframe's first uses, with loss (1 - l) L1 + l (1 - SSIM),
 // Adam with 3DGS learning rates, SH degree +1 every 1000 iterations, density control every 100 iterations
 // inside [densify_from_iter, densify_until_iter], and, when enabled, ED every K_ED iterations.
+// Those structural steps (density control, opacity reset, ED) are scheduled by the iteration that ends,
+// but run when the map is next used: before the next iteration, or before a new keyframe's seeds are
+// inserted. A step that no training follows (the last iteration of a fixed budget is always a multiple
+// of densification_interval and of K_ED) is dropped, so the saved and evaluated map is never one whose
+// last change no optimisation has seen: unoptimised split children and ED seeds, or a big-point prune
+// with no iteration to refill the holes (BENCHMARKS.md, "Structural steps at the end of the budget").
 //
 // Two ways to drive it:
 //  * threaded: start(); push...; finish() (drain, run the remaining budget, join) or requestStop();
@@ -145,6 +151,8 @@ class GaussianMapper {
   void addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity);
   void flushDepthCache(bool force);
   void trainOneIteration();
+  /// Runs the structural steps the last iteration scheduled (see the file comment). Caller holds mutex_.
+  void applyPendingStructuralSteps();
   void runErrorGuided(const MapperKeyframe& kf);
   /// training.smoothing_filter_3d: recomputes model_'s filter when the Gaussian count changed or
   /// smoothing_filter_interval iterations have passed. Caller holds mutex_.
@@ -178,6 +186,14 @@ class GaussianMapper {
   int64_t iteration_ = 0;
   int64_t smoothing_iteration_ = -1;  ///< iteration of the last smoothing-filter update
   int64_t tail_stop_iteration_ = -1;
+  /// Structural steps scheduled by iteration `iteration` and not yet run (applyPendingStructuralSteps).
+  struct PendingStructuralSteps {
+    int64_t iteration = 0;
+    bool densify = false, reset_opacity = false, error_guided = false;
+    uint64_t error_guided_keyframe = 0;  ///< the keyframe that iteration trained on (ED renders it)
+    bool any() const { return densify || reset_opacity || error_guided; }
+  };
+  PendingStructuralSteps pending_steps_;
   MapperStats stats_;
   std::vector<TrainingLogRow> log_;
   std::optional<std::chrono::steady_clock::time_point> train_start_;

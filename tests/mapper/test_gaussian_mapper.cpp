@@ -272,6 +272,50 @@ TEST(GaussianMapper, DeterministicModeGivesIdenticalMaps) {
   }
 }
 
+TEST(GaussianMapper, StructuralStepsOfTheLastIterationWaitForTraining) {
+  // A fixed budget ends on a multiple of the densification interval and of K_ED. The density control
+  // and ED step that iteration schedules must not change the map unless training follows: they run
+  // before the next iteration or before a new keyframe's seeds, and never at the end of a run.
+  GaussianMapperOptions o = testOptions(true, true);
+  o.keyframes.min_num_initial_map_kfs = 1;
+  o.training.iterations_per_keyframe = 30;
+  o.densification.densify_from_iter = 0;
+  o.densification.densification_interval = 30;
+  o.error_guided.period = 30;
+  const SyntheticFrames& f = sharedFrames();
+  for (const bool by_keyframe : {false, true}) {
+    SCOPED_TRACE(by_keyframe ? "pending steps run before a new keyframe" : "pending steps run before an iteration");
+    GaussianMapper mapper(o, torch::kCPU);
+    mapper.pushKeyframe(keyframeOf(f, 0));
+    mapper.processQueuedMessages();
+    mapper.runRemainingBudget();
+    MapperStats s = mapper.stats();
+    ASSERT_EQ(s.iterations, 30);
+    EXPECT_EQ(s.densify_steps, 0);  // scheduled by iteration 30, nothing trained after it
+    EXPECT_EQ(s.ed_steps, 0);
+    const int64_t size_at_end = mapper.model().size();
+    const std::filesystem::path out = std::filesystem::path(GEOGS_BINARY_DIR) / "test_mapper_pending_out";
+    std::filesystem::remove_all(out);
+    mapper.save(out.string());  // saving is not training: the map stays as the last iteration left it
+    EXPECT_EQ(loadPly((out / "map.ply").string()).size(), size_at_end);
+    EXPECT_EQ(mapper.model().size(), size_at_end);
+    if (by_keyframe) {
+      mapper.pushKeyframe(keyframeOf(f, 8));
+      mapper.processQueuedMessages();
+      s = mapper.stats();
+      EXPECT_EQ(s.iterations, 30);  // the steps ran before any new iteration ...
+    } else {
+      ASSERT_EQ(mapper.trainIterations(1), 1);
+      s = mapper.stats();
+      EXPECT_EQ(s.iterations, 31);
+    }
+    EXPECT_EQ(s.densify_steps, 1);  // ... exactly once
+    EXPECT_EQ(s.ed_steps, 1);
+    EXPECT_GT(s.ed_spawned, 0);
+    EXPECT_GT(mapper.model().size(), size_at_end);
+  }
+}
+
 TEST(GaussianMapper, ThreadedRunDrainsQueueSpendsBudgetAndSaves) {
   const SyntheticFrames& f = sharedFrames();
   GaussianMapperOptions o = smallOptions();
