@@ -120,6 +120,11 @@ int main(int argc, char** argv) {
       ate_max = ev.ate.max;
       matched = ev.matches.size();
     }
+    // Keyframe trajectory (ORB-SLAM papers report this one on TUM): its own rigid alignment.
+    geogs::Trajectory kf_est;
+    for (auto& [t, T] : tracker.keyFrameTrajectory()) kf_est.push_back({t, T});
+    double kf_ate = -1;
+    if (seq->hasGroundTruth() && kf_est.size() >= 3) kf_ate = geogs::evaluateTrajectory(seq->groundTruth(), kf_est).ate.rmse;
     const auto st = tracker.stats();
     std::printf("local mapping: %.1f ms per keyframe, local BA %.1f ms per run (%zu runs)\n",
                 1e3 * st.local_mapping_seconds / std::max<double>(1.0, static_cast<double>(keyframes)),
@@ -128,18 +133,18 @@ int main(int argc, char** argv) {
     const double cpu_med = percentile(cpu_times, 0.5) * 1e3, cpu_p95 = percentile(cpu_times, 0.95) * 1e3;
     std::printf("tracking thread CPU time per frame: median %.1f ms, p95 %.1f ms\n", cpu_med, cpu_p95);
     std::printf("\n| sequence | frames | tracked | lost | keyframes | map points | loops | ATE RMSE (cm) | "
-                "ATE max (cm) | median ms | p95 ms |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
-    std::printf("| %s | %zu | %zu | %zu | %zu | %zu | %zu | %.2f | %.2f | %.1f | %.1f |\n", seq->name().c_str(), n,
+                "ATE max (cm) | keyframe ATE RMSE (cm) | median ms | p95 ms |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    std::printf("| %s | %zu | %zu | %zu | %zu | %zu | %zu | %.2f | %.2f | %.2f | %.1f | %.1f |\n", seq->name().c_str(), n,
                 est.size(), lost, tracker.numKeyframes(), tracker.numMapPoints(), st.loops_closed, ate * 100,
-                ate_max * 100, med, p95);
+                ate_max * 100, kf_ate * 100, med, p95);
     std::printf(
         "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"ate_matched\":%zu,"
         "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
-        "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
+        "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"kf_ate_rmse_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
         "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
         seq->name().c_str(), n, est.size(), lost, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
         st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
-        st.loop_rejected_geometry, ate, ate_max, med, p95, cpu_med, cpu_p95, wall, load_s,
+        st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95, wall, load_s,
         opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
     return 0;
   } catch (const std::exception& e) {
