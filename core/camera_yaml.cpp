@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -46,25 +47,51 @@ double readNumber(const std::string& path, const YAML::Node& root, std::initiali
 
 }  // namespace
 
+std::string normalizeOpenCvYaml(const std::string& text) {
+  std::string out;
+  out.reserve(text.size() + 64);
+  size_t pos = 0;
+  bool first = true;
+  while (pos < text.size()) {
+    size_t eol = text.find('\n', pos);
+    const bool last = eol == std::string::npos;
+    std::string line = text.substr(pos, last ? std::string::npos : eol - pos);
+    pos = last ? text.size() : eol + 1;
+    if (first && line.rfind("%YAML", 0) == 0) line.clear();  // keeps the line count
+    first = false;
+    // "Key:value" -> "Key: value": a key made of [A-Za-z0-9_.] from column 0, then ':' and a non-blank.
+    size_t k = 0;
+    while (k < line.size() && (std::isalnum(static_cast<unsigned char>(line[k])) || line[k] == '_' || line[k] == '.'))
+      ++k;
+    if (k > 0 && k + 1 < line.size() && line[k] == ':' && line[k + 1] != ' ' && line[k + 1] != '\t' &&
+        line[k + 1] != '\r' && line[k + 1] != ':')
+      line.insert(k + 1, " ");
+    out += line;
+    if (!last) out += '\n';
+  }
+  return out;
+}
+
+void checkPinholeCameraType(const std::string& value, const std::string& where) {
+  if (value != "PinHole")
+    throwInputError(where, "Camera.type", value,
+                    "must be \"PinHole\" (RGB-D tracking has no KannalaBrandt8 / fisheye or Rectified stereo model)");
+}
+
 CameraFile readCameraYaml(const std::string& path) {
   std::ifstream in(path);
   if (!in) throwInputError(path, "cannot open camera file (missing or unreadable)");
   std::stringstream text;
-  std::string line;
-  bool first = true;
-  while (std::getline(in, line)) {
-    // Keep line numbers: replace the OpenCV directive by an empty line.
-    if (first && line.rfind("%YAML", 0) == 0) line.clear();
-    first = false;
-    text << line << '\n';
-  }
+  text << in.rdbuf();
   YAML::Node root;
   try {
-    root = YAML::Load(text.str());
+    root = YAML::Load(normalizeOpenCvYaml(text.str()));
   } catch (const YAML::Exception& e) {
     throwInputError(path + ":" + std::to_string(e.mark.line + 1), "invalid YAML: " + e.msg);
   }
   if (!root.IsMap()) throwInputError(path, "camera file must be a YAML map of 'key: value' lines");
+  if (const YAML::Node type = root["Camera.type"]; type && type.IsScalar())
+    checkPinholeCameraType(type.Scalar(), path + ":" + std::to_string(type.Mark().line + 1));
   CameraFile cf;
   PinholeIntrinsics& k = cf.intrinsics;
   k.fx = readNumber(path, root, {"Camera1.fx", "Camera.fx"}, true, 0);
@@ -78,8 +105,11 @@ CameraFile readCameraYaml(const std::string& path) {
   k.dist[4] = readNumber(path, root, {"Camera1.k3", "Camera.k3"}, false, 0);
   const double w = readNumber(path, root, {"Camera.width", "Camera.w"}, false, 0);
   const double h = readNumber(path, root, {"Camera.height", "Camera.h"}, false, 0);
-  if (w < 0 || w != std::floor(w)) throwInputError(path, "Camera.width", w, "must be a non-negative integer");
-  if (h < 0 || h != std::floor(h)) throwInputError(path, "Camera.height", h, "must be a non-negative integer");
+  // 65536: far above any RGB-D sensor, and keeps width * height * channels inside int arithmetic.
+  if (w < 0 || w > 65536 || w != std::floor(w))
+    throwInputError(path, "Camera.width", w, "must be an integer in [0, 65536]");
+  if (h < 0 || h > 65536 || h != std::floor(h))
+    throwInputError(path, "Camera.height", h, "must be an integer in [0, 65536]");
   k.width = static_cast<int>(w);
   k.height = static_cast<int>(h);
   // Validate focal lengths etc.; width/height are checked by the caller once the images are known.
@@ -87,9 +117,9 @@ CameraFile readCameraYaml(const std::string& path) {
   if (probe.width == 0) probe.width = 1;
   if (probe.height == 0) probe.height = 1;
   probe.check(path);
-  const double df = readNumber(path, root, {"RGBD.DepthMapFactor", "DepthMapFactor"}, false, 0);
-  if (df != 0) {
-    if (!(df > 0)) throwInputError(path, "DepthMapFactor", df, "must be > 0");
+  if (root["RGBD.DepthMapFactor"] || root["DepthMapFactor"]) {
+    const double df = readNumber(path, root, {"RGBD.DepthMapFactor", "DepthMapFactor"}, true, 0);
+    if (!(df > 0)) throwInputError(path, "RGBD.DepthMapFactor", df, "must be > 0 (raw depth units per metre)");
     cf.depth_factor = df;
   }
   return cf;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <stdexcept>
 
 #include "core/error.h"
@@ -39,6 +40,10 @@ GaussianMapper::GaussianMapper(GaussianMapperOptions options, torch::Device devi
       store_(options_.keyframes, options_.training.resolution_scale, device, options_.training.seed),
       model_(options_.optimization.sh_degree, device, torch::kFloat32) {
   options_.Check();
+  // The structs the schedule derives are checked now, not at the first keyframe or densification step.
+  schedule_.learningRates().Check();
+  schedule_.densityControl(0).Check();
+  schedule_.densityControl(std::numeric_limits<int64_t>::max() / 2).Check();  // with big-point pruning on
   if (options_.training.deterministic) torch::manual_seed(options_.training.seed);
 }
 
@@ -53,15 +58,26 @@ GaussianMapper::~GaussianMapper() {
 void GaussianMapper::pushKeyframe(KeyframeMessage keyframe) {
   Message m;
   m.keyframe = std::make_unique<KeyframeMessage>(std::move(keyframe));
-  if (!queue_.push(std::move(m)))
+  if (stop_requested_ || !queue_.push(std::move(m))) {
+    // requestStop() sets the flag before it closes the queue, so a push refused by a stop is seen here.
+    if (stop_requested_) {
+      dropped_after_stop_.fetch_add(1);
+      return;
+    }
     throwInputError("GaussianMapper::pushKeyframe", "the mapper was finished; keyframe dropped");
+  }
 }
 
 void GaussianMapper::pushPoseUpdate(KeyframePoseUpdate update) {
   Message m;
   m.pose_update = std::make_unique<KeyframePoseUpdate>(std::move(update));
-  if (!queue_.push(std::move(m)))
+  if (stop_requested_ || !queue_.push(std::move(m))) {
+    if (stop_requested_) {
+      dropped_after_stop_.fetch_add(1);
+      return;
+    }
     throwInputError("GaussianMapper::pushPoseUpdate", "the mapper was finished; pose update dropped");
+  }
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -476,6 +492,7 @@ MapperStats GaussianMapper::stats() const {
   s.keyframes = store_.size();
   s.gaussians = model_.size();
   s.peak_rss_bytes = peakRssBytes();
+  s.dropped_after_stop = dropped_after_stop_.load();
   return s;
 }
 

@@ -62,6 +62,8 @@ struct MapperStats {
   int64_t densify_steps = 0;
   int64_t cloned = 0, split = 0, pruned = 0;
   int64_t rejected_messages = 0;  ///< keyframes/updates dropped by the thread because they were invalid
+  /// Keyframes/updates pushed after requestStop() (Ctrl-C while the tracker drains its threads): dropped.
+  int64_t dropped_after_stop = 0;
   int64_t peak_gpu_memory_bytes = 0;  ///< CUDA caching allocator peak (0 on CPU)
   int64_t peak_rss_bytes = 0;         ///< process peak resident set size
   double training_seconds = 0.0;      ///< wall time spent in training iterations
@@ -86,6 +88,9 @@ class GaussianMapper {
   GaussianMapper& operator=(const GaussianMapper&) = delete;
 
   // ---- hand-off (thread-safe) ---------------------------------------------------------------
+  /// After requestStop() a push is dropped and counted (stats().dropped_after_stop): the tracker's local
+  /// mapping and loop closing still publish while they shut down, and a stopping run must not fail on that.
+  /// A push after finish() without a stop is a caller error (InputError).
   void pushKeyframe(KeyframeMessage keyframe);
   void pushPoseUpdate(KeyframePoseUpdate update);
 
@@ -172,6 +177,7 @@ class GaussianMapper {
   BlockingQueue<Message> queue_;
   std::thread thread_;
   std::atomic<bool> stop_requested_{false};
+  std::atomic<int64_t> dropped_after_stop_{0};  ///< pushes refused after requestStop()
   std::exception_ptr thread_error_;
 
   mutable std::mutex mutex_;  // guards everything below

@@ -2,10 +2,15 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cctype>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "core/error.h"
@@ -39,7 +44,10 @@ void MapperOptimizationOptions::Check() const {
   const char* s = "MapperOptimizationOptions";
   auto pos_finite = [](double v) { return std::isfinite(v) && v > 0; };
   GEOGS_CHECK_OPTION(s, *this, position_lr_init, pos_finite(position_lr_init), "finite and > 0");
-  GEOGS_CHECK_OPTION(s, *this, position_lr_final, pos_finite(position_lr_final), "finite and > 0");
+  // The schedule decays from init to final (GaussianLearningRates::Check has the same rule).
+  GEOGS_CHECK_OPTION(s, *this, position_lr_final,
+                     pos_finite(position_lr_final) && position_lr_final <= position_lr_init,
+                     "finite and in (0, position_lr_init]");
   GEOGS_CHECK_OPTION(s, *this, position_lr_delay_mult,
                      std::isfinite(position_lr_delay_mult) && position_lr_delay_mult > 0 &&
                          position_lr_delay_mult <= 1,
@@ -67,7 +75,9 @@ void MapperDensificationOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, densify_min_opacity,
                      std::isfinite(densify_min_opacity) && densify_min_opacity >= 0 && densify_min_opacity < 1,
                      "in [0, 1)");
-  GEOGS_CHECK_OPTION(s, *this, percent_dense, std::isfinite(percent_dense) && percent_dense > 0, "finite and > 0");
+  // A fraction of the scene extent (DensityControlOptions::Check has the same rule).
+  GEOGS_CHECK_OPTION(s, *this, percent_dense, std::isfinite(percent_dense) && percent_dense > 0 && percent_dense <= 1,
+                     "in (0, 1]");
   GEOGS_CHECK_OPTION(s, *this, prune_big_point_after_iter, prune_big_point_after_iter >= 0, ">= 0");
   GEOGS_CHECK_OPTION(s, *this, max_screen_size, max_screen_size >= 0, ">= 0 (0 = off)");
   GEOGS_CHECK_OPTION(s, *this, big_point_world_size_factor,
@@ -167,14 +177,39 @@ T convert(const YAML::Node& node, const std::string& where, const std::string& k
   }
 }
 
+/// A decimal integer; `negative` receives the sign. Parsed from the text, not with yaml-cpp's as<int>(), which
+/// reads a leading 0 as octal ("010" -> 8) and rejects "08000": a config value is decimal whatever its zeros.
+unsigned long long decimalMagnitude(const YAML::Node& n, const std::string& where, const std::string& key,
+                                    const char* type_name, bool* negative) {
+  if (!n.IsScalar()) throwInputError(at(where, n), key, scalarText(n), std::string("must be a ") + type_name);
+  const std::string& t = n.Scalar();
+  *negative = !t.empty() && t[0] == '-';
+  const size_t first = (!t.empty() && (t[0] == '+' || t[0] == '-')) ? 1 : 0;
+  bool digits = first < t.size();
+  for (size_t j = first; j < t.size(); ++j) digits = digits && std::isdigit(static_cast<unsigned char>(t[j]));
+  if (!digits) throwInputError(at(where, n), key, t, std::string("must be a ") + type_name);
+  errno = 0;
+  const unsigned long long v = std::strtoull(t.c_str() + first, nullptr, 10);
+  if (errno == ERANGE) throwInputError(at(where, n), key, t, std::string("must be a ") + type_name + " (out of range)");
+  return v;
+}
+
 Setter intField(int& field) {
   return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
-    field = convert<int>(n, where, key, "integer");
+    bool neg = false;
+    const unsigned long long m = decimalMagnitude(n, where, key, "integer", &neg);
+    const unsigned long long limit = neg ? 1ull + static_cast<unsigned long long>(std::numeric_limits<int>::max())
+                                         : static_cast<unsigned long long>(std::numeric_limits<int>::max());
+    if (m > limit) throwInputError(at(where, n), key, n.Scalar(), "must be a 32-bit integer (out of range)");
+    field = neg ? static_cast<int>(-static_cast<long long>(m)) : static_cast<int>(m);
   };
 }
 Setter u64Field(uint64_t& field) {
   return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
-    field = convert<uint64_t>(n, where, key, "non-negative integer");
+    bool neg = false;
+    const unsigned long long m = decimalMagnitude(n, where, key, "non-negative integer", &neg);
+    if (neg && m != 0) throwInputError(at(where, n), key, n.Scalar(), "must be a non-negative integer");
+    field = static_cast<uint64_t>(m);
   };
 }
 Setter doubleField(double& field) {
@@ -305,8 +340,13 @@ GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where)
   }
   if (!root.IsMap()) throwInputError(at(where, root), "top level must be a map of sections");
   auto sections = schema(o);
+  std::set<std::string> seen_sections;
   for (const auto& sec : root) {
-    const std::string name = sec.first.as<std::string>();
+    if (!sec.first.IsScalar()) throwInputError(at(where, sec.first), "section", scalarText(sec.first), "must be a name");
+    const std::string name = sec.first.Scalar();
+    // yaml-cpp keeps the last of two equal keys without a word: a second section would silently win.
+    if (!seen_sections.insert(name).second)
+      throwInputError(at(where, sec.first), "section", name, "appears twice (merge the two blocks)");
     auto it = sections.find(name);
     if (it == sections.end()) {
       std::string known;
@@ -315,8 +355,12 @@ GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where)
     }
     if (sec.second.IsNull()) continue;
     if (!sec.second.IsMap()) throwInputError(at(where, sec.second), name, scalarText(sec.second), "must be a map");
+    std::set<std::string> seen_keys;
     for (const auto& kv : sec.second) {
-      const std::string key = kv.first.as<std::string>();
+      if (!kv.first.IsScalar()) throwInputError(at(where, kv.first), name, scalarText(kv.first), "keys must be names");
+      const std::string key = kv.first.Scalar();
+      if (!seen_keys.insert(key).second)
+        throwInputError(at(where, kv.first), name + "." + key, scalarText(kv.second), "is given twice");
       auto f = it->second.find(key);
       if (f == it->second.end())
         throwInputError(at(where, kv.first), name + "." + key, scalarText(kv.second), "unknown key");
@@ -341,7 +385,11 @@ GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, c
   } catch (const YAML::ParserException& e) {
     throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML syntax error: ") + e.msg);
   }
-  return fromNode(root, where);
+  try {
+    return fromNode(root, where);
+  } catch (const YAML::Exception& e) {  // anything the checks above did not foresee still names the file
+    throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML error: ") + e.msg);
+  }
 }
 
 GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path) {

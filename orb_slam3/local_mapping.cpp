@@ -3,6 +3,7 @@
 #include <Eigen/SVD>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "orb_slam3/tracker.h"
 
@@ -60,7 +61,11 @@ void LocalMapper::run() {
       queue_.pop_front();
       abort_ba_ = false;
     }
-    processJob(job);
+    try {
+      processJob(job);
+    } catch (...) {
+      keepThreadError("local mapping");
+    }
     if (tracker_->options_.loop_closing) {
       {
         std::lock_guard<std::mutex> lock(loop_mutex_);
@@ -70,6 +75,29 @@ void LocalMapper::run() {
     }
   }
   idle_ = true;
+}
+
+void LocalMapper::keepThreadError(const char* thread_name) {
+  std::lock_guard<std::mutex> lock(error_mutex_);
+  try {
+    throw;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "[LocalMapper] %s thread: %s\n", thread_name, e.what());
+  } catch (...) {
+    std::fprintf(stderr, "[LocalMapper] %s thread: unknown exception\n", thread_name);
+  }
+  if (!thread_error_) thread_error_ = std::current_exception();
+}
+
+void LocalMapper::rethrowThreadError() {
+  std::exception_ptr e;
+  {
+    std::lock_guard<std::mutex> lock(error_mutex_);
+    e = thread_error_;
+    thread_error_ = nullptr;
+  }
+  if (!e) e = loop_closer_.takeThreadError();
+  if (e) std::rethrow_exception(e);
 }
 
 void LocalMapper::loopRun() {
@@ -83,7 +111,11 @@ void LocalMapper::loopRun() {
       loop_queue_.pop_front();
     }
     std::lock_guard<std::mutex> pl(process_mutex_);
-    loop_closer_.process(kf);
+    try {
+      loop_closer_.process(kf);
+    } catch (...) {
+      keepThreadError("loop closing");
+    }
   }
 }
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <atomic>
+#include <exception>
 #include <condition_variable>
 #include <deque>
 #include <list>
@@ -36,8 +37,12 @@ class LocalMapper {
   bool idle() const { return idle_.load(); }
   size_t queueSize() const;
   void interruptBA() { abort_ba_ = true; }
-  /// Drains the queue and joins the threads.
+  /// Drains the queue and joins the threads. Does not throw: an error raised in the threads is kept for
+  /// rethrowThreadError().
   void finish();
+  /// Rethrows the first exception raised in the local-mapping, loop-closing or global-BA thread (a
+  /// keyframe listener that threw, say). The threads log it and go on with the next keyframe.
+  void rethrowThreadError();
   /// Drops queued keyframes and state (map reset). Caller must NOT hold the map mutex.
   void reset();
   LoopCloser& loopCloser() { return loop_closer_; }
@@ -73,6 +78,9 @@ class LocalMapper {
   bool loop_finish_ = false;
   std::thread loop_thread_;
   std::mutex process_mutex_;  ///< serialises processJob with reset()
+  std::mutex error_mutex_;
+  std::exception_ptr thread_error_;  ///< first exception of run() / loopRun()
+  void keepThreadError(const char* thread_name);
 };
 
 }  // namespace geogs::orb

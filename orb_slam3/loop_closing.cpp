@@ -258,7 +258,16 @@ bool LoopCloser::process(KeyFrame* kf) {
   if (gba_thread_.joinable()) gba_thread_.join();  // aborted above; its merge sees the new epoch
   abort_gba_ = false;
   const bool threaded = tracker_->options_.local_mapping_thread && !tracker_->options_.deterministic;
-  if (threaded) gba_thread_ = std::thread([this] { runGlobalBA(); });
+  if (threaded)
+    gba_thread_ = std::thread([this] {
+      // An exception must not escape a std::thread (terminate): keep it for Tracker::shutdown().
+      try {
+        runGlobalBA();
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(gba_error_mutex_);
+        if (!gba_error_) gba_error_ = std::current_exception();
+      }
+    });
   else runGlobalBA();
   return true;
 }
@@ -270,6 +279,13 @@ LoopCloser::~LoopCloser() {
 
 void LoopCloser::waitGlobalBA() {
   if (gba_thread_.joinable()) gba_thread_.join();
+}
+
+std::exception_ptr LoopCloser::takeThreadError() {
+  std::lock_guard<std::mutex> lock(gba_error_mutex_);
+  std::exception_ptr e = gba_error_;
+  gba_error_ = nullptr;
+  return e;
 }
 
 void LoopCloser::runGlobalBA() {

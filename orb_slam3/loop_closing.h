@@ -7,6 +7,8 @@
 
 #include <Eigen/Geometry>
 #include <atomic>
+#include <exception>
+#include <mutex>
 #include <thread>
 #include <random>
 #include <set>
@@ -69,6 +71,8 @@ class LoopCloser {
   void reset();
   /// Waits for a running global BA to finish and merge (end of a sequence). No map mutex held.
   void waitGlobalBA();
+  /// The error that ended the last threaded global BA (e.g. a listener that threw), or null; clears it.
+  std::exception_ptr takeThreadError();
 
  private:
   bool detectLoop(KeyFrame* kf);
@@ -92,6 +96,8 @@ class LoopCloser {
   std::vector<MapPoint*> loop_map_points_;
   std::thread gba_thread_;
   std::atomic<bool> abort_gba_{false};
+  std::mutex gba_error_mutex_;
+  std::exception_ptr gba_error_;  ///< first exception of a threaded global BA (rethrown by Tracker::shutdown)
 };
 
 }  // namespace geogs::orb

@@ -123,7 +123,9 @@ class KeyFrame {
   void eraseConnection(KeyFrame* kf);
   std::vector<KeyFrame*> bestCovisibles(size_t n) const;
   std::vector<KeyFrame*> covisiblesByWeight(int w) const;
-  const std::vector<KeyFrame*>& orderedCovisibles() const { return ordered_conn_; }
+  /// A copy (ORB-SLAM's GetVectorCovisibleKeyFrames): callers that cull or re-link keyframes while they
+  /// iterate change ordered_conn_ underneath, which a reference would not survive.
+  std::vector<KeyFrame*> orderedCovisibles() const { return ordered_conn_; }
   std::set<KeyFrame*, IdLess<KeyFrame>> connectedSet() const;
   int weight(KeyFrame* kf) const;
 

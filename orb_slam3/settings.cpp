@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/camera_yaml.h"
 #include "core/error.h"
 
 namespace geogs::orb {
@@ -78,13 +79,10 @@ void OrbSlamSettings::Check() const {
 }
 
 OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::string& where) {
-  // OpenCV FileStorage writes "%YAML:1.0" (not valid YAML 1.2 for yaml-cpp): blank that line out, keeping
+  // OpenCV FileStorage writes "%YAML:1.0" (not valid YAML 1.2 for yaml-cpp): that line is blanked out, keeping
   // the line count so that reported line numbers match the file.
-  std::string text = yaml_text;
-  if (text.rfind("%YAML", 0) == 0) {
-    size_t eol = text.find('\n');
-    text = (eol == std::string::npos) ? std::string() : text.substr(eol);
-  }
+  // OpenCV also reads "key:value" without the space (ORB-SLAM2's TUM1.yaml has "Viewer.PointSize:2").
+  const std::string text = normalizeOpenCvYaml(yaml_text);
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -100,6 +98,8 @@ OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::st
   if (version && version.IsScalar() && version.as<std::string>() != "1.0")
     throwInputError(where + ":" + std::to_string(version.Mark().line + 1), "File.version", version.as<std::string>(),
                     "must be \"1.0\" (ORB-SLAM3 settings format)");
+  if (YAML::Node type = lookup(root, "Camera.type"); type && type.IsScalar())
+    checkPinholeCameraType(type.Scalar(), where + ":" + std::to_string(type.Mark().line + 1));
   PinholeIntrinsics& c = s.camera;
   c.fx = readScalar<double>(root, where, {"Camera1.fx", "Camera.fx"}, true, 0);
   c.fy = readScalar<double>(root, where, {"Camera1.fy", "Camera.fy"}, true, 0);

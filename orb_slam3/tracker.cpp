@@ -83,11 +83,20 @@ Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListe
   local_mapper_ = std::make_unique<LocalMapper>(this, threaded);
 }
 
-Tracker::~Tracker() { shutdown(); }
+Tracker::~Tracker() {
+  try {
+    shutdown();
+  } catch (...) {
+    // Destructors must not throw; shutdown() joined the threads before it rethrew their error.
+  }
+}
 
 void Tracker::shutdown() {
   if (shut_down_.exchange(true)) return;
-  if (local_mapper_) local_mapper_->finish();
+  if (local_mapper_) {
+    local_mapper_->finish();
+    local_mapper_->rethrowThreadError();
+  }
 }
 
 namespace {

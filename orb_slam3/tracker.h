@@ -116,7 +116,8 @@ class Tracker {
 
   /// rgb: 3 channels (R, G, B); depth_m: metres, 0 = invalid, same size. Timestamps must increase.
   TrackResult track(const ImageRGB8& rgb, const ImageF& depth_m, double timestamp);
-  /// Joins the local mapping and loop closing threads (after they drain their queues). Idempotent.
+  /// Joins the local mapping and loop closing threads (after they drain their queues). Idempotent. Rethrows
+  /// the first error those threads met (they log it and carry on), once the threads are joined.
   void shutdown();
 
   /// Every tracked frame: pose stored relative to its reference keyframe (so corrections reach it).

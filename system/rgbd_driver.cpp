@@ -73,21 +73,30 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
     return v;
   };
   int64_t done = 0;
+  std::optional<std::string> frame_error;
   for (int64_t i = 0; i < total; ++i) {
     if (stopRequested()) {
       interrupted = true;
       break;
     }
-    Frame frame = seq->frame(static_cast<size_t>(i));
-    if (args.realtime) pacer.waitFor(frame.timestamp);
-    system.processFrame(frame, intrinsics);
+    try {
+      Frame frame = seq->frame(static_cast<size_t>(i));
+      if (args.realtime) pacer.waitFor(frame.timestamp);
+      system.processFrame(frame, intrinsics);
+    } catch (const InputError& e) {
+      // A corrupt or missing file mid-sequence: stop there, but keep (and save) what the run has so far.
+      frame_error = "frame " + std::to_string(i) + ": " + e.what();
+      std::fprintf(stderr, "\n%s\nstopping: saving what exists...\n", frame_error->c_str());
+      break;
+    }
     done = i + 1;
     progress.update(progressValues(done));
   }
   if (stopRequested()) interrupted = true;
   loop_end = std::chrono::steady_clock::now();  // the final line's FPS excludes the mapper's tail
   if (interrupted && !args.quiet) std::fprintf(stderr, "\nstopping (Ctrl-C): saving what exists...\n");
-  system.finish(interrupted);
+  // After a bad frame the mapper stops promptly too (as on Ctrl-C): the run ends with an error.
+  system.finish(interrupted || frame_error.has_value());
   progress.finish(progressValues(done));
   system.save(args.output_dir, intrinsics);
 
@@ -102,6 +111,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   s.deterministic = args.deterministic;
   s.realtime = args.realtime;
   s.interrupted = interrupted;
+  s.error = frame_error;
   s.frames = c.frames;
   s.frames_lost = c.frames_lost;
   s.keyframes = c.keyframes;
@@ -151,6 +161,10 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
     std::printf("outputs in %s\n", args.output_dir.c_str());
     // Last line: the summary as one JSON line for scripts.
     std::printf("%s\n", s.toJson(false).c_str());
+    if (s.error) {
+      std::cerr << program << ": " << *s.error << " (outputs up to that frame saved)\n";
+      return 2;
+    }
     return s.interrupted ? 130 : 0;
   } catch (const InputError& e) {
     std::cerr << program << ": " << e.what() << "\n";

@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cstdlib>
+#include <limits>
 
 #include "core/error.h"
 
@@ -15,6 +16,14 @@ int64_t parseInt(const std::string& flag, const std::string& text) {
   if (text.empty() || end == nullptr || *end != '\0' || errno != 0)
     throwInputError("command line", flag, text, "must be an integer");
   return v;
+}
+
+/// An int-valued flag: out-of-range values are errors, not wrapped (4294967297 must not become 1).
+int parseInt32(const std::string& flag, const std::string& text) {
+  const int64_t v = parseInt(flag, text);
+  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+    throwInputError("command line", flag, text, "is out of range for a 32-bit integer");
+  return static_cast<int>(v);
 }
 
 }  // namespace
@@ -83,11 +92,11 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
     } else if (a == "--max-frames") {
       r.max_frames = parseInt(a, needValue(a));
     } else if (a == "--keyframe-every") {
-      r.keyframe_every = static_cast<int>(parseInt(a, needValue(a)));
+      r.keyframe_every = parseInt32(a, needValue(a));
     } else if (a == "--seed-stride") {
-      r.seed_stride = static_cast<int>(parseInt(a, needValue(a)));
+      r.seed_stride = parseInt32(a, needValue(a));
     } else if (a == "--iterations-per-keyframe") {
-      r.iterations_per_keyframe = static_cast<int>(parseInt(a, needValue(a)));
+      r.iterations_per_keyframe = parseInt32(a, needValue(a));
     } else if (a == "--quiet") {
       r.quiet = true;
     } else if (a.size() > 1 && a[0] == '-') {

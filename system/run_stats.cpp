@@ -47,6 +47,8 @@ std::string RunSummary::toJson(bool pretty) const {
   w.key("ate_rmse_m");
   if (ate_rmse_m) w.value(*ate_rmse_m); else w.null();
   w.field("ate_pairs", ate_pairs);
+  w.key("error");
+  if (error) w.value(*error); else w.null();
   w.endObject();
   return w.str();
 }

@@ -27,6 +27,9 @@ struct RunSummary {
   bool deterministic = false;
   bool realtime = false;
   bool interrupted = false;      ///< stopped by Ctrl-C (SIGINT) before the sequence ended
+  /// Set when a frame could not be read or processed (bad file mid-sequence): the run stopped there, saved
+  /// what it had and exits 2 with this message.
+  std::optional<std::string> error;
   int64_t frames = 0;            ///< frames fed to tracking (or to the ground-truth feeder)
   int64_t frames_lost = 0;       ///< frames whose tracking state was not OK
   int64_t keyframes = 0;

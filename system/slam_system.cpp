@@ -215,26 +215,42 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
 void SlamSystem::finish(bool interrupted) {
   if (finished_) return;
   finished_ = true;
-  if (tracker_) tracker_->shutdown();  // joins local mapping / loop closing: their last keyframes reach the queue
-  if (mapper_) {
+  // Every step below runs even when an earlier one throws: the mapper thread and the monitor thread must be
+  // joined before ~SlamSystem (a joinable std::thread's destructor terminates). The first error is rethrown.
+  std::exception_ptr first_error;
+  auto guarded = [&first_error](auto&& step) {
+    try {
+      step();
+    } catch (...) {
+      if (!first_error) first_error = std::current_exception();
+    }
+  };
+  // Joins local mapping / loop closing: their last keyframes reach the queue.
+  guarded([&] {
+    if (tracker_) tracker_->shutdown();
+  });
+  const bool stop_now = interrupted || first_error != nullptr;
+  guarded([&] {
+    if (!mapper_) return;
     if (options_.deterministic) {
-      if (!interrupted) {
+      if (!stop_now) {
         mapper_->processQueuedMessages();
         if (!mapper_->stats().training_started) mapper_->forceInitialMapping();
         mapper_->runRemainingBudget();
       }
     } else {
-      if (interrupted) mapper_->requestStop();
+      if (stop_now) mapper_->requestStop();
       mapper_->finish();
     }
-  }
+  });
   {
     std::lock_guard<std::mutex> lock(monitor_mutex_);
     monitor_stop_ = true;
   }
   monitor_cv_.notify_all();
   if (monitor_.joinable()) monitor_.join();
-  pollMapperStats();
+  guarded([&] { pollMapperStats(); });
+  if (first_error) std::rethrow_exception(first_error);
 }
 
 Trajectory SlamSystem::cameraTrajectory() const {

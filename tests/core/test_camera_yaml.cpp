@@ -85,3 +85,32 @@ TEST(CameraYamlErrors, NamesFileKeyLineAndValue) {
   EXPECT_NE(errorOf(nan).find("finite"), std::string::npos) << errorOf(nan);
   EXPECT_NE(errorOf("/nonexistent/cam.yaml").find("/nonexistent/cam.yaml"), std::string::npos);
 }
+
+TEST(CameraYaml, OpenCvKeyValueWithoutSpaceAndDepthFactorZero) {
+  // cv::FileStorage reads "key:value"; ORB-SLAM2's files use it ("Viewer.PointSize:2").
+  const std::string p = writeTemp("nospace.yaml",
+                                  "%YAML:1.0\nCamera.fx:517.5\nCamera.fy: 516.5\nCamera.cx: 318.5\n"
+                                  "Camera.cy: 255.5\nViewer.PointSize:2\nDepthMapFactor:5000\n");
+  const CameraFile cf = readCameraYaml(p);
+  EXPECT_DOUBLE_EQ(cf.intrinsics.fx, 517.5);
+  ASSERT_TRUE(cf.depth_factor.has_value());
+  EXPECT_DOUBLE_EQ(*cf.depth_factor, 5000.0);
+  // An explicit 0 is an error, not "not given".
+  const std::string zero = writeTemp("df0.yaml", "Camera.fx: 5\nCamera.fy: 5\nCamera.cx: 1\nCamera.cy: 1\n"
+                                                 "RGBD.DepthMapFactor: 0\n");
+  EXPECT_NE(errorOf(zero).find("DepthMapFactor"), std::string::npos) << errorOf(zero);
+  const std::string huge = writeTemp("huge.yaml", "Camera.fx: 5\nCamera.fy: 5\nCamera.cx: 1\nCamera.cy: 1\n"
+                                                  "Camera.width: 1e12\n");
+  EXPECT_NE(errorOf(huge).find("Camera.width"), std::string::npos) << errorOf(huge);
+  const std::string fisheye = writeTemp("kb8.yaml", "Camera.type: \"KannalaBrandt8\"\nCamera.fx: 5\nCamera.fy: 5\n"
+                                                    "Camera.cx: 1\nCamera.cy: 1\n");
+  EXPECT_NE(errorOf(fisheye).find("KannalaBrandt8"), std::string::npos) << errorOf(fisheye);
+  EXPECT_NE(errorOf(fisheye).find(fisheye + ":1"), std::string::npos) << errorOf(fisheye);
+}
+
+TEST(CameraYaml, NormalizeOpenCvYamlOnlyTouchesKeyColonValue) {
+  EXPECT_EQ(normalizeOpenCvYaml("%YAML:1.0\na.b:2\nc: 3\nd: \"x:y\"\n# e:f\n  g:h\nurl: http://x\n"),
+            "\na.b: 2\nc: 3\nd: \"x:y\"\n# e:f\n  g:h\nurl: http://x\n");
+  EXPECT_EQ(normalizeOpenCvYaml("k:v"), "k: v");
+  EXPECT_EQ(normalizeOpenCvYaml("k:\n"), "k:\n");
+}

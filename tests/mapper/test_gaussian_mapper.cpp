@@ -392,10 +392,29 @@ TEST(GaussianMapper, RequestStopEndsQuickly) {
   mapper.start();
   mapper.pushKeyframe(keyframeOf(f, 0));
   while (mapper.stats().iterations < 3) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const int64_t at_stop = mapper.stats().iterations;
   mapper.requestStop();
+  // The tracker's threads still publish while they shut down (Ctrl-C): dropped and counted, never thrown.
+  EXPECT_NO_THROW(mapper.pushKeyframe(keyframeOf(f, 6)));
+  EXPECT_NO_THROW(mapper.pushPoseUpdate(KeyframePoseUpdate{}));
   mapper.finish();
-  EXPECT_LT(mapper.stats().iterations, 1000000);
   EXPECT_FALSE(mapper.running());
+  // At most the iteration in flight when the stop came, and none of the continuous tail.
+  EXPECT_LE(mapper.stats().iterations, at_stop + 1);
+  EXPECT_EQ(mapper.stats().dropped_after_stop, 2);
+  EXPECT_EQ(mapper.stats().keyframes, 1u);
+}
+
+TEST(GaussianMapper, PushAfterFinishWithoutStopIsAnError) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.training.deterministic = false;
+  GaussianMapper mapper(o, torch::kCPU);
+  mapper.start();
+  mapper.pushKeyframe(keyframeOf(f, 0));
+  mapper.finish();
+  EXPECT_THROW(mapper.pushKeyframe(keyframeOf(f, 6)), InputError);
+  EXPECT_EQ(mapper.stats().dropped_after_stop, 0);
 }
 
 TEST(GaussianMapper, EndToEndHeldOutPsnrBaselineTpdCsEd) {

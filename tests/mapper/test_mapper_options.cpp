@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "gaussian_mapper/mapper_options.h"
@@ -22,6 +24,23 @@ std::string errorOf(F&& f) {
   }
   ADD_FAILURE() << "no InputError thrown";
   return "";
+}
+
+/// The setting lines of a mapper YAML: comments, trailing blanks and empty lines dropped; the values of the
+/// three ablation switches (TPD, CS, ED) replaced by "<switch>".
+std::vector<std::string> settingLines(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::vector<std::string> out;
+  std::string line;
+  while (std::getline(in, line)) {
+    line = line.substr(0, line.find('#'));
+    while (!line.empty() && (line.back() == ' ' || line.back() == '\r')) line.pop_back();
+    if (line.empty()) continue;
+    for (const char* sw : {"  transmittance_preserving:", "  scale_rule:", "  enabled:"})
+      if (line.rfind(sw, 0) == 0) line = std::string(sw) + " <switch>";
+    out.push_back(line);
+  }
+  return out;
 }
 
 }  // namespace
@@ -125,6 +144,45 @@ TEST(MapperOptions, OutOfRangeValueNamesFieldValueAndRule) {
   EXPECT_NE(msg5.find("smoothing_filter_variance = -0.2"), std::string::npos) << msg5;
 }
 
+TEST(MapperOptions, RulesOfTheDerivedOptionsAreCheckedAtLoad) {
+  // Both used to pass the loader and fail only mid-run (first densification / first keyframe).
+  const std::string m1 = errorOf([] { parseGaussianMapperOptions("densification: {percent_dense: 1.5}\n", "m.yaml"); });
+  EXPECT_NE(m1.find("m.yaml"), std::string::npos) << m1;
+  EXPECT_NE(m1.find("percent_dense = 1.5"), std::string::npos) << m1;
+  const std::string m2 = errorOf([] {
+    parseGaussianMapperOptions("optimization: {position_lr_init: 0.0001, position_lr_final: 0.001}\n", "m.yaml");
+  });
+  EXPECT_NE(m2.find("position_lr_final"), std::string::npos) << m2;
+  EXPECT_NE(m2.find("position_lr_init"), std::string::npos) << m2;  // the rule names the other field
+}
+
+TEST(MapperOptions, IntegersAreDecimalAndKeysUnique) {
+  // yaml-cpp's as<int>() reads "010" as octal 8 and rejects "08000".
+  EXPECT_EQ(parseGaussianMapperOptions("error_guided: {period: 010}\n", "m").error_guided.period, 10);
+  EXPECT_EQ(parseGaussianMapperOptions("densification: {densify_until_iter: 08000}\n", "m")
+                .densification.densify_until_iter,
+            8000);
+  EXPECT_EQ(parseGaussianMapperOptions("training: {seed: 18446744073709551615}\n", "m").training.seed,
+            18446744073709551615ull);
+  const std::string big = errorOf([] { parseGaussianMapperOptions("error_guided: {period: 4294967297}\n", "m"); });
+  EXPECT_NE(big.find("4294967297"), std::string::npos) << big;
+  const std::string hex = errorOf([] { parseGaussianMapperOptions("error_guided: {period: 0x10}\n", "m"); });
+  EXPECT_NE(hex.find("0x10"), std::string::npos) << hex;
+  const std::string neg = errorOf([] { parseGaussianMapperOptions("training: {seed: -3}\n", "m"); });
+  EXPECT_NE(neg.find("seed"), std::string::npos) << neg;
+  const std::string dup_key =
+      errorOf([] { parseGaussianMapperOptions("error_guided:\n  period: 100\n  period: 50\n", "d.yaml"); });
+  EXPECT_NE(dup_key.find("d.yaml:3"), std::string::npos) << dup_key;
+  EXPECT_NE(dup_key.find("error_guided.period"), std::string::npos) << dup_key;
+  const std::string dup_sec = errorOf([] {
+    parseGaussianMapperOptions("error_guided:\n  period: 100\nerror_guided:\n  enabled: true\n", "d.yaml");
+  });
+  EXPECT_NE(dup_sec.find("d.yaml:3"), std::string::npos) << dup_sec;
+  EXPECT_NE(dup_sec.find("twice"), std::string::npos) << dup_sec;
+  const std::string seq_key = errorOf([] { parseGaussianMapperOptions("[a, b]: 1\n", "k.yaml"); });
+  EXPECT_NE(seq_key.find("k.yaml"), std::string::npos) << seq_key;
+}
+
 TEST(MapperOptions, SyntaxErrorAndMissingFile) {
   const std::string msg = errorOf([] { parseGaussianMapperOptions("training: {seed: 1\nfoo: [\n", "bad.yaml"); });
   EXPECT_NE(msg.find("bad.yaml:"), std::string::npos) << msg;
@@ -153,11 +211,12 @@ TEST(MapperOptions, ShippedConfigsLoadAndDifferOnlyInTheSwitches) {
     EXPECT_TRUE(e.densification.transmittance_preserving) << ds;
     EXPECT_EQ(e.seeding.scale_rule, ScaleInitRule::kCameraAware) << ds;
     EXPECT_TRUE(e.error_guided.enabled) << ds;
-    // Everything else identical: the ablation changes only the paper's switches.
-    EXPECT_EQ(b.training.iterations_per_keyframe, e.training.iterations_per_keyframe) << ds;
-    EXPECT_EQ(b.training.resolution_scale, e.training.resolution_scale) << ds;
-    EXPECT_EQ(b.densification.densify_grad_threshold, e.densification.densify_grad_threshold) << ds;
-    EXPECT_EQ(b.keyframes.new_keyframe_times_of_use, e.keyframes.new_keyframe_times_of_use) << ds;
+    // Everything else identical: the ablation changes only the paper's switches. Compared on the files'
+    // settings (comments and blank lines dropped, the three switch lines masked), so every key counts.
+    const auto b_lines = settingLines(base);
+    EXPECT_GT(b_lines.size(), 40u) << ds;
+    EXPECT_EQ(b_lines, settingLines(dir / (std::string(ds) + "_tpd_cs.yaml"))) << ds;
+    EXPECT_EQ(b_lines, settingLines(dir / (std::string(ds) + "_tpd_cs_ed.yaml"))) << ds;
   }
   EXPECT_GE(loaded, 9);
 }

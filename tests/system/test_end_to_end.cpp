@@ -7,10 +7,12 @@
 // Until the tracker, the mapper and the generator exist this binary is built with
 // GEOGS_E2E_READY=0 and every test skips, naming what is missing.
 #include <gtest/gtest.h>
+
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -232,6 +234,32 @@ TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
   EXPECT_GT(frames, 0);
   EXPECT_LT(frames, kFrames);
   EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), static_cast<size_t>(frames));
+  EXPECT_TRUE(fs::exists(out / "map.ply"));
+  EXPECT_TRUE(fs::exists(out / "TrackingTime.txt"));
+}
+
+TEST_F(EndToEnd, CorruptFrameMidSequenceSavesWhatExistsAndExits2) {
+  // The generator's sequence with colour image 31 truncated: the run must stop there with exit 2, name the
+  // file, and still write the trajectories, the map and summary.json for the 30 frames before it.
+  const fs::path seq = root_ / "seq_corrupt";
+  fs::remove_all(seq);
+  fs::copy(root_ / "seq", seq, fs::copy_options::recursive);
+  std::vector<fs::path> rgb;
+  for (const auto& e : fs::directory_iterator(seq / "rgb")) rgb.push_back(e.path());
+  std::sort(rgb.begin(), rgb.end());
+  ASSERT_GT(rgb.size(), 31u);
+  fs::resize_file(rgb[30], 100);
+  const fs::path out = root_ / "corrupt";
+  const ShellResult r = shell(kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " +
+                              (root_ / "mapper.yaml").string() + " " + seq.string() + " " + out.string() + " --quiet");
+  EXPECT_EQ(r.rc, 2) << r.output;
+  EXPECT_NE(r.output.find(rgb[30].filename().string()), std::string::npos) << r.output;
+  const std::string summary = readFile(out / "summary.json");
+  ASSERT_FALSE(summary.empty()) << r.output;
+  EXPECT_EQ(jsonNumberField(summary, "frames").value_or(-1), 30) << summary;
+  EXPECT_NE(jsonStringField(summary, "error").value_or("").find(rgb[30].filename().string()), std::string::npos)
+      << summary;
+  EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), 30u);
   EXPECT_TRUE(fs::exists(out / "map.ply"));
   EXPECT_TRUE(fs::exists(out / "TrackingTime.txt"));
 }

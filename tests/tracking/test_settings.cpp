@@ -126,5 +126,77 @@ TEST(OrbSlamSettings, ShippedCameraFilesLoad) {
   }
 }
 
+// An ORB-SLAM2-era RGB-D file: no File.version, "Camera.*" names, Camera.bf = b * fx, top-level ThDepth and
+// DepthMapFactor, OpenCV's "key:value" without a space (legal for cv::FileStorage) and Viewer keys.
+const char* kOrbSlam2Style = R"(%YAML:1.0
+Camera.fx: 520.908620
+Camera.fy: 521.007327
+Camera.cx: 325.141442
+Camera.cy: 249.701764
+Camera.k1: 0.231222
+Camera.k2: -0.784899
+Camera.p1: -0.003257
+Camera.p2: -0.000105
+Camera.k3: 0.917205
+Camera.width: 640
+Camera.height: 480
+Camera.fps: 25.0
+Camera.bf: 40.0
+Camera.RGB: 1
+ThDepth: 35.0
+DepthMapFactor: 5208.0
+ORBextractor.nFeatures: 1000
+ORBextractor.scaleFactor: 1.2
+ORBextractor.nLevels: 8
+ORBextractor.iniThFAST: 20
+ORBextractor.minThFAST: 7
+Viewer.KeyFrameSize: 0.05
+Viewer.PointSize:2
+Viewer.ViewpointF: 500
+)";
+
+TEST(OrbSlamSettings, ReadsOrbSlam2StyleFile) {
+  OrbSlamSettings s = parseOrbSlamSettings(kOrbSlam2Style, "TUM2.yaml");
+  EXPECT_DOUBLE_EQ(s.camera.fx, 520.908620);
+  EXPECT_DOUBLE_EQ(s.camera.dist[4], 0.917205);
+  EXPECT_DOUBLE_EQ(s.fps, 25.0);  // not the default 30
+  EXPECT_DOUBLE_EQ(s.depth_map_factor, 5208.0);
+  EXPECT_DOUBLE_EQ(s.th_depth_factor, 35.0);
+  EXPECT_NEAR(s.baseline_m, 40.0 / 520.908620, 1e-12);  // bf / fx
+  EXPECT_NEAR(s.bf(), 40.0, 1e-9);
+  EXPECT_NEAR(s.thDepthMetres(), 35.0 * 40.0 / 520.908620, 1e-12);
+}
+
+TEST(OrbSlamSettings, NoSpaceAfterColonKeepsLineNumbers) {
+  std::string text = kValid;
+  text.replace(text.find("Camera.fps: 30"), std::string("Camera.fps: 30").size(), "Camera.fps:20");
+  EXPECT_DOUBLE_EQ(parseOrbSlamSettings(text, "nospace.yaml").fps, 20.0);
+  text.replace(text.find("ORBextractor.nLevels: 8"), std::string("ORBextractor.nLevels: 8").size(),
+               "ORBextractor.nLevels:eight");
+  try {
+    parseOrbSlamSettings(text, "nospace.yaml");
+    FAIL() << "non-numeric nLevels accepted";
+  } catch (const InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("nospace.yaml:22"), std::string::npos) << msg;  // the directive line still counts
+    EXPECT_NE(msg.find("nLevels"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("eight"), std::string::npos) << msg;
+  }
+}
+
+TEST(OrbSlamSettings, FisheyeCameraTypeIsRejected) {
+  std::string text = kValid;
+  text.replace(text.find("\"PinHole\""), std::string("\"PinHole\"").size(), "\"KannalaBrandt8\"");
+  try {
+    parseOrbSlamSettings(text, "fisheye.yaml");
+    FAIL() << "KannalaBrandt8 accepted";
+  } catch (const InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("fisheye.yaml:3"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("Camera.type"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("KannalaBrandt8"), std::string::npos) << msg;
+  }
+}
+
 }  // namespace
 }  // namespace geogs::orb
