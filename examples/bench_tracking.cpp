@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
                  "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] "
-                 "[--keyframe-min-overlap R] [--dense-weight W] [--dense-stride S] [--quiet]\n",
+                 "[--keyframe-min-overlap R] [--dense-weight W] [--dense-stride S] [--pose-solver-ceres] [--quiet]\n",
                  argv[0]);
     return 2;
   }
@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
       else if (a == "--no-loop") opt.loop_closing = false;
       else if (a == "--no-thread") opt.local_mapping_thread = false;
       else if (a == "--quiet") quiet = true;
+      else if (a == "--pose-solver-ceres") opt.optimizer.pose_solver_ceres = true;  // the reference solver
       else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
       else if (a == "--depth-sigma" && i + 1 < argc) depth_sigma = std::stod(argv[++i]);
       else if (a == "--dense-weight" && i + 1 < argc) dense_weight = std::stod(argv[++i]);

@@ -230,6 +230,27 @@ void DenseDepthTerm::addToProblem(ceres::Problem* problem, double* pose6) const 
   problem->AddResidualBlock(new PointToPlaneCost(&corr_), nullptr, pose6);
 }
 
+double DenseDepthTerm::accumulate(const Eigen::Isometry3d& T_cam_world, Eigen::Matrix<double, 6, 6>* H,
+                                  Eigen::Matrix<double, 6, 1>* g) const {
+  if (static_cast<int>(corr_.size()) < opt_.min_correspondences || opt_.weight <= 0) return 0.0;
+  const Eigen::Matrix3d R_cw = T_cam_world.linear();
+  const Eigen::Isometry3d T_wc = T_cam_world.inverse();
+  double cost = 0.0;
+  for (const Correspondence& c : corr_) {
+    const double r = c.scale * (c.n_w.dot(T_wc * c.p) - c.d_w);
+    cost += r * r;
+    if (!H) continue;
+    // As in PointToPlaneCost, before its chain to the angle-axis parameters.
+    const Eigen::Vector3d m = R_cw * c.n_w;
+    Eigen::Matrix<double, 1, 6> J;
+    J.head<3>() = c.scale * m.cross(c.p).transpose();
+    J.tail<3>() = -c.scale * m.transpose();
+    H->noalias() += J.transpose() * J;
+    g->noalias() += J.transpose() * r;
+  }
+  return cost;
+}
+
 Eigen::Isometry3d alignDepth(DenseDepthTerm& term, const Eigen::Isometry3d& T_cam_world_init, int rounds,
                              int iterations) {
   Eigen::Isometry3d T = T_cam_world_init;

@@ -111,6 +111,11 @@ class DenseDepthTerm {
   /// Adds the associated residuals as one block on `pose6` ([angle-axis, t] of T_cam_world, see
   /// poseToParams). Does nothing with fewer than opt.min_correspondences correspondences.
   void addToProblem(ceres::Problem* problem, double* pose6) const;
+  /// The same residuals as Gauss-Newton terms at T_cam_world, for the left perturbation T' = exp(delta) T
+  /// (delta = [omega, rho], T' = [Exp(omega) R, Exp(omega) t + rho]): H += J^T J, g += J^T r. Returns sum r^2;
+  /// with H = g = null only the cost. Inactive (adds nothing, returns 0) under the same rule as addToProblem.
+  double accumulate(const Eigen::Isometry3d& T_cam_world, Eigen::Matrix<double, 6, 6>* H,
+                    Eigen::Matrix<double, 6, 1>* g) const;
   int numSamples() const { return static_cast<int>(samples_.size()); }
   int numCorrespondences() const { return static_cast<int>(corr_.size()); }
   /// RMS point-to-plane distance (m) of the last association.

@@ -19,10 +19,9 @@ void transformPoint(const T* pose, const T* P, T* Pc) {
 }
 
 /// Reprojection residual of a point observed at (u, v[, u_r]), whitened by 1 / sigma_level.
-struct ReprojectionResidual {
-  double u, v, ur, fx, fy, cx, cy, bf, w;
-  double w_disp;  ///< > 0: third residual is the disparity (u - u_r) whitened by 1 / sigma_disparity
-  bool stereo;
+/// Fields (detail::PoseObservation): pixel (u, v), right coordinate ur, intrinsics, bf, w = 1 / sigma_level;
+/// w_disp > 0: third residual is the disparity (u - u_r) whitened by 1 / sigma_disparity; stereo: with depth.
+struct ReprojectionResidual : detail::PoseObservation {
   template <typename T>
   bool project(const T* pose, const T* P, T* r) const {
     T Pc[3];
@@ -217,19 +216,146 @@ Eigen::Isometry3d paramsToPose(const double* p) {
   return T;
 }
 
+namespace detail {
+
+PoseObservation makePoseObservation(const Features& f, size_t i, const OptimizerOptions& opt) {
+  return makeResidual(f, i, opt);
+}
+
+int poseResidual(const PoseObservation& e, const Eigen::Vector3d& X_world, const Eigen::Isometry3d& T_cam_world,
+                 Eigen::Vector3d* r, Eigen::Matrix<double, 3, 6>* J) {
+  const Eigen::Vector3d Pc = T_cam_world * X_world;
+  if (!(Pc.z() > 1e-9)) return 0;
+  const double iz = 1.0 / Pc.z(), x = Pc.x(), y = Pc.y();
+  const double pu = e.fx * x * iz + e.cx, pv = e.fy * y * iz + e.cy;
+  (*r)(0) = e.w * (e.u - pu);
+  (*r)(1) = e.w * (e.v - pv);
+  (*r)(2) = 0.0;
+  if (e.stereo) {
+    if (e.w_disp > 0) (*r)(2) = e.w_disp * ((e.u - e.ur) - e.bf * iz);
+    else (*r)(2) = e.w * (e.ur - (pu - e.bf * iz));
+  }
+  if (J) {
+    // d r / d Pc (row 2 zero without depth), then d Pc / d delta = [-[Pc]x | I] (Pc' = Pc + omega x Pc + rho to first order).
+    Eigen::Matrix3d dr_dP = Eigen::Matrix3d::Zero();
+    dr_dP.row(0) << -e.w * e.fx * iz, 0.0, e.w * e.fx * x * iz * iz;
+    dr_dP.row(1) << 0.0, -e.w * e.fy * iz, e.w * e.fy * y * iz * iz;
+    if (e.stereo) {
+      if (e.w_disp > 0) dr_dP.row(2) << 0.0, 0.0, e.w_disp * e.bf * iz * iz;
+      else dr_dP.row(2) << -e.w * e.fx * iz, 0.0, e.w * (e.fx * x - e.bf) * iz * iz;
+    }
+    Eigen::Matrix3d skew;
+    skew << 0, -Pc.z(), Pc.y(), Pc.z(), 0, -Pc.x(), -Pc.y(), Pc.x(), 0;
+    J->leftCols<3>() = -dr_dP * skew;
+    J->rightCols<3>() = dr_dP;
+  }
+  return e.stereo ? 3 : 2;
+}
+
+Eigen::Isometry3d leftPerturb(const Eigen::Matrix<double, 6, 1>& delta, const Eigen::Isometry3d& T) {
+  const Eigen::Vector3d omega = delta.head<3>();
+  const double angle = omega.norm();
+  const Eigen::Matrix3d dR =
+      angle > 0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
+  out.linear() = dR * T.linear();
+  out.translation() = dR * T.translation() + delta.tail<3>();
+  return out;
+}
+
+}  // namespace detail
+
+namespace {
+
+struct PoseEdge {
+  size_t idx;
+  FixedPointResidual e;
+  bool has_depth;
+};
+
+/// Huber rho(s) of a squared residual s with threshold delta^2 (Ceres' HuberLoss, g2o's RobustKernelHuber).
+double huberRho(double s, double delta) { return s <= delta * delta ? s : 2.0 * delta * std::sqrt(s) - delta * delta; }
+
+/// One round of ORB-SLAM's pose-only optimisation: Levenberg-Marquardt on SE(3) with analytic Jacobians,
+/// Huber kernels as IRLS weights (robust rounds), the dense depth term (if any) as plain least squares.
+/// Minimises sum_i rho(|r_i|^2) + sum_j r_j^2 over the active edges.
+Eigen::Isometry3d solvePoseRound(const std::vector<PoseEdge>& edges, const std::vector<bool>& outlier, bool robust,
+                                 const DenseDepthTerm* dense, const OptimizerOptions& opt,
+                                 const Eigen::Isometry3d& T_init) {
+  auto delta2 = [&opt](const PoseEdge& ed) { return ed.e.stereo ? opt.chi2_stereo : opt.chi2_mono; };
+  auto cost = [&](const Eigen::Isometry3d& T) {
+    double c = dense ? dense->accumulate(T, nullptr, nullptr) : 0.0;
+    Eigen::Vector3d r;
+    for (const PoseEdge& ed : edges) {
+      if (outlier[ed.idx]) continue;
+      const Eigen::Vector3d X(ed.e.X[0], ed.e.X[1], ed.e.X[2]);
+      if (detail::poseResidual(ed.e, X, T, &r, nullptr) == 0) {
+        c += 1e3 * delta2(ed);  // behind the camera: a large, constant penalty (never the minimum)
+        continue;
+      }
+      c += robust ? huberRho(r.squaredNorm(), std::sqrt(delta2(ed))) : r.squaredNorm();
+    }
+    return c;
+  };
+  Eigen::Isometry3d T = T_init;
+  double c = cost(T);
+  double lambda = 1e-4;  // relative damping of diag(H); Ceres' LM starts at a comparable 1e-4 (trust radius 1e4)
+  for (int it = 0; it < opt.pose_iterations; ++it) {
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+    Eigen::Vector3d r;
+    Eigen::Matrix<double, 3, 6> J;
+    for (const PoseEdge& ed : edges) {
+      if (outlier[ed.idx]) continue;
+      const Eigen::Vector3d X(ed.e.X[0], ed.e.X[1], ed.e.X[2]);
+      if (detail::poseResidual(ed.e, X, T, &r, &J) == 0) continue;
+      double w = 1.0;
+      if (robust) {
+        const double s = r.squaredNorm(), d = std::sqrt(delta2(ed));
+        if (s > d * d) w = d / std::sqrt(s);  // rho'(s)
+      }
+      // Without depth, row 2 of r and J is zero (poseResidual), so the 3-row products are exact.
+      H.noalias() += w * J.transpose() * J;
+      g.noalias() += w * J.transpose() * r;
+    }
+    if (dense) dense->accumulate(T, &H, &g);
+    bool accepted = false;
+    Eigen::Matrix<double, 6, 1> step = Eigen::Matrix<double, 6, 1>::Zero();
+    for (int attempt = 0; attempt < 10 && !accepted; ++attempt) {
+      Eigen::Matrix<double, 6, 6> A = H;
+      for (int k = 0; k < 6; ++k) A(k, k) += lambda * std::max(H(k, k), 1e-9);
+      step = -A.ldlt().solve(g);
+      if (!step.allFinite()) {
+        lambda *= 10.0;
+        continue;
+      }
+      const Eigen::Isometry3d T_new = detail::leftPerturb(step, T);
+      const double c_new = cost(T_new);
+      if (c_new <= c) {
+        T = T_new;
+        c = c_new;
+        lambda = std::max(lambda / 10.0, 1e-12);
+        accepted = true;
+      } else {
+        lambda *= 10.0;
+      }
+    }
+    // Converged: no step lowers the cost, or the step is below numerical noise (1e-10 rad / m).
+    if (!accepted || step.norm() < 1e-10) break;
+  }
+  return T;
+}
+
+}  // namespace
+
 int optimizePose(Frame& F, const OptimizerOptions& opt, DenseDepthTerm* dense) {
   const Features& f = *F.feat;
-  struct Edge {
-    size_t idx;
-    FixedPointResidual e;
-    bool has_depth;
-  };
-  std::vector<Edge> edges;
+  std::vector<PoseEdge> edges;
   for (size_t i = 0; i < F.size(); ++i) {
     MapPoint* mp = F.map_points[i];
     if (!mp) continue;
     F.outlier[i] = false;
-    Edge ed{i, {}, false};
+    PoseEdge ed{i, {}, false};
     static_cast<ReprojectionResidual&>(ed.e) = makeResidual(f, i, opt);
     const Eigen::Vector3d P = mp->pos();
     ed.e.X[0] = P.x();
@@ -243,33 +369,42 @@ int optimizePose(Frame& F, const OptimizerOptions& opt, DenseDepthTerm* dense) {
   poseToParams(F.T_cam_world, pose);
   int n_bad = 0;
   for (int round = 0; round < opt.pose_rounds; ++round) {
-    ceres::Problem problem;
-    int n_active = 0;
-    for (const Edge& ed : edges) {
-      if (F.outlier[ed.idx]) continue;
-      // Huber with delta = sqrt(chi2 bound) in the first rounds; plain least squares afterwards once
-      // the outliers are classified (ORB-SLAM drops the kernel at round 2).
-      const double delta = std::sqrt(ed.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
-      ceres::LossFunction* loss = (round < 2) ? new ceres::HuberLoss(delta) : nullptr;
-      ceres::CostFunction* cost =
-          ed.e.stereo ? static_cast<ceres::CostFunction*>(
-                            new ceres::AutoDiffCostFunction<FixedPointResidual, 3, 6>(new FixedPointResidual(ed.e)))
-                      : new ceres::AutoDiffCostFunction<FixedPointResidual, 2, 6>(new FixedPointResidual(ed.e));
-      problem.AddResidualBlock(cost, loss, pose);
-      ++n_active;
+    if (!opt.pose_solver_ceres) {
+      int n_active = 0;
+      for (const PoseEdge& ed : edges) n_active += !F.outlier[ed.idx];
+      if (n_active < 10) break;
+      if (dense) dense->associate(paramsToPose(pose));
+      // Huber in the first two rounds, plain least squares afterwards (as the Ceres path below).
+      poseToParams(solvePoseRound(edges, F.outlier, round < 2, dense, opt, paramsToPose(pose)), pose);
+    } else {
+      ceres::Problem problem;
+      int n_active = 0;
+      for (const PoseEdge& ed : edges) {
+        if (F.outlier[ed.idx]) continue;
+        // Huber with delta = sqrt(chi2 bound) in the first rounds; plain least squares afterwards once
+        // the outliers are classified (ORB-SLAM drops the kernel at round 2).
+        const double delta = std::sqrt(ed.e.stereo ? opt.chi2_stereo : opt.chi2_mono);
+        ceres::LossFunction* loss = (round < 2) ? new ceres::HuberLoss(delta) : nullptr;
+        ceres::CostFunction* cost =
+            ed.e.stereo ? static_cast<ceres::CostFunction*>(
+                              new ceres::AutoDiffCostFunction<FixedPointResidual, 3, 6>(new FixedPointResidual(ed.e)))
+                        : new ceres::AutoDiffCostFunction<FixedPointResidual, 2, 6>(new FixedPointResidual(ed.e));
+        problem.AddResidualBlock(cost, loss, pose);
+        ++n_active;
+      }
+      if (n_active < 10) break;
+      if (dense) {
+        dense->associate(paramsToPose(pose));
+        dense->addToProblem(&problem, pose);
+      }
+      ceres::Solver::Summary summary;
+      // With the dense term the Jacobian has thousands of rows on 6 columns: the normal equations (6 x 6)
+      // are far cheaper than a QR of the whole Jacobian and well conditioned for a single pose.
+      ceres::Solve(solverOptions(opt.pose_iterations, dense ? ceres::DENSE_NORMAL_CHOLESKY : ceres::DENSE_QR), &problem,
+                   &summary);
     }
-    if (n_active < 10) break;
-    if (dense) {
-      dense->associate(paramsToPose(pose));
-      dense->addToProblem(&problem, pose);
-    }
-    ceres::Solver::Summary summary;
-    // With the dense term the Jacobian has thousands of rows on 6 columns: the normal equations (6 x 6)
-    // are far cheaper than a QR of the whole Jacobian and well conditioned for a single pose.
-    ceres::Solve(solverOptions(opt.pose_iterations, dense ? ceres::DENSE_NORMAL_CHOLESKY : ceres::DENSE_QR), &problem,
-                 &summary);
     n_bad = 0;
-    for (Edge& ed : edges) {
+    for (PoseEdge& ed : edges) {
       const bool bad = classifyObservation(&ed.e, ed.has_depth, pose, ed.e.X, opt);
       F.outlier[ed.idx] = bad;
       n_bad += bad;

@@ -37,6 +37,11 @@ struct OptimizerOptions {
   bool depth_outliers_to_mono = true;
   int pose_rounds = 4;         ///< outlier classification rounds of the pose-only optimisation
   int pose_iterations = 10;    ///< Levenberg-Marquardt iterations per round
+  /// Pose-only optimisation solver. false (default): our Levenberg-Marquardt on SE(3) with analytic
+  /// Jacobians and Huber IRLS weights (ORB-SLAM's g2o pose edges), ~5x cheaper than building a Ceres problem
+  /// per round with autodiff (it was half the tracking thread's time). true: the Ceres solve (same residuals,
+  /// same Huber kernel), kept as the reference the analytic solver is tested against.
+  bool pose_solver_ceres = false;
   int ba_iterations_first = 5;    ///< local BA with Huber before outlier removal
   /// Local BA after outlier removal (ORB-SLAM2: 10). 5 halves the cost; the problem is nearly
   /// converged after the first stage (synthetic fr1_desk ATE unchanged).
@@ -51,6 +56,23 @@ struct OptimizerOptions {
   int global_ba_iterations = 10;
   void Check() const;
 };
+
+namespace detail {
+/// Whitened residual of one observation of a fixed point X_world by a camera at T_cam_world, as the pose
+/// optimisation uses it: (u, v) and, with depth, the third row (u_r or disparity, see depth_sigma_coeff).
+/// J (may be null): d r / d delta for the left perturbation T' = [Exp(omega) R, Exp(omega) t + rho],
+/// delta = [omega, rho]. Returns the residual dimension (2 or 3), or 0 if X is not in front of the camera.
+/// `e` is an opaque observation built by makePoseObservation (exposed for the finite-difference test).
+struct PoseObservation {
+  double u, v, ur, fx, fy, cx, cy, bf, w, w_disp;
+  bool stereo;
+};
+PoseObservation makePoseObservation(const Features& f, size_t i, const OptimizerOptions& opt);
+int poseResidual(const PoseObservation& e, const Eigen::Vector3d& X_world, const Eigen::Isometry3d& T_cam_world,
+                 Eigen::Vector3d* r, Eigen::Matrix<double, 3, 6>* J);
+/// T' = [Exp(omega) R, Exp(omega) t + rho] (the retraction the Jacobians above are taken for).
+Eigen::Isometry3d leftPerturb(const Eigen::Matrix<double, 6, 1>& delta, const Eigen::Isometry3d& T);
+}  // namespace detail
 
 /// [angle-axis, t] of T_cam_world, Ceres' parameterisation of poses here.
 void poseToParams(const Eigen::Isometry3d& T, double* p6);

@@ -114,6 +114,69 @@ TEST(PoseOptimization, RejectsPlantedOutliers) {
   EXPECT_LT((pp.frame.T_cam_world.translation() - pp.T_cw_gt.translation()).norm(), 0.005);
 }
 
+// The analytic pose Jacobian (left perturbation) against central differences of the residual, for the
+// three residual kinds: (u, v) only, ORB-SLAM's u_r, the disparity with a depth noise model.
+TEST(PoseOptimization, AnalyticJacobianMatchesFiniteDifferences) {
+  Fixture fx;
+  std::mt19937 rng(4);
+  PoseProblem pp;
+  makePoseProblem(fx, 40, 0.0, &pp, rng);
+  const Eigen::Isometry3d T = perturb(pp.T_cw_gt, 1.0, 0.03, rng);
+  for (double k : {0.0, 0.003}) {
+    OptimizerOptions opt;
+    opt.depth_sigma_coeff = k;
+    int checked_stereo = 0, checked_mono = 0;
+    for (size_t i = 0; i < pp.frame.size(); ++i) {
+      const detail::PoseObservation e = detail::makePoseObservation(*pp.frame.feat, i, opt);
+      const Eigen::Vector3d X = pp.frame.map_points[i]->pos();
+      Eigen::Vector3d r;
+      Eigen::Matrix<double, 3, 6> J;
+      const int dim = detail::poseResidual(e, X, T, &r, &J);
+      ASSERT_GT(dim, 0);
+      (dim == 3 ? checked_stereo : checked_mono)++;
+      const double h = 1e-6;
+      for (int c = 0; c < 6; ++c) {
+        Eigen::Matrix<double, 6, 1> d = Eigen::Matrix<double, 6, 1>::Zero();
+        d(c) = h;
+        Eigen::Vector3d rp, rm;
+        detail::poseResidual(e, X, detail::leftPerturb(d, T), &rp, nullptr);
+        detail::poseResidual(e, X, detail::leftPerturb(-d, T), &rm, nullptr);
+        const Eigen::Vector3d fd = (rp - rm) / (2 * h);
+        for (int row = 0; row < dim; ++row)
+          EXPECT_NEAR(J(row, c), fd(row), 1e-4 * std::max(1.0, std::abs(fd(row))))
+              << "obs " << i << " row " << row << " col " << c << " k " << k;
+      }
+    }
+    EXPECT_GT(checked_stereo, 10);
+    EXPECT_GT(checked_mono, 10);
+  }
+}
+
+// The analytic Levenberg-Marquardt (default) and the Ceres solve of the same rounds reach the same pose and
+// the same inlier set, with outliers, with and without the disparity residual.
+TEST(PoseOptimization, AnalyticSolverMatchesCeres) {
+  Fixture fx;
+  for (double k : {0.0, 0.003}) {
+    std::mt19937 rng(7);
+    PoseProblem pp;
+    makePoseProblem(fx, 400, 0.2, &pp, rng, 0.1);
+    const Eigen::Isometry3d T0 = perturb(pp.T_cw_gt, 2.0, 0.05, rng);
+    OptimizerOptions a, c;
+    a.depth_sigma_coeff = c.depth_sigma_coeff = k;
+    c.pose_solver_ceres = true;
+    Frame fa = pp.frame, fc = pp.frame;
+    fa.T_cam_world = fc.T_cam_world = T0;
+    const int na = optimizePose(fa, a), nc = optimizePose(fc, c);
+    EXPECT_LT(std::abs(na - nc), 3) << "k " << k;
+    EXPECT_LT(rotErrDeg(fa.T_cam_world, fc.T_cam_world), 2e-3) << "k " << k;
+    EXPECT_LT((fa.T_cam_world.translation() - fc.T_cam_world.translation()).norm(), 5e-5) << "k " << k;
+    int differ = 0;
+    for (size_t i = 0; i < fa.size(); ++i) differ += fa.outlier[i] != fc.outlier[i];
+    EXPECT_LE(differ, 2) << "k " << k;
+    EXPECT_LT(rotErrDeg(fa.T_cam_world, pp.T_cw_gt), 0.1) << "k " << k;
+  }
+}
+
 // With a depth noise model (disparity residual), an observation whose depth is wrong but whose pixel is
 // right is kept without its depth term; with depth_outliers_to_mono off it is rejected as a whole.
 TEST(PoseOptimization, KeepsPixelOfObservationWithDepthOutlier) {
