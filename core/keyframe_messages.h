@@ -46,6 +46,10 @@ class KeyframeListener {
   virtual ~KeyframeListener() = default;
   virtual void onNewKeyframe(KeyframeMessage kf) = 0;
   virtual void onKeyframePosesChanged(KeyframePoseUpdate update) = 0;
+  /// The tracker discarded its map (lost before it had enough keyframes) and starts a new one in a new
+  /// world frame: every keyframe published so far, and what was built from them, is void. Keyframes
+  /// published after this call belong to the new map. Default: nothing to drop.
+  virtual void onMapReset() {}
 };
 
 }  // namespace geogs

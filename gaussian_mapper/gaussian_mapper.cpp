@@ -80,6 +80,18 @@ void GaussianMapper::pushPoseUpdate(KeyframePoseUpdate update) {
   }
 }
 
+void GaussianMapper::pushMapReset() {
+  Message m;
+  m.map_reset = true;
+  if (stop_requested_ || !queue_.push(std::move(m))) {
+    if (stop_requested_) {
+      dropped_after_stop_.fetch_add(1);
+      return;
+    }
+    throwInputError("GaussianMapper::pushMapReset", "the mapper was finished; map reset dropped");
+  }
+}
+
 // ------------------------------------------------------------------------------------------------
 // Messages
 // ------------------------------------------------------------------------------------------------
@@ -95,6 +107,29 @@ size_t GaussianMapper::processQueuedMessages() {
 void GaussianMapper::handleMessage(Message&& m) {
   if (m.keyframe) handleKeyframe(std::move(*m.keyframe));
   if (m.pose_update) handlePoseUpdate(*m.pose_update);
+  if (m.map_reset) handleMapReset();
+}
+
+void GaussianMapper::handleMapReset() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  // The new map has its own world frame: nothing of the old one may be trained together with it.
+  store_.clear();
+  model_ = GaussianModel(options_.optimization.sh_degree, device_, torch::kFloat32);
+  adam_.reset();
+  pending_seeds_ = GaussianSeeds();
+  depth_cache_ = GaussianSeeds();
+  depth_cache_count_ = 0;
+  initialized_ = false;
+  scene_extent_ = 1.0;
+  iteration_ = 0;  // a fresh map: the schedule (SH degree, densification window, lr decay) starts again
+  smoothing_iteration_ = -1;
+  tail_stop_iteration_ = -1;
+  pending_steps_ = PendingStructuralSteps();
+  stats_.training_started = false;
+  stats_.keyframes = 0;
+  stats_.gaussians = 0;
+  stats_.budget = 0;
+  ++stats_.map_resets;
 }
 
 void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {

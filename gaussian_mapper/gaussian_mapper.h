@@ -62,6 +62,7 @@ struct MapperStats {
   int64_t densify_steps = 0;
   int64_t cloned = 0, split = 0, pruned = 0;
   int64_t rejected_messages = 0;  ///< keyframes/updates dropped by the thread because they were invalid
+  int64_t map_resets = 0;         ///< tracker map resets handled (each dropped the map built so far)
   /// Keyframes/updates pushed after requestStop() (Ctrl-C while the tracker drains its threads): dropped.
   int64_t dropped_after_stop = 0;
   int64_t peak_gpu_memory_bytes = 0;  ///< CUDA caching allocator peak (0 on CPU)
@@ -93,6 +94,9 @@ class GaussianMapper {
   /// A push after finish() without a stop is a caller error (InputError).
   void pushKeyframe(KeyframeMessage keyframe);
   void pushPoseUpdate(KeyframePoseUpdate update);
+  /// The tracker started a new map (KeyframeListener::onMapReset): in queue order, the keyframes, seeds and
+  /// Gaussians received so far are dropped and the training schedule starts again at iteration 0.
+  void pushMapReset();
 
   // ---- threaded mode --------------------------------------------------------------------------
   void start();
@@ -144,6 +148,7 @@ class GaussianMapper {
   struct Message {
     std::unique_ptr<KeyframeMessage> keyframe;
     std::unique_ptr<KeyframePoseUpdate> pose_update;
+    bool map_reset = false;
   };
 
   void threadMain();
@@ -152,6 +157,7 @@ class GaussianMapper {
   void handleMessage(Message&& m);
   void handleKeyframe(KeyframeMessage&& kf);
   void handlePoseUpdate(const KeyframePoseUpdate& update);
+  void handleMapReset();
   void initialMapping();
   void addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity);
   void flushDepthCache(bool force);
@@ -211,6 +217,7 @@ class GaussianMapperListener : public KeyframeListener {
   explicit GaussianMapperListener(GaussianMapper& mapper) : mapper_(mapper) {}
   void onNewKeyframe(KeyframeMessage kf) override { mapper_.pushKeyframe(std::move(kf)); }
   void onKeyframePosesChanged(KeyframePoseUpdate update) override { mapper_.pushPoseUpdate(std::move(update)); }
+  void onMapReset() override { mapper_.pushMapReset(); }
 
  private:
   GaussianMapper& mapper_;

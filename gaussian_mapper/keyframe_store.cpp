@@ -41,7 +41,7 @@ PinholeIntrinsics downsampleIntrinsics(const PinholeIntrinsics& K, int factor) {
 
 KeyframeStore::KeyframeStore(KeyframeScheduleOptions options, double resolution_scale, torch::Device device,
                              uint64_t seed)
-    : options_(options), device_(device), rng_(seed) {
+    : options_(options), device_(device), seed_(seed), rng_(seed) {
   options_.Check();
   factor_ = static_cast<int>(std::lround(1.0 / resolution_scale));
   if (!(factor_ == 1 || factor_ == 2 || factor_ == 4))
@@ -110,6 +110,14 @@ const MapperKeyframe& KeyframeStore::at(uint64_t id) const {
   auto it = keyframes_.find(id);
   if (it == keyframes_.end()) throwInputError("KeyframeStore", "keyframe id", id, "is unknown");
   return it->second;
+}
+
+void KeyframeStore::clear() {
+  rng_.seed(seed_);
+  keyframes_.clear();
+  order_.clear();
+  shuffled_ = false;
+  cursor_ = 0;
 }
 
 bool KeyframeStore::setPose(uint64_t id, const Eigen::Isometry3d& T_cam_world) {

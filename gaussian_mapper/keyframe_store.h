@@ -85,6 +85,8 @@ class KeyframeStore {
   const std::map<uint64_t, MapperKeyframe>& keyframes() const { return keyframes_; }
   std::map<uint64_t, MapperKeyframe>& keyframes() { return keyframes_; }
 
+  /// Drops every keyframe (the tracker reset its map); the sampling state starts over.
+  void clear();
   /// Sets a keyframe's pose (T_cam_world); returns false if the id is unknown.
   bool setPose(uint64_t id, const Eigen::Isometry3d& T_cam_world);
   void increaseTimesOfUse(uint64_t id, int times);
@@ -106,6 +108,7 @@ class KeyframeStore {
   KeyframeScheduleOptions options_;
   int factor_ = 1;  ///< input / training resolution (1, 2 or 4)
   torch::Device device_;
+  uint64_t seed_;
   std::mt19937_64 rng_;
   std::map<uint64_t, MapperKeyframe> keyframes_;
   std::vector<uint64_t> order_;  ///< permutation of keyframe ids

@@ -82,7 +82,7 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& s) {
       << ", \"budget\": " << s.budget << ", \"ed_steps\": " << s.ed_steps << ", \"ed_spawned\": " << s.ed_spawned
       << ", \"densify_steps\": " << s.densify_steps << ", \"cloned\": " << s.cloned << ", \"split\": " << s.split
       << ", \"pruned\": " << s.pruned << ", \"rejected_messages\": " << s.rejected_messages
-      << ", \"dropped_after_stop\": " << s.dropped_after_stop
+      << ", \"dropped_after_stop\": " << s.dropped_after_stop << ", \"map_resets\": " << s.map_resets
       << ", \"peak_gpu_memory_bytes\": " << s.peak_gpu_memory_bytes
       << ", \"peak_rss_bytes\": " << s.peak_rss_bytes << ", \"training_seconds\": " << s.training_seconds << "}\n";
   if (!out) throwInputError(path, "write failed");

@@ -587,23 +587,28 @@ bool Tracker::relocalize() {
 
 void Tracker::resetMap() {
   local_mapper_->reset();
-  std::lock_guard<std::mutex> lock(map_.mutex);
-  map_.clear();
-  map_.big_change++;
-  state_ = TrackingState::NotInitialized;
-  ref_kf_ = last_kf_ = nullptr;
-  ref_dense_.reset();
-  cur_.ref_kf = last_.ref_kf = nullptr;
-  std::fill(last_.map_points.begin(), last_.map_points.end(), nullptr);
-  local_kfs_.clear();
-  local_mps_.clear();
-  velocity_valid_ = false;
   {
-    std::lock_guard<std::mutex> rl(records_mutex_);
-    ++map_epoch_;
+    std::lock_guard<std::mutex> lock(map_.mutex);
+    map_.clear();
+    map_.big_change++;
+    state_ = TrackingState::NotInitialized;
+    ref_kf_ = last_kf_ = nullptr;
+    ref_dense_.reset();
+    cur_.ref_kf = last_.ref_kf = nullptr;
+    std::fill(last_.map_points.begin(), last_.map_points.end(), nullptr);
+    local_kfs_.clear();
+    local_mps_.clear();
+    velocity_valid_ = false;
+    {
+      std::lock_guard<std::mutex> rl(records_mutex_);
+      ++map_epoch_;
+    }
+    std::lock_guard<std::mutex> sl(stats_mutex_);
+    stats_.map_resets++;
   }
-  std::lock_guard<std::mutex> sl(stats_mutex_);
-  stats_.map_resets++;
+  // After the old map's last publications (local mapping publishes under its process mutex, which reset()
+  // waited for) and before the new map's first keyframe; outside the map mutex, like every publication.
+  if (listener_) listener_->onMapReset();
 }
 
 void Tracker::publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& depth) {

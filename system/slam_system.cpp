@@ -101,6 +101,11 @@ void FanOutListener::onKeyframePosesChanged(KeyframePoseUpdate update) {
   }
 }
 
+void FanOutListener::onMapReset() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (KeyframeListener* l : listeners_) l->onMapReset();
+}
+
 SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSettings> tracker_settings,
                        std::optional<mapper::GaussianMapperOptions> mapper_options)
     : options_(std::move(options)) {

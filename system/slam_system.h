@@ -56,6 +56,7 @@ class FanOutListener : public KeyframeListener {
   void add(KeyframeListener* listener);
   void onNewKeyframe(KeyframeMessage kf) override;
   void onKeyframePosesChanged(KeyframePoseUpdate update) override;
+  void onMapReset() override;
   uint64_t keyframes() const { return keyframes_.load(); }
   uint64_t poseUpdates() const { return pose_updates_.load(); }
   uint64_t loopUpdates() const { return loop_updates_.load(); }

@@ -440,6 +440,36 @@ TEST(GaussianMapper, EndToEndHeldOutPsnrBaselineTpdCsEd) {
   EXPECT_GT(ted.ed_spawned, 0);
 }
 
+// A tracker map reset (new world frame): what came before is dropped in queue order; the map built from the
+// keyframes after it equals the map of a mapper that only ever saw those (deterministic step API).
+TEST(GaussianMapper, MapResetDropsTheOldMap) {
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.keyframes.min_num_initial_map_kfs = 1;
+  GaussianMapper reset_run(o, torch::kCPU), fresh(o, torch::kCPU);
+  for (int i : {0, 6}) reset_run.pushKeyframe(keyframeOf(f, i));
+  reset_run.processQueuedMessages();
+  reset_run.runRemainingBudget();
+  ASSERT_GT(reset_run.stats().gaussians, 0);
+  reset_run.pushMapReset();
+  for (GaussianMapper* m : {&reset_run, &fresh})
+    for (int i : {12, 18}) {
+      KeyframeMessage kf = keyframeOf(f, i);
+      kf.id += 100;  // the new map's keyframes
+      m->pushKeyframe(kf);
+    }
+  for (GaussianMapper* m : {&reset_run, &fresh}) {
+    m->processQueuedMessages();
+    m->runRemainingBudget();
+  }
+  const MapperStats a = reset_run.stats(), b = fresh.stats();
+  EXPECT_EQ(a.map_resets, 1);
+  EXPECT_EQ(a.keyframes, 2u);
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.gaussians, b.gaussians);
+  EXPECT_TRUE(torch::equal(reset_run.model().means(), fresh.model().means()));
+}
+
 TEST(GaussianMapper, InvalidKeyframeIsRejectedNotFatal) {
   const SyntheticFrames& f = sharedFrames();
   GaussianMapperOptions o = smallOptions();

@@ -228,11 +228,28 @@ TEST(TrackerSynthetic, RelocalisesAfterLoss) {
   EXPECT_EQ(tracker.track(s.rgb[back + 1], s.depth[back + 1], t += 1.0 / 30).state, TrackingState::Ok);
 }
 
+// Records the order of what the tracker publishes: "k<id>" per keyframe, "R" per map reset.
+class EventListener : public KeyframeListener {
+ public:
+  void onNewKeyframe(KeyframeMessage kf) override {
+    std::lock_guard<std::mutex> l(m);
+    events.push_back("k" + std::to_string(kf.id));
+  }
+  void onKeyframePosesChanged(KeyframePoseUpdate) override {}
+  void onMapReset() override {
+    std::lock_guard<std::mutex> l(m);
+    events.push_back("R");
+  }
+  std::mutex m;
+  std::vector<std::string> events;
+};
+
 TEST(TrackerSynthetic, EarlyLossResetsTheMap) {
   const Sequence& s = sequence("arc");
   TrackerOptions opt;
   opt.deterministic = true;
-  Tracker tracker(settings(), opt, nullptr);
+  EventListener listener;
+  Tracker tracker(settings(), opt, &listener);
   double t = 0;
   for (size_t i = 0; i < 3; ++i, t += 1.0 / 30) tracker.track(s.rgb[i], s.depth[i], t);
   const ImageRGB8 blank(640, 480, 3, 128);
@@ -242,6 +259,13 @@ TEST(TrackerSynthetic, EarlyLossResetsTheMap) {
   EXPECT_EQ(tracker.numKeyframes(), 0u);
   EXPECT_EQ(tracker.track(s.rgb[10], s.depth[10], t += 1.0 / 30).state, TrackingState::Ok);  // re-initialised
   EXPECT_EQ(tracker.numKeyframes(), 1u);
+  // The listener (the Gaussian mapper) hears of the reset once, after the old map's keyframes and before the
+  // new map's first one.
+  ASSERT_GE(listener.events.size(), 3u);
+  EXPECT_EQ(std::count(listener.events.begin(), listener.events.end(), std::string("R")), 1);
+  EXPECT_EQ(listener.events.front(), "k0");
+  EXPECT_EQ(listener.events[listener.events.size() - 2], "R");
+  EXPECT_NE(listener.events.back(), "R");
 }
 
 class RecordingListener : public KeyframeListener {
