@@ -30,11 +30,12 @@ at::Generator makeSeededGenerator(const torch::Device& device, uint64_t seed) {
   throwInputError(kWhere, "device", device.str(), "must be CPU or CUDA (in a CUDA build)");
 }
 
-torch::Tensor edResidualMap(const torch::Tensor& rendered, const torch::Tensor& target) {
+torch::Tensor edResidualMap(const torch::Tensor& rendered, const torch::Tensor& target, EdResidualNorm norm) {
   checkShape(rendered, {3, -1, -1}, kWhere, "rendered");
   checkShape(target, {3, rendered.size(1), rendered.size(2)}, kWhere, "target");
-  // e = ||I_hat - I||_1 / 3: mean over R, G, B of the absolute difference, colours in [0, 1].
-  return (rendered - target).abs().mean(0);
+  const torch::Tensor abs_diff = (rendered - target).abs();
+  // e = ||I_hat - I||_1 over R, G, B (paper), or its mean over the channels.
+  return norm == EdResidualNorm::kL1 ? abs_diff.sum(0) : abs_diff.mean(0);
 }
 
 torch::Tensor edDepthEdgeScore(const torch::Tensor& depth) {
@@ -94,7 +95,7 @@ EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor
                               uint64_t keyframe_id, const ErrorGuidedDensificationOptions& options,
                               const SeedingOptions& seeding, uint64_t seed) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor e = edResidualMap(rendered.detach(), target);
+  const torch::Tensor e = edResidualMap(rendered.detach(), target, options.residual_norm);
   const torch::Tensor cand = edCandidateMask(e, depth, options, seeding.min_depth, seeding.max_depth);
   EdStepResult out;
   out.num_candidates = cand.sum().item<int64_t>();

@@ -18,9 +18,9 @@
 
 namespace geogs::mapper {
 
-/// Residual e(u,v) = (1/3) sum_c |I_hat_c(u,v) - I_c(u,v)| for colours in [0, 1] (paper Eq. residual_map
-/// with the L1 norm averaged over the three channels, so that e is in [0, 1]). Inputs (3, H, W) -> (H, W).
-torch::Tensor edResidualMap(const torch::Tensor& rendered, const torch::Tensor& target);
+/// Residual e(u,v) for colours in [0, 1]: kL1 (paper Eq. residual_map) sum_c |I_hat_c(u,v) - I_c(u,v)|,
+/// kMeanRgb the same / 3. Inputs rendered, target: (3, H, W) -> (H, W).
+torch::Tensor edResidualMap(const torch::Tensor& rendered, const torch::Tensor& target, EdResidualNorm norm);
 
 /// Depth-edge score (paper): g(u,v) = max(|D(u+1,v) - D(u,v)|, |D(u,v+1) - D(u,v)|), metres, (H, W).
 /// The forward neighbour of the last column/row does not exist: that term is 0. A neighbour without

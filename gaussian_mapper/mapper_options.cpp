@@ -20,6 +20,7 @@ namespace geogs::mapper {
 const char* toString(ScaleInitRule rule) {
   return rule == ScaleInitRule::kKnn ? "knn" : "camera_aware";
 }
+const char* toString(EdResidualNorm norm) { return norm == EdResidualNorm::kL1 ? "l1" : "mean_rgb"; }
 const char* toString(IterationBudget budget) {
   return budget == IterationBudget::kContinuous ? "continuous" : "fixed_per_keyframe";
 }
@@ -103,9 +104,12 @@ void SeedingOptions::Check() const {
 void ErrorGuidedDensificationOptions::Check() const {
   const char* s = "ErrorGuidedDensificationOptions";
   GEOGS_CHECK_OPTION(s, *this, period, period >= 1, ">= 1");
-  GEOGS_CHECK_OPTION(s, *this, residual_threshold, std::isfinite(residual_threshold) && residual_threshold >= 0 &&
-                                                       residual_threshold < 1,
-                     "in [0, 1)");
+  // e is in [0, 3] (L1 over three channels) or [0, 1] (mean): a tau at or above the top selects nothing.
+  const double e_max = residual_norm == EdResidualNorm::kL1 ? 3.0 : 1.0;
+  if (!(std::isfinite(residual_threshold) && residual_threshold >= 0 && residual_threshold < e_max))
+    throwInputError(s, "residual_threshold", residual_threshold,
+                    residual_norm == EdResidualNorm::kL1 ? "must be in [0, 3) (residual_norm l1)"
+                                                         : "must be in [0, 1) (residual_norm mean_rgb)");
   GEOGS_CHECK_OPTION(s, *this, depth_edge_threshold,
                      std::isfinite(depth_edge_threshold) && depth_edge_threshold > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, sample_fraction,
@@ -232,6 +236,14 @@ Setter scaleRuleField(ScaleInitRule& field) {
     else throwInputError(at(where, n), key, v, "must be knn or camera_aware");
   };
 }
+Setter edNormField(EdResidualNorm& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    const std::string v = convert<std::string>(n, where, key, "string");
+    if (v == "l1") field = EdResidualNorm::kL1;
+    else if (v == "mean_rgb") field = EdResidualNorm::kMeanRgb;
+    else throwInputError(at(where, n), key, v, "must be l1 (paper) or mean_rgb");
+  };
+}
 Setter budgetField(IterationBudget& field) {
   return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
     const std::string v = convert<std::string>(n, where, key, "string");
@@ -303,6 +315,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"enabled", boolField(g.enabled)},
       {"period", intField(g.period)},
       {"residual_threshold", doubleField(g.residual_threshold)},
+      {"residual_norm", edNormField(g.residual_norm)},
       {"depth_edge_threshold", doubleField(g.depth_edge_threshold)},
       {"sample_fraction", doubleField(g.sample_fraction)},
       {"max_spawn_per_step", intField(g.max_spawn_per_step)},

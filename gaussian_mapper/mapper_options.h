@@ -17,6 +17,12 @@
 namespace geogs::mapper {
 
 /// Which rule gives a new Gaussian its initial (isotropic) scale.
+/// Per-pixel residual of Error-guided Densification.
+enum class EdResidualNorm {
+  kL1,       ///< paper Eq. (residual_map): e = ||I_hat - I||_1 = sum over R, G, B of |I_hat - I|, in [0, 3]
+  kMeanRgb,  ///< e = ||I_hat - I||_1 / 3, in [0, 1] (sessions 1-4 of this project: tau acts 3x higher)
+};
+
 enum class ScaleInitRule {
   kKnn,          ///< Photo-SLAM / 3DGS: sqrt of the mean squared distance to the k nearest new points
   kCameraAware,  ///< paper Eq. (cone): s = lambda * d / ((fx + fy) / 2), d the observed depth
@@ -139,9 +145,11 @@ struct SeedingOptions {
 struct ErrorGuidedDensificationOptions {
   bool enabled = false;
   int period = 100;  ///< K_ED: run every this many mapping iterations
-  /// tau: candidate pixels have residual e > tau, with e = mean over R,G,B of |I_hat - I| for colours in
-  /// [0, 1] (our normalisation of the paper's ||.||_1, so that e is in [0, 1] and tau = 0.02 ~ 5 grey levels).
+  /// tau: candidate pixels have residual e > tau (colours in [0, 1]; e as residual_norm says). Paper: 0.02.
   double residual_threshold = 0.02;
+  /// How e is formed from the three channels. Paper: the L1 norm (sum), so tau = 0.02 is ~5 grey levels
+  /// summed over R, G, B.
+  EdResidualNorm residual_norm = EdResidualNorm::kL1;
   /// delta: candidates need depth-edge score g < delta, g = max(|D(u+1,v) - D(u,v)|, |D(u,v+1) - D(u,v)|)
   /// in metres (paper's finite differences). A neighbour without valid depth counts as an edge.
   double depth_edge_threshold = 0.5;
@@ -220,6 +228,7 @@ GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path);
 GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where);
 
 const char* toString(ScaleInitRule rule);
+const char* toString(EdResidualNorm norm);
 const char* toString(IterationBudget budget);
 
 }  // namespace geogs::mapper

@@ -57,7 +57,8 @@ seeding:
 error_guided:
   enabled: false              # ED: spawn Gaussians at high-residual pixels every K_ED iterations
   period: 100                 # K_ED
-  residual_threshold: 0.02    # tau, on e = mean_RGB |I_hat - I| with colours in [0, 1]
+  residual_threshold: 0.02    # tau, on e with colours in [0, 1]
+  residual_norm: l1           # e = sum over R, G, B of |I_hat - I| (paper's L1 norm; mean_rgb divides by 3)
   depth_edge_threshold: 0.5   # delta (m), g = max forward depth difference
   sample_fraction: 0.5        # N = 50% of the candidates, drawn with probability proportional to e
   max_spawn_per_step: 20000    # cap on Gaussians per ED step (bounds memory on badly fit frames)

@@ -37,8 +37,8 @@ Scene makeScene() {
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W; ++u) {
       const float e = 0.005f + 0.01f * static_cast<float>((u + 2 * v) % 9);
-      // Put the whole residual into the red channel: mean over channels = e requires |diff_R| = 3 e.
-      s.rendered[0][v][u] = 0.5f + 3.0f * e;
+      // Put the whole residual into the red channel: the L1 norm over channels (paper, default) is then e.
+      s.rendered[0][v][u] = 0.5f + e;
     }
   // Depth step of 1 m between columns 7 and 8: g(7, v) = 1 > delta = 0.5 (forward difference to u+1).
   s.depth.index_put_({torch::indexing::Slice(), torch::indexing::Slice(8, torch::indexing::None)}, 3.0f);
@@ -60,11 +60,12 @@ Scene makeScene() {
 
 }  // namespace
 
-TEST(ErrorGuided, ResidualIsMeanAbsoluteDifferenceOverChannels) {
+TEST(ErrorGuided, ResidualIsL1NormOverChannelsOrItsMean) {
   const torch::Tensor a = torch::tensor({0.1f, 0.5f, 0.9f}).reshape({3, 1, 1});
   const torch::Tensor b = torch::tensor({0.4f, 0.5f, 0.3f}).reshape({3, 1, 1});
-  const torch::Tensor e = edResidualMap(a, b);
-  EXPECT_NEAR(e[0][0].item<float>(), (0.3 + 0.0 + 0.6) / 3.0, 1e-6);
+  EXPECT_NEAR(edResidualMap(a, b, EdResidualNorm::kL1)[0][0].item<float>(), 0.3 + 0.0 + 0.6, 1e-6);
+  EXPECT_NEAR(edResidualMap(a, b, EdResidualNorm::kMeanRgb)[0][0].item<float>(), (0.3 + 0.0 + 0.6) / 3.0, 1e-6);
+  EXPECT_EQ(ErrorGuidedDensificationOptions{}.residual_norm, EdResidualNorm::kL1);  // the paper's definition
 }
 
 TEST(ErrorGuided, DepthEdgeScoreIsForwardDifferenceMax) {
@@ -81,7 +82,7 @@ TEST(ErrorGuided, DepthEdgeScoreIsForwardDifferenceMax) {
 TEST(ErrorGuided, CandidatesRespectTauDeltaAndInvalidDepth) {
   const Scene s = makeScene();
   ErrorGuidedDensificationOptions o;
-  const torch::Tensor e = edResidualMap(s.rendered, s.target);
+  const torch::Tensor e = edResidualMap(s.rendered, s.target, o.residual_norm);
   const torch::Tensor c = edCandidateMask(e, s.depth, o, 1e-10, 40.0);
   EXPECT_TRUE(torch::equal(c, s.expected_candidates))
       << "got " << c.sum().item<int64_t>() << " expected " << s.expected_candidates.sum().item<int64_t>();
@@ -90,7 +91,7 @@ TEST(ErrorGuided, CandidatesRespectTauDeltaAndInvalidDepth) {
 TEST(ErrorGuided, SamplesHalfOfTheCandidatesDistinctAndInsideV) {
   const Scene s = makeScene();
   ErrorGuidedDensificationOptions o;
-  const torch::Tensor e = edResidualMap(s.rendered, s.target);
+  const torch::Tensor e = edResidualMap(s.rendered, s.target, o.residual_norm);
   const torch::Tensor c = edCandidateMask(e, s.depth, o, 1e-10, 40.0);
   const int64_t nv = c.sum().item<int64_t>();
   ASSERT_GT(nv, 20);
@@ -119,7 +120,7 @@ TEST(ErrorGuided, DrawsFollowTheResidualDistributionChiSquare) {
   const Scene s = makeScene();
   ErrorGuidedDensificationOptions o;
   o.max_spawn_per_step = 1;
-  const torch::Tensor e = edResidualMap(s.rendered, s.target);
+  const torch::Tensor e = edResidualMap(s.rendered, s.target, o.residual_norm);
   const torch::Tensor c = edCandidateMask(e, s.depth, o, 1e-10, 40.0);
   const int H = 10, W = 12;
   std::vector<int> counts(H * W, 0);
