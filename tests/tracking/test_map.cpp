@@ -6,6 +6,7 @@
 
 #include "orb_slam3/map.h"
 #include "orb_slam3/orb_extractor.h"
+#include "synthetic_room.h"
 
 namespace geogs::orb {
 namespace {
@@ -15,13 +16,7 @@ struct SmallMap {
   std::vector<KeyFrame*> kfs;
   explicit SmallMap(int n) {
     OrbExtractor ex{OrbExtractorOptions{}};
-    PinholeIntrinsics K;
-    K.width = 640;
-    K.height = 480;
-    K.fx = K.fy = 500;
-    K.cx = 319.5;
-    K.cy = 239.5;
-    auto calib = FrameCalibration::create(K, 40, 3.2, ex);
+    auto calib = FrameCalibration::create(test::testIntrinsics(), 40, 3.2, ex);
     for (int i = 0; i < n; ++i)
       kfs.push_back(map.createKeyFrame(Frame::fromKeypoints(i, i, {}, cv::Mat(0, 32, CV_8U), {}, calib)));
   }
