@@ -55,41 +55,32 @@ GaussianMapper::~GaussianMapper() {
   }
 }
 
+void GaussianMapper::enqueue(Message&& m, const char* where, const char* what) {
+  // requestStop() sets the flag before it closes the queue, so a push refused by a stop is seen here.
+  if (!stop_requested_ && queue_.push(std::move(m))) return;
+  if (stop_requested_) {
+    dropped_after_stop_.fetch_add(1);
+    return;
+  }
+  throwInputError(where, std::string("the mapper was finished; ") + what + " dropped");
+}
+
 void GaussianMapper::pushKeyframe(KeyframeMessage keyframe) {
   Message m;
   m.keyframe = std::make_unique<KeyframeMessage>(std::move(keyframe));
-  if (stop_requested_ || !queue_.push(std::move(m))) {
-    // requestStop() sets the flag before it closes the queue, so a push refused by a stop is seen here.
-    if (stop_requested_) {
-      dropped_after_stop_.fetch_add(1);
-      return;
-    }
-    throwInputError("GaussianMapper::pushKeyframe", "the mapper was finished; keyframe dropped");
-  }
+  enqueue(std::move(m), "GaussianMapper::pushKeyframe", "keyframe");
 }
 
 void GaussianMapper::pushPoseUpdate(KeyframePoseUpdate update) {
   Message m;
   m.pose_update = std::make_unique<KeyframePoseUpdate>(std::move(update));
-  if (stop_requested_ || !queue_.push(std::move(m))) {
-    if (stop_requested_) {
-      dropped_after_stop_.fetch_add(1);
-      return;
-    }
-    throwInputError("GaussianMapper::pushPoseUpdate", "the mapper was finished; pose update dropped");
-  }
+  enqueue(std::move(m), "GaussianMapper::pushPoseUpdate", "pose update");
 }
 
 void GaussianMapper::pushMapReset() {
   Message m;
   m.map_reset = true;
-  if (stop_requested_ || !queue_.push(std::move(m))) {
-    if (stop_requested_) {
-      dropped_after_stop_.fetch_add(1);
-      return;
-    }
-    throwInputError("GaussianMapper::pushMapReset", "the mapper was finished; map reset dropped");
-  }
+  enqueue(std::move(m), "GaussianMapper::pushMapReset", "map reset");
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -151,6 +151,8 @@ class GaussianMapper {
     bool map_reset = false;
   };
 
+  /// Queues m; after requestStop() drops and counts it; after finish() throws InputError (where, what).
+  void enqueue(Message&& m, const char* where, const char* what);
   void threadMain();
   void threadLoop();
   void handleMessageInThread(Message&& m);

@@ -12,6 +12,8 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "core/error.h"
 
@@ -228,28 +230,20 @@ Setter boolField(bool& field) {
     field = convert<bool>(n, where, key, "boolean (true/false)");
   };
 }
-Setter scaleRuleField(ScaleInitRule& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+/// A string naming one of `names` (the first of each pair), stored as its enum value.
+template <typename E>
+Setter enumField(E& field, std::vector<std::pair<std::string, E>> names) {
+  return [&field, names = std::move(names)](const YAML::Node& n, const std::string& where, const std::string& key) {
     const std::string v = convert<std::string>(n, where, key, "string");
-    if (v == "knn") field = ScaleInitRule::kKnn;
-    else if (v == "camera_aware") field = ScaleInitRule::kCameraAware;
-    else throwInputError(at(where, n), key, v, "must be knn or camera_aware");
-  };
-}
-Setter edNormField(EdResidualNorm& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
-    const std::string v = convert<std::string>(n, where, key, "string");
-    if (v == "l1") field = EdResidualNorm::kL1;
-    else if (v == "mean_rgb") field = EdResidualNorm::kMeanRgb;
-    else throwInputError(at(where, n), key, v, "must be l1 (paper) or mean_rgb");
-  };
-}
-Setter budgetField(IterationBudget& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
-    const std::string v = convert<std::string>(n, where, key, "string");
-    if (v == "continuous") field = IterationBudget::kContinuous;
-    else if (v == "fixed_per_keyframe") field = IterationBudget::kFixedPerKeyframe;
-    else throwInputError(at(where, n), key, v, "must be continuous or fixed_per_keyframe");
+    std::string allowed;
+    for (const auto& [name, value] : names) {
+      if (v == name) {
+        field = value;
+        return;
+      }
+      allowed += (allowed.empty() ? "" : " or ") + name;
+    }
+    throwInputError(at(where, n), key, v, "must be " + allowed);
   };
 }
 
@@ -306,7 +300,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"depth_cache_keyframes", intField(e.depth_cache_keyframes)},
       {"depth_grid_stride", intField(e.depth_grid_stride)},
       {"initial_opacity", doubleField(e.initial_opacity)},
-      {"scale_rule", scaleRuleField(e.scale_rule)},
+      {"scale_rule", enumField(e.scale_rule, {{"knn", ScaleInitRule::kKnn}, {"camera_aware", ScaleInitRule::kCameraAware}})},
       {"knn_k", intField(e.knn_k)},
       {"cs_lambda", doubleField(e.cs_lambda)},
   };
@@ -315,7 +309,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"enabled", boolField(g.enabled)},
       {"period", intField(g.period)},
       {"residual_threshold", doubleField(g.residual_threshold)},
-      {"residual_norm", edNormField(g.residual_norm)},
+      {"residual_norm", enumField(g.residual_norm, {{"l1", EdResidualNorm::kL1}, {"mean_rgb", EdResidualNorm::kMeanRgb}})},
       {"depth_edge_threshold", doubleField(g.depth_edge_threshold)},
       {"sample_fraction", doubleField(g.sample_fraction)},
       {"max_spawn_per_step", intField(g.max_spawn_per_step)},
@@ -323,7 +317,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
   };
   auto& t = o.training;
   s["training"] = {
-      {"budget", budgetField(t.budget)},
+      {"budget", enumField(t.budget, {{"continuous", IterationBudget::kContinuous}, {"fixed_per_keyframe", IterationBudget::kFixedPerKeyframe}})},
       {"max_num_iterations", intField(t.max_num_iterations)},
       {"iterations_per_keyframe", intField(t.iterations_per_keyframe)},
       {"resolution_scale", doubleField(t.resolution_scale)},
