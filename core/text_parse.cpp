@@ -39,10 +39,9 @@ double parseFiniteDouble(const std::string& field, const std::string& where, con
   return v;
 }
 
-std::vector<double> readNumbers(const std::string& path, size_t expected_count) {
+void forEachDataLine(const std::string& path, const std::string& what, const std::function<void(const DataLine&)>& fn) {
   std::ifstream in(path);
-  if (!in) throwInputError(path, "cannot open file (missing or unreadable)");
-  std::vector<double> values;
+  if (!in) throwInputError(path, "cannot open " + what + " (missing or unreadable)");
   std::string line;
   std::vector<std::string> fields;
   int line_no = 0;
@@ -50,8 +49,16 @@ std::vector<double> readNumbers(const std::string& path, size_t expected_count) 
     ++line_no;
     if (!splitDataLine(line, &fields)) continue;
     const std::string where = path + ":" + std::to_string(line_no);
-    for (const std::string& f : fields) values.push_back(parseFiniteDouble(f, where, line));
+    fn(DataLine{fields, where, line});
   }
+  if (in.bad()) throwInputError(path, "I/O error while reading");
+}
+
+std::vector<double> readNumbers(const std::string& path, size_t expected_count) {
+  std::vector<double> values;
+  forEachDataLine(path, "file", [&](const DataLine& l) {
+    for (const std::string& f : l.fields) values.push_back(parseFiniteDouble(f, l.where, l.text));
+  });
   if (values.size() != expected_count)
     throwInputError(path, "number count", values.size(), "must be " + std::to_string(expected_count));
   return values;

@@ -2,6 +2,7 @@
 // 7-Scenes matrices, Replica traj.txt). Errors name "file:line", the offending text and the rule.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -10,6 +11,17 @@ namespace geogs {
 /// Splits a data line as the TUM tools do: ',' and '\t' count as spaces, runs of spaces are one
 /// separator. Returns false for a blank line or a comment (first non-space character '#').
 bool splitDataLine(const std::string& line, std::vector<std::string>* fields);
+
+/// One data line of a text file, as forEachDataLine hands it over.
+struct DataLine {
+  const std::vector<std::string>& fields;  ///< the line split by splitDataLine
+  const std::string& where;                ///< "file:line", for error messages
+  const std::string& text;                 ///< the line as read, for error messages
+};
+
+/// Opens `path` (InputError "cannot open <what> (missing or unreadable)" when it cannot) and calls `fn`
+/// for each of its data lines in order; blank lines and comments are skipped (see splitDataLine).
+void forEachDataLine(const std::string& path, const std::string& what, const std::function<void(const DataLine&)>& fn);
 
 /// Parses a whole field as a finite double; throws InputError "<where>: field '<text>' ..." quoting `line`.
 double parseFiniteDouble(const std::string& field, const std::string& where, const std::string& line);

@@ -23,16 +23,11 @@ void TrajectoryReadOptions::Check() const {
 
 Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOptions& options) {
   options.Check();
-  std::ifstream in(path);
-  if (!in) throwInputError(path, "cannot open trajectory file (missing or unreadable)");
   Trajectory traj;
-  std::string line;
-  int line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
-    const std::string where = path + ":" + std::to_string(line_no);
-    std::vector<std::string> fields;
-    if (!splitDataLine(line, &fields)) continue;  // blank or comment
+  forEachDataLine(path, "trajectory file", [&](const DataLine& l) {
+    const std::vector<std::string>& fields = l.fields;
+    const std::string& where = l.where;
+    const std::string& line = l.text;
     if (fields.size() != 8)
       throwInputError(where, "expected 8 fields 'timestamp tx ty tz qx qy qz qw', got " +
                                  std::to_string(fields.size()) + ": '" + line + "'");
@@ -53,8 +48,7 @@ Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOption
                       "must be greater than the previous line's (" + std::to_string(traj.back().timestamp) +
                           "): timestamps must be strictly increasing: '" + line + "'");
     traj.push_back(p);
-  }
-  if (in.bad()) throwInputError(path, "I/O error while reading");
+  });
   if (traj.empty()) throwInputError(path, "trajectory file contains no poses");
   if (!options.require_sorted) {
     std::stable_sort(traj.begin(), traj.end(),

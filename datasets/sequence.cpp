@@ -133,22 +133,16 @@ namespace {
 struct ListEntry {
   double t;
   std::string file;
-  int line;
 };
 
 // TUM rgb.txt / depth.txt: "timestamp filename" lines, '#' comments. Timestamps must be strictly
 // increasing and the list non-empty; each listed file must exist.
 std::vector<ListEntry> readTumList(const std::string& dir, const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throwInputError(path, "cannot open TUM image list (missing or unreadable)");
   std::vector<ListEntry> out;
-  std::string line;
-  std::vector<std::string> f;
-  int line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (!splitDataLine(line, &f)) continue;
-    const std::string where = path + ":" + std::to_string(line_no);
+  forEachDataLine(path, "TUM image list", [&](const DataLine& l) {
+    const std::vector<std::string>& f = l.fields;
+    const std::string& where = l.where;
+    const std::string& line = l.text;
     if (f.size() != 2) throwInputError(where, "expected 'timestamp filename', got " + std::to_string(f.size()) +
                                                   " fields: '" + line + "'");
     const double t = parseFiniteDouble(f[0], where, line);
@@ -157,8 +151,8 @@ std::vector<ListEntry> readTumList(const std::string& dir, const std::string& pa
                                                     line + "'");
     const std::string file = joinPath(dir, f[1]);
     if (!fileExists(file)) throwInputError(where, "listed image does not exist: " + file);
-    out.push_back({t, file, line_no});
-  }
+    out.push_back({t, file});
+  });
   if (out.empty()) throwInputError(path, "image list is empty");
   return out;
 }
@@ -224,15 +218,10 @@ std::unique_ptr<Sequence> openTum(const std::string& dir, const SequenceOptions&
   std::vector<FrameRecord> recs;
   if (!opt.association_file.empty()) {
     const std::string path = resolveUserPath(dir, opt.association_file);
-    std::ifstream in(path);
-    if (!in) throwInputError(path, "cannot open association file (missing or unreadable)");
-    std::string line;
-    std::vector<std::string> f;
-    int line_no = 0;
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!splitDataLine(line, &f)) continue;
-      const std::string where = path + ":" + std::to_string(line_no);
+    forEachDataLine(path, "association file", [&](const DataLine& l) {
+      const std::vector<std::string>& f = l.fields;
+      const std::string& where = l.where;
+      const std::string& line = l.text;
       if (f.size() != 4)
         throwInputError(where, "expected 't_rgb rgb_file t_depth depth_file', got " + std::to_string(f.size()) +
                                    " fields: '" + line + "'");
@@ -247,7 +236,7 @@ std::unique_ptr<Sequence> openTum(const std::string& dir, const SequenceOptions&
       if (!fileExists(r.rgb_path)) throwInputError(where, "listed RGB image does not exist: " + r.rgb_path);
       if (!fileExists(r.depth_path)) throwInputError(where, "listed depth image does not exist: " + r.depth_path);
       recs.push_back(std::move(r));
-    }
+    });
     if (recs.empty()) throwInputError(path, "association file lists no frames");
   } else {
     const std::vector<ListEntry> rgb = readTumList(dir, joinPath(dir, "rgb.txt"));
@@ -317,15 +306,11 @@ std::unique_ptr<Sequence> openReplica(const std::string& dir, const SequenceOpti
   if (recs.empty()) throwInputError(results, "no frames (expected results/frame000000.jpg)");
   Trajectory gt;
   if (fileExists(traj_path)) {
-    std::ifstream in(traj_path);
-    std::string line;
-    std::vector<std::string> f;
-    int line_no = 0;
     size_t k = 0;
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!splitDataLine(line, &f)) continue;
-      const std::string where = traj_path + ":" + std::to_string(line_no);
+    forEachDataLine(traj_path, "trajectory file", [&](const DataLine& l) {
+      const std::vector<std::string>& f = l.fields;
+      const std::string& where = l.where;
+      const std::string& line = l.text;
       if (f.size() != 16)
         throwInputError(where, "expected 16 numbers (row-major 4x4 T_world_cam), got " + std::to_string(f.size()) +
                                    ": '" + line + "'");
@@ -336,7 +321,7 @@ std::unique_ptr<Sequence> openReplica(const std::string& dir, const SequenceOpti
       recs[k].T_world_cam = isometryFromRowMajor(m, where);
       gt.push_back({recs[k].timestamp, *recs[k].T_world_cam});
       ++k;
-    }
+    });
     if (k != recs.size())
       throwInputError(traj_path, "pose count", k, "must equal the frame count " + std::to_string(recs.size()));
   }

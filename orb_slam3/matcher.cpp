@@ -51,6 +51,13 @@ std::vector<size_t> rotationOutliers(const std::vector<std::vector<size_t>>& his
   }
   return out;
 }
+
+// Clears the matches outside the three dominant rotation bins; returns how many were cleared.
+int unmatchRotationOutliers(const std::vector<std::vector<size_t>>& histo, std::vector<MapPoint*>* map_points) {
+  const std::vector<size_t> out = rotationOutliers(histo);
+  for (size_t j : out) (*map_points)[j] = nullptr;
+  return static_cast<int>(out.size());
+}
 }  // namespace
 
 void MatcherOptions::Check() const {
@@ -141,11 +148,7 @@ int Matcher::searchByProjection(Frame& cur, const Frame& last, float th) const {
             static_cast<size_t>(best_idx));
     }
   }
-  if (opt_.check_orientation)
-    for (size_t j : rotationOutliers(histo)) {
-      cur.map_points[j] = nullptr;
-      --n;
-    }
+  if (opt_.check_orientation) n -= unmatchRotationOutliers(histo, &cur.map_points);
   return n;
 }
 
@@ -189,11 +192,7 @@ int Matcher::searchByProjection(Frame& cur, KeyFrame* kf, const std::set<MapPoin
             static_cast<size_t>(best_idx));
     }
   }
-  if (opt_.check_orientation)
-    for (size_t j : rotationOutliers(histo)) {
-      cur.map_points[j] = nullptr;
-      --n;
-    }
+  if (opt_.check_orientation) n -= unmatchRotationOutliers(histo, &cur.map_points);
   return n;
 }
 

@@ -223,19 +223,8 @@ void Tracker::initialize(const ImageRGB8& rgb, const ImageF& depth) {
   if (static_cast<int>(f.size()) < options_.min_init_features || with_depth < options_.min_init_features / 2) return;
   cur_.T_cam_world = Eigen::Isometry3d::Identity();
   KeyFrame* kf = map_.createKeyFrame(cur_);
-  for (size_t i = 0; i < f.size(); ++i) {
-    if (f.depth[i] <= 0) continue;
-    MapPoint* mp = map_.createMapPoint(kf->T_world_cam() * f.unproject(i), kf);
-    mp->addObservation(kf, i);
-    kf->addMapPoint(mp, i);
-    mp->computeDistinctiveDescriptor();
-    mp->updateNormalAndDepth();
-    const int x = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.x)), 0, rgb.width() - 1);
-    const int y = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.y)), 0, rgb.height() - 1);
-    mp->color = Eigen::Vector3f(rgb.at(x, y, 0), rgb.at(x, y, 1), rgb.at(x, y, 2)) / 255.0f;
-    mp->depth_in_first_kf = f.depth[i];
-    cur_.map_points[i] = mp;
-  }
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.depth[i] > 0) cur_.map_points[i] = createPointFromDepth(kf, i, rgb);
   local_mapper_->insert({kf, rgb, depth});
   last_kf_ = ref_kf_ = kf;
   ref_dense_ = cur_dense_;
@@ -483,6 +472,20 @@ bool Tracker::needNewKeyFrame() {
   return false;
 }
 
+MapPoint* Tracker::createPointFromDepth(KeyFrame* kf, size_t i, const ImageRGB8& rgb) {
+  const Features& f = *kf->feat;
+  MapPoint* mp = map_.createMapPoint(kf->T_world_cam() * f.unproject(i), kf);
+  mp->addObservation(kf, i);
+  kf->addMapPoint(mp, i);
+  mp->computeDistinctiveDescriptor();
+  mp->updateNormalAndDepth();
+  const int x = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.x)), 0, rgb.width() - 1);
+  const int y = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.y)), 0, rgb.height() - 1);
+  mp->color = Eigen::Vector3f(rgb.at(x, y, 0), rgb.at(x, y, 1), rgb.at(x, y, 2)) / 255.0f;
+  mp->depth_in_first_kf = f.depth[i];
+  return mp;
+}
+
 void Tracker::createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth) {
   KeyFrame* kf = map_.createKeyFrame(cur_);
   ref_kf_ = kf;
@@ -492,21 +495,11 @@ void Tracker::createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth) {
   for (size_t i = 0; i < f.size(); ++i)
     if (f.depth[i] > 0) by_depth.emplace_back(f.depth[i], i);
   std::sort(by_depth.begin(), by_depth.end());
-  const Eigen::Isometry3d T_wc = kf->T_world_cam();
   int n_points = 0;
   for (auto& [d, i] : by_depth) {
     MapPoint* mp = cur_.map_points[i];
     if (!mp || mp->numObs() < 1 || cur_.outlier[i]) {
-      mp = map_.createMapPoint(T_wc * f.unproject(i), kf);
-      mp->addObservation(kf, i);
-      kf->addMapPoint(mp, i);
-      mp->computeDistinctiveDescriptor();
-      mp->updateNormalAndDepth();
-      const int x = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.x)), 0, rgb.width() - 1);
-      const int y = std::clamp(static_cast<int>(std::lround(f.keys[i].pt.y)), 0, rgb.height() - 1);
-      mp->color = Eigen::Vector3f(rgb.at(x, y, 0), rgb.at(x, y, 1), rgb.at(x, y, 2)) / 255.0f;
-      mp->depth_in_first_kf = d;
-      cur_.map_points[i] = mp;
+      cur_.map_points[i] = createPointFromDepth(kf, i, rgb);
       cur_.outlier[i] = false;
     }
     ++n_points;

@@ -146,6 +146,8 @@ class Tracker {
   void searchLocalPoints();
   bool needNewKeyFrame();
   void createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth);
+  /// New map point at keypoint i of `kf`, back-projected at its depth reading, coloured from `rgb`.
+  MapPoint* createPointFromDepth(KeyFrame* kf, size_t i, const ImageRGB8& rgb);
   void updateLastFrame();
   void resetMap();
   void publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& depth);
