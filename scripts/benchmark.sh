@@ -224,7 +224,10 @@ results_path, tables_path, mode, device, commit, cpu, gpu, runs = sys.argv[1:9]
 rows = [json.loads(l) for l in open(results_path) if l.strip()]
 for r in rows:  # generated sequences are stored in TUM layout but form their own group
     if r["scene"].startswith("synthetic"): r["dataset"] = "synthetic"
-VARIANTS = [("baseline", "Baseline (Photo-SLAM)"), ("tpd_cs", "+TPD+CS"), ("tpd_cs_ed", "+TPD+CS+ED")]
+LABELS = {"baseline": "Baseline (Photo-SLAM)", "tpd_cs": "+TPD+CS", "tpd_cs_ed": "+TPD+CS+ED"}
+# The variants that ran: the paper's three in their order, then any other config suffix (--variants) by name.
+present = list(dict.fromkeys(r["variant"] for r in rows))
+VARIANTS = [(v, LABELS[v]) for v in LABELS if v in present] + [(v, v) for v in present if v not in LABELS]
 DATASET_NAMES = {"tum": "TUM RGB-D", "replica": "Replica", "sevenscenes": "7-Scenes", "synthetic": "Synthetic"}
 
 def stats(vals):
