@@ -42,6 +42,10 @@ void SyntheticOptions::Check() const {
   GEOGS_CHECK_OPTION("SyntheticOptions", *this, first_timestamp, std::isfinite(first_timestamp) && first_timestamp >= 0,
                      "finite and >= 0");
   GEOGS_CHECK_OPTION("SyntheticOptions", *this, clearance, std::isfinite(clearance) && clearance >= 0, ">= 0");
+  GEOGS_CHECK_OPTION("SyntheticOptions", *this, depth_focal, std::isfinite(depth_focal) && depth_focal >= 0,
+                     "finite and >= 0");
+  if (!(depth_offset.allFinite() && depth_offset.norm() <= 0.5))
+    throwInputError("SyntheticOptions", "depth_offset", depth_offset.norm(), "must be finite, at most 0.5 m long");
   motion.Check();
   room.Check();
   noise.Check();
@@ -55,6 +59,12 @@ PinholeIntrinsics syntheticIntrinsics(const SyntheticOptions& o) {
   // Principal point at the image centre (pixel (0,0) covers [0,1)^2, so its centre is 0.5).
   k.cx = 0.5 * o.width - 0.5;
   k.cy = 0.5 * o.height - 0.5;
+  return k;
+}
+
+PinholeIntrinsics syntheticDepthIntrinsics(const SyntheticOptions& o) {
+  PinholeIntrinsics k = syntheticIntrinsics(o);
+  if (o.unregistered_depth) k.fx = k.fy = o.depth_focal > 0 ? o.depth_focal : 585.0 * o.width / 640.0;
   return k;
 }
 
@@ -251,9 +261,13 @@ SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
   opt.Check();
   const auto t_start = std::chrono::steady_clock::now();
   SyntheticResult res;
-  res.intrinsics = syntheticIntrinsics(opt);
-  const PinholeIntrinsics& K = res.intrinsics;
+  const PinholeIntrinsics K_colour = syntheticIntrinsics(opt);
+  res.intrinsics = syntheticDepthIntrinsics(opt);
+  const PinholeIntrinsics& K = res.intrinsics;  // what camera.yaml describes
   res.T_world_cam = generateMotion(opt.motion, opt.frames, opt.room.size, opt.seed);
+  // T_depth_colour: the colour camera's pose in the depth camera's frame (identity when registered).
+  Eigen::Isometry3d T_depth_colour = Eigen::Isometry3d::Identity();
+  if (opt.unregistered_depth) T_depth_colour.translation() = -opt.depth_offset;
   SyntheticRoom room(opt.room, opt.seed);
   std::vector<Eigen::Vector3d> eyes;
   for (const auto& T : res.T_world_cam) eyes.push_back(T.translation());
@@ -313,7 +327,12 @@ SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
       }
       ImageRGB8 rgb;
       ImageF depth, cosi;
-      renderView(room, K, res.T_world_cam[static_cast<size_t>(i)], opt.supersample, &rgb, &depth, &cosi);
+      const Eigen::Isometry3d& T_world_depth = res.T_world_cam[static_cast<size_t>(i)];
+      renderView(room, K_colour, T_world_depth * T_depth_colour, opt.supersample, &rgb, &depth, &cosi);
+      if (opt.unregistered_depth) {  // the depth map from the depth camera itself
+        ImageRGB8 unused;
+        renderView(room, K, T_world_depth, 1, &unused, &depth, &cosi);
+      }
       applyDepthNoise(opt.noise, cosi, opt.seed, i, &depth);
       for (float& d : depth.vector())
         if (static_cast<double>(d) > max_depth) d = 0.0f;  // beyond the format's 16-bit range: no measurement
@@ -365,12 +384,13 @@ SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
     std::snprintf(buf, sizeof(buf),
                   "format %s\nframes %d\nwidth %d\nheight %d\nfocal %.9g\nseed %u\nmotion %s\ntrajectory_file %s\n"
                   "fps %.9g\nroom %.9g %.9g %.9g\ndepth_noise_sigma %.9g\nholes %d\nsupersample %d\n"
-                  "removed_objects %d\n",
+                  "removed_objects %d\nunregistered_depth %d\ncolour_focal %.9g\ndepth_offset %.9g %.9g %.9g\n",
                   toString(opt.format).c_str(), opt.frames, opt.width, opt.height, K.fx, opt.seed,
                   opt.motion.kind == MotionKind::kHandheld ? "handheld" : opt.motion.kind == MotionKind::kLoop ? "loop" : "file",
                   opt.motion.trajectory_file.empty() ? "-" : opt.motion.trajectory_file.c_str(), opt.motion.fps,
                   opt.room.size.x(), opt.room.size.y(), opt.room.size.z(), opt.noise.sigma, opt.noise.holes ? 1 : 0,
-                  opt.supersample, res.removed_objects);
+                  opt.supersample, res.removed_objects, opt.unregistered_depth ? 1 : 0, K_colour.fx,
+                  opt.depth_offset.x(), opt.depth_offset.y(), opt.depth_offset.z());
     writeText(joinPath(out, "synthetic.txt"), buf);
   }
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();

@@ -58,12 +58,24 @@ struct SyntheticOptions {
   /// as part of this one) unless overwrite is set: then the dataset files of every format are
   /// removed first (rgb/, depth/, results/, frame-* files, index files); nothing else is touched.
   bool overwrite = false;
+  /// A Kinect v1 without registration, as 7-Scenes ships its frames: the depth map is taken by a second
+  /// camera (focal `depth_focal`, optical centre at `depth_offset` in the colour camera's frame, same
+  /// orientation and image size) and is NOT resampled into the colour image. The motion, the ground truth,
+  /// camera.yaml and camera-intrinsics.txt then describe the DEPTH camera, as 7-Scenes' do (its poses come
+  /// from KinectFusion on the depth stream, its published focal length is the depth camera's 585).
+  bool unregistered_depth = false;
+  double depth_focal = 0.0;  ///< 0 = 585 * width / 640 (7-Scenes' published focal length)
+  /// Kinect v1's colour/IR baseline is ~2.5 cm along x; seen from behind the sensor the IR camera is left of the
+  /// colour camera (x < 0).
+  Eigen::Vector3d depth_offset{-0.025, 0.0, 0.0};
   void Check() const;
 };
 
 struct SyntheticResult {
+  /// The intrinsics written to camera.yaml: the colour camera's, or the depth camera's when
+  /// `unregistered_depth` is set.
   PinholeIntrinsics intrinsics;
-  std::vector<Eigen::Isometry3d> T_world_cam;  ///< per frame
+  std::vector<Eigen::Isometry3d> T_world_cam;  ///< per frame (the depth camera's when `unregistered_depth`)
   std::vector<double> timestamps;
   int removed_objects = 0;
   double seconds = 0.0;  ///< wall time
@@ -72,8 +84,10 @@ struct SyntheticResult {
 /// Renders and writes the whole sequence. Throws InputError for bad options or unwritable output.
 SyntheticResult generateSyntheticSequence(const SyntheticOptions& options);
 
-/// Intrinsics the generator uses for these options.
+/// Intrinsics of the colour images the generator renders for these options.
 PinholeIntrinsics syntheticIntrinsics(const SyntheticOptions& options);
+/// Intrinsics of its depth maps: the colour camera's unless `unregistered_depth` is set.
+PinholeIntrinsics syntheticDepthIntrinsics(const SyntheticOptions& options);
 
 /// Renders one view: linear-shaded sRGB image, exact depth (z in the camera, metres; 0 where the ray
 /// escapes, which cannot happen inside the room) and |cos| of the incidence angle.

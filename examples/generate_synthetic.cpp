@@ -1,6 +1,7 @@
 // generate_synthetic --out DIR --format tum|replica|sevenscenes --frames N --width W --height H --seed S
 //                    [--trajectory TUM_FILE] [--motion handheld|loop] [--depth-noise SIGMA] [--holes]
 //                    [--focal F] [--supersample K] [--room X Y Z] [--fps F]
+//                    [--unregistered-depth [--depth-focal F] [--depth-offset X Y Z]]
 // Writes a synthetic RGB-D sequence with exact ground truth (see datasets/synthetic_dataset.h).
 // Prints a summary table, then one JSON line.
 #include <cmath>
@@ -24,12 +25,17 @@ void usage() {
                "         [--height H] [--seed S] [--trajectory TUM_FILE | --motion handheld|loop]\n"
                "         [--depth-noise SIGMA] [--holes] [--focal F] [--supersample K] [--room X Y Z] [--fps F]\n"
                "         [--no-shadows] [--motion-wander M] [--overwrite]\n"
+               "         [--unregistered-depth [--depth-focal F] [--depth-offset X Y Z]]\n"
                "  defaults: tum, 300 frames, 640x480, seed 1, handheld motion, exact depth, focal 525*W/640\n"
                "  --trajectory    follow a TUM ground-truth file (re-centred in the room)\n"
                "  --motion loop   one closed loop: the last frame's pose equals the first's\n"
                "  --depth-noise   Kinect-like noise sigma*z^2 (sigma in 1/m, e.g. 0.0015)\n"
                "  --holes         Kinect-like holes (grazing angles, edges, range, blob dropouts)\n"
-               "  --overwrite     replace the dataset files in a non-empty --out directory\n");
+               "  --overwrite     replace the dataset files in a non-empty --out directory\n"
+               "  --unregistered-depth  a Kinect v1 as 7-Scenes ships it: depth from a second camera (focal\n"
+               "                  --depth-focal, default 585*W/640; centre --depth-offset in the colour camera,\n"
+               "                  default -0.025 0 0 m), not registered to the colour image; ground truth and\n"
+               "                  camera.yaml are the depth camera's\n");
 }
 
 double number(const std::string& flag, const char* v) {
@@ -86,6 +92,11 @@ int main(int argc, char** argv) {
       else if (a == "--motion-wander") opt.motion.wander = number(a, next());
       else if (a == "--focal") opt.focal = number(a, next());
       else if (a == "--supersample") opt.supersample = integer(a, next());
+      else if (a == "--unregistered-depth") opt.unregistered_depth = true;
+      else if (a == "--depth-focal") opt.depth_focal = number(a, next());
+      else if (a == "--depth-offset") {
+        for (int k = 0; k < 3; ++k) opt.depth_offset[k] = number(a, next());
+      }
       else if (a == "--fps") opt.motion.fps = number(a, next());
       else if (a == "--room") {
         for (int k = 0; k < 3; ++k) opt.room.size[k] = number(a, next());

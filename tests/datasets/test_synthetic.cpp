@@ -215,6 +215,70 @@ TEST(SyntheticDataset, ReplicaAndSevenScenesLayoutsLoadBack) {
   }
 }
 
+// A Kinect v1 as 7-Scenes ships it: colour from the colour camera (its own focal), depth from the depth camera
+// (585 * W / 640, centre at depth_offset in the colour frame), and ground truth + camera file of the depth camera.
+TEST(SyntheticDataset, UnregisteredDepthComesFromTheDepthCamera) {
+  const std::string d = freshDir("syn_unregistered");
+  SyntheticOptions o = smallOptions(d, DatasetFormat::kTum);  // PNG colour: compared exactly
+  o.width = 160;
+  o.height = 120;
+  o.unregistered_depth = true;
+  const SyntheticResult r = generateSyntheticSequence(o);
+  const auto seq = openSequence(DatasetFormat::kTum, d);
+  const PinholeIntrinsics K_colour = syntheticIntrinsics(o), K_depth = seq->intrinsics();
+  EXPECT_DOUBLE_EQ(K_colour.fx, 525.0 * 160 / 640);
+  EXPECT_DOUBLE_EQ(K_depth.fx, 585.0 * 160 / 640);
+  EXPECT_DOUBLE_EQ(r.intrinsics.fx, K_depth.fx);
+  RoomOptions ro;
+  SyntheticRoom room(ro, o.seed);
+  std::vector<Eigen::Vector3d> eyes;
+  for (const auto& T : r.T_world_cam) eyes.push_back(T.translation());
+  room.clearAround(eyes, o.clearance);
+  const Frame fr = seq->frame(3);
+  ASSERT_TRUE(fr.T_world_cam.has_value());
+  const Eigen::Isometry3d T_world_depth = *fr.T_world_cam;
+  EXPECT_LT((T_world_depth.matrix() - r.T_world_cam[3].matrix()).cwiseAbs().maxCoeff(), 1e-6);
+  Eigen::Isometry3d T_world_colour = T_world_depth;
+  T_world_colour.translation() -= T_world_depth.linear() * o.depth_offset;  // depth centre = colour * offset
+  EXPECT_NEAR((T_world_colour * o.depth_offset - T_world_depth.translation()).norm(), 0.0, 1e-12);
+  ImageRGB8 rgb_c, rgb_d;
+  ImageF depth_c, depth_d, cosi;
+  renderView(room, K_colour, T_world_colour, o.supersample, &rgb_c, &depth_c, &cosi);
+  renderView(room, K_depth, T_world_depth, 1, &rgb_d, &depth_d, &cosi);
+  EXPECT_EQ(fr.rgb.vector(), rgb_c.vector());  // the colour image is the colour camera's (a flipped offset fails)
+  const double q = 0.5 / seq->depthFactor() + 1e-6;
+  size_t differs_from_registered = 0;
+  for (size_t i = 0; i < depth_d.size(); ++i) {
+    ASSERT_NEAR(fr.depth.vector()[i], depth_d.vector()[i], q) << "pixel " << i;  // the depth camera's map
+    differs_from_registered += std::abs(fr.depth.vector()[i] - depth_c.vector()[i]) > 0.01f;
+  }
+  EXPECT_GT(differs_from_registered, depth_d.size() / 10);  // not the colour camera's depth
+  // Geometry: a depth pixel back-projected with the depth camera lands where the colour camera sees the same
+  // surface at the same distance (unoccluded pixels; nearest-pixel lookup on smooth room surfaces).
+  int checked = 0, agree = 0;
+  for (int y = 2; y < K_depth.height - 2; y += 3)
+    for (int x = 2; x < K_depth.width - 2; x += 3) {
+      const double z = fr.depth.at(x, y);
+      if (z <= 0) continue;
+      const Eigen::Vector3d p_depth(z * (x - K_depth.cx) / K_depth.fx, z * (y - K_depth.cy) / K_depth.fy, z);
+      const Eigen::Vector3d p_colour = T_world_colour.inverse() * (T_world_depth * p_depth);
+      const int u = static_cast<int>(std::lround(K_colour.fx * p_colour.x() / p_colour.z() + K_colour.cx));
+      const int v = static_cast<int>(std::lround(K_colour.fy * p_colour.y() / p_colour.z() + K_colour.cy));
+      if (u < 0 || v < 0 || u >= K_colour.width || v >= K_colour.height) continue;
+      ++checked;
+      agree += std::abs(static_cast<double>(depth_c.at(u, v)) - p_colour.z()) < 0.03 * p_colour.z();
+    }
+  ASSERT_GT(checked, 500);
+  EXPECT_GT(agree, 0.9 * checked);
+  // Bad options name the field.
+  SyntheticOptions bad = o;
+  bad.depth_focal = -1;
+  EXPECT_THROW(bad.Check(), InputError);
+  bad = o;
+  bad.depth_offset = Eigen::Vector3d(std::nan(""), 0, 0);
+  EXPECT_THROW(bad.Check(), InputError);
+}
+
 TEST(SyntheticMotion, LoopClosesHandheldIsSmoothAndInsideTheRoom) {
   const Eigen::Vector3d S(6, 5, 2.8);
   MotionOptions mo;
