@@ -43,19 +43,35 @@ Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOption
     p.T_world_cam.setIdentity();
     p.T_world_cam.linear() = q.normalized().toRotationMatrix();
     p.T_world_cam.translation() = Eigen::Vector3d(v[1], v[2], v[3]);
-    if (options.require_sorted && !traj.empty() && !(p.timestamp > traj.back().timestamp))
+    if (options.require_sorted && !traj.empty() && p.timestamp <= traj.back().timestamp) {
+      if (p.timestamp == traj.back().timestamp) {
+        if (!options.keep_last_of_duplicates)
+          throwInputError(where, "timestamp", fields[0], "appears twice (keep_last_of_duplicates is off): '" + line + "'");
+        traj.back() = p;  // the last line of a repeated timestamp wins, as in the TUM tools
+        return;
+      }
       throwInputError(where, "timestamp", fields[0],
-                      "must be greater than the previous line's (" + std::to_string(traj.back().timestamp) +
-                          "): timestamps must be strictly increasing: '" + line + "'");
+                      "must not be smaller than the previous line's (" + std::to_string(traj.back().timestamp) +
+                          "): timestamps must increase: '" + line + "'");
+    }
     traj.push_back(p);
   });
   if (traj.empty()) throwInputError(path, "trajectory file contains no poses");
   if (!options.require_sorted) {
+    // Stable: of a repeated timestamp the file's last line stays last.
     std::stable_sort(traj.begin(), traj.end(),
                      [](const StampedPose& a, const StampedPose& b) { return a.timestamp < b.timestamp; });
-    for (size_t i = 1; i < traj.size(); ++i)
-      if (traj[i].timestamp == traj[i - 1].timestamp)
-        throwInputError(path, "timestamp", traj[i].timestamp, "appears twice");
+    Trajectory unique;
+    for (const StampedPose& p : traj) {
+      if (!unique.empty() && unique.back().timestamp == p.timestamp) {
+        if (!options.keep_last_of_duplicates)
+          throwInputError(path, "timestamp", p.timestamp, "appears twice (keep_last_of_duplicates is off)");
+        unique.back() = p;
+      } else {
+        unique.push_back(p);
+      }
+    }
+    traj.swap(unique);
   }
   return traj;
 }

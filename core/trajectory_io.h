@@ -16,9 +16,12 @@ struct StampedPose {
 using Trajectory = std::vector<StampedPose>;
 
 struct TrajectoryReadOptions {
-  /// Require strictly increasing timestamps (TUM files always are). When false the poses are
-  /// sorted by timestamp after reading; duplicate timestamps are an error either way.
+  /// Require timestamps in increasing order. When false the poses are sorted by timestamp after reading.
   bool require_sorted = true;
+  /// A timestamp that appears more than once keeps the pose of its LAST line, as the TUM benchmark's
+  /// associate.py / evaluate_ate.py do (they read a file into a dictionary). Official files need it:
+  /// freiburg2_xyz-groundtruth.txt repeats 8 timestamps. When false a repeated timestamp is an error.
+  bool keep_last_of_duplicates = true;
   /// Quaternions whose norm differs from 1 by more than this are rejected (files store ~4-6
   /// decimals, so |q| is 1 to about 1e-4; 1e-2 catches swapped or garbage columns).
   double max_quaternion_norm_error = 1e-2;
@@ -27,7 +30,8 @@ struct TrajectoryReadOptions {
 
 /// Reads a TUM trajectory. Throws InputError with "file:line: <rule>: '<line text>'" for a
 /// malformed line (wrong field count, non-numeric field, NaN/Inf, zero or far-from-unit
-/// quaternion, unsorted or duplicate timestamp), and for a missing file or one with no poses.
+/// quaternion, unsorted timestamps, a repeated one unless keep_last_of_duplicates), and for a missing file or
+/// one with no poses.
 Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOptions& options = {});
 
 /// Writes a TUM trajectory ("# timestamp tx ty tz qx qy qz qw" header, 6 decimals for the

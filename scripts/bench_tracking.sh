@@ -3,8 +3,8 @@
 #   scripts/bench_tracking.sh                 # BUILD_DIR=build, OUT=/tmp/geogs_bench_tracking,
 #                                             # SEVEN_THREADED_RUNS=3
 # Runs: 7-Scenes redkitchen (shared 400 frames) threaded and deterministic; synthetic sequences from
-# build/bin/generate_synthetic driven by the shared TUM fr1_desk trajectory and a closed loop (with and
-# without loop closing). Each run prints a table and a final JSON line; this script collects the JSON.
+# build/bin/generate_synthetic driven by the shared TUM trajectories (fr1_desk, fr1_xyz, fr1_room, fr2_xyz) and a
+# closed loop (with and without loop closing). Each run prints a table and a final JSON line; this script collects the JSON.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
@@ -48,6 +48,15 @@ if [[ -x "$BIN/generate_synthetic" ]]; then
   run syn_fr1_desk_deterministic cfg/orb_slam3/synthetic.yaml tum "$DESK" "$OUT/desk_det" --deterministic
   run syn_loop_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_on" --deterministic
   run syn_loop_no_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_off" --deterministic --no-loop
+  # The other shared TUM trajectories (a repeated timestamp in freiburg2_xyz keeps its last line, as in TUM's tools).
+  for spec in fr1_xyz:3:freiburg1_xyz fr1_room:4:freiburg1_room fr2_xyz:5:freiburg2_xyz; do
+    IFS=: read -r name seed traj <<< "$spec"
+    dir="$OUT/syn_$name"
+    [[ -f "$dir/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$dir" --format tum --frames 300 \
+      --width 640 --height 480 --seed "$seed" --trajectory "$DATA/trajectories/$traj-groundtruth.txt" > /dev/null
+    run "syn_${name}_threaded" cfg/orb_slam3/synthetic.yaml tum "$dir" "$OUT/${name}_threaded"
+    run "syn_${name}_deterministic" cfg/orb_slam3/synthetic.yaml tum "$dir" "$OUT/${name}_det" --deterministic
+  done
 else
   echo "skipping synthetic sequences: $BIN/generate_synthetic not built"
 fi

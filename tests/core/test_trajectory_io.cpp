@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 
 #include <unistd.h>
@@ -102,18 +103,55 @@ TEST(TrajectoryIOErrors, MalformedLinesNameFileLineAndText) {
   const std::string unsorted = writeTemp("unsorted.txt", "2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n");
   e = errorOf(unsorted);
   EXPECT_NE(e.find(unsorted + ":2"), std::string::npos) << e;
-  EXPECT_NE(e.find("strictly increasing"), std::string::npos) << e;
-  // Unsorted is accepted (and sorted) when asked, duplicates are not.
+  EXPECT_NE(e.find("timestamps must increase"), std::string::npos) << e;
+  // Unsorted is accepted (and sorted) when asked.
   TrajectoryReadOptions lax;
   lax.require_sorted = false;
   const Trajectory sorted = readTumTrajectory(unsorted, lax);
   EXPECT_EQ(sorted.front().timestamp, 1.0);
-  const std::string dup = writeTemp("dup.txt", "2 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n");
-  EXPECT_THROW(readTumTrajectory(dup, lax), InputError);
+  // A repeated timestamp keeps its last line (TUM's associate.py reads files into a dictionary), sorted or not;
+  // an error when keep_last_of_duplicates is off.
+  const std::string dup = writeTemp("dup.txt", "1 0 0 0 0 0 0 1\n2 5 0 0 0 0 0 1\n2 7 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n");
+  const std::string dup_unsorted = writeTemp("dup_u.txt", "2 5 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n2 7 0 0 0 0 0 1\n");
+  for (const auto& [file, opt] : {std::pair{dup, TrajectoryReadOptions{}}, std::pair{dup_unsorted, lax}}) {
+    const Trajectory t = readTumTrajectory(file, opt);
+    ASSERT_EQ(t.size(), file == dup ? 3u : 2u) << file;
+    EXPECT_EQ(t[1].timestamp, 2.0);
+    EXPECT_EQ(t[1].T_world_cam.translation().x(), 7.0) << file;
+    TrajectoryReadOptions strict = opt;
+    strict.keep_last_of_duplicates = false;
+    EXPECT_THROW(readTumTrajectory(file, strict), InputError) << file;
+  }
 
   const std::string empty = writeTemp("empty.txt", "# only a comment\n\n");
   EXPECT_NE(errorOf(empty).find("no poses"), std::string::npos);
   EXPECT_NE(errorOf("/nonexistent/x.txt").find("/nonexistent/x.txt"), std::string::npos);
+}
+
+// The official freiburg2_xyz ground truth repeats 8 timestamps; it must load as TUM's tools read it.
+TEST(TrajectoryIO, OfficialFreiburg2XyzGroundTruthWithRepeatedTimestampsLoads) {
+  const std::string path = std::string(GEOGS_SHARED_DATA) + "/trajectories/freiburg2_xyz-groundtruth.txt";
+  if (!fs::exists(path)) GTEST_SKIP() << "no shared data";
+  // Independent count: distinct first fields of the data lines, and the last line of each.
+  std::ifstream in(path);
+  std::string line;
+  std::map<std::string, std::string> last_line_of;
+  size_t data_lines = 0;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    ++data_lines;
+    last_line_of[line.substr(0, line.find(' '))] = line;
+  }
+  ASSERT_GT(data_lines, last_line_of.size());  // the file does repeat timestamps
+  const Trajectory t = readTumTrajectory(path);
+  ASSERT_EQ(t.size(), last_line_of.size());
+  for (const StampedPose& p : t) {
+    if (std::abs(p.timestamp - 1311867185.4255) > 1e-6) continue;
+    EXPECT_NEAR(p.T_world_cam.translation().x(), 0.0689, 1e-9);  // the later of the two lines
+  }
+  TrajectoryReadOptions strict;
+  strict.keep_last_of_duplicates = false;
+  EXPECT_THROW(readTumTrajectory(path, strict), InputError);
 }
 
 TEST(TrajectoryIO, RowMajorMatrixMustBeRigid) {
