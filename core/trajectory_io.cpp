@@ -43,37 +43,29 @@ Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOption
     p.T_world_cam.setIdentity();
     p.T_world_cam.linear() = q.normalized().toRotationMatrix();
     p.T_world_cam.translation() = Eigen::Vector3d(v[1], v[2], v[3]);
-    if (options.require_sorted && !traj.empty() && p.timestamp <= traj.back().timestamp) {
-      if (p.timestamp == traj.back().timestamp) {
-        if (!options.keep_last_of_duplicates)
-          throwInputError(where, "timestamp", fields[0], "appears twice (keep_last_of_duplicates is off): '" + line + "'");
-        traj.back() = p;  // the last line of a repeated timestamp wins, as in the TUM tools
-        return;
-      }
+    if (options.require_sorted && !traj.empty() && p.timestamp < traj.back().timestamp)
       throwInputError(where, "timestamp", fields[0],
                       "must not be smaller than the previous line's (" + std::to_string(traj.back().timestamp) +
                           "): timestamps must increase: '" + line + "'");
-    }
     traj.push_back(p);
   });
   if (traj.empty()) throwInputError(path, "trajectory file contains no poses");
-  if (!options.require_sorted) {
-    // Stable: of a repeated timestamp the file's last line stays last.
+  // Stable, so that of a repeated timestamp the file's last line stays last.
+  if (!options.require_sorted)
     std::stable_sort(traj.begin(), traj.end(),
                      [](const StampedPose& a, const StampedPose& b) { return a.timestamp < b.timestamp; });
-    Trajectory unique;
-    for (const StampedPose& p : traj) {
-      if (!unique.empty() && unique.back().timestamp == p.timestamp) {
-        if (!options.keep_last_of_duplicates)
-          throwInputError(path, "timestamp", p.timestamp, "appears twice (keep_last_of_duplicates is off)");
-        unique.back() = p;
-      } else {
-        unique.push_back(p);
-      }
+  Trajectory unique;
+  unique.reserve(traj.size());
+  for (const StampedPose& p : traj) {
+    if (unique.empty() || unique.back().timestamp != p.timestamp) {
+      unique.push_back(p);
+    } else if (options.keep_last_of_duplicates) {
+      unique.back() = p;  // the last line of a repeated timestamp wins, as in the TUM tools
+    } else {
+      throwInputError(path, "timestamp", p.timestamp, "appears twice (keep_last_of_duplicates is off)");
     }
-    traj.swap(unique);
   }
-  return traj;
+  return unique;
 }
 
 std::string formatTumPose(double timestamp, const Eigen::Isometry3d& T_world_cam) {
