@@ -38,18 +38,9 @@ else
 fi
 
 if [[ -x "$BIN/generate_synthetic" ]]; then
-  DESK="$OUT/syn_fr1_desk"
-  LOOP="$OUT/syn_loop"
-  [[ -f "$DESK/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$DESK" --format tum --frames 300 \
-    --width 640 --height 480 --seed 1 --trajectory "$DATA/trajectories/freiburg1_desk-groundtruth.txt" > /dev/null
-  [[ -f "$LOOP/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$LOOP" --format tum --frames 360 \
-    --width 640 --height 480 --seed 2 --motion loop > /dev/null
-  run syn_fr1_desk_threaded cfg/orb_slam3/synthetic.yaml tum "$DESK" "$OUT/desk_threaded"
-  run syn_fr1_desk_deterministic cfg/orb_slam3/synthetic.yaml tum "$DESK" "$OUT/desk_det" --deterministic
-  run syn_loop_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_on" --deterministic
-  run syn_loop_no_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_off" --deterministic --no-loop
-  # The other shared TUM trajectories (a repeated timestamp in freiburg2_xyz keeps its last line, as in TUM's tools).
-  for spec in fr1_xyz:3:freiburg1_xyz fr1_room:4:freiburg1_room fr2_xyz:5:freiburg2_xyz; do
+  # Sequences driven by the shared TUM trajectories (a repeated timestamp in freiburg2_xyz keeps its last line,
+  # as in TUM's tools).
+  for spec in fr1_desk:1:freiburg1_desk fr1_xyz:3:freiburg1_xyz fr1_room:4:freiburg1_room fr2_xyz:5:freiburg2_xyz; do
     IFS=: read -r name seed traj <<< "$spec"
     dir="$OUT/syn_$name"
     [[ -f "$dir/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$dir" --format tum --frames 300 \
@@ -57,6 +48,11 @@ if [[ -x "$BIN/generate_synthetic" ]]; then
     run "syn_${name}_threaded" cfg/orb_slam3/synthetic.yaml tum "$dir" "$OUT/${name}_threaded"
     run "syn_${name}_deterministic" cfg/orb_slam3/synthetic.yaml tum "$dir" "$OUT/${name}_det" --deterministic
   done
+  LOOP="$OUT/syn_loop"
+  [[ -f "$LOOP/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$LOOP" --format tum --frames 360 \
+    --width 640 --height 480 --seed 2 --motion loop > /dev/null
+  run syn_loop_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_on" --deterministic
+  run syn_loop_no_closing cfg/orb_slam3/synthetic.yaml tum "$LOOP" "$OUT/loop_off" --deterministic --no-loop
 else
   echo "skipping synthetic sequences: $BIN/generate_synthetic not built"
 fi
