@@ -3,11 +3,15 @@
 //                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]
 // --depth-sigma K: depth noise sigma_z = K z^2 of the RGB-D residual (0 = ORB-SLAM's u_r residual).
 // --keyframe-min-overlap R: TrackerOptions::keyframe_min_overlap (0 = ORB-SLAM3's keyframe rule only).
+// --blank-frames A:B: frames A..B-1 are replaced by a uniform grey image without depth (a covered lens): tracking
+//   is lost there and must come back by relocalisation against the map when the real frames resume at B. The JSON
+//   then gives `reloc_frame` (the first frame tracked again, -1 if none) and the ATE of the frames from there on.
 // Prints per-frame progress, writes CameraTrajectory_TUM.txt, KeyFrameTrajectory_TUM.txt and
 // TrackingTime.txt to output_dir, evaluates ATE against the sequence's ground truth, and prints a
 // table and a final JSON line.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -35,7 +39,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
                  "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] "
-                 "[--keyframe-min-overlap R] [--dense-weight W] [--dense-stride S] [--pose-solver-ceres] [--quiet]\n",
+                 "[--keyframe-min-overlap R] [--blank-frames A:B] [--dense-weight W] [--dense-stride S] [--pose-solver-ceres] [--quiet]\n",
                  argv[0]);
     return 2;
   }
@@ -45,6 +49,7 @@ int main(int argc, char** argv) {
     bool quiet = false;
     double dense_weight = -1;  // < 0: the camera file's Tracking.DenseDepthWeight (or off)
     double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
+    size_t blank_from = 0, blank_to = 0;  // [from, to): covered-lens frames (none when equal)
     for (int i = 5; i < argc; ++i) {
       const std::string a = argv[i];
       if (a == "--deterministic") opt.deterministic = true;
@@ -57,6 +62,20 @@ int main(int argc, char** argv) {
       else if (a == "--dense-weight" && i + 1 < argc) dense_weight = std::stod(argv[++i]);
       else if (a == "--dense-stride" && i + 1 < argc) opt.dense.stride = std::stoi(argv[++i]);
       else if (a == "--keyframe-min-overlap" && i + 1 < argc) opt.keyframe_min_overlap = std::stod(argv[++i]);
+      else if (a == "--blank-frames" && i + 1 < argc) {
+        const std::string v = argv[++i];
+        const size_t colon = v.find(':');
+        size_t used_a = 0, used_b = 0;
+        try {
+          if (colon == std::string::npos) throw std::invalid_argument(v);
+          blank_from = std::stoul(v.substr(0, colon), &used_a);
+          blank_to = std::stoul(v.substr(colon + 1), &used_b);
+        } catch (const std::logic_error&) {
+          geogs::throwInputError("command line", "--blank-frames", v, "must be A:B with frame indices A < B");
+        }
+        if (used_a != colon || used_b != v.size() - colon - 1 || blank_from >= blank_to)
+          geogs::throwInputError("command line", "--blank-frames", v, "must be A:B with frame indices A < B");
+      }
       else geogs::throwInputError("command line", "argument", a, "is not a known option");
     }
     geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(argv[1]);
@@ -81,10 +100,17 @@ int main(int argc, char** argv) {
     size_t lost = 0, keyframes = 0;
     double load_s = 0, extract_s = 0, wait_s = 0;
     std::vector<double> cpu_times;
+    long reloc_frame = blank_to > blank_from ? -1 : 0;  // first frame tracked again after the covered lens
+    double reloc_timestamp = 0;
     const auto t_start = std::chrono::steady_clock::now();
     for (size_t i = 0; i < n; ++i) {
       const auto tl = std::chrono::steady_clock::now();
       geogs::Frame f = seq->frame(i);
+      const bool blank = i >= blank_from && i < blank_to;
+      if (blank) {
+        f.rgb = geogs::ImageRGB8(f.rgb.width(), f.rgb.height(), 3, 128);
+        f.depth = geogs::ImageF(f.depth.width(), f.depth.height(), 1, 0.0f);
+      }
       load_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
       auto r = tracker.track(f.rgb, f.depth, f.timestamp);
       lost += r.state != geogs::orb::TrackingState::Ok;
@@ -92,6 +118,10 @@ int main(int argc, char** argv) {
       cpu_times.push_back(r.cpu_seconds);
       wait_s += r.wait_seconds;
       keyframes += r.new_keyframe;
+      if (reloc_frame < 0 && i >= blank_to && r.state == geogs::orb::TrackingState::Ok) {
+        reloc_frame = static_cast<long>(i);
+        reloc_timestamp = f.timestamp;
+      }
       if (!quiet && (i % 20 == 0 || i + 1 == n || r.state != geogs::orb::TrackingState::Ok))
         std::printf("frame %5zu/%zu  t=%.3f  %-14s  %6.1f ms  kfs=%zu  points=%zu\n", i + 1, n, f.timestamp,
                     geogs::orb::toString(r.state), r.seconds * 1e3, tracker.numKeyframes(), tracker.numMapPoints());
@@ -126,6 +156,19 @@ int main(int argc, char** argv) {
     for (auto& [t, T] : tracker.keyFrameTrajectory()) kf_est.push_back({t, T});
     double kf_ate = -1;
     if (seq->hasGroundTruth() && kf_est.size() >= 3) kf_ate = geogs::evaluateTrajectory(seq->groundTruth(), kf_est).ate.rmse;
+    // After the covered lens: the frames from the relocalisation on, under the whole run's alignment.
+    double ate_after = -1;
+    if (reloc_frame > 0 && seq->hasGroundTruth() && est.size() >= 3) {
+      const auto ev = geogs::evaluateTrajectory(seq->groundTruth(), est);
+      double sq = 0;
+      size_t cnt = 0;
+      for (size_t k = 0; k < ev.matches.size(); ++k)
+        if (est[ev.matches[k].second].timestamp >= reloc_timestamp - 1e-6) {
+          sq += ev.ate_errors[k] * ev.ate_errors[k];
+          ++cnt;
+        }
+      if (cnt) ate_after = std::sqrt(sq / static_cast<double>(cnt));
+    }
     const auto st = tracker.stats();
     std::printf("local mapping: %.1f ms per keyframe, local BA %.1f ms per run (%zu runs)\n",
                 1e3 * st.local_mapping_seconds / std::max<double>(1.0, static_cast<double>(keyframes)),
@@ -142,10 +185,12 @@ int main(int argc, char** argv) {
         "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"ate_matched\":%zu,"
         "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
         "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"kf_ate_rmse_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
+        "\"blank_from\":%zu,\"blank_to\":%zu,\"reloc_frame\":%ld,\"ate_after_reloc_m\":%.6f,"
         "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
         seq->name().c_str(), n, est.size(), lost, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
         st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
-        st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95, wall, load_s,
+        st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95, blank_from, blank_to, reloc_frame,
+        ate_after, wall, load_s,
         opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
     return 0;
   } catch (const std::exception& e) {

@@ -4,7 +4,8 @@
 #                                             # SEVEN_THREADED_RUNS=3
 # Runs: 7-Scenes redkitchen (shared 400 frames) threaded and deterministic; synthetic sequences from
 # build/bin/generate_synthetic driven by the shared TUM trajectories (fr1_desk, fr1_xyz, fr1_room, fr2_xyz) and a
-# closed loop (with and without loop closing). Each run prints a table and a final JSON line; this script collects the JSON.
+# closed loop (with and without loop closing). Relocalisation on the real frames: 7-Scenes with a covered lens
+# (--blank-frames A:B, 1 s and 3.3 s; deterministic), JSON reloc_frame = first frame tracked again. Each run prints a table and a final JSON line; this script collects the JSON.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
@@ -33,6 +34,10 @@ if [[ -d "$SEVEN" ]]; then
     run "7scenes_threaded_$r" cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_threaded_$r"
   done
   run 7scenes_deterministic cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_det" --deterministic
+  for gap in 150:180 200:230 300:330 100:200; do
+    run "7scenes_covered_${gap/:/_}" cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_covered" \
+      --deterministic --blank-frames "$gap"
+  done
 else
   echo "skipping 7-Scenes: $SEVEN not found"
 fi

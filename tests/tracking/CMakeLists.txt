@@ -10,3 +10,9 @@ if(TARGET geogs_tracking)
     SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_synthetic.cpp
     LIBS geogs_tracking)
 endif()
+# Real Kinect frames (../shared/data; the test skips without them).
+if(TARGET geogs_tracking AND TARGET geogs_datasets)
+  geogs_add_test(test_tracking_real
+    SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_real.cpp
+    LIBS geogs_tracking geogs_datasets)
+endif()
