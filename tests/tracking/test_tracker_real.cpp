@@ -73,7 +73,7 @@ TEST(TrackerRealData, SevenScenesCoveredLensIsRelocalisedInTheSameMapFrame) {
   SequenceOptions so;
   so.camera_file = std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/sevenscenes.yaml";
   auto seq = openSequence("sevenscenes", dir.string(), so);
-  // Frames 150..179 are a covered lens: the camera moves ~10 cm meanwhile (GT).
+  // Frames 150..179 are a covered lens: from frame 149 to 180 the camera moves 0.13 m and turns 20 deg (GT).
   constexpr size_t kBlankFrom = 150, kBlankTo = 180, kEnd = 230;
   Trajectory gt;
   for (size_t i = 0; i < kEnd; ++i) gt.push_back({seq->record(i).timestamp, *seq->record(i).T_world_cam});
