@@ -144,31 +144,27 @@ int main(int argc, char** argv) {
     geogs::Trajectory est;
     for (auto& [t, T] : tracker.cameraTrajectory()) est.push_back({t, T});
     double ate = -1, ate_max = -1;
+    double ate_after = -1;  // after a covered lens: the frames from the relocalisation on, same alignment
     size_t matched = 0;
     if (seq->hasGroundTruth() && est.size() >= 3) {
       auto ev = geogs::evaluateTrajectory(seq->groundTruth(), est);
       ate = ev.ate.rmse;
       ate_max = ev.ate.max;
       matched = ev.matches.size();
-    }
-    // Keyframe trajectory (ORB-SLAM papers report this one on TUM): its own rigid alignment.
-    geogs::Trajectory kf_est;
-    for (auto& [t, T] : tracker.keyFrameTrajectory()) kf_est.push_back({t, T});
-    double kf_ate = -1;
-    if (seq->hasGroundTruth() && kf_est.size() >= 3) kf_ate = geogs::evaluateTrajectory(seq->groundTruth(), kf_est).ate.rmse;
-    // After the covered lens: the frames from the relocalisation on, under the whole run's alignment.
-    double ate_after = -1;
-    if (reloc_frame > 0 && seq->hasGroundTruth() && est.size() >= 3) {
-      const auto ev = geogs::evaluateTrajectory(seq->groundTruth(), est);
       double sq = 0;
       size_t cnt = 0;
-      for (size_t k = 0; k < ev.matches.size(); ++k)
+      for (size_t k = 0; reloc_frame > 0 && k < ev.matches.size(); ++k)
         if (est[ev.matches[k].second].timestamp >= reloc_timestamp - 1e-6) {
           sq += ev.ate_errors[k] * ev.ate_errors[k];
           ++cnt;
         }
       if (cnt) ate_after = std::sqrt(sq / static_cast<double>(cnt));
     }
+    // Keyframe trajectory (ORB-SLAM papers report this one on TUM): its own rigid alignment.
+    geogs::Trajectory kf_est;
+    for (auto& [t, T] : tracker.keyFrameTrajectory()) kf_est.push_back({t, T});
+    double kf_ate = -1;
+    if (seq->hasGroundTruth() && kf_est.size() >= 3) kf_ate = geogs::evaluateTrajectory(seq->groundTruth(), kf_est).ate.rmse;
     const auto st = tracker.stats();
     std::printf("local mapping: %.1f ms per keyframe, local BA %.1f ms per run (%zu runs)\n",
                 1e3 * st.local_mapping_seconds / std::max<double>(1.0, static_cast<double>(keyframes)),
