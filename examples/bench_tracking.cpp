@@ -64,16 +64,8 @@ int main(int argc, char** argv) {
       else if (a == "--keyframe-min-overlap" && i + 1 < argc) opt.keyframe_min_overlap = std::stod(argv[++i]);
       else if (a == "--blank-frames" && i + 1 < argc) {
         const std::string v = argv[++i];
-        const size_t colon = v.find(':');
-        size_t used_a = 0, used_b = 0;
-        try {
-          if (colon == std::string::npos) throw std::invalid_argument(v);
-          blank_from = std::stoul(v.substr(0, colon), &used_a);
-          blank_to = std::stoul(v.substr(colon + 1), &used_b);
-        } catch (const std::logic_error&) {
-          geogs::throwInputError("command line", "--blank-frames", v, "must be A:B with frame indices A < B");
-        }
-        if (used_a != colon || used_b != v.size() - colon - 1 || blank_from >= blank_to)
+        char tail = 0;
+        if (std::sscanf(v.c_str(), "%zu:%zu%c", &blank_from, &blank_to, &tail) != 2 || blank_from >= blank_to)
           geogs::throwInputError("command line", "--blank-frames", v, "must be A:B with frame indices A < B");
       }
       else geogs::throwInputError("command line", "argument", a, "is not a known option");

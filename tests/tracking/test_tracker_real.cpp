@@ -103,13 +103,13 @@ TEST(TrackerRealData, SevenScenesCoveredLensIsRelocalisedInTheSameMapFrame) {
   // 0.77 m from frame 0 (GT).
   const double e_covered = errorUnderEarlyAlignment(gt, covered, kBlankFrom, kBlankTo, kEnd);
   const double e_reference = errorUnderEarlyAlignment(gt, reference, kBlankFrom, kBlankTo, kEnd);
-  const double ate_before = evaluateTrajectory(gt, covered.est).ate.rmse;
+  const double ate_covered = evaluateTrajectory(gt, covered.est).ate.rmse;
   std::printf("frames %zu-%zu under the alignment of frames 0-%zu: %.2f cm after relocalisation at frame %zu, "
               "%.2f cm in the run without the loss; ATE of the whole covered run %.2f cm\n",
-              kBlankTo, kEnd - 1, kBlankFrom - 1, 100 * e_covered, first_back, 100 * e_reference, 100 * ate_before);
+              kBlankTo, kEnd - 1, kBlankFrom - 1, 100 * e_covered, first_back, 100 * e_reference, 100 * ate_covered);
   // Measured at be8fea8: 6.85 cm after relocalisation vs 6.26 cm without the loss; whole covered run 2.46 cm.
   EXPECT_LT(e_covered, e_reference + 0.02);
-  EXPECT_LT(evaluateTrajectory(gt, covered.est).ate.rmse, 0.04);
+  EXPECT_LT(ate_covered, 0.04);
 }
 
 }  // namespace
