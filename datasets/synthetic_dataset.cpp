@@ -46,6 +46,9 @@ void SyntheticOptions::Check() const {
                      "finite and >= 0");
   if (!(depth_offset.allFinite() && depth_offset.norm() <= 0.5))
     throwInputError("SyntheticOptions", "depth_offset", depth_offset.norm(), "must be finite, at most 0.5 m long");
+  GEOGS_CHECK_OPTION("SyntheticOptions", *this, rolling_shutter_readout,
+                     rolling_shutter_readout >= 0 && rolling_shutter_readout * motion.fps <= 1.0,
+                     "in [0, 1 / fps] seconds (0 = global shutter)");
   motion.Check();
   room.Check();
   noise.Check();
@@ -111,17 +114,21 @@ struct SplitMix64 {
 }  // namespace
 
 void renderView(const SyntheticRoom& room, const PinholeIntrinsics& K, const Eigen::Isometry3d& T_world_cam,
-                int supersample, ImageRGB8* rgb, ImageF* depth, ImageF* cos_incidence) {
+                int supersample, ImageRGB8* rgb, ImageF* depth, ImageF* cos_incidence,
+                const std::vector<Eigen::Isometry3d>* row_poses) {
   const int W = K.width, H = K.height;
+  if (row_poses && row_poses->size() != static_cast<size_t>(H))
+    throwInputError("renderView", "row_poses.size()", row_poses->size(), "must equal the image height " + std::to_string(H));
   *rgb = ImageRGB8(W, H, 3);
   *depth = ImageF(W, H, 1, 0.0f);
   *cos_incidence = ImageF(W, H, 1, 0.0f);
-  const Eigen::Matrix3d R = T_world_cam.linear();
-  const Eigen::Vector3d o = T_world_cam.translation();
   const SrgbLut& lut = srgb();
   const double inv_f = 1.0 / K.meanFocal();
   const int ss = supersample;
   for (int y = 0; y < H; ++y) {
+    const Eigen::Isometry3d& T_row = row_poses ? (*row_poses)[static_cast<size_t>(y)] : T_world_cam;
+    const Eigen::Matrix3d R = T_row.linear();
+    const Eigen::Vector3d o = T_row.translation();
     for (int x = 0; x < W; ++x) {
       Eigen::Vector3f acc = Eigen::Vector3f::Zero();
       for (int sy = 0; sy < ss; ++sy) {
@@ -155,6 +162,9 @@ void renderView(const SyntheticRoom& room, const PinholeIntrinsics& K, const Eig
   if (ss % 2 == 0) {
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x) {
+        const Eigen::Isometry3d& T_row = row_poses ? (*row_poses)[static_cast<size_t>(y)] : T_world_cam;
+        const Eigen::Matrix3d R = T_row.linear();
+        const Eigen::Vector3d o = T_row.translation();
         const Eigen::Vector3d d = R * Eigen::Vector3d((x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0);
         RayHit hit;
         if (!room.intersect(o, d, 1e-6, 1e6, &hit)) {
@@ -257,6 +267,26 @@ void writeText(const std::string& path, const std::string& text) {
 
 }  // namespace
 
+namespace {
+/// The camera's pose `frac` frames after frame i (|frac| <= 1), interpolated on SE(3) between frame i and its
+/// neighbour on that side (extrapolated from the other neighbour at the ends of the path):
+/// R = R_a Exp(t Log(R_a^T R_b)), p = p_a + t (p_b - p_a).
+Eigen::Isometry3d poseAlongPath(const std::vector<Eigen::Isometry3d>& path, int i, double frac) {
+  const int n = static_cast<int>(path.size());
+  if (n < 2 || frac == 0) return path[static_cast<size_t>(i)];
+  int a = frac > 0 ? i : i - 1;
+  a = std::clamp(a, 0, n - 2);
+  const double t = static_cast<double>(i - a) + frac;  // position between a and a + 1, in frames
+  const Eigen::Isometry3d& A = path[static_cast<size_t>(a)];
+  const Eigen::Isometry3d& B = path[static_cast<size_t>(a + 1)];
+  const Eigen::AngleAxisd d(A.linear().transpose() * B.linear());
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = A.linear() * Eigen::AngleAxisd(t * d.angle(), d.axis()).toRotationMatrix();
+  T.translation() = A.translation() + t * (B.translation() - A.translation());
+  return T;
+}
+}  // namespace
+
 SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
   opt.Check();
   const auto t_start = std::chrono::steady_clock::now();
@@ -328,7 +358,17 @@ SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
       ImageRGB8 rgb;
       ImageF depth, cosi;
       const Eigen::Isometry3d& T_world_depth = res.T_world_cam[static_cast<size_t>(i)];
-      renderView(room, K_colour, T_world_depth * T_depth_colour, opt.supersample, &rgb, &depth, &cosi);
+      std::vector<Eigen::Isometry3d> rows;
+      if (opt.rolling_shutter_readout > 0) {
+        rows.resize(static_cast<size_t>(K_colour.height));
+        for (int y = 0; y < K_colour.height; ++y) {
+          const double frac = (static_cast<double>(y) / std::max(1, K_colour.height - 1) - 0.5) *
+                              opt.rolling_shutter_readout * opt.motion.fps;  // in frames, |frac| <= 1/2
+          rows[static_cast<size_t>(y)] = poseAlongPath(res.T_world_cam, i, frac) * T_depth_colour;
+        }
+      }
+      renderView(room, K_colour, T_world_depth * T_depth_colour, opt.supersample, &rgb, &depth, &cosi,
+                 rows.empty() ? nullptr : &rows);
       if (opt.unregistered_depth) {  // the depth map from the depth camera itself
         ImageRGB8 unused;
         renderView(room, K, T_world_depth, 1, &unused, &depth, &cosi);
@@ -384,13 +424,14 @@ SyntheticResult generateSyntheticSequence(const SyntheticOptions& opt) {
     std::snprintf(buf, sizeof(buf),
                   "format %s\nframes %d\nwidth %d\nheight %d\nfocal %.9g\nseed %u\nmotion %s\ntrajectory_file %s\n"
                   "fps %.9g\nroom %.9g %.9g %.9g\ndepth_noise_sigma %.9g\nholes %d\nsupersample %d\n"
-                  "removed_objects %d\nunregistered_depth %d\ncolour_focal %.9g\ndepth_offset %.9g %.9g %.9g\n",
+                  "removed_objects %d\nunregistered_depth %d\ncolour_focal %.9g\ndepth_offset %.9g %.9g %.9g\n"
+                  "rolling_shutter_readout %.9g\n",
                   toString(opt.format).c_str(), opt.frames, opt.width, opt.height, K.fx, opt.seed,
                   opt.motion.kind == MotionKind::kHandheld ? "handheld" : opt.motion.kind == MotionKind::kLoop ? "loop" : "file",
                   opt.motion.trajectory_file.empty() ? "-" : opt.motion.trajectory_file.c_str(), opt.motion.fps,
                   opt.room.size.x(), opt.room.size.y(), opt.room.size.z(), opt.noise.sigma, opt.noise.holes ? 1 : 0,
                   opt.supersample, res.removed_objects, opt.unregistered_depth ? 1 : 0, K_colour.fx,
-                  opt.depth_offset.x(), opt.depth_offset.y(), opt.depth_offset.z());
+                  opt.depth_offset.x(), opt.depth_offset.y(), opt.depth_offset.z(), opt.rolling_shutter_readout);
     writeText(joinPath(out, "synthetic.txt"), buf);
   }
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();

@@ -68,6 +68,12 @@ struct SyntheticOptions {
   /// Kinect v1's colour/IR baseline is ~2.5 cm along x; seen from behind the sensor the IR camera is left of the
   /// colour camera (x < 0).
   Eigen::Vector3d depth_offset{-0.025, 0.0, 0.0};
+  /// Rolling shutter (seconds from the first to the last row, 0 = global shutter): row y of frame i is taken
+  /// at t_i + (y / (H - 1) - 1/2) * readout, from the pose interpolated along the path there (the convention of
+  /// orb_slam3/rolling_shutter.h). Applies to the colour image and to the registered depth rendered with it
+  /// (a rolling-shutter RGB-D camera); an unregistered depth camera stays global-shutter. The ground truth is
+  /// the middle row's pose. At most one frame period.
+  double rolling_shutter_readout = 0.0;
   void Check() const;
 };
 
@@ -91,8 +97,11 @@ PinholeIntrinsics syntheticDepthIntrinsics(const SyntheticOptions& options);
 
 /// Renders one view: linear-shaded sRGB image, exact depth (z in the camera, metres; 0 where the ray
 /// escapes, which cannot happen inside the room) and |cos| of the incidence angle.
+/// `row_poses` (may be null, else [K.height]): a rolling-shutter view, row y seen from row_poses[y]
+/// (T_world_cam ignored).
 void renderView(const SyntheticRoom& room, const PinholeIntrinsics& K, const Eigen::Isometry3d& T_world_cam,
-                int supersample, ImageRGB8* rgb, ImageF* depth, ImageF* cos_incidence);
+                int supersample, ImageRGB8* rgb, ImageF* depth, ImageF* cos_incidence,
+                const std::vector<Eigen::Isometry3d>* row_poses = nullptr);
 
 /// Applies DepthNoiseOptions to an exact depth map; deterministic in (seed, frame).
 void applyDepthNoise(const DepthNoiseOptions& options, const ImageF& cos_incidence, uint64_t seed, int frame,

@@ -2,6 +2,7 @@
 //   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir>
 //                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]
 // --depth-sigma K: depth noise sigma_z = K z^2 of the RGB-D residual (0 = ORB-SLAM's u_r residual).
+// --rolling-shutter S: Camera1.RollingShutterReadout = S seconds (overrides the camera file; 0 = global shutter).
 // --keyframe-min-overlap R: TrackerOptions::keyframe_min_overlap (0 = ORB-SLAM3's keyframe rule only).
 // --blank-frames A:B: frames A..B-1 are replaced by a uniform grey image without depth (a covered lens): tracking
 //   is lost there and must come back by relocalisation against the map when the real frames resume at B. The JSON
@@ -39,7 +40,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
                  "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] "
-                 "[--keyframe-min-overlap R] [--blank-frames A:B] [--dense-weight W] [--dense-stride S] [--pose-solver-ceres] [--quiet]\n",
+                 "[--keyframe-min-overlap R] [--blank-frames A:B] [--dense-weight W] [--dense-stride S] [--pose-solver-ceres] [--rolling-shutter S] [--quiet]\n",
                  argv[0]);
     return 2;
   }
@@ -49,6 +50,7 @@ int main(int argc, char** argv) {
     bool quiet = false;
     double dense_weight = -1;  // < 0: the camera file's Tracking.DenseDepthWeight (or off)
     double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
+    double rolling_shutter = -1;  // < 0: the camera file's Camera1.RollingShutterReadout (or global shutter)
     size_t blank_from = 0, blank_to = 0;  // [from, to): covered-lens frames (none when equal)
     for (int i = 5; i < argc; ++i) {
       const std::string a = argv[i];
@@ -60,6 +62,7 @@ int main(int argc, char** argv) {
       else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
       else if (a == "--depth-sigma" && i + 1 < argc) depth_sigma = std::stod(argv[++i]);
       else if (a == "--dense-weight" && i + 1 < argc) dense_weight = std::stod(argv[++i]);
+      else if (a == "--rolling-shutter" && i + 1 < argc) rolling_shutter = std::stod(argv[++i]);
       else if (a == "--dense-stride" && i + 1 < argc) opt.dense.stride = std::stoi(argv[++i]);
       else if (a == "--keyframe-min-overlap" && i + 1 < argc) opt.keyframe_min_overlap = std::stod(argv[++i]);
       else if (a == "--blank-frames" && i + 1 < argc) {
@@ -79,6 +82,7 @@ int main(int argc, char** argv) {
       settings.dense_depth_weight = dense_weight;
       opt.dense.weight = dense_weight;
     }
+    if (rolling_shutter >= 0) settings.rolling_shutter_readout = rolling_shutter;
     geogs::SequenceOptions so;
     so.camera_file = std::filesystem::absolute(argv[1]).string();
     auto seq = geogs::openSequence(argv[2], argv[3], so);
@@ -89,7 +93,7 @@ int main(int argc, char** argv) {
     settings.camera.height = seq->intrinsics().height;
     geogs::orb::Tracker tracker(settings, opt, nullptr);
     const size_t n = std::min(max_frames, seq->size());
-    size_t lost = 0, keyframes = 0;
+    size_t lost = 0, not_initialised = 0, keyframes = 0;
     double load_s = 0, extract_s = 0, wait_s = 0;
     std::vector<double> cpu_times;
     long reloc_frame = blank_to > blank_from ? -1 : 0;  // first frame tracked again after the covered lens
@@ -105,7 +109,10 @@ int main(int argc, char** argv) {
       }
       load_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
       auto r = tracker.track(f.rgb, f.depth, f.timestamp);
-      lost += r.state != geogs::orb::TrackingState::Ok;
+      // Not initialised: before the map exists (or after an early reset); a rolling-shutter camera's first frame
+      // waits for the second and then enters the trajectory as the first keyframe.
+      if (r.state == geogs::orb::TrackingState::NotInitialized) ++not_initialised;
+      else lost += r.state != geogs::orb::TrackingState::Ok;
       extract_s += r.extract_seconds;
       cpu_times.push_back(r.cpu_seconds);
       wait_s += r.wait_seconds;
@@ -170,15 +177,17 @@ int main(int argc, char** argv) {
                 est.size(), lost, tracker.numKeyframes(), tracker.numMapPoints(), st.loops_closed, ate * 100,
                 ate_max * 100, kf_ate * 100, med, p95);
     std::printf(
-        "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"ate_matched\":%zu,"
+        "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"not_initialised\":%zu,\"ate_matched\":%zu,"
         "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
         "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"kf_ate_rmse_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
         "\"blank_from\":%zu,\"blank_to\":%zu,\"reloc_frame\":%ld,\"ate_after_reloc_m\":%.6f,"
+        "\"rolling_shutter_s\":%.4f,\"track_inliers\":%zu,\"track_chi2_mean\":%.4f,"
         "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
-        seq->name().c_str(), n, est.size(), lost, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
+        seq->name().c_str(), n, est.size(), lost, not_initialised, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
         st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
         st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95, blank_from, blank_to, reloc_frame,
-        ate_after, wall, load_s,
+        ate_after, settings.rolling_shutter_readout, st.track_inliers,
+        st.track_inliers ? st.track_chi2_sum / static_cast<double>(st.track_inliers) : 0.0, wall, load_s,
         opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
     return 0;
   } catch (const std::exception& e) {

@@ -1,7 +1,7 @@
 // generate_synthetic --out DIR --format tum|replica|sevenscenes --frames N --width W --height H --seed S
 //                    [--trajectory TUM_FILE] [--motion handheld|loop] [--depth-noise SIGMA] [--holes]
 //                    [--focal F] [--supersample K] [--room X Y Z] [--fps F]
-//                    [--unregistered-depth [--depth-focal F] [--depth-offset X Y Z]]
+//                    [--unregistered-depth [--depth-focal F] [--depth-offset X Y Z]] [--rolling-shutter S]
 // Writes a synthetic RGB-D sequence with exact ground truth (see datasets/synthetic_dataset.h).
 // Prints a summary table, then one JSON line.
 #include <cmath>
@@ -25,7 +25,8 @@ void usage() {
                "         [--height H] [--seed S] [--trajectory TUM_FILE | --motion handheld|loop]\n"
                "         [--depth-noise SIGMA] [--holes] [--focal F] [--supersample K] [--room X Y Z] [--fps F]\n"
                "         [--no-shadows] [--motion-wander M] [--overwrite]\n"
-               "         [--unregistered-depth [--depth-focal F] [--depth-offset X Y Z]]\n"
+               "         [--unregistered-depth [--depth-focal F] [--depth-offset X Y Z]] [--rolling-shutter S]\n"
+               "  --rolling-shutter  rows read out over S seconds (first to last row; colour and registered depth)\n"
                "  defaults: tum, 300 frames, 640x480, seed 1, handheld motion, exact depth, focal 525*W/640\n"
                "  --trajectory    follow a TUM ground-truth file (re-centred in the room)\n"
                "  --motion loop   one closed loop: the last frame's pose equals the first's\n"
@@ -98,6 +99,7 @@ int main(int argc, char** argv) {
         for (int k = 0; k < 3; ++k) opt.depth_offset[k] = number(a, next());
       }
       else if (a == "--fps") opt.motion.fps = number(a, next());
+      else if (a == "--rolling-shutter") opt.rolling_shutter_readout = number(a, next());
       else if (a == "--room") {
         for (int k = 0; k < 3; ++k) opt.room.size[k] = number(a, next());
       } else if (a == "-h" || a == "--help") {

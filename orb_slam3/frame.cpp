@@ -86,7 +86,7 @@ Eigen::Vector3d Features::unproject(size_t i) const {
 
 namespace {
 std::shared_ptr<Features> buildFeatures(std::vector<cv::KeyPoint> keys, cv::Mat descriptors, std::vector<float> depth,
-                                        std::shared_ptr<const FrameCalibration> calib) {
+                                        std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion) {
   auto f = std::make_shared<Features>();
   f->calib = calib;
   f->keys = std::move(keys);
@@ -95,6 +95,12 @@ std::shared_ptr<Features> buildFeatures(std::vector<cv::KeyPoint> keys, cv::Mat 
   std::vector<cv::Point2f> pts(n);
   for (size_t i = 0; i < n; ++i) pts[i] = f->keys[i].pt;
   auto un = calib->undistort(pts);
+  f->depth_measured = depth;
+  if (motion && calib->readout_seconds > 0) {
+    std::vector<float> rows(n);  // capture time follows the row as detected, on the distorted sensor image
+    for (size_t i = 0; i < n; ++i) rows[i] = f->keys[i].pt.y;
+    compensateRollingShutter(calib->camera, rows, calib->readout_seconds, *motion, &un, &depth);
+  }
   f->keys_un = f->keys;
   for (size_t i = 0; i < n; ++i) f->keys_un[i].pt = un[i];
   f->depth = std::move(depth);
@@ -116,21 +122,22 @@ std::shared_ptr<Features> buildFeatures(std::vector<cv::KeyPoint> keys, cv::Mat 
 }  // namespace
 
 Frame Frame::fromKeypoints(uint64_t frame_id, double ts, std::vector<cv::KeyPoint> keys, cv::Mat descriptors,
-                           const std::vector<float>& depth, std::shared_ptr<const FrameCalibration> calib) {
+                           const std::vector<float>& depth, std::shared_ptr<const FrameCalibration> calib,
+                           const CameraTwist* motion) {
   if (depth.size() != keys.size() || descriptors.rows != static_cast<int>(keys.size()))
     throwInputError("Frame::fromKeypoints", "depth.size() / descriptors.rows", depth.size(),
                     "must equal the number of keypoints (" + std::to_string(keys.size()) + ")");
   Frame fr;
   fr.id = frame_id;
   fr.timestamp = ts;
-  fr.feat = buildFeatures(std::move(keys), std::move(descriptors), depth, std::move(calib));
+  fr.feat = buildFeatures(std::move(keys), std::move(descriptors), depth, std::move(calib), motion);
   fr.map_points.assign(fr.feat->size(), nullptr);
   fr.outlier.assign(fr.feat->size(), false);
   return fr;
 }
 
 Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
-             std::shared_ptr<const FrameCalibration> calib)
+             std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion)
     : id(frame_id), timestamp(ts) {
   std::vector<cv::KeyPoint> keys;
   cv::Mat desc;
@@ -143,9 +150,14 @@ Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& d
     const float d = depth_m.at<float>(y, x);
     if (d > 0 && std::isfinite(d)) depth[i] = d;
   }
-  feat = buildFeatures(std::move(keys), std::move(desc), std::move(depth), std::move(calib));
+  feat = buildFeatures(std::move(keys), std::move(desc), std::move(depth), std::move(calib), motion);
   map_points.assign(feat->size(), nullptr);
   outlier.assign(feat->size(), false);
+}
+
+void Frame::compensateRollingShutter(const CameraTwist& motion) {
+  if (!feat || feat->calib->readout_seconds <= 0) return;
+  feat = buildFeatures(feat->keys, feat->descriptors, feat->depth_measured, feat->calib, &motion);
 }
 
 bool Frame::isInFrustum(MapPoint* mp, float view_cos_limit) const {

@@ -11,6 +11,7 @@
 #include "core/camera.h"
 #include "core/image.h"
 #include "orb_slam3/orb_extractor.h"
+#include "orb_slam3/rolling_shutter.h"
 
 namespace geogs::orb {
 
@@ -27,6 +28,8 @@ struct FrameCalibration {
   std::vector<float> scale_factors, level_sigma2, inv_level_sigma2;
   float log_scale_factor = 0;
   int n_levels = 8;
+  /// Rolling-shutter readout time, first to last row (s); 0 = global shutter (see rolling_shutter.h).
+  double readout_seconds = 0;
   double fx() const { return camera.fx; }
   double fy() const { return camera.fy; }
   double cx() const { return camera.cx; }
@@ -43,8 +46,9 @@ struct Features {
   static constexpr int kGridCols = 64, kGridRows = 48;
   std::shared_ptr<const FrameCalibration> calib;
   std::vector<cv::KeyPoint> keys;     ///< as detected (distorted)
-  std::vector<cv::KeyPoint> keys_un;  ///< undistorted
-  std::vector<float> depth;           ///< metres, <= 0 when unknown
+  std::vector<cv::KeyPoint> keys_un;  ///< undistorted (and rolling-shutter compensated when the frame was)
+  std::vector<float> depth;           ///< metres, <= 0 when unknown (at the middle row's time, see keys_un)
+  std::vector<float> depth_measured;  ///< as read from the depth map (before rolling-shutter compensation)
   std::vector<float> u_right;         ///< virtual right coordinate, < 0 when unknown
   cv::Mat descriptors;                ///< N x 32, CV_8U
   std::vector<std::vector<std::vector<size_t>>> grid;  ///< [col][row] -> keypoint indices
@@ -61,14 +65,22 @@ struct Features {
 class Frame {
  public:
   Frame() = default;
-  /// Extracts ORB features from `gray`, looks up depth (metres) at each keypoint.
+  /// Extracts ORB features from `gray`, looks up depth (metres) at each keypoint. With
+  /// calib->readout_seconds > 0 and a `motion` (the camera's twist during this frame, e.g. the motion
+  /// model's), the undistorted keypoints and their depths are moved to the middle row's capture time
+  /// (compensateRollingShutter); without a motion the frame is taken as global-shutter.
   Frame(uint64_t id, double timestamp, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
-        std::shared_ptr<const FrameCalibration> calib);
+        std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion = nullptr);
 
   /// Builds a frame from given (distorted) keypoints, descriptors and a per-keypoint depth (m, <= 0 =
   /// none): undistortion, virtual right coordinate and grid as for extracted features (tests, tools).
   static Frame fromKeypoints(uint64_t id, double timestamp, std::vector<cv::KeyPoint> keys, cv::Mat descriptors,
-                             const std::vector<float>& depth, std::shared_ptr<const FrameCalibration> calib);
+                             const std::vector<float>& depth, std::shared_ptr<const FrameCalibration> calib,
+                             const CameraTwist* motion = nullptr);
+
+  /// Rebuilds the features' undistorted positions and depths with a new rolling-shutter motion estimate
+  /// (keypoint indices, descriptors and matches stay valid). No-op for a global-shutter calibration.
+  void compensateRollingShutter(const CameraTwist& motion);
 
   uint64_t id = 0;
   double timestamp = 0;

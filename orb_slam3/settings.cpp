@@ -67,6 +67,9 @@ void OrbSlamSettings::Check() const {
     throwInputError(w, "RGBD.DepthNoiseCoeff", depth_noise_coeff, "must be in [0, 1) (sigma_z = k z^2, 1/m)");
   if (!(std::isfinite(dense_depth_weight) && dense_depth_weight >= 0))
     throwInputError(w, "Tracking.DenseDepthWeight", dense_depth_weight, "must be finite and >= 0 (0 = off)");
+  if (!(rolling_shutter_readout >= 0 && rolling_shutter_readout * fps <= 1.0))
+    throwInputError(w, "Camera1.RollingShutterReadout", rolling_shutter_readout,
+                    "must be in [0, 1 / Camera.fps] (seconds from the first to the last row; 0 = global shutter)");
   if (!(n_features >= 50 && n_features <= 20000))
     throwInputError(w, "ORBextractor.nFeatures", n_features, "must be in [50, 20000]");
   if (!(scale_factor > 1.0 && scale_factor <= 2.0))
@@ -126,6 +129,7 @@ OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::st
   s.depth_map_factor = readScalar<double>(root, where, {"RGBD.DepthMapFactor", "DepthMapFactor"}, false, 1.0);
   s.depth_noise_coeff = readScalar<double>(root, where, {"RGBD.DepthNoiseCoeff"}, false, 0.0);
   s.dense_depth_weight = readScalar<double>(root, where, {"Tracking.DenseDepthWeight"}, false, 0.0);
+  s.rolling_shutter_readout = readScalar<double>(root, where, {"Camera1.RollingShutterReadout"}, false, 0.0);
   s.n_features = readScalar<int>(root, where, {"ORBextractor.nFeatures"}, true, 0);
   s.scale_factor = readScalar<double>(root, where, {"ORBextractor.scaleFactor"}, true, 0);
   s.n_levels = readScalar<int>(root, where, {"ORBextractor.nLevels"}, true, 0);

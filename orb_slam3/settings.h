@@ -24,6 +24,10 @@ struct OrbSlamSettings {
   /// Tracking.DenseDepthWeight (our extension): weight of the dense point-to-plane depth term in the
   /// local-map pose optimisation (DenseDepthOptions::weight). 0 (default) = ORB-SLAM3's features only.
   double dense_depth_weight = 0.0;
+  /// Camera1.RollingShutterReadout (our extension): seconds from the first to the last row of a
+  /// rolling-shutter colour image; keypoints are moved to the middle row's time with the motion model's
+  /// velocity (rolling_shutter.h). 0 (default) = global shutter, as ORB-SLAM3.
+  double rolling_shutter_readout = 0.0;
   int n_features = 1000;          ///< ORBextractor.nFeatures
   double scale_factor = 1.2;      ///< ORBextractor.scaleFactor
   int n_levels = 8;               ///< ORBextractor.nLevels

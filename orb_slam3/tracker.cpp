@@ -73,6 +73,7 @@ Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListe
       extractor_(extractorOptions(settings_)),
       matcher_(options_.matcher) {
   calib_ = FrameCalibration::create(settings_.camera, settings_.bf(), settings_.thDepthMetres(), extractor_);
+  calib_->readout_seconds = settings_.rolling_shutter_readout;
   if (settings_.camera.hasDistortion()) {
     const auto& k = settings_.camera;
     cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
@@ -128,7 +129,12 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   cv::Mat gray;
   cv::cvtColor(rgb_mat, gray, cv::COLOR_RGB2GRAY);
   cv::Mat depth_mat(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
-  cur_ = Frame(frame_counter_++, timestamp, gray, depth_mat, extractor_, calib_);
+  // Rolling shutter: the camera's motion during this frame is taken from the motion model (the last step's
+  // velocity); without one (start, after a loss or relocalisation) the frame is treated as global-shutter.
+  CameraTwist motion;
+  const bool rs = calib_->readout_seconds > 0 && velocity_valid_ && velocity_dt_ > 0;
+  if (rs) motion = twistFromStep(velocity_, velocity_dt_);
+  cur_ = Frame(frame_counter_++, timestamp, gray, depth_mat, extractor_, calib_, rs ? &motion : nullptr);
   if (options_.dense.weight > 0) {
     if (!dense_rays_) dense_rays_ = std::make_shared<const RayTable>(settings_.camera);
     cur_dense_ = std::make_shared<const DepthImageModel>(dense_rays_, depth_mat, options_.dense);
@@ -141,10 +147,44 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   {
     std::unique_lock<std::mutex> lock(map_.mutex);
     result.wait_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    bool track_now = state_ != TrackingState::NotInitialized;
     if (state_ == TrackingState::NotInitialized) {
-      initialize(rgb, depth);
-      if (state_ == TrackingState::Ok) result.new_keyframe = true;
-    } else {
+      if (calib_->readout_seconds > 0 && !rs_init_) {
+        // Rolling shutter: the first keyframe's keypoints need the camera's motion during that frame, which
+        // only the next frame tells. Keep this frame; the next call estimates the step, compensates this
+        // frame, initialises from it and tracks the new frame against it.
+        rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
+      } else if (rs_init_) {
+        std::unique_ptr<PendingInit> p = std::move(rs_init_);
+        Frame next = std::move(cur_);
+        cur_ = std::move(p->frame);
+        CameraTwist step;  // the same constant velocity holds over both frames
+        if (estimateInitialMotion(cur_, next, &step)) {
+          cur_.compensateRollingShutter(step);
+          next.compensateRollingShutter(step);
+        }
+        std::shared_ptr<const DepthImageModel> next_dense = cur_dense_;
+        cur_dense_ = p->dense;
+        initialize(p->rgb, p->depth);
+        if (state_ == TrackingState::Ok) {
+          result.new_keyframe = true;
+          std::lock_guard<std::mutex> rl(records_mutex_);
+          for (FrameRecord& r : records_)  // the kept frame's record: now the first keyframe itself
+            if (r.timestamp == cur_.timestamp) r = FrameRecord{r.timestamp, cur_.ref_kf, Eigen::Isometry3d::Identity(), map_epoch_};
+          last_ = cur_;
+          track_now = true;
+        }
+        cur_ = std::move(next);
+        cur_dense_ = next_dense;
+        if (!track_now) {  // the kept frame could not initialise: try this one (it waits for the next)
+          rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
+        }
+      } else {
+        initialize(rgb, depth);
+        if (state_ == TrackingState::Ok) result.new_keyframe = true;
+      }
+    }
+    if (track_now) {
       bool ok = false;
       if (state_ == TrackingState::Ok) {
         updateLastFrame();
@@ -164,6 +204,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
       if (ok) {
         state_ = TrackingState::Ok;
         velocity_ = cur_.T_cam_world * last_.T_cam_world.inverse();
+        velocity_dt_ = cur_.timestamp - last_.timestamp;
         velocity_valid_ = true;
         // Temporary visual-odometry points are dropped again.
         for (size_t i = 0; i < cur_.size(); ++i)
@@ -202,6 +243,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
       }
       records_.push_back(rec);
     }
+    last_tracked_ = state_ == TrackingState::Ok && !reset_needed;
     last_ = cur_;
     last_big_change_ = map_.big_change.load();
   }
@@ -414,6 +456,13 @@ void Tracker::searchLocalPoints() {
 bool Tracker::trackLocalMap() {
   updateLocalMap();
   searchLocalPoints();
+  if (calib_->readout_seconds > 0 && last_tracked_ && cur_.timestamp > last_.timestamp) {
+    // Rolling shutter, second pass: the keypoints were compensated with the last step's velocity (a frame
+    // late); re-compensate them with this frame's own step from the last frame, then the final solve below.
+    optimizePose(cur_, options_.optimizer);
+    cur_.compensateRollingShutter(twistFromStep(cur_.T_cam_world * last_.T_cam_world.inverse(),
+                                                cur_.timestamp - last_.timestamp));
+  }
   if (options_.dense.weight > 0 && cur_dense_ && ref_dense_ && last_kf_ && !last_kf_->isBad()) {
     // Dense depth alignment against the last keyframe's depth, jointly with the features.
     DenseDepthTerm dense(ref_dense_, last_kf_->T_cam_world(), *cur_dense_, options_.dense);
@@ -422,15 +471,30 @@ bool Tracker::trackLocalMap() {
     optimizePose(cur_, options_.optimizer);
   }
   matches_inliers_ = 0;
+  const Features& f = *cur_.feat;
+  double chi2_sum = 0;
+  size_t n_chi2 = 0;
   for (size_t i = 0; i < cur_.size(); ++i) {
     MapPoint* mp = cur_.map_points[i];
     if (!mp) continue;
     if (!cur_.outlier[i]) {
+      const Eigen::Vector3d Pc = cur_.T_cam_world * mp->pos();
+      if (Pc.z() > 0) {
+        const double du = calib_->fx() * Pc.x() / Pc.z() + calib_->cx() - static_cast<double>(f.keys_un[i].pt.x);
+        const double dv = calib_->fy() * Pc.y() / Pc.z() + calib_->cy() - static_cast<double>(f.keys_un[i].pt.y);
+        chi2_sum += (du * du + dv * dv) * static_cast<double>(calib_->inv_level_sigma2[static_cast<size_t>(f.keys_un[i].octave)]);
+        ++n_chi2;
+      }
       mp->increaseFound();
       if (mp->numObs() > 0) ++matches_inliers_;
     } else {
       cur_.map_points[i] = nullptr;  // RGB-D: outliers are dropped right away
     }
+  }
+  {
+    std::lock_guard<std::mutex> sl(stats_mutex_);
+    stats_.track_chi2_sum += chi2_sum;
+    stats_.track_inliers += n_chi2;
   }
   if (cur_.id < last_reloc_frame_id_ + static_cast<uint64_t>(settings_.fps) && last_reloc_frame_id_ > 0 &&
       matches_inliers_ < options_.min_reloc_inliers)
@@ -512,6 +576,40 @@ void Tracker::createNewKeyFrame(const ImageRGB8& rgb, const ImageF& depth) {
   last_kf_ = kf;
   ref_dense_ = cur_dense_;
   last_kf_frame_id_ = cur_.id;
+}
+
+bool Tracker::estimateInitialMotion(const Frame& first, const Frame& second, CameraTwist* motion) const {
+  // Features of `first` with depth, matched by descriptor to `second`; PnP RANSAC gives T_second_first.
+  const Features& a = *first.feat;
+  const Features& b = *second.feat;
+  std::vector<bool> mask(a.size());
+  for (size_t i = 0; i < a.size(); ++i) mask[i] = a.depth[i] > 0;
+  const auto matches = matcher_.matchBruteForce(a, b, mask, {}, 0.75f);
+  if (matches.size() < 30 || !(second.timestamp > first.timestamp)) return false;
+  std::vector<cv::Point3f> obj;
+  std::vector<cv::Point2f> img;
+  for (auto& [i, j] : matches) {
+    const Eigen::Vector3d P = a.unproject(i);
+    obj.emplace_back(static_cast<float>(P.x()), static_cast<float>(P.y()), static_cast<float>(P.z()));
+    img.push_back(b.keys_un[j].pt);
+  }
+  const FrameCalibration& c = *calib_;
+  cv::Mat K = (cv::Mat_<double>(3, 3) << c.fx(), 0, c.cx(), 0, c.fy(), c.cy(), 0, 0, 1);
+  cv::Mat rvec, tvec;
+  std::vector<int> inliers;
+  // OpenCV's RANSAC seeds its own RNG with a constant: deterministic.
+  if (!cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, 200, 2.0f, 0.99, inliers, cv::SOLVEPNP_EPNP) ||
+      inliers.size() < 20)
+    return false;
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  Eigen::Isometry3d T_second_first = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int col = 0; col < 3; ++col) T_second_first.linear()(r, col) = R.at<double>(r, col);
+    T_second_first.translation()(r) = tvec.at<double>(r);
+  }
+  *motion = twistFromStep(T_second_first, second.timestamp - first.timestamp);
+  return true;
 }
 
 bool Tracker::relocalize() {

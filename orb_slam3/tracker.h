@@ -102,6 +102,12 @@ struct TrackerStats {
   size_t global_ba_aborted = 0;      ///< ... aborted or discarded (newer loop, map reset)
   double global_ba_seconds = 0;      ///< total wall time in global BA (solve + merge)
   std::vector<std::pair<uint64_t, uint64_t>> loop_pairs;  ///< (current kf, loop kf) ids
+  /// Self-consistency of the camera model, without ground truth: the (u, v) reprojection error of every
+  /// frame's final local-map inliers, whitened by the keypoint's level sigma (chi2 with 2 dof), summed over
+  /// the run. A sensor model closer to the real camera (e.g. the right rolling-shutter readout) lowers
+  /// the mean track_chi2_sum / track_inliers.
+  double track_chi2_sum = 0;
+  size_t track_inliers = 0;
 };
 
 class LocalMapper;
@@ -142,6 +148,9 @@ class Tracker {
   bool trackReferenceKeyFrame();
   bool trackLocalMap();
   bool relocalize();
+  /// The camera's twist between two frames from descriptor matches and PnP RANSAC (first's depth points,
+  /// second's keypoints); false if too few matches. Used for the first keyframe of a rolling-shutter camera.
+  bool estimateInitialMotion(const Frame& first, const Frame& second, CameraTwist* motion) const;
   void updateLocalMap();
   void searchLocalPoints();
   bool needNewKeyFrame();
@@ -172,6 +181,16 @@ class Tracker {
   int matches_inliers_ = 0;
   bool velocity_valid_ = false;
   Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();  ///< T_cur_last of the last step
+  double velocity_dt_ = 0;  ///< seconds between the two frames of that step
+  /// Rolling shutter: the first frame of a map, kept until the next frame gives the motion during it.
+  struct PendingInit {
+    Frame frame;
+    ImageRGB8 rgb;
+    ImageF depth;
+    std::shared_ptr<const DepthImageModel> dense;
+  };
+  std::unique_ptr<PendingInit> rs_init_;
+  bool last_tracked_ = false;  ///< last_ has a pose (it initialised the map or was tracked)
   std::vector<std::unique_ptr<MapPoint>> temp_points_;  ///< visual-odometry points of the last frame
   std::vector<KeyFrame*> local_kfs_;
   std::vector<MapPoint*> local_mps_;

@@ -12,6 +12,10 @@ Camera1.k2: 0.0
 Camera1.p1: 0.0
 Camera1.p2: 0.0
 Camera1.k3: 0.0
+# Rolling-shutter readout of the Kinect v1 colour camera (our extension, seconds first to last row; 0 = global
+# shutter): self-calibrated without ground truth by scripts/calibrate_rolling_shutter.sh on these frames (lowest
+# mean reprojection chi2 of the tracker's inliers among 0 / 10 / 20 / 30 ms, 3 runs each); BENCHMARKS.md, session 8.
+Camera1.RollingShutterReadout: 0.02
 Camera.width: 640
 Camera.height: 480
 Camera.fps: 30

@@ -4,7 +4,7 @@ if(TARGET geogs_tracking)
     SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_settings.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_orb_extractor.cpp
             ${CMAKE_CURRENT_SOURCE_DIR}/test_optimizer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_vocabulary.cpp
             ${CMAKE_CURRENT_SOURCE_DIR}/test_global_ba.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_dense_depth.cpp
-            ${CMAKE_CURRENT_SOURCE_DIR}/test_map.cpp
+            ${CMAKE_CURRENT_SOURCE_DIR}/test_map.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_rolling_shutter.cpp
     LIBS geogs_tracking)
   geogs_add_test(test_tracking_system
     SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_synthetic.cpp

@@ -57,14 +57,16 @@ inline double castRay(const Room& room, const Eigen::Vector3d& o, const Eigen::V
   return t_best;
 }
 
-/// Renders RGB (grey replicated, 2x2 supersampled) and exact z-depth (pixel-centre ray).
+/// Renders RGB (grey replicated, 2x2 supersampled) and exact z-depth (pixel-centre ray). `row_poses` (may
+/// be null, else [K.height]): a rolling-shutter camera, row y seen from row_poses[y] (T_world_cam unused).
 inline void renderRoom(const Room& room, const PinholeIntrinsics& K, const Eigen::Isometry3d& T_world_cam,
-                       ImageRGB8* rgb, ImageF* depth) {
+                       ImageRGB8* rgb, ImageF* depth, const std::vector<Eigen::Isometry3d>* row_poses = nullptr) {
   *rgb = ImageRGB8(K.width, K.height, 3);
   *depth = ImageF(K.width, K.height, 1);
-  const Eigen::Matrix3d R = T_world_cam.rotation();
-  const Eigen::Vector3d o = T_world_cam.translation();
-  for (int y = 0; y < K.height; ++y)
+  for (int y = 0; y < K.height; ++y) {
+    const Eigen::Isometry3d& T = row_poses ? (*row_poses)[static_cast<size_t>(y)] : T_world_cam;
+    const Eigen::Matrix3d R = T.rotation();
+    const Eigen::Vector3d o = T.translation();
     for (int x = 0; x < K.width; ++x) {
       double acc = 0;
       for (int sy = 0; sy < 2; ++sy)
@@ -83,6 +85,7 @@ inline void renderRoom(const Room& room, const PinholeIntrinsics& K, const Eigen
       const double t = castRay(room, o, R * dc, &g);
       depth->at(x, y) = static_cast<float>(t);  // dc has z = 1, so the ray parameter is the z-depth
     }
+  }
 }
 
 inline PinholeIntrinsics testIntrinsics() {
@@ -104,14 +107,17 @@ inline Eigen::Isometry3d cameraPose(const Eigen::Vector3d& position, double yaw,
   return T;
 }
 
+/// The pose at (fractional) step i of circlePath(frames, turns, radius).
+inline Eigen::Isometry3d circlePose(double i, int frames, double turns, double radius) {
+  const double phi = 2 * M_PI * turns * i / frames;
+  const Eigen::Vector3d p(radius * std::sin(phi), 0.1 * std::sin(3 * phi), radius * std::cos(phi));
+  return cameraPose(p, phi + 0.4, 0.08 * std::sin(2 * phi));
+}
+
 /// A circle of radius r walked in `frames` steps covering `turns` * 360 degrees, looking outward.
 inline std::vector<Eigen::Isometry3d> circlePath(int frames, double turns, double radius) {
   std::vector<Eigen::Isometry3d> path;
-  for (int i = 0; i < frames; ++i) {
-    const double phi = 2 * M_PI * turns * i / frames;
-    const Eigen::Vector3d p(radius * std::sin(phi), 0.1 * std::sin(3 * phi), radius * std::cos(phi));
-    path.push_back(cameraPose(p, phi + 0.4, 0.08 * std::sin(2 * phi)));
-  }
+  for (int i = 0; i < frames; ++i) path.push_back(circlePose(i, frames, turns, radius));
   return path;
 }
 

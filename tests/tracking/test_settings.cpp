@@ -111,6 +111,24 @@ TEST(OrbSlamSettings, DenseDepthWeightKey) {
   }
 }
 
+TEST(OrbSlamSettings, RollingShutterReadoutKey) {
+  EXPECT_EQ(parseOrbSlamSettings(kValid, "cam.yaml").rolling_shutter_readout, 0.0);  // absent: global shutter
+  const std::string on = std::string(kValid) + "Camera1.RollingShutterReadout: 0.02\n";
+  EXPECT_DOUBLE_EQ(parseOrbSlamSettings(on, "cam.yaml").rolling_shutter_readout, 0.02);
+  for (const char* bad : {"-0.01", "0.05"}) {  // negative; longer than one frame at Camera.fps 30
+    SCOPED_TRACE(bad);
+    try {
+      parseOrbSlamSettings(std::string(kValid) + "Camera1.RollingShutterReadout: " + bad + "\n", "cam.yaml");
+      FAIL() << "expected InputError";
+    } catch (const InputError& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("Camera1.RollingShutterReadout"), std::string::npos) << m;
+      EXPECT_NE(m.find(bad), std::string::npos) << m;
+      EXPECT_NE(m.find("1 / Camera.fps"), std::string::npos) << m;
+    }
+  }
+}
+
 TEST(OrbSlamSettings, BrokenYamlAndMissingFile) {
   EXPECT_THROW(parseOrbSlamSettings("Camera1.fx: [1, 2\n", "broken.yaml"), InputError);
   EXPECT_THROW(loadOrbSlamSettings("/nonexistent/cam.yaml"), InputError);

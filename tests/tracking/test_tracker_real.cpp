@@ -41,8 +41,10 @@ RealRun runSevenScenes(const Sequence& seq, size_t end, size_t blank_from, size_
       f.depth = ImageF(f.depth.width(), f.depth.height(), 1, 0.0f);
     }
     const TrackResult r = tracker.track(f.rgb, f.depth, f.timestamp);
-    run.ok.push_back(r.state == TrackingState::Ok);
-    if (run.ok.back()) {
+    // A rolling-shutter camera file (sevenscenes.yaml has a readout): the first frame waits for the second
+    // (NotInitialized), which gives the motion during it; it is not a loss.
+    run.ok.push_back(r.state == TrackingState::Ok || (i == 0 && r.state == TrackingState::NotInitialized));
+    if (r.state == TrackingState::Ok) {
       run.est.push_back({f.timestamp, r.T_cam_world.inverse()});
       run.idx.push_back(i);
     }

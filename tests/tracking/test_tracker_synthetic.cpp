@@ -23,6 +23,8 @@ struct Sequence {
   std::vector<double> t;
 };
 
+constexpr double kArcReadout = 0.030;  ///< seconds, first to last row, of the "arc_rs" sequence
+
 const Sequence& sequence(const std::string& name) {
   static std::map<std::string, Sequence> cache;
   auto it = cache.find(name);
@@ -32,11 +34,20 @@ const Sequence& sequence(const std::string& name) {
   else if (name == "loop") path = test::circlePath(150, 1.0, 0.5), path.resize(170);  // wraps past the start
   if (name == "loop")
     for (int i = 150; i < 170; ++i) path[i] = test::circlePath(150, 1.0, 0.5)[i - 150];
+  // "arc_rs": the arc seen by a rolling-shutter RGB-D camera (30 ms readout, colour and depth), each row
+  // rendered from the exact pose along the path at its capture time; the ground truth is the middle row's.
+  const bool rs = name == "arc_rs";
+  if (rs) path = test::circlePath(240, 1.0, 0.5), path.resize(70);
+  const PinholeIntrinsics K = test::testIntrinsics();
   Sequence s;
   for (size_t i = 0; i < path.size(); ++i) {
     ImageRGB8 rgb;
     ImageF depth;
-    test::renderRoom(test::Room{}, test::testIntrinsics(), path[i], &rgb, &depth);
+    std::vector<Eigen::Isometry3d> rows;
+    for (int y = 0; rs && y < K.height; ++y)
+      rows.push_back(test::circlePose(static_cast<double>(i) + rowTimeOffset(y, K.height, kArcReadout) * 30.0, 240,
+                                      1.0, 0.5));
+    test::renderRoom(test::Room{}, K, path[i], &rgb, &depth, rs ? &rows : nullptr);
     s.rgb.push_back(std::move(rgb));
     s.depth.push_back(std::move(depth));
     s.T_world_cam.push_back(path[i]);
@@ -62,8 +73,11 @@ struct RunResult {
   size_t keyframes = 0;
 };
 
-RunResult run(const Sequence& s, TrackerOptions opt, size_t frames = SIZE_MAX, KeyframeListener* listener = nullptr) {
-  Tracker tracker(settings(), opt, listener);
+RunResult run(const Sequence& s, TrackerOptions opt, size_t frames = SIZE_MAX, KeyframeListener* listener = nullptr,
+              double readout = 0.0) {
+  OrbSlamSettings cam = settings();
+  cam.rolling_shutter_readout = readout;
+  Tracker tracker(cam, opt, listener);
   RunResult r;
   for (size_t i = 0; i < std::min(frames, s.rgb.size()); ++i) {
     auto res = tracker.track(s.rgb[i], s.depth[i], s.t[i]);
@@ -101,6 +115,31 @@ TEST(TrackerSynthetic, ShortSequenceAteBelowHalfCentimetre) {
     }
   // The first frame defines the world: identity pose.
   EXPECT_LT((r.traj.front().second.matrix() - Eigen::Matrix4d::Identity()).norm(), 1e-9);
+}
+
+// The arc again, on a rolling-shutter camera (0.79 rad/s yaw from the first frame on: rows 30 ms apart see the
+// walls ~6 px apart). Tracked as global-shutter the trajectory is biased (3.3 mm against 1.2 mm for the
+// global-shutter arc); with the readout in the camera file the keypoints are moved to the middle row's time
+// (2.7 mm: the velocity of the motion model lags and is noisy). The tracker's own reprojection chi2 (GT-free)
+// is lower with the right readout: what the readout self-calibration (scripts/calibrate_rolling_shutter.sh)
+// relies on.
+TEST(TrackerSynthetic, RollingShutterCompensationRemovesTheReadoutBias) {
+  const Sequence& s = sequence("arc_rs");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  const RunResult gs = run(s, opt, SIZE_MAX, nullptr, 0.0);
+  const RunResult rs = run(s, opt, SIZE_MAX, nullptr, kArcReadout);
+  EXPECT_EQ(gs.lost, 0u);
+  EXPECT_EQ(rs.lost, 1u);  // the first frame waits for the second, which gives the motion during it
+  ASSERT_EQ(rs.traj.size(), s.t.size());  // ... and is then in the trajectory as the first keyframe
+  const double e_gs = ate(s, gs.traj), e_rs = ate(s, rs.traj);
+  const double chi_gs = gs.stats.track_chi2_sum / static_cast<double>(gs.stats.track_inliers);
+  const double chi_rs = rs.stats.track_chi2_sum / static_cast<double>(rs.stats.track_inliers);
+  std::printf("arc, rolling shutter 30 ms: ATE %.4f m as global shutter, %.4f m compensated; mean chi2 %.3f / %.3f\n",
+              e_gs, e_rs, chi_gs, chi_rs);
+  EXPECT_LT(e_rs, e_gs);
+  EXPECT_LT(e_rs, 0.005);  // the global-shutter arc's bound
+  EXPECT_LT(chi_rs, chi_gs);
 }
 
 TEST(TrackerSynthetic, DeterministicModeGivesIdenticalTrajectories) {
