@@ -4,7 +4,8 @@
 #                                             # SEVEN_THREADED_RUNS=3
 # Runs: 7-Scenes redkitchen (shared 400 frames) threaded and deterministic; synthetic sequences from
 # build/bin/generate_synthetic driven by the shared TUM trajectories (fr1_desk, fr1_xyz, fr1_room, fr2_xyz) and a
-# closed loop (with and without loop closing). Relocalisation on the real frames: 7-Scenes with a covered lens
+# closed loop (with and without loop closing); a generated rolling-shutter sequence (30 ms) tracked with and without
+# compensation, and 7-Scenes without its compensation. Relocalisation on the real frames: 7-Scenes with a covered lens
 # (--blank-frames A:B, 1 s and 3.3 s; deterministic), JSON reloc_frame = first frame tracked again. Each run prints a table and a final JSON line; this script collects the JSON.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,6 +35,9 @@ if [[ -d "$SEVEN" ]]; then
     run "7scenes_threaded_$r" cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_threaded_$r"
   done
   run 7scenes_deterministic cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_det" --deterministic
+  # The same without the rolling-shutter compensation (sevenscenes.yaml's Camera1.RollingShutterReadout), side by side.
+  run 7scenes_global_shutter_deterministic cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_gs_det" \
+    --deterministic --rolling-shutter 0
   for gap in 150:180 200:230 300:330 100:200; do
     run "7scenes_covered_${gap/:/_}" cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEVEN" "$OUT/7scenes_covered" \
       --deterministic --blank-frames "$gap"
@@ -53,6 +57,13 @@ if [[ -x "$BIN/generate_synthetic" ]]; then
     run "syn_${name}_threaded" cfg/orb_slam3/synthetic.yaml tum "$dir" "$OUT/${name}_threaded"
     run "syn_${name}_deterministic" cfg/orb_slam3/synthetic.yaml tum "$dir" "$OUT/${name}_det" --deterministic
   done
+  # A rolling-shutter camera (30 ms readout) on the fr1_desk path, tracked as global-shutter and compensated.
+  RS="$OUT/syn_fr1_desk_rs30"
+  [[ -f "$RS/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$RS" --format tum --frames 300 --width 640 \
+    --height 480 --seed 1 --trajectory "$DATA/trajectories/freiburg1_desk-groundtruth.txt" --rolling-shutter 0.03 > /dev/null
+  run syn_fr1_desk_rs30_as_global_shutter cfg/orb_slam3/synthetic.yaml tum "$RS" "$OUT/rs30_gs" --deterministic
+  run syn_fr1_desk_rs30_compensated cfg/orb_slam3/synthetic.yaml tum "$RS" "$OUT/rs30_rs" --deterministic \
+    --rolling-shutter 0.03
   LOOP="$OUT/syn_loop"
   [[ -f "$LOOP/groundtruth.txt" ]] || "$BIN/generate_synthetic" --out "$LOOP" --format tum --frames 360 \
     --width 640 --height 480 --seed 2 --motion loop > /dev/null
