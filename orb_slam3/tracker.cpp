@@ -101,6 +101,18 @@ void Tracker::shutdown() {
 }
 
 namespace {
+/// OpenCV's PnP result (Rodrigues vector, translation; the object-to-camera transform) as T_cam_object.
+Eigen::Isometry3d poseFromRvecTvec(const cv::Mat& rvec, const cv::Mat& tvec) {
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int col = 0; col < 3; ++col) T.linear()(r, col) = R.at<double>(r, col);
+    T.translation()(r) = tvec.at<double>(r);
+  }
+  return T;
+}
+
 double threadCpuSeconds() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -601,14 +613,7 @@ bool Tracker::estimateInitialMotion(const Frame& first, const Frame& second, Cam
   if (!cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, 200, 2.0f, 0.99, inliers, cv::SOLVEPNP_EPNP) ||
       inliers.size() < 20)
     return false;
-  cv::Mat R;
-  cv::Rodrigues(rvec, R);
-  Eigen::Isometry3d T_second_first = Eigen::Isometry3d::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int col = 0; col < 3; ++col) T_second_first.linear()(r, col) = R.at<double>(r, col);
-    T_second_first.translation()(r) = tvec.at<double>(r);
-  }
-  *motion = twistFromStep(T_second_first, second.timestamp - first.timestamp);
+  *motion = twistFromStep(poseFromRvecTvec(rvec, tvec), second.timestamp - first.timestamp);
   return true;
 }
 
@@ -640,14 +645,7 @@ bool Tracker::relocalize() {
                             cv::SOLVEPNP_EPNP) ||
         inliers.size() < 10)
       continue;
-    cv::Mat R;
-    cv::Rodrigues(rvec, R);
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    for (int r = 0; r < 3; ++r) {
-      for (int col = 0; col < 3; ++col) T.linear()(r, col) = R.at<double>(r, col);
-      T.translation()(r) = tvec.at<double>(r);
-    }
-    cur_.T_cam_world = T;
+    cur_.T_cam_world = poseFromRvecTvec(rvec, tvec);
     std::fill(cur_.map_points.begin(), cur_.map_points.end(), nullptr);
     for (int k : inliers) cur_.map_points[matches[static_cast<size_t>(k)].second] = kf->mapPoint(matches[static_cast<size_t>(k)].first);
     int n_good = optimizePose(cur_, options_.optimizer);

@@ -9,19 +9,12 @@
 #include "core/error.h"
 #include "orb_slam3/frame.h"
 #include "orb_slam3/rolling_shutter.h"
+#include "synthetic_room.h"
 
 namespace geogs::orb {
 namespace {
 
-PinholeIntrinsics camera() {
-  PinholeIntrinsics K;
-  K.width = 640;
-  K.height = 480;
-  K.fx = K.fy = 525.0;
-  K.cx = 319.5;
-  K.cy = 239.5;
-  return K;
-}
+PinholeIntrinsics camera() { return test::testIntrinsics(); }  // 640 x 480, f 525
 
 Eigen::Matrix3d hat(const Eigen::Vector3d& w) {
   Eigen::Matrix3d W;
