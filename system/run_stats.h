@@ -31,7 +31,7 @@ struct RunSummary {
   /// what it had and exits 2 with this message.
   std::optional<std::string> error;
   int64_t frames = 0;            ///< frames fed to tracking (or to the ground-truth feeder)
-  int64_t frames_lost = 0;       ///< frames whose tracking state was not OK (incl. a rolling-shutter camera's first frame, which waits for the second)
+  int64_t frames_lost = 0;       ///< frames without a pose in CameraTrajectory_TUM.txt (while running: frames not tracked when they came)
   int64_t keyframes = 0;
   int64_t map_points = 0;        ///< sparse SLAM map points (0 without tracking)
   int64_t gaussians = 0;

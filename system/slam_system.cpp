@@ -276,6 +276,9 @@ SystemCounters SlamSystem::counters() const {
   if (tracker_ && finished_) {
     c.keyframes = static_cast<int64_t>(tracker_->numKeyframes());
     c.map_points = static_cast<int64_t>(tracker_->numMapPoints());
+    // Once finished: the frames without a pose in the saved trajectory (a rolling-shutter camera's first frame
+    // reports "not initialised" when it arrives and gets its pose, as the first keyframe, with the second).
+    c.frames_lost = frames_ - static_cast<int64_t>(tracker_->cameraTrajectory().size());
   }
   c.tracking_seconds_total = tracking_seconds_total_;
   c.gaussians = gaussians_.load();
