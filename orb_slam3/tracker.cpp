@@ -94,6 +94,15 @@ Tracker::~Tracker() {
 
 void Tracker::shutdown() {
   if (shut_down_.exchange(true)) return;
+  if (rs_init_) {
+    // A rolling-shutter first frame still waiting for its successor (the sequence ended): it makes the map
+    // as a global-shutter frame, so that it is not missing from the trajectory.
+    std::unique_ptr<PendingInit> p = std::move(rs_init_);
+    std::lock_guard<std::mutex> lock(map_.mutex);
+    cur_ = p->frame;
+    cur_dense_ = p->dense;
+    initializeFromPending(*p);
+  }
   if (local_mapper_) {
     local_mapper_->finish();
     local_mapper_->rethrowThreadError();
@@ -177,12 +186,8 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
         }
         std::shared_ptr<const DepthImageModel> next_dense = cur_dense_;
         cur_dense_ = p->dense;
-        initialize(p->rgb, p->depth);
-        if (state_ == TrackingState::Ok) {
+        if (initializeFromPending(*p)) {
           result.new_keyframe = true;
-          std::lock_guard<std::mutex> rl(records_mutex_);
-          for (FrameRecord& r : records_)  // the kept frame's record: now the first keyframe itself
-            if (r.timestamp == cur_.timestamp) r = FrameRecord{r.timestamp, cur_.ref_kf, Eigen::Isometry3d::Identity(), map_epoch_};
           last_ = cur_;
           track_now = true;
         }
@@ -268,6 +273,15 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
     times_.push_back(result.seconds);
   }
   return result;
+}
+
+bool Tracker::initializeFromPending(const PendingInit& p) {
+  initialize(p.rgb, p.depth);
+  if (state_ != TrackingState::Ok) return false;
+  std::lock_guard<std::mutex> rl(records_mutex_);
+  for (FrameRecord& r : records_)  // the kept frame's record ("not initialised" so far): now the first keyframe
+    if (r.timestamp == cur_.timestamp) r = FrameRecord{r.timestamp, cur_.ref_kf, Eigen::Isometry3d::Identity(), map_epoch_};
+  return true;
 }
 
 void Tracker::initialize(const ImageRGB8& rgb, const ImageF& depth) {

@@ -142,6 +142,24 @@ TEST(TrackerSynthetic, RollingShutterCompensationRemovesTheReadoutBias) {
   EXPECT_LT(chi_rs, chi_gs);
 }
 
+// A rolling-shutter camera's first frame waits for the second; a sequence that ends before it still gets the
+// frame's pose (the map is made from it at shutdown, as a global-shutter frame).
+TEST(TrackerSynthetic, RollingShutterFirstFrameIsKeptWhenTheSequenceEnds) {
+  const Sequence& s = sequence("arc_rs");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  const RunResult one = run(s, opt, 1, nullptr, kArcReadout);
+  EXPECT_EQ(one.lost, 1u);  // reported "not initialised" when it came
+  ASSERT_EQ(one.traj.size(), 1u);
+  EXPECT_DOUBLE_EQ(one.traj[0].first, s.t[0]);
+  EXPECT_LT((one.traj[0].second.matrix() - Eigen::Matrix4d::Identity()).norm(), 1e-12);
+  EXPECT_EQ(one.keyframes, 1u);
+  const RunResult two = run(s, opt, 2, nullptr, kArcReadout);
+  ASSERT_EQ(two.traj.size(), 2u);
+  EXPECT_EQ(two.lost, 1u);
+  EXPECT_DOUBLE_EQ(two.traj[1].first, s.t[1]);
+}
+
 TEST(TrackerSynthetic, DeterministicModeGivesIdenticalTrajectories) {
   const Sequence& s = sequence("arc");
   TrackerOptions opt;
