@@ -6,7 +6,8 @@
 #          --focal 585 --unregistered-depth --depth-noise 0.0015 --holes
 # Writes OUT_DIR/gt_zup.txt (the trajectory as TUM, frame i at i/30 s, world rotated so that the mean camera
 # "down" axis is -z: the generator's trajectory-driven motion expects a z-up world), OUT_DIR/data (the twin),
-# OUT_DIR/camera.yaml (cfg/orb_slam3/sevenscenes.yaml with the generator's principal point) and
+# OUT_DIR/camera.yaml (cfg/orb_slam3/sevenscenes.yaml with the generator's principal point; the twin is rendered with
+# its rolling-shutter readout) and
 # OUT_DIR/track (bench_tracking --deterministic). BUILD_DIR=build by default.
 set -euo pipefail
 [[ $# -ge 2 ]] || { sed -n 2,10p "$0" >&2; exit 2; }
@@ -54,8 +55,15 @@ with open(out, "w") as f:
         f.write("%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n" % ((i / 30.0,) + tuple(tw) + quat(Rw)))
 PY
 N=$(grep -vc '^#' "$OUT/gt_zup.txt")
+# The twin's colour camera has the camera file's rolling-shutter readout (a --rolling-shutter S among the
+# generator options replaces it, in the twin and in its camera.yaml alike).
+RS=$(sed -n 's/^Camera1.RollingShutterReadout: *\([0-9.eE+-]*\).*/\1/p' "$ROOT/cfg/orb_slam3/sevenscenes.yaml")
+RS=${RS:-0}
+args=("$@")
+for ((i = 0; i + 1 < ${#args[@]}; i++)); do [[ ${args[i]} == --rolling-shutter ]] && RS=${args[i + 1]}; done
 "$BIN/generate_synthetic" --out "$OUT/data" --format sevenscenes --frames "$N" --trajectory "$OUT/gt_zup.txt" \
-  --overwrite "$@" | tail -n1
-sed 's/^Camera1.cx: .*/Camera1.cx: 319.5/; s/^Camera1.cy: .*/Camera1.cy: 239.5/' "$ROOT/cfg/orb_slam3/sevenscenes.yaml" \
-  > "$OUT/camera.yaml"
+  --overwrite --rolling-shutter "$RS" "$@" | tail -n1
+sed 's/^Camera1.cx: .*/Camera1.cx: 319.5/; s/^Camera1.cy: .*/Camera1.cy: 239.5/; /^Camera1.RollingShutterReadout:/d' \
+  "$ROOT/cfg/orb_slam3/sevenscenes.yaml" > "$OUT/camera.yaml"
+echo "Camera1.RollingShutterReadout: $RS" >> "$OUT/camera.yaml"
 "$BIN/bench_tracking" "$OUT/camera.yaml" sevenscenes "$OUT/data" "$OUT/track" --quiet --deterministic | tail -n1
