@@ -11,6 +11,10 @@ Camera1.k2: -0.953104
 Camera1.p1: -0.005358
 Camera1.p2: 0.002628
 Camera1.k3: 1.163314
+# Rolling-shutter readout of the colour camera (Kinect v1), our extension: left at 0 (global shutter) because no
+# TUM sequence was at hand to calibrate it. Run scripts/calibrate_rolling_shutter.sh on a sequence of this
+# camera and set the value it prints (7-Scenes' Kinect v1 gave 0.02 s; BENCHMARKS.md, session 8).
+Camera1.RollingShutterReadout: 0.0
 Camera.width: 640
 Camera.height: 480
 Camera.fps: 30
