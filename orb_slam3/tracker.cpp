@@ -99,9 +99,7 @@ void Tracker::shutdown() {
     // as a global-shutter frame, so that it is not missing from the trajectory.
     std::unique_ptr<PendingInit> p = std::move(rs_init_);
     std::lock_guard<std::mutex> lock(map_.mutex);
-    cur_ = p->frame;
-    cur_dense_ = p->dense;
-    initializeFromPending(*p);
+    initializeFromPending(std::move(*p));
   }
   if (local_mapper_) {
     local_mapper_->finish();
@@ -178,24 +176,21 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
       } else if (rs_init_) {
         std::unique_ptr<PendingInit> p = std::move(rs_init_);
         Frame next = std::move(cur_);
-        cur_ = std::move(p->frame);
+        const std::shared_ptr<const DepthImageModel> next_dense = cur_dense_;
         CameraTwist step;  // the same constant velocity holds over both frames
-        if (estimateInitialMotion(cur_, next, &step)) {
-          cur_.compensateRollingShutter(step);
+        if (estimateInitialMotion(p->frame, next, &step)) {
+          p->frame.compensateRollingShutter(step);
           next.compensateRollingShutter(step);
         }
-        std::shared_ptr<const DepthImageModel> next_dense = cur_dense_;
-        cur_dense_ = p->dense;
-        if (initializeFromPending(*p)) {
+        if (initializeFromPending(std::move(*p))) {
           result.new_keyframe = true;
           last_ = cur_;
           track_now = true;
         }
         cur_ = std::move(next);
         cur_dense_ = next_dense;
-        if (!track_now) {  // the kept frame could not initialise: try this one (it waits for the next)
-          rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
-        }
+        // The kept frame could not initialise: this one is kept instead (it waits for the next).
+        if (!track_now) rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
       } else {
         initialize(rgb, depth);
         if (state_ == TrackingState::Ok) result.new_keyframe = true;
@@ -275,7 +270,9 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   return result;
 }
 
-bool Tracker::initializeFromPending(const PendingInit& p) {
+bool Tracker::initializeFromPending(PendingInit&& p) {
+  cur_ = std::move(p.frame);
+  cur_dense_ = std::move(p.dense);
   initialize(p.rgb, p.depth);
   if (state_ != TrackingState::Ok) return false;
   std::lock_guard<std::mutex> rl(records_mutex_);

@@ -190,9 +190,9 @@ class Tracker {
     std::shared_ptr<const DepthImageModel> dense;
   };
   std::unique_ptr<PendingInit> rs_init_;
-  /// Initialises the map from the pending frame (already in cur_); its "not initialised" record becomes the
-  /// first keyframe. Caller holds the map mutex. Returns false if it could not initialise.
-  bool initializeFromPending(const PendingInit& p);
+  /// Makes the pending frame the current one and initialises the map from it; its "not initialised" record
+  /// becomes the first keyframe. Caller holds the map mutex. Returns false if it could not initialise.
+  bool initializeFromPending(PendingInit&& p);
   bool last_tracked_ = false;  ///< last_ has a pose (it initialised the map or was tracked)
   std::vector<std::unique_ptr<MapPoint>> temp_points_;  ///< visual-odometry points of the last frame
   std::vector<KeyFrame*> local_kfs_;
