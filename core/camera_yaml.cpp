@@ -8,6 +8,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 
 namespace geogs {
@@ -127,8 +128,7 @@ CameraFile readCameraYaml(const std::string& path) {
 
 void writeCameraYaml(const std::string& path, const PinholeIntrinsics& k, double depth_factor) {
   k.check(path);
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
+  std::ostringstream out;
   char buf[128];
   auto put = [&](const char* key, double v) {
     std::snprintf(buf, sizeof(buf), "%s: %.9g\n", key, v);
@@ -147,8 +147,8 @@ void writeCameraYaml(const std::string& path, const PinholeIntrinsics& k, double
   put("Camera1.k3", k.dist[4]);
   out << "Camera.width: " << k.width << "\nCamera.height: " << k.height << "\n";
   if (depth_factor > 0) put("RGBD.DepthMapFactor", depth_factor);
-  out.flush();
-  if (!out) throwInputError(path, "I/O error while writing");
+  const std::string text = out.str();
+  writeFileAtomically(path, [&](std::ostream& o) { o << text; });
 }
 
 }  // namespace geogs

@@ -10,6 +10,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 
 // stb is compiled here with static linkage (STB_*_STATIC) so that another module defining the
@@ -264,8 +265,10 @@ void writeJPEG(const std::string& path, const Image<uint8_t>& image, int quality
   const int c = image.channels();
   if (c != 1 && c != 3) throwInputError(path, "channels", c, "must be 1 or 3 for a JPEG");
   if (quality < 1 || quality > 100) throwInputError(path, "quality", quality, "must be in [1, 100]");
-  if (!stbi_write_jpg(path.c_str(), image.width(), image.height(), c, image.data(), quality))
-    throwInputError(path, "cannot write JPEG (directory missing or not writable?)");
+  AtomicOutputFile file(path);
+  if (!stbi_write_jpg(file.tempPath().c_str(), image.width(), image.height(), c, image.data(), quality))
+    throw OutputError(path, path + ": cannot write JPEG (directory missing or not writable, or disk full?)");
+  file.commit();
 }
 
 namespace {
@@ -330,13 +333,15 @@ void writePNG16(const std::string& path, const ImageU16& image, int compression_
   std::vector<png_bytep> rows(static_cast<size_t>(image.height()));
   for (int y = 0; y < image.height(); ++y)
     rows[static_cast<size_t>(y)] = reinterpret_cast<png_bytep>(be.data() + static_cast<size_t>(y) * image.width());
-  FILE* fp = std::fopen(path.c_str(), "wb");
-  if (!fp) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
+  AtomicOutputFile file(path);
+  FILE* fp = std::fopen(file.tempPath().c_str(), "wb");
+  if (!fp) throw OutputError(path, path + ": cannot open for writing (directory missing or not writable?)");
   PngWriteError err;
   const bool ok = writePngRaw(fp, image.width(), image.height(), 16, PNG_COLOR_TYPE_GRAY, compression_level, &err, &rows);
   const bool closed = std::fclose(fp) == 0;
-  if (!ok) throwInputError(path, "libpng error while writing: " + err.message);
-  if (!closed) throwInputError(path, "I/O error while closing file (disk full?)");
+  if (!ok) throw OutputError(path, path + ": libpng error while writing: " + err.message);
+  if (!closed) throw OutputError(path, path + ": I/O error while closing file (disk full?)");
+  file.commit();
 }
 
 void writePNG(const std::string& path, const Image<uint8_t>& image, int compression_level) {
@@ -350,13 +355,15 @@ void writePNG(const std::string& path, const Image<uint8_t>& image, int compress
   Image<uint8_t> copy = image;  // libpng takes non-const row pointers
   for (int y = 0; y < image.height(); ++y)
     rows[static_cast<size_t>(y)] = copy.data() + static_cast<size_t>(y) * image.width() * c;
-  FILE* fp = std::fopen(path.c_str(), "wb");
-  if (!fp) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
+  AtomicOutputFile file(path);
+  FILE* fp = std::fopen(file.tempPath().c_str(), "wb");
+  if (!fp) throw OutputError(path, path + ": cannot open for writing (directory missing or not writable?)");
   PngWriteError err;
   const bool ok = writePngRaw(fp, image.width(), image.height(), 8, type, compression_level, &err, &rows);
   const bool closed = std::fclose(fp) == 0;
-  if (!ok) throwInputError(path, "libpng error while writing: " + err.message);
-  if (!closed) throwInputError(path, "I/O error while closing file (disk full?)");
+  if (!ok) throw OutputError(path, path + ": libpng error while writing: " + err.message);
+  if (!closed) throw OutputError(path, path + ": I/O error while closing file (disk full?)");
+  file.commit();
 }
 
 void writeDepthPNG16(const std::string& path, const ImageF& depth_m, double depth_scale) {

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/text_parse.h"
 
@@ -79,12 +80,10 @@ std::string formatTumPose(double timestamp, const Eigen::Isometry3d& T_world_cam
 }
 
 void writeTumTrajectory(const std::string& path, const Trajectory& trajectory) {
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing (directory missing or not writable?)");
-  out << "# timestamp tx ty tz qx qy qz qw (T_world_cam)\n";
-  for (const StampedPose& p : trajectory) out << formatTumPose(p.timestamp, p.T_world_cam) << '\n';
-  out.flush();
-  if (!out) throwInputError(path, "I/O error while writing (disk full?)");
+  writeFileAtomically(path, [&](std::ostream& out) {
+    out << "# timestamp tx ty tz qx qy qz qw (T_world_cam)\n";
+    for (const StampedPose& p : trajectory) out << formatTumPose(p.timestamp, p.T_world_cam) << '\n';
+  });
 }
 
 Eigen::Isometry3d isometryFromRowMajor(const double m[16], const std::string& where, double rotation_tolerance) {

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <mutex>
 
+#include "core/atomic_file.h"
 #include "core/camera_yaml.h"
 #include "core/error.h"
 #include "core/image_io.h"
@@ -258,11 +259,7 @@ std::string matrixRowMajor(const Eigen::Isometry3d& T, const char* sep_row) {
   return s;
 }
 void writeText(const std::string& path, const std::string& text) {
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing");
-  out << text;
-  out.flush();
-  if (!out) throwInputError(path, "I/O error while writing");
+  writeFileAtomically(path, [&](std::ostream& out) { out << text; });
 }
 
 }  // namespace

@@ -32,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/trajectory_eval.h"
@@ -194,8 +195,7 @@ int run(const EvalArgs& args) {
   for (int s = 0; s < args.strips && !eval_idx.empty(); ++s)
     strip_at.insert(eval_idx[std::min(eval_idx.size() - 1, static_cast<size_t>((s + 0.5) * eval_idx.size() / args.strips))]);
 
-  std::ofstream csv((eval_dir / "per_frame.csv").string());
-  if (!csv) throwInputError((eval_dir / "per_frame.csv").string(), "cannot open for writing");
+  std::ostringstream csv;  // written atomically once complete
   csv << "frame_index,timestamp,keyframe,psnr,ssim,lpips\n";
   std::vector<double> psnrs, ssims, lpipss, psnr_kf, psnr_nonkf, ssim_nonkf, xs;
   PinholeIntrinsics intrinsics_u;
@@ -230,7 +230,10 @@ int run(const EvalArgs& args) {
       writePNG((eval_dir / ("strip_" + fmtTs(frame.timestamp) + ".png")).string(), c.image());
     }
   }
-  csv.close();
+  {
+    const std::string text = csv.str();
+    writeFileAtomically((eval_dir / "per_frame.csv").string(), [&](std::ostream& o) { o << text; });
+  }
 
   // Plots.
   LinePlotOptions lp;
@@ -279,7 +282,7 @@ int run(const EvalArgs& args) {
     j.endObject();
   };
   fill(w);
-  std::ofstream((eval_dir / "summary.json").string()) << w.str() << '\n';
+  writeFileAtomically((eval_dir / "summary.json").string(), [&](std::ostream& o) { o << w.str() << '\n'; });
 
   std::printf("evaluated %zu of %zu poses (%zu associated with frames), %lld Gaussians\n", psnrs.size(), est.size(),
               matches.size(), static_cast<long long>(model.size()));

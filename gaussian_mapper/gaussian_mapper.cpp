@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "gaussian_mapper/density_control.h"
@@ -102,7 +103,7 @@ void GaussianMapper::handleMessage(Message&& m) {
 }
 
 void GaussianMapper::handleMapReset() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  StatsPublishingLock lock(*this);
   // The new map has its own world frame: nothing of the old one may be trained together with it.
   store_.clear();
   model_ = GaussianModel(options_.optimization.sh_degree, device_, torch::kFloat32);
@@ -124,10 +125,11 @@ void GaussianMapper::handleMapReset() {
 }
 
 void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  StatsPublishingLock lock(*this);
+  StageTimer timer(profile(), device_);
   // A new keyframe grants new iterations: the previous iteration's structural steps run first, before
   // its seeds join (so that they see the map that iteration left, and new seeds are not pruned untrained).
-  applyPendingStructuralSteps();
+  applyPendingStructuralSteps(&timer);
   MapperKeyframe& kf = store_.add(msg, iteration_);
   const SeedingOptions& so = options_.seeding;
 
@@ -160,10 +162,12 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     initialMapping();
   stats_.keyframes = store_.size();
   stats_.budget = schedule_.budget(store_.size());
+  timer.lap(MapperStage::kSeeding);
 }
 
 void GaussianMapper::handlePoseUpdate(const KeyframePoseUpdate& update) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  StatsPublishingLock lock(*this);
+  StageTimer timer(profile(), device_);
   for (const auto& [id, T_cam_world_new] : update.T_cam_world) {
     if (!store_.contains(id)) continue;  // e.g. a keyframe the tracker culled before it reached the mapper
     MapperKeyframe& kf = store_.at(id);
@@ -187,6 +191,7 @@ void GaussianMapper::handlePoseUpdate(const KeyframePoseUpdate& update) {
     }
     store_.setPose(id, T_cam_world_new);
   }
+  timer.lap(MapperStage::kPoseUpdate);
 }
 
 void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity) {
@@ -223,14 +228,14 @@ void GaussianMapper::initialMapping() {
 }
 
 void GaussianMapper::flushPendingSeeds() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  StatsPublishingLock lock(*this);
   if (!initialized_) return;
   if (budgetLeft()) applyPendingStructuralSteps();  // training follows: keep the order of an ongoing run
   flushDepthCache(true);
 }
 
 void GaussianMapper::forceInitialMapping() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  StatsPublishingLock lock(*this);
   if (!initialized_ && !store_.empty()) initialMapping();
 }
 
@@ -243,41 +248,69 @@ bool GaussianMapper::budgetLeft() const {
 }
 
 void GaussianMapper::trainOneIteration() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  StatsPublishingLock lock(*this);
   if (!initialized_) return;
   if (!train_start_) train_start_ = std::chrono::steady_clock::now();
   const auto t0 = std::chrono::steady_clock::now();
-  applyPendingStructuralSteps();
+  StageTimer timer(profile(), device_);
+  applyPendingStructuralSteps(&timer);
   ++iteration_;
   MapperKeyframe* kf = store_.useNextKeyframe();
   const TrainingView view = options_.keyframes.pyramid_enabled ? store_.takeTrainingView(*kf)
                                                                 : KeyframeStore::fullView(*kf);
+  timer.lap(MapperStage::kPick);
   model_.setActiveShDegree(schedule_.shDegree(iteration_));
   if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   // Photo-SLAM: the position-lr step is the chosen keyframe's use count (capped at max_steps).
   GaussianModel::updateLearningRate(*adam_, schedule_.learningRates(), schedule_.positionLrStep(kf->times_used),
                                     scene_extent_);
+  timer.lap(MapperStage::kSchedule);
 
+  const bool log_row = iteration_ % options_.output.log_interval == 0 || iteration_ == 1;
+  // On the CPU a read of a loss value costs nothing; on CUDA it would wait for the whole iteration. There
+  // the values stay on the device and only log rows copy them, asynchronously (see the header).
+  const bool defer_reads = device_.is_cuda();
   double loss_value = 0, l1_value = 0;
+  torch::Tensor log_pair;  // CUDA log row: (l1, loss) on the device
   if (model_.size() > 0) {
     const raster::CameraParams cam =
         makeCameraParams(view.intrinsics, kf->T_cam_world, static_cast<float>(options_.training.z_near),
                          static_cast<float>(options_.training.z_far));
     RenderResult r = model_.render(cam, background(options_));
+    timer.lap(MapperStage::kForward);
+    // The CUDA forward synchronises its stream once (it sizes the sort buffer), so the copy the previous
+    // log row queued on that stream has landed.
+    if (defer_reads) takeCompletedLogRead();
     PhotometricLossOptions lo;
     lo.lambda_dssim = options_.optimization.lambda_dssim;
     torch::Tensor loss = photometricLoss(r.color, view.image, lo);
+    timer.lap(MapperStage::kLoss);
     loss.backward();
+    timer.lap(MapperStage::kBackward);
     {
       torch::NoGradGuard no_grad;
-      l1_value = l1Loss(r.color.detach(), view.image).item<double>();
-      loss_value = loss.item<double>();
+      if (!defer_reads) {
+        l1_value = l1Loss(r.color.detach(), view.image).item<double>();
+        loss_value = loss.item<double>();
+      } else {
+        loss_device_ = loss.detach().to(torch::kFloat64);
+        ema_device_ = iteration_ == 1 || !ema_device_.defined()
+                          ? loss_device_
+                          : loss_device_ * kEmaNew + ema_device_ * (1 - kEmaNew);
+        if (log_row) log_pair = torch::stack({l1Loss(r.color.detach(), view.image).to(torch::kFloat64), loss_device_});
+      }
+      timer.lap(MapperStage::kReadback);
       if (schedule_.gatherDensificationStats(iteration_)) model_.addDensificationStats(r);
+      timer.lap(MapperStage::kDensityStats);
       // The optimiser steps before density control (3DGS steps after it, but its fresh tensors have no
       // gradient, so the densifying iteration's gradient would be wasted on the changed rows).
       adam_->step(r.visibility);
       adam_->zeroGrad();
+      timer.lap(MapperStage::kOptimizer);
     }
+  } else if (defer_reads) {
+    loss_device_ = torch::zeros({}, torch::TensorOptions().dtype(torch::kFloat64).device(device_));
+    ema_device_ = iteration_ == 1 || !ema_device_.defined() ? loss_device_ : ema_device_ * (1 - kEmaNew);
   }
   pending_steps_.iteration = iteration_;
   pending_steps_.densify = schedule_.densify(iteration_);
@@ -287,11 +320,14 @@ void GaussianMapper::trainOneIteration() {
 
   const auto t1 = std::chrono::steady_clock::now();
   stats_.training_seconds += std::chrono::duration<double>(t1 - t0).count();
+  stats_.training_wall_seconds = std::chrono::duration<double>(t1 - *train_start_).count();
   stats_.iterations = iteration_;
-  stats_.last_loss = loss_value;
-  stats_.ema_loss = iteration_ == 1 ? loss_value : kEmaNew * loss_value + (1 - kEmaNew) * stats_.ema_loss;
+  if (!defer_reads) {
+    stats_.last_loss = loss_value;
+    stats_.ema_loss = iteration_ == 1 ? loss_value : kEmaNew * loss_value + (1 - kEmaNew) * stats_.ema_loss;
+  }
   stats_.gaussians = model_.size();
-  if (iteration_ % options_.output.log_interval == 0 || iteration_ == 1) {
+  if (log_row) {
     TrainingLogRow row;
     row.iteration = iteration_;
     row.loss = loss_value;
@@ -301,8 +337,46 @@ void GaussianMapper::trainOneIteration() {
     row.keyframe_id = kf->id;
     row.level = view.level;
     log_.push_back(row);
+    if (log_pair.defined()) {
+      if (pending_log_row_) takeCompletedLogRead();  // not reached: every forward in between resolves it
+      if (!log_read_host_.defined())
+        log_read_host_ = torch::empty({2}, torch::TensorOptions().dtype(torch::kFloat64).pinned_memory(true));
+      log_read_host_.copy_(log_pair, /*non_blocking=*/true);
+      pending_log_row_ = log_.size() - 1;
+    }
     updateMemoryStats();
   }
+}
+
+void GaussianMapper::takeCompletedLogRead() {
+  if (!pending_log_row_) return;
+  TrainingLogRow& row = log_[*pending_log_row_];
+  const double* v = log_read_host_.data_ptr<double>();
+  row.l1 = v[0];
+  row.loss = v[1];
+  pending_log_row_.reset();
+}
+
+MapperStats GaussianMapper::statsWithLosses() const {
+  MapperStats s = stats_;
+  if (loss_device_.defined()) {
+    s.last_loss = loss_device_.item<double>();  // a synchronous read: also completes any pending copy
+    s.ema_loss = ema_device_.item<double>();
+  }
+  return s;
+}
+
+std::vector<TrainingLogRow> GaussianMapper::logWithLosses() const {
+  std::vector<TrainingLogRow> rows = log_;
+  if (pending_log_row_) {
+    // The pinned copy was queued on the device's current stream; a blocking read on that stream orders
+    // after it.
+    if (loss_device_.defined()) (void)loss_device_.item<double>();
+    const double* v = log_read_host_.data_ptr<double>();
+    rows[*pending_log_row_].l1 = v[0];
+    rows[*pending_log_row_].loss = v[1];
+  }
+  return rows;
 }
 
 torch::Tensor GaussianMapper::smoothingVariance() const {
@@ -329,7 +403,7 @@ GaussianModel GaussianMapper::modelForRendering() const {
   return m;
 }
 
-void GaussianMapper::applyPendingStructuralSteps() {
+void GaussianMapper::applyPendingStructuralSteps(StageTimer* timer) {
   if (!pending_steps_.any()) return;
   const PendingStructuralSteps p = pending_steps_;
   pending_steps_ = PendingStructuralSteps();
@@ -348,9 +422,16 @@ void GaussianMapper::applyPendingStructuralSteps() {
     stats_.cloned += s.cloned;
     stats_.split += s.split;
     stats_.pruned += s.pruned;
+    if (timer) timer->lap(MapperStage::kDensify);
   }
-  if (p.reset_opacity && model_.size() > 0) resetOpacity(model_, adam_.get());
-  if (p.error_guided && store_.contains(p.error_guided_keyframe)) runErrorGuided(store_.at(p.error_guided_keyframe));
+  if (p.reset_opacity && model_.size() > 0) {
+    resetOpacity(model_, adam_.get());
+    if (timer) timer->lap(MapperStage::kOpacityReset);
+  }
+  if (p.error_guided && store_.contains(p.error_guided_keyframe)) {
+    runErrorGuided(store_.at(p.error_guided_keyframe));
+    if (timer) timer->lap(MapperStage::kErrorGuided);
+  }
   stats_.gaussians = model_.size();
 }
 
@@ -409,7 +490,7 @@ int64_t GaussianMapper::runRemainingBudget() {
     while (!stop_requested_ && schedule_.continueTail(iteration_, tail_stop_iteration_)) trainOneIteration();
   }
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    StatsPublishingLock lock(*this);
     stats_.gaussians = model_.size();
     updateMemoryStats();
   }
@@ -438,7 +519,7 @@ void GaussianMapper::handleMessageInThread(Message&& m) {
   } catch (const InputError& e) {
     // A bad keyframe must not take the mapping thread down: drop it, say why.
     std::fprintf(stderr, "[GaussianMapper] dropped an invalid message: %s\n", e.what());
-    std::lock_guard<std::mutex> lock(mutex_);
+    StatsPublishingLock lock(*this);
     ++stats_.rejected_messages;
   }
 }
@@ -512,11 +593,28 @@ void GaussianMapper::updateMemoryStats() {
   stats_.peak_gpu_memory_bytes = std::max(stats_.peak_gpu_memory_bytes, peakCudaBytes(device_));
 }
 
+void GaussianMapper::publishStats() {
+  std::lock_guard<std::mutex> lock(published_mutex_);
+  published_.stats = stats_;
+  published_.stats.keyframes = store_.size();
+  published_.stats.gaussians = model_.size();
+  published_.loss = loss_device_;
+  published_.ema = ema_device_;
+}
+
 MapperStats GaussianMapper::stats() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  MapperStats s = stats_;
-  s.keyframes = store_.size();
-  s.gaussians = model_.size();
+  // From the snapshot, not under mutex_: the training loop re-takes mutex_ right after releasing it, and
+  // a reader waiting for it could starve for seconds (a stop request forwarded by a polling monitor was).
+  Published p;
+  {
+    std::lock_guard<std::mutex> lock(published_mutex_);
+    p = published_;
+  }
+  MapperStats s = p.stats;
+  if (p.loss.defined()) {  // CUDA: the values are on the device (a read waits for the work queued so far)
+    s.last_loss = p.loss.item<double>();
+    s.ema_loss = p.ema.item<double>();
+  }
   s.peak_rss_bytes = peakRssBytes();
   s.dropped_after_stop = dropped_after_stop_.load();
   return s;
@@ -524,7 +622,7 @@ MapperStats GaussianMapper::stats() const {
 
 std::vector<TrainingLogRow> GaussianMapper::trainingLog() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return log_;
+  return logWithLosses();
 }
 
 ImageRGB8 GaussianMapper::render(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
@@ -556,35 +654,49 @@ double GaussianMapper::psnrAt(const Eigen::Isometry3d& T_cam_world, const Pinhol
   return psnr(rgbToTensor(img, torch::kCPU), rgbToTensor(rgb, torch::kCPU));
 }
 
-void GaussianMapper::save(const std::string& out_dir) const {
+void GaussianMapper::save(const std::string& out_dir, OutputFailures* failures) const {
   namespace fs = std::filesystem;
+  OutputFailures local;
+  OutputFailures& f = failures ? *failures : local;
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (ec) throwInputError(out_dir, "cannot create output directory: " + ec.message());
+  const fs::path dir(out_dir);
+  // Each output is attempted even when an earlier one failed (a full disk may still take a small file).
   {
     std::lock_guard<std::mutex> lock(mutex_);
     // With the smoothing filter, the PLY holds the filtered scales and opacities (what was rendered).
-    savePly(modelForRendering().withSmoothingBaked(), (fs::path(out_dir) / "map.ply").string());
-    writeCamerasJson((fs::path(out_dir) / "cameras.json").string(), store_);
-    writeTrainingLogCsv((fs::path(out_dir) / "training_log.csv").string(), log_);
-    MapperStats s = stats_;
+    const std::string ply = (dir / "map.ply").string();
+    f.attempt(ply, [&] { savePly(modelForRendering().withSmoothingBaked(), ply); });
+    const std::string cams = (dir / "cameras.json").string();
+    f.attempt(cams, [&] { writeCamerasJson(cams, store_); });
+    const std::string csv = (dir / "training_log.csv").string();
+    f.attempt(csv, [&] { writeTrainingLogCsv(csv, logWithLosses()); });
+    MapperStats s = statsWithLosses();
     s.keyframes = store_.size();
     s.gaussians = model_.size();
     s.peak_rss_bytes = peakRssBytes();
     s.peak_gpu_memory_bytes = std::max(s.peak_gpu_memory_bytes, peakCudaBytes(device_));
-    writeMapperStatsJson((fs::path(out_dir) / "mapper_stats.json").string(), s);
+    const std::string stats = (dir / "mapper_stats.json").string();
+    f.attempt(stats, [&] { writeMapperStatsJson(stats, s, options_.output.profile_stages); });
   }
-  if (!options_.output.save_keyframe_renders) return;
-  fs::create_directories(fs::path(out_dir) / "renders", ec);
-  if (ec) throwInputError(out_dir + "/renders", "cannot create directory: " + ec.message());
-  std::vector<std::pair<uint64_t, std::pair<Eigen::Isometry3d, PinholeIntrinsics>>> views;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    for (const auto& [id, kf] : store_.keyframes()) views.push_back({id, {kf.T_cam_world, kf.intrinsics}});
+  if (options_.output.save_keyframe_renders) {
+    fs::create_directories(dir / "renders", ec);
+    if (ec) {
+      f.add({(dir / "renders").string(), (dir / "renders").string() + ": cannot create directory: " + ec.message()});
+    } else {
+      std::vector<std::pair<uint64_t, std::pair<Eigen::Isometry3d, PinholeIntrinsics>>> views;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& [id, kf] : store_.keyframes()) views.push_back({id, {kf.T_cam_world, kf.intrinsics}});
+      }
+      for (const auto& [id, v] : views) {
+        const std::string png = (dir / "renders" / ("kf_" + std::to_string(id) + ".png")).string();
+        f.attempt(png, [&] { writePNG(png, render(v.first, v.second)); });
+      }
+    }
   }
-  for (const auto& [id, v] : views)
-    writePNG((fs::path(out_dir) / "renders" / ("kf_" + std::to_string(id) + ".png")).string(),
-             render(v.first, v.second));
+  if (!failures) local.throwIfAny();
 }
 
 }  // namespace geogs::mapper

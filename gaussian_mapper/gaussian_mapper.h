@@ -36,6 +36,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/blocking_queue.h"
 #include "core/camera.h"
 #include "core/image.h"
@@ -45,6 +46,7 @@
 #include "gaussian_mapper/initialization.h"
 #include "gaussian_mapper/keyframe_store.h"
 #include "gaussian_mapper/mapper_options.h"
+#include "gaussian_mapper/stage_profile.h"
 #include "gaussian_mapper/training_schedule.h"
 
 namespace geogs::mapper {
@@ -67,7 +69,10 @@ struct MapperStats {
   int64_t dropped_after_stop = 0;
   int64_t peak_gpu_memory_bytes = 0;  ///< CUDA caching allocator peak (0 on CPU)
   int64_t peak_rss_bytes = 0;         ///< process peak resident set size
-  double training_seconds = 0.0;      ///< wall time spent in training iterations
+  double training_seconds = 0.0;      ///< wall time spent in training iterations (busy time)
+  /// Wall time from the first training iteration's start to the last one's end (busy + idle + messages).
+  double training_wall_seconds = 0.0;
+  StageProfile profile;               ///< per-stage times when output.profile_stages (else all zero)
 };
 
 /// One row of training_log.csv.
@@ -123,10 +128,13 @@ class GaussianMapper {
   void flushPendingSeeds();
 
   // ---- results (thread-safe) ----------------------------------------------------------------------
+  /// A snapshot published at the end of every iteration and message: never waits for the training loop.
   MapperStats stats() const;
   std::vector<TrainingLogRow> trainingLog() const;
-  /// Writes map.ply, cameras.json, renders/<keyframe id>.png, training_log.csv, mapper_stats.json.
-  void save(const std::string& out_dir) const;
+  /// Writes map.ply, cameras.json, renders/<keyframe id>.png, training_log.csv, mapper_stats.json, each
+  /// atomically and each attempted even when another failed. With `failures`, failed outputs are recorded
+  /// there; without, save() throws OutputError listing them after trying all.
+  void save(const std::string& out_dir, OutputFailures* failures = nullptr) const;
   /// Renders the current map (no gradients). `depth` (optional) receives the alpha-normalised depth
   /// sum_i z_i w_i / alpha in metres, 0 where alpha < 0.01. Background-only image before training starts.
   ImageRGB8 render(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
@@ -165,7 +173,7 @@ class GaussianMapper {
   void flushDepthCache(bool force);
   void trainOneIteration();
   /// Runs the structural steps the last iteration scheduled (see the file comment). Caller holds mutex_.
-  void applyPendingStructuralSteps();
+  void applyPendingStructuralSteps(StageTimer* timer = nullptr);
   void runErrorGuided(const MapperKeyframe& kf);
   /// training.smoothing_filter_3d: recomputes model_'s filter when the Gaussian count changed or
   /// smoothing_filter_interval iterations have passed. Caller holds mutex_.
@@ -177,6 +185,30 @@ class GaussianMapper {
   GaussianModel modelForRendering() const;
   bool budgetLeft() const;
   void updateMemoryStats();
+  /// Locks mutex_ and, before releasing it, publishes the stats snapshot that stats() reads. Every
+  /// member function that changes the map or the counters takes this lock instead of a plain one.
+  class StatsPublishingLock {
+   public:
+    explicit StatsPublishingLock(GaussianMapper& m) : mapper_(m), lock_(m.mutex_) {}
+    ~StatsPublishingLock() { mapper_.publishStats(); }
+    StatsPublishingLock(const StatsPublishingLock&) = delete;
+    StatsPublishingLock& operator=(const StatsPublishingLock&) = delete;
+
+   private:
+    GaussianMapper& mapper_;
+    std::lock_guard<std::mutex> lock_;
+  };
+  /// Copies stats_ (with the current keyframe and Gaussian counts) into published_. Caller holds mutex_.
+  void publishStats();
+  /// The profile to charge (null when output.profile_stages is off).
+  StageProfile* profile() { return options_.output.profile_stages ? &stats_.profile : nullptr; }
+  /// CUDA: the loss values are read back without a host synchronisation (see trainOneIteration); this
+  /// fills in the pending training-log row once its asynchronous copy is known to be complete.
+  void takeCompletedLogRead();
+  /// stats_ with the device-side loss values read (a host sync on CUDA). Caller holds mutex_.
+  MapperStats statsWithLosses() const;
+  /// log_ with a row still in flight filled in (a host sync on CUDA). Caller holds mutex_.
+  std::vector<TrainingLogRow> logWithLosses() const;
 
   GaussianMapperOptions options_;
   torch::Device device_;
@@ -210,7 +242,20 @@ class GaussianMapper {
   PendingStructuralSteps pending_steps_;
   MapperStats stats_;
   std::vector<TrainingLogRow> log_;
+  // CUDA only: the last loss and its moving average stay on the device (double, as the host path
+  // computes them); a log row's (l1, loss) pair is copied asynchronously into a pinned buffer and
+  // filled in after the next forward pass, whose own host sync guarantees the copy has landed.
+  torch::Tensor loss_device_, ema_device_;
+  torch::Tensor log_read_host_;               ///< (2,) float64, pinned
+  std::optional<size_t> pending_log_row_;     ///< index into log_ whose values are in flight
   std::optional<std::chrono::steady_clock::time_point> train_start_;
+
+  struct Published {
+    MapperStats stats;
+    torch::Tensor loss, ema;  ///< CUDA: device-side last loss and moving average (undefined on the CPU)
+  };
+  mutable std::mutex published_mutex_;  // guards published_ only; never held while waiting for mutex_
+  Published published_;
 };
 
 /// Adapter: a KeyframeListener (what the tracker publishes to) that forwards into a GaussianMapper.

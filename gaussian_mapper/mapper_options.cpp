@@ -335,6 +335,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
   s["output"] = {
       {"log_interval", intField(u.log_interval)},
       {"save_keyframe_renders", boolField(u.save_keyframe_renders)},
+      {"profile_stages", boolField(u.profile_stages)},
   };
   return s;
 }

@@ -205,6 +205,9 @@ struct MapperTrainingOptions {
 struct MapperOutputOptions {
   int log_interval = 10;           ///< a training-log row every this many iterations (1 = every iteration)
   bool save_keyframe_renders = true;  ///< save() writes a PNG render of every keyframe
+  /// Per-stage wall times of the loop in mapper_stats.json ("profile"; stage_profile.h). Synchronises the
+  /// device at every stage boundary, so a profiled run is slower: compare stage shares, not its it/s.
+  bool profile_stages = false;
 
   void Check() const;
 };

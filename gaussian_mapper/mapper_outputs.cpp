@@ -5,8 +5,10 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <iomanip>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "gaussian_mapper/gaussian_mapper.h"
 
@@ -17,11 +19,15 @@
 namespace geogs::mapper {
 
 namespace {
-std::ofstream openOut(const std::string& path) {
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing");
+/// The text outputs are built in memory and written atomically (core/atomic_file.h).
+std::ostringstream openOut() {
+  std::ostringstream out;
   out << std::setprecision(10);
   return out;
+}
+void commitOut(const std::string& path, const std::ostringstream& out) {
+  const std::string text = out.str();
+  writeFileAtomically(path, [&](std::ostream& o) { o << text; });
 }
 }  // namespace
 
@@ -43,7 +49,7 @@ ImageF tensorToImageF(const torch::Tensor& image) {
 }
 
 void writeCamerasJson(const std::string& path, const KeyframeStore& store) {
-  std::ofstream out = openOut(path);
+  std::ostringstream out = openOut();
   out << "[\n";
   bool first = true;
   for (const auto& [id, kf] : store.keyframes()) {
@@ -63,20 +69,20 @@ void writeCamerasJson(const std::string& path, const KeyframeStore& store) {
     first = false;
   }
   out << "\n]\n";
-  if (!out) throwInputError(path, "write failed");
+  commitOut(path, out);
 }
 
 void writeTrainingLogCsv(const std::string& path, const std::vector<TrainingLogRow>& rows) {
-  std::ofstream out = openOut(path);
+  std::ostringstream out = openOut();
   out << "iteration,loss,l1,gaussians,time_s,keyframe_id,level\n";
   for (const auto& r : rows)
     out << r.iteration << "," << r.loss << "," << r.l1 << "," << r.gaussians << "," << r.time_s << ","
         << r.keyframe_id << "," << r.level << "\n";
-  if (!out) throwInputError(path, "write failed");
+  commitOut(path, out);
 }
 
-void writeMapperStatsJson(const std::string& path, const MapperStats& s) {
-  std::ofstream out = openOut(path);
+void writeMapperStatsJson(const std::string& path, const MapperStats& s, bool profile_stages) {
+  std::ostringstream out = openOut();
   out << "{\"keyframes\": " << s.keyframes << ", \"gaussians\": " << s.gaussians << ", \"iterations\": "
       << s.iterations << ", \"last_loss\": " << s.last_loss << ", \"ema_loss\": " << s.ema_loss
       << ", \"budget\": " << s.budget << ", \"ed_steps\": " << s.ed_steps << ", \"ed_spawned\": " << s.ed_spawned
@@ -84,8 +90,11 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& s) {
       << ", \"pruned\": " << s.pruned << ", \"rejected_messages\": " << s.rejected_messages
       << ", \"dropped_after_stop\": " << s.dropped_after_stop << ", \"map_resets\": " << s.map_resets
       << ", \"peak_gpu_memory_bytes\": " << s.peak_gpu_memory_bytes
-      << ", \"peak_rss_bytes\": " << s.peak_rss_bytes << ", \"training_seconds\": " << s.training_seconds << "}\n";
-  if (!out) throwInputError(path, "write failed");
+      << ", \"peak_rss_bytes\": " << s.peak_rss_bytes << ", \"training_seconds\": " << s.training_seconds;
+  out << ", \"training_wall_seconds\": " << s.training_wall_seconds;
+  if (profile_stages) out << ", \"profile\": " << s.profile.toJson();
+  out << "}\n";
+  commitOut(path, out);
 }
 
 int64_t peakRssBytes() {

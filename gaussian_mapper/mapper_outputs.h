@@ -28,7 +28,8 @@ ImageF tensorToImageF(const torch::Tensor& image);
 
 void writeCamerasJson(const std::string& path, const KeyframeStore& store);
 void writeTrainingLogCsv(const std::string& path, const std::vector<TrainingLogRow>& rows);
-void writeMapperStatsJson(const std::string& path, const MapperStats& stats);
+/// `profile_stages`: also write the per-stage profile (output.profile_stages).
+void writeMapperStatsJson(const std::string& path, const MapperStats& stats, bool profile_stages = false);
 
 /// Current peak resident set size of this process in bytes (getrusage).
 int64_t peakRssBytes();

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "gaussian_mapper/torch_utils.h"
 
@@ -71,8 +72,9 @@ void savePly(const GaussianModel& model, const std::string& path, const PlyWrite
     kf = kf.to(torch::kInt32).contiguous();
   }
 
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) throwInputError(path, "cannot open for writing");
+  AtomicOutputFile file(path);  // written under a temporary name, renamed when complete
+  std::ofstream f(file.tempPath(), std::ios::binary | std::ios::trunc);
+  if (!f) throw OutputError(path, path + ": cannot open for writing (directory missing or not writable?)");
   std::ostringstream h;
   h << "ply\nformat binary_little_endian 1.0\nelement vertex " << n << "\n";
   for (const char* p : {"x", "y", "z", "nx", "ny", "nz"}) h << "property float " << p << "\n";
@@ -95,7 +97,9 @@ void savePly(const GaussianModel& model, const std::string& path, const PlyWrite
   torch::Tensor records = asBytes(rows, n_float * static_cast<int64_t>(sizeof(float)));
   if (options.write_keyframe_ids) records = torch::cat({records, asBytes(kf, sizeof(int32_t))}, 1).contiguous();
   f.write(reinterpret_cast<const char*>(records.data_ptr<uint8_t>()), static_cast<std::streamsize>(records.numel()));
-  if (!f) throwInputError(path, "write failed (disk full?)");
+  f.close();
+  if (f.fail()) throw OutputError(path, path + ": I/O error while writing (disk full?)");
+  file.commit();
 }
 
 GaussianModel loadPly(const std::string& path, torch::Device device) {

@@ -9,6 +9,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "orb_slam3/local_mapping.h"
 
@@ -786,16 +787,15 @@ std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::keyFrameTrajectory() 
 
 namespace {
 void writeTUM(const std::string& path, const std::vector<std::pair<double, Eigen::Isometry3d>>& poses) {
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing");
-  out << std::fixed;
-  for (auto& [t, T] : poses) {
-    const Eigen::Quaterniond q(T.rotation());
-    const Eigen::Vector3d p = T.translation();
-    out << std::setprecision(6) << t << std::setprecision(9) << " " << p.x() << " " << p.y() << " " << p.z() << " "
-        << q.x() << " " << q.y() << " " << q.z() << " " << q.w() << "\n";
-  }
-  if (!out) throwInputError(path, "write failed");
+  writeFileAtomically(path, [&](std::ostream& out) {
+    out << std::fixed;
+    for (auto& [t, T] : poses) {
+      const Eigen::Quaterniond q(T.rotation());
+      const Eigen::Vector3d p = T.translation();
+      out << std::setprecision(6) << t << std::setprecision(9) << " " << p.x() << " " << p.y() << " " << p.z()
+          << " " << q.x() << " " << q.y() << " " << q.z() << " " << q.w() << "\n";
+    }
+  });
 }
 }  // namespace
 
@@ -803,11 +803,15 @@ void Tracker::saveCameraTrajectoryTUM(const std::string& path) const { writeTUM(
 void Tracker::saveKeyFrameTrajectoryTUM(const std::string& path) const { writeTUM(path, keyFrameTrajectory()); }
 
 void Tracker::saveTrackingTimes(const std::string& path) const {
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing");
-  std::lock_guard<std::mutex> rl(records_mutex_);
-  out << std::setprecision(9);
-  for (double t : times_) out << t << "\n";
+  std::vector<double> times;
+  {
+    std::lock_guard<std::mutex> rl(records_mutex_);
+    times = times_;
+  }
+  writeFileAtomically(path, [&](std::ostream& out) {
+    out << std::setprecision(9);
+    for (double t : times) out << t << "\n";
+  });
 }
 
 size_t Tracker::numKeyframes() const {

@@ -43,6 +43,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
       mapper_options->training.budget = mapper::IterationBudget::kFixedPerKeyframe;
       mapper_options->training.iterations_per_keyframe = args.iterations_per_keyframe;
     }
+    if (args.profile) mapper_options->output.profile_stages = true;
   }
 
   std::error_code ec;
@@ -97,8 +98,10 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   if (interrupted && !args.quiet) std::fprintf(stderr, "\nstopping (Ctrl-C): saving what exists...\n");
   // After a bad frame the mapper stops promptly too (as on Ctrl-C): the run ends with an error.
   system.finish(interrupted || frame_error.has_value());
+  // A signal during the final mapping (after the last frame was read) also makes an interrupted run.
+  if (stopRequested()) interrupted = true;
   progress.finish(progressValues(done));
-  system.save(args.output_dir, intrinsics);
+  const OutputFailures failures = system.save(args.output_dir, intrinsics);
 
   const SystemCounters c = system.counters();
   RunSummary s;
@@ -118,6 +121,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   s.map_points = c.map_points;
   s.gaussians = c.gaussians;
   s.mapping_iterations = c.mapping_iterations;
+  s.mapping_busy_seconds = c.mapping_busy_seconds;
+  s.mapping_wall_seconds = c.mapping_wall_seconds;
   s.tracking_seconds_total = c.tracking_seconds_total;
   s.tracking_fps = c.tracking_seconds_total > 0 ? c.frames / c.tracking_seconds_total : 0;
   s.peak_gpu_memory_bytes = c.peak_gpu_memory_bytes;
@@ -133,11 +138,20 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   }
   s.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   s.peak_memory_bytes = peakResidentBytes();
-  s.write((std::filesystem::path(args.output_dir) / "summary.json").string());
+  s.failed_outputs = failures.list();
+  const std::string summary_path = (std::filesystem::path(args.output_dir) / "summary.json").string();
+  try {
+    s.write(summary_path);
+  } catch (const OutputError& e) {
+    s.failed_outputs.push_back({e.path(), e.what()});
+  }
   return s;
 }
 
 int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
+  // First of all: a Ctrl-C while the files are parsed or the sequence is opened already means "stop and
+  // save" (the loop then stops before its first frame), not a kill.
+  installStopSignalHandlers();
   const std::string program = argc > 0 ? std::filesystem::path(argv[0]).filename().string() : "rgbd";
   RunArgs args;
   try {
@@ -161,11 +175,17 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
     std::printf("outputs in %s\n", args.output_dir.c_str());
     // Last line: the summary as one JSON line for scripts.
     std::printf("%s\n", s.toJson(false).c_str());
+    for (const OutputFailure& f : s.failed_outputs) std::cerr << program << ": output not written: " << f.message << "\n";
     if (s.error) {
       std::cerr << program << ": " << *s.error << " (outputs up to that frame saved)\n";
       return 2;
     }
-    return s.interrupted ? 130 : 0;
+    if (!s.failed_outputs.empty()) {
+      std::cerr << program << ": " << s.failed_outputs.size() << " of the outputs could not be written (see above)\n";
+      return 2;
+    }
+    if (s.interrupted) return stopExitCode() != 0 ? stopExitCode() : 130;
+    return 0;
   } catch (const InputError& e) {
     std::cerr << program << ": " << e.what() << "\n";
     return 2;

@@ -49,7 +49,7 @@ std::string runUsage(const std::string& program) {
          " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
          "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S]\n"
-         "         [--iterations-per-keyframe N] [--quiet]\n"
+         "         [--iterations-per-keyframe N] [--profile] [--quiet]\n"
          "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
          "  --realtime          feed frames at their recorded rate\n"
          "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
@@ -60,6 +60,7 @@ std::string runUsage(const std::string& program) {
          "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
          "  --seed-stride S     --gt-poses seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
          "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
+         "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
          "  --quiet             no progress line\n"
          "Ctrl-C stops and saves everything computed so far.\n";
 }
@@ -97,6 +98,8 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.seed_stride = parseInt32(a, needValue(a));
     } else if (a == "--iterations-per-keyframe") {
       r.iterations_per_keyframe = parseInt32(a, needValue(a));
+    } else if (a == "--profile") {
+      r.profile = true;
     } else if (a == "--quiet") {
       r.quiet = true;
     } else if (a.size() > 1 && a[0] == '-') {

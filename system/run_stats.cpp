@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "system/json_writer.h"
 
@@ -39,6 +40,15 @@ std::string RunSummary::toJson(bool pretty) const {
   w.field("deterministic", deterministic).field("realtime", realtime).field("interrupted", interrupted);
   w.field("frames", frames).field("frames_lost", frames_lost).field("keyframes", keyframes);
   w.field("map_points", map_points).field("gaussians", gaussians).field("mapping_iterations", mapping_iterations);
+  w.field("mapping_busy_seconds", mapping_busy_seconds).field("mapping_wall_seconds", mapping_wall_seconds);
+  // Mapping throughput: per busy second (the loop's own speed) and per wall second of the training window
+  // (what the schedule got, including waits for keyframes and message handling).
+  w.key("mapping_iterations_per_second").beginObject();
+  w.key("busy");
+  if (mapping_busy_seconds > 0) w.value(mapping_iterations / mapping_busy_seconds); else w.null();
+  w.key("wall");
+  if (mapping_wall_seconds > 0) w.value(mapping_iterations / mapping_wall_seconds); else w.null();
+  w.endObject();
   w.field("tracking_seconds_total", tracking_seconds_total).field("tracking_fps", tracking_fps);
   w.field("wall_time_s", wall_seconds);
   w.field("peak_memory_bytes", static_cast<unsigned long long>(peak_memory_bytes));
@@ -49,15 +59,15 @@ std::string RunSummary::toJson(bool pretty) const {
   w.field("ate_pairs", ate_pairs);
   w.key("error");
   if (error) w.value(*error); else w.null();
+  w.key("failed_outputs").beginArray();
+  for (const OutputFailure& f : failed_outputs) w.beginObject().field("path", f.path).field("error", f.message).endObject();
+  w.endArray();
   w.endObject();
   return w.str();
 }
 
 void RunSummary::write(const std::string& path) const {
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing");
-  out << toJson() << '\n';
-  if (!out) throwInputError(path, "write failed");
+  writeFileAtomically(path, [&](std::ostream& out) { out << toJson() << '\n'; });
 }
 
 ProgressLine::ProgressLine(std::FILE* out, std::optional<bool> force_tty, std::chrono::milliseconds tty_period,

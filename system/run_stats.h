@@ -7,6 +7,9 @@
 #include <cstdio>
 #include <optional>
 #include <string>
+#include <vector>
+
+#include "core/atomic_file.h"
 
 namespace geogs::system {
 
@@ -36,12 +39,15 @@ struct RunSummary {
   int64_t map_points = 0;        ///< sparse SLAM map points (0 without tracking)
   int64_t gaussians = 0;
   int64_t mapping_iterations = 0;
+  double mapping_busy_seconds = 0;  ///< mapper time inside training iterations
+  double mapping_wall_seconds = 0;  ///< mapper's first training iteration's start to its last one's end
   double tracking_seconds_total = 0;  ///< sum of per-frame tracking times
   double tracking_fps = 0;       ///< frames / tracking_seconds_total (throughput of the tracker alone)
   double wall_seconds = 0;       ///< first frame to everything saved
   uint64_t peak_memory_bytes = 0;      ///< host VmHWM
   int64_t peak_gpu_memory_bytes = -1;  ///< from the mapper, -1 if not applicable
   std::optional<double> ate_rmse_m;    ///< when the sequence has ground truth
+  std::vector<OutputFailure> failed_outputs;  ///< outputs that could not be written (the run exits 2)
   int64_t ate_pairs = 0;
 
   std::string toJson(bool pretty = true) const;

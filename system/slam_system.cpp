@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/trajectory_io.h"
 #include "system/json_writer.h"
@@ -52,9 +53,7 @@ void writeCamerasJson(const std::string& path, const Trajectory& keyframes, cons
     w.field("fx", k.fx).field("fy", k.fy).field("timestamp", keyframes[i].timestamp).endObject();
   }
   w.endArray();
-  std::ofstream out(path);
-  if (!out) throwInputError(path, "cannot open for writing");
-  out << w.str() << '\n';
+  writeFileAtomically(path, [&](std::ostream& out) { out << w.str() << '\n'; });
 }
 
 }  // namespace
@@ -158,6 +157,8 @@ void SlamSystem::pollMapperStats() {
   const mapper::MapperStats st = mapper_->stats();
   gaussians_.store(st.gaussians);
   mapping_iterations_.store(st.iterations);
+  mapping_busy_seconds_.store(st.training_seconds);
+  mapping_wall_seconds_.store(st.training_wall_seconds);
   peak_gpu_memory_.store(st.peak_gpu_memory_bytes);
 }
 
@@ -283,26 +284,36 @@ SystemCounters SlamSystem::counters() const {
   c.tracking_seconds_total = tracking_seconds_total_;
   c.gaussians = gaussians_.load();
   c.mapping_iterations = mapping_iterations_.load();
+  c.mapping_busy_seconds = mapping_busy_seconds_.load();
+  c.mapping_wall_seconds = mapping_wall_seconds_.load();
   c.peak_gpu_memory_bytes = mapper_ ? peak_gpu_memory_.load() : -1;
   return c;
 }
 
-void SlamSystem::save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const {
+OutputFailures SlamSystem::save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const {
   namespace fs = std::filesystem;
   const fs::path dir(out_dir);
+  const std::string camera = (dir / "CameraTrajectory_TUM.txt").string();
+  const std::string keyframes = (dir / "KeyFrameTrajectory_TUM.txt").string();
+  OutputFailures failures;
   if (tracker_) {
-    tracker_->saveCameraTrajectoryTUM((dir / "CameraTrajectory_TUM.txt").string());
-    tracker_->saveKeyFrameTrajectoryTUM((dir / "KeyFrameTrajectory_TUM.txt").string());
-    tracker_->saveTrackingTimes((dir / "TrackingTime.txt").string());
+    failures.attempt(camera, [&] { tracker_->saveCameraTrajectoryTUM(camera); });
+    failures.attempt(keyframes, [&] { tracker_->saveKeyFrameTrajectoryTUM(keyframes); });
+    const std::string times = (dir / "TrackingTime.txt").string();
+    failures.attempt(times, [&] { tracker_->saveTrackingTimes(times); });
   } else {
-    if (!gt_mode_trajectory_.empty()) writeTumTrajectory((dir / "CameraTrajectory_TUM.txt").string(), gt_mode_trajectory_);
-    if (!gt_mode_keyframes_.empty()) writeTumTrajectory((dir / "KeyFrameTrajectory_TUM.txt").string(), gt_mode_keyframes_);
+    if (!gt_mode_trajectory_.empty())
+      failures.attempt(camera, [&] { writeTumTrajectory(camera, gt_mode_trajectory_); });
+    if (!gt_mode_keyframes_.empty())
+      failures.attempt(keyframes, [&] { writeTumTrajectory(keyframes, gt_mode_keyframes_); });
   }
   if (mapper_) {
-    mapper_->save(out_dir);
+    mapper_->save(out_dir, &failures);
   } else {
-    writeCamerasJson((dir / "cameras.json").string(), keyframeTrajectory(), intrinsics);
+    const std::string cams = (dir / "cameras.json").string();
+    failures.attempt(cams, [&] { writeCamerasJson(cams, keyframeTrajectory(), intrinsics); });
   }
+  return failures;
 }
 
 }  // namespace geogs::system

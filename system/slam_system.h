@@ -25,6 +25,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/keyframe_messages.h"
 #include "datasets/sequence.h"
 #include "gaussian_mapper/gaussian_mapper.h"
@@ -80,6 +81,8 @@ struct FrameOutcome {
 struct SystemCounters {
   int64_t frames = 0, frames_lost = 0, keyframes = 0, map_points = 0;
   int64_t gaussians = 0, mapping_iterations = 0;
+  double mapping_busy_seconds = 0;  ///< time inside training iterations
+  double mapping_wall_seconds = 0;  ///< first training iteration's start to the last one's end
   double tracking_seconds_total = 0;
   int64_t peak_gpu_memory_bytes = -1;
 };
@@ -110,8 +113,9 @@ class SlamSystem {
   /// Writes what exists into out_dir (which must exist): CameraTrajectory_TUM.txt,
   /// KeyFrameTrajectory_TUM.txt, TrackingTime.txt (when tracking ran), the mapper's outputs
   /// (map.ply, cameras.json, renders/, training_log.csv, mapper_stats.json) or, without a mapper,
-  /// cameras.json from the keyframe trajectory. Call after finish().
-  void save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const;
+  /// cameras.json from the keyframe trajectory. Call after finish(). Every output is written atomically and
+  /// attempted even when another failed; the failed ones are returned (empty: all written).
+  OutputFailures save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const;
 
   /// Estimated (or, in kMappingGtPoses, ground-truth) camera trajectory of every processed frame.
   Trajectory cameraTrajectory() const;
@@ -144,6 +148,7 @@ class SlamSystem {
 
   // Mapper counters, written by the monitor thread (or after synchronous steps).
   std::atomic<int64_t> gaussians_{0}, mapping_iterations_{0}, peak_gpu_memory_{-1};
+  std::atomic<double> mapping_busy_seconds_{0}, mapping_wall_seconds_{0};
   std::thread monitor_;
   std::mutex monitor_mutex_;
   std::condition_variable monitor_cv_;

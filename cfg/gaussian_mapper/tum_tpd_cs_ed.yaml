@@ -82,3 +82,4 @@ training:
 output:
   log_interval: 10            # training_log.csv row every 10 iterations
   save_keyframe_renders: true
+  profile_stages: false       # per-stage wall times in mapper_stats.json (synchronises the device: slower; --profile)

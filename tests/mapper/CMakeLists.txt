@@ -12,6 +12,10 @@ if(TARGET geogs_mapper)
     geogs_add_test(mapper_thread_tests
       SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_gaussian_mapper.cpp
       LIBS geogs_mapper geogs_datasets)
+    if(GEOGS_MAPPER_CUDA)
+      geogs_add_test(mapper_thread_gpu_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_mapper_gpu.cpp
+                     LIBS geogs_mapper geogs_datasets LABELS gpu)
+    endif()
   endif()
 endif()
 # Manual CPU-budget measurement on the shared 7-Scenes frames (DISABLED test; see the source).

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <thread>
 #include <vector>
@@ -521,4 +522,53 @@ TEST(GaussianMapper, DISABLED_IterationAblationSynthetic) {
     json += buf;
   }
   std::printf("%s]}\n", json.c_str());
+}
+
+TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
+  // output.profile_stages only adds clocks (and device syncs on CUDA): the map must be bit-identical, and
+  // every stage must have been charged once per time it ran.
+  auto run = [](bool profile) {
+    GaussianMapperOptions o = testOptions(true, true);
+    o.training.iterations_per_keyframe = 30;
+    o.error_guided.period = 20;
+    o.densification.densify_from_iter = 30;
+    o.densification.densification_interval = 25;
+    o.output.profile_stages = profile;
+    auto mapper = std::make_unique<GaussianMapper>(o, torch::kCPU);
+    mapKeyframes(*mapper, 24, 8);
+    return mapper;
+  };
+  const auto plain = run(false);
+  const auto profiled = run(true);
+  ASSERT_EQ(plain->model().size(), profiled->model().size());
+  EXPECT_TRUE(torch::equal(plain->model().means().detach(), profiled->model().means().detach()));
+  EXPECT_TRUE(torch::equal(plain->model().opacityLogits().detach(), profiled->model().opacityLogits().detach()));
+
+  const MapperStats off = plain->stats();
+  EXPECT_EQ(off.profile.total(), 0.0);
+  for (int64_t c : off.profile.calls) EXPECT_EQ(c, 0);
+
+  StageProfile p = profiled->stats().profile;
+  const MapperStats s = profiled->stats();
+  ASSERT_GT(s.iterations, 0);
+  for (MapperStage st : {MapperStage::kPick, MapperStage::kSchedule, MapperStage::kForward, MapperStage::kLoss,
+                         MapperStage::kBackward, MapperStage::kReadback, MapperStage::kDensityStats,
+                         MapperStage::kOptimizer})
+    EXPECT_EQ(p.callsOf(st), s.iterations) << toString(st);  // the map is never empty once training starts
+  EXPECT_EQ(p.callsOf(MapperStage::kSeeding), 3);            // keyframes 0, 8, 16
+  EXPECT_EQ(p.callsOf(MapperStage::kDensify), s.densify_steps);
+  EXPECT_EQ(p.callsOf(MapperStage::kErrorGuided), s.ed_steps);
+  EXPECT_EQ(p.callsOf(MapperStage::kPoseUpdate), 0);
+  // The per-iteration stages partition (most of) the time inside trainOneIteration; structural steps
+  // may also run inside a keyframe's handling, outside training_seconds.
+  double in_iteration = 0;
+  for (MapperStage st : {MapperStage::kPick, MapperStage::kSchedule, MapperStage::kForward, MapperStage::kLoss,
+                         MapperStage::kBackward, MapperStage::kReadback, MapperStage::kDensityStats,
+                         MapperStage::kOptimizer})
+    in_iteration += p.secondsOf(st);
+  EXPECT_LE(in_iteration, s.training_seconds);
+  EXPECT_GE(in_iteration, 0.8 * (s.training_seconds - p.secondsOf(MapperStage::kDensify) -
+                                 p.secondsOf(MapperStage::kErrorGuided) - p.secondsOf(MapperStage::kOpacityReset)));
+  EXPECT_GE(s.training_wall_seconds, s.training_seconds * 0.999);
+  std::printf("profile (CPU, %lld iterations): %s\n", static_cast<long long>(s.iterations), p.toJson().c_str());
 }

@@ -13,6 +13,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -236,6 +238,76 @@ TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
   EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), static_cast<size_t>(frames));
   EXPECT_TRUE(fs::exists(out / "map.ply"));
   EXPECT_TRUE(fs::exists(out / "TrackingTime.txt"));
+}
+
+TEST_F(EndToEnd, SigtermDuringTheFinalMappingSavesAndExits143) {
+  // Mapping only from ground truth reads the 60 frames in well under a second, and a budget of 3000
+  // iterations per keyframe keeps the mapper busy for minutes after that: a SIGTERM 3 s after the output
+  // folder appears arrives during the final mapping. The run must save, say so and exit 128 + 15.
+  const fs::path out = root_ / "sigterm";
+  const std::string bin = kBin + "tum_rgbd";
+  const std::string cam = (root_ / "camera.yaml").string(), map = (root_ / "mapper.yaml").string();
+  const std::string seq = (root_ / "seq").string(), outs = out.string(), log = (root_ / "sigterm.log").string();
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    FILE* f = std::freopen(log.c_str(), "w", stdout);
+    (void)f;
+    execl(bin.c_str(), bin.c_str(), cam.c_str(), map.c_str(), seq.c_str(), outs.c_str(), "--gt-poses",
+          "--iterations-per-keyframe", "3000", "--quiet", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 600 && !fs::exists(out); ++i) usleep(50000);
+  usleep(3000000);
+  const auto t0 = std::chrono::steady_clock::now();
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const double stop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  EXPECT_EQ(WEXITSTATUS(status), 143) << readFile(log);
+  const std::string summary = readFile(out / "summary.json");
+  ASSERT_FALSE(summary.empty()) << readFile(log);
+  EXPECT_EQ(jsonNumberField(summary, "frames").value_or(0), kFrames) << "the signal came before the last frame";
+  EXPECT_NE(summary.find("\"interrupted\": true"), std::string::npos) << summary;
+  const double iterations = jsonNumberField(summary, "mapping_iterations").value_or(0);
+  EXPECT_GT(iterations, 0);
+  EXPECT_LT(iterations, 5 * 3000);  // stopped early
+  EXPECT_TRUE(fs::exists(out / "map.ply"));
+  EXPECT_TRUE(fs::exists(out / "mapper_stats.json"));
+  EXPECT_LT(stop_s, 30.0) << "stopping took " << stop_s << " s";
+}
+
+TEST_F(EndToEnd, AFailedOutputIsReportedAndTheOthersAreStillWritten) {
+  // GEOGS_FAIL_OUTPUTS (core/atomic_file.h) makes the named output's commit fail as a full disk would.
+  for (const std::string victim : {"map.ply", "CameraTrajectory_TUM.txt", "summary.json"}) {
+    const fs::path out = root_ / ("fail_" + victim);
+    const ShellResult r = shell("GEOGS_FAIL_OUTPUTS=" + victim + " " + kBin + "tum_rgbd " +
+                                args("fail_" + victim) + " --gt-poses --quiet");
+    EXPECT_EQ(r.rc, 2) << victim << "\n" << r.output;
+    EXPECT_NE(r.output.find("output not written: " + (out / victim).string()), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(out / victim)) << victim;
+    for (const char* other : {"map.ply", "CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "cameras.json",
+                              "training_log.csv", "mapper_stats.json", "summary.json"})
+      if (other != victim) {
+        EXPECT_TRUE(fs::exists(out / other)) << other << " missing when " << victim << " failed";
+      }
+    for (const auto& e : fs::directory_iterator(out))
+      EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << "temporary left: " << e.path();
+    if (victim != "summary.json") {
+      const std::string summary = readFile(out / "summary.json");
+      const size_t list = summary.find("\"failed_outputs\"");
+      ASSERT_NE(list, std::string::npos) << summary;
+      EXPECT_NE(summary.find("\"path\": \"" + (out / victim).string() + "\"", list), std::string::npos) << summary;
+    }
+  }
+  // Without a fault the list is empty.
+  const ShellResult clean = shell(kBin + "tum_rgbd " + args("no_fail") + " --gt-poses --quiet");
+  ASSERT_EQ(clean.rc, 0) << clean.output;
+  std::string summary = readFile(root_ / "no_fail" / "summary.json");
+  summary.erase(std::remove_if(summary.begin(), summary.end(), [](char c) { return std::isspace(static_cast<unsigned char>(c)); }),
+                summary.end());
+  EXPECT_NE(summary.find("\"failed_outputs\":[]"), std::string::npos) << summary;
 }
 
 TEST_F(EndToEnd, CorruptFrameMidSequenceSavesWhatExistsAndExits2) {

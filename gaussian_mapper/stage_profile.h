@@ -1,0 +1,64 @@
+// Per-stage wall-time profile of the mapper's loop (`output.profile_stages`, `--profile`).
+//
+// CUDA work is asynchronous: without a synchronisation a stage's timer would only see its kernel launches
+// and the next blocking call would be charged with everything queued before it. So when profiling is on,
+// every stage boundary synchronises the device first. That makes a profiled run slower than an unprofiled
+// one: read the shares of a profiled run and the it/s of an unprofiled one. When profiling is off a
+// StageTimer does nothing (no clock read, no synchronisation).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <string>
+
+namespace geogs::mapper {
+
+/// The pieces of mapping, in the order one training iteration runs them (then the message handlers).
+enum class MapperStage : int {
+  kDensify = 0,      ///< clone / split / prune (density control) scheduled by the previous iteration
+  kOpacityReset,     ///< the 3DGS opacity reset
+  kErrorGuided,      ///< ED: render the keyframe, sample residual pixels, insert seeds
+  kPick,             ///< keyframe choice (times-of-use schedule) and its pyramid level image
+  kSchedule,         ///< SH degree, learning rates, smoothing-filter refresh
+  kForward,          ///< rasterizer forward (projection, binning, blending)
+  kLoss,             ///< photometric loss (L1 + D-SSIM) forward
+  kBackward,         ///< autograd backward through loss and rasterizer
+  kReadback,         ///< host reads of the loss values (log rows; every iteration on the CPU)
+  kDensityStats,     ///< accumulation of the view-space gradient norms and max radii
+  kOptimizer,        ///< Adam step and gradient reset
+  kSeeding,          ///< a keyframe message: store, seeds (map points, depth at keypoints), k-NN scales
+  kPoseUpdate,       ///< a pose-update message (local BA, loop closing)
+  kCount
+};
+
+const char* toString(MapperStage s);
+
+struct StageProfile {
+  std::array<double, static_cast<int>(MapperStage::kCount)> seconds{};
+  std::array<int64_t, static_cast<int>(MapperStage::kCount)> calls{};
+
+  double& secondsOf(MapperStage s) { return seconds[static_cast<size_t>(s)]; }
+  int64_t& callsOf(MapperStage s) { return calls[static_cast<size_t>(s)]; }
+  double total() const;
+  /// {"forward": {"seconds": s, "calls": n, "ms_per_call": m}, ...} for the stages that ran.
+  std::string toJson() const;
+};
+
+/// Charges the time since construction (or the last lap) to a stage. Inactive when `profile` is null.
+class StageTimer {
+ public:
+  StageTimer(StageProfile* profile, const torch::Device& device);
+  /// Synchronises the device (CUDA), then adds the time since the previous lap to `stage`.
+  void lap(MapperStage stage);
+
+ private:
+  void synchronize() const;
+  StageProfile* profile_;
+  torch::Device device_;
+  std::chrono::steady_clock::time_point last_;
+};
+
+}  // namespace geogs::mapper

@@ -1,0 +1,97 @@
+#!/usr/bin/env bash
+# One device call's worth of throughput measurements (mapping iterations per second in the real loop,
+# tracking FPS), each run ALONE on the machine, results copied into $OUT as they arrive:
+#   1. build + `ctest -L gpu` + bench_rasterizer           (scripts/gpu_check.sh)
+#   2. bench_mapper_core --device cuda at 640x480 and 1200x680 (per-op times on a seeded scene)
+#   3. sevenscenes_rgbd at full training resolution (each also once with --profile: per-stage times), mapping only (--gt-poses) and full SLAM, baseline and
+#      tpd_cs, fixed 100 it/kf; the run's summary.json / mapper_stats.json give iterations, busy (training)
+#      seconds and wall seconds, from which busy and wall it/s follow
+#   4. when nsys is on the machine: the CUDA API summary of one mapping-only run (host syncs and copies per
+#      iteration: cudaStreamSynchronize / cudaMemcpy* counts divided by the run's iterations)
+#   scripts/gpu_throughput.sh PREFIX_DIR DATA_DIR
+#     PREFIX_DIR  made by scripts/pack_gpu_prefix.sh (git-ignored .devroot; name it in the device's carry)
+#     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399 (frames 0-199 + camera-intrinsics.txt)
+#   env: OUT ($OUT on the device, else /tmp/geogs_gpu_throughput), BUILD_DIR (build-gpu), LIMIT (s, 570),
+#        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine)
+set -uo pipefail
+cd "$(dirname "$0")/.."
+[[ $# -eq 2 ]] || { sed -n 2,17p "$0" >&2; exit 2; }
+PREFIX=$1; DATA=$(readlink -f "$2")
+B=${BUILD_DIR:-build-gpu}; OUT=${OUT:-/tmp/geogs_gpu_throughput}; mkdir -p "$OUT"
+T0=$(date +%s); LIMIT=${LIMIT:-570}; FRAMES=${FRAMES:-200}
+left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
+{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; nproc; git rev-parse HEAD; date -u; } \
+  > "$OUT/machine.txt" 2>&1
+if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
+  bash scripts/gpu_check.sh "$PREFIX" "$B" > "$OUT/build.log" 2>&1
+  echo "gpu_check rc=$? after $(( $(date +%s) - T0 )) s"
+  grep -E "tests passed|tests failed|\*\*\*Failed|Failed  |bench_rasterizer|^\{" "$OUT/build.log" | tail -20
+fi
+L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
+export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
+BIN=$B/bin
+[[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
+
+for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
+  set -- $size
+  (( $(left) > 60 )) || break
+  timeout 90 "$BIN/bench_mapper_core" --device cuda --width "$1" --height "$2" --gaussians "$3" --iters 30 \
+    --warmup 5 > "$OUT/mapper_core_${1}x${2}_$3.txt" 2>&1
+  echo "bench_mapper_core ${1}x${2} $3: $(tail -1 "$OUT/mapper_core_${1}x${2}_$3.txt" | cut -c1-400)"
+done
+
+# Full-resolution copies of the shipped files (the shipped ones train at 1/4 for the CPU).
+CFG=/tmp/geogs_cfg_full; mkdir -p "$CFG"
+for f in cfg/gaussian_mapper/sevenscenes_*.yaml; do
+  sed 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' "$f" > "$CFG/$(basename "$f")"
+done
+SEQ=$DATA/7scenes-redkitchen-0000-0399
+run() {  # name variant extra-args...
+  local name=$1 variant=$2; shift 2
+  (( $(left) > 45 )) || { echo "skip $name (time)"; return; }
+  local d=/tmp/geogs_run_$name; rm -rf "$d"
+  OMP_NUM_THREADS=1 timeout $(( $(left) - 20 )) "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \
+    "$CFG/sevenscenes_$variant.yaml" "$SEQ" "$d" --device cuda --max-frames "$FRAMES" --quiet "$@" \
+    > "$OUT/run_$name.log" 2>&1
+  local rc=$?
+  python3 - "$d" "$name" "$rc" >> "$OUT/runs.jsonl" <<'EOF'
+import json, sys
+d, name, rc = sys.argv[1], sys.argv[2], int(sys.argv[3])
+row = {"name": name, "rc": rc}
+for f, keys in (("summary.json", ("frames", "keyframes", "gaussians", "mapping_iterations", "tracking_fps",
+                                  "wall_time_s", "peak_gpu_memory_bytes", "ate_rmse_m", "mapping_busy_seconds",
+                                  "mapping_wall_seconds", "mapping_iterations_per_second")),
+                ("mapper_stats.json", ("iterations", "training_seconds", "training_wall_seconds", "densify_steps",
+                                       "gaussians", "profile"))):
+    try:
+        j = json.load(open(f"{d}/{f}"))
+        for k in keys:
+            row[(f.split('.')[0] + "." + k) if f.startswith("mapper") else k] = j.get(k)
+    except Exception as e:
+        row[f + "_error"] = str(e)
+it, busy, wall = row.get("mapper_stats.iterations"), row.get("mapper_stats.training_seconds"), row.get("wall_time_s")
+if it and busy: row["it_per_s_busy"] = round(it / busy, 1)
+if it and wall: row["it_per_s_wall"] = round(it / wall, 1)
+print(json.dumps(row))
+EOF
+  echo "$(tail -1 "$OUT/runs.jsonl")"
+}
+run gt_baseline baseline --gt-poses
+run gt_baseline_profile baseline --gt-poses --profile
+run slam_baseline baseline
+run slam_tpd_cs tpd_cs
+run slam_tpd_cs_profile tpd_cs --profile
+run slam_tpd_cs_nomap tpd_cs --no-mapping
+run gt_tpd_cs tpd_cs --gt-poses
+if command -v nsys >/dev/null && (( $(left) > 90 )); then
+  OMP_NUM_THREADS=1 timeout $(( $(left) - 30 )) nsys profile -t cuda,osrt -s none --cpuctxsw=none \
+    -o /tmp/geogs_nsys --force-overwrite true "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \
+    "$CFG/sevenscenes_baseline.yaml" "$SEQ" /tmp/geogs_run_nsys --device cuda --max-frames 80 --gt-poses --quiet \
+    > "$OUT/nsys_run.log" 2>&1
+  nsys stats -r cuda_api_sum,cuda_gpu_kern_sum -f csv -o "$OUT/nsys" /tmp/geogs_nsys.nsys-rep > "$OUT/nsys_stats.log" 2>&1
+  cp /tmp/geogs_run_nsys/mapper_stats.json "$OUT/nsys_mapper_stats.json" 2>/dev/null
+  echo "nsys: $(ls "$OUT" | grep nsys | tr '\n' ' ')"
+else
+  echo "nsys: not run ($(command -v nsys || echo 'not installed'))"
+fi
+echo "done after $(( $(date +%s) - T0 )) s"
