@@ -84,6 +84,24 @@ struct StbFree {
   void operator()(void* p) const { stbi_image_free(p); }
 };
 
+/// The rule a header's size breaks (empty when it is acceptable): `limits`, or a decoded size that no file
+/// of `file_bytes` bytes can hold. Checked before the decoder allocates its output.
+std::string headerSizeProblem(int width, int height, int decoded_bytes_per_pixel, size_t file_bytes,
+                              const ImageReadLimits& limits) {
+  if ((limits.expected_width > 0 && width != limits.expected_width) ||
+      (limits.expected_height > 0 && height != limits.expected_height))
+    return "must equal the camera's " + std::to_string(limits.expected_width) + "x" +
+           std::to_string(limits.expected_height);
+  const double decoded = static_cast<double>(width) * height * decoded_bytes_per_pixel;
+  if (width <= 0 || height <= 0 || decoded > kMaxDecodedBytesPerFileByte * static_cast<double>(file_bytes))
+    return "is impossible for a file of " + std::to_string(file_bytes) + " bytes (corrupt header)";
+  return "";
+}
+
+[[noreturn]] void throwHeaderSize(const std::string& path, int width, int height, const std::string& rule) {
+  throwInputError(path, "image size", std::to_string(width) + "x" + std::to_string(height), rule);
+}
+
 }  // namespace
 
 namespace {
@@ -121,8 +139,15 @@ struct PngDecoded {
   std::vector<unsigned char> pixels;  ///< RGB8, or host-endian uint16 for kGray16
   std::vector<png_bytep> rows;
   bool wrong_kind = false;  ///< kGray16 requested but the file is not single-channel 16-bit
+  /// Set by the caller, checked against the header before the pixel buffer is allocated.
+  const ImageReadLimits* limits = nullptr;
+  size_t file_bytes = 0;
+  int decoded_bytes_per_pixel = 3;
+  std::string size_problem;  ///< set when the header's size was refused (decodePngRaw returns false)
 };
 
+/// Header size problems are reported through out->size_error (the caller throws): the size check must
+/// run between png_read_info and the allocation, inside the setjmp frame.
 bool decodePngRaw(PngReadState* st, PngTarget target, PngDecoded* out) {
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, st, pngReadErrorFn, pngReadWarningFn);
   if (!png) {
@@ -145,6 +170,14 @@ bool decodePngRaw(PngReadState* st, PngTarget target, PngDecoded* out) {
   out->height = static_cast<int>(png_get_image_height(png, info));
   out->file_bit_depth = png_get_bit_depth(png, info);
   out->file_color_type = png_get_color_type(png, info);
+  if (out->limits) {
+    out->size_problem =
+        headerSizeProblem(out->width, out->height, out->decoded_bytes_per_pixel, out->file_bytes, *out->limits);
+    if (!out->size_problem.empty()) {
+      png_destroy_read_struct(&png, &info, nullptr);
+      return false;
+    }
+  }
   const int ct = out->file_color_type, bd = out->file_bit_depth;
   int channels = 3, bytes_per_sample = 1;
   if (target == PngTarget::kGray16) {
@@ -191,17 +224,27 @@ ImageFileInfo readImageInfo(const std::string& path) {
   return info;
 }
 
-ImageRGB8 readImageRGB8(const std::string& path) {
+ImageRGB8 readImageRGB8(const std::string& path, const ImageReadLimits& limits) {
   const std::vector<unsigned char> bytes = readWholeFile(path);
   if (checkSignatureAndEnd(path, bytes) == FileKind::kPng) {
     PngReadState st{bytes.data(), bytes.size(), 0, {}};
     PngDecoded d;
-    if (!decodePngRaw(&st, PngTarget::kRgb8, &d)) throwInputError(path, "cannot decode PNG: " + st.error);
+    d.limits = &limits;
+    d.file_bytes = bytes.size();
+    d.decoded_bytes_per_pixel = 3;
+    if (!decodePngRaw(&st, PngTarget::kRgb8, &d)) {
+      if (!d.size_problem.empty()) throwHeaderSize(path, d.width, d.height, d.size_problem);
+      throwInputError(path, "cannot decode PNG: " + st.error);
+    }
     ImageRGB8 img(d.width, d.height, 3);
     std::memcpy(img.data(), d.pixels.data(), img.size());
     return img;
   }
   int w = 0, h = 0, n = 0;
+  if (!stbi_info_from_memory(bytes.data(), static_cast<int>(bytes.size()), &w, &h, &n))
+    throwInputError(path, std::string("corrupt image header: ") + stbi_failure_reason());
+  const std::string problem = headerSizeProblem(w, h, 3, bytes.size(), limits);
+  if (!problem.empty()) throwHeaderSize(path, w, h, problem);
   // JPEG through stb. Desired 3 channels: stb replicates gray.
   std::unique_ptr<unsigned char, StbFree> px(
       stbi_load_from_memory(bytes.data(), static_cast<int>(bytes.size()), &w, &h, &n, 3));
@@ -211,13 +254,17 @@ ImageRGB8 readImageRGB8(const std::string& path) {
   return img;
 }
 
-ImageU16 readPNG16(const std::string& path) {
+ImageU16 readPNG16(const std::string& path, const ImageReadLimits& limits) {
   const std::vector<unsigned char> bytes = readWholeFile(path);
   if (checkSignatureAndEnd(path, bytes) != FileKind::kPng)
     throwInputError(path, "expected a 16-bit PNG, got a JPEG");
   PngReadState st{bytes.data(), bytes.size(), 0, {}};
   PngDecoded d;
+  d.limits = &limits;
+  d.file_bytes = bytes.size();
+  d.decoded_bytes_per_pixel = 2;
   if (!decodePngRaw(&st, PngTarget::kGray16, &d)) {
+    if (!d.size_problem.empty()) throwHeaderSize(path, d.width, d.height, d.size_problem);
     if (d.wrong_kind) {
       if (d.file_bit_depth != 16)
         throwInputError(path, "bit depth", d.file_bit_depth, "must be 16 (a depth PNG stores 16-bit samples)");
@@ -230,10 +277,10 @@ ImageU16 readPNG16(const std::string& path) {
   return img;
 }
 
-ImageF readDepthPNG16(const std::string& path, double depth_scale) {
+ImageF readDepthPNG16(const std::string& path, double depth_scale, const ImageReadLimits& limits) {
   if (!(std::isfinite(depth_scale) && depth_scale > 0))
     throwInputError(path, "depth_scale", depth_scale, "must be finite and > 0");
-  const ImageU16 raw = readPNG16(path);
+  const ImageU16 raw = readPNG16(path, limits);
   ImageF depth(raw.width(), raw.height(), 1, 0.0f);
   const double inv = 1.0 / depth_scale;
   const uint16_t* src = raw.data();

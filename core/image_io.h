@@ -24,17 +24,26 @@ struct ImageFileInfo {
 };
 ImageFileInfo readImageInfo(const std::string& path);
 
+/// What a reader accepts, checked from the header before any pixel buffer is allocated. Whatever the
+/// limits, a header whose decoded size exceeds kMaxDecodedBytesPerFileByte times the file's length is
+/// refused: no PNG (deflate's ratio is at most 1032:1) or JPEG of that length decodes to that much, so
+/// such a header is corrupt or hostile (a 370-byte PNG claiming 100000 x 100000 pixels).
+struct ImageReadLimits {
+  int expected_width = 0;   ///< > 0: the image must have this width (a sequence's camera)
+  int expected_height = 0;  ///< > 0: and this height
+};
+inline constexpr double kMaxDecodedBytesPerFileByte = 2048.0;
 /// Reads a PNG or JPEG as 8-bit RGB. Grayscale is replicated to R=G=B, alpha is dropped
 /// (not blended), 16-bit PNG samples are reduced to their high byte.
-ImageRGB8 readImageRGB8(const std::string& path);
+ImageRGB8 readImageRGB8(const std::string& path, const ImageReadLimits& limits = {});
 
 /// Reads a single-channel 16-bit PNG with its raw values.
-ImageU16 readPNG16(const std::string& path);
+ImageU16 readPNG16(const std::string& path, const ImageReadLimits& limits = {});
 
 /// Reads a 16-bit depth PNG and converts it to metres: depth = raw / depth_scale, where
 /// depth_scale is the number of raw units per metre (TUM 5000, Replica 6553.5, 7-Scenes 1000).
 /// Raw 0 and 65535 are "no measurement" (7-Scenes uses 65535) and become 0.
-ImageF readDepthPNG16(const std::string& path, double depth_scale);
+ImageF readDepthPNG16(const std::string& path, double depth_scale, const ImageReadLimits& limits = {});
 
 /// Writes an 8-bit PNG with 1 (gray), 3 (RGB) or 4 (RGBA) channels (libpng; zlib level 0..9,
 /// 3 is ~3x faster than the default 6 at ~10 % larger files).

@@ -96,8 +96,13 @@ Frame Sequence::frame(size_t i) const {
   f.rgb_path = r.rgb_path;
   f.depth_path = r.depth_path;
   f.T_world_cam = r.T_world_cam;
-  f.rgb = readImageRGB8(r.rgb_path);
-  f.depth = readDepthPNG16(r.depth_path, depth_factor_);
+  // Both sizes are checked from the file headers before any pixel buffer exists: a corrupt header must
+  // not turn into a multi-gigabyte allocation.
+  ImageReadLimits limits;
+  limits.expected_width = intrinsics_.width;
+  limits.expected_height = intrinsics_.height;
+  f.rgb = readImageRGB8(r.rgb_path, limits);
+  f.depth = readDepthPNG16(r.depth_path, depth_factor_, limits);
   if (f.rgb.width() != intrinsics_.width || f.rgb.height() != intrinsics_.height)
     throwInputError(r.rgb_path, "image size",
                     std::to_string(f.rgb.width()) + "x" + std::to_string(f.rgb.height()),

@@ -191,6 +191,18 @@ GaussianModel loadPly(const std::string& path, torch::Device device) {
 
   // ---- data ----------------------------------------------------------------------------------
   const size_t bytes = static_cast<size_t>(n_vertices) * static_cast<size_t>(stride);
+  // The header's vertex count is checked against what the file holds before the buffer is allocated: a
+  // corrupt or hostile count must not become a multi-gigabyte allocation.
+  {
+    const std::streampos data_start = f.tellg();
+    f.seekg(0, std::ios::end);
+    const std::streamoff left = f.tellg() - data_start;
+    f.seekg(data_start);
+    if (left < 0 || static_cast<size_t>(left) < bytes)
+      throwInputError(path, "element vertex", n_vertices,
+                      "needs " + std::to_string(bytes) + " bytes of vertex data, the file holds " +
+                          std::to_string(std::max<std::streamoff>(left, 0)) + " (truncated file or corrupt header)");
+  }
   std::vector<char> buf(std::max<size_t>(bytes, 1));  // >= 1 byte: a valid pointer for from_blob
   f.read(buf.data(), static_cast<std::streamsize>(bytes));
   if (static_cast<size_t>(f.gcount()) != bytes) {

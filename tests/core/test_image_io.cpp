@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <string>
 
 #include <unistd.h>
@@ -237,4 +238,81 @@ TEST(ImageIOErrors, WritingOutOfRangeOrToMissingDirectory) {
   EXPECT_THROW(writePNG16(dir + "/no/such/dir/a.png", ImageU16(4, 4, 1)), InputError);
   EXPECT_THROW(writePNG(dir + "/e.png", ImageRGB8()), InputError);
   EXPECT_THROW(writeJPEG(dir + "/q.jpg", randomImage(4, 4, 3, 1), 0), InputError);
+}
+
+namespace {
+
+std::string slurpBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void spit(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+void putBe32(std::string& s, size_t at, uint32_t v) {
+  for (int i = 0; i < 4; ++i) s[at + static_cast<size_t>(i)] = static_cast<char>((v >> (24 - 8 * i)) & 0xFF);
+}
+/// The PNG chunk CRC (ISO 3309 / ITU-T V.42, as the PNG specification defines it), written here so that
+/// the patched header is valid and only the size check can refuse it.
+uint32_t pngCrc(const std::string& bytes) {
+  uint32_t c = 0xFFFFFFFFu;
+  for (unsigned char b : bytes) {
+    c ^= b;
+    for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+  }
+  return c ^ 0xFFFFFFFFu;
+}
+/// A copy of a PNG file whose IHDR claims w x h (CRC fixed up). IHDR: bytes 8..33 of every PNG.
+std::string pngClaiming(const std::string& png, uint32_t w, uint32_t h) {
+  std::string s = png;
+  putBe32(s, 16, w);
+  putBe32(s, 20, h);
+  putBe32(s, 29, pngCrc(s.substr(12, 17)));  // CRC over "IHDR" + its 13 data bytes
+  return s;
+}
+
+}  // namespace
+
+TEST(ImageIO, HeaderSizesAreCheckedBeforeAnyAllocation) {
+  // A few hundred bytes that claim 100000 x 100000 pixels (30 GB decoded) must be refused from the header,
+  // naming the file and the size, not end the run with std::bad_alloc.
+  const std::string dir = tempDir();
+  writePNG(dir + "/small.png", randomImage(16, 12, 3, 4));
+  const std::string huge = dir + "/huge.png";
+  spit(huge, pngClaiming(slurpBytes(dir + "/small.png"), 100000, 100000));
+  const std::string e = errorOf([&] { readImageRGB8(huge); });
+  EXPECT_NE(e.find(huge), std::string::npos) << e;
+  EXPECT_NE(e.find("100000x100000"), std::string::npos) << e;
+  EXPECT_NE(e.find("impossible for a file of"), std::string::npos) << e;
+
+  ImageU16 d(16, 12, 1, 1000);
+  writePNG16(dir + "/depth.png", d);
+  const std::string huge16 = dir + "/huge16.png";
+  spit(huge16, pngClaiming(slurpBytes(dir + "/depth.png"), 100000, 100000));
+  const std::string e16 = errorOf([&] { readDepthPNG16(huge16, 1000.0); });
+  EXPECT_NE(e16.find("100000x100000"), std::string::npos) << e16;
+
+  // JPEG: the size lives in the SOF0 segment (FF C0, length, precision, height, width), unprotected.
+  writeJPEG(dir + "/small.jpg", randomImage(16, 12, 3, 5), 90);
+  std::string jpg = slurpBytes(dir + "/small.jpg");
+  const size_t sof = jpg.find("\xFF\xC0");
+  ASSERT_NE(sof, std::string::npos);
+  jpg[sof + 5] = jpg[sof + 7] = static_cast<char>(0xFF);  // height and width high bytes: 65k x 65k
+  spit(dir + "/huge.jpg", jpg);
+  const std::string ej = errorOf([&] { readImageRGB8(dir + "/huge.jpg"); });
+  EXPECT_NE(ej.find("impossible for a file of"), std::string::npos) << ej;
+
+  // A sequence's reader also knows the camera's size: another size is refused from the header.
+  ImageReadLimits camera;
+  camera.expected_width = 640;
+  camera.expected_height = 480;
+  const std::string es = errorOf([&] { readImageRGB8(dir + "/small.png", camera); });
+  EXPECT_NE(es.find("16x12"), std::string::npos) << es;
+  EXPECT_NE(es.find("must equal the camera's 640x480"), std::string::npos) << es;
+  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/depth.png", 1000.0, camera); }).find("640x480"), std::string::npos);
+  // The genuine files still read.
+  EXPECT_EQ(readImageRGB8(dir + "/small.png").width(), 16);
+  EXPECT_EQ(readDepthPNG16(dir + "/depth.png", 1000.0).height(), 12);
 }

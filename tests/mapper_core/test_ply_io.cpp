@@ -121,6 +121,18 @@ TEST(PlyIo, ErrorsNameFileAndProblem) {
   EXPECT_NE(e_trunc.find(trunc), std::string::npos);
   EXPECT_NE(e_trunc.find("truncated"), std::string::npos) << e_trunc;
 
+  // A header claiming 20 million vertices over a file of 10: refused from the file length, before the
+  // 5 GB buffer would be allocated.
+  const std::string liar = tempPath("liar.ply");
+  std::string d20 = data;
+  const std::string count = "element vertex 10\n";
+  ASSERT_NE(d20.find(count), std::string::npos);
+  d20.replace(d20.find(count), count.size(), "element vertex 20000000\n");
+  writeAll(liar, d20);
+  const std::string e_liar = loadError(liar);
+  EXPECT_NE(e_liar.find("element vertex = 20000000"), std::string::npos) << e_liar;
+  EXPECT_NE(e_liar.find("the file holds"), std::string::npos) << e_liar;
+
   auto replaced = [&](const std::string& from, const std::string& to, const std::string& name) {
     std::string d = data;
     const size_t at = d.find(from);
