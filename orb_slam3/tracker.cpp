@@ -260,7 +260,10 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
     last_ = cur_;
     last_big_change_ = map_.big_change.load();
   }
-  if (reset_needed) resetMap();
+  if (reset_needed) {
+    resetMap();
+    result.map_reset = true;
+  }
   if (options_.deterministic || !options_.local_mapping_thread) local_mapper_->processAll();
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   result.cpu_seconds = threadCpuSeconds() - cpu0;
@@ -282,11 +285,24 @@ bool Tracker::initializeFromPending(PendingInit&& p) {
   return true;
 }
 
+int Tracker::minInitFeatures() const {
+  // ORB-SLAM3's 500 keypoints are for 640x480 Kinect frames; a smaller image has proportionally fewer
+  // corners for FAST to find (160x120 frames never reached 500 and so never initialised). Scaled down by
+  // the pixel area, never up (Replica's 1200x680 keeps 500), and never below a floor at which a pose
+  // from the keypoints with depth is still well constrained.
+  constexpr double kReferencePixels = 640.0 * 480.0;
+  constexpr int kFloor = 50;
+  const double area = static_cast<double>(settings_.camera.width) * settings_.camera.height;
+  const int scaled = static_cast<int>(std::lround(options_.min_init_features * std::min(1.0, area / kReferencePixels)));
+  return std::min(options_.min_init_features, std::max(kFloor, scaled));
+}
+
 void Tracker::initialize(const ImageRGB8& rgb, const ImageF& depth) {
   const Features& f = *cur_.feat;
   int with_depth = 0;
   for (float d : f.depth) with_depth += d > 0;
-  if (static_cast<int>(f.size()) < options_.min_init_features || with_depth < options_.min_init_features / 2) return;
+  const int needed = minInitFeatures();
+  if (static_cast<int>(f.size()) < needed || with_depth < needed / 2) return;
   cur_.T_cam_world = Eigen::Isometry3d::Identity();
   KeyFrame* kf = map_.createKeyFrame(cur_);
   for (size_t i = 0; i < f.size(); ++i)
@@ -690,6 +706,15 @@ void Tracker::resetMap() {
   local_mapper_->reset();
   {
     std::lock_guard<std::mutex> lock(map_.mutex);
+    {
+      // The old map's poses are resolved now, while its keyframes still exist, and kept (Atlas-style).
+      std::lock_guard<std::mutex> rl(records_mutex_);
+      MapSegment old;
+      old.map_index = archived_maps_.size();
+      old.camera = cameraTrajectoryLocked();
+      old.keyframes = keyFrameTrajectoryLocked();
+      archived_maps_.push_back(std::move(old));
+    }
     map_.clear();
     map_.big_change++;
     state_ = TrackingState::NotInitialized;
@@ -764,6 +789,10 @@ void Tracker::publishPoses(const std::vector<KeyFrame*>& kfs, bool loop) {
 std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::cameraTrajectory() const {
   std::lock_guard<std::mutex> lock(map_.mutex);
   std::lock_guard<std::mutex> rl(records_mutex_);
+  return cameraTrajectoryLocked();
+}
+
+std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::cameraTrajectoryLocked() const {
   std::vector<std::pair<double, Eigen::Isometry3d>> out;
   for (const FrameRecord& r : records_) {
     if (!r.ref || r.map_epoch != map_epoch_) continue;
@@ -780,8 +809,24 @@ std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::cameraTrajectory() co
 
 std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::keyFrameTrajectory() const {
   std::lock_guard<std::mutex> lock(map_.mutex);
+  return keyFrameTrajectoryLocked();
+}
+
+std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::keyFrameTrajectoryLocked() const {
   std::vector<std::pair<double, Eigen::Isometry3d>> out;
   for (KeyFrame* kf : map_.keyFrames()) out.emplace_back(kf->timestamp, kf->T_world_cam());
+  return out;
+}
+
+std::vector<MapSegment> Tracker::mapSegments() const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  std::lock_guard<std::mutex> rl(records_mutex_);
+  std::vector<MapSegment> out = archived_maps_;
+  MapSegment current;
+  current.map_index = archived_maps_.size();
+  current.camera = cameraTrajectoryLocked();
+  current.keyframes = keyFrameTrajectoryLocked();
+  out.push_back(std::move(current));
   return out;
 }
 

@@ -30,7 +30,9 @@ struct TrackerOptions {
   bool loop_closing = true;          ///< detect and correct loops
   bool local_mapping_thread = true;  ///< false: local mapping runs inside track() (as in deterministic mode)
   uint64_t seed = 42;                ///< RANSAC / vocabulary seed
-  int min_init_features = 500;       ///< keypoints needed (with depth) to initialise the map (ORB-SLAM3: 500)
+  /// Keypoints (half of them with depth) needed to initialise the map at 640x480 (ORB-SLAM3: 500); smaller
+  /// images need proportionally fewer (by pixel area, at least 50; Tracker::minInitFeatures).
+  int min_init_features = 500;
   int min_tracking_inliers = 30;     ///< local-map inliers for tracking to count as successful
   int min_reloc_inliers = 50;        ///< inliers after a relocalisation / recently relocalised
   int reset_if_lost_below_keyframes = 5;  ///< lost with <= this many keyframes: reset the map
@@ -84,6 +86,7 @@ struct TrackResult {
   double extract_seconds = 0;  ///< of which ORB extraction
   int inliers = 0;              ///< map points matched as inliers after local-map tracking
   double wait_seconds = 0;     ///< of which waiting for the map lock (local mapping / loop closing)
+  bool map_reset = false;      ///< tracking was lost with too few keyframes: the map was archived, a new one starts
 };
 
 /// Counters for benchmarks and tests.
@@ -108,6 +111,15 @@ struct TrackerStats {
   /// the mean track_chi2_sum / track_inliers.
   double track_chi2_sum = 0;
   size_t track_inliers = 0;
+};
+
+/// The poses of one map. A reset (tracking lost while the map has too few keyframes to relocalise in)
+/// starts a new map in a new world frame, as ORB-SLAM3's Atlas does; the earlier map's poses are kept as
+/// they were at the reset, not dropped.
+struct MapSegment {
+  size_t map_index = 0;  ///< 0 for the first map, +1 per reset
+  std::vector<std::pair<double, Eigen::Isometry3d>> camera;     ///< (timestamp, T_world_cam) per tracked frame
+  std::vector<std::pair<double, Eigen::Isometry3d>> keyframes;  ///< (timestamp, T_world_cam) per keyframe
 };
 
 class LocalMapper;
@@ -136,6 +148,9 @@ class Tracker {
   /// (timestamp, T_world_cam) of every tracked frame, as saved by saveCameraTrajectoryTUM.
   std::vector<std::pair<double, Eigen::Isometry3d>> cameraTrajectory() const;
   std::vector<std::pair<double, Eigen::Isometry3d>> keyFrameTrajectory() const;
+  /// Every map of the run in order: those archived at a reset, then the current one (the trajectories
+  /// above). One element when the map was never reset.
+  std::vector<MapSegment> mapSegments() const;
   TrackerStats stats() const;
   const OrbSlamSettings& settings() const { return settings_; }
 
@@ -143,6 +158,11 @@ class Tracker {
   friend class LocalMapper;
   friend class LoopCloser;
   void initialize(const ImageRGB8& rgb, const ImageF& depth);
+  /// options_.min_init_features scaled to this camera's image size.
+  int minInitFeatures() const;
+  /// cameraTrajectory() / keyFrameTrajectory() of the current map; caller holds map_.mutex and records_mutex_.
+  std::vector<std::pair<double, Eigen::Isometry3d>> cameraTrajectoryLocked() const;
+  std::vector<std::pair<double, Eigen::Isometry3d>> keyFrameTrajectoryLocked() const;
   bool trackWithMotionModel();
   int discardOutliersAndCountMapMatches();
   bool trackReferenceKeyFrame();
@@ -214,6 +234,7 @@ class Tracker {
   std::vector<FrameRecord> records_;
   std::vector<double> times_;
   uint64_t map_epoch_ = 0;
+  std::vector<MapSegment> archived_maps_;  ///< maps before the last reset (guarded by records_mutex_)
   mutable std::mutex records_mutex_;
 
   std::unique_ptr<LocalMapper> local_mapper_;

@@ -165,7 +165,7 @@ run_one() {
     echo "missing $mapper: $name/$variant skipped" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
   fi
   mkdir -p "$rundir"
-  local args=("$cam" "$mapper" "$seqdir" "$rundir" --quiet --device "$DEVICE")
+  local args=("$cam" "$mapper" "$seqdir" "$rundir" --quiet --device "$DEVICE" --overwrite)
   [[ "$MODE" == gt ]] && args+=(--gt-poses)
   [[ -n "$MAX_FRAMES" ]] && args+=(--max-frames "$MAX_FRAMES")
   [[ -n "$iters" ]] && args+=(--iterations-per-keyframe "$iters")

@@ -49,7 +49,7 @@ CAM="$OUT/camera.yaml"
 
 echo "== SLAM: tracking + Gaussian mapping ($VARIANT, device $DEVICE)"
 rm -rf "$RUN"
-"$BIN/tum_rgbd" "$CAM" "cfg/gaussian_mapper/synthetic_${VARIANT}.yaml" "$SEQ" "$RUN" --device "$DEVICE"
+"$BIN/tum_rgbd" "$CAM" "cfg/gaussian_mapper/synthetic_${VARIANT}.yaml" "$SEQ" "$RUN" --device "$DEVICE" --overwrite
 
 echo "== trajectory accuracy (CameraTrajectory_TUM.txt vs ground truth)"
 "$BIN/evaluate_trajectory" "$SEQ/groundtruth.txt" "$RUN/CameraTrajectory_TUM.txt" --max-dt 0.02 | tee "$OUT/ate.txt"

@@ -2,7 +2,8 @@
 # binaries share.
 #
 #   geogs_system_core : depends on geogs_core only (argument parsing, run statistics and
-#                       summary.json, --realtime pacing, Ctrl-C, the ground-truth keyframe feeder,
+#                       summary.json, the output directory's lock, --realtime pacing, Ctrl-C, the
+#                       ground-truth keyframe feeder,
 #                       CPU image metrics, PNG plots). Always built, so its tests always run.
 #   geogs_system      : SlamSystem (tracker in the caller's thread -> listener -> mapper thread) and
 #                       the shared example driver. Needs the tracker, the mapper and the datasets;
@@ -11,6 +12,7 @@
 add_library(geogs_system_core
   ${CMAKE_CURRENT_SOURCE_DIR}/gt_feeder.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/image_metrics.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/output_dir.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/pacing.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/plots.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/run_args.cpp

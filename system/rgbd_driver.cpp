@@ -8,6 +8,8 @@
 #include "core/trajectory_eval.h"
 #include "gaussian_mapper/mapper_options.h"
 #include "orb_slam3/settings.h"
+#include "orb_slam3/tracker.h"
+#include "system/output_dir.h"
 #include "system/pacing.h"
 #include "system/slam_system.h"
 #include "system/stop_signal.h"
@@ -46,9 +48,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
     if (args.profile) mapper_options->output.profile_stages = true;
   }
 
-  std::error_code ec;
-  std::filesystem::create_directories(args.output_dir, ec);
-  if (ec) throwInputError(args.output_dir, "cannot create output directory: " + ec.message());
+  // Every input is checked above, before the output directory is touched.
+  const OutputDirectory out_dir(args.output_dir, args.overwrite);
 
   installStopSignalHandlers();
   SlamSystem system(sys, tracker_settings, mapper_options);
@@ -126,6 +127,36 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   s.tracking_seconds_total = c.tracking_seconds_total;
   s.tracking_fps = c.tracking_seconds_total > 0 ? c.frames / c.tracking_seconds_total : 0;
   s.peak_gpu_memory_bytes = c.peak_gpu_memory_bytes;
+  s.map_resets = c.map_resets;
+  int64_t posed = 0;
+  for (const orb::MapSegment& m : system.mapSegments()) {
+    RunSummary::MapSummary ms;
+    ms.index = static_cast<int64_t>(m.map_index);
+    ms.frames = static_cast<int64_t>(m.camera.size());
+    ms.keyframes = static_cast<int64_t>(m.keyframes.size());
+    if (!m.camera.empty()) {
+      ms.first_timestamp = m.camera.front().first;
+      ms.last_timestamp = m.camera.back().first;
+    }
+    if (seq->hasGroundTruth() && m.camera.size() >= 3) {
+      try {
+        Trajectory est;
+        for (const auto& [t, T] : m.camera) est.push_back({t, T});
+        ms.ate_rmse_m = evaluateTrajectory(seq->groundTruth(), est).ate.rmse;
+      } catch (const InputError&) {
+        // too few associated poses in this map: no ATE for it
+      }
+    }
+    posed += ms.frames;
+    s.maps.push_back(ms);
+  }
+  if (sys.mode != SystemMode::kMappingGtPoses && s.frames > 0 && posed == 0 && !frame_error && !interrupted) {
+    // Nothing to evaluate or map: say why instead of exiting 0 with empty trajectories.
+    s.error = "no frame of the " + std::to_string(s.frames) +
+              " got a pose: the tracker never initialised (it needs enough ORB keypoints with valid depth in one "
+              "frame; blank or textureless images, a depth of 0 everywhere or a wrong RGBD.DepthMapFactor in " +
+              args.camera_yaml + " do this)";
+  }
   if (sys.mode != SystemMode::kMappingGtPoses && seq->hasGroundTruth()) {
     const Trajectory est = system.cameraTrajectory();
     try {
@@ -177,7 +208,7 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
     std::printf("%s\n", s.toJson(false).c_str());
     for (const OutputFailure& f : s.failed_outputs) std::cerr << program << ": output not written: " << f.message << "\n";
     if (s.error) {
-      std::cerr << program << ": " << *s.error << " (outputs up to that frame saved)\n";
+      std::cerr << program << ": " << *s.error << "\n";
       return 2;
     }
     if (!s.failed_outputs.empty()) {

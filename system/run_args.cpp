@@ -49,7 +49,7 @@ std::string runUsage(const std::string& program) {
          " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
          "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S]\n"
-         "         [--iterations-per-keyframe N] [--profile] [--quiet]\n"
+         "         [--iterations-per-keyframe N] [--profile] [--overwrite] [--quiet]\n"
          "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
          "  --realtime          feed frames at their recorded rate\n"
          "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
@@ -61,6 +61,7 @@ std::string runUsage(const std::string& program) {
          "  --seed-stride S     --gt-poses seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
          "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
          "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
+         "  --overwrite         replace an earlier run's outputs in <output_dir> (only the files a run writes)\n"
          "  --quiet             no progress line\n"
          "Ctrl-C stops and saves everything computed so far.\n";
 }
@@ -100,6 +101,8 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.iterations_per_keyframe = parseInt32(a, needValue(a));
     } else if (a == "--profile") {
       r.profile = true;
+    } else if (a == "--overwrite") {
+      r.overwrite = true;
     } else if (a == "--quiet") {
       r.quiet = true;
     } else if (a.size() > 1 && a[0] == '-') {

@@ -57,6 +57,16 @@ std::string RunSummary::toJson(bool pretty) const {
   w.key("ate_rmse_m");
   if (ate_rmse_m) w.value(*ate_rmse_m); else w.null();
   w.field("ate_pairs", ate_pairs);
+  w.field("map_resets", map_resets);
+  w.key("maps").beginArray();
+  for (const MapSummary& m : maps) {
+    w.beginObject().field("map", m.index).field("frames", m.frames).field("keyframes", m.keyframes);
+    w.field("first_timestamp", m.first_timestamp).field("last_timestamp", m.last_timestamp);
+    w.key("ate_rmse_m");
+    if (m.ate_rmse_m) w.value(*m.ate_rmse_m); else w.null();
+    w.endObject();
+  }
+  w.endArray();
   w.key("error");
   if (error) w.value(*error); else w.null();
   w.key("failed_outputs").beginArray();

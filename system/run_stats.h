@@ -48,6 +48,15 @@ struct RunSummary {
   int64_t peak_gpu_memory_bytes = -1;  ///< from the mapper, -1 if not applicable
   std::optional<double> ate_rmse_m;    ///< when the sequence has ground truth
   std::vector<OutputFailure> failed_outputs;  ///< outputs that could not be written (the run exits 2)
+  /// One per tracker map (several after map resets; see orb::MapSegment): frames with a pose in it, its
+  /// keyframes, time span and ATE against the ground truth (aligned on its own: each map has its own frame).
+  struct MapSummary {
+    int64_t index = 0, frames = 0, keyframes = 0;
+    double first_timestamp = 0, last_timestamp = 0;
+    std::optional<double> ate_rmse_m;
+  };
+  int64_t map_resets = 0;
+  std::vector<MapSummary> maps;
   int64_t ate_pairs = 0;
 
   std::string toJson(bool pretty = true) const;

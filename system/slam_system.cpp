@@ -193,6 +193,16 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
     out.T_world_cam = r.T_cam_world.inverse();
     out.tracking_seconds = r.seconds;
     tracking_seconds_total_ += r.seconds;
+    if (r.map_reset) {
+      ++map_resets_;
+      // Said as it happens (also with --quiet): the poses so far belong to a map that is kept, not lost.
+      std::fprintf(stderr,
+                   "\ntracking lost at frame %zu (t = %.3f s) with too few keyframes to relocalise: map %lld is kept "
+                   "(CameraTrajectory_TUM.map%lld.txt), a new map starts%s\n",
+                   frame.index, frame.timestamp, static_cast<long long>(map_resets_ - 1),
+                   static_cast<long long>(map_resets_ - 1),
+                   mapper_ ? "; the Gaussian map restarts with it" : "");
+    }
   } else {
     if (frame.T_world_cam) {
       out.tracked = true;
@@ -269,17 +279,26 @@ Trajectory SlamSystem::keyframeTrajectory() const {
   return gt_mode_keyframes_;
 }
 
+std::vector<orb::MapSegment> SlamSystem::mapSegments() const {
+  if (!tracker_) return {};
+  return tracker_->mapSegments();
+}
+
 SystemCounters SlamSystem::counters() const {
   SystemCounters c;
   c.frames = frames_;
   c.frames_lost = frames_lost_;
+  c.map_resets = map_resets_;
   c.keyframes = static_cast<int64_t>(fan_out_.keyframes());
   if (tracker_ && finished_) {
     c.keyframes = static_cast<int64_t>(tracker_->numKeyframes());
     c.map_points = static_cast<int64_t>(tracker_->numMapPoints());
     // Once finished: the frames without a pose in the saved trajectory (a rolling-shutter camera's first frame
     // reports "not initialised" when it arrives and gets its pose, as the first keyframe, with the second).
-    c.frames_lost = frames_ - static_cast<int64_t>(tracker_->cameraTrajectory().size());
+    // A frame with a pose in an earlier (archived) map is not lost either.
+    int64_t with_pose = 0;
+    for (const orb::MapSegment& m : tracker_->mapSegments()) with_pose += static_cast<int64_t>(m.camera.size());
+    c.frames_lost = frames_ - with_pose;
   }
   c.tracking_seconds_total = tracking_seconds_total_;
   c.gaussians = gaussians_.load();
@@ -301,6 +320,18 @@ OutputFailures SlamSystem::save(const std::string& out_dir, const PinholeIntrins
     failures.attempt(keyframes, [&] { tracker_->saveKeyFrameTrajectoryTUM(keyframes); });
     const std::string times = (dir / "TrackingTime.txt").string();
     failures.attempt(times, [&] { tracker_->saveTrackingTimes(times); });
+    // After a reset the main files hold the last map (the one map.ply was trained in); every map, the
+    // last one too, also gets its own pair of files.
+    const std::vector<orb::MapSegment> maps = tracker_->mapSegments();
+    if (maps.size() > 1) {
+      for (const orb::MapSegment& m : maps) {
+        const std::string tag = ".map" + std::to_string(m.map_index) + ".txt";
+        const std::string cam_m = (dir / ("CameraTrajectory_TUM" + tag)).string();
+        const std::string kf_m = (dir / ("KeyFrameTrajectory_TUM" + tag)).string();
+        failures.attempt(cam_m, [&] { writeTumTrajectory(cam_m, toTrajectory(m.camera)); });
+        failures.attempt(kf_m, [&] { writeTumTrajectory(kf_m, toTrajectory(m.keyframes)); });
+      }
+    }
   } else {
     if (!gt_mode_trajectory_.empty())
       failures.attempt(camera, [&] { writeTumTrajectory(camera, gt_mode_trajectory_); });

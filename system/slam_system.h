@@ -81,6 +81,7 @@ struct FrameOutcome {
 struct SystemCounters {
   int64_t frames = 0, frames_lost = 0, keyframes = 0, map_points = 0;
   int64_t gaussians = 0, mapping_iterations = 0;
+  int64_t map_resets = 0;           ///< tracker maps archived after a loss (a new map started each time)
   double mapping_busy_seconds = 0;  ///< time inside training iterations
   double mapping_wall_seconds = 0;  ///< first training iteration's start to the last one's end
   double tracking_seconds_total = 0;
@@ -117,6 +118,9 @@ class SlamSystem {
   /// attempted even when another failed; the failed ones are returned (empty: all written).
   OutputFailures save(const std::string& out_dir, const PinholeIntrinsics& intrinsics) const;
 
+  /// The tracker's maps (orb::MapSegment): several after map resets, one otherwise; empty without a tracker.
+  std::vector<orb::MapSegment> mapSegments() const;
+
   /// Estimated (or, in kMappingGtPoses, ground-truth) camera trajectory of every processed frame.
   Trajectory cameraTrajectory() const;
   Trajectory keyframeTrajectory() const;
@@ -140,7 +144,7 @@ class SlamSystem {
   std::function<void(const FrameOutcome&)> observer_;
 
   // Bookkeeping of the caller's thread.
-  int64_t frames_ = 0, frames_lost_ = 0;
+  int64_t frames_ = 0, frames_lost_ = 0, map_resets_ = 0;
   double tracking_seconds_total_ = 0;
   uint64_t keyframes_seen_ = 0;
   Trajectory gt_mode_trajectory_, gt_mode_keyframes_;

@@ -8,7 +8,9 @@
 // GEOGS_E2E_READY=0 and every test skips, naming what is missing.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,7 +23,10 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
+#include "core/image.h"
+#include "core/image_io.h"
 #include "system/json_writer.h"
 
 #ifndef GEOGS_E2E_READY
@@ -308,6 +313,105 @@ TEST_F(EndToEnd, AFailedOutputIsReportedAndTheOthersAreStillWritten) {
   summary.erase(std::remove_if(summary.begin(), summary.end(), [](char c) { return std::isspace(static_cast<unsigned char>(c)); }),
                 summary.end());
   EXPECT_NE(summary.find("\"failed_outputs\":[]"), std::string::npos) << summary;
+}
+
+TEST_F(EndToEnd, AReusedOrBusyOutputDirectoryIsRefused) {
+  const fs::path out = root_ / "reused";
+  const std::string cmd = kBin + "tum_rgbd " + args("reused") + " --gt-poses --quiet --max-frames 24";
+  ASSERT_EQ(shell(cmd).rc, 0);
+  const std::string first = readFile(out / "summary.json");
+  // A second run into it would mix its files with the first one's (evaluate_rendering would score the old
+  // map against the new trajectory): refused, naming the directory and the way out.
+  const ShellResult again = shell(cmd);
+  EXPECT_EQ(again.rc, 2) << again.output;
+  EXPECT_NE(again.output.find(out.string()), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("--overwrite"), std::string::npos) << again.output;
+  EXPECT_EQ(readFile(out / "summary.json"), first);  // untouched
+  // --overwrite replaces our files only: a file of the user's (also inside renders/) survives.
+  std::ofstream(out / "notes.txt") << "mine";
+  fs::create_directories(out / "renders");
+  std::ofstream(out / "renders" / "kf_999.png") << "not a png, but ours by name";
+  std::ofstream(out / "renders" / "my_figure.svg") << "mine";
+  const ShellResult over = shell(cmd + " --overwrite");
+  EXPECT_EQ(over.rc, 0) << over.output;
+  EXPECT_TRUE(fs::exists(out / "notes.txt"));
+  EXPECT_TRUE(fs::exists(out / "renders" / "my_figure.svg"));
+  EXPECT_FALSE(fs::exists(out / "renders" / "kf_999.png"));
+  EXPECT_TRUE(fs::exists(out / "summary.json"));
+  // A directory another process is writing into (its lock held) is refused outright.
+  const fs::path busy = root_ / "busy";
+  fs::create_directories(busy);
+  const int fd = ::open((busy / ".geogs-run.lock").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  const ShellResult locked = shell(kBin + "tum_rgbd " + args("busy") + " --gt-poses --quiet --max-frames 12");
+  ::close(fd);
+  EXPECT_EQ(locked.rc, 2) << locked.output;
+  EXPECT_NE(locked.output.find("another run is writing"), std::string::npos) << locked.output;
+  EXPECT_FALSE(fs::exists(busy / "summary.json"));
+}
+
+namespace {
+/// The generated sequence with the colour images `black` replaced by black frames and their depth by 0
+/// (a covered lens): no keypoint, no depth.
+fs::path sequenceWithBlackFrames(const fs::path& root, const std::string& name, const std::vector<size_t>& black) {
+  const fs::path seq = root / name;
+  fs::remove_all(seq);
+  fs::copy(root / "seq", seq, fs::copy_options::recursive);
+  std::vector<fs::path> rgb, depth;
+  for (const auto& e : fs::directory_iterator(seq / "rgb")) rgb.push_back(e.path());
+  for (const auto& e : fs::directory_iterator(seq / "depth")) depth.push_back(e.path());
+  std::sort(rgb.begin(), rgb.end());
+  std::sort(depth.begin(), depth.end());
+  for (size_t i : black) {
+    geogs::writePNG(rgb[i].string(), geogs::ImageRGB8(320, 240, 3, 0));
+    geogs::writePNG16(depth[i].string(), geogs::ImageU16(320, 240, 1, 0));
+  }
+  return seq;
+}
+}  // namespace
+
+TEST_F(EndToEnd, ALossThatResetsTheMapKeepsTheEarlierMapsPoses) {
+  // Frame 6 black: lost while the map has too few keyframes to relocalise in, so the tracker starts a new
+  // map. The first map's 6 poses must survive (as ORB-SLAM3's Atlas keeps its maps), in their own files,
+  // counted in summary.json and said on the console.
+  const fs::path seq = sequenceWithBlackFrames(root_, "seq_black6", {6});
+  const fs::path out = root_ / "black6";
+  const ShellResult r = shell(kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " +
+                              (root_ / "mapper.yaml").string() + " " + seq.string() + " " + out.string() +
+                              " --no-mapping --deterministic --quiet");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("tracking lost at frame 6"), std::string::npos) << r.output;
+  const std::string summary = readFile(out / "summary.json");
+  EXPECT_EQ(jsonNumberField(summary, "map_resets").value_or(-1), 1) << summary;
+  ASSERT_TRUE(fs::exists(out / "CameraTrajectory_TUM.map0.txt"));
+  ASSERT_TRUE(fs::exists(out / "CameraTrajectory_TUM.map1.txt"));
+  const size_t map0 = countDataLines(out / "CameraTrajectory_TUM.map0.txt");
+  const size_t map1 = countDataLines(out / "CameraTrajectory_TUM.map1.txt");
+  EXPECT_EQ(map0, 6u);  // frames 0-5
+  EXPECT_GE(map1, static_cast<size_t>(kFrames - 7 - 2));
+  // The main files are the last map (the one a Gaussian map would be trained in).
+  EXPECT_EQ(readFile(out / "CameraTrajectory_TUM.txt").size() > 0, true);
+  EXPECT_EQ(countDataLines(out / "CameraTrajectory_TUM.txt"), map1);
+  // Only the black frame (and at most the new map's first frame) is without a pose.
+  EXPECT_LE(jsonNumberField(summary, "frames_lost").value_or(99), 2) << summary;
+  // Each map is evaluated against the ground truth on its own.
+  const size_t maps = summary.find("\"maps\"");
+  ASSERT_NE(maps, std::string::npos) << summary;
+  EXPECT_LT(jsonNumberField(summary.substr(summary.find("\"map\": 1", maps)), "ate_rmse_m").value_or(1), 0.02)
+      << summary;
+}
+
+TEST_F(EndToEnd, ARunWithoutAnyPoseExitsNonZero) {
+  std::vector<size_t> all;
+  for (size_t i = 0; i < 12; ++i) all.push_back(i);
+  const fs::path seq = sequenceWithBlackFrames(root_, "seq_black_all", all);
+  const ShellResult r = shell(kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " +
+                              (root_ / "mapper.yaml").string() + " " + seq.string() + " " +
+                              (root_ / "no_pose").string() + " --no-mapping --quiet --max-frames 12");
+  EXPECT_EQ(r.rc, 2) << r.output;
+  EXPECT_NE(r.output.find("no frame of the 12 got a pose"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(root_ / "no_pose" / "summary.json"));
 }
 
 TEST_F(EndToEnd, CorruptFrameMidSequenceSavesWhatExistsAndExits2) {
