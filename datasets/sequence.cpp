@@ -164,9 +164,12 @@ std::vector<ListEntry> readTumList(const std::string& dir, const std::string& pa
 
 // A user-given file (camera file, association file): as given when it exists there (relative paths
 // are relative to the working directory, as on any command line), else relative to the sequence folder.
+// When it exists in neither place, the path as given is returned: an error then names the file the user
+// typed, not the sequence-folder fallback.
 std::string resolveUserPath(const std::string& dir, const std::string& path) {
   if (path.empty() || path.front() == '/' || fileExists(path)) return path;
-  return joinPath(dir, path);
+  const std::string in_dir = joinPath(dir, path);
+  return fileExists(in_dir) ? in_dir : path;
 }
 
 PinholeIntrinsics resolveIntrinsics(DatasetFormat format, const std::string& dir, const SequenceOptions& opt,

@@ -145,6 +145,10 @@ double lpipsDistance(torch::jit::script::Module& module, const ImageF& a, const 
 int run(const EvalArgs& args) {
   const fs::path out(args.output_dir);
   const fs::path eval_dir = out / "eval";
+  if (!fs::is_directory(out)) throwInputError(args.output_dir, "output_dir", args.output_dir, "is not a directory (the run's output folder)");
+  for (const char* needed : {"map.ply", "CameraTrajectory_TUM.txt"})
+    if (!fs::exists(out / needed))
+      throwInputError((out / needed).string(), "missing: evaluate_rendering needs a finished run's output folder");
   const std::string summary_text = readFile((out / "summary.json").string());
   std::string format = args.format;
   if (format.empty()) {

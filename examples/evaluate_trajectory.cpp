@@ -1,4 +1,4 @@
-// evaluate_trajectory GT EST [--max-dt 0.02] [--offset 0] [--sim3] [--rpe-delta 1.0] [--rpe-frames]
+// evaluate_trajectory GT EST [--max-dt 0.02] [--offset 0] [--sim3] [--rpe-delta 1.0 | --rpe-frames N]
 //                    [--aligned OUT.txt] [--load-frames]
 // ATE (as the TUM benchmark's evaluate_ate.py) and RPE of a TUM-format estimate against ground truth.
 // GT is a TUM file, or FORMAT:DIR (tum:, replica:, sevenscenes:) to take the ground truth of a
@@ -21,13 +21,14 @@ namespace {
 
 void usage() {
   std::fprintf(stderr,
-               "usage: evaluate_trajectory GT EST [--max-dt S] [--offset S] [--sim3] [--rpe-delta D] [--rpe-frames]\n"
+               "usage: evaluate_trajectory GT EST [--max-dt S] [--offset S] [--sim3] [--rpe-delta D | --rpe-frames N]\n"
                "                           [--aligned OUT.txt]\n"
                "  GT, EST      TUM trajectories 'timestamp tx ty tz qx qy qz qw' (world-from-camera)\n"
                "  --max-dt     association threshold in seconds (default 0.02, as evaluate_ate.py)\n"
                "  --offset     time offset added to EST timestamps (default 0)\n"
                "  --sim3       align with scale (monocular); default rigid\n"
-               "  --rpe-delta  RPE interval (default 1.0 s; frames with --rpe-frames)\n"
+               "  --rpe-delta  RPE interval in seconds (default 1.0)\n"
+               "  --rpe-frames RPE interval in frames (N; without N, --rpe-delta counts frames)\n"
                "  --aligned    write the aligned EST trajectory (TUM format)\n"
                "  GT may be FORMAT:DIR (tum:, replica:, sevenscenes:) to use a dataset's ground truth;\n"
                "  --load-frames then decodes every frame of it and prints depth statistics\n");
@@ -57,7 +58,20 @@ int main(int argc, char** argv) {
       else if (a == "--offset") opt.offset = parseArg(a, next());
       else if (a == "--sim3") opt.sim3 = true;
       else if (a == "--rpe-delta") opt.rpe_delta = parseArg(a, next());
-      else if (a == "--rpe-frames") opt.rpe_delta_in_frames = true;
+      else if (a == "--rpe-frames") {
+        // `--rpe-frames N` (the RPE interval in frames), or the older flag form that makes --rpe-delta count
+        // frames: a following number is taken as N.
+        opt.rpe_delta_in_frames = true;
+        if (i + 1 < argc) {
+          char* end = nullptr;
+          const double n = std::strtod(argv[i + 1], &end);
+          if (end != argv[i + 1] && *end == '\0') {
+            if (!(n >= 1) || n != std::floor(n)) geogs::throwInputError("command line", "--rpe-frames", argv[i + 1], "must be a whole number >= 1");
+            opt.rpe_delta = n;
+            ++i;
+          }
+        }
+      }
       else if (a == "--aligned") aligned_path = next();
       else if (a == "--load-frames") load_frames = true;
       else if (a == "-h" || a == "--help") { usage(); return 0; }
@@ -134,16 +148,30 @@ int main(int argc, char** argv) {
     char name_t[64], name_r[64];
     std::snprintf(name_t, sizeof(name_t), "RPE trans [m/%g%s]", opt.rpe_delta, unit.c_str());
     std::snprintf(name_r, sizeof(name_r), "RPE rot [deg/%g%s]", opt.rpe_delta, unit.c_str());
-    row(name_t, r.rpe_trans);
-    row(name_r, r.rpe_rot_deg);
+    // No pair of poses the RPE interval apart: there is no RPE (null), not an RPE of 0.
+    const bool has_rpe = r.rpe_trans.count > 0;
+    if (has_rpe) {
+      row(name_t, r.rpe_trans);
+      row(name_r, r.rpe_rot_deg);
+    } else {
+      std::printf("%-22s %10s   (no pose pair %g %s apart)\n", name_t, "n/a", opt.rpe_delta, unit.c_str());
+    }
+    char rpe_t[32] = "null", rpe_r[32] = "null";
+    if (has_rpe) {
+      std::snprintf(rpe_t, sizeof(rpe_t), "%.9f", r.rpe_trans.rmse);
+      std::snprintf(rpe_r, sizeof(rpe_r), "%.9f", r.rpe_rot_deg.rmse);
+    }
     std::printf(
         "{\"pairs\": %zu, \"ate_rmse_m\": %.9f, \"ate_mean_m\": %.9f, \"ate_median_m\": %.9f, \"ate_std_m\": %.9f, "
-        "\"ate_max_m\": %.9f, \"scale\": %.9f, \"sim3\": %s, \"rpe_pairs\": %zu, \"rpe_trans_rmse_m\": %.9f, "
-        "\"rpe_rot_rmse_deg\": %.9f, \"rpe_delta\": %g, \"rpe_delta_unit\": \"%s\", \"gt_length_m\": %.6f%s}\n",
+        "\"ate_max_m\": %.9f, \"scale\": %.9f, \"sim3\": %s, \"rpe_pairs\": %zu, \"rpe_trans_rmse_m\": %s, "
+        "\"rpe_rot_rmse_deg\": %s, \"rpe_delta\": %g, \"rpe_delta_unit\": \"%s\", \"gt_length_m\": %.6f%s}\n",
         r.matches.size(), r.ate.rmse, r.ate.mean, r.ate.median, r.ate.stddev, r.ate.max, r.alignment.scale,
-        opt.sim3 ? "true" : "false", r.rpe_trans.count, r.rpe_trans.rmse, r.rpe_rot_deg.rmse, opt.rpe_delta,
-        unit.c_str(), r.gt_length_m, dataset_json.c_str());
+        opt.sim3 ? "true" : "false", r.rpe_trans.count, rpe_t, rpe_r, opt.rpe_delta, unit.c_str(), r.gt_length_m,
+        dataset_json.c_str());
     return 0;
+  } catch (const geogs::InputError& e) {
+    std::fprintf(stderr, "evaluate_trajectory: %s\n", e.what());
+    return 2;  // bad input, as every other program of the project
   } catch (const std::exception& e) {
     std::fprintf(stderr, "evaluate_trajectory: error: %s\n", e.what());
     return 1;

@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -340,10 +341,12 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
   return s;
 }
 
-GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where) {
+GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where, bool require_all_sections) {
   GaussianMapperOptions o;
-  if (root.IsNull()) {  // an empty file: all defaults
-    o.Check();
+  if (root.IsNull()) {
+    if (require_all_sections)
+      throwInputError(where, "the file is empty (a mapper file names every section: see cfg/gaussian_mapper/)");
+    o.Check();  // a text fragment: all defaults
     return o;
   }
   if (!root.IsMap()) throwInputError(at(where, root), "top level must be a map of sections");
@@ -375,6 +378,14 @@ GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where)
       f->second(kv.second, where, name + "." + key);
     }
   }
+  if (require_all_sections) {
+    std::string missing;
+    for (const auto& kv : sections)
+      if (!seen_sections.count(kv.first)) missing += (missing.empty() ? "" : ", ") + kv.first;
+    if (!missing.empty())
+      throwInputError(where, "sections", "missing: " + missing,
+                      "a mapper file must name every section (`name: {}` keeps its defaults)");
+  }
   // Cross-field rules, reported with the file name (Check() names the struct and field).
   try {
     o.Check();
@@ -386,7 +397,8 @@ GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where)
 
 }  // namespace
 
-GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where) {
+GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where,
+                                                 bool require_all_sections) {
   YAML::Node root;
   try {
     root = YAML::Load(yaml_text);
@@ -394,18 +406,22 @@ GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, c
     throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML syntax error: ") + e.msg);
   }
   try {
-    return fromNode(root, where);
+    return fromNode(root, where, require_all_sections);
   } catch (const YAML::Exception& e) {  // anything the checks above did not foresee still names the file
     throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML error: ") + e.msg);
   }
 }
 
 GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(yaml_path, ec))
+    throwInputError(yaml_path, "is a directory, not a mapper options file");
   std::ifstream in(yaml_path);
   if (!in) throwInputError(yaml_path, "cannot open mapper options file");
   std::stringstream ss;
   ss << in.rdbuf();
-  return parseGaussianMapperOptions(ss.str(), yaml_path);
+  if (in.bad()) throwInputError(yaml_path, "read error");
+  return parseGaussianMapperOptions(ss.str(), yaml_path, /*require_all_sections=*/true);
 }
 
 }  // namespace geogs::mapper

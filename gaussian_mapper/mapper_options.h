@@ -225,10 +225,15 @@ struct GaussianMapperOptions {
   void Check() const;
 };
 
-/// Reads a mapper YAML file. Errors name the file, the line, the key and the offending value.
+/// Reads a mapper YAML file. Errors name the file, the line, the key and the offending value. A file must
+/// name every section (an empty one, `seeding: {}`, keeps that section's defaults): an empty file, a
+/// directory or a file without, say, `training:` is far more often a mistake (wrong path, lost indentation)
+/// than a wish for built-in defaults, and would otherwise run silently on them.
 GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path);
-/// Same, from YAML text; `where` names the source in error messages.
-GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where);
+/// From YAML text; `where` names the source in error messages. `require_all_sections` as for files; false
+/// (fragments in tests and tools) lets missing sections and an empty text keep the defaults.
+GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where,
+                                                 bool require_all_sections = false);
 
 const char* toString(ScaleInitRule rule);
 const char* toString(EdResidualNorm norm);

@@ -13,4 +13,21 @@ if(TARGET evaluate_trajectory AND EXISTS "${GEOGS_SHARED_DATA}/trajectories/frei
            COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
                    /nonexistent/estimate.txt)
   set_tests_properties(cli_evaluate_trajectory_missing_file PROPERTIES LABELS cpu WILL_FAIL TRUE)
+  # Bad input exits 2 (as every program here), not 1.
+  add_test(NAME cli_evaluate_trajectory_bad_input_exits_2
+           COMMAND sh -c "\"$<TARGET_FILE:evaluate_trajectory>\" \"$0\" /nonexistent/estimate.txt; test $? -eq 2"
+                   ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt)
+  set_tests_properties(cli_evaluate_trajectory_bad_input_exits_2 PROPERTIES LABELS cpu)
+  # The README's `--rpe-frames N`: the interval in frames.
+  add_test(NAME cli_evaluate_trajectory_rpe_frames
+           COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
+                   ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-rgbdslam.txt --rpe-frames 10)
+  set_tests_properties(cli_evaluate_trajectory_rpe_frames PROPERTIES LABELS cpu
+                       PASS_REGULAR_EXPRESSION "\"rpe_delta\": 10, \"rpe_delta_unit\": \"frames\"")
+  # No pose pair the interval apart: RPE null, not 0.
+  add_test(NAME cli_evaluate_trajectory_no_rpe_pairs_is_null
+           COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
+                   ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-rgbdslam.txt --rpe-delta 100000)
+  set_tests_properties(cli_evaluate_trajectory_no_rpe_pairs_is_null PROPERTIES LABELS cpu
+                       PASS_REGULAR_EXPRESSION "\"rpe_pairs\": 0, \"rpe_trans_rmse_m\": null, \"rpe_rot_rmse_deg\": null")
 endif()

@@ -1,5 +1,6 @@
 // Mapper options: defaults are valid, YAML errors name file, line, key and value, shipped configs load.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -219,4 +220,35 @@ TEST(MapperOptions, ShippedConfigsLoadAndDifferOnlyInTheSwitches) {
     EXPECT_EQ(b_lines, settingLines(dir / (std::string(ds) + "_tpd_cs_ed.yaml"))) << ds;
   }
   EXPECT_GE(loaded, 9);
+}
+
+TEST(MapperOptions, AFileMustNameEverySection) {
+  // A wrong path to an empty file, a directory, or a file whose sections lost their indentation would
+  // otherwise run silently on the built-in defaults.
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("geogs_mapper_sections_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string empty = (dir / "empty.yaml").string();
+  std::ofstream(empty) << "# nothing but a comment\n";
+  std::string e = errorOf([&] { loadGaussianMapperOptions(empty); });
+  EXPECT_NE(e.find(empty), std::string::npos) << e;
+  EXPECT_NE(e.find("empty"), std::string::npos) << e;
+
+  e = errorOf([&] { loadGaussianMapperOptions(dir.string()); });
+  EXPECT_NE(e.find("is a directory"), std::string::npos) << e;
+
+  const std::string partial = (dir / "partial.yaml").string();
+  std::ofstream(partial) << "training:\n  iterations_per_keyframe: 50\noutput: {}\n";
+  e = errorOf([&] { loadGaussianMapperOptions(partial); });
+  EXPECT_NE(e.find(partial), std::string::npos) << e;
+  EXPECT_NE(e.find("missing: densification, error_guided, keyframes, optimization, seeding"), std::string::npos) << e;
+
+  // Naming a section with no keys keeps its defaults explicitly.
+  const std::string explicit_defaults = (dir / "explicit.yaml").string();
+  std::ofstream(explicit_defaults) << "keyframes: {}\noptimization: {}\ndensification: {}\nseeding: {}\n"
+                                      "error_guided: {}\ntraining: {iterations_per_keyframe: 50}\noutput: {}\n";
+  EXPECT_EQ(loadGaussianMapperOptions(explicit_defaults).training.iterations_per_keyframe, 50);
+  // Text fragments (tests, tools) may still leave sections out.
+  EXPECT_EQ(parseGaussianMapperOptions("training: {iterations_per_keyframe: 7}\n", "fragment").training.iterations_per_keyframe, 7);
+  fs::remove_all(dir);
 }

@@ -115,7 +115,8 @@ class EndToEnd : public ::testing::Test {
         c << line << "\n";
     // Mapper: a small fixed budget at half resolution so that the test stays quick on 2 CPU cores.
     std::ofstream m(root_ / "mapper.yaml");
-    m << "training:\n  budget: fixed_per_keyframe\n  iterations_per_keyframe: 40\n  resolution_scale: 0.5\n"
+    m << "keyframes: {}\noptimization: {}\ndensification: {}\nseeding: {}\nerror_guided: {}\n"
+         "training:\n  budget: fixed_per_keyframe\n  iterations_per_keyframe: 40\n  resolution_scale: 0.5\n"
          "output:\n  save_keyframe_renders: false\n";
   }
   static void TearDownTestSuite() {
@@ -412,6 +413,30 @@ TEST_F(EndToEnd, ARunWithoutAnyPoseExitsNonZero) {
   EXPECT_EQ(r.rc, 2) << r.output;
   EXPECT_NE(r.output.find("no frame of the 12 got a pose"), std::string::npos) << r.output;
   EXPECT_TRUE(fs::exists(root_ / "no_pose" / "summary.json"));
+}
+
+TEST_F(EndToEnd, SmallFramesInitialise) {
+  // 160x120 frames have a sixteenth of a Kinect frame's corners: ORB-SLAM3's fixed 500 keypoints were never
+  // reached and no frame got a pose. The threshold scales with the image area (orb::Tracker::minInitFeatures).
+  const fs::path seq = root_ / "seq160";
+  const ShellResult g = shell(kBin + "generate_synthetic --out " + seq.string() +
+                              " --format tum --frames 40 --width 160 --height 120 --seed 5 --overwrite");
+  ASSERT_EQ(g.rc, 0) << g.output;
+  std::string cam = readFile(seq / "camera.yaml");
+  std::ifstream ref(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/sevenscenes.yaml");
+  std::string line;
+  while (std::getline(ref, line))
+    if (line.rfind("ORBextractor.", 0) == 0 || line.rfind("Stereo.", 0) == 0 || line.rfind("Camera.RGB", 0) == 0)
+      cam += line + "\n";
+  std::ofstream(root_ / "camera160.yaml") << cam;
+  const ShellResult r = shell(kBin + "tum_rgbd " + (root_ / "camera160.yaml").string() + " unused.yaml " +
+                              seq.string() + " " + (root_ / "small").string() + " --no-mapping --deterministic --quiet");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const std::string summary = readFile(root_ / "small" / "summary.json");
+  EXPECT_LE(jsonNumberField(summary, "frames_lost").value_or(99), 2) << summary;
+  // Measured 3.13 cm (deterministic, 0 lost): a quarter of the 320x240 runs' resolution costs accuracy, but a
+  // tracker that did not really track would be decimetres off.
+  EXPECT_LT(jsonNumberField(summary, "ate_rmse_m").value_or(1), 0.045) << summary;
 }
 
 TEST_F(EndToEnd, CorruptFrameMidSequenceSavesWhatExistsAndExits2) {

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Re-runs every test that guards a row of RELIABILITY.md and prints one line per row (id, status, test).
+#   scripts/reliability.sh [BUILD_DIR]     (default build; the CPU build of scripts/test.sh)
+set -uo pipefail
+cd "$(dirname "$0")/.."
+B=${1:-build}
+[[ -d $B ]] || { echo "reliability.sh: no build directory $B (run scripts/test.sh first)" >&2; exit 2; }
+# Row ids and the tests (ctest names) that guard them: the "guarded by" column of RELIABILITY.md.
+ROWS=(
+  "O1 EndToEnd.AFailedOutputIsReportedAndTheOthersAreStillWritten"
+  "O2 AtomicFile.ReplacesWholeOrNotAtAll AtomicFile.ImageAndTrajectoryWritersGoThroughTheSeam"
+  "O3 AtomicFile.FailuresAreCollectedAndTheRestGoesOn AtomicFile.MissingDirectoryNamesTheFile"
+  "O5 EndToEnd.AReusedOrBusyOutputDirectoryIsRefused"
+  "S1 EndToEnd.CtrlCStopsAndSavesWhatExists"
+  "S2 EndToEnd.SigtermDuringTheFinalMappingSavesAndExits143"
+  "S4 StopSignal.SigintSetsTheFlagInsteadOfKilling"
+  "I1 ImageIO.HeaderSizesAreCheckedBeforeAnyAllocation"
+  "I4 PlyIo.ErrorsNameFileAndProblem"
+  "I6 MapperOptions.AFileMustNameEverySection"
+  "U1 cli_evaluate_trajectory_bad_input_exits_2 cli_evaluate_trajectory_no_rpe_pairs_is_null"
+  "U2 cli_evaluate_trajectory_rpe_frames"
+  "T1 EndToEnd.ALossThatResetsTheMapKeepsTheEarlierMapsPoses"
+  "T2 EndToEnd.ARunWithoutAnyPoseExitsNonZero"
+  "T3 EndToEnd.SmallFramesInitialise"
+)
+fail=0
+for row in "${ROWS[@]}"; do
+  read -r id tests <<< "$row"
+  regex="^($(echo "$tests" | tr ' ' '|' | sed 's/\./\\./g'))\$"
+  if (cd "$B" && ctest -R "$regex" --output-on-failure > "/tmp/geogs_reliability_$id.log" 2>&1); then
+    echo "$id  ok    $tests"
+  else
+    echo "$id  FAIL  $tests   (log: /tmp/geogs_reliability_$id.log)"; fail=1
+  fi
+done
+exit $fail
