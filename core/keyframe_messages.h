@@ -31,6 +31,12 @@ struct KeyframeMessage {
   ImageRGB8 rgb;                 ///< 3 channels, undistorted
   ImageF depth;                  ///< metres, 0 = invalid, same size as rgb
   std::vector<MapPointSeed> new_points;
+  /// Every ORB keypoint of the keyframe, undistorted, in the pixels of rgb/depth (Photo-SLAM seeds
+  /// Gaussians from the depth at all of them). Empty when the producer has none (ground-truth feeder).
+  std::vector<Eigen::Vector2f> keypoints;
+  /// 255 where rgb/depth have a source pixel, 0 in the black border that undistortion leaves (the mapper
+  /// masks its render there, as Photo-SLAM does); empty when the camera has no distortion.
+  Image<uint8_t> undistortion_mask;
 };
 
 /// Keyframe poses changed after local bundle adjustment or loop closure.

@@ -142,10 +142,16 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   // Depth at keypoints (Photo-SLAM RGB-D inactive geometric densification), or at a pixel grid when the
   // keyframe carries no map point at all (mapping-only from ground-truth poses).
   torch::Tensor pixels;
-  if (so.from_depth_at_keypoints && !map_seeds.empty())
-    pixels = projectToPixels(map_seeds.points_in_world, kf.T_cam_world, kf.intrinsics);
-  else if (map_seeds.empty() && so.depth_grid_stride > 0)
+  if (so.from_depth_at_keypoints && !map_seeds.empty()) {
+    if (!so.depth_at_map_point_projections && !msg.keypoints.empty())
+      pixels = keypointPixels(msg.keypoints, msg.intrinsics, kf.intrinsics, device_);
+    else
+      pixels = projectToPixels(map_seeds.points_in_world, kf.T_cam_world, kf.intrinsics);
+  } else if (map_seeds.empty() && so.depth_grid_stride > 0) {
     pixels = gridPixels(kf.intrinsics.width, kf.intrinsics.height, so.depth_grid_stride, device_);
+  }
+  // Photo-SLAM's initial map holds the first keyframes' map points only.
+  if (!initialized_ && !map_seeds.empty() && !so.depth_seeds_before_initial_mapping) pixels = torch::Tensor();
   if (pixels.defined() && pixels.numel() > 0) {
     GaussianSeeds depth_seeds =
         seedsFromDepthAtPixels(kf.depth, kf.image, pixels, kf.intrinsics, kf.T_world_cam(), kf.id, so);
@@ -200,6 +206,8 @@ void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& s
   const torch::Tensor s3 = scales.reshape({n, 1}).expand({n, 3}).contiguous();
   const torch::Tensor op = torch::full({n, 1}, opacity, torch::TensorOptions().dtype(torch::kFloat32).device(device_));
   model_.add(seeds.points_in_world, seeds.colors, s3, op, seeds.source_keyframe, adam_.get());
+  // Photo-SLAM: any insertion restarts the density statistics of every Gaussian (densification_postfix).
+  if (!options_.densification.keep_stats_on_insertion) model_.resetDensificationStats();
 }
 
 void GaussianMapper::flushDepthCache(bool force) {
@@ -218,7 +226,10 @@ void GaussianMapper::initialMapping() {
   double radius = 0;
   for (const auto& kv : store_.keyframes())
     radius = std::max(radius, (kv.second.T_world_cam().translation() - mean).norm());
-  scene_extent_ = std::max(1.1 * radius, options_.training.min_scene_extent);
+  // A positive extent is needed by the learning rate and the clone/split rule; only a degenerate start
+  // (every first keyframe at one centre, no floor) reaches the numerical guard.
+  constexpr double kMinExtent = 1e-6;
+  scene_extent_ = std::max({1.1 * radius, options_.training.min_scene_extent, kMinExtent});
 
   addSeeds(pending_seeds_, initialScales(pending_seeds_, options_.seeding), options_.seeding.initial_opacity);
   pending_seeds_ = GaussianSeeds();
@@ -283,28 +294,32 @@ void GaussianMapper::trainOneIteration() {
     if (defer_reads) takeCompletedLogRead();
     PhotometricLossOptions lo;
     lo.lambda_dssim = options_.optimization.lambda_dssim;
-    torch::Tensor loss = photometricLoss(r.color, view.image, lo);
+    // The black border an undistorted image has is no surface: the render is masked there (Photo-SLAM).
+    const torch::Tensor rendered = view.mask.defined() ? r.color * view.mask : r.color;
+    torch::Tensor loss = photometricLoss(rendered, view.image, lo);
     timer.lap(MapperStage::kLoss);
     loss.backward();
     timer.lap(MapperStage::kBackward);
     {
       torch::NoGradGuard no_grad;
       if (!defer_reads) {
-        l1_value = l1Loss(r.color.detach(), view.image).item<double>();
+        l1_value = l1Loss(rendered.detach(), view.image).item<double>();
         loss_value = loss.item<double>();
       } else {
         loss_device_ = loss.detach().to(torch::kFloat64);
         ema_device_ = iteration_ == 1 || !ema_device_.defined()
                           ? loss_device_
                           : loss_device_ * kEmaNew + ema_device_ * (1 - kEmaNew);
-        if (log_row) log_pair = torch::stack({l1Loss(r.color.detach(), view.image).to(torch::kFloat64), loss_device_});
+        if (log_row) log_pair = torch::stack({l1Loss(rendered.detach(), view.image).to(torch::kFloat64), loss_device_});
       }
       timer.lap(MapperStage::kReadback);
       if (schedule_.gatherDensificationStats(iteration_)) model_.addDensificationStats(r);
       timer.lap(MapperStage::kDensityStats);
-      // The optimiser steps before density control (3DGS steps after it, but its fresh tensors have no
-      // gradient, so the densifying iteration's gradient would be wasted on the changed rows).
-      adam_->step(r.visibility);
+      // Photo-SLAM densifies before this iteration's step and its densified tensors carry no gradient, so a
+      // density-control iteration takes no step (densification.step_on_densify_iteration false). Ours
+      // takes the step; either way the density control itself runs before the next iteration.
+      if (options_.densification.step_on_densify_iteration || !schedule_.densify(iteration_))
+        adam_->step(r.visibility);
       adam_->zeroGrad();
       timer.lap(MapperStage::kOptimizer);
     }
@@ -444,6 +459,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
         makeCameraParams(view.intrinsics, kf.T_cam_world, static_cast<float>(options_.training.z_near),
                          static_cast<float>(options_.training.z_far));
     rendered = model_.render(cam, background(options_)).color.detach();
+    if (view.mask.defined()) rendered = rendered * view.mask;  // no residual in the undistortion border
   } else {
     const auto bg = background(options_);
     rendered = torch::full_like(view.image, bg[0]);

@@ -167,6 +167,23 @@ torch::Tensor projectToPixels(const torch::Tensor& points_in_world, const Eigen:
   return torch::stack({u.index({ok}), v.index({ok})}, 1).to(torch::kInt64);
 }
 
+torch::Tensor keypointPixels(const std::vector<Eigen::Vector2f>& keypoints, const PinholeIntrinsics& S,
+                             const PinholeIntrinsics& T, const torch::Device& device) {
+  const auto opts = torch::TensorOptions().dtype(torch::kInt64).device(device);
+  std::vector<int64_t> uv;
+  uv.reserve(keypoints.size() * 2);
+  for (const Eigen::Vector2f& k : keypoints) {
+    const double u = std::round((static_cast<double>(k.x()) - S.cx) * T.fx / S.fx + T.cx);
+    const double v = std::round((static_cast<double>(k.y()) - S.cy) * T.fy / S.fy + T.cy);
+    if (!(u >= 0 && v >= 0 && u <= T.width - 1 && v <= T.height - 1)) continue;
+    uv.push_back(static_cast<int64_t>(u));
+    uv.push_back(static_cast<int64_t>(v));
+  }
+  if (uv.empty()) return torch::empty({0, 2}, opts);
+  const torch::Tensor p = torch::tensor(uv, torch::kInt64).view({-1, 2});
+  return std::get<0>(torch::unique_dim(p, 0)).to(device);
+}
+
 torch::Tensor gridPixels(int width, int height, int stride, const torch::Device& device) {
   if (stride <= 0) throwInputError("gridPixels", "stride", stride, "must be > 0");
   auto opts = torch::TensorOptions().dtype(torch::kInt64).device(device);

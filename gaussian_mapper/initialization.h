@@ -62,6 +62,12 @@ GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Te
 torch::Tensor projectToPixels(const torch::Tensor& points_in_world, const Eigen::Isometry3d& T_cam_world,
                               const PinholeIntrinsics& intrinsics);
 
+/// Keypoints given in the pixels of `source` (the keyframe message's images) as integer pixels of
+/// `target` (the same camera at the training resolution): u_t = (u_s - cx_s) fx_t / fx_s + cx_t, rounded;
+/// outside the image dropped, repeats (several keypoints in one training pixel) kept once. (M, 2) int64.
+torch::Tensor keypointPixels(const std::vector<Eigen::Vector2f>& keypoints, const PinholeIntrinsics& source,
+                             const PinholeIntrinsics& target, const torch::Device& device);
+
 /// Regular grid of pixels (u, v) = (stride/2 + i*stride, stride/2 + j*stride), (M, 2) int64.
 torch::Tensor gridPixels(int width, int height, int stride, const torch::Device& device);
 

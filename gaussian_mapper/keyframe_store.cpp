@@ -64,6 +64,12 @@ MapperKeyframe& KeyframeStore::add(const KeyframeMessage& m, int64_t iteration) 
                         std::to_string(m.depth.channels()),
                     "must be a 1-channel image of the rgb size");
   if (!m.T_cam_world.matrix().allFinite()) throwInputError(where, "T_cam_world", "not finite", "must be finite");
+  if (!m.undistortion_mask.empty() && (m.undistortion_mask.width() != m.rgb.width() ||
+                                       m.undistortion_mask.height() != m.rgb.height() ||
+                                       m.undistortion_mask.channels() != 1))
+    throwInputError(where, "undistortion_mask size",
+                    std::to_string(m.undistortion_mask.width()) + "x" + std::to_string(m.undistortion_mask.height()),
+                    "must be a 1-channel image of the rgb size");
   const int min_side = std::min(m.rgb.width(), m.rgb.height()) / factor_;
   const int coarsest = 1 << (options_.pyramid_enabled ? options_.pyramid_num_sub_levels : 0);
   if (min_side / coarsest < 4)
@@ -82,11 +88,21 @@ MapperKeyframe& KeyframeStore::add(const KeyframeMessage& m, int64_t iteration) 
   kf.depth = m.depth.empty() ? torch::zeros({kf.image.size(1), kf.image.size(2)},
                                             torch::TensorOptions().dtype(torch::kFloat32).device(device_))
                              : downsampleDepth(depthToTensor(m.depth, device_), factor_);
+  if (!m.undistortion_mask.empty()) {
+    const torch::Tensor full = torch::from_blob(const_cast<uint8_t*>(m.undistortion_mask.data()),
+                                                {1, m.undistortion_mask.height(), m.undistortion_mask.width()},
+                                                torch::kUInt8)
+                                   .to(torch::kFloat32)
+                                   .div(255.0f)
+                                   .to(device_);
+    kf.mask = downsampleImage(full, factor_);
+  }
   if (options_.pyramid_enabled) {
     const int L = options_.pyramid_num_sub_levels;
     for (int l = 0; l < L; ++l) {
       const int f = 1 << (L - l);  // Photo-SLAM factor 0.5^(L - l)
       kf.pyramid_images.push_back(downsampleImage(kf.image, f));
+      if (kf.mask.defined()) kf.pyramid_masks.push_back(downsampleImage(kf.mask, f));
       PinholeIntrinsics k = downsampleIntrinsics(kf.intrinsics, f);
       k.width = static_cast<int>(kf.pyramid_images.back().size(2));
       k.height = static_cast<int>(kf.pyramid_images.back().size(1));
@@ -169,7 +185,8 @@ TrainingView KeyframeStore::takeTrainingView(MapperKeyframe& kf) const {
   for (size_t l = 0; l < kf.pyramid_uses_left.size(); ++l) {
     if (kf.pyramid_uses_left[l] > 0) {
       --kf.pyramid_uses_left[l];
-      return TrainingView{&kf, static_cast<int>(l), kf.pyramid_images[l], kf.pyramid_intrinsics[l]};
+      return TrainingView{&kf, static_cast<int>(l), kf.pyramid_images[l], kf.pyramid_intrinsics[l],
+                          kf.mask.defined() ? kf.pyramid_masks[l] : torch::Tensor()};
     }
   }
   TrainingView v = fullView(kf);
@@ -178,7 +195,7 @@ TrainingView KeyframeStore::takeTrainingView(MapperKeyframe& kf) const {
 }
 
 TrainingView KeyframeStore::fullView(const MapperKeyframe& kf) {
-  return TrainingView{&kf, static_cast<int>(kf.pyramid_images.size()), kf.image, kf.intrinsics};
+  return TrainingView{&kf, static_cast<int>(kf.pyramid_images.size()), kf.image, kf.intrinsics, kf.mask};
 }
 
 }  // namespace geogs::mapper

@@ -35,6 +35,10 @@ struct MapperKeyframe {
   PinholeIntrinsics intrinsics;   ///< at training resolution
   torch::Tensor image;            ///< (3, H, W) float in [0, 1], training resolution, on the mapper device
   torch::Tensor depth;            ///< (H, W) float metres, 0 = invalid, training resolution
+  /// (1, H, W) float in [0, 1]: the fraction of each training pixel inside the undistorted image (the
+  /// black border undistortion leaves is 0). Undefined when the camera has no distortion.
+  torch::Tensor mask;
+  std::vector<torch::Tensor> pyramid_masks;  ///< mask at each coarse level (when mask is defined)
   /// pyramid_images[l], l < num_sub_levels: factor 0.5^(num_sub_levels - l) of `image`.
   std::vector<torch::Tensor> pyramid_images;
   std::vector<PinholeIntrinsics> pyramid_intrinsics;
@@ -53,6 +57,7 @@ struct TrainingView {
   int level = 0;  ///< 0..num_sub_levels (num_sub_levels = full training resolution)
   torch::Tensor image;
   PinholeIntrinsics intrinsics;
+  torch::Tensor mask;  ///< (1, H, W) of the level, or undefined (every pixel valid)
 };
 
 /// RGB8 image -> (3, H, W) float in [0, 1] on `device`.

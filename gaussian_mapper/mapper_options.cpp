@@ -131,8 +131,8 @@ void MapperTrainingOptions::Check() const {
                      "one of 1, 0.5, 0.25");
   GEOGS_CHECK_OPTION(s, *this, z_near, std::isfinite(z_near) && z_near > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, z_far, std::isfinite(z_far) && z_far > z_near, "finite and > z_near");
-  GEOGS_CHECK_OPTION(s, *this, min_scene_extent, std::isfinite(min_scene_extent) && min_scene_extent > 0,
-                     "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, min_scene_extent, std::isfinite(min_scene_extent) && min_scene_extent >= 0,
+                     "finite and >= 0 (0 = no floor, Photo-SLAM)");
   GEOGS_CHECK_OPTION(s, *this, smoothing_filter_variance,
                      std::isfinite(smoothing_filter_variance) && smoothing_filter_variance > 0, "finite and > 0 (px^2)");
   GEOGS_CHECK_OPTION(s, *this, smoothing_filter_interval, smoothing_filter_interval >= 1, ">= 1");
@@ -287,6 +287,8 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"percent_dense", doubleField(d.percent_dense)},
       {"prune_big_point_after_iter", intField(d.prune_big_point_after_iter)},
       {"max_screen_size", intField(d.max_screen_size)},
+      {"keep_stats_on_insertion", boolField(d.keep_stats_on_insertion)},
+      {"step_on_densify_iteration", boolField(d.step_on_densify_iteration)},
       {"big_point_world_size_factor", doubleField(d.big_point_world_size_factor)},
       {"opacity_reset_interval", intField(d.opacity_reset_interval)},
       {"transmittance_preserving", boolField(d.transmittance_preserving)},
@@ -299,6 +301,8 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"min_map_points_per_batch", intField(e.min_map_points_per_batch)},
       {"from_depth_at_keypoints", boolField(e.from_depth_at_keypoints)},
       {"depth_cache_keyframes", intField(e.depth_cache_keyframes)},
+      {"depth_at_map_point_projections", boolField(e.depth_at_map_point_projections)},
+      {"depth_seeds_before_initial_mapping", boolField(e.depth_seeds_before_initial_mapping)},
       {"depth_grid_stride", intField(e.depth_grid_stride)},
       {"initial_opacity", doubleField(e.initial_opacity)},
       {"scale_rule", enumField(e.scale_rule, {{"knn", ScaleInitRule::kKnn}, {"camera_aware", ScaleInitRule::kCameraAware}})},

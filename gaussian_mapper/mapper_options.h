@@ -1,7 +1,9 @@
 // Options of the Gaussian mapping thread (Photo-SLAM's mapping baseline plus the paper's TPD, CS and ED)
 // and their YAML loading. Every number the mapper uses is a field here with a documented default: the
-// defaults are Photo-SLAM's RGB-D TUM configuration (cfg/gaussian_mapper/RGB-D/TUM/tum_rgbd.yaml of the
-// official implementation) and the paper's hyperparameter table (Tab. "ours_hparams").
+// defaults are what Photo-SLAM's code effectively does with its RGB-D TUM configuration
+// (cfg/gaussian_mapper/RGB-D/TUM/tum_rgbd.yaml of the official implementation; where its code departs from
+// its config or from 3DGS, the code's behaviour is the default and ours is a documented key that is off
+// in every shipped baseline and paper-variant file) and the paper's hyperparameter table (Tab. "ours_hparams").
 //
 // YAML layout (see cfg/gaussian_mapper/*.yaml, every key commented there): one map per section,
 //   keyframes: {...}  optimization: {...}  densification: {...}  seeding: {...}
@@ -83,26 +85,28 @@ struct MapperOptimizationOptions {
 struct MapperDensificationOptions {
   int densification_interval = 100;  ///< Optimization.densification_interval
   /// Densify/prune only for iterations in (densify_from_iter, densify_until_iter). Photo-SLAM's TUM config
-  /// sets 1000, but its reader looks for the misspelt key "densify_from_iter_", so Photo-SLAM actually ran
-  /// with 0; we default to the intended value.
-  int densify_from_iter = 1000;
+  /// sets 1000, but its reader looks for the misspelt key "densify_from_iter_" (OpenCV returns 0 for a
+  /// missing key), so Photo-SLAM runs with 0: its first density step is at iteration 100 (the test is
+  /// iteration > densify_from_iter). 1000 is the value its config meant.
+  int densify_from_iter = 0;
   int densify_until_iter = 30000;
   double densify_grad_threshold = 0.001;  ///< mean view-space (NDC) gradient threshold (Photo-SLAM 0.001)
   double densify_min_opacity = 0.1;       ///< prune below this opacity (TUM 0.1, Replica 0.02)
   /// Clone if max scale <= percent_dense * extent, else split (3DGS).
   double percent_dense = 0.01;
   /// Prune Gaussians whose screen radius exceeds `max_screen_size` px (or world scale > 0.1 extent) once
-  /// iteration > prune_big_point_after_iter. Photo-SLAM sets 30000 = densify_until_iter, and its pruning only
-  /// runs below densify_until_iter, so big-point pruning never ran; we use the intended rule, and the
-  /// configs set an iteration inside the densification window.
-  int prune_big_point_after_iter = 3000;
+  /// iteration > prune_big_point_after_iter. Photo-SLAM sets 30000 with densify_until_iter 30000 (TUM) or
+  /// 15000 (Replica), and its pruning only runs below densify_until_iter: big-point pruning never runs.
+  /// 3000 (3DGS) is the rule it meant.
+  int prune_big_point_after_iter = 30000;
   /// Screen-radius limit in pixels of the training view (3DGS size_threshold); 0 = off, the default.
   /// 3DGS's reference code zeroes max_radii2D in densification_postfix just before this test, so its
   /// published results never used it (graphdeco-inria/gaussian-splatting issues 123 and 638). Enabled at
   /// 20 px on 640x480 training views it prunes every wall-sized Gaussian at each density-control step after
   /// prune_big_point_after_iter and the map collapses (BENCHMARKS.md, iteration table: ~21.8 -> ~15 dB).
-  /// The world-size rule below (which 3DGS does run) stays on.
-  int max_screen_size = 0;
+  /// The world-size rule below (which 3DGS does run) stays on. Photo-SLAM's size_threshold is 20 once
+  /// past prune_big_point_after_iter (never reached, see there).
+  int max_screen_size = 20;
   /// ... or whose largest world scale exceeds this fraction of the scene extent (3DGS 0.1).
   double big_point_world_size_factor = 0.1;
   /// Opacity reset period in iterations; 0 = never (Photo-SLAM RGB-D configs), 3000 in 3DGS.
@@ -110,6 +114,16 @@ struct MapperDensificationOptions {
   /// Paper's Transmittance-Preserving Densification: on clone, parent and clone opacity become
   /// 1 - sqrt(1 - alpha) (Eq. opacity_correction). Off = Photo-SLAM baseline.
   bool transmittance_preserving = false;
+  /// Photo-SLAM (like 3DGS's densification_postfix) zeroes the gradient accumulators and the max screen
+  /// radii of ALL Gaussians whenever Gaussians are added, seed insertions included: the statistics of the
+  /// next density step start at the last keyframe's insertion. true (ours): existing Gaussians keep theirs,
+  /// new ones start at 0.
+  bool keep_stats_on_insertion = false;
+  /// Photo-SLAM densifies before the optimizer step of the same iteration; the densified parameters are
+  /// new tensors without gradient, so that iteration's Adam step does nothing. false reproduces that (the
+  /// step of every density-control iteration is skipped). true (ours): the step is taken, then the
+  /// density control runs before the next iteration.
+  bool step_on_densify_iteration = false;
 
   void Check() const;
 };
@@ -123,11 +137,18 @@ struct SeedingOptions {
   bool from_map_points = true;
   /// Photo-SLAM adds a batch of map points only if it has at least this many (30).
   int min_map_points_per_batch = 30;
-  /// Photo-SLAM RGB-D "inactive geometric densification": back-project the depth at the keyframe's
-  /// keypoints (here: the pixels where its new map points project). Accumulated over `depth_cache_keyframes`
-  /// keyframes before insertion (Mapper.depth_cache = 10).
+  /// Photo-SLAM RGB-D "inactive geometric densification": back-project the depth at ALL of the keyframe's
+  /// ORB keypoints (KeyframeMessage::keypoints). Accumulated over `depth_cache_keyframes` keyframes before
+  /// insertion (Mapper.depth_cache = 10), one k-NN over the whole cache.
   bool from_depth_at_keypoints = true;
   int depth_cache_keyframes = 10;
+  /// true (ours, earlier behaviour): read the depth only where the keyframe's new map points project,
+  /// instead of at all its keypoints. Also used when a keyframe carries no keypoints.
+  bool depth_at_map_point_projections = false;
+  /// Photo-SLAM's initial map is the map points of the first keyframes only (k-NN over that cloud): depth
+  /// seeds start with the keyframes after it. true (ours): the first keyframes' depth seeds join the
+  /// initial map too. Keyframes without map points (mapping only from ground truth) always seed from depth.
+  bool depth_seeds_before_initial_mapping = false;
   /// Keyframes without any map point (mapping-only mode from ground-truth poses) are seeded from the depth
   /// at a regular pixel grid with this stride (pixels at training resolution); 0 disables the fallback.
   int depth_grid_stride = 8;
@@ -180,10 +201,12 @@ struct MapperTrainingOptions {
   double z_near = 0.01;  ///< Camera.z_near (metres)
   double z_far = 100.0;  ///< Camera.z_far (metres)
   bool white_background = false;  ///< Model.white_background
-  /// Floor of the scene extent (metres). 3DGS's extent is 1.1 x the largest distance of a camera centre
-  /// from their mean; when the first keyframes share one centre that is 0, which would zero the position
-  /// learning rate and the clone/split boundary. 1 m is 3DGS's extent for a unit-sized capture.
-  double min_scene_extent = 1.0;
+  /// Floor of the scene extent (metres). The extent (3DGS getNerfppNorm, computed once at the initial
+  /// mapping) is 1.1 x the largest distance of a camera centre from their mean; it scales the position
+  /// learning rate and the clone/split boundary. Photo-SLAM has no floor: 0. 1 m (ours) is 3DGS's extent
+  /// for a unit-sized capture; it matters when the first keyframes barely move (on the first 7-Scenes
+  /// keyframes the extent is ~0.3 m, so 1 m triples both).
+  double min_scene_extent = 0.0;
   /// 3D smoothing filter (Mip-Splatting, Yu et al. CVPR 2024, Sec. 5.1; our extension, off = Photo-SLAM):
   /// every Gaussian's covariance gets + var I at render time, var = smoothing_filter_variance x
   /// (min over the keyframes that see it of depth / focal)^2, i.e. at least that many squared training

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/atomic_file.h"
+#include "core/rgbd.h"
 #include "core/error.h"
 #include "orb_slam3/local_mapping.h"
 
@@ -75,12 +76,6 @@ Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListe
       matcher_(options_.matcher) {
   calib_ = FrameCalibration::create(settings_.camera, settings_.bf(), settings_.thDepthMetres(), extractor_);
   calib_->readout_seconds = settings_.rolling_shutter_readout;
-  if (settings_.camera.hasDistortion()) {
-    const auto& k = settings_.camera;
-    cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
-    cv::Mat D = (cv::Mat_<double>(1, 5) << k.dist[0], k.dist[1], k.dist[2], k.dist[3], k.dist[4]);
-    cv::initUndistortRectifyMap(K, D, cv::Mat(), K, cv::Size(k.width, k.height), CV_32FC1, undist_map1_, undist_map2_);
-  }
   const bool threaded = options_.local_mapping_thread && !options_.deterministic;
   local_mapper_ = std::make_unique<LocalMapper>(this, threaded);
 }
@@ -755,24 +750,17 @@ void Tracker::publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& 
       s.depth_in_keyframe = mp->depth_in_first_kf;
       msg.new_points.push_back(s);
     }
+    msg.keypoints.reserve(kf->feat->keys_un.size());
+    for (const cv::KeyPoint& k : kf->feat->keys_un) msg.keypoints.emplace_back(k.pt.x, k.pt.y);
   }
-  msg.intrinsics = settings_.camera;
-  msg.intrinsics.dist = {0, 0, 0, 0, 0};
   if (options_.publish_images) {
-    if (undist_map1_.empty()) {
-      msg.rgb = rgb;
-      msg.depth = depth;
-    } else {
-      msg.rgb = ImageRGB8(rgb.width(), rgb.height(), 3);
-      msg.depth = ImageF(depth.width(), depth.height(), 1);
-      cv::Mat src(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data()));
-      cv::Mat dst(rgb.height(), rgb.width(), CV_8UC3, msg.rgb.data());
-      cv::remap(src, dst, undist_map1_, undist_map2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-      cv::Mat dsrc(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
-      cv::Mat ddst(depth.height(), depth.width(), CV_32F, msg.depth.data());
-      // Nearest neighbour: interpolating depth across edges would invent surfaces.
-      cv::remap(dsrc, ddst, undist_map1_, undist_map2_, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-    }
+    // The same undistortion as the mapping-only feeder's (core/rgbd.h), with the mask of its border.
+    msg.rgb = rgb;
+    msg.depth = depth;
+    msg.intrinsics = undistortRgbd(settings_.camera, msg.rgb, msg.depth, &msg.undistortion_mask);
+  } else {
+    msg.intrinsics = settings_.camera;
+    msg.intrinsics.dist = {0, 0, 0, 0, 0};
   }
   listener_->onNewKeyframe(std::move(msg));
 }

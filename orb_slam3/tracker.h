@@ -189,7 +189,6 @@ class Tracker {
   std::shared_ptr<FrameCalibration> calib_;
   Matcher matcher_;
   mutable Map map_;
-  cv::Mat undist_map1_, undist_map2_;  ///< image undistortion maps for the published keyframe images
 
   TrackingState state_ = TrackingState::NotInitialized;
   Frame cur_, last_;

@@ -18,6 +18,7 @@
 #include "core/camera.h"
 #include "core/image.h"
 #include "core/keyframe_messages.h"
+#include "core/rgbd.h"
 
 namespace geogs::system {
 
@@ -42,11 +43,8 @@ struct GtFeederOptions {
   void Check() const;
 };
 
-/// Undistorts an RGB-D pair to the pinhole model of `intrinsics` with zero distortion: each output
-/// pixel samples the input at the forward-distorted location (OpenCV's k1 k2 p1 p2 k3 model),
-/// bilinear for colour, nearest for depth (interpolating depth across edges would invent
-/// geometry). Out-of-image samples become black / 0 (invalid). Returns the undistorted intrinsics.
-PinholeIntrinsics undistortRgbd(const PinholeIntrinsics& intrinsics, ImageRGB8& rgb, ImageF& depth);
+/// core/rgbd.h's undistortion, also here so that code of this layer finds it unqualified.
+using geogs::undistortRgbd;
 
 class GtKeyframeFeeder {
  public:

@@ -1,7 +1,9 @@
 # GeoGS-SLAM Gaussian mapper, synthetic sequences of datasets/synthetic_dataset.h -- CPU-friendly half resolution -- variant: Photo-SLAM baseline (no TPD, k-NN scale, no ED)
 # Every number is a key (gaussian_mapper/mapper_options.h documents each). Defaults are Photo-SLAM's
-# RGB-D configuration (cfg/gaussian_mapper/RGB-D/TUM/tum_rgbd.yaml) and the paper's hyperparameter table; where Photo-SLAM has a
-# known defect the intended value is used and the comment says so. Unknown keys are an error.
+# RGB-D configuration (cfg/gaussian_mapper/RGB-D/TUM/tum_rgbd.yaml) and the paper's hyperparameter table, as Photo-SLAM's
+# code effectively runs them: where its code departs from its config (misspelt keys, rules that never fire, the
+# order of its steps), the code's behaviour is used, the comment says so, and our alternative is a key left off
+# here. Unknown keys are an error.
 # The three variants of a dataset differ ONLY in: densification.transmittance_preserving (TPD),
 # seeding.scale_rule (CS) and error_guided.enabled (ED).
 
@@ -30,16 +32,18 @@ optimization:
 
 densification:
   densification_interval: 100   # clone/split/prune every 100 iterations
-  densify_from_iter: 1000       # Photo-SLAM's reader misspells this key ("densify_from_iter_") and ran with 0; intended value
+  densify_from_iter: 0          # Photo-SLAM reads the misspelt key "densify_from_iter_" and so runs with 0 (first density step at iteration 100); its config meant 1000 (Replica 600)
   densify_until_iter: 30000
   densify_grad_threshold: 0.001 # mean view-space (NDC) positional gradient (Photo-SLAM; paper Sec. setup)
   densify_min_opacity: 0.1       # prune below this opacity
   percent_dense: 0.01           # clone if max scale <= 1% of the scene extent, else split (3DGS)
-  prune_big_point_after_iter: 3000  # Photo-SLAM sets 30000 = densify_until_iter so big-point pruning never ran; intended: prune inside the window (3DGS: after 3000)
-  max_screen_size: 0            # px, 0 = off: 3DGS never ran it (its code zeroes max_radii2D first); at 20 px the map collapses after prune_big_point_after_iter (BENCHMARKS.md)
+  prune_big_point_after_iter: 30000  # Photo-SLAM: never reached inside the densification window, so big points are never pruned (3DGS: 3000)
+  max_screen_size: 20           # px, Photo-SLAM's size_threshold past prune_big_point_after_iter (never reached; 0 = off)
   big_point_world_size_factor: 0.1  # big-point world-scale limit, fraction of the scene extent (3DGS)
   opacity_reset_interval: 0     # 0 = never (Photo-SLAM RGB-D configs)
   transmittance_preserving: false  # TPD: on clone, parent and clone opacity -> 1 - sqrt(1 - alpha)
+  keep_stats_on_insertion: false  # false = Photo-SLAM: a seed insertion zeroes every Gaussian\'s gradient statistics (ours: keep them)
+  step_on_densify_iteration: false  # false = Photo-SLAM: a density-control iteration takes no Adam step (ours: take it)
 
 seeding:
   min_depth: 0.0000000001     # RGBD.min_depth (m)
@@ -48,6 +52,8 @@ seeding:
   min_map_points_per_batch: 30  # Photo-SLAM ignores batches of fewer points
   from_depth_at_keypoints: true # RGB-D: back-project depth at the keyframe's keypoints (Mapper.inactive_geo_densify)
   depth_cache_keyframes: 10     # depth seeds are inserted every this many keyframes (Mapper.depth_cache)
+  depth_at_map_point_projections: false  # false = Photo-SLAM: depth at ALL ORB keypoints of the keyframe (ours: where its new map points project)
+  depth_seeds_before_initial_mapping: false  # false = Photo-SLAM: the initial map is the first keyframes\' map points only
   depth_grid_stride: 4         # mapping-only mode (no map points): depth on a pixel grid, this stride at training resolution
   initial_opacity: 0.1        # new Gaussians (Photo-SLAM / 3DGS)
   scale_rule: knn          # knn = 3-NN distance (baseline) | camera_aware = lambda d / f (CS, paper Eq. cone)
@@ -74,7 +80,7 @@ training:
   z_near: 0.01                # Camera.z_near (m)
   z_far: 100.0                # Camera.z_far (m)
   white_background: false
-  min_scene_extent: 1.0       # floor of the 3DGS scene extent (m) when the first keyframes barely move
+  min_scene_extent: 0.0       # floor of the 3DGS scene extent (m); Photo-SLAM has none (ours: 1.0 when the first keyframes barely move)
   smoothing_filter_3d: false  # Mip-Splatting 3D filter (ours; helps low-resolution training rendered at full size)
   smoothing_filter_variance: 0.2  # filter variance in squared training pixels (Mip-Splatting)
   smoothing_filter_interval: 100  # recompute every N iterations and on every size change

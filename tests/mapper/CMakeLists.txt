@@ -11,6 +11,7 @@ if(TARGET geogs_mapper)
   if(TARGET geogs_datasets)
     geogs_add_test(mapper_thread_tests
       SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_gaussian_mapper.cpp
+              ${CMAKE_CURRENT_SOURCE_DIR}/test_photo_slam_baseline.cpp
       LIBS geogs_mapper geogs_datasets)
     if(GEOGS_MAPPER_CUDA)
       geogs_add_test(mapper_thread_gpu_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_mapper_gpu.cpp

@@ -159,16 +159,18 @@ TEST(TrainingSchedule, SwitchesFollowTheIterationCounter) {
   EXPECT_TRUE(s.densify(600));
   EXPECT_FALSE(s.densify(650));
   EXPECT_FALSE(s.densify(15000));
-  // Big-point pruning actually runs after prune_big_point_after_iter (Photo-SLAM's never did): the world-size
-  // rule by default; the screen-size rule is off by default (3DGS never ran it) and gated the same way when set.
+  // With prune_big_point_after_iter inside the densification window (3DGS's 3000; Photo-SLAM's 30000 never
+  // is), big-point pruning runs after it: both the world-size and the screen-size rule, gated the same way;
+  // max_screen_size 0 turns the screen-size rule off.
   EXPECT_FALSE(s.densityControl(3000).max_world_size_factor > 0);
   EXPECT_TRUE(s.densityControl(3100).max_world_size_factor > 0);
-  EXPECT_FALSE(s.densityControl(3100).max_screen_size > 0);
-  GaussianMapperOptions o_screen = o;
-  o_screen.densification.max_screen_size = 20;
-  const TrainingSchedule s_screen(o_screen);
-  EXPECT_FALSE(s_screen.densityControl(3000).max_screen_size > 0);
-  EXPECT_DOUBLE_EQ(s_screen.densityControl(3100).max_screen_size, 20.0);
+  EXPECT_FALSE(s.densityControl(3000).max_screen_size > 0);
+  EXPECT_DOUBLE_EQ(s.densityControl(3100).max_screen_size, 20.0);  // the default, Photo-SLAM's size_threshold
+  GaussianMapperOptions o_off = o;
+  o_off.densification.max_screen_size = 0;
+  const TrainingSchedule s_off(o_off);
+  EXPECT_FALSE(s_off.densityControl(3100).max_screen_size > 0);
+  EXPECT_TRUE(s_off.densityControl(3100).max_world_size_factor > 0);
   EXPECT_TRUE(s.resetOpacity(3000));
   EXPECT_FALSE(s.resetOpacity(3001));
   EXPECT_TRUE(s.errorGuided(200));
@@ -178,4 +180,41 @@ TEST(TrainingSchedule, SwitchesFollowTheIterationCounter) {
   EXPECT_EQ(s.positionLrStep(500), 24);
   o.densification.transmittance_preserving = true;
   EXPECT_TRUE(TrainingSchedule(o).densityControl(1).tpd);
+}
+
+TEST(KeyframeStore, UndistortionMaskFollowsTheTrainingResolutionAndPyramid) {
+  KeyframeScheduleOptions o;
+  o.pyramid_enabled = true;
+  o.pyramid_num_sub_levels = 2;
+  KeyframeStore store(o, 0.5, torch::kCPU, 1);
+  KeyframeMessage m;
+  m.id = 3;
+  m.intrinsics.width = 64;
+  m.intrinsics.height = 48;
+  m.intrinsics.fx = m.intrinsics.fy = 50;
+  m.intrinsics.cx = 31.5;
+  m.intrinsics.cy = 23.5;
+  m.rgb = ImageRGB8(64, 48, 3, 100);
+  m.depth = ImageF(64, 48, 1, 1.0f);
+  m.undistortion_mask = Image<uint8_t>(64, 48, 1, 255);
+  for (int v = 0; v < 48; ++v) m.undistortion_mask.at(0, v) = m.undistortion_mask.at(1, v) = 0;  // 2-px border
+  const MapperKeyframe& kf = store.add(m, 0);
+  ASSERT_TRUE(kf.mask.defined());
+  EXPECT_EQ(kf.mask.size(0), 1);
+  EXPECT_EQ(kf.mask.size(1), 24);
+  EXPECT_EQ(kf.mask.size(2), 32);
+  // At half resolution the 2-px border is training column 0 (fully masked); column 1 is fully inside.
+  EXPECT_FLOAT_EQ(kf.mask[0][5][0].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(kf.mask[0][5][1].item<float>(), 1.0f);
+  ASSERT_EQ(kf.pyramid_masks.size(), 2u);
+  for (size_t l = 0; l < 2; ++l) {
+    EXPECT_EQ(kf.pyramid_masks[l].size(0), 1);
+    EXPECT_EQ(kf.pyramid_masks[l].size(1), kf.pyramid_images[l].size(1));
+    EXPECT_EQ(kf.pyramid_masks[l].size(2), kf.pyramid_images[l].size(2));
+  }
+  EXPECT_TRUE(KeyframeStore::fullView(kf).mask.defined());
+  // Without a mask (no distortion) the views carry none.
+  m.id = 4;
+  m.undistortion_mask = Image<uint8_t>();
+  EXPECT_FALSE(KeyframeStore::fullView(store.add(m, 0)).mask.defined());
 }

@@ -61,6 +61,15 @@ TEST(MapperOptions, DefaultsArePhotoSlamAndPaperValues) {
   EXPECT_DOUBLE_EQ(o.error_guided.sample_fraction, 0.5);
   EXPECT_FALSE(o.training.smoothing_filter_3d);  // ours, off: Photo-SLAM's mapping
   EXPECT_DOUBLE_EQ(o.training.smoothing_filter_variance, 0.2);  // Mip-Splatting's value
+  // What Photo-SLAM's code effectively runs (its source, not its config's intent).
+  EXPECT_EQ(o.densification.densify_from_iter, 0);               // misspelt key read as 0
+  EXPECT_EQ(o.densification.prune_big_point_after_iter, 30000);  // == densify_until_iter: never
+  EXPECT_EQ(o.densification.max_screen_size, 20);
+  EXPECT_DOUBLE_EQ(o.training.min_scene_extent, 0.0);            // no floor
+  EXPECT_FALSE(o.densification.keep_stats_on_insertion);
+  EXPECT_FALSE(o.densification.step_on_densify_iteration);
+  EXPECT_FALSE(o.seeding.depth_at_map_point_projections);
+  EXPECT_FALSE(o.seeding.depth_seeds_before_initial_mapping);
 }
 
 TEST(MapperOptions, ParsesEverySection) {
