@@ -141,12 +141,12 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   }
   // Depth at keypoints (Photo-SLAM RGB-D inactive geometric densification), or at a pixel grid when the
   // keyframe carries no map point at all (mapping-only from ground-truth poses).
+  // A keyframe with keypoints but no map point (the system's closing keyframe) seeds at its keypoints too.
   torch::Tensor pixels;
-  if (so.from_depth_at_keypoints && !map_seeds.empty()) {
-    if (!so.depth_at_map_point_projections && !msg.keypoints.empty())
-      pixels = keypointPixels(msg.keypoints, msg.intrinsics, kf.intrinsics, device_);
-    else
-      pixels = projectToPixels(map_seeds.points_in_world, kf.T_cam_world, kf.intrinsics);
+  if (so.from_depth_at_keypoints && !so.depth_at_map_point_projections && !msg.keypoints.empty()) {
+    pixels = keypointPixels(msg.keypoints, msg.intrinsics, kf.intrinsics, device_);
+  } else if (so.from_depth_at_keypoints && !map_seeds.empty()) {
+    pixels = projectToPixels(map_seeds.points_in_world, kf.T_cam_world, kf.intrinsics);
   } else if (map_seeds.empty() && so.depth_grid_stride > 0) {
     pixels = gridPixels(kf.intrinsics.width, kf.intrinsics.height, so.depth_grid_stride, device_);
   }

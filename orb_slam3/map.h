@@ -185,6 +185,8 @@ class Map {
   std::vector<KeyFrame*> keyFrames() const { return {keyframes_.begin(), keyframes_.end()}; }
   std::vector<MapPoint*> mapPoints() const { return {points_.begin(), points_.end()}; }
   size_t numKeyFrames() const { return keyframes_.size(); }
+  /// Keyframes ever created in this map (the next keyframe's id).
+  size_t numKeyFramesCreated() const { return kf_storage_.size(); }
   size_t numMapPoints() const { return points_.size(); }
   /// Every keyframe ever created (also removed ones, for trajectory output), by id.
   const std::vector<std::unique_ptr<KeyFrame>>& allKeyFramesEver() const { return kf_storage_; }

@@ -1,6 +1,7 @@
 #include "orb_slam3/tracker.h"
 
 #include <algorithm>
+#include <optional>
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -804,6 +805,29 @@ std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::keyFrameTrajectoryLoc
   std::vector<std::pair<double, Eigen::Isometry3d>> out;
   for (KeyFrame* kf : map_.keyFrames()) out.emplace_back(kf->timestamp, kf->T_world_cam());
   return out;
+}
+
+std::optional<KeyframeMessage> Tracker::lastFrameForMapping(const ImageRGB8& rgb, const ImageF& depth) const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  std::lock_guard<std::mutex> rl(records_mutex_);
+  if (records_.empty() || !records_.back().ref || records_.back().map_epoch != map_epoch_ || !last_.feat) return std::nullopt;
+  const FrameRecord& r = records_.back();
+  KeyFrame* ref = r.ref;
+  Eigen::Isometry3d T = r.T_cam_ref;
+  while (ref->isBad() && ref->parent()) {
+    T = T * ref->T_cam_parent;
+    ref = ref->parent();
+  }
+  KeyframeMessage msg;
+  msg.id = map_.numKeyFramesCreated();
+  msg.timestamp = r.timestamp;
+  msg.T_cam_world = T * ref->T_cam_world();
+  msg.keypoints.reserve(last_.feat->keys_un.size());
+  for (const cv::KeyPoint& k : last_.feat->keys_un) msg.keypoints.emplace_back(k.pt.x, k.pt.y);
+  msg.rgb = rgb;
+  msg.depth = depth;
+  msg.intrinsics = undistortRgbd(settings_.camera, msg.rgb, msg.depth, &msg.undistortion_mask);
+  return msg;
 }
 
 std::vector<MapSegment> Tracker::mapSegments() const {

@@ -8,6 +8,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -151,6 +152,11 @@ class Tracker {
   /// Every map of the run in order: those archived at a reset, then the current one (the trajectories
   /// above). One element when the map was never reset.
   std::vector<MapSegment> mapSegments() const;
+  /// The last frame as a keyframe message for the mapper (images undistorted as publishKeyFrame does, its
+  /// keypoints, its pose in the current map, no new map points, the next keyframe id), for a view that the
+  /// keyframe rules did not cover when the sequence ends. It is NOT added to the tracker's map: tracking
+  /// results stay as they are. nullopt when the last frame has no pose. Call after shutdown().
+  std::optional<KeyframeMessage> lastFrameForMapping(const ImageRGB8& rgb, const ImageF& depth) const;
   TrackerStats stats() const;
   const OrbSlamSettings& settings() const { return settings_; }
 

@@ -33,6 +33,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   sys.device = args.device;
   sys.gt_feeder.keyframe_every = args.keyframe_every;
   sys.gt_feeder.seed_stride = args.seed_stride;
+  sys.final_keyframe_min_gap = args.closing_keyframe_gap;
   if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth())
     throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none");
 
@@ -128,6 +129,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   s.tracking_fps = c.tracking_seconds_total > 0 ? c.frames / c.tracking_seconds_total : 0;
   s.peak_gpu_memory_bytes = c.peak_gpu_memory_bytes;
   s.map_resets = c.map_resets;
+  s.closing_keyframe = c.closing_keyframe;
   int64_t posed = 0;
   for (const orb::MapSegment& m : system.mapSegments()) {
     RunSummary::MapSummary ms;

@@ -40,6 +40,8 @@ void RunArgs::Check() const {
   if (seed_stride < 0) throwInputError(where, "seed_stride", seed_stride, "must be >= 0 (0: the mapper seeds its own depth grid)");
   if (iterations_per_keyframe == 0 || iterations_per_keyframe < -1)
     throwInputError(where, "iterations_per_keyframe", iterations_per_keyframe, "must be -1 (use the YAML) or >= 1");
+  if (closing_keyframe_gap < 0)
+    throwInputError(where, "closing_keyframe_gap", closing_keyframe_gap, "must be >= 0 (0 = off)");
   if (gt_poses && no_mapping)
     throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
 }
@@ -49,7 +51,7 @@ std::string runUsage(const std::string& program) {
          " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
          "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S]\n"
-         "         [--iterations-per-keyframe N] [--profile] [--overwrite] [--quiet]\n"
+         "         [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]\n"
          "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
          "  --realtime          feed frames at their recorded rate\n"
          "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
@@ -60,6 +62,8 @@ std::string runUsage(const std::string& program) {
          "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
          "  --seed-stride S     --gt-poses seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
          "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
+         "  --closing-keyframe-gap N  SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is\n"
+         "                      at least N frames before it (default 10; 0 = off; the tracker's map is unchanged)\n"
          "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
          "  --overwrite         replace an earlier run's outputs in <output_dir> (only the files a run writes)\n"
          "  --quiet             no progress line\n"
@@ -101,6 +105,8 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.iterations_per_keyframe = parseInt32(a, needValue(a));
     } else if (a == "--profile") {
       r.profile = true;
+    } else if (a == "--closing-keyframe-gap") {
+      r.closing_keyframe_gap = parseInt32(a, needValue(a));
     } else if (a == "--overwrite") {
       r.overwrite = true;
     } else if (a == "--quiet") {

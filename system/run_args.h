@@ -1,7 +1,7 @@
 // Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd):
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
 //   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
-//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--profile] [--overwrite] [--quiet]
+//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]
 #pragma once
 
 #include <optional>
@@ -31,6 +31,8 @@ struct RunArgs {
   bool quiet = false;          ///< no progress line
   bool profile = false;        ///< mapper: per-stage profile in mapper_stats.json (output.profile_stages)
   bool overwrite = false;      ///< replace an earlier run's outputs in output_dir (else that is an error)
+  /// SlamSystemOptions::final_keyframe_min_gap (the closing keyframe for the mapper; 0 = off).
+  int closing_keyframe_gap = 10;
   /// Overrides the mapper YAML: fixed budget of this many iterations per keyframe (the paper's
   /// iteration ablation, 50/100/200/300). -1 keeps the YAML's budget.
   int iterations_per_keyframe = -1;

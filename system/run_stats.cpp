@@ -57,7 +57,7 @@ std::string RunSummary::toJson(bool pretty) const {
   w.key("ate_rmse_m");
   if (ate_rmse_m) w.value(*ate_rmse_m); else w.null();
   w.field("ate_pairs", ate_pairs);
-  w.field("map_resets", map_resets);
+  w.field("map_resets", map_resets).field("closing_keyframe", closing_keyframe);
   w.key("maps").beginArray();
   for (const MapSummary& m : maps) {
     w.beginObject().field("map", m.index).field("frames", m.frames).field("keyframes", m.keyframes);

@@ -57,6 +57,7 @@ struct RunSummary {
   };
   int64_t map_resets = 0;
   std::vector<MapSummary> maps;
+  bool closing_keyframe = false;  ///< the last frame was handed to the mapper as one more keyframe
   int64_t ate_pairs = 0;
 
   std::string toJson(bool pretty = true) const;

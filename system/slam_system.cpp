@@ -71,6 +71,7 @@ void SlamSystemOptions::Check() const {
   const char* s = "SlamSystemOptions";
   GEOGS_CHECK_OPTION(s, *this, device, device == "cpu" || device == "cuda", "'cpu' or 'cuda'");
   GEOGS_CHECK_OPTION(s, *this, stats_poll_ms, stats_poll_ms >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, final_keyframe_min_gap, final_keyframe_min_gap >= 0, ">= 0 (0 = off)");
   if (mode == SystemMode::kMappingGtPoses) gt_feeder.Check();
 }
 
@@ -193,6 +194,11 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
     out.T_world_cam = r.T_cam_world.inverse();
     out.tracking_seconds = r.seconds;
     tracking_seconds_total_ += r.seconds;
+    frames_since_keyframe_ = r.new_keyframe ? 0 : frames_since_keyframe_ + 1;
+    if (mapper_ && options_.final_keyframe_min_gap > 0) {
+      last_rgb_ = frame.rgb;
+      last_depth_ = frame.depth;
+    }
     if (r.map_reset) {
       ++map_resets_;
       // Said as it happens (also with --quiet): the poses so far belong to a map that is kept, not lost.
@@ -247,6 +253,14 @@ void SlamSystem::finish(bool interrupted) {
   });
   const bool stop_now = interrupted || first_error != nullptr;
   guarded([&] {
+    if (stop_now || !tracker_ || !mapper_ || options_.final_keyframe_min_gap <= 0) return;
+    if (frames_since_keyframe_ < options_.final_keyframe_min_gap || last_rgb_.empty()) return;
+    std::optional<KeyframeMessage> kf = tracker_->lastFrameForMapping(last_rgb_, last_depth_);
+    if (!kf) return;
+    fan_out_.onNewKeyframe(std::move(*kf));
+    final_keyframe_sent_ = true;
+  });
+  guarded([&] {
     if (!mapper_) return;
     if (options_.deterministic) {
       if (!stop_now) {
@@ -289,6 +303,7 @@ SystemCounters SlamSystem::counters() const {
   c.frames = frames_;
   c.frames_lost = frames_lost_;
   c.map_resets = map_resets_;
+  c.closing_keyframe = final_keyframe_sent_;
   c.keyframes = static_cast<int64_t>(fan_out_.keyframes());
   if (tracker_ && finished_) {
     c.keyframes = static_cast<int64_t>(tracker_->numKeyframes());

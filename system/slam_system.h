@@ -47,6 +47,11 @@ struct SlamSystemOptions {
   /// Monitor-thread polling period for the progress counters (ms). 200 ms = the progress line's
   /// refresh rate on a terminal; cheap (one mutex acquisition of the mapper per poll).
   int stats_poll_ms = 200;
+  /// SLAM mode with a mapper: when the sequence ends on a view the keyframe rules did not cover (the last
+  /// frame tracked, not a keyframe, at least this many frames after the last keyframe), that frame goes
+  /// to the mapper as one more keyframe (not into the tracker's map), so the map covers where the camera
+  /// ended (ORB-SLAM3's rules alone left the demo's last 37 frames without a keyframe). 0 = off.
+  int final_keyframe_min_gap = 10;
   void Check() const;
 };
 
@@ -82,6 +87,7 @@ struct SystemCounters {
   int64_t frames = 0, frames_lost = 0, keyframes = 0, map_points = 0;
   int64_t gaussians = 0, mapping_iterations = 0;
   int64_t map_resets = 0;           ///< tracker maps archived after a loss (a new map started each time)
+  bool closing_keyframe = false;    ///< the last frame went to the mapper as one more keyframe
   double mapping_busy_seconds = 0;  ///< time inside training iterations
   double mapping_wall_seconds = 0;  ///< first training iteration's start to the last one's end
   double tracking_seconds_total = 0;
@@ -145,6 +151,11 @@ class SlamSystem {
 
   // Bookkeeping of the caller's thread.
   int64_t frames_ = 0, frames_lost_ = 0, map_resets_ = 0;
+  // The last frame's images and how many frames came since the last keyframe (final_keyframe_min_gap).
+  ImageRGB8 last_rgb_;
+  ImageF last_depth_;
+  int64_t frames_since_keyframe_ = 0;
+  bool final_keyframe_sent_ = false;
   double tracking_seconds_total_ = 0;
   uint64_t keyframes_seen_ = 0;
   Trajectory gt_mode_trajectory_, gt_mode_keyframes_;

@@ -439,6 +439,34 @@ TEST_F(EndToEnd, SmallFramesInitialise) {
   EXPECT_LT(jsonNumberField(summary, "ate_rmse_m").value_or(1), 0.045) << summary;
 }
 
+TEST_F(EndToEnd, TheMapperGetsAClosingKeyframeAndTrackingIsUnchanged) {
+  // 60 frames; the tracker's last keyframe comes well before the end. The last frame goes to the mapper as
+  // one more keyframe (mapper's cameras.json), not into the tracker's map: in deterministic mode the
+  // camera trajectory is byte-identical with and without it.
+  const std::string base = kBin + "tum_rgbd " + (root_ / "camera.yaml").string() + " " + (root_ / "mapper.yaml").string() +
+                           " " + (root_ / "seq").string() + " ";
+  const ShellResult on = shell(base + (root_ / "closing_on").string() + " --deterministic --quiet");
+  const ShellResult off = shell(base + (root_ / "closing_off").string() + " --deterministic --quiet --closing-keyframe-gap 0");
+  ASSERT_EQ(on.rc, 0) << on.output;
+  ASSERT_EQ(off.rc, 0) << off.output;
+  EXPECT_EQ(readFile(root_ / "closing_on" / "CameraTrajectory_TUM.txt"), readFile(root_ / "closing_off" / "CameraTrajectory_TUM.txt"));
+  EXPECT_EQ(readFile(root_ / "closing_on" / "KeyFrameTrajectory_TUM.txt"),
+            readFile(root_ / "closing_off" / "KeyFrameTrajectory_TUM.txt"));
+  auto entries = [](const std::string& cams) {
+    size_t n = 0;
+    for (size_t p = cams.find("\"img_name\""); p != std::string::npos; p = cams.find("\"img_name\"", p + 1)) ++n;
+    return n;
+  };
+  const std::string cams_on = readFile(root_ / "closing_on" / "cameras.json");
+  const size_t tracker_kfs = countDataLines(root_ / "closing_on" / "KeyFrameTrajectory_TUM.txt");
+  const std::string summary = readFile(root_ / "closing_on" / "summary.json");
+  ASSERT_NE(summary.find("\"closing_keyframe\": true"), std::string::npos) << summary;
+  EXPECT_EQ(entries(cams_on), tracker_kfs + 1);
+  EXPECT_EQ(entries(readFile(root_ / "closing_off" / "cameras.json")), tracker_kfs);
+  // Its timestamp is the last frame's (59 / 30 s).
+  EXPECT_NE(cams_on.find("\"timestamp\": 1.96666"), std::string::npos) << cams_on;
+}
+
 TEST_F(EndToEnd, CorruptFrameMidSequenceSavesWhatExistsAndExits2) {
   // The generator's sequence with colour image 31 truncated: the run must stop there with exit 2, name the
   // file, and still write the trajectories, the map and summary.json for the 30 frames before it.
