@@ -42,7 +42,7 @@ densification:
   big_point_world_size_factor: 0.1  # big-point world-scale limit, fraction of the scene extent (3DGS)
   opacity_reset_interval: 0     # 0 = never (Photo-SLAM RGB-D configs)
   transmittance_preserving: true   # TPD: on clone, parent and clone opacity -> 1 - sqrt(1 - alpha)
-  keep_stats_on_insertion: false  # false = Photo-SLAM: a seed insertion zeroes every Gaussian\'s gradient statistics (ours: keep them)
+  keep_stats_on_insertion: false  # false = Photo-SLAM: a seed insertion zeroes every Gaussian's gradient statistics (ours: keep them)
   step_on_densify_iteration: false  # false = Photo-SLAM: a density-control iteration takes no Adam step (ours: take it)
 
 seeding:
@@ -53,7 +53,7 @@ seeding:
   from_depth_at_keypoints: true # RGB-D: back-project depth at the keyframe's keypoints (Mapper.inactive_geo_densify)
   depth_cache_keyframes: 10     # depth seeds are inserted every this many keyframes (Mapper.depth_cache)
   depth_at_map_point_projections: false  # false = Photo-SLAM: depth at ALL ORB keypoints of the keyframe (ours: where its new map points project)
-  depth_seeds_before_initial_mapping: false  # false = Photo-SLAM: the initial map is the first keyframes\' map points only
+  depth_seeds_before_initial_mapping: false  # false = Photo-SLAM: the initial map is the first keyframes' map points only
   depth_grid_stride: 8         # mapping-only mode (no map points): depth on a pixel grid, this stride at training resolution
   initial_opacity: 0.1        # new Gaussians (Photo-SLAM / 3DGS)
   scale_rule: camera_aware          # knn = 3-NN distance (baseline) | camera_aware = lambda d / f (CS, paper Eq. cone)
