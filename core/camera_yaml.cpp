@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "core/atomic_file.h"
+#include "core/camera_keys.h"
 #include "core/error.h"
 
 namespace geogs {
@@ -84,6 +85,7 @@ CameraFile readCameraYaml(const std::string& path) {
   if (!in) throwInputError(path, "cannot open camera file (missing or unreadable)");
   std::stringstream text;
   text << in.rdbuf();
+  checkCameraFileKeys(text.str(), path);
   YAML::Node root;
   try {
     root = YAML::Load(normalizeOpenCvYaml(text.str()));

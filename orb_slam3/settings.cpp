@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/camera_keys.h"
 #include "core/camera_yaml.h"
 #include "core/error.h"
 
@@ -85,6 +86,7 @@ OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::st
   // OpenCV FileStorage writes "%YAML:1.0" (not valid YAML 1.2 for yaml-cpp): that line is blanked out, keeping
   // the line count so that reported line numbers match the file.
   // OpenCV also reads "key:value" without the space (ORB-SLAM2's TUM1.yaml has "Viewer.PointSize:2").
+  checkCameraFileKeys(yaml_text, where);  // every key known, none twice, integers decimal (core/camera_keys.h)
   const std::string text = normalizeOpenCvYaml(yaml_text);
   YAML::Node root;
   try {

@@ -16,6 +16,7 @@ ROWS=(
   "S4 StopSignal.SigintSetsTheFlagInsteadOfKilling"
   "I1 ImageIO.HeaderSizesAreCheckedBeforeAnyAllocation"
   "I4 PlyIo.ErrorsNameFileAndProblem"
+  "I5 CameraFileKeys.MisspeltKeysAreErrorsWithTheLineAndASuggestion CameraFileKeys.UnsupportedOrbSlam3KeysDuplicatesAndOctalAreErrors CameraFileKeys.TheSequenceLoadersReaderChecksToo"
   "I6 MapperOptions.AFileMustNameEverySection"
   "U1 cli_evaluate_trajectory_bad_input_exits_2 cli_evaluate_trajectory_no_rpe_pairs_is_null"
   "U2 cli_evaluate_trajectory_rpe_frames"
