@@ -85,6 +85,7 @@ for b in tum_rgbd replica_rgbd sevenscenes_rgbd evaluate_rendering; do
   [[ -x "$BIN/$b" ]] || { echo "benchmark.sh: $BIN/$b not built (cmake --build $BUILD_DIR)" >&2; exit 2; }
 done
 OUT="${OUT:-$ROOT/out/benchmark-$(date -u +%Y%m%d-%H%M%S)}"
+RUN_COMMIT="$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo unknown)$(git -C "$ROOT" diff --quiet HEAD 2>/dev/null || echo +)"
 mkdir -p "$OUT/runs" "$OUT/data" "$OUT/cfg"
 RESULTS="$OUT/results.jsonl"
 FAILURES=0
@@ -182,8 +183,11 @@ run_one() {
     echo "FAILED: evaluate_rendering $rundir (see $rundir/eval.log)" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
   fi
   local eval; eval="$(tail -n1 "$rundir/eval.log")"
-  printf '{"table":"%s","scene":"%s","dataset":"%s","variant":"%s","run":%d,"iters":%s,"seconds":%d,"summary":%s,"eval":%s}\n' \
-    "$tag" "$name" "$format" "$variant" "$run" "${iters:-null}" $((SECONDS - t0)) "$summary" "$eval" >> "$RESULTS"
+  # Each row carries the commit and the time of its own run, so that re-aggregated tables (--tables-only)
+  # still say when and on what the runs were made.
+  printf '{"table":"%s","scene":"%s","dataset":"%s","variant":"%s","run":%d,"iters":%s,"seconds":%d,"commit":"%s","utc":"%s","summary":%s,"eval":%s}\n' \
+    "$tag" "$name" "$format" "$variant" "$run" "${iters:-null}" $((SECONDS - t0)) "$RUN_COMMIT" \
+    "$(date -u +%Y-%m-%dT%H:%M)" "$summary" "$eval" >> "$RESULTS"
   echo "done: $tag $name $variant${iters:+ it=$iters} run$run ($((SECONDS - t0)) s)" | tee -a "$LOG"
 }
 
@@ -261,9 +265,14 @@ scenes = []
 for r in main:
     if (r["dataset"], r["scene"]) not in scenes: scenes.append((r["dataset"], r["scene"]))
 L = []
-L.append(f"Measured {datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC at commit {commit}; CPU: {cpu}; GPU: {gpu}; "
+# When and on what the runs were made (rows written before rows carried it: the aggregation's time and commit).
+run_commits = sorted(set(r.get("commit") or commit for r in rows)) or [commit]
+run_times = sorted(r["utc"] for r in rows if r.get("utc"))
+when = (f"{run_times[0]} - {run_times[-1]} UTC" if run_times and run_times[0] != run_times[-1]
+        else (f"{run_times[0]} UTC" if run_times else f"{datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC (aggregation)"))
+L.append(f"Runs made {when} at commit {', '.join(run_commits)}; CPU: {cpu}; GPU: {gpu}; "
          f"mapper device: {device}; mode: {'full SLAM' if mode == 'slam' else 'mapping only from ground-truth poses'}; "
-         f"{runs} run(s) per cell, mean ± population std. Rendering metrics on every pose of the run's "
+         f"{runs} run(s) per cell, mean ± population std (one run: the value alone). Rendering metrics on every pose of the run's "
          f"CameraTrajectory_TUM.txt (evaluate_rendering). LPIPS: n/a unless a TorchScript LPIPS module was given.")
 L.append("")
 L.append("### Rendering quality and tracking FPS per scene")
