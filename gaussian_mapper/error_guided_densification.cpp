@@ -71,7 +71,8 @@ torch::Tensor edCandidateMask(const torch::Tensor& residual, const torch::Tensor
 int64_t edSampleCount(int64_t num_candidates, const ErrorGuidedDensificationOptions& options) {
   if (num_candidates <= 0) return 0;
   const auto n = static_cast<int64_t>(std::ceil(options.sample_fraction * static_cast<double>(num_candidates)));
-  return std::min<int64_t>(std::min(n, num_candidates), options.max_spawn_per_step);
+  const int64_t drawn = std::min(n, num_candidates);
+  return options.max_spawn_per_step > 0 ? std::min<int64_t>(drawn, options.max_spawn_per_step) : drawn;
 }
 
 torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,

@@ -32,7 +32,8 @@ torch::Tensor edDepthEdgeScore(const torch::Tensor& depth);
 torch::Tensor edCandidateMask(const torch::Tensor& residual, const torch::Tensor& depth,
                               const ErrorGuidedDensificationOptions& options, double min_depth, double max_depth);
 
-/// Number of pixels ED draws from `num_candidates`: min(ceil(sample_fraction * |V|), max_spawn_per_step).
+/// Number of pixels ED draws from `num_candidates`: ceil(sample_fraction * |V|), at most max_spawn_per_step
+/// when that is > 0.
 int64_t edSampleCount(int64_t num_candidates, const ErrorGuidedDensificationOptions& options);
 
 /// Draws edSampleCount(|V|) distinct candidate pixels with probability proportional to the residual

@@ -468,6 +468,16 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
   EdStepResult ed = errorGuidedSeeds(rendered, view.image, kf.depth, view.intrinsics, kf.T_world_cam(), kf.id,
                                      options_.error_guided, options_.seeding, seed);
+  const int64_t guard = options_.error_guided.max_total_gaussians;
+  if (guard > 0 && model_.size() + ed.seeds.size() > guard) {
+    const int64_t room = std::max<int64_t>(0, guard - model_.size());
+    if (stats_.ed_guard_steps++ == 0)
+      std::fprintf(stderr, "[GaussianMapper] ED: the map reached error_guided.max_total_gaussians = %lld at iteration %lld; "
+                   "ED steps now spawn only up to it\n", static_cast<long long>(guard), static_cast<long long>(iteration_));
+    const torch::Tensor keep =
+        torch::arange(ed.seeds.size(), torch::TensorOptions().dtype(torch::kInt64).device(device_)) < room;
+    ed.seeds = ed.seeds.select(keep);
+  }
   // ED Gaussians: camera-aware scale lambda * d / f (paper Eq. cone), opacity alpha_0.
   addSeeds(ed.seeds, cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal, options_.seeding.cs_lambda),
            options_.error_guided.initial_opacity);

@@ -61,6 +61,7 @@ struct MapperStats {
   int64_t budget = 0;           ///< iterations the budget currently allows
   int64_t ed_steps = 0;         ///< ED steps run
   int64_t ed_spawned = 0;       ///< Gaussians added by ED
+  int64_t ed_guard_steps = 0;   ///< ED steps cut short by error_guided.max_total_gaussians
   int64_t densify_steps = 0;
   int64_t cloned = 0, split = 0, pruned = 0;
   int64_t rejected_messages = 0;  ///< keyframes/updates dropped by the thread because they were invalid

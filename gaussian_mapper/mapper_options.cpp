@@ -117,7 +117,8 @@ void ErrorGuidedDensificationOptions::Check() const {
                      std::isfinite(depth_edge_threshold) && depth_edge_threshold > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, sample_fraction,
                      std::isfinite(sample_fraction) && sample_fraction > 0 && sample_fraction <= 1, "in (0, 1]");
-  GEOGS_CHECK_OPTION(s, *this, max_spawn_per_step, max_spawn_per_step >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, max_spawn_per_step, max_spawn_per_step >= 0, ">= 0 (0 = no cap, the paper)");
+  GEOGS_CHECK_OPTION(s, *this, max_total_gaussians, max_total_gaussians >= 0, ">= 0 (0 = no guard)");
   GEOGS_CHECK_OPTION(s, *this, initial_opacity,
                      std::isfinite(initial_opacity) && initial_opacity > 0 && initial_opacity < 1, "in (0, 1)");
 }
@@ -209,6 +210,16 @@ Setter intField(int& field) {
                                          : static_cast<unsigned long long>(std::numeric_limits<int>::max());
     if (m > limit) throwInputError(at(where, n), key, n.Scalar(), "must be a 32-bit integer (out of range)");
     field = neg ? static_cast<int>(-static_cast<long long>(m)) : static_cast<int>(m);
+  };
+}
+Setter i64Field(int64_t& field) {
+  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+    bool neg = false;
+    const unsigned long long m = decimalMagnitude(n, where, key, "integer", &neg);
+    const unsigned long long limit = neg ? 1ull + static_cast<unsigned long long>(std::numeric_limits<int64_t>::max())
+                                         : static_cast<unsigned long long>(std::numeric_limits<int64_t>::max());
+    if (m > limit) throwInputError(at(where, n), key, n.Scalar(), "must be a 64-bit integer (out of range)");
+    field = neg ? -static_cast<int64_t>(m - 1) - 1 : static_cast<int64_t>(m);
   };
 }
 Setter u64Field(uint64_t& field) {
@@ -318,6 +329,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"depth_edge_threshold", doubleField(g.depth_edge_threshold)},
       {"sample_fraction", doubleField(g.sample_fraction)},
       {"max_spawn_per_step", intField(g.max_spawn_per_step)},
+      {"max_total_gaussians", i64Field(g.max_total_gaussians)},
       {"initial_opacity", doubleField(g.initial_opacity)},
   };
   auto& t = o.training;

@@ -177,8 +177,11 @@ struct ErrorGuidedDensificationOptions {
   /// N = ceil(sample_fraction * |candidates|) pixels drawn without replacement with probability
   /// proportional to e (paper: 50%).
   double sample_fraction = 0.5;
-  /// Upper bound on Gaussians spawned per ED step (keeps memory bounded on large, badly fit frames).
-  int max_spawn_per_step = 20000;
+  /// Upper bound on Gaussians spawned per ED step; 0 = none, the paper's rule (N = 50% of the candidates).
+  int max_spawn_per_step = 0;
+  /// Guard on the map's size: an ED step that would take the map past this many Gaussians spawns only up
+  /// to it (0 = no guard). When it binds it is counted (mapper_stats.json ed_guard_steps) and said once.
+  int64_t max_total_gaussians = 3000000;
   double initial_opacity = 0.1;  ///< alpha_0 (paper: 0.1)
   /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda is seeding.cs_lambda.
 

@@ -85,7 +85,7 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& s, bool pr
   std::ostringstream out = openOut();
   out << "{\"keyframes\": " << s.keyframes << ", \"gaussians\": " << s.gaussians << ", \"iterations\": "
       << s.iterations << ", \"last_loss\": " << s.last_loss << ", \"ema_loss\": " << s.ema_loss
-      << ", \"budget\": " << s.budget << ", \"ed_steps\": " << s.ed_steps << ", \"ed_spawned\": " << s.ed_spawned
+      << ", \"budget\": " << s.budget << ", \"ed_steps\": " << s.ed_steps << ", \"ed_spawned\": " << s.ed_spawned << ", \"ed_guard_steps\": " << s.ed_guard_steps
       << ", \"densify_steps\": " << s.densify_steps << ", \"cloned\": " << s.cloned << ", \"split\": " << s.split
       << ", \"pruned\": " << s.pruned << ", \"rejected_messages\": " << s.rejected_messages
       << ", \"dropped_after_stop\": " << s.dropped_after_stop << ", \"map_resets\": " << s.map_resets

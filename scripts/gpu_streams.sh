@@ -7,12 +7,13 @@
 #     PREFIX_DIR  made by scripts/pack_gpu_prefix.sh (git-ignored, e.g. .devroot; name it in the device's carry)
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399 (e.g. frames 0-199 + camera-intrinsics.txt:
 #                 ../shared does not travel to the device)
-#   env: VARIANTS (default "tpd_cs_ed tpd_cs_edmean tpd_cs_ednocap"), MODES ("gt slam"), DATASETS
+#   env: VARIANTS (default "tpd_cs_ed tpd_cs_edmean tpd_cs_edcap"), MODES ("gt slam"), DATASETS
 #        ("sevenscenes synthetic"), RUNS (3), LIMIT (seconds from the start, 560), OUT (results folder, $OUT on
 #        the device, else /tmp/geogs_gpu_streams), BUILD_DIR (build-gpu).
 # Derived variants (written next to the shipped files for the run, removed afterwards):
 #   <dataset>_tpd_cs_edmean.yaml   error_guided.residual_norm mean_rgb (sessions 1-4's ED residual)
-#   <dataset>_tpd_cs_ednocap.yaml  error_guided.max_spawn_per_step 1e8 (the paper's N = 0.5 |V| without a cap)
+#   <dataset>_tpd_cs_edcap.yaml    error_guided.max_spawn_per_step 5000 (the per-step cap of sessions 1-8; the
+#                                  shipped files follow the paper: no per-step cap)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [[ $# -eq 2 ]] || { sed -n 2,17p "$0" >&2; exit 2; }
@@ -25,20 +26,20 @@ echo "gpu_check rc=$? after $(( $(date +%s) - T0 )) s"
 grep -E "tests passed|tests failed|Failed|Passed" "$OUT/build.log" | tail -25
 L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
 export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
-restore() { git checkout -- cfg/gaussian_mapper/; rm -f cfg/gaussian_mapper/*_tpd_cs_edmean.yaml cfg/gaussian_mapper/*_tpd_cs_ednocap.yaml; }
+restore() { git checkout -- cfg/gaussian_mapper/; rm -f cfg/gaussian_mapper/*_tpd_cs_edmean.yaml cfg/gaussian_mapper/*_tpd_cs_edcap.yaml; }
 trap restore EXIT
 for d in sevenscenes synthetic tum replica; do
   f=cfg/gaussian_mapper/${d}_tpd_cs_ed.yaml
   [[ -f $f ]] || continue
   sed 's/^  residual_norm: l1 .*/  residual_norm: mean_rgb/' "$f" > "cfg/gaussian_mapper/${d}_tpd_cs_edmean.yaml"
-  sed 's/^  max_spawn_per_step: [0-9]*/  max_spawn_per_step: 100000000/' "$f" > "cfg/gaussian_mapper/${d}_tpd_cs_ednocap.yaml"
+  sed 's/^  max_spawn_per_step: [0-9]*/  max_spawn_per_step: 5000/' "$f" > "cfg/gaussian_mapper/${d}_tpd_cs_edcap.yaml"
 done
 for f in cfg/gaussian_mapper/*.yaml; do sed -i 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' "$f"; done
 stream() {  # name mode dataset variant
   OMP_NUM_THREADS=1 bash scripts/benchmark.sh --build-dir "$B" --device cuda --mode "$2" --shared "$DATA" \
     --datasets "$3" --variants "$4" --runs "${RUNS:-3}" --iters "" --out "/tmp/geogs_stream_$1" > "/tmp/geogs_stream_$1.log" 2>&1
 }
-for v in ${VARIANTS:-tpd_cs_ed tpd_cs_edmean tpd_cs_ednocap}; do
+for v in ${VARIANTS:-tpd_cs_ed tpd_cs_edmean tpd_cs_edcap}; do
   for m in ${MODES:-gt slam}; do
     for d in ${DATASETS:-sevenscenes synthetic}; do stream "${d}_${m}_$v" "$m" "$d" "$v" & done
   done

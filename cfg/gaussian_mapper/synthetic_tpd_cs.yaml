@@ -67,7 +67,8 @@ error_guided:
   residual_norm: l1           # e = sum over R, G, B of |I_hat - I| (paper's L1 norm; mean_rgb divides by 3)
   depth_edge_threshold: 0.5   # delta (m), g = max forward depth difference
   sample_fraction: 0.5        # N = 50% of the candidates, drawn with probability proportional to e
-  max_spawn_per_step: 5000    # cap on Gaussians per ED step (bounds memory on badly fit frames)
+  max_spawn_per_step: 0         # cap on Gaussians per ED step; 0 = none (the paper: N = 50% of the candidates)
+  max_total_gaussians: 3000000  # memory guard: ED stops growing the map past this many Gaussians (counted as ed_guard_steps when it binds)
   initial_opacity: 0.1        # alpha_0
 
 training:

@@ -105,9 +105,10 @@ TEST(ErrorGuided, SamplesHalfOfTheCandidatesDistinctAndInsideV) {
       EXPECT_TRUE(seen.insert({u, v}).second) << "pixel drawn twice: " << u << "," << v;
     }
   }
-  // The cap.
+  // The cap (ours); 0, the default, is the paper's rule without one.
   o.max_spawn_per_step = 5;
   EXPECT_EQ(edSamplePixels(e, c, o, 1).size(0), 5);
+  EXPECT_EQ(edSampleCount(1000000, ErrorGuidedDensificationOptions()), 500000);
   // Same seed, same draw (deterministic mode).
   o.max_spawn_per_step = 20000;
   EXPECT_TRUE(torch::equal(edSamplePixels(e, c, o, 42), edSamplePixels(e, c, o, 42)));

@@ -572,3 +572,21 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
   EXPECT_GE(s.training_wall_seconds, s.training_seconds * 0.999);
   std::printf("profile (CPU, %lld iterations): %s\n", static_cast<long long>(s.iterations), p.toJson().c_str());
 }
+
+TEST(GaussianMapper, EdTotalCountGuardBindsAndIsCounted) {
+  // ED without a per-step cap (the paper), bounded only by error_guided.max_total_gaussians.
+  GaussianMapperOptions o = testOptions(true, true);
+  o.training.iterations_per_keyframe = 30;
+  o.error_guided.period = 20;
+  GaussianMapper free_run(o, torch::kCPU);
+  mapKeyframes(free_run, 24, 8);
+  ASSERT_GT(free_run.stats().ed_spawned, 0);
+  EXPECT_EQ(free_run.stats().ed_guard_steps, 0);
+  const int64_t seeded_only = free_run.model().size() - free_run.stats().ed_spawned;
+  o.error_guided.max_total_gaussians = seeded_only + 10;  // room for 10 ED Gaussians in all
+  GaussianMapper guarded(o, torch::kCPU);
+  mapKeyframes(guarded, 24, 8);
+  EXPECT_GE(guarded.stats().ed_guard_steps, 1);
+  EXPECT_LE(guarded.stats().ed_spawned, free_run.stats().ed_spawned);
+  EXPECT_LT(guarded.stats().ed_spawned, free_run.stats().ed_spawned);
+}
