@@ -12,7 +12,7 @@
 #        the device, else /tmp/geogs_gpu_streams), BUILD_DIR (build-gpu).
 # Derived variants (written next to the shipped files for the run, removed afterwards):
 #   <dataset>_tpd_cs_edmean.yaml   error_guided.residual_norm mean_rgb (sessions 1-4's ED residual)
-#   <dataset>_tpd_cs_edcap.yaml    error_guided.max_spawn_per_step 5000 (the per-step cap of sessions 1-8; the
+#   <dataset>_tpd_cs_edcap.yaml    error_guided.max_spawn_per_step 5000 (the per-step cap the files used to set; the
 #                                  shipped files follow the paper: no per-step cap)
 set -uo pipefail
 cd "$(dirname "$0")/.."
