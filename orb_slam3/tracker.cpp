@@ -319,13 +319,7 @@ void Tracker::updateLastFrame() {
   if (last_.ref_kf) {
     std::lock_guard<std::mutex> rl(records_mutex_);
     if (!records_.empty() && records_.back().ref) {
-      KeyFrame* ref = records_.back().ref;
-      Eigen::Isometry3d T = records_.back().T_cam_ref;
-      while (ref->isBad() && ref->parent()) {
-        T = T * ref->T_cam_parent;
-        ref = ref->parent();
-      }
-      last_.T_cam_world = T * ref->T_cam_world();
+      last_.T_cam_world = recordPose(records_.back());
     }
   }
   // ORB-SLAM3 RGB-D: if the last frame is not a keyframe, give its closest unmatched keypoints
@@ -751,8 +745,7 @@ void Tracker::publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& 
       s.depth_in_keyframe = mp->depth_in_first_kf;
       msg.new_points.push_back(s);
     }
-    msg.keypoints.reserve(kf->feat->keys_un.size());
-    for (const cv::KeyPoint& k : kf->feat->keys_un) msg.keypoints.emplace_back(k.pt.x, k.pt.y);
+    msg.keypoints = mapperKeypoints(*kf->feat);
   }
   if (options_.publish_images) {
     // The same undistortion as the mapping-only feeder's (core/rgbd.h), with the mask of its border.
@@ -775,6 +768,24 @@ void Tracker::publishPoses(const std::vector<KeyFrame*>& kfs, bool loop) {
   listener_->onKeyframePosesChanged(std::move(u));
 }
 
+Eigen::Isometry3d Tracker::recordPose(const FrameRecord& r) const {
+  // A frame is stored relative to its reference keyframe; a culled reference hands it on to its parent.
+  KeyFrame* ref = r.ref;
+  Eigen::Isometry3d T = r.T_cam_ref;
+  while (ref->isBad() && ref->parent()) {
+    T = T * ref->T_cam_parent;
+    ref = ref->parent();
+  }
+  return T * ref->T_cam_world();
+}
+
+std::vector<Eigen::Vector2f> Tracker::mapperKeypoints(const Features& f) {
+  std::vector<Eigen::Vector2f> out;
+  out.reserve(f.keys_un.size());
+  for (const cv::KeyPoint& k : f.keys_un) out.emplace_back(k.pt.x, k.pt.y);
+  return out;
+}
+
 std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::cameraTrajectory() const {
   std::lock_guard<std::mutex> lock(map_.mutex);
   std::lock_guard<std::mutex> rl(records_mutex_);
@@ -785,13 +796,7 @@ std::vector<std::pair<double, Eigen::Isometry3d>> Tracker::cameraTrajectoryLocke
   std::vector<std::pair<double, Eigen::Isometry3d>> out;
   for (const FrameRecord& r : records_) {
     if (!r.ref || r.map_epoch != map_epoch_) continue;
-    KeyFrame* ref = r.ref;
-    Eigen::Isometry3d T = r.T_cam_ref;
-    while (ref->isBad() && ref->parent()) {
-      T = T * ref->T_cam_parent;
-      ref = ref->parent();
-    }
-    out.emplace_back(r.timestamp, (T * ref->T_cam_world()).inverse());
+    out.emplace_back(r.timestamp, recordPose(r).inverse());
   }
   return out;
 }
@@ -812,18 +817,11 @@ std::optional<KeyframeMessage> Tracker::lastFrameForMapping(const ImageRGB8& rgb
   std::lock_guard<std::mutex> rl(records_mutex_);
   if (records_.empty() || !records_.back().ref || records_.back().map_epoch != map_epoch_ || !last_.feat) return std::nullopt;
   const FrameRecord& r = records_.back();
-  KeyFrame* ref = r.ref;
-  Eigen::Isometry3d T = r.T_cam_ref;
-  while (ref->isBad() && ref->parent()) {
-    T = T * ref->T_cam_parent;
-    ref = ref->parent();
-  }
   KeyframeMessage msg;
   msg.id = map_.numKeyFramesCreated();
   msg.timestamp = r.timestamp;
-  msg.T_cam_world = T * ref->T_cam_world();
-  msg.keypoints.reserve(last_.feat->keys_un.size());
-  for (const cv::KeyPoint& k : last_.feat->keys_un) msg.keypoints.emplace_back(k.pt.x, k.pt.y);
+  msg.T_cam_world = recordPose(r);
+  msg.keypoints = mapperKeypoints(*last_.feat);
   msg.rgb = rgb;
   msg.depth = depth;
   msg.intrinsics = undistortRgbd(settings_.camera, msg.rgb, msg.depth, &msg.undistortion_mask);

@@ -169,6 +169,11 @@ class Tracker {
   /// cameraTrajectory() / keyFrameTrajectory() of the current map; caller holds map_.mutex and records_mutex_.
   std::vector<std::pair<double, Eigen::Isometry3d>> cameraTrajectoryLocked() const;
   std::vector<std::pair<double, Eigen::Isometry3d>> keyFrameTrajectoryLocked() const;
+  struct FrameRecord;
+  /// T_cam_world of a recorded frame (r.ref non-null); caller holds map_.mutex.
+  Eigen::Isometry3d recordPose(const FrameRecord& r) const;
+  /// A frame's undistorted keypoints as the keyframe message carries them.
+  static std::vector<Eigen::Vector2f> mapperKeypoints(const Features& f);
   bool trackWithMotionModel();
   int discardOutliersAndCountMapMatches();
   bool trackReferenceKeyFrame();
