@@ -46,6 +46,7 @@ add_subdirectory(cuda_rasterizer)  # geogs_raster_cpu (+ geogs_raster_cuda): no 
 add_subdirectory(orb_slam3)        # geogs_tracking: no libtorch
 add_subdirectory(gaussian_mapper)  # geogs_mapper: libtorch
 add_subdirectory(system)           # geogs_system: wires tracker -> queue -> mapper
+add_subdirectory(viewer)           # geogs_viewer (GLFW, OpenGL, Dear ImGui): above system/, optional
 add_subdirectory(examples)
 
 if(GEOGS_BUILD_TESTS)

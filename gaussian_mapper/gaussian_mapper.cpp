@@ -673,6 +673,22 @@ ImageRGB8 GaussianMapper::render(const Eigen::Isometry3d& T_cam_world, const Pin
   return tensorToRgb8(r.color);
 }
 
+GaussianModel GaussianMapper::snapshotModel() const {
+  torch::NoGradGuard no_grad;
+  GaussianModel copy(model_.maxShDegree(), model_.device(), model_.dtype());
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (model_.size() > 0) {
+      copy.append(model_.rows(torch::arange(model_.size(), torch::TensorOptions().dtype(torch::kInt64).device(model_.device()))));
+      const torch::Tensor& var = model_.smoothingVariance();
+      if (options_.training.smoothing_filter_3d && var.defined() && var.size(0) == model_.size())
+        copy.setSmoothingVariance(var.clone());
+    }
+    copy.setActiveShDegree(model_.activeShDegree());
+  }
+  return copy.withSmoothingBaked();
+}
+
 double GaussianMapper::psnrAt(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
                               const ImageRGB8& rgb) const {
   const ImageRGB8 img = render(T_cam_world, intrinsics);

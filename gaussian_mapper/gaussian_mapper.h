@@ -140,6 +140,10 @@ class GaussianMapper {
   /// sum_i z_i w_i / alpha in metres, 0 where alpha < 0.01. Background-only image before training starts.
   ImageRGB8 render(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
                    ImageF* depth = nullptr) const;
+  /// A deep copy of the map for a viewer, taken under the model lock (a copy, never a render; thread-safe while
+  /// the mapper runs): the raw parameters, the active SH degree and, with the 3D smoothing filter, the variance
+  /// training last rendered with, folded into scales and opacities after the lock is released.
+  GaussianModel snapshotModel() const;
   /// PSNR (dB) of the current map against an RGB image at a pose (evaluation helper, training-free).
   double psnrAt(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
                 const ImageRGB8& rgb) const;

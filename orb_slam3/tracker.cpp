@@ -879,6 +879,15 @@ size_t Tracker::numMapPoints() const {
   return map_.numMapPoints();
 }
 
+std::vector<Eigen::Vector3d> Tracker::mapPointPositions() const {
+  std::lock_guard<std::mutex> lock(map_.mutex);
+  std::vector<Eigen::Vector3d> out;
+  out.reserve(map_.numMapPoints());
+  for (const MapPoint* mp : map_.mapPoints())
+    if (!mp->isBad()) out.push_back(mp->pos());
+  return out;
+}
+
 TrackerStats Tracker::stats() const {
   std::lock_guard<std::mutex> sl(stats_mutex_);
   return stats_;

@@ -145,6 +145,8 @@ class Tracker {
   void saveTrackingTimes(const std::string& path) const;
   size_t numKeyframes() const;
   size_t numMapPoints() const;
+  /// World positions of the current map's points (not bad), copied under the map lock (for a viewer).
+  std::vector<Eigen::Vector3d> mapPointPositions() const;
 
   /// (timestamp, T_world_cam) of every tracked frame, as saved by saveCameraTrajectoryTUM.
   std::vector<std::pair<double, Eigen::Isometry3d>> cameraTrajectory() const;

@@ -11,7 +11,8 @@ PACKAGES=(
   libopencv-dev libopencv-contrib-dev
   libceres-dev libsuitesparse-dev libgoogle-glog-dev libgflags-dev
   libyaml-cpp-dev
-  libglfw3-dev libglm-dev
+  libglfw3-dev libglm-dev libimgui-dev libgl-dev
+  xvfb libgl1-mesa-dri  # the viewer's window tests: a virtual X display and Mesa's software OpenGL
   libgtest-dev libgmock-dev
   libtorch-dev
   libstb-dev libpng-dev libjpeg-dev

@@ -4,7 +4,8 @@
 #   geogs_system_core : depends on geogs_core only (argument parsing, run statistics and
 #                       summary.json, the output directory's lock, --realtime pacing, Ctrl-C, the
 #                       ground-truth keyframe feeder,
-#                       CPU image metrics, PNG plots). Always built, so its tests always run.
+#                       CPU image metrics, PNG plots, the live viewer's GL-free interface and its
+#                       loader). Always built, so its tests always run.
 #   geogs_system      : SlamSystem (tracker in the caller's thread -> listener -> mapper thread) and
 #                       the shared example driver. Needs the tracker, the mapper and the datasets;
 #                       it appears once those targets exist.
@@ -12,6 +13,8 @@
 add_library(geogs_system_core
   ${CMAKE_CURRENT_SOURCE_DIR}/gt_feeder.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/image_metrics.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/live_view.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/live_viewer_loader.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/output_dir.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/pacing.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/plots.cpp
@@ -19,7 +22,8 @@ add_library(geogs_system_core
   ${CMAKE_CURRENT_SOURCE_DIR}/run_stats.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/stop_signal.cpp)
 target_include_directories(geogs_system_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(geogs_system_core PUBLIC geogs_core Eigen3::Eigen Threads::Threads)
+# CMAKE_DL_LIBS: live_viewer_loader.cpp dlopens the viewer library (only with --viewer).
+target_link_libraries(geogs_system_core PUBLIC geogs_core Eigen3::Eigen Threads::Threads ${CMAKE_DL_LIBS})
 if(OpenMP_CXX_FOUND)
   # image_metrics.cpp parallelises the SSIM window over rows (deterministic for any thread count).
   target_link_libraries(geogs_system_core PRIVATE OpenMP::OpenMP_CXX)
@@ -43,6 +47,7 @@ set(GEOGS_SYSTEM_FULL ${GEOGS_SYSTEM_FULL} PARENT_SCOPE)
 if(GEOGS_SYSTEM_FULL)
   add_library(geogs_system
     ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/live_source.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/rgbd_driver.cpp)
   target_include_directories(geogs_system PUBLIC ${PROJECT_SOURCE_DIR})
   # The mapper is linked here and into examples only, never into orb_slam3.

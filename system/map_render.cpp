@@ -1,5 +1,6 @@
 #include "system/map_render.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -12,6 +13,8 @@ void MapRenderOptions::Check() const {
   const char* s = "MapRenderOptions";
   GEOGS_CHECK_OPTION(s, *this, z_near, std::isfinite(z_near) && z_near > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, z_far, std::isfinite(z_far) && z_far > z_near, "finite and > z_near");
+  GEOGS_CHECK_OPTION(s, *this, sh_degree, sh_degree >= -1, ">= -1");
+  GEOGS_CHECK_OPTION(s, *this, scale_modifier, std::isfinite(scale_modifier) && scale_modifier > 0, "finite and > 0");
 }
 
 torch::Device parseTorchDevice(const std::string& name, const std::string& where) {
@@ -33,12 +36,13 @@ ImageF renderMap(const mapper::GaussianModel& model, const Eigen::Isometry3d& T_
   if (model.size() == 0) return out;
   torch::NoGradGuard no_grad;
   raster::RasterSettings settings;
-  settings.sh_degree = model.activeShDegree();
+  settings.sh_degree = options.sh_degree < 0 ? model.activeShDegree() : std::min(options.sh_degree, model.maxShDegree());
   settings.sh_coeffs = model.shCoeffs();
   for (float& b : settings.background) b = bg;
   const raster::CameraParams cam = mapper::makeCameraParams(intrinsics, T_cam_world, static_cast<float>(options.z_near),
                                                             static_cast<float>(options.z_far));
-  const mapper::RenderResult r = mapper::rasterizeGaussians(model.means(), model.scales(), model.rotations(),
+  const torch::Tensor scales = options.scale_modifier == 1.0 ? model.scales() : model.scales() * options.scale_modifier;
+  const mapper::RenderResult r = mapper::rasterizeGaussians(model.means(), scales, model.rotations(),
                                                             model.opacities(), model.shs(), torch::Tensor(), cam,
                                                             settings);
   // (3, H, W) planar -> (H, W, 3) interleaved, clamped to the displayable range.

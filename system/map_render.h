@@ -16,6 +16,8 @@ struct MapRenderOptions {
   /// Near/far planes (m): the mapper's training defaults (MapperTrainingOptions z_near / z_far).
   double z_near = 0.01;
   double z_far = 100.0;
+  int sh_degree = -1;           ///< -1: the model's active degree; else clamped to [0, maxShDegree()]
+  double scale_modifier = 1.0;  ///< multiplies every scale (viewer control); > 0
   void Check() const;
 };
 

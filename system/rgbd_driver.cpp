@@ -9,6 +9,8 @@
 #include "gaussian_mapper/mapper_options.h"
 #include "orb_slam3/settings.h"
 #include "orb_slam3/tracker.h"
+#include "system/live_source.h"
+#include "system/live_view.h"
 #include "system/output_dir.h"
 #include "system/pacing.h"
 #include "system/slam_system.h"
@@ -16,7 +18,7 @@
 
 namespace geogs::system {
 
-RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
+RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSource* live) {
   args.Check();
   const auto wall_start = std::chrono::steady_clock::now();
   SequenceOptions so;
@@ -57,6 +59,14 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
 
   const int64_t total =
       args.max_frames > 0 ? std::min<int64_t>(args.max_frames, static_cast<int64_t>(seq->size())) : static_cast<int64_t>(seq->size());
+  // The viewer sees the system from now until this guard goes, before the system does.
+  struct LiveAttachment {
+    RunLiveSource* live;
+    ~LiveAttachment() {
+      if (live) live->detach();
+    }
+  } attachment{live};
+  if (live) live->attach(&system, intrinsics, total);
   ProgressLine progress(args.quiet ? nullptr : stderr);
   RealtimePacer pacer;
   const auto loop_start = std::chrono::steady_clock::now();
@@ -82,10 +92,18 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
       interrupted = true;
       break;
     }
+    if (live) {
+      live->waitWhilePaused();
+      if (stopRequested()) {
+        interrupted = true;
+        break;
+      }
+    }
     try {
       Frame frame = seq->frame(static_cast<size_t>(i));
       if (args.realtime) pacer.waitFor(frame.timestamp);
-      system.processFrame(frame, intrinsics);
+      const FrameOutcome outcome = system.processFrame(frame, intrinsics);
+      if (live) live->onFrame(outcome, frame.rgb);
     } catch (const InputError& e) {
       // A corrupt or missing file mid-sequence: stop there, but keep (and save) what the run has so far.
       frame_error = "frame " + std::to_string(i) + ": " + e.what();
@@ -98,8 +116,10 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format) {
   if (stopRequested()) interrupted = true;
   loop_end = std::chrono::steady_clock::now();  // the final line's FPS excludes the mapper's tail
   if (interrupted && !args.quiet) std::fprintf(stderr, "\nstopping (Ctrl-C): saving what exists...\n");
+  if (live) live->setPhase(interrupted || frame_error ? "stopping" : "final mapping");
   // After a bad frame the mapper stops promptly too (as on Ctrl-C): the run ends with an error.
   system.finish(interrupted || frame_error.has_value());
+  if (live) live->setPhase("saving");
   // A signal during the final mapping (after the last frame was read) also makes an interrupted run.
   if (stopRequested()) interrupted = true;
   progress.finish(progressValues(done));
@@ -199,7 +219,30 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
     return 2;
   }
   try {
-    const RunSummary s = runRgbdSequence(args, format);
+    RunSummary s;
+    std::unique_ptr<LiveViewer> viewer;
+    if (args.viewer) {
+      LiveViewerOptions vo;
+      vo.window_width = args.viewer_width;
+      vo.window_height = args.viewer_height;
+      vo.close_on_finish = args.viewer_close_on_finish;
+      vo.screenshot_at_frame = args.viewer_screenshot_frame;
+      vo.screenshot_path = args.viewer_screenshot_path;
+      vo.overlays = args.viewer_overlays;
+      vo.follow = args.viewer_camera;
+      std::string why;
+      viewer = openLiveViewer(vo, &why);
+      if (!viewer) std::cerr << program << ": --viewer: " << why << "; running headless\n";
+    }
+    if (viewer) {
+      RunLiveSource live;
+      viewer->run(live, [&] {
+        s = runRgbdSequence(args, format, &live);
+        live.setFinished();
+      });
+    } else {
+      s = runRgbdSequence(args, format);
+    }
     std::printf("frames %lld  keyframes %lld  Gaussians %lld  mapping iterations %lld  tracking %.1f FPS  wall %.1f s  peak RSS %.0f MB\n",
                 static_cast<long long>(s.frames), static_cast<long long>(s.keyframes),
                 static_cast<long long>(s.gaussians), static_cast<long long>(s.mapping_iterations), s.tracking_fps,

@@ -17,12 +17,16 @@
 
 namespace geogs::system {
 
+class RunLiveSource;
+
 /// Runs one sequence as described above. Returns the summary (also written to summary.json).
 /// Throws InputError for bad input (files, configs, sizes).
-RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format);
+/// `live` (optional): the viewer's view of the run (attached once the system exists, detached before it goes).
+RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSource* live = nullptr);
 
 /// main() body: parses argv, runs, and maps errors to exit codes (0 ok, 2 bad input or usage,
-/// 1 other failure, 130 interrupted by Ctrl-C after saving).
+/// 1 other failure, 130 interrupted by Ctrl-C (or the viewer's window closed) after saving). With --viewer the
+/// run goes to a worker thread and the window takes the main thread (system/live_view.h).
 int rgbdExampleMain(int argc, char** argv, DatasetFormat format);
 
 }  // namespace geogs::system

@@ -42,6 +42,12 @@ void RunArgs::Check() const {
     throwInputError(where, "iterations_per_keyframe", iterations_per_keyframe, "must be -1 (use the YAML) or >= 1");
   if (closing_keyframe_gap < 0)
     throwInputError(where, "closing_keyframe_gap", closing_keyframe_gap, "must be >= 0 (0 = off)");
+  if (viewer_width < 64 || viewer_width > 16384 || viewer_height < 64 || viewer_height > 16384)
+    throwInputError(where, "viewer_size", std::to_string(viewer_width) + "x" + std::to_string(viewer_height),
+                    "must be within 64x64 .. 16384x16384");
+  if (viewer_camera != "follow" && viewer_camera != "orbit" && viewer_camera != "fly")
+    throwInputError(where, "viewer_camera", viewer_camera, "must be follow, orbit or fly");
+  if (viewer_screenshot_frame < -1) throwInputError(where, "viewer_screenshot_frame", viewer_screenshot_frame, "must be >= 0");
   if (gt_poses && no_mapping)
     throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
 }
@@ -52,6 +58,8 @@ std::string runUsage(const std::string& program) {
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
          "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S]\n"
          "         [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]\n"
+         "         [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]\n"
+         "          [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]\n"
          "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
          "  --realtime          feed frames at their recorded rate\n"
          "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
@@ -67,6 +75,13 @@ std::string runUsage(const std::string& program) {
          "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
          "  --overwrite         replace an earlier run's outputs in <output_dir> (only the files a run writes)\n"
          "  --quiet             no progress line\n"
+         "  --viewer            live viewer window (map render, input frame, overlays, panel); without a display the\n"
+         "                      run says so and goes on headless. Closing the window stops the run as Ctrl-C does\n"
+         "  --viewer-size WxH   window size (default 1280x720; the map pane is W-380 x H)\n"
+         "  --viewer-camera M   follow (default, the tracked camera), orbit or fly\n"
+         "  --viewer-no-overlays  start without trajectory / keyframe / camera overlays\n"
+         "  --viewer-close-on-finish  close the window when the run ends (default: it stays open on the final map)\n"
+         "  --viewer-screenshot FRAME FILE  screenshot when the run reaches FRAME, the map pane and its Gaussians beside\n"
          "Ctrl-C stops and saves everything computed so far.\n";
 }
 
@@ -111,6 +126,23 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.overwrite = true;
     } else if (a == "--quiet") {
       r.quiet = true;
+    } else if (a == "--viewer") {
+      r.viewer = true;
+    } else if (a == "--viewer-size") {
+      const std::string v = needValue(a);
+      const size_t x = v.find('x');
+      if (x == std::string::npos) throwInputError("command line", a, v, "must be WxH, e.g. 1280x720");
+      r.viewer_width = parseInt32(a, v.substr(0, x));
+      r.viewer_height = parseInt32(a, v.substr(x + 1));
+    } else if (a == "--viewer-camera") {
+      r.viewer_camera = needValue(a);
+    } else if (a == "--viewer-no-overlays") {
+      r.viewer_overlays = false;
+    } else if (a == "--viewer-close-on-finish") {
+      r.viewer_close_on_finish = true;
+    } else if (a == "--viewer-screenshot") {
+      r.viewer_screenshot_frame = parseInt(a, needValue(a));
+      r.viewer_screenshot_path = needValue(a);
     } else if (a.size() > 1 && a[0] == '-') {
       throwInputError("command line", "flag", a, "is not a known option (see --help)");
     } else {

@@ -2,6 +2,8 @@
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
 //   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
 //   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]
+//   [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]
+//    [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]
 #pragma once
 
 #include <optional>
@@ -36,6 +38,15 @@ struct RunArgs {
   /// Overrides the mapper YAML: fixed budget of this many iterations per keyframe (the paper's
   /// iteration ablation, 50/100/200/300). -1 keeps the YAML's budget.
   int iterations_per_keyframe = -1;
+
+  /// --viewer: open the live viewer (GLFW window; without a display the run says so and goes on headless).
+  bool viewer = false;
+  int viewer_width = 1280, viewer_height = 720;  ///< --viewer-size WxH (screen pixels)
+  bool viewer_close_on_finish = false;          ///< --viewer-close-on-finish (else it stays open on the final map)
+  int64_t viewer_screenshot_frame = -1;         ///< --viewer-screenshot FRAME FILE (scripts, tests)
+  std::string viewer_screenshot_path;
+  std::string viewer_camera = "follow";          ///< --viewer-camera follow|orbit|fly
+  bool viewer_overlays = true;                   ///< --viewer-no-overlays clears it
 
   /// Throws InputError naming the field, its value and the rule.
   void Check() const;

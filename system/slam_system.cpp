@@ -191,6 +191,12 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
     const orb::TrackResult r = tracker_->track(frame.rgb, frame.depth, frame.timestamp);
     out.tracked = r.state == orb::TrackingState::Ok;
     out.keyframe = r.new_keyframe;
+    const size_t relocalisations = tracker_->stats().relocalisations;
+    out.status = r.state == orb::TrackingState::Lost             ? TrackingStatus::kLost
+                 : r.state == orb::TrackingState::NotInitialized ? TrackingStatus::kNotInitialized
+                 : relocalisations != relocalisations_seen_      ? TrackingStatus::kRelocalized
+                                                                 : TrackingStatus::kTracking;
+    relocalisations_seen_ = relocalisations;
     out.T_world_cam = r.T_cam_world.inverse();
     out.tracking_seconds = r.seconds;
     tracking_seconds_total_ += r.seconds;
@@ -212,6 +218,7 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
   } else {
     if (frame.T_world_cam) {
       out.tracked = true;
+      out.status = TrackingStatus::kGroundTruth;
       out.T_world_cam = *frame.T_world_cam;
       gt_mode_trajectory_.push_back({frame.timestamp, *frame.T_world_cam});
       std::optional<KeyframeMessage> kf = gt_feeder_->offer(static_cast<int64_t>(frame.index), frame.timestamp,

@@ -32,6 +32,7 @@
 #include "orb_slam3/settings.h"
 #include "orb_slam3/tracker.h"
 #include "system/gt_feeder.h"
+#include "system/live_view.h"
 
 namespace geogs::system {
 
@@ -79,6 +80,7 @@ struct FrameOutcome {
   double timestamp = 0;
   bool tracked = false;           ///< tracking state OK (or a ground-truth pose in kMappingGtPoses)
   bool keyframe = false;          ///< this frame became a keyframe
+  TrackingStatus status = TrackingStatus::kNotInitialized;  ///< kRelocalized: tracked again after a loss
   Eigen::Isometry3d T_world_cam = Eigen::Isometry3d::Identity();
   double tracking_seconds = 0;    ///< time of Tracker::track (0 in kMappingGtPoses)
 };
@@ -151,6 +153,7 @@ class SlamSystem {
 
   // Bookkeeping of the caller's thread.
   int64_t frames_ = 0, frames_lost_ = 0, map_resets_ = 0;
+  size_t relocalisations_seen_ = 0;
   // The last frame's images and how many frames came since the last keyframe (final_keyframe_min_gap).
   ImageRGB8 last_rgb_;
   ImageF last_depth_;

@@ -1,0 +1,170 @@
+// view_map: opens a saved Gaussian map (a standard 3DGS PLY: ours, and the binary little-endian files of the
+// INRIA code, gsplat and Photo-SLAM) in the viewer's window, offline.
+//
+//   view_map <map.ply> [camera.yaml] [trajectory.txt] [--pose "tx ty tz qx qy qz qw"] [--screenshot FILE]
+//            [--background black|white] [--device cpu|cuda] [--sh-degree N] [--scale-modifier S] [--size WxH]
+//
+// camera.yaml (an ORB-SLAM3-style camera file with width and height) sets the field of view and the screenshot
+// size (default 640x480, fx = fy = 525, the TUM / Kinect camera). trajectory.txt (TUM format) is drawn over the
+// map and its first pose is the first view. --pose (TUM order, camera-to-world) sets the first view instead.
+// --screenshot FILE renders that one view in a window of exactly the camera's size, reads it back from the
+// window (glReadPixels) into FILE (PNG) and exits: the same pixels as render_trajectory's CPU render of the pose.
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include "core/camera_yaml.h"
+#include "core/error.h"
+#include "core/image_io.h"
+#include "core/trajectory_io.h"
+#include "gaussian_mapper/ply_io.h"
+#include "system/live_source.h"
+#include "system/map_render.h"
+#include "viewer/viewer_app.h"
+
+using namespace geogs;
+
+namespace {
+
+const char* kUsage =
+    "usage: view_map <map.ply> [camera.yaml] [trajectory.txt] [--pose \"tx ty tz qx qy qz qw\"] [--screenshot FILE]\n"
+    "                [--background black|white] [--device cpu|cuda] [--sh-degree N] [--scale-modifier S]\n"
+    "                [--size WxH]\n";
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+double parseNumber(const std::string& flag, const std::string& text) {
+  std::istringstream in(text);
+  double v = 0;
+  std::string rest;
+  if (!(in >> v) || (in >> rest)) throwInputError("command line", flag, text, "must be a number");
+  return v;
+}
+
+Eigen::Isometry3d parsePose(const std::string& text) {
+  std::istringstream in(text);
+  double v[7];
+  for (double& x : v)
+    if (!(in >> x)) throwInputError("command line", "--pose", text, "must be 7 numbers: tx ty tz qx qy qz qw");
+  std::string rest;
+  if (in >> rest) throwInputError("command line", "--pose", text, "must be exactly 7 numbers: tx ty tz qx qy qz qw");
+  Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
+  if (!(q.norm() > 1e-6)) throwInputError("command line", "--pose", text, "has a zero quaternion");
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = q.normalized().toRotationMatrix();
+  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  return T;
+}
+
+int run(int argc, char** argv) {
+  std::vector<std::string> pos;
+  std::string background = "black", device_name = "cpu", screenshot, pose_text, size_text;
+  system::MapRenderControls controls;
+  for (int i = 1; i < argc; ++i) {
+    const std::string s = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throwInputError("command line", s, "(missing)", "needs a value");
+      return argv[++i];
+    };
+    if (s == "--background") background = value();
+    else if (s == "--device") device_name = value();
+    else if (s == "--screenshot") screenshot = value();
+    else if (s == "--pose") pose_text = value();
+    else if (s == "--size") size_text = value();
+    else if (s == "--sh-degree") controls.sh_degree = static_cast<int>(parseNumber(s, value()));
+    else if (s == "--scale-modifier") controls.scale_modifier = parseNumber(s, value());
+    else if (s == "-h" || s == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else if (s.size() > 1 && s[0] == '-') {
+      throwInputError("command line", "flag", s, "is not a known option (or misses its value)");
+    } else {
+      pos.push_back(s);
+    }
+  }
+  if (pos.empty() || pos.size() > 3) throwInputError("command line", "positional arguments", pos.size(), "must be 1 to 3");
+  if (background != "black" && background != "white")
+    throwInputError("command line", "--background", background, "must be black or white");
+  if (controls.sh_degree < -1 || controls.sh_degree > 3)
+    throwInputError("command line", "--sh-degree", controls.sh_degree, "must be in [0, 3]");
+  if (!(controls.scale_modifier > 0)) throwInputError("command line", "--scale-modifier", controls.scale_modifier, "must be > 0");
+  std::string camera_path, trajectory_path;
+  for (size_t i = 1; i < pos.size(); ++i) {
+    const bool yaml = endsWith(pos[i], ".yaml") || endsWith(pos[i], ".yml");
+    std::string& slot = yaml ? camera_path : trajectory_path;
+    if (!slot.empty()) throwInputError("command line", "positional arguments", pos[i], "gives a second " + std::string(yaml ? "camera file" : "trajectory"));
+    slot = pos[i];
+  }
+
+  PinholeIntrinsics k;
+  k.width = 640;
+  k.height = 480;
+  k.fx = k.fy = 525.0;
+  k.cx = 319.5;
+  k.cy = 239.5;
+  if (!camera_path.empty()) {
+    k = readCameraYaml(camera_path).intrinsics;
+    if (k.width <= 0 || k.height <= 0)
+      throwInputError(camera_path, "Camera.width/Camera.height", "(missing)", "are required to show the map");
+    k.dist = {0, 0, 0, 0, 0};  // the map lives in undistorted image space
+  }
+  k.check(camera_path.empty() ? "default camera" : camera_path);
+  Trajectory trajectory;
+  if (!trajectory_path.empty()) trajectory = readTumTrajectory(trajectory_path);
+  std::optional<Eigen::Isometry3d> first_view;
+  if (!pose_text.empty()) first_view = parsePose(pose_text);
+  else if (!trajectory.empty()) first_view = trajectory.front().T_world_cam;
+
+  // Every input is checked before the map is loaded or a window opens.
+  const torch::Device device = system::parseTorchDevice(device_name, "--device");
+  mapper::GaussianModel model = mapper::loadPly(pos[0], device);
+  std::printf("view_map: %s, %lld Gaussians, SH degree %d\n", pos[0].c_str(), static_cast<long long>(model.size()),
+              model.maxShDegree());
+  system::MapRenderOptions ro;
+  ro.white_background = background == "white";
+  system::ModelLiveSource source(std::move(model), k, trajectory, ro);
+
+  if (!screenshot.empty()) {
+    if (!first_view) throwInputError("command line", "--screenshot", screenshot, "needs --pose or a trajectory (the view to render)");
+    std::string renderer;
+    const ImageRGB8 pixels = viewer::windowScreenshot(source, *first_view, k, controls, &renderer);
+    writePNG(screenshot, pixels);
+    std::printf("view_map: GL_RENDERER %s\nview_map: wrote %s (%dx%d)\n", renderer.c_str(), screenshot.c_str(),
+                pixels.width(), pixels.height());
+    return 0;
+  }
+  viewer::ViewerAppOptions o;
+  o.offline = true;
+  o.title = "view_map: " + pos[0];
+  o.initial_T_world_cam = first_view;
+  if (!size_text.empty()) {
+    const size_t x = size_text.find('x');
+    if (x == std::string::npos) throwInputError("command line", "--size", size_text, "must be WxH");
+    o.live.window_width = static_cast<int>(parseNumber("--size", size_text.substr(0, x)));
+    o.live.window_height = static_cast<int>(parseNumber("--size", size_text.substr(x + 1)));
+  } else {
+    o.live.window_width = k.width + 380;  // the panel's column; the map pane is then the camera's size
+    o.live.window_height = k.height;
+  }
+  o.live.Check();
+  viewer::ViewerApp app(source, o);
+  std::printf("view_map: GL_RENDERER %s\n", app.renderer().c_str());
+  app.run([] { return false; }, [] { return false; });
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const InputError& e) {
+    std::cerr << "view_map: " << e.what() << "\n" << kUsage;
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "view_map: error: " << e.what() << "\n";
+    return 1;
+  }
+}
