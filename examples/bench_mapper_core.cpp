@@ -4,7 +4,9 @@
 // Prints a table and, as its last line, one JSON object.
 //
 //   bench_mapper_core [--width 320] [--height 240] [--gaussians 20000] [--iters 20] [--warmup 3]
-//                     [--threads 0 (= torch default)] [--seed 1] [--device cpu|cuda]
+//                     [--threads 0 (= torch default)] [--seed 1] [--device cpu|cuda] [--viewer WxH]
+// --viewer WxH adds the live viewer's row: a copy of the map under a lock that a training thread holds for each
+// of its iterations, a no-grad render of the copy at WxH and the image's copy to the host.
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -13,7 +15,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <atomic>
 #include <functional>
+#include <mutex>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -38,6 +43,7 @@ struct BenchOptions {
   int threads = 0;        // torch intra-op threads; 0 = torch default
   int seed = 1;
   std::string device = "cpu";
+  int viewer_width = 0, viewer_height = 0;  // --viewer WxH: the live viewer's render while training runs
   void Check() const {
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, width, width >= 16 && width <= 8192, "in [16, 8192]");
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, height, height >= 16 && height <= 8192, "in [16, 8192]");
@@ -70,7 +76,13 @@ BenchOptions parse(int argc, char** argv) {
     else if (a == "--threads") o.threads = parseInt(a, v);
     else if (a == "--seed") o.seed = parseInt(a, v);
     else if (a == "--device") o.device = v;
-    else geogs::throwInputError("bench_mapper_core", "argument", a, "must be one of the documented flags");
+    else if (a == "--viewer") {
+      const std::string t = v;
+      const size_t x = t.find('x');
+      if (x == std::string::npos) geogs::throwInputError("bench_mapper_core", a, t, "must be WxH");
+      o.viewer_width = parseInt(a, t.substr(0, x).c_str());
+      o.viewer_height = parseInt(a, t.substr(x + 1).c_str());
+    } else geogs::throwInputError("bench_mapper_core", "argument", a, "must be one of the documented flags");
   }
   o.Check();
   return o;
@@ -191,6 +203,56 @@ int main(int argc, char** argv) {
     rows.push_back(timeIt("loadPly", o, dev, none, [&] { (void)loadPly(ply, dev); }));
     std::filesystem::remove(ply);
 
+    if (o.viewer_width > 0) {
+      // The live viewer's path while training runs on another thread (the mapper's): a copy of the map under
+      // the model lock (GaussianMapper::snapshotModel), a no-grad render of the copy at the window's size and
+      // the image's copy to the host (system::renderMap). The trainer holds the lock for each iteration, as the
+      // mapper does; the reader takes it between two iterations.
+      geogs::PinholeIntrinsics vk;
+      vk.width = o.viewer_width;
+      vk.height = o.viewer_height;
+      vk.fx = vk.fy = 0.8 * o.viewer_width;
+      vk.cx = 0.5 * o.viewer_width - 0.5;
+      vk.cy = 0.5 * o.viewer_height - 0.5;
+      const geogs::raster::CameraParams vcam = makeCameraParams(vk, Eigen::Isometry3d::Identity());
+      std::mutex model_mutex;
+      std::atomic<bool> stop{false};
+      std::atomic<int> waiting{0};
+      std::atomic<int64_t> train_iters{0};
+      std::thread trainer([&] {
+        while (!stop) {
+          while (waiting.load() > 0) std::this_thread::yield();
+          std::lock_guard<std::mutex> lock(model_mutex);
+          adam.zeroGrad();
+          RenderResult r = model.render(cam);
+          photometricLoss(r.color, target).backward();
+          adam.step();
+          sync(dev);
+          ++train_iters;
+        }
+      });
+      const auto t0 = std::chrono::steady_clock::now();
+      char name[96];
+      std::snprintf(name, sizeof(name), "viewer: copy + render %dx%d + to host (training)", vk.width, vk.height);
+      rows.push_back(timeIt(name, o, dev, none, [&] {
+        GaussianModel copy;
+        {
+          waiting.fetch_add(1);
+          std::lock_guard<std::mutex> lock(model_mutex);
+          waiting.fetch_sub(1);
+          copy = deepCopy(model);
+        }
+        torch::NoGradGuard ng;
+        const RenderResult r = copy.render(vcam);
+        const torch::Tensor host = r.color.clamp(0.0, 1.0).permute({1, 2, 0}).contiguous().to(torch::kCPU);
+        (void)host;
+      }));
+      stop = true;
+      trainer.join();
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::printf("training during the viewer rows: %lld iterations in %.2f s (%.1f it/s)\n",
+                  static_cast<long long>(train_iters.load()), secs, train_iters.load() / secs);
+    }
     std::printf("bench_mapper_core: device %s, %dx%d, N = %d (%.1f%% visible), threads %d, iters %d\n", o.device.c_str(),
                 o.width, o.height, o.gaussians, 100.0 * visible, torch::get_num_threads(), o.iters);
     std::printf("densify worst case: cloned %lld, split %lld, pruned %lld, %lld -> %lld\n",

@@ -3,12 +3,16 @@
 //
 //   view_map <map.ply> [camera.yaml] [trajectory.txt] [--pose "tx ty tz qx qy qz qw"] [--screenshot FILE]
 //            [--background black|white] [--device cpu|cuda] [--sh-degree N] [--scale-modifier S] [--size WxH]
+//            [--window-screenshot FILE] [--benchmark SECONDS]
 //
 // camera.yaml (an ORB-SLAM3-style camera file with width and height) sets the field of view and the screenshot
 // size (default 640x480, fx = fy = 525, the TUM / Kinect camera). trajectory.txt (TUM format) is drawn over the
 // map and its first pose is the first view. --pose (TUM order, camera-to-world) sets the first view instead.
 // --screenshot FILE renders that one view in a window of exactly the camera's size, reads it back from the
 // window (glReadPixels) into FILE (PNG) and exits: the same pixels as render_trajectory's CPU render of the pose.
+// --window-screenshot FILE saves the whole window (map pane and panel) once the first full-resolution render is
+// in, and exits. --benchmark SECONDS turns the orbit by itself with full-resolution renders and prints the UI
+// rate and the map-render rate (a table and one JSON line).
 #include <cstdio>
 #include <iostream>
 #include <sstream>
@@ -29,7 +33,7 @@ namespace {
 const char* kUsage =
     "usage: view_map <map.ply> [camera.yaml] [trajectory.txt] [--pose \"tx ty tz qx qy qz qw\"] [--screenshot FILE]\n"
     "                [--background black|white] [--device cpu|cuda] [--sh-degree N] [--scale-modifier S]\n"
-    "                [--size WxH]\n";
+    "                [--size WxH] [--window-screenshot FILE] [--benchmark SECONDS]\n";
 
 bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -60,7 +64,8 @@ Eigen::Isometry3d parsePose(const std::string& text) {
 
 int run(int argc, char** argv) {
   std::vector<std::string> pos;
-  std::string background = "black", device_name = "cpu", screenshot, pose_text, size_text;
+  std::string background = "black", device_name = "cpu", screenshot, pose_text, size_text, window_screenshot;
+  double benchmark_seconds = 0;
   system::MapRenderControls controls;
   for (int i = 1; i < argc; ++i) {
     const std::string s = argv[i];
@@ -73,6 +78,8 @@ int run(int argc, char** argv) {
     else if (s == "--screenshot") screenshot = value();
     else if (s == "--pose") pose_text = value();
     else if (s == "--size") size_text = value();
+    else if (s == "--window-screenshot") window_screenshot = value();
+    else if (s == "--benchmark") benchmark_seconds = parseNumber(s, value());
     else if (s == "--sh-degree") controls.sh_degree = static_cast<int>(parseNumber(s, value()));
     else if (s == "--scale-modifier") controls.scale_modifier = parseNumber(s, value());
     else if (s == "-h" || s == "--help") {
@@ -90,6 +97,8 @@ int run(int argc, char** argv) {
   if (controls.sh_degree < -1 || controls.sh_degree > 3)
     throwInputError("command line", "--sh-degree", controls.sh_degree, "must be in [0, 3]");
   if (!(controls.scale_modifier > 0)) throwInputError("command line", "--scale-modifier", controls.scale_modifier, "must be > 0");
+  if (benchmark_seconds < 0 || benchmark_seconds > 3600)
+    throwInputError("command line", "--benchmark", benchmark_seconds, "must be in (0, 3600] seconds");
   std::string camera_path, trajectory_path;
   for (size_t i = 1; i < pos.size(); ++i) {
     const bool yaml = endsWith(pos[i], ".yaml") || endsWith(pos[i], ".yml");
@@ -148,10 +157,30 @@ int run(int argc, char** argv) {
     o.live.window_width = k.width + 380;  // the panel's column; the map pane is then the camera's size
     o.live.window_height = k.height;
   }
+  o.benchmark_seconds = benchmark_seconds;
+  if (!window_screenshot.empty()) {
+    o.live.screenshot_at_frame = 0;  // as soon as a full-resolution render of the first view is drawn
+    o.live.screenshot_path = window_screenshot;
+    o.live.close_on_finish = true;
+  }
   o.live.Check();
   viewer::ViewerApp app(source, o);
   std::printf("view_map: GL_RENDERER %s\n", app.renderer().c_str());
-  app.run([] { return false; }, [] { return false; });
+  const bool done_at_once = !window_screenshot.empty();
+  app.run([&] { return done_at_once; }, [] { return false; });
+  if (benchmark_seconds > 0) {
+    const viewer::ViewerBenchmarkResult b = app.benchmarkResult();
+    const int threads = torch::get_num_threads();
+    std::printf("| map pane | Gaussians | threads | UI FPS | map renders / s | render ms median | render ms p90 |\n"
+                "|---|---|---|---|---|---|---|\n| %dx%d | %lld | %d | %.1f | %.1f | %.1f | %.1f |\n",
+                b.width, b.height, static_cast<long long>(source.snapshot(false).gaussians), threads, b.ui_fps,
+                b.map_renders_per_second, b.render_ms_median, b.render_ms_p90);
+    std::printf("{\"benchmark\": \"view_map\", \"width\": %d, \"height\": %d, \"gaussians\": %lld, \"threads\": %d, "
+                "\"seconds\": %.2f, \"ui_fps\": %.2f, \"map_renders_per_second\": %.2f, \"render_ms_median\": %.2f, "
+                "\"render_ms_p90\": %.2f, \"renderer\": \"%s\"}\n",
+                b.width, b.height, static_cast<long long>(source.snapshot(false).gaussians), threads, b.seconds, b.ui_fps,
+                b.map_renders_per_second, b.render_ms_median, b.render_ms_p90, app.renderer().c_str());
+  }
   return 0;
 }
 

@@ -1,5 +1,7 @@
 #include "gaussian_mapper/gaussian_mapper.h"
 
+#include <thread>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -259,6 +261,10 @@ bool GaussianMapper::budgetLeft() const {
 }
 
 void GaussianMapper::trainOneIteration() {
+  // A reader waiting for the model lock (a viewer's snapshot) gets it before the next iteration: std::mutex is
+  // not fair, and this loop re-takes the lock right after releasing it, so a reader could otherwise wait for
+  // many iterations. It only waits for the reader to take the lock (a copy), never for a render.
+  while (waiting_readers_.load(std::memory_order_acquire) > 0) std::this_thread::yield();
   StatsPublishingLock lock(*this);
   if (!initialized_) return;
   if (!train_start_) train_start_ = std::chrono::steady_clock::now();
@@ -677,7 +683,9 @@ GaussianModel GaussianMapper::snapshotModel() const {
   torch::NoGradGuard no_grad;
   GaussianModel copy(model_.maxShDegree(), model_.device(), model_.dtype());
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    waiting_readers_.fetch_add(1, std::memory_order_acq_rel);
+    std::unique_lock<std::mutex> lock(mutex_);
+    waiting_readers_.fetch_sub(1, std::memory_order_acq_rel);
     if (model_.size() > 0) {
       copy.append(model_.rows(torch::arange(model_.size(), torch::TensorOptions().dtype(torch::kInt64).device(model_.device()))));
       const torch::Tensor& var = model_.smoothingVariance();

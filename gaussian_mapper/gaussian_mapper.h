@@ -259,6 +259,8 @@ class GaussianMapper {
     MapperStats stats;
     torch::Tensor loss, ema;  ///< CUDA: device-side last loss and moving average (undefined on the CPU)
   };
+  /// Readers (snapshotModel) waiting for mutex_: the training loop lets them in before its next iteration.
+  mutable std::atomic<int> waiting_readers_{0};
   mutable std::mutex published_mutex_;  // guards published_ only; never held while waiting for mutex_
   Published published_;
 };

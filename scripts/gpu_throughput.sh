@@ -44,6 +44,13 @@ for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
   echo "bench_mapper_core ${1}x${2} $3: $(tail -1 "$OUT/mapper_core_${1}x${2}_$3.txt" | cut -c1-400)"
 done
 
+# The live viewer's render path while training runs (issue target: <= 16 ms at 1280x720 on 1M Gaussians).
+(( $(left) > 60 )) && {
+  timeout 120 "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 --iters 30 \
+    --warmup 5 --viewer 1280x720 > "$OUT/viewer_render_1280x720_1M.txt" 2>&1
+  echo "viewer render 1280x720 1M: $(grep -E 'viewer:|training during' "$OUT/viewer_render_1280x720_1M.txt" | tr '\n' ' ')"
+}
+
 # Full-resolution copies of the shipped files (the shipped ones train at 1/4 for the CPU).
 CFG=/tmp/geogs_cfg_full; mkdir -p "$CFG"
 for f in cfg/gaussian_mapper/sevenscenes_*.yaml; do

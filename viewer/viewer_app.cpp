@@ -3,7 +3,12 @@
 #include <GLFW/glfw3.h>
 #include <imgui.h>
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -91,6 +96,11 @@ class RenderWorker {
     std::lock_guard<std::mutex> lock(mutex_);
     return std::exchange(tracked_done_, std::nullopt);
   }
+  /// Every main render's time (ms) so far.
+  std::vector<double> renderTimesMs() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return render_ms_;
+  }
   /// Main renders per second over the last two seconds, and the last one's time.
   void rates(double* hz, double* last_ms, std::string* error) const {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -101,6 +111,12 @@ class RenderWorker {
 
  private:
   void loop() {
+    // Below the run and the window: on a full CPU (2 cores: tracking, mapping, the window) a map render waits,
+    // the UI and the SLAM threads do not. Linux nice values are per thread; the render's OpenMP team, created
+    // by this thread's first parallel region, inherits it.
+    errno = 0;
+    const int nice_now = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+    if (errno == 0) setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), std::min(19, nice_now + 5));
     std::unique_lock<std::mutex> lock(mutex_);
     auto window_start = Clock::now();
     int in_window = 0;
@@ -133,6 +149,7 @@ class RenderWorker {
       if (!error.empty()) continue;
       if (do_main) {
         last_ms_ = done.view.render_seconds * 1e3;
+        render_ms_.push_back(last_ms_);
         main_done_ = std::move(done);
         ++in_window;
         const double span = secondsSince(window_start);
@@ -159,6 +176,7 @@ class RenderWorker {
   std::optional<RenderDone> main_done_, tracked_done_;
   Clock::time_point last_main_{};
   double hz_ = 0, last_ms_ = 0;
+  std::vector<double> render_ms_;
   std::string error_;
   std::thread thread_;
 };
@@ -263,6 +281,13 @@ struct ViewerApp::Impl {
   int64_t close_at_frame = -1;
   std::string last_message;
 
+  ViewerBenchmarkResult bench;
+  std::optional<Clock::time_point> bench_start;
+  size_t bench_first_render = 0;
+
+  std::vector<double> frame_work_ms;  ///< wall time of each UI frame's work (the sleep to 60 Hz excluded)
+  Clock::time_point run_start = Clock::now();
+  int64_t run_frames = 0;
   double ui_fps = 0;
   int ui_frames = 0;
   Clock::time_point ui_window_start = Clock::now();
@@ -375,7 +400,7 @@ struct ViewerApp::Impl {
   }
 
   int divisor() const {
-    if (capture_pending) return 1;
+    if (capture_pending || options.benchmark_seconds > 0) return 1;
     switch (resolution_choice) {
       case 1: return 1;
       case 2: return 2;
@@ -510,8 +535,11 @@ struct ViewerApp::Impl {
       ImGui::Text("keyframes %lld   map points %lld", static_cast<long long>(snap.keyframes),
                   static_cast<long long>(snap.map_point_count));
     }
-    ImGui::Text("Gaussians %lld   iterations %lld", static_cast<long long>(snap.gaussians),
-                static_cast<long long>(snap.mapping_iterations));
+    if (options.offline)
+      ImGui::Text("Gaussians %lld   SH degree %d", static_cast<long long>(snap.gaussians), snap.max_sh_degree);
+    else
+      ImGui::Text("Gaussians %lld   iterations %lld", static_cast<long long>(snap.gaussians),
+                  static_cast<long long>(snap.mapping_iterations));
     ImGui::Text("device memory %s", formatBytes(snap.device_memory_bytes).c_str());
     double hz = 0, ms = 0;
     std::string error;
@@ -537,9 +565,9 @@ struct ViewerApp::Impl {
     if (show_overlays) {
       ImGui::SameLine();
       ImGui::Checkbox("trajectory", &show_trajectory);
-      ImGui::Checkbox("keyframes", &show_keyframes);
-      ImGui::SameLine();
       if (!options.offline) {
+        ImGui::Checkbox("keyframes", &show_keyframes);
+        ImGui::SameLine();
         ImGui::Checkbox("camera", &show_camera);
         ImGui::SameLine();
         ImGui::Checkbox("map points", &show_points);
@@ -556,19 +584,24 @@ struct ViewerApp::Impl {
         ImGui::TextDisabled("trajectory of %zu poses (overlay)", snap.trajectory.size());
       }
     } else {
-      const float w = kPanelWidth - 20.0f;
-      auto image = [&](const char* name, const Texture& t) {
-        if (t.empty()) return;
-        ImGui::TextUnformatted(name);
+      // Input and the map from its tracked pose side by side, the residual under them.
+      const float w = 0.5f * (kPanelWidth - 28.0f);
+      auto image = [&](const Texture& t) {
+        if (t.empty()) {
+          ImGui::Dummy(ImVec2(w, 0.75f * w));
+          return;
+        }
         ImGui::Image(reinterpret_cast<ImTextureID>(static_cast<intptr_t>(t.id())),
                      ImVec2(w, w * t.height() / std::max(1, t.width())));
       };
-      image("input frame", frame_tex);
-      image("map from the tracked pose", tracked_tex);
+      ImGui::Separator();
+      ImGui::TextUnformatted("input frame  |  map from its tracked pose");
+      image(frame_tex);
+      ImGui::SameLine();
+      image(tracked_tex);
       if (residual_mean >= 0) {
-        char name[80];
-        std::snprintf(name, sizeof(name), "residual x4 (mean |diff| %.1f / 255)", residual_mean);
-        image(name, residual_tex);
+        ImGui::Text("residual x4 (mean |diff| %.1f / 255)", residual_mean);
+        image(residual_tex);
       }
     }
     ImGui::End();
@@ -607,6 +640,24 @@ struct ViewerApp::Impl {
     capture_pending = false;
   }
 
+  void finishBenchmark(double seconds) {
+    std::vector<double> ms = worker.renderTimesMs();
+    ms.erase(ms.begin(), ms.begin() + static_cast<std::ptrdiff_t>(std::min(bench_first_render, ms.size())));
+    bench.seconds = seconds;
+    bench.map_renders = static_cast<int64_t>(ms.size());
+    bench.ui_fps = bench.ui_frames / seconds;
+    bench.map_renders_per_second = ms.size() / seconds;
+    std::sort(ms.begin(), ms.end());
+    if (!ms.empty()) {
+      bench.render_ms_median = ms[ms.size() / 2];
+      bench.render_ms_p90 = ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+    }
+    int fb_w = 0, fb_h = 0;
+    window.framebufferSize(&fb_w, &fb_h);
+    bench.width = std::max(1, fb_w - kPanelWidth);
+    bench.height = fb_h;
+  }
+
   bool loop(const std::function<bool()>& finished, const std::function<bool()>& failed) {
     while (true) {
       const auto frame_start = Clock::now();
@@ -620,6 +671,20 @@ struct ViewerApp::Impl {
         last_snapshot = Clock::now();
       }
       initialiseView();
+      if (options.benchmark_seconds > 0 && view_initialised) {
+        if (!bench_start) {
+          bench_start = Clock::now();
+          bench_first_render = worker.renderTimesMs().size();
+        }
+        const double t = secondsSince(*bench_start);
+        if (t >= options.benchmark_seconds) {
+          finishBenchmark(t);
+          return false;
+        }
+        if (mode == CameraMode::kFollow) setMode(CameraMode::kOrbit);
+        orbit.yaw += 0.5 * static_cast<double>(ImGui::GetIO().DeltaTime);  // the view changes every UI frame: a render is always due
+        ++bench.ui_frames;
+      }
       window.beginFrame();
       int fb_w = 0, fb_h = 0;
       window.framebufferSize(&fb_w, &fb_h);
@@ -645,11 +710,13 @@ struct ViewerApp::Impl {
       if (capturing_now && capture_pending) captureWindow(fb_w, fb_h);
       window.swap();
       ++ui_frames;
+      ++run_frames;
       if (secondsSince(ui_window_start) >= 1.0) {
         ui_fps = ui_frames / secondsSince(ui_window_start);
         ui_frames = 0;
         ui_window_start = Clock::now();
       }
+      frame_work_ms.push_back(1e3 * secondsSince(frame_start));
       // ~60 Hz: the window needs no more, and every spare cycle goes to tracking and mapping.
       const double left = 1.0 / 60.0 - secondsSince(frame_start);
       if (left > 0) std::this_thread::sleep_for(std::chrono::duration<double>(left));
@@ -660,13 +727,29 @@ struct ViewerApp::Impl {
 ViewerApp::ViewerApp(system::LiveSource& source, ViewerAppOptions options)
     : impl_(std::make_unique<Impl>(source, std::move(options))) {}
 
-ViewerApp::~ViewerApp() = default;
+ViewerApp::~ViewerApp() {
+  if (impl_->options.benchmark_seconds > 0 || impl_->run_frames == 0) return;
+  // What the window achieved over the run (BENCHMARKS.md quotes it): its own rate and the map renders'.
+  const double s = secondsSince(impl_->run_start);
+  std::vector<double> ms = impl_->worker.renderTimesMs();
+  std::sort(ms.begin(), ms.end());
+  std::vector<double> work = impl_->frame_work_ms;
+  std::sort(work.begin(), work.end());
+  std::fprintf(stderr,
+               "viewer: %.1f s, UI %.1f FPS (frame work median %.1f ms, p90 %.1f ms), map renders %.2f / s (median %.0f ms), "
+               "%zu renders\n",
+               s, impl_->run_frames / s, work.empty() ? 0.0 : work[work.size() / 2],
+               work.empty() ? 0.0 : work[work.size() * 9 / 10], ms.size() / s, ms.empty() ? 0.0 : ms[ms.size() / 2],
+               ms.size());
+}
 
 bool ViewerApp::run(const std::function<bool()>& finished, const std::function<bool()>& failed) {
   return impl_->loop(finished, failed);
 }
 
 std::string ViewerApp::renderer() const { return impl_->window.renderer(); }
+
+ViewerBenchmarkResult ViewerApp::benchmarkResult() const { return impl_->bench; }
 
 ImageRGB8 windowScreenshot(system::LiveSource& source, const Eigen::Isometry3d& T_world_cam,
                            const PinholeIntrinsics& intrinsics, const system::MapRenderControls& controls,

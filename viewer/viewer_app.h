@@ -31,6 +31,17 @@ struct ViewerAppOptions {
   /// Live runs: at most this many map renders per second (each costs a render's CPU or GPU time that the
   /// mapper would otherwise use); 0 = as fast as they come.
   double max_map_renders_per_second = 10;
+  /// > 0: a benchmark of this many seconds (view_map --benchmark): the orbit turns by itself at 0.5 rad/s, the
+  /// map renders at full resolution, then the window closes and benchmarkResult() has the figures.
+  double benchmark_seconds = 0;
+};
+
+struct ViewerBenchmarkResult {
+  double seconds = 0;
+  int64_t ui_frames = 0, map_renders = 0;
+  double ui_fps = 0, map_renders_per_second = 0;
+  double render_ms_median = 0, render_ms_p90 = 0;  ///< the render alone (source.renderMap's render_seconds)
+  int width = 0, height = 0;                        ///< map pane
 };
 
 class ViewerApp {
@@ -48,6 +59,8 @@ class ViewerApp {
 
   /// GL_RENDERER / GL_VERSION of the window's context.
   std::string renderer() const;
+  /// After run() with benchmark_seconds > 0.
+  ViewerBenchmarkResult benchmarkResult() const;
 
   struct Impl;
 
