@@ -53,7 +53,24 @@ void RunLiveSource::attach(const SlamSystem* system, const PinholeIntrinsics& in
 }
 
 void RunLiveSource::detach() {
+  // The window may stay open on the final map after the system is gone: keep what it showed last.
+  LiveSnapshot last = snapshot(true);
+  std::shared_ptr<const ModelSnapshot> model;
+  MapRenderOptions ro;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (system_ && system_->gaussianMapper()) {
+      const mapper::GaussianMapper& m = *system_->gaussianMapper();
+      ro.white_background = m.options().training.white_background;
+      ro.z_near = m.options().training.z_near;
+      ro.z_far = m.options().training.z_far;
+      model = std::make_shared<const ModelSnapshot>(m.snapshotModel());
+    }
+  }
   std::lock_guard<std::mutex> lock(mutex_);
+  final_snapshot_ = std::move(last);
+  final_model_ = std::move(model);
+  final_render_options_ = ro;
   system_ = nullptr;
 }
 
@@ -152,7 +169,17 @@ LiveSnapshot RunLiveSource::snapshot(bool with_map_points) const {
   s.frame_id = frame_id_;
   s.frame_T_world_cam = frame_T_world_cam_;
   frame_taken_ = true;
-  if (!system_) return s;
+  if (!system_) {
+    if (!final_snapshot_) return s;
+    // After the run: the last state it had, with the phase and progress of now.
+    LiveSnapshot f = *final_snapshot_;
+    f.started = s.started;
+    f.finished = s.finished;
+    f.phase = s.phase;
+    f.frame = s.frame;
+    f.mapping_iterations_per_second = 0;
+    return f;
+  }
   // Each accessor below copies under its owner's lock; none renders or waits for a training iteration.
   if (const orb::Tracker* tracker = system_->tracker()) {
     for (const auto& [t, T] : tracker->cameraTrajectory()) s.trajectory.push_back(T.translation());
@@ -198,6 +225,9 @@ MapView RunLiveSource::renderMap(const Eigen::Isometry3d& T_cam_world, const Pin
       ro.z_far = m.options().training.z_far;
       // The mapper's own lock is taken (and released) inside: a copy, then the render below without locks.
       model = std::make_shared<const ModelSnapshot>(m.snapshotModel());
+    } else if (!system_ && final_model_) {
+      model = final_model_;
+      ro = final_render_options_;
     }
   }
   return renderModelView(std::move(model), T_cam_world, intrinsics, ro, controls);

@@ -77,6 +77,10 @@ class RunLiveSource : public LiveSource {
   Eigen::Isometry3d frame_T_world_cam_ = Eigen::Isometry3d::Identity();
   uint64_t frame_id_ = 0;
   mutable std::atomic<bool> frame_taken_{true};
+  // What the viewer shows once the system is gone (detach() keeps it): the window stays on the final map.
+  std::optional<LiveSnapshot> final_snapshot_;
+  std::shared_ptr<const ModelSnapshot> final_model_;
+  MapRenderOptions final_render_options_;
   // For the iterations-per-second figure between two snapshots.
   mutable double last_poll_seconds_ = -1;
   mutable int64_t last_poll_iterations_ = 0;

@@ -289,6 +289,29 @@ TEST_F(ViewerRun, LiveViewerLeavesTheOutputsAsTheHeadlessRunAndItsScreenshotShow
   EXPECT_EQ(maxAbsDiff(crop, pane), 0);
 }
 
+TEST_F(ViewerRun, AfterTheRunTheWindowShowsTheFinalMap) {
+  REQUIRE_DISPLAY();
+  ASSERT_TRUE(ok_);
+  // A screenshot owed past the last frame is taken once the run has saved: the window still shows the map.
+  const fs::path shot = root_ / "final_shot.png";
+  const ShellResult r = runTum("final", "--viewer --viewer-close-on-finish --viewer-no-overlays --viewer-size 700x240 "
+                                        "--viewer-screenshot 99999 " + shot.string());
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const std::string info = readFile(root_ / "final_shot_map.json");
+  EXPECT_NE(info.find("\"phase\": \"done\""), std::string::npos) << info;
+  // The Gaussians it drew are the saved map's (map.ply's vertex count).
+  const std::string ply = readFile(root_ / "final" / "map.ply");
+  const size_t at = ply.find("element vertex ");
+  ASSERT_NE(at, std::string::npos);
+  const long vertices = std::stol(ply.substr(at + 15, ply.find('\n', at) - at - 15));
+  EXPECT_GT(vertices, 100);
+  EXPECT_EQ(geogs::system::jsonNumberField(info, "gaussians_drawn").value_or(-1), vertices) << info;
+  const ImageRGB8 pane = geogs::readImageRGB8((root_ / "final_shot_map.png").string());
+  size_t lit = 0;
+  for (uint8_t v : pane.vector()) lit += v > 10;
+  EXPECT_GT(lit, pane.size() / 20) << "the window went blank after the run";
+}
+
 TEST_F(ViewerRun, ClosingTheWindowStopsTheRunAsCtrlCDoes) {
   REQUIRE_DISPLAY();
   ASSERT_TRUE(ok_);
