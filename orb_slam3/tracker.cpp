@@ -46,7 +46,6 @@ void TrackerOptions::Check() const {
   dense.Check();
 }
 
-namespace {
 OrbExtractorOptions extractorOptions(const OrbSlamSettings& s) {
   OrbExtractorOptions o;
   o.n_features = s.n_features;
@@ -56,6 +55,8 @@ OrbExtractorOptions extractorOptions(const OrbSlamSettings& s) {
   o.min_th_fast = s.min_th_fast;
   return o;
 }
+
+namespace {
 const OrbSlamSettings& checked(const OrbSlamSettings& s) {
   s.Check();
   return s;

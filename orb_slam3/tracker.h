@@ -73,6 +73,10 @@ struct TrackerOptions {
   void Check() const;
 };
 
+/// The camera file's ORBextractor.* values as the extractor's options (the tracker's own extractor; the
+/// mapping-only feeder seeds with the same).
+OrbExtractorOptions extractorOptions(const OrbSlamSettings& settings);
+
 /// NotInitialized: no map yet (or after a reset). Ok: tracked. Lost: not tracked; every following
 /// frame tries to relocalise (ORB-SLAM3's RECENTLY_LOST interval is an IMU feature, not used here).
 enum class TrackingState { NotInitialized, Ok, Lost };

@@ -35,12 +35,15 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   sys.device = args.device;
   sys.gt_feeder.keyframe_every = args.keyframe_every;
   sys.gt_feeder.seed_stride = args.seed_stride;
+  sys.gt_feeder.seeding = args.gt_seeding == "grid" ? GtSeeding::kGrid : GtSeeding::kOrb;
   sys.final_keyframe_min_gap = args.closing_keyframe_gap;
   if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth())
     throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none");
 
   std::optional<orb::OrbSlamSettings> tracker_settings;
-  if (sys.mode != SystemMode::kMappingGtPoses) tracker_settings = orb::loadOrbSlamSettings(args.camera_yaml);
+  // Mapping only with ORB seeding reads the tracker's extractor settings and ThDepth from the same file.
+  if (sys.mode != SystemMode::kMappingGtPoses || sys.gt_feeder.seeding == GtSeeding::kOrb)
+    tracker_settings = orb::loadOrbSlamSettings(args.camera_yaml);
   std::optional<mapper::GaussianMapperOptions> mapper_options;
   if (sys.mode != SystemMode::kTrackingOnly) {
     mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);

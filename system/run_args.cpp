@@ -37,6 +37,7 @@ void RunArgs::Check() const {
   if (device != "cpu" && device != "cuda") throwInputError(where, "device", device, "must be 'cpu' or 'cuda'");
   if (max_frames == 0 || max_frames < -1) throwInputError(where, "max_frames", max_frames, "must be -1 (all) or >= 1");
   if (keyframe_every < 1) throwInputError(where, "keyframe_every", keyframe_every, "must be >= 1");
+  if (gt_seeding != "orb" && gt_seeding != "grid") throwInputError(where, "gt_seeding", gt_seeding, "must be orb or grid");
   if (seed_stride < 0) throwInputError(where, "seed_stride", seed_stride, "must be >= 0 (0: the mapper seeds its own depth grid)");
   if (iterations_per_keyframe == 0 || iterations_per_keyframe < -1)
     throwInputError(where, "iterations_per_keyframe", iterations_per_keyframe, "must be -1 (use the YAML) or >= 1");
@@ -56,7 +57,7 @@ std::string runUsage(const std::string& program) {
   return "usage: " + program +
          " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
-         "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--seed-stride S]\n"
+         "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--gt-seeding orb|grid] [--seed-stride S]\n"
          "         [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]\n"
          "         [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]\n"
          "          [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]\n"
@@ -68,7 +69,9 @@ std::string runUsage(const std::string& program) {
          "  --device            Gaussian mapper device (default cpu)\n"
          "  --max-frames N      stop after N frames\n"
          "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
-         "  --seed-stride S     --gt-poses seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
+         "  --gt-seeding M      --gt-poses seeding: orb (default; the SLAM mode's: the tracker's ORB keypoints, map\n"
+         "                      points by ORB-SLAM3's RGB-D rule, depth at every keypoint) or grid (depth on a pixel grid)\n"
+         "  --seed-stride S     --gt-seeding grid: seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
          "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
          "  --closing-keyframe-gap N  SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is\n"
          "                      at least N frames before it (default 10; 0 = off; the tracker's map is unchanged)\n"
@@ -114,6 +117,8 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.max_frames = parseInt(a, needValue(a));
     } else if (a == "--keyframe-every") {
       r.keyframe_every = parseInt32(a, needValue(a));
+    } else if (a == "--gt-seeding") {
+      r.gt_seeding = needValue(a);
     } else if (a == "--seed-stride") {
       r.seed_stride = parseInt32(a, needValue(a));
     } else if (a == "--iterations-per-keyframe") {

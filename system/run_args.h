@@ -27,7 +27,10 @@ struct RunArgs {
   /// --gt-poses: every k-th frame becomes a keyframe. 10 = 3 keyframes per second at 30 Hz, the
   /// rate at which ORB-SLAM3 typically inserts keyframes on hand-held RGB-D sequences.
   int keyframe_every = 10;
-  /// --gt-poses: seed points are back-projected on a grid of this pixel stride (see GtFeederOptions;
+  /// --gt-poses seeding: "orb" (default: the SLAM mode's, ORB keypoints and ORB-SLAM3's RGB-D map-point rule)
+  /// or "grid" (depth back-projected on a pixel grid of --seed-stride).
+  std::string gt_seeding = "orb";
+  /// --gt-seeding grid: seed points are back-projected on a grid of this pixel stride (see GtFeederOptions;
   /// 0 leaves seeding to the mapper's depth grid).
   int seed_stride = 8;
   bool quiet = false;          ///< no progress line

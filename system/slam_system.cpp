@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <opencv2/imgproc.hpp>
+
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/trajectory_io.h"
@@ -120,7 +122,8 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSett
       mo.training.deterministic = true;
       mo.training.budget = mapper::IterationBudget::kFixedPerKeyframe;
     }
-    if (options_.mode == SystemMode::kMappingGtPoses && options_.gt_feeder.seed_stride > 0) {
+    if (options_.mode == SystemMode::kMappingGtPoses && options_.gt_feeder.seeding == GtSeeding::kGrid &&
+        options_.gt_feeder.seed_stride > 0) {
       // The feeder's seeds already are de-duplicated depth back-projections; the mapper's
       // depth-at-keypoints seeding would back-project the same pixels again and double every seed.
       mo.seeding.from_depth_at_keypoints = false;
@@ -138,6 +141,28 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSett
     to.publish_images = need_mapper;
     to.Check();
     tracker_ = std::make_unique<orb::Tracker>(*tracker_settings, to, &fan_out_);
+  } else if (options_.gt_feeder.seeding == GtSeeding::kOrb) {
+    // The SLAM mode's seeding without its tracking: the tracker's extractor with the camera file's settings.
+    if (!tracker_settings)
+      throwInputError("SlamSystem", "tracker settings (the camera file's ORBextractor.* and Stereo.ThDepth) are "
+                                    "required for --gt-poses with ORB seeding");
+    GtFeederOptions fo = options_.gt_feeder;
+    fo.th_depth_m = tracker_settings->thDepthMetres();
+    fo.max_points_new_keyframe = orb::TrackerOptions{}.max_points_new_keyframe;
+    auto extractor = std::make_shared<orb::OrbExtractor>(orb::extractorOptions(*tracker_settings));
+    gt_feeder_ = std::make_unique<GtKeyframeFeeder>(fo, [extractor](const ImageRGB8& rgb) {
+      cv::Mat gray;
+      // The tracker's conversion (Camera.RGB: images arrive in RGB order).
+      cv::cvtColor(cv::Mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data())), gray,
+                   cv::COLOR_RGB2GRAY);
+      std::vector<cv::KeyPoint> keys;
+      cv::Mat descriptors;
+      extractor->extract(gray, &keys, &descriptors);
+      std::vector<Eigen::Vector2f> out;
+      out.reserve(keys.size());
+      for (const cv::KeyPoint& kp : keys) out.emplace_back(kp.pt.x, kp.pt.y);
+      return out;
+    });
   } else {
     gt_feeder_ = std::make_unique<GtKeyframeFeeder>(options_.gt_feeder);
   }

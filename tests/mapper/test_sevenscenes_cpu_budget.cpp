@@ -34,7 +34,9 @@ TEST(SevenScenesCpuBudget, DISABLED_MappingOnly150Frames) {
   const auto t0 = std::chrono::steady_clock::now();
   GaussianMapper mapper(options, torch::kCPU);
   mapper.start();
-  geogs::system::GtKeyframeFeeder feeder{geogs::system::GtFeederOptions{}};
+  geogs::system::GtFeederOptions feeder_options;
+  feeder_options.seeding = geogs::system::GtSeeding::kGrid;  // the budget was measured with the grid seeds
+  geogs::system::GtKeyframeFeeder feeder{feeder_options};
   for (size_t i = 0; i < frames; ++i) {
     const Frame f = seq->frame(i);
     auto kf = feeder.offer(static_cast<int64_t>(i), f.timestamp, *f.T_world_cam, seq->intrinsics(), f.rgb, f.depth);

@@ -184,7 +184,7 @@ TEST_F(EndToEnd, FullSlamWritesEveryOutputTracksAndRenders) {
 
 TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
   const ShellResult r = shell(kBin + "tum_rgbd " + args("gt") + " --gt-poses --keyframe-every " +
-                      std::to_string(kGtKeyframeEvery) + " --seed-stride 16 --deterministic --quiet");
+                      std::to_string(kGtKeyframeEvery) + " --gt-seeding grid --seed-stride 16 --deterministic --quiet");
   ASSERT_EQ(r.rc, 0) << r.output;
   const fs::path out = root_ / "gt";
   const std::string summary = readFile(out / "summary.json");
@@ -202,7 +202,7 @@ TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
   // (measured: 24.8 dB after 40 iterations per keyframe).
   const ShellResult r1 = shell(kBin + "tum_rgbd " + args("gt1") + " --gt-poses --keyframe-every " +
                                std::to_string(kGtKeyframeEvery) +
-                               " --seed-stride 16 --deterministic --quiet --iterations-per-keyframe 1");
+                               " --gt-seeding grid --seed-stride 16 --deterministic --quiet --iterations-per-keyframe 1");
   ASSERT_EQ(r1.rc, 0) << r1.output;
   const ShellResult e1 = shell(kBin + "evaluate_rendering " + (root_ / "gt1").string() + " " + (root_ / "seq").string() +
                                " --strips 0");

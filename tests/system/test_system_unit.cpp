@@ -206,6 +206,7 @@ TEST(GtKeyframeFeeder, EveryKthFrameAndSeedsReprojectToTheirPixelAndDepth) {
   depth.at(4, 4) = 0.0f;                              // invalid: must not seed
   depth.at(12, 4) = std::numeric_limits<float>::quiet_NaN();  // invalid
   GtFeederOptions o;
+  o.seeding = GtSeeding::kGrid;
   o.keyframe_every = 3;
   o.seed_stride = 8;
   o.voxel_size_m = 0;  // no de-duplication: every valid grid pixel seeds
@@ -250,6 +251,7 @@ TEST(GtKeyframeFeeder, VoxelSetKeepsRepeatedSurfaceOut) {
   ImageRGB8 rgb(k.width, k.height, 3, 128);
   ImageF depth(k.width, k.height, 1, 2.1f);  // fronto-parallel plane at 2.1 m
   GtFeederOptions o;
+  o.seeding = GtSeeding::kGrid;
   o.keyframe_every = 1;
   o.seed_stride = 1;     // 2.1 / 50 = 0.042 m between neighbouring seeds...
   o.voxel_size_m = 0.2;  // ...so several seeds share a voxel: one seed per voxel survives
@@ -281,7 +283,9 @@ TEST(GtKeyframeFeeder, VoxelSetKeepsRepeatedSurfaceOut) {
 
 TEST(GtKeyframeFeeder, RejectsMismatchedInputsAndBadOptions) {
   const PinholeIntrinsics k = testIntrinsics();
-  GtKeyframeFeeder feeder({});
+  GtFeederOptions grid;
+  grid.seeding = GtSeeding::kGrid;
+  GtKeyframeFeeder feeder(grid);
   ImageRGB8 rgb(k.width, k.height, 3);
   ImageF depth(k.width - 1, k.height, 1);
   EXPECT_NE(errorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth); }).find("depth size"),
@@ -300,6 +304,68 @@ TEST(GtKeyframeFeeder, RejectsMismatchedInputsAndBadOptions) {
   bad = {};
   bad.max_depth_m = 0.05;
   EXPECT_NE(errorOf([&] { bad.Check(); }).find("max_depth_m"), std::string::npos);
+}
+
+TEST(GtKeyframeFeeder, OrbSeedingFollowsOrbSlam3sRgbdKeyframeRule) {
+  // Keypoints from a stand-in detector at known pixels and depths: ORB-SLAM3 creates a point at every keypoint
+  // nearer than ThDepth and at least the 100 closest; all keypoints travel in the message.
+  const PinholeIntrinsics k = testIntrinsics();
+  ImageRGB8 rgb(k.width, k.height, 3, 90);
+  ImageF depth(k.width, k.height, 1, 0.0f);
+  std::vector<Eigen::Vector2f> keys;
+  std::vector<double> key_depth;
+  for (int i = 0; i < 300; ++i) {
+    const int u = 1 + (i * 7) % (k.width - 2), v = 1 + (i * 13) % (k.height - 2);
+    if (depth.at(u, v) > 0) continue;  // one keypoint per pixel
+    // 40 keypoints nearer than 2 m, the rest between 2.5 and 6 m; every 10th without depth (a Kinect hole).
+    const float d = i % 10 == 9 ? 0.0f : (i < 40 ? 0.5f + 0.03f * i : 2.5f + 0.01f * i);
+    depth.at(u, v) = d;
+    keys.emplace_back(static_cast<float>(u) + 0.25f, static_cast<float>(v) - 0.25f);
+    key_depth.push_back(d);
+  }
+  GtFeederOptions o;  // seeding orb by default
+  o.keyframe_every = 1;
+  o.th_depth_m = 2.0;
+  o.voxel_size_m = 0;
+  int calls = 0;
+  GtKeyframeFeeder feeder(o, [&](const ImageRGB8& image) {
+    ++calls;
+    EXPECT_EQ(image.width(), k.width);
+    return keys;
+  });
+  auto kf = feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth);
+  ASSERT_TRUE(kf);
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(kf->keypoints.size(), keys.size());
+  // Independent count: with depth, sorted; all <= 2 m, then far ones until more than 100 points.
+  std::vector<double> valid;
+  for (double d : key_depth)
+    if (d > 0) valid.push_back(d);
+  std::sort(valid.begin(), valid.end());
+  size_t expected = 0;
+  for (double d : valid) {
+    ++expected;
+    if (d > o.th_depth_m && expected > 100) break;
+  }
+  EXPECT_EQ(expected, 101u);  // the scene was built so that the "at least 100" part decides
+  EXPECT_EQ(kf->new_points.size(), expected);
+  // The points are the closest keypoints, at their sub-pixel positions and depths.
+  double farthest = 0;
+  for (const MapPointSeed& p : kf->new_points) {
+    const Eigen::Vector3d c = p.point_in_world;
+    farthest = std::max(farthest, c.z());
+    const double u = k.fx * c.x() / c.z() + k.cx, v = k.fy * c.y() / c.z() + k.cy;
+    EXPECT_NEAR(u - std::floor(u), 0.25, 1e-4);
+    EXPECT_NEAR(std::ceil(v) - v, 0.25, 1e-4);
+  }
+  EXPECT_NEAR(farthest, valid[expected - 1], 1e-6);
+  // Nearer than ThDepth for all: then every valid keypoint is a point, not only 100.
+  GtFeederOptions all = o;
+  all.th_depth_m = 10.0;
+  GtKeyframeFeeder every(all, [&](const ImageRGB8&) { return keys; });
+  EXPECT_EQ(every.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth)->new_points.size(), valid.size());
+  // ORB seeding without a detector is an error naming the option.
+  EXPECT_NE(errorOf([&] { GtKeyframeFeeder none(o); }).find("seeding"), std::string::npos);
 }
 
 TEST(UndistortRgbd, MovesADistortedSampleToItsPinholeProjection) {
