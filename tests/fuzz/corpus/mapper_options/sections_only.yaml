@@ -1,0 +1,7 @@
+keyframes: {}
+optimization: {}
+densification: {}
+seeding: {}
+error_guided: {}
+training: {}
+output: {}

@@ -1,0 +1,35 @@
+// Fuzz target: the camera file (ORB-SLAM3 settings format), through both of its readers: the sequence
+// loader's readCameraYaml (core/camera_yaml.cpp) and the tracker's loadOrbSlamSettings
+// (orb_slam3/settings.cpp), each of which runs the strict key check (core/camera_keys.cpp) first.
+// Accepted files must give what the rest of the pipeline relies on (PinholeIntrinsics::check holds).
+#include <cmath>
+#include <string>
+
+#include "core/camera_yaml.h"
+#include "core/error.h"
+#include "orb_slam3/settings.h"
+#include "tests/fuzz/fuzz_util.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  using namespace geogs;
+  static const std::string path = fuzz::scratchPath("camera.yaml");
+  fuzz::writeBytes(path, data, size);
+  try {
+    const CameraFile cf = readCameraYaml(path);
+    const PinholeIntrinsics& k = cf.intrinsics;
+    if (!(std::isfinite(k.fx) && k.fx > 0 && std::isfinite(k.fy) && k.fy > 0 && std::isfinite(k.cx) &&
+          std::isfinite(k.cy)))
+      fuzz::fuzzFail("readCameraYaml accepted a non-finite or non-positive focal length / centre");
+    if (k.width < 0 || k.height < 0 || k.width > 65536 || k.height > 65536)
+      fuzz::fuzzFail("readCameraYaml accepted a size outside [0, 65536]");
+    if (cf.depth_factor && !(*cf.depth_factor > 0 && std::isfinite(*cf.depth_factor)))
+      fuzz::fuzzFail("readCameraYaml accepted a depth factor that is not finite and > 0");
+  } catch (const InputError&) {
+  }
+  try {
+    const orb::OrbSlamSettings s = orb::loadOrbSlamSettings(path);
+    s.Check();  // what it returns passed Check(); checking again must not throw
+  } catch (const InputError&) {
+  }
+  return 0;
+}
