@@ -16,6 +16,7 @@ PACKAGES=(
   libtorch-dev
   libstb-dev libpng-dev libjpeg-dev
   libnanoflann-dev ccache
+  clang-14 libclang-rt-14-dev libomp-14-dev  # scripts/fuzz.sh, scripts/ci_sanitizers.sh (libFuzzer, ASan, UBSan)
   python3  # scripts/benchmark.sh aggregates its results into Markdown tables
 )
 

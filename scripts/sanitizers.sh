@@ -2,7 +2,9 @@
 # ASan + UBSan run of the test binaries that need no libtorch (core, datasets, the tracker, the system
 # layer's unit tests and the CPU rasterizer), in their own build folder. libtorch's own code is not
 # instrumented (its Debian build is not), so the mapper's tests are left out here.
-#   scripts/sanitizers.sh [BUILD_DIR]     (default build-asan; ~10 min to build on 2 cores)
+#   scripts/sanitizers.sh [BUILD_DIR]     (default build-asan; GCC, ~14 min to build on 2 cores)
+# A BUILD_DIR that is already configured is used as it is: scripts/ci_sanitizers.sh passes the clang-14
+# folder that scripts/fuzz.sh configured (same sanitizers, plus libFuzzer's coverage instrumentation).
 # Prints one line per test binary and a summary line; exits 1 if any sanitizer report or test failure.
 set -uo pipefail
 cd "$(dirname "$0")/.."
