@@ -58,6 +58,53 @@ std::vector<unsigned char> readWholeFile(const std::string& path) {
 // Recognises the format by its signature and checks that the file is complete: stb_image decodes
 // truncated JPEGs without complaint (it pads missing entropy data with zeros), so the end markers
 // are checked explicitly.
+// stb_image 2.27 (Debian 12's libstb-dev) trusts the 16 code counts of a JPEG Huffman table (DHT): counts that
+// sum to more than 256 write past its 257-entry symbol tables (found by tests/fuzz/fuzz_image.cpp; stb 2.28
+// refuses them). Every table stb could read is therefore checked here first, read exactly as stb reads it
+// (bytes past the end of the file read as 0, as stb's reader returns).
+void checkJpegHuffmanTable(const std::string& path, const std::vector<unsigned char>& b, size_t length_at) {
+  auto at = [&](size_t i) -> int { return i < b.size() ? b[i] : 0; };
+  long left = ((at(length_at) << 8) | at(length_at + 1)) - 2;  // stb: L = get16 - 2, then tables while L > 0
+  size_t c = length_at + 2;
+  while (left > 0) {
+    const int q = at(c);
+    if ((q >> 4) > 1 || (q & 15) > 3) return;  // stb refuses the segment here ("bad DHT header")
+    long codes = 0;
+    for (size_t i = 1; i <= 16; ++i) codes += at(c + i);
+    if (codes > 256)
+      throwInputError(path, "JPEG Huffman table (DHT) at byte " + std::to_string(length_at - 2) + " codes", codes,
+                      "must be at most 256 (corrupt JPEG)");
+    c += 17 + static_cast<size_t>(codes);
+    left -= 17 + codes;
+  }
+}
+
+// Finds every DHT segment stb_image may read. Before the first scan the marker segments are walked (an APPn or
+// COM payload may hold any bytes, FF C4 included, so it is skipped by its length; junk between segments is
+// skipped byte by byte, as stb does); from the first scan on (or wherever the walk stopped) stb finds markers by
+// scanning for FF, so every FF C4 there is taken as a DHT marker. In a valid JPEG entropy-coded data never holds
+// FF C4 (0xFF is stuffed as FF 00), so this refuses no valid file.
+void checkJpegHuffmanTables(const std::string& path, const std::vector<unsigned char>& b) {
+  const size_t n = b.size();
+  size_t p = 2;  // after SOI
+  while (p < n) {
+    if (b[p] != 0xFF) {
+      ++p;
+      continue;
+    }
+    while (p < n && b[p] == 0xFF) ++p;  // fill bytes
+    if (p >= n) break;
+    const unsigned char m = b[p++];
+    if (m == 0xDA || m == 0xD9 || p + 2 > n) break;  // SOS (a scan follows), EOI, or no length left
+    if (m == 0xC4) checkJpegHuffmanTable(path, b, p);
+    const size_t length = (static_cast<size_t>(b[p]) << 8) | b[p + 1];
+    if (length < 2) break;
+    p += length;
+  }
+  for (size_t i = p > 0 ? p - 1 : 0; i + 1 < n; ++i)
+    if (b[i] == 0xFF && b[i + 1] == 0xC4) checkJpegHuffmanTable(path, b, i + 2);
+}
+
 FileKind checkSignatureAndEnd(const std::string& path, const std::vector<unsigned char>& b) {
   static const unsigned char kPngSig[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
   if (b.size() >= 8 && std::memcmp(b.data(), kPngSig, 8) == 0) {
@@ -73,9 +120,11 @@ FileKind checkSignatureAndEnd(const std::string& path, const std::vector<unsigne
     // truncated stream cannot end in a spurious EOI.
     const size_t kTail = 32;
     const size_t start = b.size() > kTail ? b.size() - kTail : 0;
-    for (size_t i = b.size() - 1; i > start; --i)
-      if (b[i - 1] == 0xFF && b[i] == 0xD9) return FileKind::kJpeg;
-    throwInputError(path, "truncated or corrupt JPEG (no end-of-image marker FF D9)");
+    bool has_end = false;
+    for (size_t i = b.size() - 1; i > start && !has_end; --i) has_end = b[i - 1] == 0xFF && b[i] == 0xD9;
+    if (!has_end) throwInputError(path, "truncated or corrupt JPEG (no end-of-image marker FF D9)");
+    checkJpegHuffmanTables(path, b);
+    return FileKind::kJpeg;
   }
   throwInputError(path, "not a PNG or JPEG file (unknown signature)");
 }

@@ -316,3 +316,33 @@ TEST(ImageIO, HeaderSizesAreCheckedBeforeAnyAllocation) {
   EXPECT_EQ(readImageRGB8(dir + "/small.png").width(), 16);
   EXPECT_EQ(readDepthPNG16(dir + "/depth.png", 1000.0).height(), 12);
 }
+
+TEST(ImageIO, JpegHuffmanTablesOfMoreThan256CodesAreRefused) {
+  // Found by fuzzing (tests/fuzz/regressions/image/stb_dht_more_than_256_codes.jpg): stb_image 2.27 builds a
+  // Huffman table from its 16 code counts without checking that they sum to at most 256, and writes past its
+  // 257-entry arrays. Such a table must be an InputError naming the file, before stb reads it.
+  const std::string dir = tempDir();
+  writeJPEG(dir + "/ok.jpg", randomImage(16, 12, 3, 6), 90);
+  const std::string good = slurpBytes(dir + "/ok.jpg");
+  const size_t dht = good.find("\xFF\xC4");
+  ASSERT_NE(dht, std::string::npos);
+  std::string bad = good;
+  for (size_t i = 0; i < 16; ++i) bad[dht + 5 + i] = 0x20;  // after FF C4, length (2) and class/id (1): 512 codes
+  const std::string path = dir + "/bad_dht.jpg";
+  spit(path, bad);
+  for (const std::string& e : {errorOf([&] { readImageRGB8(path); }), errorOf([&] { readImageInfo(path); })}) {
+    EXPECT_NE(e.find(path), std::string::npos) << e;
+    EXPECT_NE(e.find("Huffman table (DHT) at byte " + std::to_string(dht)), std::string::npos) << e;
+    EXPECT_NE(e.find("= 512: must be at most 256"), std::string::npos) << e;
+  }
+  // The same check must not refuse the genuine file (its tables hold at most 256 codes each), and a table
+  // that is only reached after the first scan (as in progressive JPEGs) is checked too.
+  EXPECT_EQ(readImageRGB8(dir + "/ok.jpg").width(), 16);
+  const size_t sos = good.find("\xFF\xDA");
+  ASSERT_NE(sos, std::string::npos);
+  std::string late = good;
+  const std::string bogus_dht = std::string("\xFF\xC4\x00\x13\x00", 5) + std::string(16, '\x20');
+  late.insert(late.size() - 2, bogus_dht);  // just before EOI, after the scan
+  spit(dir + "/late_dht.jpg", late);
+  EXPECT_NE(errorOf([&] { readImageRGB8(dir + "/late_dht.jpg"); }).find("must be at most 256"), std::string::npos);
+}
