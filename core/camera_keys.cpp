@@ -88,12 +88,16 @@ void checkCameraFileKeys(const std::string& text, const std::string& where) {
     // Top-level entries only: nested lines (an opencv-matrix's rows/cols/data) are indented.
     if (line.empty() || line[0] == ' ' || line[0] == '\t' || line[0] == '#' || line[0] == '%' || line[0] == '-')
       continue;
+    const std::string at = where + ":" + std::to_string(line_no);
+    // YAML's explicit key ("? [a, b]" with ": value" on the next line) would pass the checks below unseen
+    // (no colon on its line, an empty key on the next) and reach the readers as a non-scalar key.
+    if (line[0] == '?')
+      throwInputError(at, "key", trim(line), "must be a plain 'Key: value' line (YAML '?' keys are not camera-file keys)");
     const size_t colon = line.find(':');
     if (colon == std::string::npos) continue;  // not a key line; the YAML reader reports what it is
     const std::string key = trim(line.substr(0, colon));
     std::string value = trim(line.substr(colon + 1));
     if (const size_t hash = value.find(" #"); hash != std::string::npos) value = trim(value.substr(0, hash));
-    const std::string at = where + ":" + std::to_string(line_no);
     if (key.empty()) continue;
     if (auto it = seen.find(key); it != seen.end())
       throwInputError(at, key, value, "appears twice (also on line " + std::to_string(it->second) + "): keep one");

@@ -16,8 +16,10 @@ namespace {
 // Looks up "A.B" as a flat key (ORB-SLAM3 files use dotted flat keys). Returns a null node if absent.
 YAML::Node lookup(const YAML::Node& root, const std::string& key) {
   if (!root.IsMap()) return YAML::Node(YAML::NodeType::Undefined);
+  // A non-scalar key (YAML's "? [a, b]" complex key) is no ORB-SLAM3 key: compared as a scalar it would throw
+  // yaml-cpp's conversion error instead of an InputError (found by tests/fuzz/fuzz_camera_file.cpp).
   for (const auto& kv : root)
-    if (kv.first.as<std::string>() == key) return kv.second;
+    if (kv.first.IsScalar() && kv.first.Scalar() == key) return kv.second;
   return YAML::Node(YAML::NodeType::Undefined);
 }
 

@@ -96,3 +96,13 @@ TEST(CameraFileKeys, TheSequenceLoadersReaderChecksToo) {
   }
   std::filesystem::remove(p);
 }
+
+TEST(CameraFileKeys, YamlExplicitKeysAreErrors) {
+  // "? [a]" then ": 1" has no key line for the checks above and gave the tracker's reader a non-scalar key,
+  // which escaped as yaml-cpp's conversion error (tests/fuzz/regressions/camera_file/complex_key.yaml).
+  const std::string e = errorOf(with("? [a]\n: 1"));
+  EXPECT_NE(e.find("cam.yaml:18"), std::string::npos) << e;
+  EXPECT_NE(e.find("key = ? [a]"), std::string::npos) << e;
+  EXPECT_NE(e.find("'?' keys are not camera-file keys"), std::string::npos) << e;
+  EXPECT_EQ(errorOf(kGood), "");  // the check itself refuses nothing else of a valid file
+}
