@@ -128,18 +128,24 @@ PlyVertexData readPlyVertexData(const std::string& path) {
     throwInputError(path, "property keyframe_id type", kf_it->second.type, "must be int");
 
   // ---- data ----------------------------------------------------------------------------------
-  const size_t bytes = static_cast<size_t>(n_vertices) * static_cast<size_t>(stride);
   // The header's vertex count is checked against what the file holds before the buffer is allocated: a
-  // corrupt or hostile count must not become a multi-gigabyte allocation.
+  // corrupt or hostile count must not become a multi-gigabyte allocation. The count is compared as
+  // n_vertices <= left / stride, never through the product n_vertices * stride, which a count near 2^62
+  // wraps to a small number: such a header then passed this check and loadPly's gather read far past the
+  // buffer (found while splitting this function out for tests/fuzz/fuzz_ply_header.cpp).
+  size_t bytes = 0;
   {
     const std::streampos data_start = f.tellg();
     f.seekg(0, std::ios::end);
-    const std::streamoff left = f.tellg() - data_start;
+    const std::streamoff left = std::max<std::streamoff>(f.tellg() - data_start, 0);
     f.seekg(data_start);
-    if (left < 0 || static_cast<size_t>(left) < bytes)
+    const uint64_t records_present = static_cast<uint64_t>(left) / static_cast<uint64_t>(std::max(stride, 1));
+    if (static_cast<uint64_t>(n_vertices) > records_present)
       throwInputError(path, "element vertex", n_vertices,
-                      "needs " + std::to_string(bytes) + " bytes of vertex data, the file holds " +
-                          std::to_string(std::max<std::streamoff>(left, 0)) + " (truncated file or corrupt header)");
+                      "needs " + std::to_string(n_vertices) + " x " + std::to_string(stride) +
+                          " bytes of vertex data, the file holds " + std::to_string(left) +
+                          " (truncated file or corrupt header)");
+    bytes = static_cast<size_t>(n_vertices) * static_cast<size_t>(stride);  // <= left: cannot wrap
   }
   std::vector<char>& buf = out.records;
   buf.resize(std::max<size_t>(bytes, 1));  // >= 1 byte: a valid pointer for from_blob

@@ -189,3 +189,21 @@ TEST(PlyIo, LoadsForeignPropertyOrderAndExtraProperties) {
 
 }  // namespace
 }  // namespace geogs::mapper
+
+TEST(PlyIo, AVertexCountWhoseByteSizeWrapsIsRefused) {
+  // 2^58 records of 16 floats (64 bytes) are 2^64 bytes, 0 in size_t arithmetic: the size check compared the
+  // file's length with that wrapped product, accepted a file without any vertex data, and the gather then
+  // read 2^58 records from a 1-byte buffer (tests/fuzz/regressions/ply_header/vertex_count_times_stride_wraps.ply).
+  const std::string path = tempPath("wraps.ply");
+  std::ostringstream h;
+  h << "ply\nformat binary_little_endian 1.0\nelement vertex 288230376151711744\n";
+  for (const char* p : {"x", "y", "z", "nx", "ny", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1",
+                        "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"})
+    h << "property float " << p << "\n";
+  h << "end_header\n";
+  writeAll(path, h.str());
+  const std::string e = loadError(path);
+  EXPECT_NE(e.find(path), std::string::npos) << e;
+  EXPECT_NE(e.find("element vertex = 288230376151711744"), std::string::npos) << e;
+  EXPECT_NE(e.find("x 64 bytes of vertex data, the file holds 0"), std::string::npos) << e;
+}
