@@ -188,7 +188,6 @@ TEST(PlyIo, LoadsForeignPropertyOrderAndExtraProperties) {
 }
 
 }  // namespace
-}  // namespace geogs::mapper
 
 TEST(PlyIo, AVertexCountWhoseByteSizeWrapsIsRefused) {
   // 2^58 records of 16 floats (64 bytes) are 2^64 bytes, 0 in size_t arithmetic: the size check compared the
@@ -207,3 +206,5 @@ TEST(PlyIo, AVertexCountWhoseByteSizeWrapsIsRefused) {
   EXPECT_NE(e.find("element vertex = 288230376151711744"), std::string::npos) << e;
   EXPECT_NE(e.find("x 64 bytes of vertex data, the file holds 0"), std::string::npos) << e;
 }
+
+}  // namespace geogs::mapper
