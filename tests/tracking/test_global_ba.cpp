@@ -52,8 +52,10 @@ struct DriftedLoop {
       const double u = c.fx() * Pc.x() / Pc.z() + c.cx(), v = c.fy() * Pc.y() / Pc.z() + c.cy();
       if (u < 1 || v < 1 || u > 638 || v > 478) continue;
       (*kp_of_point)[i] = static_cast<int>(keys.size());
-      keys.emplace_back(static_cast<float>(u + kNoisePx * noise(rng)), static_cast<float>(v + kNoisePx * noise(rng)),
-                        31.f, 0.f, 0.f, 0);
+      // Named draws, the second coordinate first: argument evaluation order is unspecified (GCC right to left,
+      // clang left to right), and the one-call form gave clang other fixtures than GCC; this order keeps GCC's.
+      const double nv = noise(rng), nu = noise(rng);
+      keys.emplace_back(static_cast<float>(u + kNoisePx * nu), static_cast<float>(v + kNoisePx * nv), 31.f, 0.f, 0.f, 0);
       depth.push_back(i % 3 ? static_cast<float>(Pc.z()) : -1.0f);
     }
     Frame f = Frame::fromKeypoints(static_cast<uint64_t>(k), k * 0.1, keys,

@@ -19,8 +19,13 @@ struct Fixture {
 
 Eigen::Isometry3d perturb(const Eigen::Isometry3d& T, double rot_deg, double trans_m, std::mt19937& rng) {
   std::normal_distribution<double> n(0, 1);
-  const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
-  const Eigen::Vector3d dir = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+  // Random draws go into named values, last coordinate first: the order of a call's argument evaluations is
+  // unspecified (GCC runs them right to left, clang left to right), so the one-call form gave clang other
+  // fixtures than GCC; this order keeps GCC's.
+  const double az = n(rng), ay = n(rng), ax = n(rng);
+  const Eigen::Vector3d axis = Eigen::Vector3d(ax, ay, az).normalized();
+  const double dz = n(rng), dy = n(rng), dx = n(rng);
+  const Eigen::Vector3d dir = Eigen::Vector3d(dx, dy, dz).normalized();
   Eigen::Isometry3d D = Eigen::Isometry3d::Identity();
   D.linear() = Eigen::AngleAxisd(rot_deg * M_PI / 180, axis).toRotationMatrix();
   D.translation() = trans_m * dir;
@@ -54,12 +59,14 @@ void makePoseProblem(const Fixture& fx, int n, double outlier_fraction, PoseProb
   std::vector<float> depth;
   std::vector<Eigen::Vector3d> world;
   while (static_cast<int>(keys.size()) < n) {
-    const Eigen::Vector3d Pc(ux(rng), uy(rng), uz(rng));
+    const double pz = uz(rng), py = uy(rng), px = ux(rng);  // last first: see perturb()
+    const Eigen::Vector3d Pc(px, py, pz);
     const double u = c.fx() * Pc.x() / Pc.z() + c.cx(), v = c.fy() * Pc.y() / Pc.z() + c.cy();
     if (u < 5 || v < 5 || u > 634 || v > 474) continue;
     const int o = oct(rng);
     const double s = c.scale_factors[o];
-    cv::KeyPoint kp(static_cast<float>(u + s * noise(rng)), static_cast<float>(v + s * noise(rng)), 31 * s, 0, 0, o);
+    const double nv = noise(rng), nu = noise(rng);  // last first: see perturb()
+    cv::KeyPoint kp(static_cast<float>(u + s * nu), static_cast<float>(v + s * nv), 31 * s, 0, 0, o);
     const bool outlier = u01(rng) < outlier_fraction;
     if (outlier) {  // an unrelated pixel: far from the true projection
       kp.pt.x = static_cast<float>(std::fmod(u + 80 + 200 * u01(rng), 600.0) + 20);
@@ -225,7 +232,10 @@ TEST(LocalBundleAdjustment, ReducesPoseAndPointError) {
   for (int k = 0; k < n_kf; ++k) T_cw_gt.push_back(test::cameraPose({0.15 * k, 0.02 * k, 0.05 * k}, 0.05 * k).inverse());
   std::vector<Eigen::Vector3d> pts;
   std::uniform_real_distribution<double> ux(-1.5, 2.0), uy(-1, 1), uz(2.0, 4.0);
-  for (int i = 0; i < n_pts; ++i) pts.emplace_back(ux(rng), uy(rng), uz(rng));
+  for (int i = 0; i < n_pts; ++i) {
+    const double z = uz(rng), y = uy(rng), x = ux(rng);  // last first: see perturb()
+    pts.emplace_back(x, y, z);
+  }
   Map map;
   std::vector<KeyFrame*> kfs;
   std::vector<std::vector<int>> kp_of_point(n_kf, std::vector<int>(n_pts, -1));
@@ -237,8 +247,8 @@ TEST(LocalBundleAdjustment, ReducesPoseAndPointError) {
       const double u = c.fx() * Pc.x() / Pc.z() + c.cx(), v = c.fy() * Pc.y() / Pc.z() + c.cy();
       if (u < 1 || v < 1 || u > 638 || v > 478 || Pc.z() <= 0) continue;
       kp_of_point[k][i] = static_cast<int>(keys.size());
-      keys.emplace_back(static_cast<float>(u + kNoise * noise(rng)), static_cast<float>(v + kNoise * noise(rng)), 31.f, 0.f,
-                        0.f, 0);
+      const double nv = noise(rng), nu = noise(rng);  // last first: see perturb()
+      keys.emplace_back(static_cast<float>(u + kNoise * nu), static_cast<float>(v + kNoise * nv), 31.f, 0.f, 0.f, 0);
       depth.push_back(i % 3 ? static_cast<float>(Pc.z()) : -1.0f);
     }
     Frame f = Frame::fromKeypoints(static_cast<uint64_t>(k), k * 0.1, keys,
@@ -249,7 +259,8 @@ TEST(LocalBundleAdjustment, ReducesPoseAndPointError) {
   }
   std::vector<MapPoint*> mps;
   for (int i = 0; i < n_pts; ++i) {
-    const Eigen::Vector3d start = pts[i] + 0.03 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    const double nz = noise(rng), ny = noise(rng), nx = noise(rng);  // last first: see perturb()
+    const Eigen::Vector3d start = pts[i] + 0.03 * Eigen::Vector3d(nx, ny, nz);
     MapPoint* mp = map.createMapPoint(start, kfs[0]);
     for (int k = 0; k < n_kf; ++k) {
       if (kp_of_point[k][i] < 0) continue;
@@ -296,11 +307,15 @@ TEST(Se3Ransac, RecoversTransformWithOutliers) {
   std::vector<cv::Point2f> uv1, uv2;
   std::vector<bool> truth;
   while (p1.size() < 200) {
-    const Eigen::Vector3d P2(ux(rng), ux(rng) * 0.7, uz(rng));
+    const double p2z = uz(rng), p2y = ux(rng) * 0.7, p2x = ux(rng);  // last first: see perturb()
+    const Eigen::Vector3d P2(p2x, p2y, p2z);
     Eigen::Vector3d P1 = T12 * P2;
     if (P1.z() <= 0.5) continue;
     const bool outlier = u01(rng) < 0.4;
-    if (outlier) P1 = Eigen::Vector3d(ux(rng), ux(rng), uz(rng));
+    if (outlier) {
+      const double p1z = uz(rng), p1y = ux(rng), p1x = ux(rng);  // last first: see perturb()
+      P1 = Eigen::Vector3d(p1x, p1y, p1z);
+    }
     p1.push_back(P1);
     p2.push_back(P2);
     uv1.emplace_back(static_cast<float>(c.fx() * P1.x() / P1.z() + c.cx()), static_cast<float>(c.fy() * P1.y() / P1.z() + c.cy()));

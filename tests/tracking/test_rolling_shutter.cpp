@@ -70,7 +70,10 @@ Scene scene(uint32_t seed) {
   s.T_world_mid.translation() = Eigen::Vector3d(0.4, -0.2, 1.0);
   for (int i = 0; i < 400; ++i) {
     const double z = d(rng);
-    const Eigen::Vector3d P(u(rng) * 0.55 * z, u(rng) * 0.42 * z, z);  // inside the 640 x 480 view
+    // Named draws, y first: argument evaluation order is unspecified (GCC right to left, clang left to right);
+    // this order keeps the fixtures GCC drew from the one-call form.
+    const double py = u(rng) * 0.42 * z, px = u(rng) * 0.55 * z;
+    const Eigen::Vector3d P(px, py, z);  // inside the 640 x 480 view
     s.X.push_back(s.T_world_mid * P);
   }
   return s;
