@@ -5,7 +5,8 @@
 # fuzzer-no-link, -gline-tables-only -O1) and sanitizers.sh, finding it configured, builds its test binaries
 # there too, so geogs_core and geogs_datasets are compiled once. clang at -O1 without full debug info
 # builds this folder in a fraction of the time GCC's -O2 -g sanitizer build takes (the tracker's
-# optimizer.cpp: 26 s against 340 s on the 2-core CI machine), which keeps this step near 5 minutes.
+# optimizer.cpp: 26 s against 340 s on the 2-core CI machine): about 9 minutes in all from a clean folder
+# (RELIABILITY.md, "Sanitizers and fuzzing in CI").
 #   scripts/ci_sanitizers.sh [BUILD_DIR]    (default build-ci-san)
 # Exits 1 if either part found something, 2 if either could not build.
 set -uo pipefail

@@ -23,6 +23,15 @@ ROWS=(
   "T1 EndToEnd.ALossThatResetsTheMapKeepsTheEarlierMapsPoses"
   "T2 EndToEnd.ARunWithoutAnyPoseExitsNonZero"
   "T3 EndToEnd.SmallFramesInitialise"
+  # Fuzzing: each finding's named test and the replay of its target's seeds and regression inputs (GCC build;
+  # F4's undefined behaviour shows only under UBSan: scripts/fuzz.sh). FZ: every target's replay. The libFuzzer
+  # runs of the table are scripts/fuzz.sh --time 200 (clang), not part of this script.
+  "F1 ImageIO.JpegHuffmanTablesOfMoreThan256CodesAreRefused fuzz_replay_image"
+  "F2 CameraFileKeys.YamlExplicitKeysAreErrors fuzz_replay_camera_file"
+  "F3 PlyIo.AVertexCountWhoseByteSizeWrapsIsRefused fuzz_replay_ply_header"
+  "F4 fuzz_replay_image"
+  "F5 PoseOptimization.KeepsPixelOfObservationWithDepthOutlier GlobalBundleAdjustment.RemovesPlantedLoopDrift Ate.ZeroForTransformedCopyAndInvariantToEstimateFrame"
+  "FZ fuzz_replay_camera_file fuzz_replay_mapper_options fuzz_replay_trajectory fuzz_replay_dataset_lists fuzz_replay_image fuzz_replay_ply_header"
 )
 fail=0
 for row in "${ROWS[@]}"; do
