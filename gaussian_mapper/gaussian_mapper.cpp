@@ -687,7 +687,16 @@ GaussianModel GaussianMapper::snapshotModel() const {
     std::unique_lock<std::mutex> lock(mutex_);
     waiting_readers_.fetch_sub(1, std::memory_order_acq_rel);
     if (model_.size() > 0) {
-      copy.append(model_.rows(torch::arange(model_.size(), torch::TensorOptions().dtype(torch::kInt64).device(model_.device()))));
+      // append() concatenates onto the empty copy: one new tensor per parameter, made here under the lock.
+      GaussianTensors t;
+      t.means = model_.means();
+      t.features_dc = model_.featuresDc();
+      t.features_rest = model_.featuresRest();
+      t.log_scales = model_.logScales();
+      t.rotations = model_.rawRotations();
+      t.opacity_logits = model_.opacityLogits();
+      t.keyframe_ids = model_.keyframeIds();
+      copy.append(t);
       const torch::Tensor& var = model_.smoothingVariance();
       if (options_.training.smoothing_filter_3d && var.defined() && var.size(0) == model_.size())
         copy.setSmoothingVariance(var.clone());

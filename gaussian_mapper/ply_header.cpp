@@ -10,14 +10,14 @@
 
 namespace geogs::mapper {
 
-namespace {
-
 bool hostIsLittleEndian() {
   const uint32_t one = 1;
   unsigned char b = 0;
   std::memcpy(&b, &one, 1);
   return b == 1;
 }
+
+namespace {
 
 int shDegreeForRestCount(int64_t n_rest) {
   for (int d = 0; d <= raster::kMaxShDegree; ++d)

@@ -34,4 +34,7 @@ struct PlyVertexData {
 /// the problem, as documented at loadPly; the values themselves (finite or not) are not checked here.
 PlyVertexData readPlyVertexData(const std::string& path);
 
+/// The PLY files are binary_little_endian: reading and writing them byte-for-byte needs a little-endian host.
+bool hostIsLittleEndian();
+
 }  // namespace geogs::mapper

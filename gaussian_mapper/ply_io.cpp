@@ -16,17 +16,6 @@
 
 namespace geogs::mapper {
 
-namespace {
-
-bool hostIsLittleEndian() {
-  const uint32_t one = 1;
-  unsigned char b = 0;
-  std::memcpy(&b, &one, 1);
-  return b == 1;
-}
-
-}  // namespace
-
 void savePly(const GaussianModel& model, const std::string& path, const PlyWriteOptions& options) {
   if (!hostIsLittleEndian()) throwInputError(path, "savePly supports little-endian hosts only");
   const int64_t n = model.size();

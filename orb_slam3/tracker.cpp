@@ -196,6 +196,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
     }
     if (track_now) {
       bool ok = false;
+      bool from_relocalisation = false;
       if (state_ == TrackingState::Ok) {
         updateLastFrame();
         if (!velocity_valid_ || cur_.id < last_reloc_frame_id_ + 2) {
@@ -206,6 +207,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
         }
       } else {
         ok = relocalize();
+        from_relocalisation = ok;
       }
       if (ok) {
         cur_.ref_kf = ref_kf_;
@@ -213,6 +215,7 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
       }
       if (ok) {
         state_ = TrackingState::Ok;
+        result.relocalized = from_relocalisation;
         velocity_ = cur_.T_cam_world * last_.T_cam_world.inverse();
         velocity_dt_ = cur_.timestamp - last_.timestamp;
         velocity_valid_ = true;

@@ -92,6 +92,7 @@ struct TrackResult {
   int inliers = 0;              ///< map points matched as inliers after local-map tracking
   double wait_seconds = 0;     ///< of which waiting for the map lock (local mapping / loop closing)
   bool map_reset = false;      ///< tracking was lost with too few keyframes: the map was archived, a new one starts
+  bool relocalized = false;    ///< this frame was lost before and is tracked again by relocalisation
 };
 
 /// Counters for benchmarks and tests.

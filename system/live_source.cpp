@@ -59,13 +59,7 @@ void RunLiveSource::detach() {
   MapRenderOptions ro;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (system_ && system_->gaussianMapper()) {
-      const mapper::GaussianMapper& m = *system_->gaussianMapper();
-      ro.white_background = m.options().training.white_background;
-      ro.z_near = m.options().training.z_near;
-      ro.z_far = m.options().training.z_far;
-      model = std::make_shared<const ModelSnapshot>(m.snapshotModel());
-    }
+    model = mapperSnapshotLocked(&ro);
   }
   std::lock_guard<std::mutex> lock(mutex_);
   final_snapshot_ = std::move(last);
@@ -212,20 +206,26 @@ LiveSnapshot RunLiveSource::snapshot(bool with_map_points) const {
   return s;
 }
 
+std::shared_ptr<const ModelSnapshot> RunLiveSource::mapperSnapshotLocked(MapRenderOptions* ro) const {
+  if (!system_ || !system_->gaussianMapper()) return nullptr;
+  const mapper::GaussianMapper& m = *system_->gaussianMapper();
+  // The mapper's background and clipping planes, so that the viewer renders as its renders/ do.
+  ro->white_background = m.options().training.white_background;
+  ro->z_near = m.options().training.z_near;
+  ro->z_far = m.options().training.z_far;
+  return std::make_shared<const ModelSnapshot>(m.snapshotModel());
+}
+
 MapView RunLiveSource::renderMap(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
                                  const MapRenderControls& controls) const {
   std::shared_ptr<const ModelSnapshot> model;
   MapRenderOptions ro;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (system_ && system_->gaussianMapper()) {
-      const mapper::GaussianMapper& m = *system_->gaussianMapper();
-      ro.white_background = m.options().training.white_background;
-      ro.z_near = m.options().training.z_near;
-      ro.z_far = m.options().training.z_far;
+    if (system_) {
       // The mapper's own lock is taken (and released) inside: a copy, then the render below without locks.
-      model = std::make_shared<const ModelSnapshot>(m.snapshotModel());
-    } else if (!system_ && final_model_) {
+      model = mapperSnapshotLocked(&ro);
+    } else if (final_model_) {
       model = final_model_;
       ro = final_render_options_;
     }

@@ -58,6 +58,9 @@ class RunLiveSource : public LiveSource {
   bool stopRequested() const override;
 
  private:
+  /// A copy of the running mapper's Gaussians and its render options (null without a mapper). Caller holds mutex_.
+  std::shared_ptr<const ModelSnapshot> mapperSnapshotLocked(MapRenderOptions* ro) const;
+
   mutable std::mutex mutex_;
   std::condition_variable pause_cv_;
   const SlamSystem* system_ = nullptr;

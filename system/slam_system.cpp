@@ -216,12 +216,10 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
     const orb::TrackResult r = tracker_->track(frame.rgb, frame.depth, frame.timestamp);
     out.tracked = r.state == orb::TrackingState::Ok;
     out.keyframe = r.new_keyframe;
-    const size_t relocalisations = tracker_->stats().relocalisations;
     out.status = r.state == orb::TrackingState::Lost             ? TrackingStatus::kLost
                  : r.state == orb::TrackingState::NotInitialized ? TrackingStatus::kNotInitialized
-                 : relocalisations != relocalisations_seen_      ? TrackingStatus::kRelocalized
+                 : r.relocalized                                 ? TrackingStatus::kRelocalized
                                                                  : TrackingStatus::kTracking;
-    relocalisations_seen_ = relocalisations;
     out.T_world_cam = r.T_cam_world.inverse();
     out.tracking_seconds = r.seconds;
     tracking_seconds_total_ += r.seconds;

@@ -153,7 +153,6 @@ class SlamSystem {
 
   // Bookkeeping of the caller's thread.
   int64_t frames_ = 0, frames_lost_ = 0, map_resets_ = 0;
-  size_t relocalisations_seen_ = 0;
   // The last frame's images and how many frames came since the last keyframe (final_keyframe_min_gap).
   ImageRGB8 last_rgb_;
   ImageF last_depth_;

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "core/image.h"
+#include "tests/support/shell.h"
 #include "core/image_io.h"
 #include "system/json_writer.h"
 
@@ -40,6 +41,10 @@ namespace fs = std::filesystem;
 using geogs::system::jsonNumberField;
 using geogs::system::jsonStringField;
 
+using geogs::test::readFile;
+using geogs::test::shell;
+using geogs::test::ShellResult;
+
 namespace {
 
 const std::string kBin = std::string(GEOGS_BINARY_DIR) + "/bin/";
@@ -50,24 +55,6 @@ constexpr int kFrames = 60;
 // --gt-poses keyframe spacing: 5 keyframes, 55 held-out frames.
 constexpr int kGtKeyframeEvery = 12;
 
-struct ShellResult {
-  int rc = -1;
-  std::string output;
-};
-
-ShellResult shell(const std::string& cmd) {
-  ShellResult r;
-  const std::string full = cmd + " 2>&1";
-  FILE* p = popen(full.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
-  const int status = pclose(p);
-  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
-  return r;
-}
-
 std::string lastLine(const std::string& s) {
   std::string t = s;
   while (!t.empty() && t.back() == '\n') t.pop_back();
@@ -75,12 +62,6 @@ std::string lastLine(const std::string& s) {
   return p == std::string::npos ? t : t.substr(p + 1);
 }
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 size_t countDataLines(const fs::path& p) {
   std::ifstream in(p);

@@ -20,39 +20,22 @@
 #include <thread>
 
 #include "core/image.h"
+#include "tests/support/shell.h"
 #include "core/image_io.h"
 #include "system/json_writer.h"
 
 namespace fs = std::filesystem;
 using geogs::ImageRGB8;
 
+using geogs::test::readFile;
+using geogs::test::shell;
+using geogs::test::ShellResult;
+
 namespace {
 
 const std::string kBin = std::string(GEOGS_BINARY_DIR) + "/bin/";
 
-struct ShellResult {
-  int rc = -1;
-  std::string output;
-};
 
-ShellResult shell(const std::string& cmd) {
-  ShellResult r;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
-  const int status = pclose(p);
-  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
-  return r;
-}
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 /// Largest per-channel difference of two images of the same size (-1 if the sizes differ).
 int maxAbsDiff(const ImageRGB8& a, const ImageRGB8& b) {
