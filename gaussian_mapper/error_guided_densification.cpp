@@ -105,6 +105,8 @@ EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor
   // Back-project with T_wc (paper Eq. backproject), colour I(u, v); the scale is set by the caller from
   // seeds.depths and seeds.mean_focal (camera-aware rule, paper Eq. cone).
   out.seeds = seedsFromDepthAtPixels(depth, target, uv, intrinsics, T_world_cam, keyframe_id, seeding);
+  // The drawn pixels sample the candidate region, not the whole image: that is their spacing.
+  setSamplingSpacing(out.seeds, static_cast<double>(out.num_candidates));
   return out;
 }
 

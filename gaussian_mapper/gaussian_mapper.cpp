@@ -137,10 +137,8 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
 
   // Map points (Photo-SLAM increasePcd: a batch is used only if it has >= 30 points).
   GaussianSeeds map_seeds = seedsFromMapPoints(msg.new_points, kf.T_cam_world, kf.intrinsics, kf.id, so, device_);
-  if (so.from_map_points && map_seeds.size() >= so.min_map_points_per_batch && !map_seeds.empty()) {
-    if (initialized_) addSeeds(map_seeds, initialScales(map_seeds, so), so.initial_opacity);
-    else pending_seeds_.append(map_seeds);
-  }
+  const bool use_map_seeds =
+      so.from_map_points && map_seeds.size() >= so.min_map_points_per_batch && !map_seeds.empty();
   // Depth at keypoints (Photo-SLAM RGB-D inactive geometric densification), or at a pixel grid when the
   // keyframe carries no map point at all (mapping-only from ground-truth poses).
   // A keyframe with keypoints but no map point (the system's closing keyframe) seeds at its keypoints too.
@@ -154,9 +152,19 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   }
   // Photo-SLAM's initial map holds the first keyframes' map points only.
   if (!initialized_ && !map_seeds.empty() && !so.depth_seeds_before_initial_mapping) pixels = torch::Tensor();
-  if (pixels.defined() && pixels.numel() > 0) {
-    GaussianSeeds depth_seeds =
-        seedsFromDepthAtPixels(kf.depth, kf.image, pixels, kf.intrinsics, kf.T_world_cam(), kf.id, so);
+  GaussianSeeds depth_seeds;
+  if (pixels.defined() && pixels.numel() > 0)
+    depth_seeds = seedsFromDepthAtPixels(kf.depth, kf.image, pixels, kf.intrinsics, kf.T_world_cam(), kf.id, so);
+  // Both sets land in this keyframe's view: the coverage rule measures their footprint together.
+  if (so.scale_rule == ScaleInitRule::kCameraAware && so.cs_lambda_rule == CsLambdaRule::kCoverage) {
+    GaussianSeeds none;
+    setFootprintSpacing({use_map_seeds ? &map_seeds : &none, &depth_seeds}, kf.T_cam_world, kf.intrinsics, so.knn_k);
+  }
+  if (use_map_seeds) {
+    if (initialized_) addSeeds(map_seeds, initialScales(map_seeds, so), so.initial_opacity);
+    else pending_seeds_.append(map_seeds);
+  }
+  if (!depth_seeds.empty()) {
     if (initialized_) {
       depth_cache_.append(depth_seeds);
       ++depth_cache_count_;
@@ -485,8 +493,15 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
     ed.seeds = ed.seeds.select(keep);
   }
   // ED Gaussians: camera-aware scale lambda * d / f (paper Eq. cone), opacity alpha_0.
-  addSeeds(ed.seeds, cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal, options_.seeding.cs_lambda),
-           options_.error_guided.initial_opacity);
+  const double alpha0 = options_.error_guided.initial_opacity;
+  if (options_.seeding.cs_lambda_rule == CsLambdaRule::kCoverage)
+    setFootprintSpacing({&ed.seeds}, kf.T_cam_world, view.intrinsics, options_.seeding.knn_k);
+  addSeeds(ed.seeds,
+           options_.seeding.cs_lambda_rule == CsLambdaRule::kFixed
+               ? cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal, options_.seeding.cs_lambda)
+               : cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal,
+                                   cameraAwareLambda(ed.seeds, options_.seeding, alpha0)),
+           alpha0);
   ++stats_.ed_steps;
   stats_.ed_spawned += ed.seeds.size();
 }

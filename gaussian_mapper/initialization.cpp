@@ -31,6 +31,7 @@ GaussianSeeds emptySeeds(const torch::Device& device) {
   s.depths = torch::empty({0}, floatOn(device));
   s.mean_focal = torch::empty({0}, floatOn(device));
   s.source_keyframe = torch::empty({0}, torch::TensorOptions().dtype(torch::kInt64).device(device));
+  s.spacing_px = torch::empty({0}, floatOn(device));
   return s;
 }
 
@@ -39,6 +40,18 @@ struct PointCloudAdaptor {
   size_t n;
   size_t kdtree_get_point_count() const { return n; }
   float kdtree_get_pt(size_t idx, size_t dim) const { return data[3 * idx + dim]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const {
+    return false;
+  }
+};
+
+/// (n, 2) image points for nanoflann.
+struct ImagePointAdaptor {
+  const float* data;
+  size_t n;
+  size_t kdtree_get_point_count() const { return n; }
+  float kdtree_get_pt(size_t idx, size_t dim) const { return data[2 * idx + dim]; }
   template <class BBox>
   bool kdtree_get_bbox(BBox&) const {
     return false;
@@ -58,6 +71,7 @@ void GaussianSeeds::append(const GaussianSeeds& other) {
   depths = torch::cat({depths, other.depths}, 0);
   mean_focal = torch::cat({mean_focal, other.mean_focal}, 0);
   source_keyframe = torch::cat({source_keyframe, other.source_keyframe}, 0);
+  spacing_px = torch::cat({spacing_px, other.spacing_px}, 0);
 }
 
 GaussianSeeds GaussianSeeds::select(const torch::Tensor& mask) const {
@@ -67,6 +81,7 @@ GaussianSeeds GaussianSeeds::select(const torch::Tensor& mask) const {
   s.depths = depths.index({mask});
   s.mean_focal = mean_focal.index({mask});
   s.source_keyframe = source_keyframe.index({mask});
+  s.spacing_px = spacing_px.index({mask});
   return s;
 }
 
@@ -118,9 +133,12 @@ GaussianSeeds seedsFromMapPoints(const std::vector<MapPointSeed>& points, const 
   s.mean_focal = torch::full({n}, static_cast<float>(intrinsics.meanFocal()), floatOn(device));
   s.source_keyframe = torch::full({n}, static_cast<int64_t>(keyframe_id),
                                   torch::TensorOptions().dtype(torch::kInt64).device(device));
+  s.spacing_px = torch::empty({n}, floatOn(device));
   const torch::Tensor finite = torch::isfinite(s.points_in_world).all(1) & torch::isfinite(s.depths);
   const torch::Tensor keep = finite & (s.depths >= options.min_depth) & (s.depths <= options.max_depth);
-  return s.select(keep);
+  GaussianSeeds kept = s.select(keep);
+  setSamplingSpacing(kept, static_cast<double>(intrinsics.width) * intrinsics.height);
+  return kept;
 }
 
 GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Tensor& rgb,
@@ -150,6 +168,7 @@ GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Te
   s.mean_focal = torch::full({n}, static_cast<float>(intrinsics.meanFocal()), floatOn(device));
   s.source_keyframe = torch::full({n}, static_cast<int64_t>(keyframe_id),
                                   torch::TensorOptions().dtype(torch::kInt64).device(device));
+  setSamplingSpacing(s, static_cast<double>(W) * H);
   return s;
 }
 
@@ -198,6 +217,80 @@ torch::Tensor cameraAwareScales(const torch::Tensor& depths, const torch::Tensor
   return static_cast<float>(lambda) * depths / mean_focal;
 }
 
+torch::Tensor cameraAwareScales(const torch::Tensor& depths, const torch::Tensor& mean_focal,
+                                const torch::Tensor& lambda) {
+  return lambda * depths / mean_focal;
+}
+
+void setSamplingSpacing(GaussianSeeds& seeds, double area_px) {
+  const int64_t n = seeds.size();
+  if (n == 0) return;
+  seeds.spacing_px = torch::full({n}, static_cast<float>(std::sqrt(area_px / static_cast<double>(n))),
+                                 floatOn(seeds.points_in_world.device()));
+}
+
+torch::Tensor coverageLambda(const torch::Tensor& spacing_px, double initial_opacity, double coverage) {
+  const double factor = std::sqrt(-std::log1p(-coverage) / (2.0 * M_PI * initial_opacity));
+  return static_cast<float>(factor) * spacing_px;
+}
+
+void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::Isometry3d& T_cam_world,
+                         const PinholeIntrinsics& K, int k) {
+  using torch::indexing::Slice;
+  // Project every seed of every set; remember which (set, row) each projected point is.
+  std::vector<float> uv;
+  std::vector<std::pair<size_t, int64_t>> owner;
+  for (size_t si = 0; si < sets.size(); ++si) {
+    const GaussianSeeds& s = *sets[si];
+    if (s.empty()) continue;
+    const torch::Tensor pc = transformPoints(T_cam_world, s.points_in_world).to(torch::kCPU).contiguous();
+    const auto a = pc.accessor<float, 2>();
+    for (int64_t i = 0; i < pc.size(0); ++i) {
+      const double z = a[i][2];
+      if (!(z > 0)) continue;
+      const double u = a[i][0] / z * K.fx + K.cx, v = a[i][1] / z * K.fy + K.cy;
+      if (!(u >= -0.5 && v >= -0.5 && u <= K.width - 0.5 && v <= K.height - 0.5)) continue;
+      uv.push_back(static_cast<float>(u));
+      uv.push_back(static_cast<float>(v));
+      owner.emplace_back(si, i);
+    }
+  }
+  const size_t n = owner.size();
+  if (n <= static_cast<size_t>(k)) return;
+  ImagePointAdaptor cloud{uv.data(), n};
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, ImagePointAdaptor>,
+                                                   ImagePointAdaptor, 2, uint32_t>;
+  Tree tree(2, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  const size_t want = static_cast<size_t>(std::min(k, 32)) + 1;  // +1: the query itself
+  std::vector<float> spacing(n);
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t idx[33];
+    float d2[33];
+    const size_t got = tree.knnSearch(uv.data() + 2 * i, want, idx, d2);
+    double sum = 0;
+    int cnt = 0;
+    for (size_t j = 0; j < got && cnt < static_cast<int>(want) - 1; ++j) {
+      if (idx[j] == static_cast<uint32_t>(i)) continue;
+      sum += static_cast<double>(d2[j]);
+      ++cnt;
+    }
+    spacing[i] = static_cast<float>(std::max(1.0, std::sqrt(sum / std::max(cnt, 1))));
+  }
+  // Write back per set (on the CPU, then to the set's device).
+  std::vector<torch::Tensor> host(sets.size());
+  for (size_t si = 0; si < sets.size(); ++si)
+    if (!sets[si]->empty()) host[si] = sets[si]->spacing_px.to(torch::kCPU).contiguous().clone();
+  for (size_t i = 0; i < n; ++i) host[owner[i].first].data_ptr<float>()[owner[i].second] = spacing[i];
+  for (size_t si = 0; si < sets.size(); ++si)
+    if (!sets[si]->empty()) sets[si]->spacing_px = host[si].to(sets[si]->points_in_world.device());
+}
+
+torch::Tensor cameraAwareLambda(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity) {
+  if (options.cs_lambda_rule == CsLambdaRule::kCoverage)
+    return coverageLambda(seeds.spacing_px, initial_opacity, options.cs_coverage);
+  return torch::full({seeds.size()}, static_cast<float>(options.cs_lambda), seeds.depths.options());
+}
+
 torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor& fallback) {
   const int64_t n = points.size(0);
   if (n == 0) return torch::empty({0}, points.options());
@@ -234,7 +327,11 @@ torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor&
 }
 
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options) {
-  const torch::Tensor cs = cameraAwareScales(seeds.depths, seeds.mean_focal, options.cs_lambda);
+  const torch::Tensor cs =
+      options.cs_lambda_rule == CsLambdaRule::kFixed
+          ? cameraAwareScales(seeds.depths, seeds.mean_focal, options.cs_lambda)
+          : cameraAwareScales(seeds.depths, seeds.mean_focal,
+                              cameraAwareLambda(seeds, options, options.initial_opacity));
   if (options.scale_rule == ScaleInitRule::kCameraAware) return cs;
   return knnScales(seeds.points_in_world, options.knn_k, cs);
 }

@@ -25,6 +25,10 @@ struct GaussianSeeds {
   torch::Tensor depths;           ///< (N) depth of the point in the keyframe that observed it (metres)
   torch::Tensor mean_focal;       ///< (N) (fx + fy) / 2 of that keyframe's camera at training resolution
   torch::Tensor source_keyframe;  ///< (N) int64 id of that keyframe (loop corrections move seeds with it)
+  /// (N) sampling spacing in training pixels of the set the seed came from: sqrt(area / seeds), the
+  /// mean distance between neighbouring seeds of that set in its keyframe's image (the coverage rule of
+  /// CS's lambda reads it; see coverageLambda).
+  torch::Tensor spacing_px;
 
   int64_t size() const { return points_in_world.defined() ? points_in_world.size(0) : 0; }
   bool empty() const { return size() == 0; }
@@ -79,6 +83,37 @@ torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor&
 
 /// Paper Eq. (cone): s_cam(d) = lambda * d / f_bar, f_bar = (fx + fy) / 2. Elementwise on (N) tensors.
 torch::Tensor cameraAwareScales(const torch::Tensor& depths, const torch::Tensor& mean_focal, double lambda);
+/// The same with a per-seed lambda (N).
+torch::Tensor cameraAwareScales(const torch::Tensor& depths, const torch::Tensor& mean_focal,
+                                const torch::Tensor& lambda);
+
+/// Sets every seed's spacing_px to sqrt(area_px / size()): the set was sampled over `area_px` training
+/// pixels (a keyframe's image, or ED's candidate pixels). No-op on an empty set.
+void setSamplingSpacing(GaussianSeeds& seeds, double area_px);
+
+/// Sampling footprint of seeds in the image of the keyframe that placed them (the coverage rule's s):
+/// every seed of `sets` that projects in front of the camera T_cam_world (intrinsics = training
+/// resolution) gets spacing_px = sqrt(mean squared image distance to its k nearest projected seeds of
+/// all `sets` together), at least 1 px (no sampling is finer than the pixels it reads; coincident seeds,
+/// e.g. a map point and the depth seed of its keypoint, would give 0). On a regular grid of step s it is
+/// s. A seed outside the image, or a set of <= k seeds, keeps its spacing_px (sqrt(area / count)).
+void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::Isometry3d& T_cam_world,
+                         const PinholeIntrinsics& intrinsics, int k);
+
+/// Coverage rule for CS's lambda (our extension; the paper fixes lambda = 1). Seeds on a lattice of
+/// spacing s px with opacity o0 and isotropic screen sigma lambda px: a pixel receives the opacity
+/// sum_j o0 exp(-r_j^2 / 2 lambda^2) ~ 2 pi o0 lambda^2 / s^2 (the Gaussian's integral per lattice cell),
+/// so the seeds alone cover c = 1 - exp(-2 pi o0 lambda^2 / s^2) of it (front-to-back compositing,
+/// prod (1 - a_j) ~ exp(-sum a_j) for small a_j). Solved for lambda:
+///   lambda = s sqrt(-ln(1 - c) / (2 pi o0)).
+/// The paper's lambda = 1 with seeds on every pixel (s = 1) and o0 = 0.1 is c = 1 - e^{-0.2 pi} = 0.467:
+/// the rule with that c reproduces the paper where the paper seeds densely, and scales lambda with the
+/// seeds' spacing where they are sparse (ORB keypoints: s ~ 4 px at 160x120). Elementwise on spacing (N).
+torch::Tensor coverageLambda(const torch::Tensor& spacing_px, double initial_opacity, double coverage);
+
+/// CS's lambda for each seed under `options.cs_lambda_rule` (fixed: options.cs_lambda; coverage: from the
+/// seed's spacing, `initial_opacity` and options.cs_coverage). (N).
+torch::Tensor cameraAwareLambda(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity);
 
 /// Initial isotropic scale of each seed under `options.scale_rule`.
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options);

@@ -102,6 +102,8 @@ void SeedingOptions::Check() const {
                      "in (0, 1)");
   GEOGS_CHECK_OPTION(s, *this, knn_k, knn_k >= 1 && knn_k <= 32, "in [1, 32]");
   GEOGS_CHECK_OPTION(s, *this, cs_lambda, std::isfinite(cs_lambda) && cs_lambda > 0, "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, cs_coverage, std::isfinite(cs_coverage) && cs_coverage > 0 && cs_coverage < 1,
+                     "in (0, 1)");
 }
 
 void ErrorGuidedDensificationOptions::Check() const {
@@ -319,6 +321,8 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"scale_rule", enumField(e.scale_rule, {{"knn", ScaleInitRule::kKnn}, {"camera_aware", ScaleInitRule::kCameraAware}})},
       {"knn_k", intField(e.knn_k)},
       {"cs_lambda", doubleField(e.cs_lambda)},
+      {"cs_lambda_rule", enumField(e.cs_lambda_rule, {{"fixed", CsLambdaRule::kFixed}, {"coverage", CsLambdaRule::kCoverage}})},
+      {"cs_coverage", doubleField(e.cs_coverage)},
   };
   auto& g = o.error_guided;
   s["error_guided"] = {

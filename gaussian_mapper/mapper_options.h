@@ -30,6 +30,12 @@ enum class ScaleInitRule {
   kCameraAware,  ///< paper Eq. (cone): s = lambda * d / ((fx + fy) / 2), d the observed depth
 };
 
+/// How CS chooses its coverage factor lambda (scale = lambda d / f).
+enum class CsLambdaRule {
+  kFixed,     ///< the paper: one lambda (seeding.cs_lambda) for every seed
+  kCoverage,  ///< ours: lambda from the seed set's own spacing so that its seeds cover cs_coverage of each pixel
+};
+
 /// How many optimisation iterations the mapper spends.
 enum class IterationBudget {
   kContinuous,        ///< Photo-SLAM: train continuously while keyframes arrive, up to max_num_iterations
@@ -158,6 +164,16 @@ struct SeedingOptions {
   int knn_k = 3;  ///< neighbours of the k-NN rule (3DGS distCUDA2 uses 3)
   /// Paper's CS coverage factor lambda (Tab. ours_hparams: 1.0).
   double cs_lambda = 1.0;
+  /// fixed = the paper (cs_lambda for every seed). coverage (ours): lambda = s sqrt(-ln(1 - c) / (2 pi o0))
+  /// with s the seed's sampling footprint in training pixels (image k-NN distance, knn_k, among the seeds
+  /// its keyframe placed; ED: among the step's drawn pixels), o0 the initial opacity, c = cs_coverage
+  /// (initialization.h, coverageLambda). The paper's lambda = 1 was set for seeds on every pixel; ORB
+  /// keypoints are ~4 training px apart at 160x120 and lambda = 1 leaves most of each view uncovered
+  /// (BENCHMARKS.md, seeding x lambda). Only read with scale_rule camera_aware.
+  CsLambdaRule cs_lambda_rule = CsLambdaRule::kFixed;
+  /// c of the coverage rule: the fraction of each pixel the new seeds alone cover, in (0, 1). The
+  /// default 1 - exp(-0.2 pi) is what the paper's lambda = 1 gives seeds on every pixel at o0 = 0.1.
+  double cs_coverage = 0.4665;
 
   void Check() const;
 };
@@ -183,7 +199,8 @@ struct ErrorGuidedDensificationOptions {
   /// to it (0 = no guard). When it binds it is counted (mapper_stats.json ed_guard_steps) and said once.
   int64_t max_total_gaussians = 3000000;
   double initial_opacity = 0.1;  ///< alpha_0 (paper: 0.1)
-  /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda is seeding.cs_lambda.
+  /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda follows seeding.cs_lambda_rule
+  /// (fixed: seeding.cs_lambda; coverage: from the step's spacing sqrt(candidates / drawn) and alpha_0).
 
   void Check() const;
 };

@@ -19,6 +19,8 @@
 #          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--iter-runs N]
 #          [--variants "baseline tpd_cs tpd_cs_ed"] [--scenes "synthetic_loop 7s_redkitchen"]
 #          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--eval-stride S]
+#          [--budget continuous|fixed]   (continuous: Photo-SLAM's schedule, train while frames arrive, with
+#          --realtime; the shipped files' training.budget is replaced in a copy under <out>/cfg)
 #          [--tables-only]   (re-aggregate <out>/results.jsonl into tables.md without running)
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
 #   tracking noise. Results: <out>/results.jsonl (one JSON per run), <out>/tables.md, run folders
@@ -46,6 +48,7 @@ SYN_FRAMES=300
 SYN_SIZE="640x480"
 DETERMINISTIC=""
 EXTRA=""
+BUDGET=""
 EVAL_STRIDE=1
 TABLES_ONLY=""
 
@@ -70,12 +73,15 @@ while (($#)); do
     --synthetic-size) SYN_SIZE="$2"; shift 2 ;;
     --deterministic) DETERMINISTIC="--deterministic"; shift ;;
     --extra) EXTRA="$2"; shift 2 ;;
+    --budget) BUDGET="$2"; shift 2 ;;
     --eval-stride) EVAL_STRIDE="$2"; shift 2 ;;
     --tables-only) TABLES_ONLY=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "benchmark.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+[[ -z "$BUDGET" || "$BUDGET" == continuous || "$BUDGET" == fixed ]] ||
+  { echo "benchmark.sh: --budget must be continuous or fixed, got '$BUDGET'" >&2; exit 2; }
 [[ "$MODE" == slam || "$MODE" == gt ]] || { echo "benchmark.sh: --mode must be slam or gt, got '$MODE'" >&2; exit 2; }
 [[ "$DEVICE" == cpu || "$DEVICE" == cuda ]] || { echo "benchmark.sh: --device must be cpu or cuda, got '$DEVICE'" >&2; exit 2; }
 [[ "$RUNS" =~ ^[1-9][0-9]*$ ]] || { echo "benchmark.sh: --runs must be a positive integer, got '$RUNS'" >&2; exit 2; }
@@ -166,7 +172,14 @@ run_one() {
     echo "missing $mapper: $name/$variant skipped" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
   fi
   mkdir -p "$rundir"
+  if [[ -n "$BUDGET" ]]; then  # a copy of the shipped file with its budget replaced, kept beside the runs
+    local b=fixed_per_keyframe; [[ "$BUDGET" == continuous ]] && b=continuous
+    mkdir -p "$OUT/cfg"
+    sed "s/^\(  budget:\) *[a-z_]*/\1 $b/" "$mapper" > "$OUT/cfg/$(basename "$mapper")"
+    mapper="$OUT/cfg/$(basename "$mapper")"
+  fi
   local args=("$cam" "$mapper" "$seqdir" "$rundir" --quiet --device "$DEVICE" --overwrite)
+  [[ "$BUDGET" == continuous ]] && args+=(--realtime)
   [[ "$MODE" == gt ]] && args+=(--gt-poses)
   [[ -n "$MAX_FRAMES" ]] && args+=(--max-frames "$MAX_FRAMES")
   [[ -n "$iters" ]] && args+=(--iterations-per-keyframe "$iters")

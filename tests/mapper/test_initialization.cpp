@@ -6,6 +6,7 @@
 #include <random>
 #include <vector>
 
+#include "cuda_rasterizer/rasterizer.h"
 #include "gaussian_mapper/initialization.h"
 
 using namespace geogs;
@@ -161,4 +162,131 @@ TEST(GridPixels, CoversTheImageWithStride) {
   EXPECT_EQ(g.index({torch::indexing::Slice(), 0}).max().item<int64_t>(), 36);
   EXPECT_EQ(g.index({torch::indexing::Slice(), 1}).max().item<int64_t>(), 28);
   EXPECT_EQ(g.min().item<int64_t>(), 4);
+}
+
+// ---- CS's coverage rule for lambda (our extension) ----
+
+TEST(CoverageLambda, DefaultCoverageIsThePapersLambdaOnPerPixelSeeds) {
+  // The default c = 1 - exp(-0.2 pi) was chosen so that seeds one pixel apart at o0 = 0.1 get the paper's
+  // lambda = 1; lambda scales linearly with the spacing.
+  SeedingOptions so;
+  const torch::Tensor s = torch::tensor({1.0f, 4.0f, 8.0f});
+  const torch::Tensor l = coverageLambda(s, so.initial_opacity, so.cs_coverage);
+  EXPECT_NEAR(l[0].item<float>(), 1.0, 2e-4);
+  EXPECT_NEAR(l[1].item<float>(), 4.0, 1e-3);
+  EXPECT_NEAR(l[2].item<float>(), 8.0, 2e-3);
+  // Solving c = 1 - exp(-2 pi o0 lambda^2 / s^2) back.
+  for (double c : {0.3, 0.6, 0.9})
+    for (double o0 : {0.05, 0.1, 0.3}) {
+      const double lam = coverageLambda(torch::tensor({3.0f}), o0, c)[0].item<float>();
+      EXPECT_NEAR(1.0 - std::exp(-2.0 * M_PI * o0 * lam * lam / 9.0), c, 1e-5) << c << " " << o0;
+    }
+}
+
+TEST(CoverageLambda, RenderedCoverageOfALatticeMatchesTheTarget) {
+  // Oracle: the CPU rasterizer. Seeds on a square lattice of step s px on a fronto-parallel plane at depth
+  // d, scale lambda d / f from the rule, opacity o0; the rendered alpha away from the border must be c.
+  // The model's two approximations (prod (1 - a) ~ exp(-sum a); the lattice sum ~ the integral) and the
+  // rasterizer's 0.3 px^2 low-pass and 1/255 cut-off leave a few per cent: measured +0.014 to +0.029.
+  const int W = 96, H = 96;
+  const float f = 80.0f, d = 2.0f;
+  for (double s : {3.0, 6.0})
+    for (double c : {0.47, 0.7, 0.9}) {
+      const double o0 = 0.1;
+      const double lam = coverageLambda(torch::tensor({static_cast<float>(s)}), o0, c)[0].item<float>();
+      std::vector<float> means, scales, rots, ops, sh;
+      for (double v = -20; v < H + 20; v += s)
+        for (double u = -20; u < W + 20; u += s) {
+          means.insert(means.end(), {static_cast<float>((u - W / 2.0) * d / f), static_cast<float>((v - H / 2.0) * d / f), d});
+          const float sc = static_cast<float>(lam * d / f);
+          scales.insert(scales.end(), {sc, sc, sc});
+          rots.insert(rots.end(), {1, 0, 0, 0});
+          ops.push_back(static_cast<float>(o0));
+          sh.insert(sh.end(), {1, 1, 1});
+        }
+      raster::CameraParams cam;
+      cam.width = W;
+      cam.height = H;
+      cam.fx = cam.fy = f;
+      cam.cx = W / 2.0f;
+      cam.cy = H / 2.0f;
+      raster::RasterSettings rs;
+      raster::GaussianInputs<float> in;
+      in.num_gaussians = static_cast<int>(ops.size());
+      in.means = means.data();
+      in.scales = scales.data();
+      in.rotations = rots.data();
+      in.opacities = ops.data();
+      in.sh = sh.data();
+      std::vector<float> color(3 * W * H), alpha(W * H);
+      raster::RenderOutputs<float> out;
+      out.color = color.data();
+      out.alpha = alpha.data();
+      raster::forwardCpu(cam, rs, in, out);
+      double sum = 0;
+      int cnt = 0;
+      for (int v = 16; v < H - 16; ++v)
+        for (int u = 16; u < W - 16; ++u, ++cnt) sum += alpha[v * W + u];
+      // Both approximations err towards more coverage (ln(1 - a) < -a; the low-pass widens each splat).
+      EXPECT_GE(sum / cnt, c) << "s " << s << " c " << c << " lambda " << lam;
+      EXPECT_LE(sum / cnt, c + 0.035) << "s " << s << " c " << c << " lambda " << lam;
+    }
+}
+
+TEST(CoverageLambda, FootprintIsTheImageSpacingOfTheSeeds) {
+  // Seeds back-projected from a regular pixel grid of step 4: every interior seed's footprint is 4 px
+  // (its 3 nearest neighbours are 4 px away); the union with coincident copies is clamped at 1 px.
+  PinholeIntrinsics K = testCamera();
+  const Eigen::Isometry3d T_world_cam = somePose();
+  const torch::Tensor depth = torch::rand({K.height, K.width}) + 1.0f;
+  const torch::Tensor rgb = torch::rand({3, K.height, K.width});
+  SeedingOptions so;
+  GaussianSeeds grid = seedsFromDepthAtPixels(depth, rgb, gridPixels(K.width, K.height, 4, torch::kCPU), K,
+                                              T_world_cam, 1, so);
+  const int64_t n = grid.size();
+  ASSERT_EQ(n, 10 * 7);  // u = 2, 6, ..., 38; v = 2, 6, ..., 26
+  // Default: sqrt(area / count).
+  EXPECT_FLOAT_EQ(grid.spacing_px[0].item<float>(), static_cast<float>(std::sqrt(40.0 * 30.0 / 70.0)));
+  setFootprintSpacing({&grid}, T_world_cam.inverse(), K, 3);
+  for (int row = 0; row < 7; ++row)
+    for (int col = 0; col < 10; ++col) {
+      const bool corner = (row == 0 || row == 6) && (col == 0 || col == 9);
+      // A corner's third neighbour is the diagonal one: sqrt((16 + 16 + 32) / 3).
+      const float want = corner ? std::sqrt(64.0f / 3.0f) : 4.0f;
+      EXPECT_NEAR(grid.spacing_px[row * 10 + col].item<float>(), want, 2e-3f) << row << " " << col;
+    }
+  // Two grids offset by 2 px along u: nearest neighbours at 2, 2, and 4 px -> sqrt((4 + 4 + 16) / 3).
+  torch::Tensor shifted = gridPixels(K.width, K.height, 4, torch::kCPU);
+  shifted.index_put_({torch::indexing::Slice(), 0}, shifted.index({torch::indexing::Slice(), 0}) + 2);
+  GaussianSeeds other = seedsFromDepthAtPixels(depth, rgb, shifted, K, T_world_cam, 1, so);
+  GaussianSeeds again = seedsFromDepthAtPixels(depth, rgb, gridPixels(K.width, K.height, 4, torch::kCPU), K,
+                                               T_world_cam, 1, so);
+  setFootprintSpacing({&again, &other}, T_world_cam.inverse(), K, 3);
+  // Interior seed of the first grid: u = 18, v = 14 (row 3, column 4).
+  EXPECT_NEAR(again.spacing_px[3 * 10 + 4].item<float>(), std::sqrt(24.0f / 3.0f), 2e-3f);
+  // Coincident copies: the nearest neighbour is at 0 px, then 4, 4 -> sqrt(32 / 3); clamped at >= 1 anyway.
+  GaussianSeeds copy = seedsFromDepthAtPixels(depth, rgb, gridPixels(K.width, K.height, 4, torch::kCPU), K,
+                                              T_world_cam, 1, so);
+  GaussianSeeds copy2 = copy;
+  copy2.spacing_px = copy.spacing_px.clone();
+  setFootprintSpacing({&copy, &copy2}, T_world_cam.inverse(), K, 1);
+  EXPECT_FLOAT_EQ(copy.spacing_px[3 * 10 + 4].item<float>(), 1.0f);
+}
+
+TEST(CoverageLambda, InitialScalesFollowTheRule) {
+  PinholeIntrinsics K = testCamera();
+  const torch::Tensor depth = torch::full({K.height, K.width}, 2.0f);
+  const torch::Tensor rgb = torch::rand({3, K.height, K.width});
+  SeedingOptions so;
+  so.scale_rule = ScaleInitRule::kCameraAware;
+  so.cs_lambda_rule = CsLambdaRule::kCoverage;
+  so.cs_coverage = 0.8;
+  GaussianSeeds g = seedsFromDepthAtPixels(depth, rgb, gridPixels(K.width, K.height, 5, torch::kCPU), K,
+                                           Eigen::Isometry3d::Identity(), 0, so);
+  setFootprintSpacing({&g}, Eigen::Isometry3d::Identity(), K, 3);
+  const double lam = 5.0 * std::sqrt(-std::log(0.2) / (2 * M_PI * 0.1));
+  const torch::Tensor scales = initialScales(g, so);
+  EXPECT_NEAR(scales[9].item<float>(), lam * 2.0 / 50.0, 1e-5);
+  so.cs_lambda_rule = CsLambdaRule::kFixed;
+  EXPECT_FLOAT_EQ(initialScales(g, so)[9].item<float>(), 2.0f / 50.0f);
 }

@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -40,6 +42,28 @@ std::vector<std::string> settingLines(const std::filesystem::path& path) {
     for (const char* sw : {"  transmittance_preserving:", "  scale_rule:", "  enabled:"})
       if (line.rfind(sw, 0) == 0) line = std::string(sw) + " <switch>";
     out.push_back(line);
+  }
+  return out;
+}
+
+/// "section.key" -> value of a mapper file's settings (comments dropped).
+std::map<std::string, std::string> settingMap(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::map<std::string, std::string> out;
+  std::string line, section;
+  while (std::getline(in, line)) {
+    line = line.substr(0, line.find('#'));
+    while (!line.empty() && (line.back() == ' ' || line.back() == '\r')) line.pop_back();
+    if (line.empty()) continue;
+    const size_t colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    std::string value = line.substr(colon + 1);
+    value.erase(0, value.find_first_not_of(' '));
+    if (line[0] != ' ') {
+      section = line.substr(0, colon);
+      continue;
+    }
+    out[section + "." + line.substr(line.find_first_not_of(' '), colon - line.find_first_not_of(' '))] = value;
   }
   return out;
 }
@@ -229,6 +253,57 @@ TEST(MapperOptions, ShippedConfigsLoadAndDifferOnlyInTheSwitches) {
     EXPECT_EQ(b_lines, settingLines(dir / (std::string(ds) + "_tpd_cs_ed.yaml"))) << ds;
   }
   EXPECT_GE(loaded, 9);
+}
+
+TEST(MapperOptions, CoverageRuleKeys) {
+  const auto o = parseGaussianMapperOptions("seeding: {cs_lambda_rule: coverage, cs_coverage: 0.8}\n", "c.yaml");
+  EXPECT_EQ(o.seeding.cs_lambda_rule, CsLambdaRule::kCoverage);
+  EXPECT_DOUBLE_EQ(o.seeding.cs_coverage, 0.8);
+  EXPECT_EQ(GaussianMapperOptions().seeding.cs_lambda_rule, CsLambdaRule::kFixed);  // the paper by default
+  const std::string bad = errorOf([] { parseGaussianMapperOptions("seeding: {cs_coverage: 1.0}\n", "c.yaml"); });
+  EXPECT_NE(bad.find("cs_coverage"), std::string::npos) << bad;
+  EXPECT_NE(bad.find("(0, 1)"), std::string::npos) << bad;
+  const std::string rule = errorOf([] { parseGaussianMapperOptions("seeding: {cs_lambda_rule: knn}\n", "c.yaml"); });
+  EXPECT_NE(rule.find("cs_lambda_rule"), std::string::npos) << rule;
+  EXPECT_NE(rule.find("knn"), std::string::npos) << rule;
+}
+
+TEST(MapperOptions, GeoFilesAreThePaperVariantPlusOneSetOfOurKeys) {
+  // <dataset>_geo.yaml = <dataset>_tpd_cs_ed.yaml with exactly the keys its header lists changed, and
+  // those keys hold the same values for every dataset (one hyperparameter set, not one per dataset).
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(GEOGS_SOURCE_DIR) / "cfg" / "gaussian_mapper";
+  if (!fs::exists(dir)) GTEST_SKIP() << dir << " not present";
+  const std::set<std::string> geo_keys = {"seeding.cs_lambda_rule", "seeding.cs_coverage"};
+  std::map<std::string, std::string> first;
+  int loaded = 0;
+  for (const char* ds : {"tum", "replica", "sevenscenes", "synthetic"}) {
+    const fs::path geo = dir / (std::string(ds) + "_geo.yaml");
+    ASSERT_TRUE(fs::exists(geo)) << geo;
+    const auto o = loadGaussianMapperOptions(geo.string());
+    ++loaded;
+    EXPECT_EQ(o.seeding.cs_lambda_rule, CsLambdaRule::kCoverage) << ds;
+    EXPECT_TRUE(o.densification.transmittance_preserving) << ds;
+    EXPECT_EQ(o.seeding.scale_rule, ScaleInitRule::kCameraAware) << ds;
+    EXPECT_TRUE(o.error_guided.enabled) << ds;
+    const auto g = settingMap(geo);
+    const auto p = settingMap(dir / (std::string(ds) + "_tpd_cs_ed.yaml"));
+    EXPECT_GT(g.size(), 40u) << ds;
+    std::set<std::string> differing;
+    for (const auto& [k, v] : g)
+      if (!p.count(k) || p.at(k) != v) differing.insert(k);
+    for (const auto& [k, v] : p)
+      if (!g.count(k)) differing.insert(k);
+    EXPECT_EQ(differing, geo_keys) << ds;
+    std::ifstream in(geo);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    for (const std::string& k : geo_keys) {
+      EXPECT_NE(text.find(k), std::string::npos) << ds << ": the header must name " << k;
+      if (first.count(k)) EXPECT_EQ(g.at(k), first.at(k)) << ds << " " << k;
+      else first[k] = g.at(k);
+    }
+  }
+  EXPECT_EQ(loaded, 4);
 }
 
 TEST(MapperOptions, AFileMustNameEverySection) {
