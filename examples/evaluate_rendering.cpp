@@ -202,15 +202,17 @@ int run(const EvalArgs& args) {
   std::ostringstream csv;  // written atomically once complete
   csv << "frame_index,timestamp,keyframe,psnr,ssim,lpips\n";
   std::vector<double> psnrs, ssims, lpipss, psnr_kf, psnr_nonkf, ssim_nonkf, xs;
+  DepthSplitError by_depth;  // where the sensor's depth is valid vs holes (pooled over the evaluated frames)
   PinholeIntrinsics intrinsics_u;
   for (size_t m : eval_idx) {
     const auto [ei, fi] = matches[m];
     Frame frame = seq->frame(fi);
-    ImageF no_depth;
-    intrinsics_u = undistortRgbd(seq->intrinsics(), frame.rgb, no_depth);
+    // Depth goes through the same undistortion as colour: it only splits the error by valid / invalid depth.
+    intrinsics_u = undistortRgbd(seq->intrinsics(), frame.rgb, frame.depth);
     const ImageF gt = toFloat01(frame.rgb);
     const ImageF render = renderMap(model, est[ei].T_world_cam.inverse(), intrinsics_u, ro);
     const double p = psnr(render, gt), s = ssim(render, gt);
+    if (!frame.depth.empty()) by_depth.add(render, gt, frame.depth);
     const bool is_kf = keyframe_ts.count(fmtTs(est[ei].timestamp)) > 0;
     psnrs.push_back(p);
     ssims.push_back(s);
@@ -279,6 +281,13 @@ int run(const EvalArgs& args) {
     j.field("non_keyframes", static_cast<int64_t>(psnr_nonkf.size())).field("psnr_non_keyframes", mean(psnr_nonkf));
     j.field("ssim_non_keyframes", mean(ssim_nonkf));
     j.field("gaussians", static_cast<int64_t>(model.size()));
+    // Pooled PSNR where the frame's depth is valid / invalid (null when there is no pixel of that kind).
+    for (const auto& [name, v] : {std::pair<const char*, double>{"psnr_valid_depth", by_depth.psnrValid()},
+                                  {"psnr_invalid_depth", by_depth.psnrInvalid()}}) {
+      j.key(name);
+      if (std::isfinite(v)) j.value(v); else j.null();
+    }
+    j.field("invalid_depth_fraction", by_depth.invalidFraction());
     j.key("ate_rmse_m");
     if (ate) j.value(ate->ate.rmse); else j.null();
     j.field("stride", args.stride).field("poses_in_trajectory", static_cast<int64_t>(est.size()));
@@ -292,6 +301,8 @@ int run(const EvalArgs& args) {
               matches.size(), static_cast<long long>(model.size()));
   std::printf("PSNR %.3f dB  SSIM %.4f  (keyframes: %zu, PSNR %.3f; held-out non-keyframes: %zu, PSNR %.3f)\n", psnr_mean,
               ssim_mean, psnr_kf.size(), mean(psnr_kf), psnr_nonkf.size(), mean(psnr_nonkf));
+  std::printf("PSNR where depth is valid %.3f dB, where it is missing %.3f dB (%.1f %% of the pixels)\n",
+              by_depth.psnrValid(), by_depth.psnrInvalid(), 100.0 * by_depth.invalidFraction());
   if (lpips) std::printf("LPIPS %.4f\n", mean(lpipss));
   else std::printf("LPIPS not computed (pass --lpips <TorchScript module>)\n");
   if (ate) std::printf("ATE RMSE %.4f m over %zu poses\n", ate->ate.rmse, ate->matches.size());

@@ -17,10 +17,11 @@
 # Usage: scripts/benchmark.sh [--build-dir build] [--out DIR] [--data-dir DIR] [--shared DIR] [--runs 3]
 #          [--device cpu|cuda] [--mode slam|gt] [--datasets synthetic,sevenscenes,tum,replica]
 #          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--iter-runs N]
-#          [--variants "baseline tpd_cs tpd_cs_ed"] [--scenes "synthetic_loop 7s_redkitchen"]
+#          [--variants "baseline tpd_cs tpd_cs_ed geo"] [--scenes "synthetic_loop 7s_redkitchen"]
 #          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--eval-stride S]
-#          [--budget continuous|fixed]   (continuous: Photo-SLAM's schedule, train while frames arrive, with
-#          --realtime; the shipped files' training.budget is replaced in a copy under <out>/cfg)
+#          [--budget continuous|fixed]   (main tables only; continuous: Photo-SLAM's schedule, the paper's main
+#          tables: train while frames arrive at their recorded rate (--realtime); the shipped files'
+#          training.budget is replaced in a copy under <out>/cfg. The iteration table stays fixed budgets.)
 #          [--tables-only]   (re-aggregate <out>/results.jsonl into tables.md without running)
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
 #   tracking noise. Results: <out>/results.jsonl (one JSON per run), <out>/tables.md, run folders
@@ -42,7 +43,7 @@ MAX_FRAMES=""
 ITERS="50 100 200 300"
 ITER_SCENES=""
 ITER_RUNS=""
-VARIANTS="baseline tpd_cs tpd_cs_ed"
+VARIANTS="baseline tpd_cs tpd_cs_ed geo"
 SCENE_FILTER=""
 SYN_FRAMES=300
 SYN_SIZE="640x480"
@@ -172,14 +173,15 @@ run_one() {
     echo "missing $mapper: $name/$variant skipped" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
   fi
   mkdir -p "$rundir"
-  if [[ -n "$BUDGET" ]]; then  # a copy of the shipped file with its budget replaced, kept beside the runs
-    local b=fixed_per_keyframe; [[ "$BUDGET" == continuous ]] && b=continuous
+  local budget="$BUDGET"; [[ -n "$iters" ]] && budget=""  # the iteration table is fixed budgets by definition
+  if [[ -n "$budget" ]]; then  # a copy of the shipped file with its budget replaced, kept beside the runs
+    local b=fixed_per_keyframe; [[ "$budget" == continuous ]] && b=continuous
     mkdir -p "$OUT/cfg"
     sed "s/^\(  budget:\) *[a-z_]*/\1 $b/" "$mapper" > "$OUT/cfg/$(basename "$mapper")"
     mapper="$OUT/cfg/$(basename "$mapper")"
   fi
   local args=("$cam" "$mapper" "$seqdir" "$rundir" --quiet --device "$DEVICE" --overwrite)
-  [[ "$BUDGET" == continuous ]] && args+=(--realtime)
+  [[ "$budget" == continuous ]] && args+=(--realtime)
   [[ "$MODE" == gt ]] && args+=(--gt-poses)
   [[ -n "$MAX_FRAMES" ]] && args+=(--max-frames "$MAX_FRAMES")
   [[ -n "$iters" ]] && args+=(--iterations-per-keyframe "$iters")

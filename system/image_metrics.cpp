@@ -95,6 +95,42 @@ double psnr(const ImageF& a, const ImageF& b) {
   return 10.0 * std::log10(1.0 / mse);
 }
 
+void DepthSplitError::add(const ImageF& a, const ImageF& b, const ImageF& depth) {
+  checkSameSize(a, b, "DepthSplitError");
+  if (depth.channels() != 1 || depth.width() != a.width() || depth.height() != a.height())
+    throwInputError("DepthSplitError", "depth size", std::to_string(depth.channels()) + "x" + std::to_string(depth.width()) + "x" +
+                                                         std::to_string(depth.height()),
+                    "must be 1 x the images' width x height");
+  const size_t plane = static_cast<size_t>(a.width()) * a.height();
+  for (size_t i = 0; i < plane; ++i) {
+    const float d = depth.data()[i];
+    const bool valid = std::isfinite(d) && d > 0;
+    double e = 0;
+    for (int c = 0; c < a.channels(); ++c) {
+      const size_t k = i * static_cast<size_t>(a.channels()) + static_cast<size_t>(c);  // interleaved
+      const double diff = static_cast<double>(a.data()[k]) - static_cast<double>(b.data()[k]);
+      e += diff * diff;
+    }
+    (valid ? sse_valid : sse_invalid) += e;
+    (valid ? values_valid : values_invalid) += static_cast<size_t>(a.channels());
+  }
+}
+
+namespace {
+double psnrOfPooled(double sse, size_t n) {
+  if (n == 0) return std::numeric_limits<double>::quiet_NaN();
+  if (sse <= 0) return std::numeric_limits<double>::infinity();
+  return 10.0 * std::log10(static_cast<double>(n) / sse);
+}
+}  // namespace
+
+double DepthSplitError::psnrValid() const { return psnrOfPooled(sse_valid, values_valid); }
+double DepthSplitError::psnrInvalid() const { return psnrOfPooled(sse_invalid, values_invalid); }
+double DepthSplitError::invalidFraction() const {
+  const size_t n = values_valid + values_invalid;
+  return n == 0 ? 0.0 : static_cast<double>(values_invalid) / static_cast<double>(n);
+}
+
 void SsimOptions::Check() const {
   const char* s = "SsimOptions";
   GEOGS_CHECK_OPTION(s, *this, window, window >= 1 && window % 2 == 1, "odd and >= 1");

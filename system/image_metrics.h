@@ -19,6 +19,21 @@ double meanSquaredError(const ImageF& a, const ImageF& b);
 /// PSNR in dB for signals in [0, 1]: 10 log10(1 / MSE). Identical images give +infinity.
 double psnr(const ImageF& a, const ImageF& b);
 
+/// Squared error split by whether the frame's depth is valid there (> 0 and finite): how a map renders
+/// where the sensor gave no depth (holes, no seeds) against where it did. Accumulates over frames.
+struct DepthSplitError {
+  double sse_valid = 0, sse_invalid = 0;  ///< summed squared error over channels
+  size_t values_valid = 0, values_invalid = 0;  ///< pixel-channel values in each sum
+  /// Adds one frame: `a`, `b` images in [0, 1] (interleaved channels), `depth` 1 channel of the same size in
+  /// metres. Throws InputError on sizes.
+  void add(const ImageF& a, const ImageF& b, const ImageF& depth);
+  /// PSNR of the pooled MSE of each kind (10 log10(1 / MSE)); NaN when no value of that kind was added.
+  double psnrValid() const;
+  double psnrInvalid() const;
+  /// Fraction of the pixels added so far without valid depth.
+  double invalidFraction() const;
+};
+
 struct SsimOptions {
   int window = 11;       ///< Gaussian window side (Wang et al. 2004; 3DGS / Photo-SLAM use 11)
   double sigma = 1.5;    ///< Gaussian std-dev in pixels (same sources)

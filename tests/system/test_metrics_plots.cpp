@@ -66,6 +66,31 @@ TEST(ImageMetrics, PsnrOfAConstantOffsetIsClosedForm) {
   EXPECT_THROW(psnr(a, c), InputError);
 }
 
+TEST(ImageMetrics, DepthSplitPsnrIsClosedFormPerRegion) {
+  // Left half with depth, right half a hole (and one NaN pixel, also invalid); offset 0.1 on the left and
+  // 0.02 on the right: PSNR 20 dB and ~34 dB, pooled over two frames; the union equals the plain PSNR.
+  const int W = 8, H = 4;
+  ImageF a(W, H, 3, 0.5f), b(W, H, 3), depth(W, H, 1, 0.0f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      if (x < W / 2) depth.at(x, y) = 1.5f;
+      for (int c = 0; c < 3; ++c) b.at(x, y, c) = 0.5f + (x < W / 2 ? 0.1f : 0.02f);
+    }
+  depth.at(0, 0) = std::nanf("");
+  b.at(0, 0, 0) = b.at(0, 0, 1) = b.at(0, 0, 2) = 0.52f;
+  DepthSplitError e;
+  e.add(a, b, depth);
+  e.add(a, b, depth);
+  EXPECT_NEAR(e.psnrValid(), 20.0, 1e-5);
+  EXPECT_NEAR(e.psnrInvalid(), 10.0 * std::log10(1.0 / (0.02 * 0.02)), 1e-4);
+  EXPECT_DOUBLE_EQ(e.invalidFraction(), 17.0 / 32.0);
+  const double pooled = 10.0 * std::log10(static_cast<double>(e.values_valid + e.values_invalid) /
+                                           (e.sse_valid + e.sse_invalid));
+  EXPECT_NEAR(pooled, psnr(a, b), 1e-6);
+  EXPECT_TRUE(std::isnan(DepthSplitError().psnrValid()));
+  EXPECT_THROW(e.add(a, b, ImageF(W, H + 1, 1)), InputError);
+}
+
 TEST(ImageMetrics, SsimOfIdenticalImagesIsOne) {
   const ImageF a = randomImage(37, 23, 3, 1);
   EXPECT_NEAR(ssim(a, a), 1.0, 1e-6);
