@@ -94,6 +94,7 @@ run slam_tpd_cs tpd_cs
 run slam_tpd_cs_profile tpd_cs --profile
 run slam_tpd_cs_nomap tpd_cs --no-mapping
 run gt_tpd_cs tpd_cs --gt-poses
+run gt_geo geo --gt-poses
 if command -v nsys >/dev/null && (( $(left) > 90 )); then
   OMP_NUM_THREADS=1 timeout $(( $(left) - 30 )) nsys profile -t cuda,osrt -s none --cpuctxsw=none \
     -o /tmp/geogs_nsys --force-overwrite true "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \

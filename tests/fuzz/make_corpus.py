@@ -117,7 +117,7 @@ def texts():
         "Camera.width: 640\nCamera.height: 480\nCamera.fps: 30.0\nCamera.bf: 40.0\nCamera.RGB: 1\nThDepth: 40.0\n"
         "DepthMapFactor: 5000.0\nORBextractor.nFeatures: 1000\nORBextractor.scaleFactor: 1.2\n"
         "ORBextractor.nLevels: 8\nORBextractor.iniThFAST: 20\nORBextractor.minThFAST: 7\nViewer.PointSize:2\n")
-    for f in ["tum_baseline.yaml", "replica_tpd_cs.yaml", "sevenscenes_tpd_cs_ed.yaml"]:
+    for f in ["tum_baseline.yaml", "replica_tpd_cs.yaml", "sevenscenes_tpd_cs_ed.yaml", "synthetic_geo.yaml"]:
         shutil.copy(os.path.join(ROOT, "cfg", "gaussian_mapper", f), os.path.join(CORPUS, "mapper_options", f))
     put("mapper_options", "sections_only.yaml",
         "keyframes: {}\noptimization: {}\ndensification: {}\nseeding: {}\nerror_guided: {}\ntraining: {}\noutput: {}\n")

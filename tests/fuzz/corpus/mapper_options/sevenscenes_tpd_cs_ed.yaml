@@ -59,6 +59,8 @@ seeding:
   scale_rule: camera_aware          # knn = 3-NN distance (baseline) | camera_aware = lambda d / f (CS, paper Eq. cone)
   knn_k: 3
   cs_lambda: 1.0              # CS coverage factor lambda (paper Tab. hyperparameters)
+  cs_lambda_rule: fixed       # fixed = the paper's one lambda | coverage (ours): lambda from each seed set's spacing, initialization.h
+  cs_coverage: 0.4665          # coverage rule: fraction of each pixel a keyframe's new seeds alone cover (0.4665: the paper's lambda = 1 on per-pixel seeds)
 
 error_guided:
   enabled: true               # ED: spawn Gaussians at high-residual pixels every K_ED iterations
