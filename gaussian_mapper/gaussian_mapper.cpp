@@ -157,8 +157,10 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     depth_seeds = seedsFromDepthAtPixels(kf.depth, kf.image, pixels, kf.intrinsics, kf.T_world_cam(), kf.id, so);
   // Both sets land in this keyframe's view: the coverage rule measures their footprint together.
   if (so.scale_rule == ScaleInitRule::kCameraAware && so.cs_lambda_rule == CsLambdaRule::kCoverage) {
-    GaussianSeeds none;
-    setFootprintSpacing({use_map_seeds ? &map_seeds : &none, &depth_seeds}, kf.T_cam_world, kf.intrinsics, so.knn_k);
+    std::vector<GaussianSeeds*> sets;
+    if (use_map_seeds) sets.push_back(&map_seeds);
+    sets.push_back(&depth_seeds);
+    setFootprintSpacing(sets, kf.T_cam_world, kf.intrinsics, so.knn_k);
   }
   if (use_map_seeds) {
     if (initialized_) addSeeds(map_seeds, initialScales(map_seeds, so), so.initial_opacity);
@@ -496,12 +498,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
   const double alpha0 = options_.error_guided.initial_opacity;
   if (options_.seeding.cs_lambda_rule == CsLambdaRule::kCoverage)
     setFootprintSpacing({&ed.seeds}, kf.T_cam_world, view.intrinsics, options_.seeding.knn_k);
-  addSeeds(ed.seeds,
-           options_.seeding.cs_lambda_rule == CsLambdaRule::kFixed
-               ? cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal, options_.seeding.cs_lambda)
-               : cameraAwareScales(ed.seeds.depths, ed.seeds.mean_focal,
-                                   cameraAwareLambda(ed.seeds, options_.seeding, alpha0)),
-           alpha0);
+  addSeeds(ed.seeds, cameraAwareScales(ed.seeds, options_.seeding, alpha0), alpha0);
   ++stats_.ed_steps;
   stats_.ed_spawned += ed.seeds.size();
 }
@@ -703,15 +700,7 @@ GaussianModel GaussianMapper::snapshotModel() const {
     waiting_readers_.fetch_sub(1, std::memory_order_acq_rel);
     if (model_.size() > 0) {
       // append() concatenates onto the empty copy: one new tensor per parameter, made here under the lock.
-      GaussianTensors t;
-      t.means = model_.means();
-      t.features_dc = model_.featuresDc();
-      t.features_rest = model_.featuresRest();
-      t.log_scales = model_.logScales();
-      t.rotations = model_.rawRotations();
-      t.opacity_logits = model_.opacityLogits();
-      t.keyframe_ids = model_.keyframeIds();
-      copy.append(t);
+      copy.append(model_.allRows());
       const torch::Tensor& var = model_.smoothingVariance();
       if (options_.training.smoothing_filter_3d && var.defined() && var.size(0) == model_.size())
         copy.setSmoothingVariance(var.clone());

@@ -227,6 +227,18 @@ GaussianTensors GaussianModel::rows(const torch::Tensor& sel) const {
   return r;
 }
 
+GaussianTensors GaussianModel::allRows() const {
+  GaussianTensors r;
+  r.means = params_[kMeans].detach();
+  r.features_dc = params_[kFeaturesDc].detach();
+  r.features_rest = params_[kFeaturesRest].detach();
+  r.log_scales = params_[kLogScales].detach();
+  r.rotations = params_[kRotations].detach();
+  r.opacity_logits = params_[kOpacityLogits].detach();
+  r.keyframe_ids = keyframe_ids_;
+  return r;
+}
+
 void GaussianModel::assignRows(ParamGroup g, const torch::Tensor& indices, const torch::Tensor& values) {
   const std::string where = std::string("GaussianModel::assignRows(") + paramGroupName(g) + ")";
   if (!indices.defined() || indices.dim() != 1) throwInputError(where, "indices shape", shapeString(indices), "must be 1-D int64");

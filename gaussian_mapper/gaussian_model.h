@@ -133,6 +133,9 @@ class GaussianModel {
   void remove(const torch::Tensor& remove_mask, Adam* adam = nullptr);
   /// Detached copies of the rows `indices` (int64 (M)) or `mask` (bool (N)).
   GaussianTensors rows(const torch::Tensor& indices_or_mask) const;
+  /// Every row, detached but NOT copied: the live tensors, valid until the model next changes (a reader
+  /// holding the owner's lock copies them, e.g. by append() onto an empty model).
+  GaussianTensors allRows() const;
   /// Overwrites the raw values of group `g` at rows `indices` (int64 (M)) in place (no grad); the
   /// optimizer moments are kept (the rows are the same Gaussians).
   void assignRows(ParamGroup g, const torch::Tensor& indices, const torch::Tensor& values);

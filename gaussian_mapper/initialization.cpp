@@ -35,28 +35,48 @@ GaussianSeeds emptySeeds(const torch::Device& device) {
   return s;
 }
 
-struct PointCloudAdaptor {
+/// (n, Dim) float points, row-major, for nanoflann.
+template <int Dim>
+struct PointsAdaptor {
   const float* data;
   size_t n;
   size_t kdtree_get_point_count() const { return n; }
-  float kdtree_get_pt(size_t idx, size_t dim) const { return data[3 * idx + dim]; }
+  float kdtree_get_pt(size_t idx, size_t dim) const { return data[Dim * idx + dim]; }
   template <class BBox>
   bool kdtree_get_bbox(BBox&) const {
     return false;
   }
 };
 
-/// (n, 2) image points for nanoflann.
-struct ImagePointAdaptor {
-  const float* data;
-  size_t n;
-  size_t kdtree_get_point_count() const { return n; }
-  float kdtree_get_pt(size_t idx, size_t dim) const { return data[2 * idx + dim]; }
-  template <class BBox>
-  bool kdtree_get_bbox(BBox&) const {
-    return false;
+/// For each of the n points (Dim floats each): the mean squared distance to its k nearest OTHER points
+/// (fewer when n - 1 < k), or -1 for a point with no other point. k <= 32.
+template <int Dim>
+std::vector<double> meanSquaredKnnDistances(const float* points, size_t n, int k) {
+  std::vector<double> out(n, -1.0);
+  if (n < 2) return out;
+  PointsAdaptor<Dim> cloud{points, n};
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, PointsAdaptor<Dim>>,
+                                                   PointsAdaptor<Dim>, Dim, uint32_t>;
+  // Leaf size 10: nanoflann's default trade-off between tree depth and brute-force leaf scans.
+  Tree tree(Dim, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  const size_t want = static_cast<size_t>(std::min<int64_t>(std::min(k, 32), static_cast<int64_t>(n) - 1)) + 1;  // +1: itself
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < static_cast<int64_t>(n); ++i) {
+    uint32_t idx[33];
+    float d2[33];
+    const size_t got = tree.knnSearch(points + Dim * i, want, idx, d2);
+    double sum = 0;
+    int cnt = 0;
+    for (size_t j = 0; j < got; ++j) {
+      if (idx[j] == static_cast<uint32_t>(i)) continue;
+      if (cnt == static_cast<int>(want) - 1) break;
+      sum += static_cast<double>(d2[j]);
+      ++cnt;
+    }
+    if (cnt > 0) out[static_cast<size_t>(i)] = sum / cnt;
   }
-};
+  return out;
+}
 
 }  // namespace
 
@@ -257,25 +277,9 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
   }
   const size_t n = owner.size();
   if (n <= static_cast<size_t>(k)) return;
-  ImagePointAdaptor cloud{uv.data(), n};
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, ImagePointAdaptor>,
-                                                   ImagePointAdaptor, 2, uint32_t>;
-  Tree tree(2, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-  const size_t want = static_cast<size_t>(std::min(k, 32)) + 1;  // +1: the query itself
+  const std::vector<double> d2 = meanSquaredKnnDistances<2>(uv.data(), n, k);
   std::vector<float> spacing(n);
-  for (size_t i = 0; i < n; ++i) {
-    uint32_t idx[33];
-    float d2[33];
-    const size_t got = tree.knnSearch(uv.data() + 2 * i, want, idx, d2);
-    double sum = 0;
-    int cnt = 0;
-    for (size_t j = 0; j < got && cnt < static_cast<int>(want) - 1; ++j) {
-      if (idx[j] == static_cast<uint32_t>(i)) continue;
-      sum += static_cast<double>(d2[j]);
-      ++cnt;
-    }
-    spacing[i] = static_cast<float>(std::max(1.0, std::sqrt(sum / std::max(cnt, 1))));
-  }
+  for (size_t i = 0; i < n; ++i) spacing[i] = static_cast<float>(std::max(1.0, std::sqrt(std::max(d2[i], 0.0))));
   // Write back per set (on the CPU, then to the set's device).
   std::vector<torch::Tensor> host(sets.size());
   for (size_t si = 0; si < sets.size(); ++si)
@@ -285,10 +289,11 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
     if (!sets[si]->empty()) sets[si]->spacing_px = host[si].to(sets[si]->points_in_world.device());
 }
 
-torch::Tensor cameraAwareLambda(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity) {
-  if (options.cs_lambda_rule == CsLambdaRule::kCoverage)
-    return coverageLambda(seeds.spacing_px, initial_opacity, options.cs_coverage);
-  return torch::full({seeds.size()}, static_cast<float>(options.cs_lambda), seeds.depths.options());
+torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity) {
+  if (options.cs_lambda_rule == CsLambdaRule::kFixed)
+    return cameraAwareScales(seeds.depths, seeds.mean_focal, options.cs_lambda);
+  return cameraAwareScales(seeds.depths, seeds.mean_focal,
+                           coverageLambda(seeds.spacing_px, initial_opacity, options.cs_coverage));
 }
 
 torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor& fallback) {
@@ -301,37 +306,17 @@ torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor&
   float* o = out.data_ptr<float>();
   const float* f = fb.data_ptr<float>();
   if (n == 1) return fallback.to(points.device()).clone();
-  PointCloudAdaptor cloud{xyz, static_cast<size_t>(n)};
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, PointCloudAdaptor>,
-                                                   PointCloudAdaptor, 3, uint32_t>;
-  // Leaf size 10: nanoflann's default trade-off between tree depth and brute-force leaf scans.
-  Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-  const size_t want = static_cast<size_t>(std::min<int64_t>(k, n - 1)) + 1;  // +1: the query itself
-#pragma omp parallel for schedule(static)
+  const std::vector<double> d2 = meanSquaredKnnDistances<3>(xyz, static_cast<size_t>(n), k);
   for (int64_t i = 0; i < n; ++i) {
-    uint32_t idx[33];
-    float d2[33];
-    const size_t got = tree.knnSearch(xyz + 3 * i, want, idx, d2);
-    double sum = 0;
-    int cnt = 0;
-    for (size_t j = 0; j < got; ++j) {
-      if (idx[j] == static_cast<uint32_t>(i)) continue;
-      if (cnt == static_cast<int>(want) - 1) break;
-      sum += static_cast<double>(d2[j]);
-      ++cnt;
-    }
     // 3DGS: dist2 = clamp_min(mean squared 3-NN distance, 1e-7); scale = sqrt(dist2).
-    o[i] = cnt > 0 ? static_cast<float>(std::sqrt(std::max(sum / cnt, 1e-7))) : f[i];
+    const double m = d2[static_cast<size_t>(i)];
+    o[i] = m >= 0 ? static_cast<float>(std::sqrt(std::max(m, 1e-7))) : f[i];
   }
   return out.to(points.device());
 }
 
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options) {
-  const torch::Tensor cs =
-      options.cs_lambda_rule == CsLambdaRule::kFixed
-          ? cameraAwareScales(seeds.depths, seeds.mean_focal, options.cs_lambda)
-          : cameraAwareScales(seeds.depths, seeds.mean_focal,
-                              cameraAwareLambda(seeds, options, options.initial_opacity));
+  const torch::Tensor cs = cameraAwareScales(seeds, options, options.initial_opacity);
   if (options.scale_rule == ScaleInitRule::kCameraAware) return cs;
   return knnScales(seeds.points_in_world, options.knn_k, cs);
 }

@@ -111,9 +111,10 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
 /// seeds' spacing where they are sparse (ORB keypoints: s ~ 4 px at 160x120). Elementwise on spacing (N).
 torch::Tensor coverageLambda(const torch::Tensor& spacing_px, double initial_opacity, double coverage);
 
-/// CS's lambda for each seed under `options.cs_lambda_rule` (fixed: options.cs_lambda; coverage: from the
-/// seed's spacing, `initial_opacity` and options.cs_coverage). (N).
-torch::Tensor cameraAwareLambda(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity);
+/// CS scale of each seed (N): lambda d / f with lambda under `options.cs_lambda_rule` (fixed:
+/// options.cs_lambda; coverage: coverageLambda of the seed's spacing_px, `initial_opacity` and
+/// options.cs_coverage). The mapper's seeds and ED's share it, each with its own initial opacity.
+torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity);
 
 /// Initial isotropic scale of each seed under `options.scale_rule`.
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options);
