@@ -2,7 +2,9 @@
 //   * l1DssimLossCuda: the photometric loss (1 - lambda) L1 + lambda (1 - SSIM) of 3DGS /
 //     Photo-SLAM and its gradient w.r.t. the rendered image, in two kernels and one workspace;
 //   * adamStepCuda: one Adam step (torch.optim.Adam semantics) fused with the chain rule through
-//     the parameter's activation and the re-activation of the updated parameter.
+//     the parameter's activation and the re-activation of the updated parameter;
+//   * adamStepGroupsCuda: every parameter group's Adam step in one launch (the mapper's optimiser);
+//   * densificationStatsCuda: the density-control statistics of one iteration in one launch.
 // Plain C++ declarations (no CUDA or libtorch headers); all pointers are device pointers and
 // `stream` is a cudaStream_t. Defined only in CUDA builds of geogs_raster_cuda: call them under
 // `#if GEOGS_HAVE_CUDA_KERNELS` (the target's public compile definition).
@@ -78,5 +80,32 @@ enum class Activation : int {
 /// forward's input), saving a separate activation pass.
 void adamStepCuda(float* param, const float* grad, float* exp_avg, float* exp_avg_sq, size_t n, float lr,
                   int step, Activation activation, float* activated, const AdamOptions& options, void* stream);
+
+/// One parameter group of adamStepGroupsCuda (device pointers; n values in rows of row_width).
+struct AdamGroupArgs {
+  float* param = nullptr;          // (n) raw parameter, updated in place
+  const float* grad = nullptr;     // (n) dL/dparam (no activation: the chain rule already applied)
+  float* exp_avg = nullptr;        // (n) first moment m
+  float* exp_avg_sq = nullptr;     // (n) second moment v
+  size_t n = 0;                    // values, = rows * row_width
+  int row_width = 1;               // values per Gaussian row: row of value i is i / row_width
+  float lr = 0.f;                  // learning rate of this group
+  int step = 1;                    // this group's step count, including this step (>= 1)
+};
+constexpr int kMaxAdamGroups = 8;
+
+/// One launch for up to kMaxAdamGroups groups: the Adam update of adamStepCuda with the identity
+/// activation, bias corrected per group with its own `step`. `visible` ((rows) bytes, 0 / 1; may be
+/// null): when given, values of a row with visible == 0 keep param, m and v unchanged (sparse Adam);
+/// every group must then have n / row_width == visible rows (the caller checks). No host sync.
+void adamStepGroupsCuda(const AdamGroupArgs* groups, int num_groups, const uint8_t* visible,
+                        const AdamOptions& options, void* stream);
+
+/// 3DGS add_densification_stats in one launch, for n Gaussians (device pointers):
+///   visible = radii > 0;  accum += visible ? |grad2d| : 0;  denom += visible;
+///   max_radii = max(max_radii, radii)
+/// grad2d (n, 2) dL/dmeans2d; radii (n) int32; accum, denom, max_radii (n) float, updated in place.
+void densificationStatsCuda(const float* grad2d, const int32_t* radii, float* accum, float* denom, float* max_radii,
+                            size_t n, void* stream);
 
 }  // namespace geogs::raster

@@ -68,7 +68,8 @@
 //        dJ02/dz = fx rx / z^2 (3DGS instead uses 2 fx t_c.x / z^3 with the clamped t_c.x);
 //      * rotations: gradient w.r.t. the RAW quaternion through the normalisation,
 //        dL/dq = (I - qn qn^T) / |q| * dL/dqn;
-//      * scales / opacities: w.r.t. the activated values passed in;
+//      * scales / opacities: w.r.t. the activated values passed in (w.r.t. the log-scales and
+//        logits with GaussianInputs::raw_parameters, CUDA);
 //      * means: through u, v, the covariance (J depends on t_c), the depth z and the SH
 //        direction.
 // 12. dL_dmeans2d is the gradient w.r.t. the projected mean in NDC units (u_ndc = (2u + 1) / W - 1),
@@ -176,7 +177,14 @@ struct GaussianInputs {
   const T* scales = nullptr;      // (N, 3) activated (exp of log-scales), metres
   const T* rotations = nullptr;   // (N, 4) quaternion (w, x, y, z); normalised inside
   const T* opacities = nullptr;   // (N, 1) activated (sigmoid of logits), in (0, 1)
-  const T* sh = nullptr;          // (N, K, 3) SH coefficients, DC first
+  const T* sh = nullptr;          // (N, K, 3) SH coefficients, DC first; (N, 1, 3) DC only if raw_parameters
+  /// CUDA only: the optimiser's own parameter tensors, so that no activation or concatenation runs
+  /// outside the kernels. When true, `scales` are log-scales (exp inside), `opacities` are logits
+  /// (sigmoid inside), `sh` holds the DC row and `sh_rest` the other K - 1 rows (null iff K = 1), and
+  /// every gradient is w.r.t. these raw values (dL/dlog s = dL/ds s, dL/dlogit = dL/do o (1 - o)).
+  /// The rules above apply to the activated values unchanged.
+  bool raw_parameters = false;
+  const T* sh_rest = nullptr;     // (N, K - 1, 3) when raw_parameters
 };
 
 template <typename T>
@@ -200,8 +208,9 @@ struct GaussianGrads {
   T* dL_dscales = nullptr;        // (N, 3)
   T* dL_drotations = nullptr;     // (N, 4)
   T* dL_dopacities = nullptr;     // (N, 1)
-  T* dL_dsh = nullptr;            // (N, K, 3)
+  T* dL_dsh = nullptr;            // (N, K, 3); (N, 1, 3) w.r.t. the DC row if inputs.raw_parameters
   T* dL_dmeans2d = nullptr;       // (N, 2) NDC units (see above); may be null
+  T* dL_dsh_rest = nullptr;       // (N, K - 1, 3) when inputs.raw_parameters and K > 1
 };
 
 // ----------------------------------------------------------------------------------------------

@@ -5,6 +5,13 @@
 #include "core/error.h"
 #include "gaussian_mapper/torch_utils.h"
 
+#if defined(GEOGS_MAPPER_CUDA) && defined(GEOGS_HAVE_CUDA_KERNELS)
+#include <c10/cuda/CUDAGuard.h>
+
+#include "cuda_rasterizer/cuda_ops.h"
+#define GEOGS_FUSED_ADAM 1
+#endif
+
 namespace geogs::mapper {
 
 void AdamOptions::Check() const {
@@ -50,9 +57,64 @@ void Adam::setLearningRate(int g, double lr) {
   mutableGroup(g).lr = lr;
 }
 
+bool Adam::stepFusedCuda(const torch::Tensor& visible, bool masked) {
+#ifdef GEOGS_FUSED_ADAM
+  if (!options_.fused_cuda || groups_.empty() ||
+      static_cast<int>(groups_.size()) > raster::kMaxAdamGroups)
+    return false;
+  std::vector<raster::AdamGroupArgs> args;
+  std::vector<Group*> stepped;
+  const torch::Device device = groups_.front().param.device();
+  if (!device.is_cuda()) return false;
+  for (Group& g : groups_) {
+    if (!g.param.grad().defined()) continue;
+    const torch::Tensor& grad = g.param.grad();
+    // The fused kernel reads flat float32 rows; anything else (a strided view, another device or
+    // dtype) goes through the torch ops.
+    if (g.param.device() != device || g.param.scalar_type() != torch::kFloat32 || !g.param.is_contiguous() ||
+        grad.scalar_type() != torch::kFloat32 || grad.device() != device || !grad.is_contiguous() ||
+        grad.sizes() != g.param.sizes() || !g.exp_avg.is_contiguous() || !g.exp_avg_sq.is_contiguous())
+      return false;
+    if (masked && (visible.dim() != 1 || g.param.dim() == 0 || visible.size(0) != g.param.size(0)))
+      return false;  // the torch path reports the shape error
+    stepped.push_back(&g);
+  }
+  if (masked && (visible.device() != device || visible.scalar_type() != torch::kBool || !visible.is_contiguous()))
+    return false;
+  for (Group* g : stepped) {
+    raster::AdamGroupArgs a;
+    a.param = g->param.data_ptr<float>();
+    a.grad = g->param.grad().data_ptr<float>();
+    a.exp_avg = g->exp_avg.data_ptr<float>();
+    a.exp_avg_sq = g->exp_avg_sq.data_ptr<float>();
+    a.n = static_cast<size_t>(g->param.numel());
+    const int64_t rows = g->param.dim() ? g->param.size(0) : 1;
+    a.row_width = rows > 0 ? static_cast<int>(g->param.numel() / rows) : 1;
+    a.lr = static_cast<float>(g->lr);
+    a.step = static_cast<int>(g->step + 1);
+    args.push_back(a);
+  }
+  raster::AdamOptions o;
+  o.beta1 = static_cast<float>(options_.beta1);
+  o.beta2 = static_cast<float>(options_.beta2);
+  o.eps = static_cast<float>(options_.eps);
+  const c10::cuda::CUDAGuard guard(device);
+  raster::adamStepGroupsCuda(args.data(), static_cast<int>(args.size()),
+                             masked ? reinterpret_cast<const uint8_t*>(visible.data_ptr<bool>()) : nullptr, o,
+                             currentCudaStream(device));
+  for (Group* g : stepped) g->step += 1;
+  return true;
+#else
+  (void)visible;
+  (void)masked;
+  return false;
+#endif
+}
+
 void Adam::step(const torch::Tensor& visible) {
   torch::NoGradGuard no_grad;
   const bool masked = options_.sparse_visibility && visible.defined();
+  if (stepFusedCuda(visible, masked)) return;
   for (Group& g : groups_) {
     if (!g.param.grad().defined()) continue;
     const torch::Tensor grad = g.param.grad();

@@ -31,6 +31,10 @@ struct AdamOptions {
   /// If true, step(visible) leaves rows with visible == false untouched (sparse Adam). If false
   /// the mask is ignored and every row is updated (dense Adam, torch::optim::Adam semantics).
   bool sparse_visibility = false;
+  /// On CUDA (float32 params, a build with the CUDA kernels) every group's step runs as ONE fused
+  /// kernel launch (raster::adamStepGroupsCuda) instead of ~7 torch ops per group; the update is the
+  /// same formula. false: the torch ops everywhere (the reference the gpu test compares with).
+  bool fused_cuda = true;
   /// Throws geogs::InputError naming the field, value and rule.
   void Check() const;
 };
@@ -83,6 +87,8 @@ class Adam {
 
  private:
   Group& mutableGroup(int g);
+  /// The fused CUDA step of every group with a grad; false (nothing done) when it does not apply.
+  bool stepFusedCuda(const torch::Tensor& visible, bool masked);
   AdamOptions options_;
   std::vector<Group> groups_;
 };

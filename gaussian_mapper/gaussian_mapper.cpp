@@ -271,6 +271,12 @@ bool GaussianMapper::budgetLeft() const {
 }
 
 void GaussianMapper::trainOneIteration() {
+  // training.max_iterations_per_second: iteration i + 1 starts no earlier than train_start + i / cap. Only this
+  // thread writes iteration_ and train_start_, so they are read here without the lock.
+  if (options_.training.max_iterations_per_second > 0.0 && train_start_) {
+    const std::chrono::duration<double> offset(static_cast<double>(iteration_) / options_.training.max_iterations_per_second);
+    std::this_thread::sleep_until(*train_start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(offset));
+  }
   // A reader waiting for the model lock (a viewer's snapshot) gets it before the next iteration: std::mutex is
   // not fair, and this loop re-takes the lock right after releasing it, so a reader could otherwise wait for
   // many iterations. It only waits for the reader to take the lock (a copy), never for a render.
@@ -322,11 +328,13 @@ void GaussianMapper::trainOneIteration() {
         l1_value = l1Loss(rendered.detach(), view.image).item<double>();
         loss_value = loss.item<double>();
       } else {
-        loss_device_ = loss.detach().to(torch::kFloat64);
-        ema_device_ = iteration_ == 1 || !ema_device_.defined()
-                          ? loss_device_
-                          : loss_device_ * kEmaNew + ema_device_ * (1 - kEmaNew);
-        if (log_row) log_pair = torch::stack({l1Loss(rendered.detach(), view.image).to(torch::kFloat64), loss_device_});
+        // One launch per iteration: the loss stays the kernel's float32 scalar (no copy) and the moving
+        // average is one lerp, ema + kEmaNew (loss - ema) = kEmaNew loss + (1 - kEmaNew) ema.
+        loss_device_ = loss.detach();
+        ema_device_ = iteration_ == 1 || !ema_device_.defined() ? loss_device_
+                                                                : torch::lerp(ema_device_, loss_device_, kEmaNew);
+        if (log_row)
+          log_pair = torch::stack({l1Loss(rendered.detach(), view.image), loss_device_}).to(torch::kFloat64);
       }
       timer.lap(MapperStage::kReadback);
       if (schedule_.gatherDensificationStats(iteration_)) model_.addDensificationStats(r);
@@ -340,7 +348,7 @@ void GaussianMapper::trainOneIteration() {
       timer.lap(MapperStage::kOptimizer);
     }
   } else if (defer_reads) {
-    loss_device_ = torch::zeros({}, torch::TensorOptions().dtype(torch::kFloat64).device(device_));
+    loss_device_ = torch::zeros({}, torch::TensorOptions().dtype(torch::kFloat32).device(device_));
     ema_device_ = iteration_ == 1 || !ema_device_.defined() ? loss_device_ : ema_device_ * (1 - kEmaNew);
   }
   pending_steps_.iteration = iteration_;

@@ -247,8 +247,7 @@ class GaussianMapper {
   PendingStructuralSteps pending_steps_;
   MapperStats stats_;
   std::vector<TrainingLogRow> log_;
-  // CUDA only: the last loss and its moving average stay on the device (double, as the host path
-  // computes them); a log row's (l1, loss) pair is copied asynchronously into a pinned buffer and
+  // CUDA only: the last loss and its moving average stay on the device (float32 scalars); a log row's (l1, loss) pair is copied asynchronously into a pinned buffer and
   // filled in after the next forward pass, whose own host sync guarantees the copy has landed.
   torch::Tensor loss_device_, ema_device_;
   torch::Tensor log_read_host_;               ///< (2,) float64, pinned

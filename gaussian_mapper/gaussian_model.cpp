@@ -6,6 +6,13 @@
 #include "core/error.h"
 #include "gaussian_mapper/torch_utils.h"
 
+#if defined(GEOGS_MAPPER_CUDA) && defined(GEOGS_HAVE_CUDA_KERNELS)
+#include <c10/cuda/CUDAGuard.h>
+
+#include "cuda_rasterizer/cuda_ops.h"
+#define GEOGS_FUSED_STATS 1
+#endif
+
 namespace geogs::mapper {
 
 namespace {
@@ -318,6 +325,19 @@ void GaussianModel::addDensificationStats(const RenderResult& r) {
   checkShape(r.visibility, {size()}, where, "visibility");
   checkShape(r.radii, {size()}, where, "radii");
   torch::NoGradGuard no_grad;
+#ifdef GEOGS_FUSED_STATS
+  // The same update in one launch (instead of ~10 small torch ops, each a launch).
+  const torch::Tensor& g2 = r.means2d.grad();
+  if (device_.is_cuda() && dtype_ == torch::kFloat32 && g2.is_cuda() && g2.scalar_type() == torch::kFloat32 &&
+      g2.is_contiguous() && r.radii.is_cuda() && r.radii.scalar_type() == torch::kInt32 && r.radii.is_contiguous() &&
+      grad_accum_.is_contiguous() && grad_denom_.is_contiguous() && max_radii2d_.is_contiguous()) {
+    const c10::cuda::CUDAGuard guard(device_);
+    raster::densificationStatsCuda(g2.data_ptr<float>(), r.radii.data_ptr<int32_t>(), grad_accum_.data_ptr<float>(),
+                                   grad_denom_.data_ptr<float>(), max_radii2d_.data_ptr<float>(),
+                                   static_cast<size_t>(size()), currentCudaStream(device_));
+    return;
+  }
+#endif
   // 3DGS add_densification_stats: accum += |grad_2d| of the visible; denom += 1.
   const torch::Tensor vis = r.visibility.to(device_).to(dtype_).view({-1, 1});
   const torch::Tensor gnorm = r.means2d.grad().to(dtype_).norm(2, {1}, true);
@@ -371,6 +391,13 @@ RenderResult GaussianModel::render(const raster::CameraParams& camera, const ras
                     "must equal size() = " + std::to_string(size()) + " (set it again after densification)");
   raster::RasterSettings s = settings;
   s.sh_coeffs = shCoeffs();
+#ifdef GEOGS_MAPPER_CUDA
+  // CUDA: the kernels activate the raw parameters themselves (one autograd node instead of ~8, and
+  // their backward ops); the 3D smoothing filter changes scales and opacities, so it keeps the torch path.
+  if (device_.is_cuda() && dtype_ == torch::kFloat32 && !smoothing_var_.defined())
+    return rasterizeRawGaussians(params_[kMeans], params_[kLogScales], params_[kRotations], params_[kOpacityLogits],
+                                 params_[kFeaturesDc], params_[kFeaturesRest], torch::Tensor(), camera, s);
+#endif
   return rasterizeGaussians(means(), renderScales(), rotations(), renderOpacities(), shs(), torch::Tensor(), camera, s);
 }
 

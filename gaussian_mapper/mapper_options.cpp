@@ -139,6 +139,8 @@ void MapperTrainingOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, smoothing_filter_variance,
                      std::isfinite(smoothing_filter_variance) && smoothing_filter_variance > 0, "finite and > 0 (px^2)");
   GEOGS_CHECK_OPTION(s, *this, smoothing_filter_interval, smoothing_filter_interval >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, max_iterations_per_second,
+                     std::isfinite(max_iterations_per_second) && max_iterations_per_second >= 0.0, ">= 0 and finite (0 = no cap)");
   if (deterministic && budget != IterationBudget::kFixedPerKeyframe)
     throwInputError(s, "budget", toString(budget), "must be fixed_per_keyframe when deterministic is true");
 }
@@ -351,6 +353,7 @@ std::map<std::string, Section> schema(GaussianMapperOptions& o) {
       {"smoothing_filter_3d", boolField(t.smoothing_filter_3d)},
       {"smoothing_filter_variance", doubleField(t.smoothing_filter_variance)},
       {"smoothing_filter_interval", intField(t.smoothing_filter_interval)},
+      {"max_iterations_per_second", doubleField(t.max_iterations_per_second)},
   };
   auto& u = o.output;
   s["output"] = {

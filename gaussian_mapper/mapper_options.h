@@ -240,6 +240,11 @@ struct MapperTrainingOptions {
   /// Recomputed every this many iterations and whenever the Gaussian count changes (means move slowly;
   /// Mip-Splatting recomputes it at every densification step, 100 iterations).
   int smoothing_filter_interval = 100;
+  /// Cap on training iterations per wall-clock second, 0 = none (always, in every shipped file). For the
+  /// experiment "what does this schedule reach on a slower mapper": iteration i does not start before
+  /// (training start) + i / max_iterations_per_second, so a fast GPU can stand in for a slower one under
+  /// the same wall-clock schedule. The waits are not training (busy) time.
+  double max_iterations_per_second = 0.0;
 
   void Check() const;
 };

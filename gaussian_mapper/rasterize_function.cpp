@@ -64,6 +64,60 @@ raster::GaussianInputs<T> inputsOf(const torch::Tensor& means, const torch::Tens
   return in;
 }
 
+#ifdef GEOGS_MAPPER_CUDA
+// The CUDA forward pass: the three state buffers become uint8 tensors (saved for backward) through the
+// rasterizer's BufferAlloc callbacks; returns {geometry, binning, image} and the pair count.
+struct CudaState {
+  torch::Tensor geometry, binning, image;
+  int64_t num_rendered = 0;
+};
+
+CudaState cudaForward(const raster::CameraParams& camera, const raster::RasterSettings& settings,
+                      const raster::GaussianInputs<float>& in, const raster::RenderOutputs<float>& out,
+                      const torch::Device& device) {
+  const c10::cuda::CUDAGuard guard(device);
+  const auto byte_opt = torch::TensorOptions().dtype(torch::kUInt8).device(device);
+  CudaState st{torch::empty({0}, byte_opt), torch::empty({0}, byte_opt), torch::empty({0}, byte_opt), 0};
+  auto allocFor = [](torch::Tensor& buf) {
+    return [&buf](size_t bytes) -> char* {
+      buf.resize_({static_cast<int64_t>(bytes)});
+      return reinterpret_cast<char*>(buf.data_ptr());
+    };
+  };
+  const raster::CudaForwardState f = raster::forwardCuda(camera, settings, in, out, allocFor(st.geometry),
+                                                         allocFor(st.binning), allocFor(st.image),
+                                                         currentCudaStream(device));
+  st.num_rendered = f.num_rendered;
+  return st;
+}
+
+void cudaBackward(const raster::CameraParams& camera, const raster::RasterSettings& settings,
+                  const raster::GaussianInputs<float>& in, const torch::Tensor& geometry, const torch::Tensor& binning,
+                  const torch::Tensor& image, int64_t num_rendered, const raster::OutputGrads<float>& dout,
+                  const raster::GaussianGrads<float>& grads, const torch::Device& device) {
+  const c10::cuda::CUDAGuard guard(device);
+  raster::CudaForwardState st;
+  st.geometry = reinterpret_cast<const char*>(geometry.data_ptr());
+  st.binning = reinterpret_cast<const char*>(binning.data_ptr());
+  st.image = reinterpret_cast<const char*>(image.data_ptr());
+  st.num_rendered = static_cast<int>(num_rendered);
+  raster::backwardCuda(camera, settings, in, st, dout, grads, currentCudaStream(device));
+}
+#endif
+
+/// Gradients of the three image outputs as contiguous tensors of `opt`; an undefined colour gradient
+/// (the colour did not reach the loss) is zero, undefined depth / alpha gradients stay undefined (null).
+std::array<torch::Tensor, 3> imageGrads(const variable_list& grad_outputs, const torch::TensorOptions& opt, int h, int w) {
+  return {grad_outputs[0].defined() ? grad_outputs[0].to(opt).contiguous() : torch::zeros({3, h, w}, opt),
+          grad_outputs[1].defined() ? grad_outputs[1].to(opt).contiguous() : torch::Tensor(),
+          grad_outputs[2].defined() ? grad_outputs[2].to(opt).contiguous() : torch::Tensor()};
+}
+
+template <typename T>
+raster::OutputGrads<T> outputGradsOf(const std::array<torch::Tensor, 3>& g) {
+  return {g[0].data_ptr<T>(), g[1].defined() ? g[1].data_ptr<T>() : nullptr, g[2].defined() ? g[2].data_ptr<T>() : nullptr};
+}
+
 }  // namespace
 
 raster::CameraParams makeCameraParams(const PinholeIntrinsics& intr, const Eigen::Isometry3d& T_cam_world, float near_plane,
@@ -99,27 +153,18 @@ variable_list RasterizeGaussiansFunction::forward(AutogradContext* ctx, torch::T
   torch::Tensor color = torch::empty({3, h, w}, opt);
   torch::Tensor depth = torch::empty({1, h, w}, opt);
   torch::Tensor alpha = torch::empty({1, h, w}, opt);
-  torch::Tensor radii = torch::zeros({n}, opt.dtype(torch::kInt32));
+  // The CUDA preprocess writes every radius (0 when culled); the CPU reference expects zeros.
+  torch::Tensor radii = means.is_cuda() ? torch::empty({n}, opt.dtype(torch::kInt32)) : torch::zeros({n}, opt.dtype(torch::kInt32));
   ctx->saved_data["params"] = packParams(camera, settings);
 
   if (means.is_cuda()) {
 #ifdef GEOGS_MAPPER_CUDA
-    const c10::cuda::CUDAGuard guard(means.device());
-    const auto byte_opt = opt.dtype(torch::kUInt8);
-    torch::Tensor geom = torch::empty({0}, byte_opt), binning = torch::empty({0}, byte_opt), image = torch::empty({0}, byte_opt);
-    auto allocFor = [](torch::Tensor& buf) {
-      return [&buf](size_t bytes) -> char* {
-        buf.resize_({static_cast<int64_t>(bytes)});
-        return reinterpret_cast<char*>(buf.data_ptr());
-      };
-    };
     raster::RenderOutputs<float> out{color.data_ptr<float>(), depth.data_ptr<float>(), alpha.data_ptr<float>(),
                                      radii.data_ptr<int32_t>()};
-    const raster::CudaForwardState st =
-        raster::forwardCuda(camera, settings, inputsOf<float>(means, scales, rotations, opacities, sh), out, allocFor(geom),
-                            allocFor(binning), allocFor(image), currentCudaStream(means.device()));
-    ctx->saved_data["num_rendered"] = static_cast<int64_t>(st.num_rendered);
-    ctx->save_for_backward({means, scales, rotations, opacities, sh, geom, binning, image});
+    const CudaState st = cudaForward(camera, settings, inputsOf<float>(means, scales, rotations, opacities, sh), out,
+                                     means.device());
+    ctx->saved_data["num_rendered"] = st.num_rendered;
+    ctx->save_for_backward({means, scales, rotations, opacities, sh, st.geometry, st.binning, st.image});
 #else
     throwInputError("RasterizeGaussiansFunction", "device", means.device(), "needs a build with GEOGS_MAPPER_CUDA");
 #endif
@@ -150,42 +195,33 @@ variable_list RasterizeGaussiansFunction::backward(AutogradContext* ctx, variabl
   const int h = camera.height, w = camera.width;
   const auto opt = means.options();
 
-  // Undefined output grads (outputs that did not reach the loss) are zero; depth/alpha may be null.
-  torch::Tensor g_color = grad_outputs[0].defined() ? grad_outputs[0].to(opt).contiguous() : torch::zeros({3, h, w}, opt);
-  torch::Tensor g_depth = grad_outputs[1].defined() ? grad_outputs[1].to(opt).contiguous() : torch::Tensor();
-  torch::Tensor g_alpha = grad_outputs[2].defined() ? grad_outputs[2].to(opt).contiguous() : torch::Tensor();
+  const std::array<torch::Tensor, 3> g_images = imageGrads(grad_outputs, opt, h, w);
 
-  // Zeroed: the CUDA kernels accumulate; the CPU reference overwrites (harmless).
-  torch::Tensor d_means = torch::zeros({n, 3}, opt), d_scales = torch::zeros({n, 3}, opt),
-                d_rot = torch::zeros({n, 4}, opt), d_op = torch::zeros({n, 1}, opt),
-                d_sh = torch::zeros_like(sh, torch::MemoryFormat::Contiguous), d_m2d = torch::zeros({n, 2}, opt);
+  // The CUDA per-Gaussian kernel writes every entry of every gradient (zeros for culled Gaussians and
+  // unused SH rows; it accumulates only in its own scratch), so on CUDA the buffers need no clearing:
+  // six memset launches fewer per iteration. The CPU reference gets zeroed buffers.
+  auto grad_buffer = [&](torch::IntArrayRef shape) {
+    return means.is_cuda() ? torch::empty(shape, opt) : torch::zeros(shape, opt);
+  };
+  torch::Tensor d_means = grad_buffer({n, 3}), d_scales = grad_buffer({n, 3}), d_rot = grad_buffer({n, 4}),
+                d_op = grad_buffer({n, 1}), d_sh = grad_buffer(sh.sizes()), d_m2d = grad_buffer({n, 2});
 
   if (means.is_cuda()) {
 #ifdef GEOGS_MAPPER_CUDA
-    const c10::cuda::CUDAGuard guard(means.device());
-    raster::CudaForwardState st;
-    st.geometry = reinterpret_cast<const char*>(saved[5].data_ptr());
-    st.binning = reinterpret_cast<const char*>(saved[6].data_ptr());
-    st.image = reinterpret_cast<const char*>(saved[7].data_ptr());
-    st.num_rendered = static_cast<int>(ctx->saved_data["num_rendered"].toInt());
-    raster::OutputGrads<float> dout{g_color.data_ptr<float>(), g_depth.defined() ? g_depth.data_ptr<float>() : nullptr,
-                                    g_alpha.defined() ? g_alpha.data_ptr<float>() : nullptr};
     raster::GaussianGrads<float> gr{d_means.data_ptr<float>(), d_scales.data_ptr<float>(), d_rot.data_ptr<float>(),
                                     d_op.data_ptr<float>(), d_sh.data_ptr<float>(), d_m2d.data_ptr<float>()};
-    raster::backwardCuda(camera, settings, inputsOf<float>(means, scales, rotations, opacities, sh), st, dout, gr,
-                         currentCudaStream(means.device()));
+    cudaBackward(camera, settings, inputsOf<float>(means, scales, rotations, opacities, sh), saved[5], saved[6], saved[7],
+                 ctx->saved_data["num_rendered"].toInt(), outputGradsOf<float>(g_images), gr, means.device());
 #else
     throwInputError("RasterizeGaussiansFunction::backward", "device", means.device(), "needs a build with GEOGS_MAPPER_CUDA");
 #endif
   } else if (means.scalar_type() == torch::kFloat64) {
-    raster::OutputGrads<double> dout{g_color.data_ptr<double>(), g_depth.defined() ? g_depth.data_ptr<double>() : nullptr,
-                                     g_alpha.defined() ? g_alpha.data_ptr<double>() : nullptr};
+    const raster::OutputGrads<double> dout = outputGradsOf<double>(g_images);
     raster::GaussianGrads<double> gr{d_means.data_ptr<double>(), d_scales.data_ptr<double>(), d_rot.data_ptr<double>(),
                                      d_op.data_ptr<double>(), d_sh.data_ptr<double>(), d_m2d.data_ptr<double>()};
     raster::backwardCpu<double>(camera, settings, inputsOf<double>(means, scales, rotations, opacities, sh), dout, gr);
   } else {
-    raster::OutputGrads<float> dout{g_color.data_ptr<float>(), g_depth.defined() ? g_depth.data_ptr<float>() : nullptr,
-                                    g_alpha.defined() ? g_alpha.data_ptr<float>() : nullptr};
+    const raster::OutputGrads<float> dout = outputGradsOf<float>(g_images);
     raster::GaussianGrads<float> gr{d_means.data_ptr<float>(), d_scales.data_ptr<float>(), d_rot.data_ptr<float>(),
                                     d_op.data_ptr<float>(), d_sh.data_ptr<float>(), d_m2d.data_ptr<float>()};
     raster::backwardCpu<float>(camera, settings, inputsOf<float>(means, scales, rotations, opacities, sh), dout, gr);
@@ -223,11 +259,128 @@ RenderResult rasterizeGaussians(const torch::Tensor& means, const torch::Tensor&
   }
   torch::Tensor means2d = means2d_in;
   if (!means2d.defined()) {
-    means2d = torch::zeros({n, 2}, means.options().requires_grad(true));
+    // Only a handle that receives dL/dmeans2d: its values are never read (uninitialised on CUDA).
+    means2d = means.is_cuda() ? torch::empty({n, 2}, means.options().requires_grad(true))
+                              : torch::zeros({n, 2}, means.options().requires_grad(true));
   } else {
     checkShape(means2d, {n, 2}, where, "means2d");
   }
   const variable_list out = RasterizeGaussiansFunction::apply(means, scales, rotations, opacities, sh, means2d, camera, settings);
+  RenderResult r;
+  r.color = out[0];
+  r.depth = out[1];
+  r.alpha = out[2];
+  r.radii = out[3];
+  r.visibility = out[4];
+  r.means2d = means2d;
+  return r;
+}
+
+variable_list RasterizeRawGaussiansFunction::forward(AutogradContext* ctx, torch::Tensor means, torch::Tensor log_scales,
+                                                     torch::Tensor rotations, torch::Tensor opacity_logits,
+                                                     torch::Tensor features_dc, torch::Tensor features_rest,
+                                                     torch::Tensor means2d, const raster::CameraParams& camera,
+                                                     const raster::RasterSettings& settings) {
+  (void)means2d;  // only a handle whose gradient receives dL/dmeans2d
+#ifdef GEOGS_MAPPER_CUDA
+  means = means.contiguous();
+  log_scales = log_scales.contiguous();
+  rotations = rotations.contiguous();
+  opacity_logits = opacity_logits.contiguous();
+  features_dc = features_dc.contiguous();
+  features_rest = features_rest.contiguous();
+  const int64_t n = means.size(0);
+  const int h = camera.height, w = camera.width;
+  const auto opt = means.options();
+  torch::Tensor color = torch::empty({3, h, w}, opt), depth = torch::empty({1, h, w}, opt),
+                alpha = torch::empty({1, h, w}, opt), radii = torch::empty({n}, opt.dtype(torch::kInt32));
+  ctx->saved_data["params"] = packParams(camera, settings);
+  raster::GaussianInputs<float> in = inputsOf<float>(means, log_scales, rotations, opacity_logits, features_dc);
+  in.raw_parameters = true;
+  in.sh_rest = features_rest.numel() ? features_rest.data_ptr<float>() : nullptr;
+  const raster::RenderOutputs<float> out{color.data_ptr<float>(), depth.data_ptr<float>(), alpha.data_ptr<float>(),
+                                         radii.data_ptr<int32_t>()};
+  const CudaState st = cudaForward(camera, settings, in, out, means.device());
+  ctx->saved_data["num_rendered"] = st.num_rendered;
+  ctx->save_for_backward(
+      {means, log_scales, rotations, opacity_logits, features_dc, features_rest, st.geometry, st.binning, st.image});
+  torch::Tensor visibility = radii > 0;
+  ctx->mark_non_differentiable({radii, visibility});
+  return {color, depth, alpha, radii, visibility};
+#else
+  (void)ctx, (void)log_scales, (void)rotations, (void)opacity_logits, (void)features_dc, (void)features_rest,
+      (void)camera, (void)settings;
+  throwInputError("RasterizeRawGaussiansFunction", "device", means.device(), "needs a build with GEOGS_MAPPER_CUDA");
+#endif
+}
+
+variable_list RasterizeRawGaussiansFunction::backward(AutogradContext* ctx, variable_list grad_outputs) {
+#ifdef GEOGS_MAPPER_CUDA
+  raster::CameraParams camera;
+  raster::RasterSettings settings;
+  unpackParams(ctx->saved_data["params"].toTensor(), camera, settings);
+  const variable_list saved = ctx->get_saved_variables();
+  const torch::Tensor &means = saved[0], &log_scales = saved[1], &rotations = saved[2], &logits = saved[3],
+                      &dc = saved[4], &rest = saved[5];
+  const int64_t n = means.size(0);
+  const auto opt = means.options();
+  const std::array<torch::Tensor, 3> g_images = imageGrads(grad_outputs, opt, camera.height, camera.width);
+  // Every entry is written by the kernel (see RasterizeGaussiansFunction::backward).
+  torch::Tensor d_means = torch::empty({n, 3}, opt), d_ls = torch::empty({n, 3}, opt), d_rot = torch::empty({n, 4}, opt),
+                d_logit = torch::empty({n, 1}, opt), d_dc = torch::empty(dc.sizes(), opt),
+                d_rest = torch::empty(rest.sizes(), opt), d_m2d = torch::empty({n, 2}, opt);
+  raster::GaussianInputs<float> in = inputsOf<float>(means, log_scales, rotations, logits, dc);
+  in.raw_parameters = true;
+  in.sh_rest = rest.numel() ? rest.data_ptr<float>() : nullptr;
+  raster::GaussianGrads<float> gr{d_means.data_ptr<float>(), d_ls.data_ptr<float>(), d_rot.data_ptr<float>(),
+                                  d_logit.data_ptr<float>(), d_dc.data_ptr<float>(), d_m2d.data_ptr<float>()};
+  gr.dL_dsh_rest = rest.numel() ? d_rest.data_ptr<float>() : nullptr;
+  cudaBackward(camera, settings, in, saved[6], saved[7], saved[8], ctx->saved_data["num_rendered"].toInt(),
+               outputGradsOf<float>(g_images), gr, means.device());
+  return {d_means, d_ls, d_rot, d_logit, d_dc, d_rest, d_m2d, torch::Tensor(), torch::Tensor()};
+#else
+  (void)ctx, (void)grad_outputs;
+  throwInputError("RasterizeRawGaussiansFunction::backward", "build", "CPU only", "needs GEOGS_MAPPER_CUDA");
+#endif
+}
+
+RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tensor& log_scales,
+                                   const torch::Tensor& rotations, const torch::Tensor& opacity_logits,
+                                   const torch::Tensor& features_dc, const torch::Tensor& features_rest,
+                                   const torch::Tensor& means2d_in, const raster::CameraParams& camera,
+                                   const raster::RasterSettings& settings_in) {
+  const std::string where = "rasterizeRawGaussians";
+  if (!means.defined()) throwInputError(where, "means", "<undefined>", "must be a (N,3) tensor");
+  const int64_t n = means.size(0);
+  checkShape(means, {n, 3}, where, "means");
+  checkShape(log_scales, {n, 3}, where, "log_scales");
+  checkShape(rotations, {n, 4}, where, "rotations");
+  checkShape(opacity_logits, {n, 1}, where, "opacity_logits");
+  checkShape(features_dc, {n, 1, 3}, where, "features_dc");
+  checkShape(features_rest, {n, -1, 3}, where, "features_rest");
+  if (!means.is_cuda()) throwInputError(where, "means device", means.device(), "must be CUDA (the CPU takes rasterizeGaussians)");
+  if (means.scalar_type() != torch::kFloat32) throwInputError(where, "means dtype", means.dtype(), "must be float32");
+  const std::pair<const char*, const torch::Tensor*> others[] = {{"log_scales", &log_scales},
+                                                                 {"rotations", &rotations},
+                                                                 {"opacity_logits", &opacity_logits},
+                                                                 {"features_dc", &features_dc},
+                                                                 {"features_rest", &features_rest}};
+  for (const auto& [name, t] : others) {
+    if (t->device() != means.device()) throwInputError(where, std::string(name) + " device", t->device(), "must match means");
+    if (t->scalar_type() != torch::kFloat32) throwInputError(where, std::string(name) + " dtype", t->dtype(), "must be float32");
+  }
+  camera.Check();
+  raster::RasterSettings settings = settings_in;
+  settings.sh_coeffs = static_cast<int>(1 + features_rest.size(1));
+  settings.Check();
+  torch::Tensor means2d = means2d_in;
+  if (!means2d.defined()) {
+    means2d = torch::empty({n, 2}, means.options().requires_grad(true));  // a handle: its values are never read
+  } else {
+    checkShape(means2d, {n, 2}, where, "means2d");
+  }
+  const variable_list out = RasterizeRawGaussiansFunction::apply(means, log_scales, rotations, opacity_logits, features_dc,
+                                                                 features_rest, means2d, camera, settings);
   RenderResult r;
   r.color = out[0];
   r.depth = out[1];

@@ -42,6 +42,19 @@ RenderResult rasterizeGaussians(const torch::Tensor& means, const torch::Tensor&
                                 const torch::Tensor& sh, const torch::Tensor& means2d,
                                 const raster::CameraParams& camera, const raster::RasterSettings& settings);
 
+/// CUDA only: the same render from the model's own parameter tensors, with the activations inside the
+/// kernels (raster::GaussianInputs::raw_parameters): means (N,3), log_scales (N,3), rotations (N,4) raw,
+/// opacity_logits (N,1), features_dc (N,1,3), features_rest (N,K-1,3), all float32 on one CUDA device.
+/// Equals rasterizeGaussians(means, exp(log_scales), rotations, sigmoid(opacity_logits),
+/// cat(features_dc, features_rest, 1), ...) up to float rounding, and the gradients land on these leaves
+/// without the ~15 torch ops (each a launch, forward and backward) that the activations and the
+/// concatenation cost there. settings.sh_coeffs is set from features_rest.
+RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tensor& log_scales,
+                                   const torch::Tensor& rotations, const torch::Tensor& opacity_logits,
+                                   const torch::Tensor& features_dc, const torch::Tensor& features_rest,
+                                   const torch::Tensor& means2d, const raster::CameraParams& camera,
+                                   const raster::RasterSettings& settings);
+
 /// The autograd function itself (exposed for tests). forward returns
 /// {color, depth, alpha, radii, visibility}; radii and visibility are non-differentiable.
 /// backward returns gradients for (means, scales, rotations, opacities, sh, means2d) and
@@ -51,6 +64,20 @@ class RasterizeGaussiansFunction : public torch::autograd::Function<RasterizeGau
   static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx, torch::Tensor means,
                                                 torch::Tensor scales, torch::Tensor rotations,
                                                 torch::Tensor opacities, torch::Tensor sh, torch::Tensor means2d,
+                                                const raster::CameraParams& camera,
+                                                const raster::RasterSettings& settings);
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad_outputs);
+};
+
+/// rasterizeRawGaussians's autograd function: gradients for (means, log_scales, rotations, opacity_logits,
+/// features_dc, features_rest, means2d), undefined ones for the camera and settings.
+class RasterizeRawGaussiansFunction : public torch::autograd::Function<RasterizeRawGaussiansFunction> {
+ public:
+  static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx, torch::Tensor means,
+                                                torch::Tensor log_scales, torch::Tensor rotations,
+                                                torch::Tensor opacity_logits, torch::Tensor features_dc,
+                                                torch::Tensor features_rest, torch::Tensor means2d,
                                                 const raster::CameraParams& camera,
                                                 const raster::RasterSettings& settings);
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,

@@ -16,7 +16,9 @@
 #                 done; cp ../shared/data/7scenes-redkitchen-0000-0399/camera-intrinsics.txt .gpudata/7scenes-*/
 #                 (git-ignored; name .devroot and .gpudata in the device's carry: 27 + 14 MB)
 #   env: OUT ($OUT on the device, else /tmp/geogs_gpu_throughput), BUILD_DIR (build-gpu), LIMIT (s, 570),
-#        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine)
+#        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
+#        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell)
+#   Everything lands in $OUT/results.tgz (the device returns few files), runs.jsonl beside it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [[ $# -eq 2 ]] || { sed -n 2,17p "$0" >&2; exit 2; }
@@ -36,7 +38,8 @@ export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
 BIN=$B/bin
 [[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
 
-for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
+for size in ${SKIP_BENCH:+} "640 480 200000" "1200 680 200000" "640 480 1000000"; do
+  [[ "${SKIP_BENCH:-0}" == 1 ]] && break
   set -- $size
   (( $(left) > 60 )) || break
   timeout 90 "$BIN/bench_mapper_core" --device cuda --width "$1" --height "$2" --gaussians "$3" --iters 30 \
@@ -45,7 +48,7 @@ for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
 done
 
 # The live viewer's render path while training runs (issue target: <= 16 ms at 1280x720 on 1M Gaussians).
-(( $(left) > 60 )) && {
+(( $(left) > 60 )) && [[ "${SKIP_BENCH:-0}" != 1 ]] && {
   timeout 120 "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 --iters 30 \
     --warmup 5 --viewer 1280x720 > "$OUT/viewer_render_1280x720_1M.txt" 2>&1
   echo "viewer render 1280x720 1M: $(grep -E 'viewer:|training during' "$OUT/viewer_render_1280x720_1M.txt" | tr '\n' ' ')"
@@ -106,4 +109,12 @@ if command -v nsys >/dev/null && (( $(left) > 90 )); then
 else
   echo "nsys: not run ($(command -v nsys || echo 'not installed'))"
 fi
+# Optional: does the speed show up as quality (scripts/gpu_realtime_quality.sh, fast vs capped at QUALITY_CAP it/s)?
+if [[ -n "${QUALITY_CAP:-}" ]] && (( $(left) > 100 )); then
+  OUT=$OUT/quality LIMIT=$(( $(left) - 10 )) RUNS=${QUALITY_RUNS:-3} \
+    bash scripts/gpu_realtime_quality.sh "$B" "$DATA" "$QUALITY_CAP" 2>&1 | grep -E "^quality|stop|^[a-z]+ +[0-9n]|variant"
+fi
+# The device hands back only a few files: everything in one archive, the two summaries beside it.
+tar -C "$OUT" -czf /tmp/geogs_results.tgz . && find "$OUT" -mindepth 1 -not -name runs.jsonl -not -name machine.txt \
+  -not -name quality.jsonl -delete 2>/dev/null; mv /tmp/geogs_results.tgz "$OUT/results.tgz"
 echo "done after $(( $(date +%s) - T0 )) s"

@@ -50,6 +50,8 @@ void checkInputs(const char* where, const CameraParams& cam, const RasterSetting
   cam.Check();
   settings.Check();
   if (in.num_gaussians < 0) throwInputError(where, "in.num_gaussians", in.num_gaussians, "must be >= 0");
+  if (in.raw_parameters)
+    throwInputError(where, "in.raw_parameters", "true", "must be false: the CPU reference takes activated values");
   if (in.num_gaussians == 0) return;
   if (!in.means || !in.scales || !in.rotations || !in.opacities || !in.sh)
     throwInputError(where, "GaussianInputs: means, scales, rotations, opacities and sh must all be non-null");

@@ -14,6 +14,7 @@
 // pass into shared memory over the tile plus its 5-pixel halo, then a vertical pass); kernel 2
 // blurs the maps the same way and writes dL/dimage; a one-thread kernel turns the two double sums
 // into the loss.
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -269,6 +270,45 @@ void launchAdam(float* param, const float* grad, float* m, float* v, size_t n, f
   GEOGS_CUDA_CHECK_LAUNCH();
 }
 
+// All groups of one optimiser step travel by value in the kernel's parameter space (a few hundred bytes).
+struct AdamGroupsParams {
+  AdamGroupArgs g[kMaxAdamGroups];
+  float step_size[kMaxAdamGroups];       // lr / (1 - beta1^step)
+  float inv_sqrt_bias2[kMaxAdamGroups];  // 1 / sqrt(1 - beta2^step)
+};
+
+// blockIdx.y = group; a grid-stride loop over that group's values.
+__global__ void __launch_bounds__(256)
+    adamGroupsKernel(const AdamGroupsParams p, const uint8_t* __restrict__ visible, float b1, float b2, float eps) {
+  const AdamGroupArgs& g = p.g[blockIdx.y];
+  const float step_size = p.step_size[blockIdx.y], inv_sqrt_bias2 = p.inv_sqrt_bias2[blockIdx.y];
+  const size_t stride = static_cast<size_t>(gridDim.x) * blockDim.x;
+  for (size_t i = blockIdx.x * static_cast<size_t>(blockDim.x) + threadIdx.x; i < g.n; i += stride) {
+    if (visible && !visible[i / static_cast<size_t>(g.row_width)]) continue;
+    float prm = g.param[i], m = g.exp_avg[i], v = g.exp_avg_sq[i];
+    adamOne<Activation::kIdentity>(prm, g.grad[i], m, v, b1, b2, step_size, inv_sqrt_bias2, eps);
+    g.param[i] = prm;
+    g.exp_avg[i] = m;
+    g.exp_avg_sq[i] = v;
+  }
+}
+
+__global__ void __launch_bounds__(256)
+    densificationStatsKernel(const float2* __restrict__ grad2d, const int32_t* __restrict__ radii,
+                             float* __restrict__ accum, float* __restrict__ denom, float* __restrict__ max_radii,
+                             size_t n) {
+  const size_t stride = static_cast<size_t>(gridDim.x) * blockDim.x;
+  for (size_t i = blockIdx.x * static_cast<size_t>(blockDim.x) + threadIdx.x; i < n; i += stride) {
+    const int32_t r = radii[i];
+    if (r > 0) {
+      const float2 g = grad2d[i];
+      accum[i] += sqrtf(g.x * g.x + g.y * g.y);
+      denom[i] += 1.f;
+    }
+    max_radii[i] = fmaxf(max_radii[i], static_cast<float>(r));
+  }
+}
+
 void checkImage(const char* fn, int channels, int height, int width) {
   const std::string where = std::string(fn);
   if (channels < 1) throwInputError(where, "channels", channels, "must be >= 1");
@@ -342,6 +382,52 @@ void adamStepCuda(float* param, const float* grad, float* exp_avg, float* exp_av
     default:
       throwInputError("adamStepCuda", "activation", static_cast<int>(activation), "must be kIdentity, kExp or kSigmoid");
   }
+}
+
+void adamStepGroupsCuda(const AdamGroupArgs* groups, int num_groups, const uint8_t* visible,
+                        const AdamOptions& options, void* stream_ptr) {
+  options.Check();
+  if (num_groups < 0 || num_groups > kMaxAdamGroups)
+    throwInputError("adamStepGroupsCuda", "num_groups", num_groups, "must be in [0, " + std::to_string(kMaxAdamGroups) + "]");
+  if (num_groups > 0 && !groups) throwInputError("adamStepGroupsCuda", "groups", "null", "must point at num_groups entries");
+  AdamGroupsParams p{};
+  size_t most = 0;
+  for (int k = 0; k < num_groups; ++k) {
+    const AdamGroupArgs& g = groups[k];
+    const std::string where = "adamStepGroupsCuda(group " + std::to_string(k) + ")";
+    if (g.step < 1) throwInputError(where, "step", g.step, "must be >= 1 (count including this step)");
+    if (!(g.lr >= 0.f) || !std::isfinite(g.lr)) throwInputError(where, "lr", g.lr, "must be finite and >= 0");
+    if (g.row_width < 1) throwInputError(where, "row_width", g.row_width, "must be >= 1");
+    if (g.n % static_cast<size_t>(g.row_width) != 0)
+      throwInputError(where, "n", g.n, "must be a multiple of row_width = " + std::to_string(g.row_width));
+    if (g.n > 0 && (!g.param || !g.grad || !g.exp_avg || !g.exp_avg_sq))
+      throwInputError(where, "param, grad, exp_avg and exp_avg_sq must be non-null device pointers");
+    p.g[k] = g;
+    // Bias corrections in double on the host, as adamStepCuda and the torch path compute them.
+    const double bias1 = 1.0 - std::pow(static_cast<double>(options.beta1), g.step);
+    const double bias2 = 1.0 - std::pow(static_cast<double>(options.beta2), g.step);
+    p.step_size[k] = static_cast<float>(g.lr / bias1);
+    p.inv_sqrt_bias2[k] = static_cast<float>(1.0 / std::sqrt(bias2));
+    most = std::max(most, g.n);
+  }
+  if (most == 0) return;
+  const unsigned blocks = static_cast<unsigned>(std::min<size_t>((most + 255) / 256, 132 * 8));
+  adamGroupsKernel<<<dim3(blocks, static_cast<unsigned>(num_groups)), 256, 0, static_cast<cudaStream_t>(stream_ptr)>>>(
+      p, visible, options.beta1, options.beta2, options.eps);
+  GEOGS_CUDA_CHECK_LAUNCH();
+}
+
+void densificationStatsCuda(const float* grad2d, const int32_t* radii, float* accum, float* denom, float* max_radii,
+                            size_t n, void* stream_ptr) {
+  if (n == 0) return;
+  if (!grad2d || !radii || !accum || !denom || !max_radii)
+    throwInputError("densificationStatsCuda", "grad2d, radii, accum, denom and max_radii must be non-null device pointers");
+  if (reinterpret_cast<uintptr_t>(grad2d) % alignof(float2) != 0)
+    throwInputError("densificationStatsCuda", "grad2d", "misaligned", "must be 8-byte aligned (rows of two floats)");
+  const unsigned blocks = static_cast<unsigned>(std::min<size_t>((n + 255) / 256, 132 * 8));
+  densificationStatsKernel<<<blocks, 256, 0, static_cast<cudaStream_t>(stream_ptr)>>>(
+      reinterpret_cast<const float2*>(grad2d), radii, accum, denom, max_radii, n);
+  GEOGS_CUDA_CHECK_LAUNCH();
 }
 
 }  // namespace geogs::raster

@@ -239,6 +239,17 @@ struct Projected {
   float A, B, C;      // conic (inverse 2D covariance)
 };
 
+/// Scale and opacity as the rules use them, from GaussianInputs' raw or activated values. The raw
+/// activations are evaluated in double and rounded once (--use_fast_math would otherwise turn expf into
+/// the approximate __expf), so they match torch's float exp / sigmoid to rounding; per Gaussian, not per
+/// pixel, so the cost is nil.
+__device__ __forceinline__ void activatedScale(const float* s, bool raw, float out[3]) {
+  for (int k = 0; k < 3; ++k) out[k] = raw ? static_cast<float>(exp(static_cast<double>(s[k]))) : s[k];
+}
+__device__ __forceinline__ float activatedOpacity(float o, bool raw) {
+  return raw ? static_cast<float>(1.0 / (1.0 + exp(-static_cast<double>(o)))) : o;
+}
+
 /// Rules 1-4. Returns false when the Gaussian is culled by depth or a non-positive determinant.
 __host__ __device__ __forceinline__ bool projectGaussian(const DeviceCamera& cam, const float* mean, const float* scale,
                                                          const float* rot, Projected& p) {

@@ -156,7 +156,8 @@ __global__ void __launch_bounds__(kBlockThreads)
 /// SH gradients on exit.
 __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& cam, int sh_degree, int sh_coeffs,
                                                     const float* __restrict__ means, const float* __restrict__ scales,
-                                                    const float* __restrict__ rotations,
+                                                    const float* __restrict__ rotations, bool raw,
+                                                    const float4* __restrict__ conic_opacity,
                                                     const uint8_t* __restrict__ clamped,
                                                     const float* __restrict__ scratch, float* sh_row,
                                                     float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
@@ -168,7 +169,9 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
   const float gA = acc[2], gB = acc[3], gC = acc[4];
   float g_rgb[3] = {acc[6], acc[7], acc[8]};
   const float g_z_render = acc[9];
-  dL_dopacities[i] = acc[5];
+  // Raw logits: d sigmoid / d logit = o (1 - o), with o the opacity the forward pass used.
+  const float o = conic_opacity[i].w;
+  dL_dopacities[i] = raw ? acc[5] * o * (1.f - o) : acc[5];
   // Rule 12: NDC units, d u_ndc / d u = 2 / W.
   if (dL_dmeans2d) {
     dL_dmeans2d[2 * i] = g_u * 0.5f * static_cast<float>(cam.width);
@@ -176,7 +179,8 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
   }
 
   const float* m = means + 3 * i;
-  const float* s = scales + 3 * i;
+  float s[3];
+  activatedScale(scales + 3 * i, raw, s);
   Projected p;
   projectGaussian(cam, m, s, rotations + 4 * i, p);  // recomputes exactly what forward saw
   const float z = p.tc[2], iz = 1.f / z, iz2 = iz * iz;
@@ -241,7 +245,8 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
       g_s[k] += gm * p.Rq[3 * r + k];
       GRq[3 * r + k] = gm * s[k];
     }
-  for (int k = 0; k < 3; ++k) dL_dscales[3 * i + k] = g_s[k];
+  // Raw log-scales: d exp(l) / dl = s.
+  for (int k = 0; k < 3; ++k) dL_dscales[3 * i + k] = raw ? g_s[k] * s[k] : g_s[k];
   // Rule 3's rotation matrix differentiated w.r.t. the normalised (w, x, y, z).
   const float w = p.qn[0], x = p.qn[1], y = p.qn[2], zq = p.qn[3];
   const float* G = GRq;
@@ -300,11 +305,13 @@ constexpr int kShStride = 3 * kMaxShCoeffs + 1;  // 49 floats: an odd row stride
 __global__ void __launch_bounds__(kGaussThreads)
     gaussianBackwardKernel(int n, DeviceCamera cam, int sh_degree, int sh_coeffs, const float* __restrict__ means,
                            const float* __restrict__ scales, const float* __restrict__ rotations,
-                           const float* __restrict__ sh, const int32_t* __restrict__ radii,
+                           const float* __restrict__ sh, bool raw, const float* __restrict__ sh_rest,
+                           const int32_t* __restrict__ radii, const float4* __restrict__ conic_opacity,
                            const uint8_t* __restrict__ clamped, const float* __restrict__ scratch,
                            float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
                            float* __restrict__ dL_drotations, float* __restrict__ dL_dopacities,
-                           float* __restrict__ dL_dsh, float* __restrict__ dL_dmeans2d) {
+                           float* __restrict__ dL_dsh, float* __restrict__ dL_dsh_rest,
+                           float* __restrict__ dL_dmeans2d) {
   __shared__ float s_sh[kGaussThreads / 32][32 * kShStride];
   const int lane = threadIdx.x & 31;
   const int warp_base = blockIdx.x * kGaussThreads + (threadIdx.x & ~31);
@@ -312,8 +319,20 @@ __global__ void __launch_bounds__(kGaussThreads)
   const int row = 3 * sh_coeffs;
   const int count = min(32, n - warp_base);
   float* stage = s_sh[threadIdx.x >> 5];
-  const float* sh_block = sh + static_cast<size_t>(warp_base) * row;
-  for (int idx = lane; idx < count * row; idx += 32) stage[(idx / row) * kShStride + idx % row] = sh_block[idx];
+  // Raw layout: the DC rows (3 floats each) and the rest rows (row - 3 each) are two contiguous blocks.
+  const int rest_row = row - 3;
+  if (!raw) {
+    const float* sh_block = sh + static_cast<size_t>(warp_base) * row;
+    for (int idx = lane; idx < count * row; idx += 32) stage[(idx / row) * kShStride + idx % row] = sh_block[idx];
+  } else {
+    const float* dc_block = sh + static_cast<size_t>(warp_base) * 3;
+    for (int idx = lane; idx < count * 3; idx += 32) stage[(idx / 3) * kShStride + idx % 3] = dc_block[idx];
+    if (rest_row > 0) {
+      const float* rest_block = sh_rest + static_cast<size_t>(warp_base) * rest_row;
+      for (int idx = lane; idx < count * rest_row; idx += 32)
+        stage[(idx / rest_row) * kShStride + 3 + idx % rest_row] = rest_block[idx];
+    }
+  }
   __syncwarp();
   float* my_sh = stage + lane * kShStride;  // this Gaussian's coefficients, then its gradients
   const int i = warp_base + lane;
@@ -325,13 +344,23 @@ __global__ void __launch_bounds__(kGaussThreads)
       for (int k = 0; k < row; ++k) my_sh[k] = 0.f;
       if (dL_dmeans2d) dL_dmeans2d[2 * i] = dL_dmeans2d[2 * i + 1] = 0.f;
     } else {
-      gaussianBackwardOne(i, cam, sh_degree, sh_coeffs, means, scales, rotations, clamped, scratch, my_sh,
-                          dL_dmeans, dL_dscales, dL_drotations, dL_dopacities, dL_dmeans2d);
+      gaussianBackwardOne(i, cam, sh_degree, sh_coeffs, means, scales, rotations, raw, conic_opacity, clamped,
+                          scratch, my_sh, dL_dmeans, dL_dscales, dL_drotations, dL_dopacities, dL_dmeans2d);
     }
   }
   __syncwarp();
-  float* g_block = dL_dsh + static_cast<size_t>(warp_base) * row;
-  for (int idx = lane; idx < count * row; idx += 32) g_block[idx] = stage[(idx / row) * kShStride + idx % row];
+  if (!raw) {
+    float* g_block = dL_dsh + static_cast<size_t>(warp_base) * row;
+    for (int idx = lane; idx < count * row; idx += 32) g_block[idx] = stage[(idx / row) * kShStride + idx % row];
+  } else {
+    float* dc_block = dL_dsh + static_cast<size_t>(warp_base) * 3;
+    for (int idx = lane; idx < count * 3; idx += 32) dc_block[idx] = stage[(idx / 3) * kShStride + idx % 3];
+    if (rest_row > 0) {
+      float* rest_block = dL_dsh_rest + static_cast<size_t>(warp_base) * rest_row;
+      for (int idx = lane; idx < count * rest_row; idx += 32)
+        rest_block[idx] = stage[(idx / rest_row) * kShStride + 3 + idx % rest_row];
+    }
+  }
 }
 }  // namespace
 }  // namespace cuda_detail
@@ -347,6 +376,10 @@ void backwardCuda(const CameraParams& cam, const RasterSettings& settings, const
     throwInputError("backwardCuda: GaussianGrads",
                     "a gradient pointer (means/scales/rotations/opacities/sh) is null with num_gaussians = " +
                         std::to_string(n));
+  if (n > 0 && in.raw_parameters && settings.sh_coeffs > 1 && !grads.dL_dsh_rest)
+    throwInputError("backwardCuda: GaussianGrads", "dL_dsh_rest", "null",
+                    "must point at (N, K - 1, 3) with raw_parameters and sh_coeffs = " +
+                        std::to_string(settings.sh_coeffs));
   if (!state.geometry || !state.image || state.num_rendered < 0)
     throwInputError("backwardCuda: CudaForwardState", "geometry/image buffers missing: pass forwardCuda's state");
   if (n == 0) return;
@@ -371,9 +404,9 @@ void backwardCuda(const CameraParams& cam, const RasterSettings& settings, const
     GEOGS_CUDA_CHECK_LAUNCH();
   }
   gaussianBackwardKernel<<<(n + kGaussThreads - 1) / kGaussThreads, kGaussThreads, 0, stream>>>(
-      n, dcam, settings.sh_degree, settings.sh_coeffs, in.means, in.scales, in.rotations, in.sh, geom.radii,
-      geom.clamped, geom.grad_scratch, grads.dL_dmeans, grads.dL_dscales, grads.dL_drotations,
-      grads.dL_dopacities, grads.dL_dsh, grads.dL_dmeans2d);
+      n, dcam, settings.sh_degree, settings.sh_coeffs, in.means, in.scales, in.rotations, in.sh, in.raw_parameters,
+      in.sh_rest, geom.radii, geom.conic_opacity, geom.clamped, geom.grad_scratch, grads.dL_dmeans, grads.dL_dscales,
+      grads.dL_drotations, grads.dL_dopacities, grads.dL_dsh, grads.dL_dsh_rest, grads.dL_dmeans2d);
   GEOGS_CUDA_CHECK_LAUNCH();
 }
 

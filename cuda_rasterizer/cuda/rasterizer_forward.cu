@@ -22,17 +22,19 @@ namespace {
 __global__ void __launch_bounds__(256)
     preprocessKernel(int n, DeviceCamera cam, int sh_degree, int sh_coeffs, const float* __restrict__ means,
                      const float* __restrict__ scales, const float* __restrict__ rotations,
-                     const float* __restrict__ opacities, const float* __restrict__ sh, GeometryState g,
-                     int32_t* __restrict__ out_radii) {
+                     const float* __restrict__ opacities, const float* __restrict__ sh, bool raw,
+                     const float* __restrict__ sh_rest, GeometryState g, int32_t* __restrict__ out_radii) {
   const int i = blockIdx.x * blockDim.x + threadIdx.x;
   if (i >= n) return;
   g.radii[i] = 0;
   g.tiles_touched[i] = 0;
   if (out_radii) out_radii[i] = 0;
 
+  float scale[3];
+  activatedScale(scales + 3 * i, raw, scale);
   Projected p;
-  if (!projectGaussian(cam, means + 3 * i, scales + 3 * i, rotations + 4 * i, p)) return;
-  const float opacity = opacities[i];
+  if (!projectGaussian(cam, means + 3 * i, scale, rotations + 4 * i, p)) return;
+  const float opacity = activatedOpacity(opacities[i], raw);
   const float u = p.u, v = p.v;  // rule 1
   int2 rmin, rmax;
   const int radius = screenRadius(cam, p, opacity, u, v, rmin, rmax);
@@ -45,14 +47,18 @@ __global__ void __launch_bounds__(256)
   float basis[kMaxShCoeffs];
   shBasis(sh_degree, dir[0] * inv_len, dir[1] * inv_len, dir[2] * inv_len, basis);
   const int used = (sh_degree + 1) * (sh_degree + 1);
-  const float* coeffs = sh + static_cast<size_t>(i) * sh_coeffs * 3;
+  // Row k of this Gaussian's coefficients: one (N, K, 3) tensor, or the model's DC + rest tensors.
+  const float* coeffs = raw ? sh + 3 * static_cast<size_t>(i) : sh + static_cast<size_t>(i) * sh_coeffs * 3;
+  // Rows 1.. : the rows after DC in the same tensor, or sh_rest's rows (null when K = 1: never read).
+  const float* higher = raw ? (sh_rest ? sh_rest + static_cast<size_t>(i) * (sh_coeffs - 1) * 3 : nullptr) : coeffs + 3;
   float rgb[3] = {0.5f, 0.5f, 0.5f};
 #pragma unroll  // constant indices keep basis[] in registers
   for (int k = 0; k < kMaxShCoeffs; ++k) {
     if (k < used) {
-      rgb[0] += basis[k] * coeffs[3 * k];
-      rgb[1] += basis[k] * coeffs[3 * k + 1];
-      rgb[2] += basis[k] * coeffs[3 * k + 2];
+      const float* c = k == 0 ? coeffs : higher + 3 * (k - 1);
+      rgb[0] += basis[k] * c[0];
+      rgb[1] += basis[k] * c[1];
+      rgb[2] += basis[k] * c[2];
     }
   }
   uint8_t clamped = 0;
@@ -212,6 +218,9 @@ void checkCudaInputs(const char* fn, const CameraParams& cam, const RasterSettin
       (!in.means || !in.scales || !in.rotations || !in.opacities || !in.sh))
     throwInputError(where, "a device pointer (means/scales/rotations/opacities/sh) is null with num_gaussians = " +
                                std::to_string(in.num_gaussians));
+  if (in.raw_parameters && in.num_gaussians > 0 && settings.sh_coeffs > 1 && !in.sh_rest)
+    throwInputError(where, "sh_rest", "null", "must point at (N, K - 1, 3) with raw_parameters and sh_coeffs = " +
+                                                  std::to_string(settings.sh_coeffs));
 }
 
 }  // namespace cuda_detail
@@ -257,7 +266,7 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
   if (n > 0) {
     preprocessKernel<<<(n + 255) / 256, 256, 0, stream>>>(n, dcam, settings.sh_degree, settings.sh_coeffs,
                                                           in.means, in.scales, in.rotations, in.opacities,
-                                                          in.sh, geom, out.radii);
+                                                          in.sh, in.raw_parameters, in.sh_rest, geom, out.radii);
     GEOGS_CUDA_CHECK_LAUNCH();
     GEOGS_CUDA_CHECK(cub::DeviceScan::InclusiveSum(geom.scan_temp, scan_bytes, geom.tiles_touched,
                                                    geom.point_offsets, n, stream));

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -345,6 +346,32 @@ TEST(GaussianMapper, ThreadedRunDrainsQueueSpendsBudgetAndSaves) {
   int rows = -1;  // header
   while (std::getline(csv, line)) ++rows;
   EXPECT_EQ(rows, s.iterations);  // log_interval 1
+}
+
+TEST(GaussianMapper, IterationRateCapSpacesTheIterations) {
+  // training.max_iterations_per_second = 100: iteration i + 1 starts no earlier than start + i / 100 s, so 31
+  // iterations take >= 0.3 s of wall time (a lower bound: the cap only ever waits), and the map is the one
+  // the uncapped run makes (the waits change no arithmetic; deterministic mode).
+  const SyntheticFrames& f = sharedFrames();
+  GaussianMapperOptions o = smallOptions();
+  o.training.iterations_per_keyframe = 31;
+  auto run = [&](double cap, double* wall) {
+    GaussianMapperOptions oc = o;
+    oc.training.max_iterations_per_second = cap;
+    GaussianMapper m(oc, torch::kCPU);
+    m.pushKeyframe(keyframeOf(f, 0));
+    m.processQueuedMessages();
+    const auto t0 = std::chrono::steady_clock::now();
+    m.runRemainingBudget();
+    *wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(m.stats().iterations, 31);
+    return m.snapshotModel();
+  };
+  double wall_capped = 0, wall_free = 0;
+  const GaussianModel capped = run(100.0, &wall_capped), uncapped = run(0.0, &wall_free);
+  EXPECT_GE(wall_capped, 0.30);
+  EXPECT_TRUE(torch::equal(capped.means(), uncapped.means()));
+  EXPECT_TRUE(torch::equal(capped.opacities(), uncapped.opacities()));
 }
 
 TEST(GaussianMapper, SmoothingFilterIsBakedIntoTheSavedMap) {

@@ -71,7 +71,9 @@ TEST(GaussianMapperGpu, DeferredLossReadsMatchTheHostRecurrence) {
     ema = i == 0 ? log[i].loss : 0.4 * log[i].loss + 0.6 * ema;  // Photo-SLAM's moving average
   }
   EXPECT_EQ(log.back().loss, s.last_loss);  // the same double, read by two paths
-  EXPECT_NEAR(s.ema_loss, ema, 1e-12 * ema);
+  // The device keeps the average as a float32 lerp (one launch per iteration): the recurrence is contractive
+  // (factor 0.6), so its rounding stays at a few float ulps of the value.
+  EXPECT_NEAR(s.ema_loss, ema, 1e-6 * ema);
   EXPECT_LT(log.back().loss, log.front().loss);  // it trained
   EXPECT_EQ(s.profile.calls[static_cast<size_t>(MapperStage::kForward)], s.iterations);
   std::printf("CUDA profile (%lld iterations): %s\n", static_cast<long long>(s.iterations), s.profile.toJson().c_str());

@@ -104,7 +104,8 @@ TEST(MapperOptions, ParsesEverySection) {
       "seeding: {scale_rule: camera_aware, cs_lambda: 1.5}\n"
       "error_guided: {enabled: true, max_spawn_per_step: 77}\n"
       "training: {budget: fixed_per_keyframe, iterations_per_keyframe: 50, resolution_scale: 0.25, seed: 9,\n"
-      "           smoothing_filter_3d: true, smoothing_filter_variance: 0.3, smoothing_filter_interval: 50}\n"
+      "           smoothing_filter_3d: true, smoothing_filter_variance: 0.3, smoothing_filter_interval: 50,\n"
+      "           max_iterations_per_second: 250}\n"
       "output: {log_interval: 5}\n";
   const GaussianMapperOptions o = parseGaussianMapperOptions(y, "test.yaml");
   EXPECT_EQ(o.keyframes.min_num_initial_map_kfs, 3);
@@ -124,6 +125,7 @@ TEST(MapperOptions, ParsesEverySection) {
   EXPECT_TRUE(o.training.smoothing_filter_3d);
   EXPECT_DOUBLE_EQ(o.training.smoothing_filter_variance, 0.3);
   EXPECT_EQ(o.training.smoothing_filter_interval, 50);
+  EXPECT_DOUBLE_EQ(o.training.max_iterations_per_second, 250.0);
   EXPECT_EQ(o.output.log_interval, 5);
 }
 
@@ -176,6 +178,9 @@ TEST(MapperOptions, OutOfRangeValueNamesFieldValueAndRule) {
   const std::string msg5 =
       errorOf([] { parseGaussianMapperOptions("training: {smoothing_filter_variance: -0.2}\n", "m"); });
   EXPECT_NE(msg5.find("smoothing_filter_variance = -0.2"), std::string::npos) << msg5;
+  const std::string msg6 =
+      errorOf([] { parseGaussianMapperOptions("training: {max_iterations_per_second: -5}\n", "m"); });
+  EXPECT_NE(msg6.find("max_iterations_per_second = -5"), std::string::npos) << msg6;
 }
 
 TEST(MapperOptions, RulesOfTheDerivedOptionsAreCheckedAtLoad) {

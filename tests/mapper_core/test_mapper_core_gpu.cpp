@@ -1,7 +1,9 @@
 // GPU (ctest label gpu): the CUDA paths of the mapper core against their CPU counterparts.
 //  * the autograd rasterize function on CUDA vs CPU (float): images and every gradient;
 //  * the fused CUDA L1 + D-SSIM loss vs the conv2d formulation: value and gradient;
-//  * Adam (sparse) and densifyAndPrune on CUDA vs CPU;
+//  * the raw-parameter render (activations inside the kernels) vs the CPU oracle behind torch's activations;
+//  * Adam (sparse) and densifyAndPrune on CUDA vs CPU; the fused multi-group Adam (dense and sparse, several
+//    steps) vs the torch-op Adam on CUDA and CPU; the fused density statistics vs the torch ops;
 //  * the 3D smoothing filter (variance, filtered render and its gradients) on CUDA vs CPU.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -62,6 +64,176 @@ TEST_F(MapperCoreGpu, RasterizeFunctionCudaMatchesCpu) {
     const double rel = (cpu.grads[i] - gpu.grads[i]).norm().item<double>() / (cpu.grads[i].norm().item<double>() + 1e-30);
     EXPECT_LE(rel, 1e-3) << names[i];
   }
+}
+
+TEST_F(MapperCoreGpu, RawParameterRenderMatchesCpuThroughTorchActivations) {
+  // The kernels activate log-scales / logits and read SH from the DC + rest tensors; the reference is the
+  // CPU rasterizer fed exp / sigmoid / cat by torch, whose autograd applies the chain rule. K = 16 (SH 3)
+  // and K = 1 (no rest rows: the null sh_rest path).
+  for (const int k : {16, 1}) {
+    const int n = 3000, w = 320, h = 240;
+    test::Scene s = test::randomScene(n, k, torch::kFloat32, 21, 1.2f);
+    const raster::CameraParams cam = test::frontCamera(w, h, 200.0f);
+    raster::RasterSettings set;
+    set.sh_degree = k == 16 ? 3 : 0;
+    torch::manual_seed(22);
+    const torch::Tensor wc = torch::randn({3, h, w}), wd = torch::randn({1, h, w}), wa = torch::randn({1, h, w});
+    const std::vector<torch::Tensor> raw0 = {s.means, torch::log(s.scales), s.rotations,
+                                             torch::log(s.opacities) - torch::log1p(-s.opacities),
+                                             s.sh.narrow(1, 0, 1), s.sh.narrow(1, 1, k - 1)};
+    auto leaves = [&](torch::Device dev) {
+      std::vector<torch::Tensor> v;
+      for (const auto& t : raw0) v.push_back(t.to(dev).contiguous().clone().requires_grad_(true));
+      return v;
+    };
+    auto weighted = [&](const RenderResult& r, torch::Device dev) {
+      return (r.color * wc.to(dev)).sum() + (r.depth * wd.to(dev)).sum() + (r.alpha * wa.to(dev)).sum();
+    };
+    std::vector<torch::Tensor> c = leaves(torch::kCPU), g = leaves(torch::kCUDA);
+    raster::RasterSettings cpu_set = set;
+    cpu_set.sh_coeffs = k;
+    const RenderResult rc = rasterizeGaussians(c[0], torch::exp(c[1]), c[2], torch::sigmoid(c[3]), torch::cat({c[4], c[5]}, 1),
+                                               torch::Tensor(), cam, cpu_set);
+    const RenderResult rg = rasterizeRawGaussians(g[0], g[1], g[2], g[3], g[4], g[5], torch::Tensor(), cam, set);
+    weighted(rc, torch::kCPU).backward();
+    weighted(rg, torch::kCUDA).backward();
+    EXPECT_LE((rc.color - rg.color.cpu()).abs().max().item<float>(), 1e-4f) << k;
+    EXPECT_LE((rc.alpha - rg.alpha.cpu()).abs().max().item<float>(), 1e-4f) << k;
+    EXPECT_LE((rc.depth - rg.depth.cpu()).abs().max().item<float>(), 1e-3f) << k;
+    EXPECT_TRUE(torch::equal(rc.radii, rg.radii.cpu())) << k;
+    EXPECT_GT(rg.visibility.sum().item<int64_t>(), n / 4) << k;  // the scene is really rendered
+    const char* names[] = {"means", "log_scales", "rotations", "opacity_logits", "features_dc", "features_rest"};
+    for (size_t i = 0; i < c.size(); ++i) {
+      if (c[i].numel() == 0) {
+        EXPECT_EQ(g[i].grad().numel(), 0) << names[i];
+        continue;
+      }
+      ASSERT_TRUE(g[i].grad().defined()) << names[i];
+      EXPECT_GE(cosine(c[i].grad(), g[i].grad()), 0.9999) << names[i] << " K=" << k;
+      const double rel = (c[i].grad() - g[i].grad().cpu()).norm().item<double>() / (c[i].grad().norm().item<double>() + 1e-30);
+      EXPECT_LE(rel, 1e-3) << names[i] << " K=" << k;
+    }
+    EXPECT_GE(cosine(rc.means2d.grad(), rg.means2d.grad()), 0.9999) << "means2d K=" << k;
+  }
+}
+
+TEST_F(MapperCoreGpu, ModelRenderOnCudaUsesRawParametersAndMatchesCpu) {
+  // GaussianModel::render on CUDA takes the raw-parameter path; the model's own leaves get the gradients.
+  auto build = [](torch::Device dev) {
+    torch::manual_seed(23);
+    GaussianModel m(3, dev, torch::kFloat32);
+    const int n = 2000;
+    const torch::Tensor xy = (torch::rand({n, 2}) - 0.5) * 2.0, z = 2.0 + torch::rand({n, 1});
+    m.add(torch::cat({xy, z}, 1), torch::rand({n, 3}), 0.01 + 0.03 * torch::rand({n, 3}), 0.2 + 0.6 * torch::rand({n}), 3);
+    m.setActiveShDegree(3);
+    return m;
+  };
+  GaussianModel mc = build(torch::kCPU), mg = build(torch::kCUDA);
+  PinholeIntrinsics k;
+  k.width = 200;
+  k.height = 150;
+  k.fx = k.fy = 150;
+  k.cx = 100;
+  k.cy = 75;
+  const raster::CameraParams cam = makeCameraParams(k, Eigen::Isometry3d::Identity());
+  torch::manual_seed(24);
+  const torch::Tensor w = torch::randn({3, k.height, k.width});
+  const RenderResult rc = mc.render(cam), rg = mg.render(cam);
+  (rc.color * w).sum().backward();
+  (rg.color * w.cuda()).sum().backward();
+  EXPECT_LE((rc.color - rg.color.cpu()).abs().max().item<float>(), 1e-4f);
+  for (int g = 0; g < kNumParamGroups; ++g) {
+    const torch::Tensor gc = mc.param(static_cast<ParamGroup>(g)).grad(), gg = mg.param(static_cast<ParamGroup>(g)).grad();
+    ASSERT_TRUE(gg.defined()) << g;
+    EXPECT_TRUE(gg.is_contiguous()) << g;  // straight from the kernel, no strided slice of a cat
+    EXPECT_GE(cosine(gc, gg), 0.9999) << g;
+  }
+}
+
+TEST_F(MapperCoreGpu, FusedAdamMatchesTorchOpsDenseAndSparse) {
+  // Five steps with fresh random gradients; the fused launch (fused_cuda, default) against the torch ops on
+  // CUDA (fused_cuda = false) and on the CPU. Per-group learning rates differ (makeOptimizer).
+  for (const bool sparse : {false, true}) {
+    auto build = [](torch::Device dev) {
+      torch::manual_seed(31);
+      GaussianModel m(3, dev, torch::kFloat32);
+      const int n = 777;  // not a multiple of 4 or 256
+      m.add(torch::randn({n, 3}), torch::rand({n, 3}), 0.002 + 0.05 * torch::rand({n, 3}), 0.05 + 0.9 * torch::rand({n}), 3);
+      return m;
+    };
+    GaussianModel mf = build(torch::kCUDA), mt = build(torch::kCUDA), mc = build(torch::kCPU);
+    AdamOptions fused, plain;
+    fused.sparse_visibility = plain.sparse_visibility = sparse;
+    plain.fused_cuda = false;
+    Adam af = mf.makeOptimizer(GaussianLearningRates{}, 1.7, fused), at = mt.makeOptimizer(GaussianLearningRates{}, 1.7, plain),
+         ac = mc.makeOptimizer(GaussianLearningRates{}, 1.7, plain);
+    torch::manual_seed(32);
+    for (int step = 0; step < 5; ++step) {
+      const torch::Tensor visible = torch::rand({777}) > 0.4;
+      for (int g = 0; g < kNumParamGroups; ++g) {
+        const auto pg = static_cast<ParamGroup>(g);
+        const torch::Tensor grad = 1e-3 * torch::randn_like(mc.param(pg));
+        mc.param(pg).mutable_grad() = grad;
+        mf.param(pg).mutable_grad() = grad.cuda();
+        mt.param(pg).mutable_grad() = grad.cuda();
+      }
+      af.step(visible.cuda());
+      at.step(visible.cuda());
+      ac.step(visible);
+    }
+    for (int g = 0; g < kNumParamGroups; ++g) {
+      const auto pg = static_cast<ParamGroup>(g);
+      EXPECT_EQ(af.group(g).step, 5) << g;
+      EXPECT_TRUE(torch::allclose(mf.param(pg).cpu(), mt.param(pg).cpu(), 1e-5, 1e-7)) << "fused vs torch CUDA, group " << g;
+      EXPECT_TRUE(torch::allclose(mf.param(pg).cpu(), mc.param(pg), 1e-5, 1e-7)) << "fused vs CPU, group " << g;
+      EXPECT_TRUE(torch::allclose(af.group(g).exp_avg_sq.cpu(), ac.group(g).exp_avg_sq, 1e-4, 1e-12)) << g;
+      // The step really moved the parameters (Adam's first steps move by ~lr).
+      EXPECT_GT((mf.param(pg).cpu() - build(torch::kCPU).param(pg)).abs().max().item<float>(), 0.f) << g;
+    }
+    if (sparse) {
+      // A row invisible in every step keeps its value exactly: make row 0 invisible throughout.
+      GaussianModel a = build(torch::kCUDA), b = build(torch::kCUDA);
+      Adam aa = a.makeOptimizer(GaussianLearningRates{}, 1.0, fused);
+      torch::Tensor vis = torch::ones({777}, torch::TensorOptions().dtype(torch::kBool).device(torch::kCUDA));
+      vis[0] = false;
+      for (int g = 0; g < kNumParamGroups; ++g) a.param(static_cast<ParamGroup>(g)).mutable_grad() = torch::ones_like(a.param(static_cast<ParamGroup>(g)));
+      aa.step(vis);
+      for (int g = 0; g < kNumParamGroups; ++g) {
+        const auto pg = static_cast<ParamGroup>(g);
+        EXPECT_TRUE(torch::equal(a.param(pg)[0].cpu(), b.param(pg)[0].cpu())) << g;
+        EXPECT_FALSE(torch::equal(a.param(pg)[1].cpu(), b.param(pg)[1].cpu())) << g;
+      }
+    }
+  }
+}
+
+TEST_F(MapperCoreGpu, FusedDensificationStatsMatchTorchOps) {
+  // Two accumulations with random NDC gradients and radii (a third culled) on CUDA vs the CPU torch ops.
+  auto build = [](torch::Device dev) {
+    torch::manual_seed(41);
+    GaussianModel m(0, dev, torch::kFloat32);
+    m.add(torch::randn({1000, 3}), torch::rand({1000, 3}), 0.01 + 0.01 * torch::rand({1000, 3}), 0.5 + 0.4 * torch::rand({1000}), 0);
+    return m;
+  };
+  GaussianModel mc = build(torch::kCPU), mg = build(torch::kCUDA);
+  torch::manual_seed(42);
+  for (int it = 0; it < 2; ++it) {
+    const torch::Tensor g2 = torch::randn({1000, 2}) * 1e-3;
+    const torch::Tensor radii = (torch::randint(0, 3, {1000}) > 0).to(torch::kInt32) * torch::randint(1, 40, {1000}).to(torch::kInt32);
+    for (GaussianModel* m : {&mc, &mg}) {
+      RenderResult r;
+      r.means2d = torch::zeros({1000, 2}, torch::TensorOptions().device(m->device())).requires_grad_(true);
+      r.means2d.mutable_grad() = g2.to(m->device());
+      r.radii = radii.to(m->device());
+      r.visibility = r.radii > 0;
+      m->addDensificationStats(r);
+    }
+  }
+  EXPECT_TRUE(torch::allclose(mc.gradAccum(), mg.gradAccum().cpu(), 1e-6, 1e-9));
+  EXPECT_TRUE(torch::equal(mc.gradDenom(), mg.gradDenom().cpu()));
+  EXPECT_TRUE(torch::equal(mc.maxRadii2D(), mg.maxRadii2D().cpu()));
+  EXPECT_GT(mc.gradDenom().max().item<float>(), 1.5f);  // some Gaussians were visible twice
+  EXPECT_EQ(mc.gradDenom().min().item<float>(), 0.f);   // and some never
 }
 
 TEST_F(MapperCoreGpu, FusedPhotometricLossMatchesConvFormulation) {
