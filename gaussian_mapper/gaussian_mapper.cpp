@@ -309,19 +309,50 @@ void GaussianMapper::trainOneIteration() {
     const raster::CameraParams cam =
         makeCameraParams(view.intrinsics, kf->T_cam_world, static_cast<float>(options_.training.z_near),
                          static_cast<float>(options_.training.z_far));
-    RenderResult r = model_.render(cam, background(options_));
-    timer.lap(MapperStage::kForward);
-    // The CUDA forward synchronises its stream once (it sizes the sort buffer), so the copy the previous
-    // log row queued on that stream has landed.
-    if (defer_reads) takeCompletedLogRead();
     PhotometricLossOptions lo;
     lo.lambda_dssim = options_.optimization.lambda_dssim;
-    // The black border an undistorted image has is no surface: the render is masked there (Photo-SLAM).
-    const torch::Tensor rendered = view.mask.defined() ? r.color * view.mask : r.color;
-    torch::Tensor loss = photometricLoss(rendered, view.image, lo);
-    timer.lap(MapperStage::kLoss);
-    loss.backward();
-    timer.lap(MapperStage::kBackward);
+    torch::Tensor loss, rendered, means2d_grad, radii, visibility;
+    if (model_.trainsWithoutAutograd()) {
+      // CUDA: the graph is always render -> (mask) -> loss, so its backward runs directly (RawRenderPass): no
+      // autograd nodes, no hand-off to the engine's device thread, the gradients assigned, not accumulated.
+      torch::NoGradGuard no_grad;
+      const RawRenderPass pass = model_.renderPass(cam, background(options_));
+      timer.lap(MapperStage::kForward);
+      if (defer_reads) takeCompletedLogRead();  // the forward's one host sync has passed
+      // The black border an undistorted image has is no surface: the render is masked there (Photo-SLAM).
+      rendered = view.mask.defined() ? pass.color * view.mask : pass.color;
+      auto [value, d_rendered] = photometricLossAndGradient(rendered, view.image, lo);
+      if (!value.defined()) {  // no fused kernel for this image: the loss's own autograd, on a leaf copy
+        torch::AutoGradMode enable_grad(true);
+        const torch::Tensor leaf = rendered.detach().requires_grad_(true);
+        const torch::Tensor l = photometricLoss(leaf, view.image, lo);
+        l.backward();
+        value = l.detach();
+        d_rendered = leaf.grad();
+      }
+      loss = value;
+      timer.lap(MapperStage::kLoss);
+      const std::array<torch::Tensor, 7> grads = pass.backward(view.mask.defined() ? d_rendered * view.mask : d_rendered);
+      model_.setGradients(grads);
+      means2d_grad = grads[6];
+      radii = pass.radii;
+      visibility = pass.visibility;
+      timer.lap(MapperStage::kBackward);
+    } else {
+      RenderResult r = model_.render(cam, background(options_));
+      timer.lap(MapperStage::kForward);
+      // The CUDA forward synchronises its stream once (it sizes the sort buffer), so the copy the previous
+      // log row queued on that stream has landed.
+      if (defer_reads) takeCompletedLogRead();
+      rendered = view.mask.defined() ? r.color * view.mask : r.color;
+      loss = photometricLoss(rendered, view.image, lo);
+      timer.lap(MapperStage::kLoss);
+      loss.backward();
+      timer.lap(MapperStage::kBackward);
+      means2d_grad = r.means2d.grad();
+      radii = r.radii;
+      visibility = r.visibility;
+    }
     {
       torch::NoGradGuard no_grad;
       if (!defer_reads) {
@@ -337,13 +368,13 @@ void GaussianMapper::trainOneIteration() {
           log_pair = torch::stack({l1Loss(rendered.detach(), view.image), loss_device_}).to(torch::kFloat64);
       }
       timer.lap(MapperStage::kReadback);
-      if (schedule_.gatherDensificationStats(iteration_)) model_.addDensificationStats(r);
+      if (schedule_.gatherDensificationStats(iteration_)) model_.addDensificationStats(means2d_grad, radii, visibility);
       timer.lap(MapperStage::kDensityStats);
       // Photo-SLAM densifies before this iteration's step and its densified tensors carry no gradient, so a
       // density-control iteration takes no step (densification.step_on_densify_iteration false). Ours
       // takes the step; either way the density control itself runs before the next iteration.
       if (options_.densification.step_on_densify_iteration || !schedule_.densify(iteration_))
-        adam_->step(r.visibility);
+        adam_->step(visibility);
       adam_->zeroGrad();
       timer.lap(MapperStage::kOptimizer);
     }

@@ -318,33 +318,67 @@ void GaussianModel::resetDensificationStats() {
 }
 
 void GaussianModel::addDensificationStats(const RenderResult& r) {
-  const std::string where = "GaussianModel::addDensificationStats";
   if (!r.means2d.defined() || !r.means2d.grad().defined())
-    throwInputError(where, "render.means2d.grad()", "<undefined>", "must be set: call backward on a loss of this render first");
-  checkShape(r.means2d.grad(), {size(), 2}, where, "means2d.grad()");
-  checkShape(r.visibility, {size()}, where, "visibility");
-  checkShape(r.radii, {size()}, where, "radii");
+    throwInputError("GaussianModel::addDensificationStats", "render.means2d.grad()", "<undefined>",
+                    "must be set: call backward on a loss of this render first");
+  addDensificationStats(r.means2d.grad(), r.radii, r.visibility);
+}
+
+void GaussianModel::addDensificationStats(const torch::Tensor& g2, const torch::Tensor& radii, const torch::Tensor& visibility) {
+  const std::string where = "GaussianModel::addDensificationStats";
+  checkShape(g2, {size(), 2}, where, "means2d.grad()");
+  checkShape(visibility, {size()}, where, "visibility");
+  checkShape(radii, {size()}, where, "radii");
   torch::NoGradGuard no_grad;
 #ifdef GEOGS_FUSED_STATS
   // The same update in one launch (instead of ~10 small torch ops, each a launch).
-  const torch::Tensor& g2 = r.means2d.grad();
   if (device_.is_cuda() && dtype_ == torch::kFloat32 && g2.is_cuda() && g2.scalar_type() == torch::kFloat32 &&
-      g2.is_contiguous() && r.radii.is_cuda() && r.radii.scalar_type() == torch::kInt32 && r.radii.is_contiguous() &&
+      g2.is_contiguous() && radii.is_cuda() && radii.scalar_type() == torch::kInt32 && radii.is_contiguous() &&
       grad_accum_.is_contiguous() && grad_denom_.is_contiguous() && max_radii2d_.is_contiguous()) {
     const c10::cuda::CUDAGuard guard(device_);
-    raster::densificationStatsCuda(g2.data_ptr<float>(), r.radii.data_ptr<int32_t>(), grad_accum_.data_ptr<float>(),
+    raster::densificationStatsCuda(g2.data_ptr<float>(), radii.data_ptr<int32_t>(), grad_accum_.data_ptr<float>(),
                                    grad_denom_.data_ptr<float>(), max_radii2d_.data_ptr<float>(),
                                    static_cast<size_t>(size()), currentCudaStream(device_));
     return;
   }
 #endif
   // 3DGS add_densification_stats: accum += |grad_2d| of the visible; denom += 1.
-  const torch::Tensor vis = r.visibility.to(device_).to(dtype_).view({-1, 1});
-  const torch::Tensor gnorm = r.means2d.grad().to(dtype_).norm(2, {1}, true);
+  const torch::Tensor vis = visibility.to(device_).to(dtype_).view({-1, 1});
+  const torch::Tensor gnorm = g2.to(dtype_).norm(2, {1}, true);
   grad_accum_.add_(gnorm * vis);
   grad_denom_.add_(vis);
   // max_radii2D[vis] = max(max_radii2D[vis], radii[vis]); radii are 0 for invisible Gaussians.
-  max_radii2d_ = torch::maximum(max_radii2d_, r.radii.to(device_).to(dtype_));
+  max_radii2d_ = torch::maximum(max_radii2d_, radii.to(device_).to(dtype_));
+}
+
+bool GaussianModel::trainsWithoutAutograd() const {
+#if defined(GEOGS_MAPPER_CUDA) && defined(GEOGS_FUSED_STATS)
+  return device_.is_cuda() && dtype_ == torch::kFloat32 && !smoothing_var_.defined();
+#else
+  return false;
+#endif
+}
+
+RawRenderPass GaussianModel::renderPass(const raster::CameraParams& camera, const std::array<float, 3>& background) const {
+  if (!trainsWithoutAutograd())
+    throwInputError("GaussianModel::renderPass", "model", device_, "must be float32 on CUDA without the smoothing filter");
+  raster::RasterSettings s;
+  s.sh_degree = active_sh_degree_;
+  for (int c = 0; c < 3; ++c) s.background[c] = background[static_cast<size_t>(c)];
+  return RawRenderPass({params_[kMeans], params_[kLogScales], params_[kRotations], params_[kOpacityLogits],
+                        params_[kFeaturesDc], params_[kFeaturesRest]},
+                       camera, s);
+}
+
+void GaussianModel::setGradients(const std::array<torch::Tensor, 7>& g) {
+  // RawRenderPass::backward's order: means, log_scales, rotations, opacity_logits, dc, rest (means2d last).
+  const ParamGroup order[6] = {kMeans, kLogScales, kRotations, kOpacityLogits, kFeaturesDc, kFeaturesRest};
+  for (size_t i = 0; i < 6; ++i) {
+    torch::Tensor p = params_[order[i]];
+    checkShape(g[i], std::vector<int64_t>(p.sizes().begin(), p.sizes().end()), "GaussianModel::setGradients",
+               "gradient " + std::to_string(i));
+    p.mutable_grad() = g[i];
+  }
 }
 
 void GaussianModel::setSmoothingVariance(const torch::Tensor& variance) {

@@ -160,6 +160,17 @@ class GaussianModel {
   /// increments their denominator and updates maxRadii2D with radii. Throws InputError if
   /// means2d has no grad or sizes differ from size().
   void addDensificationStats(const RenderResult& render);
+  /// The same from the parts: dL/dmeans2d (N,2), radii (N) int32, visibility (N) bool.
+  void addDensificationStats(const torch::Tensor& means2d_grad, const torch::Tensor& radii, const torch::Tensor& visibility);
+
+  // ---- Training without the autograd engine (CUDA) -------------------------------------------------
+  /// True on CUDA float32 without the smoothing filter in a build with the CUDA kernels: the mapper then
+  /// trains through renderPass() + setGradients() instead of render() + backward().
+  bool trainsWithoutAutograd() const;
+  /// RawRenderPass over this model's raw tensors at the active SH degree (throws unless trainsWithoutAutograd()).
+  RawRenderPass renderPass(const raster::CameraParams& camera, const std::array<float, 3>& background) const;
+  /// Sets the parameter gradients from RawRenderPass::backward's result (its first six entries).
+  void setGradients(const std::array<torch::Tensor, 7>& grads);
   void resetDensificationStats();
 
   // ---- 3D smoothing filter (Mip-Splatting eq. 9; MapperTrainingOptions::smoothing_filter_3d) --------

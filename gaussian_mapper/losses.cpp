@@ -40,26 +40,33 @@ using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
 // The fused kernel returns the loss and dL/dimage in one pass; backward scales the saved gradient.
+// {loss, dL/dimage} of the fused kernel for float32 CUDA (C,H,W) images.
+std::pair<torch::Tensor, torch::Tensor> fusedLossAndGradient(torch::Tensor image, torch::Tensor target, double lambda_dssim,
+                                                             double c1, double c2) {
+  const c10::cuda::CUDAGuard guard(image.device());
+  image = image.contiguous();
+  target = target.contiguous();
+  const int c = static_cast<int>(image.size(0)), h = static_cast<int>(image.size(1)), w = static_cast<int>(image.size(2));
+  raster::L1DssimOptions o;
+  o.lambda_dssim = static_cast<float>(lambda_dssim);
+  o.c1 = static_cast<float>(c1);
+  o.c2 = static_cast<float>(c2);
+  o.Check();
+  torch::Tensor workspace = torch::empty({static_cast<int64_t>(raster::l1DssimWorkspaceBytes(c, h, w))},
+                                         image.options().dtype(torch::kUInt8));
+  torch::Tensor loss = torch::empty({}, image.options());
+  torch::Tensor grad = torch::empty_like(image);
+  raster::l1DssimLossCuda(image.data_ptr<float>(), target.data_ptr<float>(), c, h, w, o, loss.data_ptr<float>(),
+                          grad.data_ptr<float>(), workspace.numel() ? workspace.data_ptr() : nullptr,
+                          currentCudaStream(image.device()));
+  return {loss, grad};
+}
+
 class FusedL1DssimFunction : public torch::autograd::Function<FusedL1DssimFunction> {
  public:
   static variable_list forward(AutogradContext* ctx, torch::Tensor image, torch::Tensor target, double lambda_dssim,
                                double c1, double c2) {
-    const c10::cuda::CUDAGuard guard(image.device());
-    image = image.contiguous();
-    target = target.contiguous();
-    const int c = static_cast<int>(image.size(0)), h = static_cast<int>(image.size(1)), w = static_cast<int>(image.size(2));
-    raster::L1DssimOptions o;
-    o.lambda_dssim = static_cast<float>(lambda_dssim);
-    o.c1 = static_cast<float>(c1);
-    o.c2 = static_cast<float>(c2);
-    o.Check();
-    torch::Tensor workspace = torch::empty({static_cast<int64_t>(raster::l1DssimWorkspaceBytes(c, h, w))},
-                                           image.options().dtype(torch::kUInt8));
-    torch::Tensor loss = torch::empty({}, image.options());
-    torch::Tensor grad = torch::empty_like(image);
-    raster::l1DssimLossCuda(image.data_ptr<float>(), target.data_ptr<float>(), c, h, w, o, loss.data_ptr<float>(),
-                            grad.data_ptr<float>(), workspace.numel() ? workspace.data_ptr() : nullptr,
-                            currentCudaStream(image.device()));
+    auto [loss, grad] = fusedLossAndGradient(image, target, lambda_dssim, c1, c2);
     ctx->save_for_backward({grad});
     return {loss};
   }
@@ -126,13 +133,37 @@ torch::Tensor ssim(const torch::Tensor& a, const torch::Tensor& b, const SsimOpt
   return ssimMap(a, b, options).mean();
 }
 
+namespace {
+bool fusedLossApplies(const torch::Tensor& rendered, const torch::Tensor& target, const PhotometricLossOptions& o) {
+#ifdef GEOGS_FUSED_LOSS
+  // The kernel hard-codes the 11x11 window with sigma 1.5 (raster::kSsimWindow / kSsimSigma).
+  return o.fused_cuda && rendered.is_cuda() && rendered.scalar_type() == torch::kFloat32 && rendered.dim() == 3 &&
+         o.ssim.window_size == raster::kSsimWindow && o.ssim.sigma == static_cast<double>(raster::kSsimSigma) &&
+         !target.requires_grad();
+#else
+  (void)rendered, (void)target, (void)o;
+  return false;
+#endif
+}
+}  // namespace
+
+std::pair<torch::Tensor, torch::Tensor> photometricLossAndGradient(const torch::Tensor& rendered, const torch::Tensor& target,
+                                                                   const PhotometricLossOptions& o) {
+  o.Check();
+  if (!fusedLossApplies(rendered, target, o)) return {};
+#ifdef GEOGS_FUSED_LOSS
+  checkPair(rendered, target, "photometricLossAndGradient");
+  torch::NoGradGuard no_grad;
+  return fusedLossAndGradient(rendered.detach(), target.to(torch::kFloat32), o.lambda_dssim, o.ssim.c1, o.ssim.c2);
+#else
+  return {};
+#endif
+}
+
 torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor& target, const PhotometricLossOptions& o) {
   o.Check();
 #ifdef GEOGS_FUSED_LOSS
-  // The kernel hard-codes the 11x11 window with sigma 1.5 (raster::kSsimWindow / kSsimSigma).
-  if (o.fused_cuda && rendered.is_cuda() && rendered.scalar_type() == torch::kFloat32 && rendered.dim() == 3 &&
-      o.ssim.window_size == raster::kSsimWindow && o.ssim.sigma == static_cast<double>(raster::kSsimSigma) &&
-      !target.requires_grad()) {
+  if (fusedLossApplies(rendered, target, o)) {
     checkPair(rendered, target, "photometricLoss");
     return FusedL1DssimFunction::apply(rendered, target.to(torch::kFloat32), o.lambda_dssim, o.ssim.c1, o.ssim.c2)[0];
   }

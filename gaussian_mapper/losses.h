@@ -6,6 +6,8 @@
 
 #include <torch/torch.h>
 
+#include <utility>
+
 namespace geogs::mapper {
 
 struct SsimOptions {
@@ -40,6 +42,12 @@ torch::Tensor ssim(const torch::Tensor& a, const torch::Tensor& b, const SsimOpt
 /// (1 - lambda) L1(rendered, target) + lambda (1 - SSIM(rendered, target)), scalar.
 torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor& target,
                               const PhotometricLossOptions& options = {});
+
+/// The fused CUDA kernel's loss and its gradient w.r.t. `rendered` in one call, without autograd:
+/// {loss (scalar), dL/drendered (C,H,W)}, the same values photometricLoss + backward give. Both undefined
+/// when the fused kernel does not apply (CPU, other dtype or window, fused_cuda off): then use photometricLoss.
+std::pair<torch::Tensor, torch::Tensor> photometricLossAndGradient(const torch::Tensor& rendered, const torch::Tensor& target,
+                                                                   const PhotometricLossOptions& options = {});
 
 /// 10 log10(max_value^2 / MSE) in dB (as a double; +inf for identical images).
 double psnr(const torch::Tensor& a, const torch::Tensor& b, double max_value = 1.0);

@@ -118,6 +118,54 @@ raster::OutputGrads<T> outputGradsOf(const std::array<torch::Tensor, 3>& g) {
   return {g[0].data_ptr<T>(), g[1].defined() ? g[1].data_ptr<T>() : nullptr, g[2].defined() ? g[2].data_ptr<T>() : nullptr};
 }
 
+#ifdef GEOGS_MAPPER_CUDA
+raster::GaussianInputs<float> rawInputsOf(const std::array<torch::Tensor, 6>& raw) {
+  raster::GaussianInputs<float> in = inputsOf<float>(raw[0], raw[1], raw[2], raw[3], raw[4]);
+  in.raw_parameters = true;
+  in.sh_rest = raw[5].numel() ? raw[5].data_ptr<float>() : nullptr;
+  return in;
+}
+
+// Forward of the raw-parameter render into fresh output tensors; `raw` must be contiguous.
+struct RawForward {
+  torch::Tensor color, depth, alpha, radii;
+  CudaState state;
+};
+RawForward rawForward(const std::array<torch::Tensor, 6>& raw, const raster::CameraParams& camera,
+                      const raster::RasterSettings& settings) {
+  const int64_t n = raw[0].size(0);
+  const int h = camera.height, w = camera.width;
+  const auto opt = raw[0].options();
+  RawForward f;
+  f.color = torch::empty({3, h, w}, opt);
+  f.depth = torch::empty({1, h, w}, opt);
+  f.alpha = torch::empty({1, h, w}, opt);
+  f.radii = torch::empty({n}, opt.dtype(torch::kInt32));
+  const raster::RenderOutputs<float> out{f.color.data_ptr<float>(), f.depth.data_ptr<float>(), f.alpha.data_ptr<float>(),
+                                         f.radii.data_ptr<int32_t>()};
+  f.state = cudaForward(camera, settings, rawInputsOf(raw), out, raw[0].device());
+  return f;
+}
+
+// Gradients of the six raw tensors and of means2d. Every entry is written by the kernel (see
+// RasterizeGaussiansFunction::backward), so the buffers are not cleared.
+std::array<torch::Tensor, 7> rawBackward(const std::array<torch::Tensor, 6>& raw, const raster::CameraParams& camera,
+                                         const raster::RasterSettings& settings, const CudaState& state,
+                                         const std::array<torch::Tensor, 3>& g_images) {
+  const int64_t n = raw[0].size(0);
+  const auto opt = raw[0].options();
+  std::array<torch::Tensor, 7> d = {torch::empty({n, 3}, opt), torch::empty({n, 3}, opt), torch::empty({n, 4}, opt),
+                                    torch::empty({n, 1}, opt), torch::empty(raw[4].sizes(), opt),
+                                    torch::empty(raw[5].sizes(), opt), torch::empty({n, 2}, opt)};
+  raster::GaussianGrads<float> gr{d[0].data_ptr<float>(), d[1].data_ptr<float>(), d[2].data_ptr<float>(),
+                                  d[3].data_ptr<float>(), d[4].data_ptr<float>(), d[6].data_ptr<float>()};
+  gr.dL_dsh_rest = raw[5].numel() ? d[5].data_ptr<float>() : nullptr;
+  cudaBackward(camera, settings, rawInputsOf(raw), state.geometry, state.binning, state.image, state.num_rendered,
+               outputGradsOf<float>(g_images), gr, raw[0].device());
+  return d;
+}
+#endif
+
 }  // namespace
 
 raster::CameraParams makeCameraParams(const PinholeIntrinsics& intr, const Eigen::Isometry3d& T_cam_world, float near_plane,
@@ -283,30 +331,16 @@ variable_list RasterizeRawGaussiansFunction::forward(AutogradContext* ctx, torch
                                                      const raster::RasterSettings& settings) {
   (void)means2d;  // only a handle whose gradient receives dL/dmeans2d
 #ifdef GEOGS_MAPPER_CUDA
-  means = means.contiguous();
-  log_scales = log_scales.contiguous();
-  rotations = rotations.contiguous();
-  opacity_logits = opacity_logits.contiguous();
-  features_dc = features_dc.contiguous();
-  features_rest = features_rest.contiguous();
-  const int64_t n = means.size(0);
-  const int h = camera.height, w = camera.width;
-  const auto opt = means.options();
-  torch::Tensor color = torch::empty({3, h, w}, opt), depth = torch::empty({1, h, w}, opt),
-                alpha = torch::empty({1, h, w}, opt), radii = torch::empty({n}, opt.dtype(torch::kInt32));
+  const std::array<torch::Tensor, 6> raw = {means.contiguous(),          log_scales.contiguous(),
+                                            rotations.contiguous(),      opacity_logits.contiguous(),
+                                            features_dc.contiguous(),    features_rest.contiguous()};
+  const RawForward f = rawForward(raw, camera, settings);
   ctx->saved_data["params"] = packParams(camera, settings);
-  raster::GaussianInputs<float> in = inputsOf<float>(means, log_scales, rotations, opacity_logits, features_dc);
-  in.raw_parameters = true;
-  in.sh_rest = features_rest.numel() ? features_rest.data_ptr<float>() : nullptr;
-  const raster::RenderOutputs<float> out{color.data_ptr<float>(), depth.data_ptr<float>(), alpha.data_ptr<float>(),
-                                         radii.data_ptr<int32_t>()};
-  const CudaState st = cudaForward(camera, settings, in, out, means.device());
-  ctx->saved_data["num_rendered"] = st.num_rendered;
-  ctx->save_for_backward(
-      {means, log_scales, rotations, opacity_logits, features_dc, features_rest, st.geometry, st.binning, st.image});
-  torch::Tensor visibility = radii > 0;
-  ctx->mark_non_differentiable({radii, visibility});
-  return {color, depth, alpha, radii, visibility};
+  ctx->saved_data["num_rendered"] = f.state.num_rendered;
+  ctx->save_for_backward({raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], f.state.geometry, f.state.binning, f.state.image});
+  torch::Tensor visibility = f.radii > 0;
+  ctx->mark_non_differentiable({f.radii, visibility});
+  return {f.color, f.depth, f.alpha, f.radii, visibility};
 #else
   (void)ctx, (void)log_scales, (void)rotations, (void)opacity_logits, (void)features_dc, (void)features_rest,
       (void)camera, (void)settings;
@@ -320,36 +354,23 @@ variable_list RasterizeRawGaussiansFunction::backward(AutogradContext* ctx, vari
   raster::RasterSettings settings;
   unpackParams(ctx->saved_data["params"].toTensor(), camera, settings);
   const variable_list saved = ctx->get_saved_variables();
-  const torch::Tensor &means = saved[0], &log_scales = saved[1], &rotations = saved[2], &logits = saved[3],
-                      &dc = saved[4], &rest = saved[5];
-  const int64_t n = means.size(0);
-  const auto opt = means.options();
-  const std::array<torch::Tensor, 3> g_images = imageGrads(grad_outputs, opt, camera.height, camera.width);
-  // Every entry is written by the kernel (see RasterizeGaussiansFunction::backward).
-  torch::Tensor d_means = torch::empty({n, 3}, opt), d_ls = torch::empty({n, 3}, opt), d_rot = torch::empty({n, 4}, opt),
-                d_logit = torch::empty({n, 1}, opt), d_dc = torch::empty(dc.sizes(), opt),
-                d_rest = torch::empty(rest.sizes(), opt), d_m2d = torch::empty({n, 2}, opt);
-  raster::GaussianInputs<float> in = inputsOf<float>(means, log_scales, rotations, logits, dc);
-  in.raw_parameters = true;
-  in.sh_rest = rest.numel() ? rest.data_ptr<float>() : nullptr;
-  raster::GaussianGrads<float> gr{d_means.data_ptr<float>(), d_ls.data_ptr<float>(), d_rot.data_ptr<float>(),
-                                  d_logit.data_ptr<float>(), d_dc.data_ptr<float>(), d_m2d.data_ptr<float>()};
-  gr.dL_dsh_rest = rest.numel() ? d_rest.data_ptr<float>() : nullptr;
-  cudaBackward(camera, settings, in, saved[6], saved[7], saved[8], ctx->saved_data["num_rendered"].toInt(),
-               outputGradsOf<float>(g_images), gr, means.device());
-  return {d_means, d_ls, d_rot, d_logit, d_dc, d_rest, d_m2d, torch::Tensor(), torch::Tensor()};
+  const std::array<torch::Tensor, 6> raw = {saved[0], saved[1], saved[2], saved[3], saved[4], saved[5]};
+  const CudaState state{saved[6], saved[7], saved[8], ctx->saved_data["num_rendered"].toInt()};
+  const std::array<torch::Tensor, 7> d =
+      rawBackward(raw, camera, settings, state, imageGrads(grad_outputs, raw[0].options(), camera.height, camera.width));
+  return {d[0], d[1], d[2], d[3], d[4], d[5], d[6], torch::Tensor(), torch::Tensor()};
 #else
   (void)ctx, (void)grad_outputs;
   throwInputError("RasterizeRawGaussiansFunction::backward", "build", "CPU only", "needs GEOGS_MAPPER_CUDA");
 #endif
 }
 
-RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tensor& log_scales,
-                                   const torch::Tensor& rotations, const torch::Tensor& opacity_logits,
-                                   const torch::Tensor& features_dc, const torch::Tensor& features_rest,
-                                   const torch::Tensor& means2d_in, const raster::CameraParams& camera,
-                                   const raster::RasterSettings& settings_in) {
-  const std::string where = "rasterizeRawGaussians";
+namespace {
+// Checks the raw tensors (shapes, CUDA, float32) and the camera; returns the settings with sh_coeffs set.
+raster::RasterSettings checkRawInputs(const std::string& where, const torch::Tensor& means, const torch::Tensor& log_scales,
+                                      const torch::Tensor& rotations, const torch::Tensor& opacity_logits,
+                                      const torch::Tensor& features_dc, const torch::Tensor& features_rest,
+                                      const raster::CameraParams& camera, const raster::RasterSettings& settings_in) {
   if (!means.defined()) throwInputError(where, "means", "<undefined>", "must be a (N,3) tensor");
   const int64_t n = means.size(0);
   checkShape(means, {n, 3}, where, "means");
@@ -373,6 +394,19 @@ RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tens
   raster::RasterSettings settings = settings_in;
   settings.sh_coeffs = static_cast<int>(1 + features_rest.size(1));
   settings.Check();
+  return settings;
+}
+}  // namespace
+
+RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tensor& log_scales,
+                                   const torch::Tensor& rotations, const torch::Tensor& opacity_logits,
+                                   const torch::Tensor& features_dc, const torch::Tensor& features_rest,
+                                   const torch::Tensor& means2d_in, const raster::CameraParams& camera,
+                                   const raster::RasterSettings& settings_in) {
+  const raster::RasterSettings settings = checkRawInputs("rasterizeRawGaussians", means, log_scales, rotations,
+                                                         opacity_logits, features_dc, features_rest, camera, settings_in);
+  const int64_t n = means.size(0);
+  const std::string where = "rasterizeRawGaussians";
   torch::Tensor means2d = means2d_in;
   if (!means2d.defined()) {
     means2d = torch::empty({n, 2}, means.options().requires_grad(true));  // a handle: its values are never read
@@ -389,6 +423,40 @@ RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tens
   r.visibility = out[4];
   r.means2d = means2d;
   return r;
+}
+
+RawRenderPass::RawRenderPass(const std::array<torch::Tensor, 6>& raw, const raster::CameraParams& camera,
+                             const raster::RasterSettings& settings)
+    : camera_(camera) {
+  settings_ = checkRawInputs("RawRenderPass", raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], camera, settings);
+#ifdef GEOGS_MAPPER_CUDA
+  torch::NoGradGuard no_grad;
+  for (size_t i = 0; i < raw.size(); ++i) raw_[i] = raw[i].detach().contiguous();
+  RawForward f = rawForward(raw_, camera_, settings_);
+  color = f.color;
+  depth = f.depth;
+  alpha = f.alpha;
+  radii = f.radii;
+  visibility = radii > 0;
+  geometry_ = f.state.geometry;
+  binning_ = f.state.binning;
+  image_ = f.state.image;
+  num_rendered_ = f.state.num_rendered;
+#else
+  throwInputError("RawRenderPass", "build", "CPU only", "needs GEOGS_MAPPER_CUDA");
+#endif
+}
+
+std::array<torch::Tensor, 7> RawRenderPass::backward(const torch::Tensor& dL_dcolor) const {
+  checkShape(dL_dcolor, {3, camera_.height, camera_.width}, "RawRenderPass::backward", "dL_dcolor");
+#ifdef GEOGS_MAPPER_CUDA
+  torch::NoGradGuard no_grad;
+  const auto opt = raw_[0].options();
+  const std::array<torch::Tensor, 3> g_images = {dL_dcolor.to(opt).contiguous(), torch::Tensor(), torch::Tensor()};
+  return rawBackward(raw_, camera_, settings_, CudaState{geometry_, binning_, image_, num_rendered_}, g_images);
+#else
+  throwInputError("RawRenderPass::backward", "build", "CPU only", "needs GEOGS_MAPPER_CUDA");
+#endif
 }
 
 }  // namespace geogs::mapper

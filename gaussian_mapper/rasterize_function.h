@@ -55,6 +55,31 @@ RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tens
                                    const torch::Tensor& means2d, const raster::CameraParams& camera,
                                    const raster::RasterSettings& settings);
 
+/// CUDA only: one training render of the raw tensors WITHOUT the autograd engine, for the mapper's inner
+/// loop, where the graph is always the same (render -> loss): the constructor renders (the forward of
+/// rasterizeRawGaussians) and keeps the forward state; backward(dL/dcolor) runs the rasterizer backward
+/// once and returns the gradients rasterizeRawGaussians's autograd backward would put on (means, log_scales,
+/// rotations, opacity_logits, features_dc, features_rest) and on means2d, in that order (depth and alpha
+/// gradients zero). Saves the autograd nodes, the engine's hand-off to its device thread and the per-leaf
+/// gradient accumulation of every iteration. `raw` in the order above; the same checks as
+/// rasterizeRawGaussians (InputError).
+class RawRenderPass {
+ public:
+  RawRenderPass(const std::array<torch::Tensor, 6>& raw, const raster::CameraParams& camera,
+                const raster::RasterSettings& settings);
+  std::array<torch::Tensor, 7> backward(const torch::Tensor& dL_dcolor) const;
+
+  torch::Tensor color, depth, alpha;  ///< (3,H,W), (1,H,W), (1,H,W), no grad
+  torch::Tensor radii, visibility;    ///< (N) int32 and bool (radii > 0)
+
+ private:
+  std::array<torch::Tensor, 6> raw_;
+  raster::CameraParams camera_;
+  raster::RasterSettings settings_;
+  torch::Tensor geometry_, binning_, image_;  ///< the forward state buffers (uint8)
+  int64_t num_rendered_ = 0;
+};
+
 /// The autograd function itself (exposed for tests). forward returns
 /// {color, depth, alpha, radii, visibility}; radii and visibility are non-differentiable.
 /// backward returns gradients for (means, scales, rotations, opacities, sh, means2d) and

@@ -4,6 +4,7 @@
 # `gpu`-labelled tests and the rasterizer benchmark. Optional: BENCH=1 also runs the mapping ablation
 # (scripts/benchmark.sh --device cuda --mode gt) on SHARED (a folder holding 7scenes-redkitchen-*).
 #   scripts/gpu_check.sh PREFIX_DIR [BUILD_DIR]
+#   env: TARGETS (build only these targets), CTEST_REGEX (only the gpu tests matching it)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 P=$(readlink -f "$1"); B=${2:-build-gpu}
@@ -16,9 +17,11 @@ TORCH=$(python3 -c 'import torch;print(torch.utils.cmake_prefix_path)') || { ech
 cmake -S . -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=Release -DGEOGS_WITH_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES="${CUDA_ARCH:-90}" \
   -DCMAKE_PREFIX_PATH="$TORCH;/tmp/geogs_devroot/usr;/tmp/geogs_gpudeps/usr" || exit 3
-cmake --build "$B" -j "$(nproc)" || exit 4
-(cd "$B" && ctest -L gpu --output-on-failure) ; rc=$?
-"$B/bin/bench_rasterizer" | tail -12
+# TARGETS (optional): build only these (a short device call); then the benchmark is skipped.
+# shellcheck disable=SC2086
+cmake --build "$B" -j "$(nproc)" ${TARGETS:+--target $TARGETS} || exit 4
+(cd "$B" && ctest -L gpu --output-on-failure ${CTEST_REGEX:+-R "$CTEST_REGEX"}) ; rc=$?
+[[ -z "${TARGETS:-}" ]] && "$B/bin/bench_rasterizer" | tail -12
 if [[ "${BENCH:-0}" == 1 ]]; then
   for f in cfg/gaussian_mapper/sevenscenes_*.yaml; do sed -i 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' "$f"; done
   bash scripts/benchmark.sh --build-dir "$B" --device cuda --mode gt --shared "${SHARED:-../shared/data}" \

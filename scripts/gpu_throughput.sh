@@ -17,7 +17,9 @@
 #                 (git-ignored; name .devroot and .gpudata in the device's carry: 27 + 14 MB)
 #   env: OUT ($OUT on the device, else /tmp/geogs_gpu_throughput), BUILD_DIR (build-gpu), LIMIT (s, 570),
 #        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
-#        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell)
+#        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
+#        bench_mapper_core / viewer rows), ONLY ("name name ...": only these runs), TARGETS / CTEST_REGEX
+#        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests)
 #   Everything lands in $OUT/results.tgz (the device returns few files), runs.jsonl beside it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -29,7 +31,7 @@ left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
 { nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; nproc; git rev-parse HEAD; date -u; } \
   > "$OUT/machine.txt" 2>&1
 if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
-  bash scripts/gpu_check.sh "$PREFIX" "$B" > "$OUT/build.log" 2>&1
+  TARGETS=${TARGETS:-} CTEST_REGEX=${CTEST_REGEX:-} bash scripts/gpu_check.sh "$PREFIX" "$B" > "$OUT/build.log" 2>&1
   echo "gpu_check rc=$? after $(( $(date +%s) - T0 )) s"
   grep -E "tests passed|tests failed|\*\*\*Failed|Failed  |bench_rasterizer|^\{" "$OUT/build.log" | tail -20
 fi
@@ -62,6 +64,7 @@ done
 SEQ=$DATA/7scenes-redkitchen-0000-0399
 run() {  # name variant extra-args...
   local name=$1 variant=$2; shift 2
+  [[ -z "${ONLY:-}" || " $ONLY " == *" $name "* ]] || return 0
   (( $(left) > 45 )) || { echo "skip $name (time)"; return; }
   local d=/tmp/geogs_run_$name; rm -rf "$d"
   OMP_NUM_THREADS=1 timeout $(( $(left) - 20 )) "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \

@@ -117,6 +117,50 @@ TEST_F(MapperCoreGpu, RawParameterRenderMatchesCpuThroughTorchActivations) {
   }
 }
 
+TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
+  // The mapper's CUDA step (RawRenderPass + the fused loss's own gradient, masked) against the same render
+  // and loss through autograd: loss value, every raw-parameter gradient and dL/dmeans2d agree (the backward
+  // kernels accumulate with atomics, so not bit for bit).
+  const int n = 3000, k = 16, w = 320, h = 240;
+  test::Scene s = test::randomScene(n, k, torch::kFloat32, 25, 1.2f);
+  const raster::CameraParams cam = test::frontCamera(w, h, 200.0f);
+  raster::RasterSettings set;
+  set.sh_degree = 3;
+  torch::manual_seed(26);
+  const torch::Tensor target = torch::rand({3, h, w}, torch::kCUDA);
+  const torch::Tensor mask = (torch::rand({1, h, w}, torch::kCUDA) > 0.1).to(torch::kFloat32);
+  std::vector<torch::Tensor> raw = {s.means, torch::log(s.scales), s.rotations,
+                                    torch::log(s.opacities) - torch::log1p(-s.opacities),
+                                    s.sh.narrow(1, 0, 1), s.sh.narrow(1, 1, k - 1)};
+  for (auto& t : raw) t = t.cuda().contiguous().requires_grad_(true);
+  const RenderResult r = rasterizeRawGaussians(raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], torch::Tensor(), cam, set);
+  const torch::Tensor loss = photometricLoss(r.color * mask, target);
+  loss.backward();
+
+  const RawRenderPass pass({raw[0], raw[1], raw[2], raw[3], raw[4], raw[5]}, cam, set);
+  EXPECT_TRUE(torch::equal(pass.radii, r.radii));
+  EXPECT_LE((pass.color - r.color).abs().max().item<float>(), 0.f);  // same forward kernels, no atomics
+  const auto [value, d_rendered] = photometricLossAndGradient(pass.color * mask, target);
+  ASSERT_TRUE(value.defined());
+  EXPECT_NEAR(value.item<float>(), loss.item<float>(), 1e-7f);
+  const std::array<torch::Tensor, 7> g = pass.backward(d_rendered * mask);
+  const char* names[] = {"means", "log_scales", "rotations", "opacity_logits", "features_dc", "features_rest", "means2d"};
+  for (size_t i = 0; i < 7; ++i) {
+    const torch::Tensor ref = i < 6 ? raw[i].grad() : r.means2d.grad();
+    ASSERT_TRUE(ref.defined()) << names[i];
+    EXPECT_GE(cosine(ref, g[i]), 0.99999) << names[i];
+    EXPECT_LE((ref - g[i]).norm().item<double>() / (ref.norm().item<double>() + 1e-30), 1e-5) << names[i];
+  }
+  // And the model-level entry: renderPass + setGradients put them on the model's own leaves.
+  GaussianModel m(3, torch::kCUDA, torch::kFloat32);
+  m.add(s.means, torch::rand({n, 3}), s.scales, s.opacities.view({-1}), 3);
+  m.setActiveShDegree(3);
+  ASSERT_TRUE(m.trainsWithoutAutograd());
+  const RawRenderPass mp = m.renderPass(cam, {0, 0, 0});
+  m.setGradients(mp.backward(torch::ones({3, h, w}, torch::kCUDA)));
+  for (int gi = 0; gi < kNumParamGroups; ++gi) EXPECT_TRUE(m.param(static_cast<ParamGroup>(gi)).grad().defined()) << gi;
+}
+
 TEST_F(MapperCoreGpu, ModelRenderOnCudaUsesRawParametersAndMatchesCpu) {
   // GaussianModel::render on CUDA takes the raw-parameter path; the model's own leaves get the gradients.
   auto build = [](torch::Device dev) {
