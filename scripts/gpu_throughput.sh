@@ -3,7 +3,8 @@
 # tracking FPS), each run ALONE on the machine, results copied into $OUT as they arrive:
 #   1. build + `ctest -L gpu` + bench_rasterizer           (scripts/gpu_check.sh)
 #   2. bench_mapper_core --device cuda at 640x480 and 1200x680 (per-op times on a seeded scene)
-#   3. sevenscenes_rgbd at full training resolution (each also once with --profile: per-stage times), mapping only (--gt-poses) and full SLAM, baseline and
+#   3. sevenscenes_rgbd at full training resolution (then replica_rgbd on a generated 1200x680 room in Replica's
+#      layout and camera, mapping only) (each also once with --profile: per-stage times), mapping only (--gt-poses) and full SLAM, baseline and
 #      tpd_cs, fixed 100 it/kf; the run's summary.json / mapper_stats.json give iterations, busy (training)
 #      seconds and wall seconds, from which busy and wall it/s follow
 #   4. when nsys is on the machine: the CUDA API summary of one mapping-only run (host syncs and copies per
@@ -67,8 +68,9 @@ run() {  # name variant extra-args...
   [[ -z "${ONLY:-}" || " $ONLY " == *" $name "* ]] || return 0
   (( $(left) > 45 )) || { echo "skip $name (time)"; return; }
   local d=/tmp/geogs_run_$name; rm -rf "$d"
-  OMP_NUM_THREADS=1 timeout $(( $(left) - 20 )) "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \
-    "$CFG/sevenscenes_$variant.yaml" "$SEQ" "$d" --device cuda --max-frames "$FRAMES" --quiet "$@" \
+  # RUN_BIN / RUN_CAM / RUN_CFG / RUN_SEQ: another dataset's binary, camera file, mapper-file prefix, sequence.
+  OMP_NUM_THREADS=1 timeout $(( $(left) - 20 )) "$BIN/${RUN_BIN:-sevenscenes_rgbd}" "${RUN_CAM:-cfg/orb_slam3/sevenscenes.yaml}" \
+    "${RUN_CFG:-$CFG/sevenscenes_}$variant.yaml" "${RUN_SEQ:-$SEQ}" "$d" --device cuda --max-frames "$FRAMES" --quiet "$@" \
     > "$OUT/run_$name.log" 2>&1
   local rc=$?
   python3 - "$d" "$name" "$rc" >> "$OUT/runs.jsonl" <<'EOF'
@@ -101,6 +103,19 @@ run slam_tpd_cs_profile tpd_cs --profile
 run slam_tpd_cs_nomap tpd_cs --no-mapping
 run gt_tpd_cs tpd_cs --gt-poses
 run gt_geo geo --gt-poses
+# Replica size (1200x680): no Replica frames travel to the device, so a generated room in Replica's layout with
+# Replica's camera (fx = fy = 600, the shipped cfg/orb_slam3/replica.yaml), mapping only, the shipped files
+# (already full resolution).
+if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
+  RSEQ=/tmp/geogs_replica_synth
+  [[ -f $RSEQ/traj.txt ]] || timeout 90 "$BIN/generate_synthetic" --out "$RSEQ" --format replica --frames 100 \
+    --width 1200 --height 680 --focal 600 --overwrite > "$OUT/generate_replica.log" 2>&1
+  for v in baseline tpd_cs; do
+    RUN_BIN=replica_rgbd RUN_CAM=cfg/orb_slam3/replica.yaml RUN_CFG=cfg/gaussian_mapper/replica_ RUN_SEQ=$RSEQ \
+      FRAMES=100 run "replica_gt_$v" "$v" --gt-poses
+  done
+fi
+
 if command -v nsys >/dev/null && (( $(left) > 90 )); then
   OMP_NUM_THREADS=1 timeout $(( $(left) - 30 )) nsys profile -t cuda,osrt -s none --cpuctxsw=none \
     -o /tmp/geogs_nsys --force-overwrite true "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \
