@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <list>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
@@ -219,57 +220,66 @@ std::vector<cv::KeyPoint> OrbExtractor::distributeQuadtree(const std::vector<cv:
   return out;
 }
 
+std::vector<cv::KeyPoint> OrbExtractor::levelKeypoints(const cv::Mat& img, int level) const {
+  const int W = options_.cell_size;
+  // FAST needs a 3 px ring, hence the border is EDGE_THRESHOLD - 3 and cells overlap by 6 px.
+  const int min_x = kEdgeThreshold - 3, min_y = min_x;
+  const int max_x = img.cols - kEdgeThreshold + 3, max_y = img.rows - kEdgeThreshold + 3;
+  if (max_x - min_x < 16 || max_y - min_y < 16) return {};
+  const float width = static_cast<float>(max_x - min_x), height = static_cast<float>(max_y - min_y);
+  const int n_cols = std::max(1, static_cast<int>(width / W)), n_rows = std::max(1, static_cast<int>(height / W));
+  const int w_cell = static_cast<int>(std::ceil(width / n_cols)), h_cell = static_cast<int>(std::ceil(height / n_rows));
+  std::vector<cv::KeyPoint> cand;
+  cand.reserve(options_.n_features * 10);
+  for (int i = 0; i < n_rows; ++i) {
+    const int ini_y = min_y + i * h_cell;
+    if (ini_y >= max_y - 3) continue;
+    const int end_y = std::min(ini_y + h_cell + 6, max_y);
+    for (int j = 0; j < n_cols; ++j) {
+      const int ini_x = min_x + j * w_cell;
+      if (ini_x >= max_x - 6) continue;
+      const int end_x = std::min(ini_x + w_cell + 6, max_x);
+      cv::Mat cell = img.rowRange(ini_y, end_y).colRange(ini_x, end_x);
+      std::vector<cv::KeyPoint> kps;
+      cv::FAST(cell, kps, options_.ini_th_fast, true);
+      if (kps.empty()) cv::FAST(cell, kps, options_.min_th_fast, true);
+      for (auto& kp : kps) {
+        // Coordinates relative to (min_x, min_y), as the quadtree expects.
+        kp.pt.x += static_cast<float>(j * w_cell);
+        kp.pt.y += static_cast<float>(i * h_cell);
+        cand.push_back(kp);
+      }
+    }
+  }
+  std::vector<cv::KeyPoint> kept =
+      distributeQuadtree(cand, min_x, max_x, min_y, max_y, features_per_level_[level]);
+  const float scale = scale_factors_[level];
+  for (auto& kp : kept) {
+    kp.pt.x += static_cast<float>(min_x);
+    kp.pt.y += static_cast<float>(min_y);
+    kp.octave = level;
+    kp.size = kPatchSize * scale;
+    kp.angle = intensityCentroidAngle(img, kp.pt);
+    kp.pt *= scale;  // OpenCV ORB's convention (it samples the level at pt / scale)
+  }
+  return kept;
+}
+
 void OrbExtractor::extract(const cv::Mat& gray, std::vector<cv::KeyPoint>* keypoints, cv::Mat* descriptors) const {
   if (gray.empty() || gray.type() != CV_8UC1)
     throwInputError("OrbExtractor::extract", "image", gray.type(), "must be a non-empty CV_8UC1 image");
   const std::vector<cv::Mat> pyr = buildPyramid(gray);
+  // The levels are independent (FAST in cells, quadtree, orientation on that level's image): they run in
+  // parallel on OpenCV's thread pool, each into its own vector, concatenated in level order, so the
+  // result does not depend on the thread count.
+  std::vector<std::vector<cv::KeyPoint>> per_level(static_cast<size_t>(options_.n_levels));
+  cv::parallel_for_(cv::Range(0, options_.n_levels), [&](const cv::Range& r) {
+    for (int level = r.start; level < r.end; ++level)
+      per_level[static_cast<size_t>(level)] = levelKeypoints(pyr[static_cast<size_t>(level)], level);
+  });
   std::vector<cv::KeyPoint> all;
   all.reserve(options_.n_features * 2);
-  const int W = options_.cell_size;
-  for (int level = 0; level < options_.n_levels; ++level) {
-    const cv::Mat& img = pyr[level];
-    // FAST needs a 3 px ring, hence the border is EDGE_THRESHOLD - 3 and cells overlap by 6 px.
-    const int min_x = kEdgeThreshold - 3, min_y = min_x;
-    const int max_x = img.cols - kEdgeThreshold + 3, max_y = img.rows - kEdgeThreshold + 3;
-    if (max_x - min_x < 16 || max_y - min_y < 16) continue;
-    const float width = static_cast<float>(max_x - min_x), height = static_cast<float>(max_y - min_y);
-    const int n_cols = std::max(1, static_cast<int>(width / W)), n_rows = std::max(1, static_cast<int>(height / W));
-    const int w_cell = static_cast<int>(std::ceil(width / n_cols)), h_cell = static_cast<int>(std::ceil(height / n_rows));
-    std::vector<cv::KeyPoint> cand;
-    cand.reserve(options_.n_features * 10);
-    for (int i = 0; i < n_rows; ++i) {
-      const int ini_y = min_y + i * h_cell;
-      if (ini_y >= max_y - 3) continue;
-      const int end_y = std::min(ini_y + h_cell + 6, max_y);
-      for (int j = 0; j < n_cols; ++j) {
-        const int ini_x = min_x + j * w_cell;
-        if (ini_x >= max_x - 6) continue;
-        const int end_x = std::min(ini_x + w_cell + 6, max_x);
-        cv::Mat cell = img.rowRange(ini_y, end_y).colRange(ini_x, end_x);
-        std::vector<cv::KeyPoint> kps;
-        cv::FAST(cell, kps, options_.ini_th_fast, true);
-        if (kps.empty()) cv::FAST(cell, kps, options_.min_th_fast, true);
-        for (auto& kp : kps) {
-          // Coordinates relative to (min_x, min_y), as the quadtree expects.
-          kp.pt.x += static_cast<float>(j * w_cell);
-          kp.pt.y += static_cast<float>(i * h_cell);
-          cand.push_back(kp);
-        }
-      }
-    }
-    std::vector<cv::KeyPoint> kept =
-        distributeQuadtree(cand, min_x, max_x, min_y, max_y, features_per_level_[level]);
-    const float scale = scale_factors_[level];
-    for (auto& kp : kept) {
-      kp.pt.x += static_cast<float>(min_x);
-      kp.pt.y += static_cast<float>(min_y);
-      kp.octave = level;
-      kp.size = kPatchSize * scale;
-      kp.angle = intensityCentroidAngle(img, kp.pt);
-      kp.pt *= scale;  // OpenCV ORB's convention (it samples the level at pt / scale)
-      all.push_back(kp);
-    }
-  }
+  for (const auto& level_kps : per_level) all.insert(all.end(), level_kps.begin(), level_kps.end());
   // Descriptors: OpenCV's steered BRIEF (learned 256-pair pattern, 7x7 Gaussian blur per level) on our
   // keypoints. It may drop keypoints too close to the border, so keep the correspondence via class_id.
   for (size_t i = 0; i < all.size(); ++i) all[i].class_id = static_cast<int>(i);

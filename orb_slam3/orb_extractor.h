@@ -46,6 +46,9 @@ class OrbExtractor {
   float intensityCentroidAngle(const cv::Mat& level_image, cv::Point2f pt) const;
 
  private:
+  /// FAST in overlapping cells, the quadtree and the orientation on one pyramid level: its kept keypoints
+  /// with octave, size and angle set, in level-0-scaled coordinates (pt * scale, OpenCV ORB's convention).
+  std::vector<cv::KeyPoint> levelKeypoints(const cv::Mat& level_image, int level) const;
   OrbExtractorOptions options_;
   std::vector<float> scale_factors_, level_sigma2_, inv_level_sigma2_;
   std::vector<int> features_per_level_;
