@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <numeric>
+#include <set>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -145,6 +147,36 @@ TEST(OrbExtractor, DescriptorsAreRotationInvariant) {
   ASSERT_GT(compared, 50);
   EXPECT_GT(angle_ok, 0.9 * compared);
   EXPECT_GT(close, 0.8 * compared);
+}
+
+TEST(OrbExtractor, ResultDoesNotDependOnTheThreadCount) {
+  // The levels run on OpenCV's thread pool: one thread and four give the same keypoints (position, angle,
+  // octave, response, in the same order) and the same descriptors, bit for bit.
+  OrbExtractor ex(OrbExtractorOptions{});
+  const cv::Mat gray = roomImage();
+  const int threads_before = cv::getNumThreads();
+  auto run = [&](int threads, std::vector<cv::KeyPoint>* kps, cv::Mat* desc) {
+    cv::setNumThreads(threads);
+    ex.extract(gray, kps, desc);
+  };
+  std::vector<cv::KeyPoint> k1, k4;
+  cv::Mat d1, d4;
+  run(1, &k1, &d1);
+  run(4, &k4, &d4);
+  cv::setNumThreads(threads_before);
+  ASSERT_GT(k1.size(), 500u);
+  ASSERT_EQ(k1.size(), k4.size());
+  for (size_t i = 0; i < k1.size(); ++i) {
+    EXPECT_EQ(k1[i].pt, k4[i].pt) << i;
+    EXPECT_EQ(k1[i].angle, k4[i].angle) << i;
+    EXPECT_EQ(k1[i].octave, k4[i].octave) << i;
+    EXPECT_EQ(k1[i].response, k4[i].response) << i;
+  }
+  ASSERT_EQ(d1.size(), d4.size());
+  EXPECT_EQ(cv::norm(d1, d4, cv::NORM_HAMMING), 0.0);
+  std::set<int> octaves;
+  for (const auto& kp : k4) octaves.insert(kp.octave);
+  EXPECT_EQ(octaves.size(), 8u);  // every level contributed to the compared set
 }
 
 TEST(OrbExtractor, OptionsAreChecked) {
