@@ -9,8 +9,8 @@
 #     BUILD_DIR  a CUDA build (scripts/gpu_check.sh or gpu_throughput.sh made it in this device call)
 #     DATA_DIR   a folder holding 7scenes-redkitchen-0000-0399 (see gpu_throughput.sh)
 #     CAP        iterations per second of the throttled cells
-#   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"),
-#        EVAL_STRIDE (5)
+#   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; a
+#        name ending in -noed, e.g. geo-noed, is that file with error-guided densification off), EVAL_STRIDE (5)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [[ $# -eq 3 ]] || { sed -n 2,14p "$0" >&2; exit 2; }
@@ -26,10 +26,12 @@ BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 
 CFG=/tmp/geogs_cfg_quality; mkdir -p "$CFG"
 for v in $VARIANTS; do
+  # "<variant>-noed": the shipped file with error-guided densification switched off (an experiment, not a file).
+  base=${v%-noed}; noed=(); [[ "$v" == *-noed ]] && noed=(-e 's/^\(  enabled:\) *true/\1 false/')
   for cap in 0 "$CAP"; do
     sed -e 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' -e 's/^\(  budget:\) *[a-z_]*/\1 continuous/' \
-        -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" \
-        "cfg/gaussian_mapper/sevenscenes_$v.yaml" > "$CFG/${v}_cap$cap.yaml"
+        -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "${noed[@]}" \
+        "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$CFG/${v}_cap$cap.yaml"
     grep -q "max_iterations_per_second: $cap" "$CFG/${v}_cap$cap.yaml" || { echo "cap key missing in $v" >&2; exit 5; }
   done
 done
