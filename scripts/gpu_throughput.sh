@@ -2,11 +2,11 @@
 # One device call's worth of throughput measurements (mapping iterations per second in the real loop,
 # tracking FPS), each run ALONE on the machine, results copied into $OUT as they arrive:
 #   1. build + `ctest -L gpu` + bench_rasterizer           (scripts/gpu_check.sh)
-#   2. bench_mapper_core --device cuda at 640x480 and 1200x680 (per-op times on a seeded scene)
-#   3. sevenscenes_rgbd at full training resolution (then replica_rgbd on a generated 1200x680 room in Replica's
-#      layout and camera, mapping only) (each also once with --profile: per-stage times), mapping only (--gt-poses) and full SLAM, baseline and
-#      tpd_cs, fixed 100 it/kf; the run's summary.json / mapper_stats.json give iterations, busy (training)
-#      seconds and wall seconds, from which busy and wall it/s follow
+#   2. sevenscenes_rgbd at full training resolution, mapping only (--gt-poses) and full SLAM, baseline, tpd_cs
+#      and geo, fixed 100 it/kf (some also once with --profile: per-stage times); then replica_rgbd on a
+#      generated 1200x680 room in Replica's layout and camera, mapping only; each run's summary.json /
+#      mapper_stats.json give iterations, busy (training) seconds and wall seconds (busy and wall it/s)
+#   3. bench_mapper_core --device cuda at 640x480 and 1200x680 (per-op times on a seeded scene), the viewer row
 #   4. when nsys is on the machine: the CUDA API summary of one mapping-only run (host syncs and copies per
 #      iteration: cudaStreamSynchronize / cudaMemcpy* counts divided by the run's iterations)
 #   scripts/gpu_throughput.sh PREFIX_DIR DATA_DIR
@@ -40,22 +40,6 @@ L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_
 export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
 BIN=$B/bin
 [[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
-
-for size in ${SKIP_BENCH:+} "640 480 200000" "1200 680 200000" "640 480 1000000"; do
-  [[ "${SKIP_BENCH:-0}" == 1 ]] && break
-  set -- $size
-  (( $(left) > 60 )) || break
-  timeout 90 "$BIN/bench_mapper_core" --device cuda --width "$1" --height "$2" --gaussians "$3" --iters 30 \
-    --warmup 5 > "$OUT/mapper_core_${1}x${2}_$3.txt" 2>&1
-  echo "bench_mapper_core ${1}x${2} $3: $(tail -1 "$OUT/mapper_core_${1}x${2}_$3.txt" | cut -c1-400)"
-done
-
-# The live viewer's render path while training runs (issue target: <= 16 ms at 1280x720 on 1M Gaussians).
-(( $(left) > 60 )) && [[ "${SKIP_BENCH:-0}" != 1 ]] && {
-  timeout 120 "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 --iters 30 \
-    --warmup 5 --viewer 1280x720 > "$OUT/viewer_render_1280x720_1M.txt" 2>&1
-  echo "viewer render 1280x720 1M: $(grep -E 'viewer:|training during' "$OUT/viewer_render_1280x720_1M.txt" | tr '\n' ' ')"
-}
 
 # Full-resolution copies of the shipped files (the shipped ones train at 1/4 for the CPU).
 CFG=/tmp/geogs_cfg_full; mkdir -p "$CFG"
@@ -115,6 +99,23 @@ if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
       FRAMES=100 run "replica_gt_$v" "$v" --gt-poses
   done
 fi
+
+# Per-op benches after the real runs (the issue's targets are the runs); the 1M row only with time to spare.
+for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
+  [[ "${SKIP_BENCH:-0}" == 1 ]] && break
+  set -- $size
+  (( $(left) > ($3 > 500000 ? 150 : 60) )) || break
+  timeout 90 "$BIN/bench_mapper_core" --device cuda --width "$1" --height "$2" --gaussians "$3" --iters 30 \
+    --warmup 5 > "$OUT/mapper_core_${1}x${2}_$3.txt" 2>&1
+  echo "bench_mapper_core ${1}x${2} $3: $(tail -1 "$OUT/mapper_core_${1}x${2}_$3.txt" | cut -c1-400)"
+done
+
+# The live viewer's render path while training runs (issue target: <= 16 ms at 1280x720 on 1M Gaussians).
+(( $(left) > 60 )) && [[ "${SKIP_BENCH:-0}" != 1 ]] && {
+  timeout 120 "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 --iters 30 \
+    --warmup 5 --viewer 1280x720 > "$OUT/viewer_render_1280x720_1M.txt" 2>&1
+  echo "viewer render 1280x720 1M: $(grep -E 'viewer:|training during' "$OUT/viewer_render_1280x720_1M.txt" | tr '\n' ' ')"
+}
 
 if command -v nsys >/dev/null && (( $(left) > 90 )); then
   OMP_NUM_THREADS=1 timeout $(( $(left) - 30 )) nsys profile -t cuda,osrt -s none --cpuctxsw=none \
