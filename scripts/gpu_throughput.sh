@@ -100,7 +100,7 @@ if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
   done
 fi
 
-# Per-op benches after the real runs (the issue's targets are the runs); the 1M row only with time to spare.
+# Per-op benches after the real runs (the throughput targets are about real runs); the 1M row only with time to spare.
 for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
   [[ "${SKIP_BENCH:-0}" == 1 ]] && break
   set -- $size
@@ -110,7 +110,7 @@ for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
   echo "bench_mapper_core ${1}x${2} $3: $(tail -1 "$OUT/mapper_core_${1}x${2}_$3.txt" | cut -c1-400)"
 done
 
-# The live viewer's render path while training runs (issue target: <= 16 ms at 1280x720 on 1M Gaussians).
+# The live viewer's render path while training runs (target: <= 16 ms at 1280x720 on 1M Gaussians).
 (( $(left) > 60 )) && [[ "${SKIP_BENCH:-0}" != 1 ]] && {
   timeout 120 "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 --iters 30 \
     --warmup 5 --viewer 1280x720 > "$OUT/viewer_render_1280x720_1M.txt" 2>&1
