@@ -77,23 +77,21 @@ bool Adam::stepFusedCuda(const torch::Tensor& visible, bool masked) {
       return false;
     if (masked && (visible.dim() != 1 || g.param.dim() == 0 || visible.size(0) != g.param.size(0)))
       return false;  // the torch path reports the shape error
+    raster::AdamGroupArgs a;
+    a.param = g.param.data_ptr<float>();
+    a.grad = grad.data_ptr<float>();
+    a.exp_avg = g.exp_avg.data_ptr<float>();
+    a.exp_avg_sq = g.exp_avg_sq.data_ptr<float>();
+    a.n = static_cast<size_t>(g.param.numel());
+    const int64_t rows = g.param.dim() ? g.param.size(0) : 1;
+    a.row_width = rows > 0 ? static_cast<int>(g.param.numel() / rows) : 1;
+    a.lr = static_cast<float>(g.lr);
+    a.step = static_cast<int>(g.step + 1);
+    args.push_back(a);
     stepped.push_back(&g);
   }
   if (masked && (visible.device() != device || visible.scalar_type() != torch::kBool || !visible.is_contiguous()))
     return false;
-  for (Group* g : stepped) {
-    raster::AdamGroupArgs a;
-    a.param = g->param.data_ptr<float>();
-    a.grad = g->param.grad().data_ptr<float>();
-    a.exp_avg = g->exp_avg.data_ptr<float>();
-    a.exp_avg_sq = g->exp_avg_sq.data_ptr<float>();
-    a.n = static_cast<size_t>(g->param.numel());
-    const int64_t rows = g->param.dim() ? g->param.size(0) : 1;
-    a.row_width = rows > 0 ? static_cast<int>(g->param.numel() / rows) : 1;
-    a.lr = static_cast<float>(g->lr);
-    a.step = static_cast<int>(g->step + 1);
-    args.push_back(a);
-  }
   raster::AdamOptions o;
   o.beta1 = static_cast<float>(options_.beta1);
   o.beta2 = static_cast<float>(options_.beta2);

@@ -321,15 +321,11 @@ void GaussianMapper::trainOneIteration() {
       if (defer_reads) takeCompletedLogRead();  // the forward's one host sync has passed
       // The black border an undistorted image has is no surface: the render is masked there (Photo-SLAM).
       rendered = view.mask.defined() ? pass.color * view.mask : pass.color;
+      // trainsWithoutAutograd() implies the fused loss applies (CUDA float32 images, the default SSIM window).
       auto [value, d_rendered] = photometricLossAndGradient(rendered, view.image, lo);
-      if (!value.defined()) {  // no fused kernel for this image: the loss's own autograd, on a leaf copy
-        torch::AutoGradMode enable_grad(true);
-        const torch::Tensor leaf = rendered.detach().requires_grad_(true);
-        const torch::Tensor l = photometricLoss(leaf, view.image, lo);
-        l.backward();
-        value = l.detach();
-        d_rendered = leaf.grad();
-      }
+      if (!value.defined())
+        throwInputError("GaussianMapper::trainOneIteration", "view.image", view.image.dtype(),
+                        "must be a float32 (C,H,W) CUDA image for the fused loss");
       loss = value;
       timer.lap(MapperStage::kLoss);
       const std::array<torch::Tensor, 7> grads = pass.backward(view.mask.defined() ? d_rendered * view.mask : d_rendered);

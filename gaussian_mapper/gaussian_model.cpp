@@ -16,6 +16,9 @@
 namespace geogs::mapper {
 
 namespace {
+// The raw tensors in the order of rasterizeRawGaussians / RawRenderPass (and of RawRenderPass::backward's
+// first six gradients).
+constexpr std::array<ParamGroup, 6> kRawOrder = {kMeans, kLogScales, kRotations, kOpacityLogits, kFeaturesDc, kFeaturesRest};
 constexpr double kPi = 3.14159265358979323846;
 }  // namespace
 
@@ -365,16 +368,14 @@ RawRenderPass GaussianModel::renderPass(const raster::CameraParams& camera, cons
   raster::RasterSettings s;
   s.sh_degree = active_sh_degree_;
   for (int c = 0; c < 3; ++c) s.background[c] = background[static_cast<size_t>(c)];
-  return RawRenderPass({params_[kMeans], params_[kLogScales], params_[kRotations], params_[kOpacityLogits],
-                        params_[kFeaturesDc], params_[kFeaturesRest]},
-                       camera, s);
+  std::array<torch::Tensor, 6> raw;
+  for (size_t i = 0; i < raw.size(); ++i) raw[i] = params_[kRawOrder[i]];
+  return RawRenderPass(raw, camera, s);
 }
 
 void GaussianModel::setGradients(const std::array<torch::Tensor, 7>& g) {
-  // RawRenderPass::backward's order: means, log_scales, rotations, opacity_logits, dc, rest (means2d last).
-  const ParamGroup order[6] = {kMeans, kLogScales, kRotations, kOpacityLogits, kFeaturesDc, kFeaturesRest};
-  for (size_t i = 0; i < 6; ++i) {
-    torch::Tensor p = params_[order[i]];
+  for (size_t i = 0; i < kRawOrder.size(); ++i) {
+    torch::Tensor p = params_[kRawOrder[i]];
     checkShape(g[i], std::vector<int64_t>(p.sizes().begin(), p.sizes().end()), "GaussianModel::setGradients",
                "gradient " + std::to_string(i));
     p.mutable_grad() = g[i];

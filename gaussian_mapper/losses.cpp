@@ -39,8 +39,7 @@ void checkPair(const torch::Tensor& a, const torch::Tensor& b, const std::string
 using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
-// The fused kernel returns the loss and dL/dimage in one pass; backward scales the saved gradient.
-// {loss, dL/dimage} of the fused kernel for float32 CUDA (C,H,W) images.
+// {loss, dL/dimage} of the fused kernel for float32 CUDA (C,H,W) images, in one pass.
 std::pair<torch::Tensor, torch::Tensor> fusedLossAndGradient(torch::Tensor image, torch::Tensor target, double lambda_dssim,
                                                              double c1, double c2) {
   const c10::cuda::CUDAGuard guard(image.device());
@@ -62,6 +61,7 @@ std::pair<torch::Tensor, torch::Tensor> fusedLossAndGradient(torch::Tensor image
   return {loss, grad};
 }
 
+// Autograd around the fused kernel: backward scales the gradient the forward pass already computed.
 class FusedL1DssimFunction : public torch::autograd::Function<FusedL1DssimFunction> {
  public:
   static variable_list forward(AutogradContext* ctx, torch::Tensor image, torch::Tensor target, double lambda_dssim,

@@ -105,6 +105,30 @@ void cudaBackward(const raster::CameraParams& camera, const raster::RasterSettin
 }
 #endif
 
+// The means2d placeholder of a render: the caller's (shape-checked) or a new leaf with requires_grad. Only a
+// handle that receives dL/dmeans2d: its values are never read (left uninitialised on CUDA).
+torch::Tensor means2dHandle(const torch::Tensor& given, const torch::Tensor& means, const std::string& where) {
+  const int64_t n = means.size(0);
+  if (given.defined()) {
+    checkShape(given, {n, 2}, where, "means2d");
+    return given;
+  }
+  const auto opt = means.options().requires_grad(true);
+  return means.is_cuda() ? torch::empty({n, 2}, opt) : torch::zeros({n, 2}, opt);
+}
+
+// {color, depth, alpha, radii, visibility} of an autograd function's outputs, with its means2d handle.
+RenderResult renderResultOf(const variable_list& out, const torch::Tensor& means2d) {
+  RenderResult r;
+  r.color = out[0];
+  r.depth = out[1];
+  r.alpha = out[2];
+  r.radii = out[3];
+  r.visibility = out[4];
+  r.means2d = means2d;
+  return r;
+}
+
 /// Gradients of the three image outputs as contiguous tensors of `opt`; an undefined colour gradient
 /// (the colour did not reach the loss) is zero, undefined depth / alpha gradients stay undefined (null).
 std::array<torch::Tensor, 3> imageGrads(const variable_list& grad_outputs, const torch::TensorOptions& opt, int h, int w) {
@@ -305,23 +329,9 @@ RenderResult rasterizeGaussians(const torch::Tensor& means, const torch::Tensor&
     if (t->device() != means.device()) throwInputError(where, std::string(name) + " device", t->device(), "must match means");
     if (t->scalar_type() != dtype) throwInputError(where, std::string(name) + " dtype", t->dtype(), "must match means");
   }
-  torch::Tensor means2d = means2d_in;
-  if (!means2d.defined()) {
-    // Only a handle that receives dL/dmeans2d: its values are never read (uninitialised on CUDA).
-    means2d = means.is_cuda() ? torch::empty({n, 2}, means.options().requires_grad(true))
-                              : torch::zeros({n, 2}, means.options().requires_grad(true));
-  } else {
-    checkShape(means2d, {n, 2}, where, "means2d");
-  }
-  const variable_list out = RasterizeGaussiansFunction::apply(means, scales, rotations, opacities, sh, means2d, camera, settings);
-  RenderResult r;
-  r.color = out[0];
-  r.depth = out[1];
-  r.alpha = out[2];
-  r.radii = out[3];
-  r.visibility = out[4];
-  r.means2d = means2d;
-  return r;
+  const torch::Tensor means2d = means2dHandle(means2d_in, means, where);
+  return renderResultOf(RasterizeGaussiansFunction::apply(means, scales, rotations, opacities, sh, means2d, camera, settings),
+                        means2d);
 }
 
 variable_list RasterizeRawGaussiansFunction::forward(AutogradContext* ctx, torch::Tensor means, torch::Tensor log_scales,
@@ -405,24 +415,10 @@ RenderResult rasterizeRawGaussians(const torch::Tensor& means, const torch::Tens
                                    const raster::RasterSettings& settings_in) {
   const raster::RasterSettings settings = checkRawInputs("rasterizeRawGaussians", means, log_scales, rotations,
                                                          opacity_logits, features_dc, features_rest, camera, settings_in);
-  const int64_t n = means.size(0);
-  const std::string where = "rasterizeRawGaussians";
-  torch::Tensor means2d = means2d_in;
-  if (!means2d.defined()) {
-    means2d = torch::empty({n, 2}, means.options().requires_grad(true));  // a handle: its values are never read
-  } else {
-    checkShape(means2d, {n, 2}, where, "means2d");
-  }
-  const variable_list out = RasterizeRawGaussiansFunction::apply(means, log_scales, rotations, opacity_logits, features_dc,
-                                                                 features_rest, means2d, camera, settings);
-  RenderResult r;
-  r.color = out[0];
-  r.depth = out[1];
-  r.alpha = out[2];
-  r.radii = out[3];
-  r.visibility = out[4];
-  r.means2d = means2d;
-  return r;
+  const torch::Tensor means2d = means2dHandle(means2d_in, means, "rasterizeRawGaussians");
+  return renderResultOf(RasterizeRawGaussiansFunction::apply(means, log_scales, rotations, opacity_logits, features_dc,
+                                                             features_rest, means2d, camera, settings),
+                        means2d);
 }
 
 RawRenderPass::RawRenderPass(const std::array<torch::Tensor, 6>& raw, const raster::CameraParams& camera,

@@ -23,6 +23,19 @@ double cosine(const torch::Tensor& a, const torch::Tensor& b) {
   return (x * y).sum().item<double>() / (x.norm().item<double>() * y.norm().item<double>() + 1e-300);
 }
 
+// |got - ref| / |ref| over all entries, in double on the host.
+double relativeError(const torch::Tensor& ref, const torch::Tensor& got) {
+  const torch::Tensor r = ref.to(torch::kCPU, torch::kFloat64), g = got.to(torch::kCPU, torch::kFloat64);
+  return (r - g).norm().item<double>() / (r.norm().item<double>() + 1e-30);
+}
+
+// A scene's Gaussians as the model stores them: means, log-scales, raw quaternions, opacity logits, SH DC
+// rows (N,1,3) and the other K - 1 rows (N,K-1,3).
+std::vector<torch::Tensor> rawTensorsOf(const test::Scene& s, int k) {
+  return {s.means, torch::log(s.scales), s.rotations, torch::log(s.opacities) - torch::log1p(-s.opacities),
+          s.sh.narrow(1, 0, 1), s.sh.narrow(1, 1, k - 1)};
+}
+
 class MapperCoreGpu : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -61,8 +74,7 @@ TEST_F(MapperCoreGpu, RasterizeFunctionCudaMatchesCpu) {
   const char* names[] = {"means", "scales", "rotations", "opacities", "sh", "means2d"};
   for (size_t i = 0; i < cpu.grads.size(); ++i) {
     EXPECT_GE(cosine(cpu.grads[i], gpu.grads[i]), 0.9999) << names[i];
-    const double rel = (cpu.grads[i] - gpu.grads[i]).norm().item<double>() / (cpu.grads[i].norm().item<double>() + 1e-30);
-    EXPECT_LE(rel, 1e-3) << names[i];
+    EXPECT_LE(relativeError(cpu.grads[i], gpu.grads[i]), 1e-3) << names[i];
   }
 }
 
@@ -78,9 +90,7 @@ TEST_F(MapperCoreGpu, RawParameterRenderMatchesCpuThroughTorchActivations) {
     set.sh_degree = k == 16 ? 3 : 0;
     torch::manual_seed(22);
     const torch::Tensor wc = torch::randn({3, h, w}), wd = torch::randn({1, h, w}), wa = torch::randn({1, h, w});
-    const std::vector<torch::Tensor> raw0 = {s.means, torch::log(s.scales), s.rotations,
-                                             torch::log(s.opacities) - torch::log1p(-s.opacities),
-                                             s.sh.narrow(1, 0, 1), s.sh.narrow(1, 1, k - 1)};
+    const std::vector<torch::Tensor> raw0 = rawTensorsOf(s, k);
     auto leaves = [&](torch::Device dev) {
       std::vector<torch::Tensor> v;
       for (const auto& t : raw0) v.push_back(t.to(dev).contiguous().clone().requires_grad_(true));
@@ -110,8 +120,7 @@ TEST_F(MapperCoreGpu, RawParameterRenderMatchesCpuThroughTorchActivations) {
       }
       ASSERT_TRUE(g[i].grad().defined()) << names[i];
       EXPECT_GE(cosine(c[i].grad(), g[i].grad()), 0.9999) << names[i] << " K=" << k;
-      const double rel = (c[i].grad() - g[i].grad().cpu()).norm().item<double>() / (c[i].grad().norm().item<double>() + 1e-30);
-      EXPECT_LE(rel, 1e-3) << names[i] << " K=" << k;
+      EXPECT_LE(relativeError(c[i].grad(), g[i].grad()), 1e-3) << names[i] << " K=" << k;
     }
     EXPECT_GE(cosine(rc.means2d.grad(), rg.means2d.grad()), 0.9999) << "means2d K=" << k;
   }
@@ -129,9 +138,7 @@ TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
   torch::manual_seed(26);
   const torch::Tensor target = torch::rand({3, h, w}, torch::kCUDA);
   const torch::Tensor mask = (torch::rand({1, h, w}, torch::kCUDA) > 0.1).to(torch::kFloat32);
-  std::vector<torch::Tensor> raw = {s.means, torch::log(s.scales), s.rotations,
-                                    torch::log(s.opacities) - torch::log1p(-s.opacities),
-                                    s.sh.narrow(1, 0, 1), s.sh.narrow(1, 1, k - 1)};
+  std::vector<torch::Tensor> raw = rawTensorsOf(s, k);
   for (auto& t : raw) t = t.cuda().contiguous().requires_grad_(true);
   const RenderResult r = rasterizeRawGaussians(raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], torch::Tensor(), cam, set);
   const torch::Tensor loss = photometricLoss(r.color * mask, target);
@@ -149,7 +156,7 @@ TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
     const torch::Tensor ref = i < 6 ? raw[i].grad() : r.means2d.grad();
     ASSERT_TRUE(ref.defined()) << names[i];
     EXPECT_GE(cosine(ref, g[i]), 0.99999) << names[i];
-    EXPECT_LE((ref - g[i]).norm().item<double>() / (ref.norm().item<double>() + 1e-30), 1e-5) << names[i];
+    EXPECT_LE(relativeError(ref, g[i]), 1e-5) << names[i];
   }
   // And the model-level entry: renderPass + setGradients put them on the model's own leaves.
   GaussianModel m(3, torch::kCUDA, torch::kFloat32);
@@ -385,7 +392,7 @@ TEST_F(MapperCoreGpu, SmoothingFilterMatchesCpu) {
   const char* names[] = {"color", "log_scales", "opacity_logits"};
   for (size_t i = 1; i < oc.size(); ++i) {
     EXPECT_GE(cosine(oc[i], og[i]), 0.9999) << names[i];
-    EXPECT_LE((oc[i] - og[i]).norm().item<double>() / (oc[i].norm().item<double>() + 1e-30), 1e-3) << names[i];
+    EXPECT_LE(relativeError(oc[i], og[i]), 1e-3) << names[i];
   }
   // The filter is active: the same model unfiltered renders differently.
   GaussianModel plain = build(torch::kCUDA);
