@@ -89,14 +89,17 @@ run gt_tpd_cs tpd_cs --gt-poses
 run gt_geo geo --gt-poses
 # Replica size (1200x680): no Replica frames travel to the device, so a generated room in Replica's layout with
 # Replica's camera (fx = fy = 600, the shipped cfg/orb_slam3/replica.yaml), mapping only, the shipped files
-# (already full resolution).
+# (already full resolution) on a fixed budget.
 if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
   RSEQ=/tmp/geogs_replica_synth
-  [[ -f $RSEQ/traj.txt ]] || timeout 90 "$BIN/generate_synthetic" --out "$RSEQ" --format replica --frames 100 \
+  [[ -f $RSEQ/traj.txt ]] || timeout 90 "$BIN/generate_synthetic" --out "$RSEQ" --format replica --frames 200 \
     --width 1200 --height 680 --focal 600 --overwrite > "$OUT/generate_replica.log" 2>&1
+  # Replica's files train on Photo-SLAM's continuous budget; with frames fed as fast as they load that is a
+  # few hundred iterations: these rows train 100 it/kf, like the 7-Scenes rows.
   for v in baseline tpd_cs; do
-    RUN_BIN=replica_rgbd RUN_CAM=cfg/orb_slam3/replica.yaml RUN_CFG=cfg/gaussian_mapper/replica_ RUN_SEQ=$RSEQ \
-      FRAMES=100 run "replica_gt_$v" "$v" --gt-poses
+    sed 's/^\(  budget:\) *[a-z_]*/\1 fixed_per_keyframe/' "cfg/gaussian_mapper/replica_$v.yaml" > "$CFG/replica_$v.yaml"
+    RUN_BIN=replica_rgbd RUN_CAM=cfg/orb_slam3/replica.yaml RUN_CFG=$CFG/replica_ RUN_SEQ=$RSEQ \
+      FRAMES=200 run "replica_gt_$v" "$v" --gt-poses
   done
 fi
 
