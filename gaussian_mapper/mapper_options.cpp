@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iomanip>
+#include <locale>
 #include <limits>
 #include <map>
 #include <set>
@@ -178,6 +180,25 @@ std::string scalarText(const YAML::Node& node) {
 }
 
 using Setter = std::function<void(const YAML::Node&, const std::string& where, const std::string& key)>;
+/// One key of the schema: how a YAML scalar sets the field, and how the field is written back (the text
+/// read back by `set` gives the same value: doubles in the shortest form that round-trips).
+struct Field {
+  Setter set;
+  std::function<std::string()> get;
+};
+
+std::string exactDouble(double v) {
+  for (int precision = 6; precision < 17; ++precision) {
+    std::ostringstream os;
+    os.imbue(std::locale::classic());
+    os << std::setprecision(precision) << v;
+    if (std::stod(os.str()) == v) return os.str();
+  }
+  std::ostringstream os;
+  os.imbue(std::locale::classic());
+  os << std::setprecision(17) << v;
+  return os.str();
+}
 
 template <typename T>
 T convert(const YAML::Node& node, const std::string& where, const std::string& key, const char* type_name) {
@@ -206,50 +227,55 @@ unsigned long long decimalMagnitude(const YAML::Node& n, const std::string& wher
   return v;
 }
 
-Setter intField(int& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+Field intField(int& field) {
+  return {[&field](const YAML::Node& n, const std::string& where, const std::string& key) {
     bool neg = false;
     const unsigned long long m = decimalMagnitude(n, where, key, "integer", &neg);
     const unsigned long long limit = neg ? 1ull + static_cast<unsigned long long>(std::numeric_limits<int>::max())
                                          : static_cast<unsigned long long>(std::numeric_limits<int>::max());
     if (m > limit) throwInputError(at(where, n), key, n.Scalar(), "must be a 32-bit integer (out of range)");
     field = neg ? static_cast<int>(-static_cast<long long>(m)) : static_cast<int>(m);
-  };
+  }, [&field] { return std::to_string(field); }};
 }
-Setter i64Field(int64_t& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+Field i64Field(int64_t& field) {
+  return {[&field](const YAML::Node& n, const std::string& where, const std::string& key) {
     bool neg = false;
     const unsigned long long m = decimalMagnitude(n, where, key, "integer", &neg);
     const unsigned long long limit = neg ? 1ull + static_cast<unsigned long long>(std::numeric_limits<int64_t>::max())
                                          : static_cast<unsigned long long>(std::numeric_limits<int64_t>::max());
     if (m > limit) throwInputError(at(where, n), key, n.Scalar(), "must be a 64-bit integer (out of range)");
     field = neg ? -static_cast<int64_t>(m - 1) - 1 : static_cast<int64_t>(m);
-  };
+  }, [&field] { return std::to_string(field); }};
 }
-Setter u64Field(uint64_t& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+Field u64Field(uint64_t& field) {
+  return {[&field](const YAML::Node& n, const std::string& where, const std::string& key) {
     bool neg = false;
     const unsigned long long m = decimalMagnitude(n, where, key, "non-negative integer", &neg);
     if (neg && m != 0) throwInputError(at(where, n), key, n.Scalar(), "must be a non-negative integer");
     field = static_cast<uint64_t>(m);
-  };
+  }, [&field] { return std::to_string(field); }};
 }
-Setter doubleField(double& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+Field doubleField(double& field) {
+  return {[&field](const YAML::Node& n, const std::string& where, const std::string& key) {
     const double v = convert<double>(n, where, key, "number");
     if (!std::isfinite(v)) throwInputError(at(where, n), key, scalarText(n), "must be a finite number");
     field = v;
-  };
+  }, [&field] { return exactDouble(field); }};
 }
-Setter boolField(bool& field) {
-  return [&field](const YAML::Node& n, const std::string& where, const std::string& key) {
+Field boolField(bool& field) {
+  return {[&field](const YAML::Node& n, const std::string& where, const std::string& key) {
     field = convert<bool>(n, where, key, "boolean (true/false)");
-  };
+  }, [&field] { return std::string(field ? "true" : "false"); }};
 }
 /// A string naming one of `names` (the first of each pair), stored as its enum value.
 template <typename E>
-Setter enumField(E& field, std::vector<std::pair<std::string, E>> names) {
-  return [&field, names = std::move(names)](const YAML::Node& n, const std::string& where, const std::string& key) {
+Field enumField(E& field, std::vector<std::pair<std::string, E>> names) {
+  auto get = [&field, names] {
+    for (const auto& [name, value] : names)
+      if (field == value) return name;
+    return std::string("?");
+  };
+  return {[&field, names = std::move(names)](const YAML::Node& n, const std::string& where, const std::string& key) {
     const std::string v = convert<std::string>(n, where, key, "string");
     std::string allowed;
     for (const auto& [name, value] : names) {
@@ -260,10 +286,10 @@ Setter enumField(E& field, std::vector<std::pair<std::string, E>> names) {
       allowed += (allowed.empty() ? "" : " or ") + name;
     }
     throwInputError(at(where, n), key, v, "must be " + allowed);
-  };
+  }, get};
 }
 
-using Section = std::map<std::string, Setter>;
+using Section = std::map<std::string, Field>;
 
 std::map<std::string, Section> schema(GaussianMapperOptions& o) {
   std::map<std::string, Section> s;
@@ -398,7 +424,7 @@ GaussianMapperOptions fromNode(const YAML::Node& root, const std::string& where,
       auto f = it->second.find(key);
       if (f == it->second.end())
         throwInputError(at(where, kv.first), name + "." + key, scalarText(kv.second), "unknown key");
-      f->second(kv.second, where, name + "." + key);
+      f->second.set(kv.second, where, name + "." + key);
     }
   }
   if (require_all_sections) {
@@ -445,6 +471,52 @@ GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path) {
   ss << in.rdbuf();
   if (in.bad()) throwInputError(yaml_path, "read error");
   return parseGaussianMapperOptions(ss.str(), yaml_path, /*require_all_sections=*/true);
+}
+
+void applyGaussianMapperOverrides(GaussianMapperOptions& options, const std::vector<std::string>& assignments,
+                                  const std::string& where) {
+  auto sections = schema(options);
+  for (const std::string& a : assignments) {
+    const size_t eq = a.find('=');
+    const size_t dot = a.find('.');
+    if (eq == std::string::npos || dot == std::string::npos || dot > eq || dot == 0 || dot + 1 == eq)
+      throwInputError(where, "--set", a, "must be section.key=value, e.g. training.iterations_per_keyframe=200");
+    const std::string name = a.substr(0, dot), key = a.substr(dot + 1, eq - dot - 1), value = a.substr(eq + 1);
+    auto sec = sections.find(name);
+    if (sec == sections.end()) {
+      std::string known;
+      for (const auto& kv : sections) known += (known.empty() ? "" : ", ") + kv.first;
+      throwInputError(where, "--set " + a, name, "is not a mapper section (known: " + known + ")");
+    }
+    auto f = sec->second.find(key);
+    if (f == sec->second.end()) throwInputError(where, "--set " + a, name + "." + key, "unknown key");
+    // The value is read as the file's YAML scalar would be: the same types, the same decimal rule.
+    YAML::Node node;
+    try {
+      node = YAML::Load(value);
+    } catch (const YAML::Exception& e) {
+      throwInputError(where, name + "." + key, value, std::string("is not a YAML scalar (") + e.msg + ")");
+    }
+    if (value.empty() || !node.IsScalar()) throwInputError(where, name + "." + key, value, "must be one scalar value");
+    f->second.set(node, where, name + "." + key);
+  }
+  try {
+    options.Check();
+  } catch (const InputError& e) {
+    throw InputError(where + " (after --set): " + e.what());
+  }
+}
+
+std::string gaussianMapperOptionsToYaml(const GaussianMapperOptions& options) {
+  GaussianMapperOptions copy = options;
+  std::ostringstream os;
+  os << "# Effective Gaussian mapper options of this run (file, defaults and command-line overrides applied).\n"
+        "# Every key is written; this file given back as <mapper.yaml> reproduces the run's mapper settings.\n";
+  for (const auto& [name, fields] : schema(copy)) {
+    os << name << ":\n";
+    for (const auto& [key, field] : fields) os << "  " << key << ": " << field.get() << "\n";
+  }
+  return os.str();
 }
 
 }  // namespace geogs::mapper

@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace geogs::mapper {
 
@@ -282,6 +283,15 @@ GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path);
 /// (fragments in tests and tools) lets missing sections and an empty text keep the defaults.
 GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where,
                                                  bool require_all_sections = false);
+
+/// Command-line overrides (`--set section.key=value`, in order; a later one wins) read with the file's own
+/// schema and rules (types, decimal integers, enum names), then Check(). Errors name `where`, the assignment,
+/// the key and the rule; an unknown section or key is an error.
+void applyGaussianMapperOverrides(GaussianMapperOptions& options, const std::vector<std::string>& assignments,
+                                  const std::string& where = "command line");
+/// Every section and key with its value, as a mapper file: parsing the text gives back `options` exactly
+/// (doubles in their shortest round-trip form). Runs write it as <output>/mapper.yaml.
+std::string gaussianMapperOptionsToYaml(const GaussianMapperOptions& options);
 
 const char* toString(ScaleInitRule rule);
 const char* toString(EdResidualNorm norm);

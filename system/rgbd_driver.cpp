@@ -2,6 +2,8 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <iostream>
 
 #include "core/error.h"
@@ -17,6 +19,18 @@
 #include "system/stop_signal.h"
 
 namespace geogs::system {
+namespace {
+
+std::string readTextFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throwInputError(path, "cannot open camera file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throwInputError(path, "read error");
+  return ss.str();
+}
+
+}  // namespace
 
 RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSource* live) {
   args.Check();
@@ -47,15 +61,30 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   std::optional<mapper::GaussianMapperOptions> mapper_options;
   if (sys.mode != SystemMode::kTrackingOnly) {
     mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
-    if (args.iterations_per_keyframe > 0) {
-      mapper_options->training.budget = mapper::IterationBudget::kFixedPerKeyframe;
-      mapper_options->training.iterations_per_keyframe = args.iterations_per_keyframe;
-    }
-    if (args.profile) mapper_options->output.profile_stages = true;
+    mapper::applyGaussianMapperOverrides(*mapper_options, args.mapper_overrides);
   }
+  // The camera file as read: the run's effective camera config (no option of the command line changes it).
+  const std::string camera_text = readTextFile(args.camera_yaml);
 
   // Every input is checked above, before the output directory is touched.
   const OutputDirectory out_dir(args.output_dir, args.overwrite);
+  // The effective configs first: a run that stops early still says how it was configured.
+  const std::string camera_out = (std::filesystem::path(args.output_dir) / "camera.yaml").string();
+  const std::string mapper_out = (std::filesystem::path(args.output_dir) / "mapper.yaml").string();
+  OutputFailures config_failures;
+  config_failures.attempt(camera_out, [&] {
+    writeFileAtomically(camera_out, [&](std::ostream& os) { os << camera_text; });
+  });
+  if (mapper_options)
+    config_failures.attempt(mapper_out, [&] {
+      writeFileAtomically(mapper_out,
+                          [&](std::ostream& os) { os << mapper::gaussianMapperOptionsToYaml(*mapper_options); });
+    });
+  auto failed = [&](const std::string& path) {
+    for (const OutputFailure& f : config_failures.list())
+      if (f.path == path) return true;
+    return false;
+  };
 
   installStopSignalHandlers();
   SlamSystem system(sys, tracker_settings, mapper_options);
@@ -126,7 +155,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   // A signal during the final mapping (after the last frame was read) also makes an interrupted run.
   if (stopRequested()) interrupted = true;
   progress.finish(progressValues(done));
-  const OutputFailures failures = system.save(args.output_dir, intrinsics);
+  OutputFailures failures = system.save(args.output_dir, intrinsics);
+  failures.append(config_failures);
 
   const SystemCounters c = system.counters();
   RunSummary s;
@@ -134,6 +164,9 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   s.sequence_dir = args.sequence_dir;
   s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
   s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
+  s.mapper_overrides = args.mapper_overrides;
+  if (!failed(camera_out)) s.effective_camera_yaml = "camera.yaml";
+  if (mapper_options && !failed(mapper_out)) s.effective_mapper_yaml = "mapper.yaml";
   s.mode = toString(sys.mode);
   s.device = args.device;
   s.deterministic = args.deterministic;

@@ -58,7 +58,8 @@ std::string runUsage(const std::string& program) {
          " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
          "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
          "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--gt-seeding orb|grid] [--seed-stride S]\n"
-         "         [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]\n"
+         "         [--iterations-per-keyframe N] [--set section.key=value]... [--closing-keyframe-gap N] [--profile]\n"
+         "         [--overwrite] [--quiet]\n"
          "         [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]\n"
          "          [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]\n"
          "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
@@ -72,7 +73,11 @@ std::string runUsage(const std::string& program) {
          "  --gt-seeding M      --gt-poses seeding: orb (default; the SLAM mode's: the tracker's ORB keypoints, map\n"
          "                      points by ORB-SLAM3's RGB-D rule, depth at every keypoint) or grid (depth on a pixel grid)\n"
          "  --seed-stride S     --gt-seeding grid: seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
-         "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML)\n"
+         "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML; the same as\n"
+         "                      --set training.budget=fixed_per_keyframe --set training.iterations_per_keyframe=N)\n"
+         "  --set S.K=V         mapper: set key K of section S of <mapper.yaml> to V (repeatable; a later one wins;\n"
+         "                      read with the file's rules). The run writes the effective files to <output_dir>/\n"
+         "                      mapper.yaml and camera.yaml: given back as the two configs they reproduce it\n"
          "  --closing-keyframe-gap N  SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is\n"
          "                      at least N frames before it (default 10; 0 = off; the tracker's map is unchanged)\n"
          "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
@@ -123,8 +128,15 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       r.seed_stride = parseInt32(a, needValue(a));
     } else if (a == "--iterations-per-keyframe") {
       r.iterations_per_keyframe = parseInt32(a, needValue(a));
+      if (r.iterations_per_keyframe >= 1) {  // (other values fail Check() below)
+        r.mapper_overrides.push_back("training.budget=fixed_per_keyframe");
+        r.mapper_overrides.push_back("training.iterations_per_keyframe=" + std::to_string(r.iterations_per_keyframe));
+      }
+    } else if (a == "--set") {
+      r.mapper_overrides.push_back(needValue(a));
     } else if (a == "--profile") {
       r.profile = true;
+      r.mapper_overrides.push_back("output.profile_stages=true");
     } else if (a == "--closing-keyframe-gap") {
       r.closing_keyframe_gap = parseInt32(a, needValue(a));
     } else if (a == "--overwrite") {

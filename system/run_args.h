@@ -1,7 +1,8 @@
 // Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd):
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
 //   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
-//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--closing-keyframe-gap N] [--profile] [--overwrite] [--quiet]
+//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--set section.key=value]... [--closing-keyframe-gap N] [--profile]
+//   [--overwrite] [--quiet]
 //   [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]
 //    [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]
 #pragma once
@@ -41,6 +42,11 @@ struct RunArgs {
   /// Overrides the mapper YAML: fixed budget of this many iterations per keyframe (the paper's
   /// iteration ablation, 50/100/200/300). -1 keeps the YAML's budget.
   int iterations_per_keyframe = -1;
+  /// Mapper-file overrides in command-line order (a later one wins): every `--set section.key=value`, and
+  /// the assignments the older flags stand for (--iterations-per-keyframe N: training.budget=
+  /// fixed_per_keyframe and training.iterations_per_keyframe=N; --profile: output.profile_stages=true).
+  /// Read with the mapper file's own schema (mapper::applyGaussianMapperOverrides).
+  std::vector<std::string> mapper_overrides;
 
   /// --viewer: open the live viewer (GLFW window; without a display the run says so and goes on headless).
   bool viewer = false;

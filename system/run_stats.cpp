@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "core/atomic_file.h"
+#include "core/build_info.h"
 #include "core/error.h"
 #include "system/json_writer.h"
 
@@ -36,7 +37,16 @@ std::string RunSummary::toJson(bool pretty) const {
   JsonWriter w(pretty);
   w.beginObject();
   w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("camera_yaml", camera_yaml);
-  w.field("mapper_yaml", mapper_yaml).field("mode", mode).field("device", device);
+  w.field("mapper_yaml", mapper_yaml);
+  w.field("effective_camera_yaml", effective_camera_yaml).field("effective_mapper_yaml", effective_mapper_yaml);
+  w.key("mapper_overrides").beginArray();
+  for (const std::string& o : mapper_overrides) w.value(o);
+  w.endArray();
+  const BuildInfo& b = buildInfo();
+  w.key("build").beginObject().field("commit", b.commit).field("tree_dirty", b.tree_dirty);
+  w.field("build_type", b.build_type).field("with_cuda", b.with_cuda).field("compiler", b.compiler);
+  w.field("cxx_flags", b.cxx_flags).endObject();
+  w.field("mode", mode).field("device", device);
   w.field("deterministic", deterministic).field("realtime", realtime).field("interrupted", interrupted);
   w.field("frames", frames).field("frames_lost", frames_lost).field("keyframes", keyframes);
   w.field("map_points", map_points).field("gaussians", gaussians).field("mapping_iterations", mapping_iterations);

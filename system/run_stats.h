@@ -25,6 +25,11 @@ struct RunSummary {
   std::string sequence_dir;
   std::string camera_yaml;       ///< recorded so that evaluate_rendering uses the run's intrinsics
   std::string mapper_yaml;
+  /// The effective configs this run wrote into its output directory (file names, "" if not written):
+  /// camera.yaml (the camera file as read) and mapper.yaml (every mapper key after defaults and overrides).
+  /// Given back as the two config arguments they reproduce the run (deterministic mode: byte-identical).
+  std::string effective_camera_yaml, effective_mapper_yaml;
+  std::vector<std::string> mapper_overrides;  ///< --set assignments (and the flags that alias them), in order
   std::string mode;              ///< "slam", "tracking_only" (--no-mapping), "mapping_gt_poses" (--gt-poses)
   std::string device;            ///< "cpu" or "cuda"
   bool deterministic = false;

@@ -341,3 +341,92 @@ TEST(MapperOptions, AFileMustNameEverySection) {
   EXPECT_EQ(parseGaussianMapperOptions("training: {iterations_per_keyframe: 7}\n", "fragment").training.iterations_per_keyframe, 7);
   fs::remove_all(dir);
 }
+
+// The effective file a run writes (<out>/mapper.yaml): every key, values that read back exactly.
+TEST(MapperOptions, EffectiveFileReadsBackToTheSameOptions) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(GEOGS_SOURCE_DIR) / "cfg" / "gaussian_mapper";
+  if (!fs::exists(dir)) GTEST_SKIP() << dir << " not present";
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ".yaml") continue;
+    ++files;
+    const GaussianMapperOptions o = loadGaussianMapperOptions(entry.path().string());
+    const std::string text = gaussianMapperOptionsToYaml(o);
+    const GaussianMapperOptions back = parseGaussianMapperOptions(text, "effective", /*require_all_sections=*/true);
+    EXPECT_EQ(gaussianMapperOptionsToYaml(back), text) << entry.path();
+    // Independently of the writer: each setting of the shipped file, applied again to what was read back,
+    // changes nothing (so the effective file kept every value), and the effective file names every key.
+    const auto shipped = settingMap(entry.path());
+    const fs::path tmp = fs::temp_directory_path() / ("geogs_effective_" + std::to_string(::getpid()) + ".yaml");
+    std::ofstream(tmp) << text;
+    const auto written = settingMap(tmp);
+    fs::remove(tmp);
+    for (const auto& [key, value] : shipped) {
+      EXPECT_TRUE(written.count(key)) << entry.path() << ": " << key << " not written";
+      GaussianMapperOptions again = back;
+      applyGaussianMapperOverrides(again, {key + "=" + value});
+      EXPECT_EQ(gaussianMapperOptionsToYaml(again), text) << entry.path() << ": " << key << " = " << value;
+    }
+  }
+  EXPECT_GE(files, 12);
+}
+
+TEST(MapperOptions, EffectiveFileKeepsDoublesExactly) {
+  GaussianMapperOptions o;
+  o.optimization.position_lr_init = 0.1 + 0.2;  // 0.30000000000000004: needs all 17 digits
+  o.optimization.position_lr_final = 1e-300;
+  o.densification.densify_grad_threshold = 1.0 / 3.0;
+  o.training.max_iterations_per_second = 420;
+  o.error_guided.max_total_gaussians = 9000000000;  // beyond 32 bits
+  o.training.seed = 18446744073709551615ull;
+  const GaussianMapperOptions back =
+      parseGaussianMapperOptions(gaussianMapperOptionsToYaml(o), "effective", /*require_all_sections=*/true);
+  EXPECT_EQ(back.optimization.position_lr_init, 0.1 + 0.2);
+  EXPECT_EQ(back.optimization.position_lr_final, 1e-300);
+  EXPECT_EQ(back.densification.densify_grad_threshold, 1.0 / 3.0);
+  EXPECT_EQ(back.training.max_iterations_per_second, 420.0);
+  EXPECT_EQ(back.error_guided.max_total_gaussians, 9000000000);
+  EXPECT_EQ(back.training.seed, 18446744073709551615ull);
+  // Short values stay short (a file people read): 0.00032, not 0.00032000000000000003.
+  EXPECT_NE(gaussianMapperOptionsToYaml(GaussianMapperOptions{}).find("  position_lr_init: 0.00032\n"), std::string::npos);
+}
+
+TEST(MapperOptions, CommandLineOverridesUseTheFileRules) {
+  GaussianMapperOptions o;
+  applyGaussianMapperOverrides(o, {"training.iterations_per_keyframe=250", "training.budget=fixed_per_keyframe",
+                                   "error_guided.enabled=true", "training.iterations_per_keyframe=300",
+                                   "seeding.scale_rule=camera_aware", "optimization.lambda_dssim=0.25"});
+  EXPECT_EQ(o.training.iterations_per_keyframe, 300);  // a later assignment wins
+  EXPECT_EQ(o.training.budget, IterationBudget::kFixedPerKeyframe);
+  EXPECT_TRUE(o.error_guided.enabled);
+  EXPECT_EQ(o.seeding.scale_rule, ScaleInitRule::kCameraAware);
+  EXPECT_EQ(o.optimization.lambda_dssim, 0.25);
+  auto err = [](const std::string& a) {
+    return errorOf([&] {
+      GaussianMapperOptions x;
+      applyGaussianMapperOverrides(x, {a});
+    });
+  };
+  // Malformed, unknown section, unknown key: the assignment is named.
+  EXPECT_NE(err("training.iterations_per_keyframe").find("section.key=value"), std::string::npos);
+  EXPECT_NE(err("iterations_per_keyframe=3").find("section.key=value"), std::string::npos);
+  EXPECT_NE(err("trainig.seed=1").find("is not a mapper section"), std::string::npos);
+  EXPECT_NE(err("training.iterations_per_kf=3").find("training.iterations_per_kf"), std::string::npos);
+  EXPECT_NE(err("training.iterations_per_kf=3").find("unknown key"), std::string::npos);
+  // The file's value rules: types, decimal integers, enum names, one scalar; then Check().
+  EXPECT_NE(err("training.iterations_per_keyframe=abc").find("must be a integer"), std::string::npos);
+  EXPECT_EQ(([] {
+              GaussianMapperOptions x;
+              applyGaussianMapperOverrides(x, {"training.iterations_per_keyframe=010"});
+              return x.training.iterations_per_keyframe;
+            }()),
+            10);  // decimal, as in a file
+  EXPECT_NE(err("training.budget=sometimes").find("must be continuous or fixed_per_keyframe"), std::string::npos);
+  EXPECT_NE(err("training.seed=[1, 2]").find("one scalar"), std::string::npos);
+  EXPECT_NE(err("training.seed=").find("one scalar"), std::string::npos);
+  const std::string range = err("training.resolution_scale=0.3");
+  EXPECT_NE(range.find("resolution_scale"), std::string::npos) << range;
+  EXPECT_NE(range.find("one of 1, 0.5, 0.25"), std::string::npos) << range;
+  EXPECT_NE(range.find("after --set"), std::string::npos) << range;
+}

@@ -193,6 +193,44 @@ TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
       << "trained: " << j << "\n1 iteration/keyframe: " << j1;
 }
 
+TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {
+  // A run with command-line overrides writes camera.yaml and mapper.yaml (every key, after defaults and
+  // overrides); a second run given those two files and no override must give the same outputs, byte for byte.
+  const ShellResult a = shell(kBin + "tum_rgbd " + args("cfg_a") +
+                              " --deterministic --quiet --set training.iterations_per_keyframe=15"
+                              " --set seeding.knn_k=4 --set output.log_interval=5");
+  ASSERT_EQ(a.rc, 0) << a.output;
+  const fs::path out_a = root_ / "cfg_a", out_b = root_ / "cfg_b";
+  const std::string summary = readFile(out_a / "summary.json");
+  EXPECT_EQ(jsonStringField(summary, "effective_camera_yaml").value_or(""), "camera.yaml");
+  EXPECT_EQ(jsonStringField(summary, "effective_mapper_yaml").value_or(""), "mapper.yaml");
+  EXPECT_NE(summary.find("\"seeding.knn_k=4\""), std::string::npos) << summary;
+  const std::string commit = jsonStringField(summary, "commit").value_or("");
+  EXPECT_TRUE(commit == "unknown" ||
+              (commit.size() == 40 && commit.find_first_not_of("0123456789abcdef") == std::string::npos))
+      << commit;
+  EXPECT_TRUE(jsonStringField(summary, "build_type").has_value()) << summary;
+  // The overrides took effect: 15 iterations per keyframe (the test's file says 40), k = 4 in the file.
+  // (The mapper's keyframes: the tracker's plus the closing keyframe.)
+  const std::string stats = readFile(out_a / "mapper_stats.json");
+  EXPECT_EQ(jsonNumberField(stats, "iterations").value_or(0), 15 * jsonNumberField(stats, "keyframes").value_or(-1))
+      << stats;
+  const std::string mapper = readFile(out_a / "mapper.yaml");
+  EXPECT_NE(mapper.find("  knn_k: 4\n"), std::string::npos) << mapper;
+  EXPECT_EQ(readFile(out_a / "camera.yaml"), readFile(root_ / "camera.yaml"));
+
+  const ShellResult b = shell(kBin + "tum_rgbd " + (out_a / "camera.yaml").string() + " " +
+                              (out_a / "mapper.yaml").string() + " " + (root_ / "seq").string() + " " +
+                              out_b.string() + " --deterministic --quiet");
+  ASSERT_EQ(b.rc, 0) << b.output;
+  for (const char* f : {"CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "map.ply", "cameras.json",
+                        "mapper.yaml", "camera.yaml"}) {
+    const std::string fa = readFile(out_a / f), fb = readFile(out_b / f);
+    EXPECT_FALSE(fa.empty()) << f;
+    EXPECT_TRUE(fa == fb) << f << " differs between the run and its reproduction";
+  }
+}
+
 TEST_F(EndToEnd, CtrlCStopsAndSavesWhatExists) {
   // --realtime paces the 60 frames over 2 s. SIGINT is sent 0.5 s after the run created its output
   // folder (which it does right before installing the handler), i.e. mid-sequence.

@@ -53,6 +53,18 @@ TEST(RunArgs, ParsesPositionalsAndFlags) {
   EXPECT_EQ(a.iterations_per_keyframe, 200);
 }
 
+TEST(RunArgs, MapperOverridesKeepTheCommandLineOrder) {
+  RunArgs a = parseRunArgs({"c", "m", "s", "o", "--set", "training.seed=3", "--iterations-per-keyframe", "200",
+                            "--profile", "--set", "training.iterations_per_keyframe=50"});
+  // The older flags are the assignments they stand for, at their place: the last --set wins over them.
+  const std::vector<std::string> expected = {"training.seed=3", "training.budget=fixed_per_keyframe",
+                                             "training.iterations_per_keyframe=200", "output.profile_stages=true",
+                                             "training.iterations_per_keyframe=50"};
+  EXPECT_EQ(a.mapper_overrides, expected);
+  EXPECT_TRUE(parseRunArgs({"c", "m", "s", "o"}).mapper_overrides.empty());
+  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--set"}); }).find("--set"), std::string::npos);
+}
+
 TEST(RunArgs, DefaultsMatchDocumentation) {
   RunArgs a = parseRunArgs({"c", "m", "s", "o"});
   EXPECT_FALSE(a.realtime || a.deterministic || a.no_mapping || a.gt_poses || a.quiet);
