@@ -10,10 +10,13 @@
 //   step     = forward + (0.8 L1 + 0.2 D-SSIM) loss and gradient + backward + fused Adam over all
 //              five parameter groups (with exp / sigmoid activations chained and re-applied),
 // each timed with CUDA events, median and p90 over --iters (default 200) iterations after
-// --warmup (default 20). Also the CPU reference at 320x240 with 20k Gaussians (forward, backward;
-// host clock, median of --cpu-iters). Prints a table, then one JSON line.
+// --warmup (default 20); with the wide camera too (makeWideCamera: most of the room in view) for 200k and 1M.
+// Also the CPU reference at 320x240 with 20k Gaussians (forward, backward; host clock, median of --cpu-iters).
+// Prints a table, then one JSON line. --export DIR also writes the scenes as 3DGS PLY files and every row's
+// camera with our times (rows.json): the input of scripts/gsplat_side_by_side.py, which times gsplat's
+// rasterizer on the same Gaussians and cameras.
 //
-//   bench_rasterizer [--iters N] [--warmup N] [--cpu-iters N] [--quick]
+//   bench_rasterizer [--iters N] [--warmup N] [--cpu-iters N] [--quick] [--export DIR]
 #include <cuda_runtime_api.h>
 
 #include <algorithm>
@@ -163,6 +166,65 @@ CameraParams makeCamera(int w, int h, float f) {
   return cam;
 }
 
+/// A camera that sees most of the room: in the corner (3.7, 1.3, -2.8), looking at the opposite corner, 90
+/// degrees horizontal field of view (f = w / 2). The corner camera above sees 14 % of the Gaussians; this one
+/// is the comparison where the visible count, not the camera, sets the cost.
+CameraParams makeWideCamera(int w, int h) {
+  CameraParams cam;
+  cam.width = w, cam.height = h;
+  cam.fx = cam.fy = 0.5f * static_cast<float>(w);
+  cam.cx = 0.5f * w - 0.5f, cam.cy = 0.5f * h - 0.5f;
+  const float C[3] = {3.7f, 1.3f, -2.8f}, target[3] = {-4.f, -1.5f, 3.f};
+  // Look-at, OpenCV axes: z forward, x right, y down (world y is up here: the ceiling is at +1.5).
+  float z[3], x[3], y[3];
+  for (int k = 0; k < 3; ++k) z[k] = target[k] - C[k];
+  auto normalize = [](float* v) {
+    const float l = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    for (int k = 0; k < 3; ++k) v[k] /= l;
+  };
+  normalize(z);
+  const float down[3] = {0.f, -1.f, 0.f};
+  // x = down x z (right-handed with y = z x x pointing down).
+  x[0] = down[1] * z[2] - down[2] * z[1], x[1] = down[2] * z[0] - down[0] * z[2], x[2] = down[0] * z[1] - down[1] * z[0];
+  normalize(x);
+  y[0] = z[1] * x[2] - z[2] * x[1], y[1] = z[2] * x[0] - z[0] * x[2], y[2] = z[0] * x[1] - z[1] * x[0];
+  const float* rows[3] = {x, y, z};  // R_cam_world rows: the camera axes in world coordinates
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) cam.T_cam_world[4 * r + c] = rows[r][c];
+    cam.T_cam_world[4 * r + 3] = -(rows[r][0] * C[0] + rows[r][1] * C[1] + rows[r][2] * C[2]);
+  }
+  return cam;
+}
+
+/// The scene as a standard 3DGS PLY (x y z nx ny nz f_dc_0..2 f_rest_0..44 opacity scale_0..2 rot_0..3, binary
+/// little endian; f_rest channel-major as 3DGS writes it), for another rasterizer to render the same Gaussians.
+void writeScenePly(const RoomScene& s, const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) throw std::runtime_error("cannot write " + path);
+  std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(s.n) + "\n";
+  std::vector<std::string> names = {"x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"};
+  for (int k = 0; k < 45; ++k) names.push_back("f_rest_" + std::to_string(k));
+  for (const char* n : {"opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"}) names.push_back(n);
+  for (const std::string& n : names) header += "property float " + n + "\n";
+  header += "end_header\n";
+  std::fwrite(header.data(), 1, header.size(), f);
+  std::vector<float> row(names.size());
+  for (int i = 0; i < s.n; ++i) {
+    size_t k = 0;
+    for (int c = 0; c < 3; ++c) row[k++] = s.means[3 * i + c];
+    for (int c = 0; c < 3; ++c) row[k++] = 0.f;
+    const float* sh = &s.sh[static_cast<size_t>(i) * 48];  // (16, 3): coefficient-major
+    for (int c = 0; c < 3; ++c) row[k++] = sh[c];
+    for (int c = 0; c < 3; ++c)
+      for (int j = 1; j < 16; ++j) row[k++] = sh[3 * j + c];
+    row[k++] = s.logits[i];
+    for (int c = 0; c < 3; ++c) row[k++] = s.log_scales[3 * i + c];
+    for (int c = 0; c < 4; ++c) row[k++] = s.quats[4 * i + c];
+    std::fwrite(row.data(), sizeof(float), row.size(), f);
+  }
+  if (std::fclose(f) != 0) throw std::runtime_error("write error on " + path);
+}
+
 struct Stats {
   double median = 0, p90 = 0;
 };
@@ -177,6 +239,7 @@ Stats stats(std::vector<float> v) {
 }
 
 struct Row {
+  std::string camera;  // "corner" (the default) or "wide"
   int w, h, n;
   int visible, pairs;
   Stats fwd, bwd, step;
@@ -223,8 +286,8 @@ struct GpuScene {
   }
 };
 
-Row benchConfig(int w, int h, float f, int n, int warmup, int iters) {
-  const CameraParams cam = makeCamera(w, h, f);
+Row benchConfig(int w, int h, float f, int n, bool wide, int warmup, int iters) {
+  const CameraParams cam = wide ? makeWideCamera(w, h) : makeCamera(w, h, f);
   RasterSettings settings;
   settings.sh_degree = 3, settings.sh_coeffs = 16;
   const RoomScene room = makeRoom(n, 1234u + static_cast<uint32_t>(n));
@@ -256,7 +319,7 @@ Row benchConfig(int w, int h, float f, int n, int warmup, int iters) {
   l1DssimLossCuda(color, target, 3, h, w, lopt, loss, dcolor, ws, stream);
   const OutputGrads<float> dout{dcolor, nullptr, nullptr};
 
-  Row row{w, h, n, 0, st.num_rendered, {}, {}, {}};
+  Row row{wide ? "wide" : "corner", w, h, n, 0, st.num_rendered, {}, {}, {}};
   {
     std::vector<int32_t> r(n);
     check(cudaMemcpy(r.data(), radii, n * 4, cudaMemcpyDeviceToHost), "d2h");
@@ -351,6 +414,7 @@ CpuRow benchCpu(int iters) {
 int main(int argc, char** argv) {
   int iters = 200, warmup = 20, cpu_iters = 5;
   bool quick = false;
+  std::string export_dir;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     auto next = [&]() -> int {
@@ -364,8 +428,9 @@ int main(int argc, char** argv) {
     else if (arg == "--warmup") warmup = next();
     else if (arg == "--cpu-iters") cpu_iters = next();
     else if (arg == "--quick") quick = true;
+    else if (arg == "--export" && a + 1 < argc) export_dir = argv[++a];
     else {
-      std::fprintf(stderr, "usage: bench_rasterizer [--iters N] [--warmup N] [--cpu-iters N] [--quick]\n");
+      std::fprintf(stderr, "usage: bench_rasterizer [--iters N] [--warmup N] [--cpu-iters N] [--quick] [--export DIR]\n");
       return 2;
     }
   }
@@ -382,37 +447,49 @@ int main(int argc, char** argv) {
       device = prop.name;
       const int ns[3] = {50000, 200000, 1000000};
       const struct { int w, h; float f; } res[2] = {{640, 480, 525.f}, {1200, 680, 600.f}};
-      for (const auto& r : res)
-        for (int n : ns) {
-          if (quick && n > 200000) continue;
-          rows.push_back(benchConfig(r.w, r.h, r.f, n, warmup, iters));
-          const Row& x = rows.back();
-          std::fprintf(stderr, "done %dx%d N=%d\n", x.w, x.h, x.n);
-        }
+      for (const bool wide : {false, true})
+        for (const auto& r : res)
+          for (int n : ns) {
+            // The wide camera: the 200k and 1M scenes (the side-by-side comparison's rows).
+            if ((quick && n > 200000) || (wide && n < 200000)) continue;
+            rows.push_back(benchConfig(r.w, r.h, r.f, n, wide, warmup, iters));
+            const Row& x = rows.back();
+            std::fprintf(stderr, "done %s %dx%d N=%d\n", x.camera.c_str(), x.w, x.h, x.n);
+          }
     } else {
       std::printf("no CUDA device: GPU rows skipped\n");
+      // --export without a GPU still writes the scenes and cameras (our times null).
+      if (!export_dir.empty())
+        for (const bool wide : {false, true})
+          for (const auto& [w, h] : {std::pair{640, 480}, std::pair{1200, 680}})
+            for (int n : {50000, 200000, 1000000})
+              if (!(quick && n > 200000) && !(wide && n < 200000)) rows.push_back({wide ? "wide" : "corner", w, h, n, -1, 0, {}, {}, {}});
     }
     const CpuRow cpu = benchCpu(cpu_iters);
 
     std::printf("\nRasterizer benchmark on %s (iters %d after %d warm-up; ms, CUDA events)\n", device.c_str(), iters,
                 warmup);
-    std::printf("%-10s %8s %8s %10s | %8s %8s | %8s %8s | %8s %8s\n", "res", "N", "visible", "pairs", "fwd med",
-                "fwd p90", "bwd med", "bwd p90", "step med", "step p90");
+    std::printf("%-7s %-10s %8s %8s %10s | %8s %8s | %8s %8s | %8s %8s\n", "camera", "res", "N", "visible", "pairs",
+                "fwd med", "fwd p90", "bwd med", "bwd p90", "step med", "step p90");
+    std::vector<Row> timed;  // (an export without a GPU has rows without times)
     for (const Row& r : rows)
-      std::printf("%4dx%-5d %8d %8d %10d | %8.3f %8.3f | %8.3f %8.3f | %8.3f %8.3f\n", r.w, r.h, r.n, r.visible,
-                  r.pairs, r.fwd.median, r.fwd.p90, r.bwd.median, r.bwd.p90, r.step.median, r.step.p90);
+      if (r.visible >= 0) timed.push_back(r);
+    for (const Row& r : timed)
+      std::printf("%-7s %4dx%-5d %8d %8d %10d | %8.3f %8.3f | %8.3f %8.3f | %8.3f %8.3f\n", r.camera.c_str(), r.w,
+                  r.h, r.n, r.visible, r.pairs, r.fwd.median, r.fwd.p90, r.bwd.median, r.bwd.p90, r.step.median,
+                  r.step.p90);
     std::printf("CPU reference %dx%d N=%d: forward %.1f ms, backward %.1f ms (median of %d)\n", cpu.w, cpu.h, cpu.n,
                 cpu.fwd_ms, cpu.bwd_ms, cpu_iters);
 
     std::string json = "{\"bench\":\"rasterizer\",\"device\":\"" + device + "\",\"iters\":" + std::to_string(iters) +
                        ",\"gpu\":[";
     char buf[512];
-    for (size_t i = 0; i < rows.size(); ++i) {
-      const Row& r = rows[i];
+    for (size_t i = 0; i < timed.size(); ++i) {
+      const Row& r = timed[i];
       std::snprintf(buf, sizeof(buf),
-                    "%s{\"w\":%d,\"h\":%d,\"n\":%d,\"visible\":%d,\"pairs\":%d,\"fwd_ms\":%.4f,\"fwd_p90_ms\":%.4f,"
+                    "%s{\"camera\":\"%s\",\"w\":%d,\"h\":%d,\"n\":%d,\"visible\":%d,\"pairs\":%d,\"fwd_ms\":%.4f,\"fwd_p90_ms\":%.4f,"
                     "\"bwd_ms\":%.4f,\"bwd_p90_ms\":%.4f,\"step_ms\":%.4f,\"step_p90_ms\":%.4f}",
-                    i ? "," : "", r.w, r.h, r.n, r.visible, r.pairs, r.fwd.median, r.fwd.p90, r.bwd.median, r.bwd.p90,
+                    i ? "," : "", r.camera.c_str(), r.w, r.h, r.n, r.visible, r.pairs, r.fwd.median, r.fwd.p90, r.bwd.median, r.bwd.p90,
                     r.step.median, r.step.p90);
       json += buf;
     }
@@ -420,6 +497,41 @@ int main(int argc, char** argv) {
                   cpu.h, cpu.n, cpu.fwd_ms, cpu.bwd_ms);
     json += buf;
     std::printf("%s\n", json.c_str());
+    if (!export_dir.empty()) {
+      // For scripts/gsplat_side_by_side.py: the scenes of the rows as PLY, every row's camera and our times.
+      std::string cams = "{\"rows\":[";
+      std::vector<int> written;
+      for (size_t i = 0; i < rows.size(); ++i) {
+        const Row& r = rows[i];
+        if (std::find(written.begin(), written.end(), r.n) == written.end()) {
+          writeScenePly(makeRoom(r.n, 1234u + static_cast<uint32_t>(r.n)), export_dir + "/room_" + std::to_string(r.n) + ".ply");
+          written.push_back(r.n);
+        }
+        const CameraParams c = r.camera == "wide" ? makeWideCamera(r.w, r.h)
+                                                  : makeCamera(r.w, r.h, r.w == 640 ? 525.f : 600.f);
+        std::string T;
+        for (int k = 0; k < 16; ++k) {
+          char v[32];
+          std::snprintf(v, sizeof(v), "%s%.9g", k ? "," : "", static_cast<double>(k < 12 ? c.T_cam_world[k] : (k == 15 ? 1.f : 0.f)));
+          T += v;
+        }
+        // Without a GPU (an export for another machine) our times are null.
+        auto ms = [&](double t) { return r.visible < 0 ? std::string("null") : std::to_string(t); };
+        std::snprintf(buf, sizeof(buf),
+                      "%s{\"camera\":\"%s\",\"w\":%d,\"h\":%d,\"n\":%d,\"ply\":\"room_%d.ply\",\"fx\":%.6f,"
+                      "\"fy\":%.6f,\"cx\":%.6f,\"cy\":%.6f,\"visible\":%d,\"ours_fwd_ms\":%s,\"ours_bwd_ms\":%s,"
+                      "\"ours_step_ms\":%s,\"T_cam_world\":[",
+                      i ? "," : "", r.camera.c_str(), r.w, r.h, r.n, r.n, static_cast<double>(c.fx), static_cast<double>(c.fy),
+                      static_cast<double>(c.cx), static_cast<double>(c.cy), r.visible,
+                      ms(r.fwd.median).c_str(), ms(r.bwd.median).c_str(), ms(r.step.median).c_str());
+        cams += buf + T + "]}";
+      }
+      cams += "]}\n";
+      std::FILE* f = std::fopen((export_dir + "/rows.json").c_str(), "w");
+      if (!f || std::fputs(cams.c_str(), f) < 0 || std::fclose(f) != 0)
+        throw std::runtime_error("cannot write " + export_dir + "/rows.json");
+      std::printf("exported %zu scenes and %zu rows to %s\n", written.size(), rows.size(), export_dir.c_str());
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_rasterizer: %s\n", e.what());
     return 1;

@@ -20,7 +20,8 @@
 #        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
 #        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
 #        bench_mapper_core / viewer rows), ONLY ("name name ...": only these runs), TARGETS / CTEST_REGEX
-#        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests)
+#        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
+#        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes)
 #   Everything lands in $OUT/results.tgz (the device returns few files), runs.jsonl beside it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -135,6 +136,16 @@ fi
 if [[ -n "${QUALITY_CAP:-}" ]] && (( $(left) > 100 )); then
   OUT=$OUT/quality LIMIT=$(( $(left) - 10 )) RUNS=${QUALITY_RUNS:-3} \
     bash scripts/gpu_realtime_quality.sh "$B" "$DATA" "$QUALITY_CAP" 2>&1 | grep -E "^quality|stop|^[a-z]+ +[0-9n]|variant"
+fi
+# Last, capped by the time left: gsplat's rasterizer on the bench's scenes and cameras, beside ours
+# (GSPLAT_SRC: a gsplat tree with its glm submodule, e.g. the git-ignored .gsplat named in the carry).
+if [[ -n "${GSPLAT_SRC:-}" && -d "${GSPLAT_SRC:-}/gsplat" ]] && (( $(left) > 150 )); then
+  X=/tmp/geogs_gsplat_export; rm -rf "$X"; mkdir -p "$X"
+  timeout 120 "$BIN/bench_rasterizer" --iters 50 --warmup 10 --cpu-iters 1 --export "$X" > "$OUT/gsplat_ours.txt" 2>&1
+  echo "bench_rasterizer --export rc=$?: $(grep -c . "$X/rows.json" 2>/dev/null) rows file"
+  GSPLAT_COMMIT=$(cat "$GSPLAT_SRC/SOURCE" 2>/dev/null) timeout $(( $(left) - 15 )) \
+    python3 scripts/gsplat_side_by_side.py "$GSPLAT_SRC" "$X" > "$OUT/gsplat.txt" 2> "$OUT/gsplat.log"
+  echo "gsplat side by side rc=$?"; tail -14 "$OUT/gsplat.txt"; tail -5 "$OUT/gsplat.log"
 fi
 # The device hands back only a few files: everything in one archive, the two summaries beside it.
 tar -C "$OUT" -czf /tmp/geogs_results.tgz . && find "$OUT" -mindepth 1 -not -name runs.jsonl -not -name machine.txt \
