@@ -495,13 +495,12 @@ void GaussianMapper::applyPendingStructuralSteps(StageTimer* timer) {
     if (timer) timer->lap(MapperStage::kOpacityReset);
   }
   if (p.error_guided && store_.contains(p.error_guided_keyframe)) {
-    runErrorGuided(store_.at(p.error_guided_keyframe));
-    if (timer) timer->lap(MapperStage::kErrorGuided);
+    runErrorGuided(store_.at(p.error_guided_keyframe), timer);
   }
   stats_.gaussians = model_.size();
 }
 
-void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
+void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer) {
   const TrainingView view = KeyframeStore::fullView(kf);
   torch::Tensor rendered;
   if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
@@ -515,10 +514,12 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
     const auto bg = background(options_);
     rendered = torch::full_like(view.image, bg[0]);
   }
+  if (timer) timer->lap(MapperStage::kEdRender);
   // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
   EdStepResult ed = errorGuidedSeeds(rendered, view.image, kf.depth, view.intrinsics, kf.T_world_cam(), kf.id,
                                      options_.error_guided, options_.seeding, seed);
+  if (timer) timer->lap(MapperStage::kEdSample);
   const int64_t guard = options_.error_guided.max_total_gaussians;
   if (guard > 0 && model_.size() + ed.seeds.size() > guard) {
     const int64_t room = std::max<int64_t>(0, guard - model_.size());
@@ -531,11 +532,14 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf) {
   }
   // ED Gaussians: camera-aware scale lambda * d / f (paper Eq. cone), opacity alpha_0.
   const double alpha0 = options_.error_guided.initial_opacity;
-  if (options_.seeding.cs_lambda_rule == CsLambdaRule::kCoverage)
+  if (options_.seeding.cs_lambda_rule == CsLambdaRule::kCoverage) {
     setFootprintSpacing({&ed.seeds}, kf.T_cam_world, view.intrinsics, options_.seeding.knn_k);
+    if (timer) timer->lap(MapperStage::kEdFootprint);
+  }
   addSeeds(ed.seeds, cameraAwareScales(ed.seeds, options_.seeding, alpha0), alpha0);
   ++stats_.ed_steps;
   stats_.ed_spawned += ed.seeds.size();
+  if (timer) timer->lap(MapperStage::kEdInsert);
 }
 
 int64_t GaussianMapper::trainIterations(int64_t n) {

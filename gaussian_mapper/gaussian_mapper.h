@@ -179,7 +179,8 @@ class GaussianMapper {
   void trainOneIteration();
   /// Runs the structural steps the last iteration scheduled (see the file comment). Caller holds mutex_.
   void applyPendingStructuralSteps(StageTimer* timer = nullptr);
-  void runErrorGuided(const MapperKeyframe& kf);
+  /// `timer` (may be null) is lapped at the ED sub-stages.
+  void runErrorGuided(const MapperKeyframe& kf, StageTimer* timer);
   /// training.smoothing_filter_3d: recomputes model_'s filter when the Gaussian count changed or
   /// smoothing_filter_interval iterations have passed. Caller holds mutex_.
   void refreshSmoothingFilter();

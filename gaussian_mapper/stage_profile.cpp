@@ -12,7 +12,10 @@ const char* toString(MapperStage s) {
   switch (s) {
     case MapperStage::kDensify: return "densify";
     case MapperStage::kOpacityReset: return "opacity_reset";
-    case MapperStage::kErrorGuided: return "error_guided";
+    case MapperStage::kEdRender: return "ed_render";
+    case MapperStage::kEdSample: return "ed_sample";
+    case MapperStage::kEdFootprint: return "ed_footprint";
+    case MapperStage::kEdInsert: return "ed_insert";
     case MapperStage::kPick: return "pick";
     case MapperStage::kSchedule: return "schedule";
     case MapperStage::kForward: return "forward";

@@ -20,7 +20,10 @@ namespace geogs::mapper {
 enum class MapperStage : int {
   kDensify = 0,      ///< clone / split / prune (density control) scheduled by the previous iteration
   kOpacityReset,     ///< the 3DGS opacity reset
-  kErrorGuided,      ///< ED: render the keyframe, sample residual pixels, insert seeds
+  kEdRender,         ///< ED: render the keyframe (no gradients)
+  kEdSample,         ///< ED: residual map, candidate pixels, the weighted draw, back-projection
+  kEdFootprint,      ///< ED: the seeds' image footprint (coverage rule only; a host k-NN)
+  kEdInsert,         ///< ED: the memory guard, the seeds' scales, insertion into model and optimiser
   kPick,             ///< keyframe choice (times-of-use schedule) and its pyramid level image
   kSchedule,         ///< SH degree, learning rates, smoothing-filter refresh
   kForward,          ///< rasterizer forward (projection, binning, blending)

@@ -584,7 +584,9 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
     EXPECT_EQ(p.callsOf(st), s.iterations) << toString(st);  // the map is never empty once training starts
   EXPECT_EQ(p.callsOf(MapperStage::kSeeding), 3);            // keyframes 0, 8, 16
   EXPECT_EQ(p.callsOf(MapperStage::kDensify), s.densify_steps);
-  EXPECT_EQ(p.callsOf(MapperStage::kErrorGuided), s.ed_steps);
+  for (MapperStage st : {MapperStage::kEdRender, MapperStage::kEdSample, MapperStage::kEdInsert})
+    EXPECT_EQ(p.callsOf(st), s.ed_steps) << toString(st);
+  EXPECT_EQ(p.callsOf(MapperStage::kEdFootprint), 0);  // the fixed lambda rule: no footprint
   EXPECT_EQ(p.callsOf(MapperStage::kPoseUpdate), 0);
   // The per-iteration stages partition (most of) the time inside trainOneIteration; structural steps
   // may also run inside a keyframe's handling, outside training_seconds.
@@ -595,7 +597,8 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
     in_iteration += p.secondsOf(st);
   EXPECT_LE(in_iteration, s.training_seconds);
   EXPECT_GE(in_iteration, 0.8 * (s.training_seconds - p.secondsOf(MapperStage::kDensify) -
-                                 p.secondsOf(MapperStage::kErrorGuided) - p.secondsOf(MapperStage::kOpacityReset)));
+                                 p.secondsOf(MapperStage::kEdRender) - p.secondsOf(MapperStage::kEdSample) -
+                                 p.secondsOf(MapperStage::kEdInsert) - p.secondsOf(MapperStage::kOpacityReset)));
   EXPECT_GE(s.training_wall_seconds, s.training_seconds * 0.999);
   std::printf("profile (CPU, %lld iterations): %s\n", static_cast<long long>(s.iterations), p.toJson().c_str());
 }
