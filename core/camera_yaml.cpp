@@ -13,41 +13,6 @@
 #include "core/error.h"
 
 namespace geogs {
-namespace {
-
-// Finds the first of `keys` present in the map (a default YAML::Node is a defined null, so
-// presence is reported separately).
-bool findKey(const YAML::Node& root, std::initializer_list<const char*> keys, std::string* used, YAML::Node* out) {
-  for (const char* k : keys) {
-    const YAML::Node n = root[k];
-    if (n.IsDefined()) {
-      *used = k;
-      *out = n;
-      return true;
-    }
-  }
-  return false;
-}
-
-double readNumber(const std::string& path, const YAML::Node& root, std::initializer_list<const char*> keys,
-                  bool required, double fallback) {
-  std::string key;
-  YAML::Node n;
-  if (!findKey(root, keys, &key, &n)) {
-    if (!required) return fallback;
-    throwInputError(path, std::string("missing key ") + *keys.begin());
-  }
-  double v = 0;
-  try {
-    v = n.as<double>();
-  } catch (const YAML::Exception&) {
-    throwInputError(path + ":" + std::to_string(n.Mark().line + 1), key, YAML::Dump(n), "must be a number");
-  }
-  if (!std::isfinite(v)) throwInputError(path + ":" + std::to_string(n.Mark().line + 1), key, v, "must be finite");
-  return v;
-}
-
-}  // namespace
 
 std::string normalizeOpenCvYaml(const std::string& text) {
   std::string out;
@@ -80,48 +45,127 @@ void checkPinholeCameraType(const std::string& value, const std::string& where) 
                     "must be \"PinHole\" (RGB-D tracking has no KannalaBrandt8 / fisheye or Rectified stereo model)");
 }
 
-CameraFile readCameraYaml(const std::string& path) {
+CameraFileReader::CameraFileReader(const std::string& text, std::string where) : where_(std::move(where)) {
+  checkCameraFileKeys(text, where_);  // every key known, none twice, integers decimal (core/camera_keys.h)
+  root_ = std::make_unique<YAML::Node>();
+  try {
+    // OpenCV FileStorage writes "%YAML:1.0" (not YAML 1.2) and reads "key:value" without the space: both are
+    // normalised with the line count kept, so that reported line numbers match the file.
+    *root_ = YAML::Load(normalizeOpenCvYaml(text));
+  } catch (const YAML::Exception& e) {
+    throwInputError(where_ + ":" + std::to_string(e.mark.line + 1), "invalid YAML: " + e.msg);
+  }
+  if (!root_->IsMap()) throwInputError(where_, "camera file must be a YAML map of 'key: value' lines");
+}
+
+CameraFileReader::~CameraFileReader() = default;
+CameraFileReader::CameraFileReader(CameraFileReader&&) noexcept = default;
+
+CameraFileReader CameraFileReader::load(const std::string& path) {
   std::ifstream in(path);
   if (!in) throwInputError(path, "cannot open camera file (missing or unreadable)");
   std::stringstream text;
   text << in.rdbuf();
-  checkCameraFileKeys(text.str(), path);
-  YAML::Node root;
-  try {
-    root = YAML::Load(normalizeOpenCvYaml(text.str()));
-  } catch (const YAML::Exception& e) {
-    throwInputError(path + ":" + std::to_string(e.mark.line + 1), "invalid YAML: " + e.msg);
+  if (in.bad()) throwInputError(path, "read error");
+  return CameraFileReader(text.str(), path);
+}
+
+bool CameraFileReader::find(std::initializer_list<const char*> keys, std::string* used, YAML::Node* out) const {
+  // Keys compared as scalars: a YAML complex key ("? [a, b]") is no camera-file key (and would throw
+  // yaml-cpp's conversion error if compared as one).
+  for (const char* k : keys)
+    for (const auto& kv : *root_)
+      if (kv.first.IsScalar() && kv.first.Scalar() == k) {
+        *used = k;
+        *out = kv.second;
+        return true;
+      }
+  *used = *keys.begin();
+  return false;
+}
+
+bool CameraFileReader::has(std::initializer_list<const char*> keys) const {
+  std::string used;
+  YAML::Node n;
+  return find(keys, &used, &n);
+}
+
+std::string CameraFileReader::at(const char* key) const {
+  std::string used;
+  YAML::Node n;
+  return find({key}, &used, &n) ? where_ + ":" + std::to_string(n.Mark().line + 1) : where_;
+}
+
+std::optional<std::string> CameraFileReader::text(const char* key) const {
+  std::string used;
+  YAML::Node n;
+  if (!find({key}, &used, &n) || !n.IsScalar()) return std::nullopt;
+  return n.Scalar();
+}
+
+double CameraFileReader::number(std::initializer_list<const char*> keys, bool required, double fallback) const {
+  std::string key;
+  YAML::Node n;
+  if (!find(keys, &key, &n)) {
+    if (required) throwInputError(where_, "missing required key '" + key + "'");
+    return fallback;
   }
-  if (!root.IsMap()) throwInputError(path, "camera file must be a YAML map of 'key: value' lines");
-  if (const YAML::Node type = root["Camera.type"]; type && type.IsScalar())
-    checkPinholeCameraType(type.Scalar(), path + ":" + std::to_string(type.Mark().line + 1));
-  CameraFile cf;
-  PinholeIntrinsics& k = cf.intrinsics;
-  k.fx = readNumber(path, root, {"Camera1.fx", "Camera.fx"}, true, 0);
-  k.fy = readNumber(path, root, {"Camera1.fy", "Camera.fy"}, true, 0);
-  k.cx = readNumber(path, root, {"Camera1.cx", "Camera.cx"}, true, 0);
-  k.cy = readNumber(path, root, {"Camera1.cy", "Camera.cy"}, true, 0);
-  k.dist[0] = readNumber(path, root, {"Camera1.k1", "Camera.k1"}, false, 0);
-  k.dist[1] = readNumber(path, root, {"Camera1.k2", "Camera.k2"}, false, 0);
-  k.dist[2] = readNumber(path, root, {"Camera1.p1", "Camera.p1"}, false, 0);
-  k.dist[3] = readNumber(path, root, {"Camera1.p2", "Camera.p2"}, false, 0);
-  k.dist[4] = readNumber(path, root, {"Camera1.k3", "Camera.k3"}, false, 0);
-  const double w = readNumber(path, root, {"Camera.width", "Camera.w"}, false, 0);
-  const double h = readNumber(path, root, {"Camera.height", "Camera.h"}, false, 0);
+  const std::string at = where_ + ":" + std::to_string(n.Mark().line + 1);
+  if (!n.IsScalar()) throwInputError(at, key, YAML::Dump(n), "must be a number");
+  double v = 0;
+  try {
+    v = n.as<double>();
+  } catch (const YAML::Exception&) {
+    throwInputError(at, key, n.Scalar(), "must be a number");
+  }
+  if (!std::isfinite(v)) throwInputError(at, key, n.Scalar(), "must be finite");
+  return v;
+}
+
+int CameraFileReader::integer(std::initializer_list<const char*> keys, bool required, int fallback, int lo,
+                              int hi) const {
+  std::string key;
+  YAML::Node n;
+  if (!find(keys, &key, &n)) {
+    if (required) throwInputError(where_, "missing required key '" + key + "'");
+    return fallback;
+  }
+  const double v = number(keys, true);
+  if (v != std::floor(v) || v < lo || v > hi)
+    throwInputError(where_ + ":" + std::to_string(n.Mark().line + 1), key, n.Scalar(),
+                    "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  return static_cast<int>(v);
+}
+
+PinholeIntrinsics readPinholeIntrinsics(const CameraFileReader& f, bool require_size) {
+  if (const std::optional<std::string> type = f.text("Camera.type")) checkPinholeCameraType(*type, f.at("Camera.type"));
+  PinholeIntrinsics k;
+  k.fx = f.number({"Camera1.fx", "Camera.fx"}, true);
+  k.fy = f.number({"Camera1.fy", "Camera.fy"}, true);
+  k.cx = f.number({"Camera1.cx", "Camera.cx"}, true);
+  k.cy = f.number({"Camera1.cy", "Camera.cy"}, true);
+  k.dist[0] = f.number({"Camera1.k1", "Camera.k1"}, false, 0);
+  k.dist[1] = f.number({"Camera1.k2", "Camera.k2"}, false, 0);
+  k.dist[2] = f.number({"Camera1.p1", "Camera.p1"}, false, 0);
+  k.dist[3] = f.number({"Camera1.p2", "Camera.p2"}, false, 0);
+  k.dist[4] = f.number({"Camera1.k3", "Camera.k3"}, false, 0);
   // 65536: far above any RGB-D sensor, and keeps width * height * channels inside int arithmetic.
-  if (w < 0 || w > 65536 || w != std::floor(w))
-    throwInputError(path, "Camera.width", w, "must be an integer in [0, 65536]");
-  if (h < 0 || h > 65536 || h != std::floor(h))
-    throwInputError(path, "Camera.height", h, "must be an integer in [0, 65536]");
-  k.width = static_cast<int>(w);
-  k.height = static_cast<int>(h);
-  // Validate focal lengths etc.; width/height are checked by the caller once the images are known.
+  k.width = f.integer({"Camera.width"}, require_size, 0, 0, 65536);
+  k.height = f.integer({"Camera.height"}, require_size, 0, 0, 65536);
+  // Focal lengths and centre now; a size the file does not give is checked once the images are known.
   PinholeIntrinsics probe = k;
   if (probe.width == 0) probe.width = 1;
   if (probe.height == 0) probe.height = 1;
-  probe.check(path);
-  if (root["RGBD.DepthMapFactor"] || root["DepthMapFactor"]) {
-    const double df = readNumber(path, root, {"RGBD.DepthMapFactor", "DepthMapFactor"}, true, 0);
+  probe.check(f.where());
+  return k;
+}
+
+CameraFile readCameraYaml(const std::string& path) {
+  const CameraFileReader f = CameraFileReader::load(path);
+  CameraFile cf;
+  cf.intrinsics = readPinholeIntrinsics(f, /*require_size=*/false);
+  if (f.has({"RGBD.DepthMapFactor", "DepthMapFactor"})) {
+    const double df = f.number({"RGBD.DepthMapFactor", "DepthMapFactor"}, true);
     if (!(df > 0)) throwInputError(path, "RGBD.DepthMapFactor", df, "must be > 0 (raw depth units per metre)");
     cf.depth_factor = df;
   }

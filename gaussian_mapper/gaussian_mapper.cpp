@@ -792,9 +792,11 @@ void GaussianMapper::save(const std::string& out_dir, OutputFailures* failures) 
         std::lock_guard<std::mutex> lock(mutex_);
         for (const auto& [id, kf] : store_.keyframes()) views.push_back({id, {kf.T_cam_world, kf.intrinsics}});
       }
-      for (const auto& [id, v] : views) {
-        const std::string png = (dir / "renders" / ("kf_" + std::to_string(id) + ".png")).string();
-        f.attempt(png, [&] { writePNG(png, render(v.first, v.second)); });
+      for (const auto& view : views) {
+        // (Not a structured binding: C++17 lambdas cannot capture those, and clang refuses it.)
+        const auto& pose_and_intrinsics = view.second;
+        const std::string png = (dir / "renders" / ("kf_" + std::to_string(view.first) + ".png")).string();
+        f.attempt(png, [&] { writePNG(png, render(pose_and_intrinsics.first, pose_and_intrinsics.second)); });
       }
     }
   }

@@ -1,63 +1,15 @@
 #include "orb_slam3/settings.h"
 
-#include <yaml-cpp/yaml.h>
-
 #include <cmath>
 #include <fstream>
+#include <limits>
+#include <optional>
 #include <sstream>
 
-#include "core/camera_keys.h"
 #include "core/camera_yaml.h"
 #include "core/error.h"
 
 namespace geogs::orb {
-namespace {
-
-// Looks up "A.B" as a flat key (ORB-SLAM3 files use dotted flat keys). Returns a null node if absent.
-YAML::Node lookup(const YAML::Node& root, const std::string& key) {
-  if (!root.IsMap()) return YAML::Node(YAML::NodeType::Undefined);
-  // A non-scalar key (YAML's "? [a, b]" complex key) is no ORB-SLAM3 key: compared as a scalar it would throw
-  // yaml-cpp's conversion error instead of an InputError (found by tests/fuzz/fuzz_camera_file.cpp).
-  for (const auto& kv : root)
-    if (kv.first.IsScalar() && kv.first.Scalar() == key) return kv.second;
-  return YAML::Node(YAML::NodeType::Undefined);
-}
-
-YAML::Node lookupAny(const YAML::Node& root, std::initializer_list<const char*> keys, std::string* used) {
-  for (const char* k : keys) {
-    YAML::Node n = lookup(root, k);
-    if (n) {
-      *used = k;
-      return n;
-    }
-  }
-  *used = *keys.begin();
-  return YAML::Node(YAML::NodeType::Undefined);
-}
-
-template <typename T>
-T readScalar(const YAML::Node& root, const std::string& where, std::initializer_list<const char*> keys,
-             bool required, T fallback) {
-  std::string key;
-  YAML::Node n = lookupAny(root, keys, &key);
-  if (!n) {
-    if (required) throwInputError(where, "missing required key '" + key + "'");
-    return fallback;
-  }
-  const std::string at = where + ":" + std::to_string(n.Mark().line + 1);
-  if (!n.IsScalar()) throwInputError(at, key, "<non-scalar>", "must be a scalar");
-  try {
-    T v = n.as<T>();
-    if constexpr (std::is_floating_point_v<T>) {
-      if (!std::isfinite(v)) throwInputError(at, key, n.as<std::string>(), "must be finite");
-    }
-    return v;
-  } catch (const YAML::Exception&) {
-    throwInputError(at, key, n.as<std::string>(), "is not a valid number");
-  }
-}
-
-}  // namespace
 
 void OrbSlamSettings::Check() const {
   const std::string w = source.empty() ? std::string("OrbSlamSettings") : source;
@@ -85,60 +37,35 @@ void OrbSlamSettings::Check() const {
 }
 
 OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::string& where) {
-  // OpenCV FileStorage writes "%YAML:1.0" (not valid YAML 1.2 for yaml-cpp): that line is blanked out, keeping
-  // the line count so that reported line numbers match the file.
-  // OpenCV also reads "key:value" without the space (ORB-SLAM2's TUM1.yaml has "Viewer.PointSize:2").
-  checkCameraFileKeys(yaml_text, where);  // every key known, none twice, integers decimal (core/camera_keys.h)
-  const std::string text = normalizeOpenCvYaml(yaml_text);
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::ParserException& e) {
-    throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML parse error: ") + e.msg);
-  }
-  if (!root.IsMap()) throwInputError(where, "top level must be a YAML map of ORB-SLAM3 keys");
-
+  // The one camera-file reader (core/camera_yaml.h): the keys checked, OpenCV's dialect, the value rules.
+  const CameraFileReader f(yaml_text, where);
   OrbSlamSettings s;
   s.source = where;
-  std::string key;
-  YAML::Node version = lookupAny(root, {"File.version"}, &key);
-  if (version && version.IsScalar() && version.as<std::string>() != "1.0")
-    throwInputError(where + ":" + std::to_string(version.Mark().line + 1), "File.version", version.as<std::string>(),
-                    "must be \"1.0\" (ORB-SLAM3 settings format)");
-  if (YAML::Node type = lookup(root, "Camera.type"); type && type.IsScalar())
-    checkPinholeCameraType(type.Scalar(), where + ":" + std::to_string(type.Mark().line + 1));
-  PinholeIntrinsics& c = s.camera;
-  c.fx = readScalar<double>(root, where, {"Camera1.fx", "Camera.fx"}, true, 0);
-  c.fy = readScalar<double>(root, where, {"Camera1.fy", "Camera.fy"}, true, 0);
-  c.cx = readScalar<double>(root, where, {"Camera1.cx", "Camera.cx"}, true, 0);
-  c.cy = readScalar<double>(root, where, {"Camera1.cy", "Camera.cy"}, true, 0);
-  c.dist[0] = readScalar<double>(root, where, {"Camera1.k1", "Camera.k1"}, false, 0);
-  c.dist[1] = readScalar<double>(root, where, {"Camera1.k2", "Camera.k2"}, false, 0);
-  c.dist[2] = readScalar<double>(root, where, {"Camera1.p1", "Camera.p1"}, false, 0);
-  c.dist[3] = readScalar<double>(root, where, {"Camera1.p2", "Camera.p2"}, false, 0);
-  c.dist[4] = readScalar<double>(root, where, {"Camera1.k3", "Camera.k3"}, false, 0);
-  c.width = readScalar<int>(root, where, {"Camera.width"}, true, 0);
-  c.height = readScalar<int>(root, where, {"Camera.height"}, true, 0);
-  s.fps = readScalar<double>(root, where, {"Camera.fps"}, false, s.fps);
-  s.rgb = readScalar<int>(root, where, {"Camera.RGB"}, false, 1) != 0;
-  s.th_depth_factor = readScalar<double>(root, where, {"Stereo.ThDepth", "ThDepth"}, true, 0);
+  if (const std::optional<std::string> version = f.text("File.version"); version && *version != "1.0")
+    throwInputError(f.at("File.version"), "File.version", *version, "must be \"1.0\" (ORB-SLAM3 settings format)");
+  s.camera = readPinholeIntrinsics(f, /*require_size=*/true);
+  s.fps = f.number({"Camera.fps"}, false, s.fps);
+  s.rgb = f.integer({"Camera.RGB"}, false, 1, 0, 1) != 0;
+  s.th_depth_factor = f.number({"Stereo.ThDepth", "ThDepth"}, true);
   // ORB-SLAM3 RGB-D files give the baseline as Stereo.b; ORB-SLAM2 files give bf = b * fx.
-  if (lookup(root, "Stereo.b")) {
-    s.baseline_m = readScalar<double>(root, where, {"Stereo.b"}, true, 0);
-  } else if (lookup(root, "Camera.bf")) {
-    s.baseline_m = readScalar<double>(root, where, {"Camera.bf"}, true, 0) / c.fx;
+  if (f.has({"Stereo.b"})) {
+    s.baseline_m = f.number({"Stereo.b"}, true);
+  } else if (f.has({"Camera.bf"})) {
+    s.baseline_m = f.number({"Camera.bf"}, true) / s.camera.fx;
   } else {
     throwInputError(where, "missing required key 'Stereo.b' (or ORB-SLAM2 'Camera.bf')");
   }
-  s.depth_map_factor = readScalar<double>(root, where, {"RGBD.DepthMapFactor", "DepthMapFactor"}, false, 1.0);
-  s.depth_noise_coeff = readScalar<double>(root, where, {"RGBD.DepthNoiseCoeff"}, false, 0.0);
-  s.dense_depth_weight = readScalar<double>(root, where, {"Tracking.DenseDepthWeight"}, false, 0.0);
-  s.rolling_shutter_readout = readScalar<double>(root, where, {"Camera1.RollingShutterReadout"}, false, 0.0);
-  s.n_features = readScalar<int>(root, where, {"ORBextractor.nFeatures"}, true, 0);
-  s.scale_factor = readScalar<double>(root, where, {"ORBextractor.scaleFactor"}, true, 0);
-  s.n_levels = readScalar<int>(root, where, {"ORBextractor.nLevels"}, true, 0);
-  s.ini_th_fast = readScalar<int>(root, where, {"ORBextractor.iniThFAST"}, true, 0);
-  s.min_th_fast = readScalar<int>(root, where, {"ORBextractor.minThFAST"}, true, 0);
+  s.depth_map_factor = f.number({"RGBD.DepthMapFactor", "DepthMapFactor"}, false, 1.0);
+  s.depth_noise_coeff = f.number({"RGBD.DepthNoiseCoeff"}, false, 0.0);
+  s.dense_depth_weight = f.number({"Tracking.DenseDepthWeight"}, false, 0.0);
+  s.rolling_shutter_readout = f.number({"Camera1.RollingShutterReadout"}, false, 0.0);
+  // Ranges are Check()'s (it names the rule); here only "an integer".
+  constexpr int kAny = std::numeric_limits<int>::max();
+  s.n_features = f.integer({"ORBextractor.nFeatures"}, true, 0, -kAny, kAny);
+  s.scale_factor = f.number({"ORBextractor.scaleFactor"}, true);
+  s.n_levels = f.integer({"ORBextractor.nLevels"}, true, 0, -kAny, kAny);
+  s.ini_th_fast = f.integer({"ORBextractor.iniThFAST"}, true, 0, -kAny, kAny);
+  s.min_th_fast = f.integer({"ORBextractor.minThFAST"}, true, 0, -kAny, kAny);
   s.Check();
   return s;
 }

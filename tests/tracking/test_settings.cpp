@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
+#include <string>
+#include <unistd.h>
 
+#include "core/camera_yaml.h"
 #include "core/error.h"
 #include "orb_slam3/settings.h"
 
@@ -141,6 +145,55 @@ TEST(OrbSlamSettings, ShippedCameraFilesLoad) {
     const OrbSlamSettings s = loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name);
     EXPECT_GT(s.camera.fx, 0);
     EXPECT_EQ(s.n_levels, 8);
+  }
+}
+
+// The sequence loaders (readCameraYaml) and the tracker (loadOrbSlamSettings) read the camera file through
+// one reader: the same intrinsics from every shipped file, and the same message for the same bad value.
+TEST(OrbSlamSettings, TheLoaderAndTheTrackerReadTheCameraFileTheSameWay) {
+  for (const char* name : {"tum_fr1.yaml", "tum_fr2.yaml", "tum_fr3.yaml", "replica.yaml", "sevenscenes.yaml",
+                           "synthetic.yaml"}) {
+    SCOPED_TRACE(name);
+    const std::string path = std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name;
+    const PinholeIntrinsics a = readCameraYaml(path).intrinsics, b = loadOrbSlamSettings(path).camera;
+    EXPECT_EQ(a.fx, b.fx);
+    EXPECT_EQ(a.fy, b.fy);
+    EXPECT_EQ(a.cx, b.cx);
+    EXPECT_EQ(a.cy, b.cy);
+    for (int k = 0; k < 5; ++k) EXPECT_EQ(a.dist[k], b.dist[k]) << k;
+    EXPECT_EQ(a.width, b.width);
+    EXPECT_EQ(a.height, b.height);
+  }
+  const std::string tmp = (std::filesystem::temp_directory_path() / ("geogs_cam_" + std::to_string(::getpid()) + ".yaml")).string();
+  auto errors = [&](const std::string& from, const std::string& to) {
+    std::string text = kValid;
+    text.replace(text.find(from), from.size(), to);
+    std::ofstream(tmp) << text;
+    std::string loader, tracker;
+    try {
+      readCameraYaml(tmp);
+    } catch (const InputError& e) {
+      loader = e.what();
+    }
+    try {
+      loadOrbSlamSettings(tmp);
+    } catch (const InputError& e) {
+      tracker = e.what();
+    }
+    std::filesystem::remove(tmp);
+    return std::make_pair(loader, tracker);
+  };
+  for (const auto& [from, to, rule] :
+       {std::tuple<std::string, std::string, std::string>{"Camera1.fx: 517.306408", "Camera1.fx: abc", "must be a number"},
+        {"Camera1.cy: 255.313989", "Camera1.cy: .nan", "must be finite"},
+        {"Camera.width: 640", "Camera.width: 640.5", "must be an integer in [0, 65536]"},
+        {"Camera.height: 480", "Camera.height: 70000", "must be an integer in [0, 65536]"},
+        {"Camera.type: \"PinHole\"", "Camera.type: \"KannalaBrandt8\"", "KannalaBrandt8"}}) {
+    SCOPED_TRACE(to);
+    const auto [loader, tracker] = errors(from, to);
+    EXPECT_NE(loader.find(rule), std::string::npos) << loader;
+    EXPECT_EQ(loader, tracker);
+    EXPECT_NE(loader.find(tmp + ":"), std::string::npos) << loader;  // file and line
   }
 }
 
