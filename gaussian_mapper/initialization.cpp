@@ -268,7 +268,7 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
     for (int64_t i = 0; i < pc.size(0); ++i) {
       const double z = a[i][2];
       if (!(z > 0)) continue;
-      const double u = a[i][0] / z * K.fx + K.cx, v = a[i][1] / z * K.fy + K.cy;
+      const double u = static_cast<double>(a[i][0]) / z * K.fx + K.cx, v = static_cast<double>(a[i][1]) / z * K.fy + K.cy;
       if (!(u >= -0.5 && v >= -0.5 && u <= K.width - 0.5 && v <= K.height - 0.5)) continue;
       uv.push_back(static_cast<float>(u));
       uv.push_back(static_cast<float>(v));

@@ -507,11 +507,10 @@ void applyGaussianMapperOverrides(GaussianMapperOptions& options, const std::vec
   }
 }
 
-std::string gaussianMapperOptionsToYaml(const GaussianMapperOptions& options) {
+std::string gaussianMapperOptionsToYaml(const GaussianMapperOptions& options, const std::string& comment) {
   GaussianMapperOptions copy = options;
   std::ostringstream os;
-  os << "# Effective Gaussian mapper options of this run (file, defaults and command-line overrides applied).\n"
-        "# Every key is written; this file given back as <mapper.yaml> reproduces the run's mapper settings.\n";
+  os << comment;
   for (const auto& [name, fields] : schema(copy)) {
     os << name << ":\n";
     for (const auto& [key, field] : fields) os << "  " << key << ": " << field.get() << "\n";

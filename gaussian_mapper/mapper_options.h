@@ -291,7 +291,12 @@ void applyGaussianMapperOverrides(GaussianMapperOptions& options, const std::vec
                                   const std::string& where = "command line");
 /// Every section and key with its value, as a mapper file: parsing the text gives back `options` exactly
 /// (doubles in their shortest round-trip form). Runs write it as <output>/mapper.yaml.
-std::string gaussianMapperOptionsToYaml(const GaussianMapperOptions& options);
+/// `comment` opens the text (comment lines).
+std::string gaussianMapperOptionsToYaml(
+    const GaussianMapperOptions& options,
+    const std::string& comment =
+        "# Effective Gaussian mapper options of this run (file, defaults and command-line overrides applied).\n"
+        "# Every key is written; this file given back as <mapper.yaml> reproduces the run's mapper settings.\n");
 
 const char* toString(ScaleInitRule rule);
 const char* toString(EdResidualNorm norm);

@@ -247,7 +247,13 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
     bool help = false;
     args = parseRunArgs(argc, argv, &help);
     if (help) {
-      std::cout << runUsage(program);
+      if (args.help_mapper)
+        std::cout << mapper::gaussianMapperOptionsToYaml(
+            mapper::GaussianMapperOptions{},
+            "# Mapper keys and their built-in defaults (a mapper file names every section; --set S.K=V\n"
+            "# overrides one key). The shipped files in cfg/gaussian_mapper/ document each key.\n");
+      else
+        std::cout << runUsage(program);
       return 0;
     }
   } catch (const InputError& e) {

@@ -78,6 +78,7 @@ std::string runUsage(const std::string& program) {
          "  --set S.K=V         mapper: set key K of section S of <mapper.yaml> to V (repeatable; a later one wins;\n"
          "                      read with the file's rules). The run writes the effective files to <output_dir>/\n"
          "                      mapper.yaml and camera.yaml: given back as the two configs they reproduce it\n"
+         "  --help-mapper       every mapper key (section.key, as --set takes it) with its built-in default\n"
          "  --closing-keyframe-gap N  SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is\n"
          "                      at least N frames before it (default 10; 0 = off; the tracker's map is unchanged)\n"
          "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
@@ -104,6 +105,10 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
       return args[++i];
     };
     if (a == "--help" || a == "-h") {
+      if (help) *help = true;
+      return r;
+    } else if (a == "--help-mapper") {
+      r.help_mapper = true;
       if (help) *help = true;
       return r;
     } else if (a == "--association") {

@@ -47,6 +47,8 @@ struct RunArgs {
   /// fixed_per_keyframe and training.iterations_per_keyframe=N; --profile: output.profile_stages=true).
   /// Read with the mapper file's own schema (mapper::applyGaussianMapperOverrides).
   std::vector<std::string> mapper_overrides;
+  /// --help-mapper: print every mapper key with its built-in default (the names --set takes) and exit.
+  bool help_mapper = false;
 
   /// --viewer: open the live viewer (GLFW window; without a display the run says so and goes on headless).
   bool viewer = false;

@@ -63,6 +63,9 @@ TEST(RunArgs, MapperOverridesKeepTheCommandLineOrder) {
   EXPECT_EQ(a.mapper_overrides, expected);
   EXPECT_TRUE(parseRunArgs({"c", "m", "s", "o"}).mapper_overrides.empty());
   EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--set"}); }).find("--set"), std::string::npos);
+  bool help = false;
+  EXPECT_TRUE(parseRunArgs({"--help-mapper"}, &help).help_mapper);
+  EXPECT_TRUE(help);
 }
 
 TEST(RunArgs, DefaultsMatchDocumentation) {
