@@ -18,6 +18,7 @@
 #include <atomic>
 #include <functional>
 #include <mutex>
+#include <random>
 #include <thread>
 #include <string>
 #include <vector>
@@ -26,6 +27,7 @@
 #include "gaussian_mapper/adam.h"
 #include "gaussian_mapper/density_control.h"
 #include "gaussian_mapper/gaussian_model.h"
+#include "gaussian_mapper/initialization.h"
 #include "gaussian_mapper/losses.h"
 #include "gaussian_mapper/ply_io.h"
 #include "gaussian_mapper/rasterize_function.h"
@@ -202,6 +204,21 @@ int main(int argc, char** argv) {
     rows.push_back(timeIt("savePly", o, dev, none, [&] { savePly(model, ply); }));
     rows.push_back(timeIt("loadPly", o, dev, none, [&] { (void)loadPly(ply, dev); }));
     std::filesystem::remove(ply);
+    {
+      // The coverage rule's footprint: a 2D k-NN (k = 3) among the pixels one ED step draws (~50k at 640x480,
+      // a fraction of the candidate pixels, integers), on the host: the k-d tree vs the grid search.
+      std::mt19937 rng(3);
+      std::uniform_int_distribution<int> X(0, o.width - 1), Y(0, o.height - 1);
+      std::vector<float> px;
+      const int m = static_cast<int>(0.16 * o.width * o.height);
+      for (int i = 0; i < m; ++i) px.insert(px.end(), {static_cast<float>(X(rng)), static_cast<float>(Y(rng))});
+      rows.push_back(timeIt("footprint 3-NN, 16% of the pixels (k-d tree)", o, dev, none, [&] {
+        (void)geogs::mapper::detail::meanSquaredKnnDistances2dKdTree(px.data(), px.size() / 2, 3);
+      }));
+      rows.push_back(timeIt("footprint 3-NN, 16% of the pixels (grid)", o, dev, none, [&] {
+        (void)geogs::mapper::detail::meanSquaredKnnDistances2dGrid(px.data(), px.size() / 2, 3);
+      }));
+    }
 
     if (o.viewer_width > 0) {
       // The live viewer's path while training runs on another thread (the mapper's): a copy of the map under

@@ -80,6 +80,95 @@ std::vector<double> meanSquaredKnnDistances(const float* points, size_t n, int k
 
 }  // namespace
 
+namespace detail {
+
+std::vector<double> meanSquaredKnnDistances2dKdTree(const float* uv, size_t n, int k) {
+  return meanSquaredKnnDistances<2>(uv, n, k);
+}
+
+std::vector<double> meanSquaredKnnDistances2dGrid(const float* uv, size_t n, int k) {
+  std::vector<double> out(n, -1.0);
+  if (n < 2) return out;
+  const int want = static_cast<int>(std::min<int64_t>(std::min(k, 32), static_cast<int64_t>(n) - 1));
+  float min_u = uv[0], max_u = uv[0], min_v = uv[1], max_v = uv[1];
+  for (size_t i = 1; i < n; ++i) {
+    min_u = std::min(min_u, uv[2 * i]), max_u = std::max(max_u, uv[2 * i]);
+    min_v = std::min(min_v, uv[2 * i + 1]), max_v = std::max(max_v, uv[2 * i + 1]);
+  }
+  // Cells holding ~`want` points each on average; at most 2048 cells a side (a wider spread gets bigger cells).
+  const double span_u = static_cast<double>(max_u) - static_cast<double>(min_u),
+               span_v = static_cast<double>(max_v) - static_cast<double>(min_v);
+  double cell = std::sqrt(std::max(span_u * span_v, 1.0) * want / static_cast<double>(n));
+  cell = std::max({cell, 1e-3, span_u / 2048.0, span_v / 2048.0});
+  const int gu = static_cast<int>(span_u / cell) + 1, gv = static_cast<int>(span_v / cell) + 1;
+  auto cellOf = [&](size_t i, int* cu, int* cv) {
+    *cu = std::min(gu - 1, static_cast<int>((static_cast<double>(uv[2 * i]) - static_cast<double>(min_u)) / cell));
+    *cv = std::min(gv - 1, static_cast<int>((static_cast<double>(uv[2 * i + 1]) - static_cast<double>(min_v)) / cell));
+  };
+  // Points by cell (CSR): start[c] .. start[c + 1] in `order`, ascending point index within a cell.
+  std::vector<int> start(static_cast<size_t>(gu) * gv + 1, 0), order(n);
+  std::vector<int> cell_of(n);
+  for (size_t i = 0; i < n; ++i) {
+    int cu, cv;
+    cellOf(i, &cu, &cv);
+    cell_of[i] = cv * gu + cu;
+    ++start[static_cast<size_t>(cell_of[i]) + 1];
+  }
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (size_t i = 0; i < n; ++i) order[static_cast<size_t>(fill[static_cast<size_t>(cell_of[i])]++)] = static_cast<int>(i);
+  }
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < static_cast<int64_t>(n); ++i) {
+    const float qu = uv[2 * i], qv = uv[2 * i + 1];
+    const int cu = cell_of[static_cast<size_t>(i)] % gu, cv = cell_of[static_cast<size_t>(i)] / gu;
+    float best[32];  // the `want` smallest squared distances so far, ascending
+    int have = 0;
+    for (int r = 0;; ++r) {
+      // Ring r: the cells at Chebyshev distance r from the query's cell.
+      for (int dv = -r; dv <= r; ++dv) {
+        const int y = cv + dv;
+        if (y < 0 || y >= gv) continue;
+        const int step = (dv == -r || dv == r) ? 1 : 2 * r;
+        for (int du = -r; du <= r; du += step > 0 ? step : 1) {
+          const int x = cu + du;
+          if (x < 0 || x >= gu) continue;
+          const size_t c = static_cast<size_t>(y) * gu + x;
+          for (int j = start[c]; j < start[c + 1]; ++j) {
+            if (order[static_cast<size_t>(j)] == i) continue;
+            const size_t o = static_cast<size_t>(order[static_cast<size_t>(j)]);
+            // The k-d tree's metric, term for term (nanoflann's L2_Simple_Adaptor<float>): the same floats.
+            float d2 = 0;
+            const float d0 = qu - uv[2 * o], d1 = qv - uv[2 * o + 1];
+            d2 += d0 * d0;
+            d2 += d1 * d1;
+            if (have == want && !(d2 < best[want - 1])) continue;
+            int p = have < want ? have++ : want - 1;
+            while (p > 0 && best[p - 1] > d2) {
+              best[p] = best[p - 1];
+              --p;
+            }
+            best[p] = d2;
+          }
+        }
+      }
+      // Cells beyond ring r are at least r whole cells away from the query.
+      const double reach = static_cast<double>(r) * cell;
+      const bool covered = cu - r <= 0 && cv - r <= 0 && cu + r >= gu - 1 && cv + r >= gv - 1;
+      // (Strictly inside, with a margin for the float rounding of a farther point's distance.)
+      if (covered || (have == want && static_cast<double>(best[want - 1]) < reach * reach * (1 - 1e-6))) break;
+    }
+    // The mean in the k-d tree's order (ascending), in double: the same sum.
+    double sum = 0;
+    for (int j = 0; j < have; ++j) sum += static_cast<double>(best[j]);
+    if (have > 0) out[static_cast<size_t>(i)] = sum / have;
+  }
+  return out;
+}
+
+}  // namespace detail
+
 void GaussianSeeds::append(const GaussianSeeds& other) {
   if (other.empty()) return;
   if (empty()) {
@@ -277,7 +366,9 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
   }
   const size_t n = owner.size();
   if (n <= static_cast<size_t>(k)) return;
-  const std::vector<double> d2 = meanSquaredKnnDistances<2>(uv.data(), n, k);
+  // A grid search (O(n), exact: the k-d tree's distances bit for bit) instead of nanoflann's tree: an ED step
+  // draws ~50k pixels at 640x480.
+  const std::vector<double> d2 = detail::meanSquaredKnnDistances2dGrid(uv.data(), n, k);
   std::vector<float> spacing(n);
   for (size_t i = 0; i < n; ++i) spacing[i] = static_cast<float>(std::max(1.0, std::sqrt(std::max(d2[i], 0.0))));
   // Write back per set (on the CPU, then to the set's device).

@@ -119,4 +119,13 @@ torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions
 /// Initial isotropic scale of each seed under `options.scale_rule`.
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options);
 
+namespace detail {
+/// For each of the n 2D points (u, v floats, row-major): the mean squared distance to its k (<= 32) nearest
+/// other points (fewer when n - 1 < k), -1 when there is no other point. The k-d tree (nanoflann) and an exact
+/// grid search that computes the same float distances and sums them in the same order (bit-identical results;
+/// the grid is O(n) for image points). Exposed for the test that holds them equal.
+std::vector<double> meanSquaredKnnDistances2dKdTree(const float* uv, size_t n, int k);
+std::vector<double> meanSquaredKnnDistances2dGrid(const float* uv, size_t n, int k);
+}  // namespace detail
+
 }  // namespace geogs::mapper

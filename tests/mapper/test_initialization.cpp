@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <string>
 #include <random>
 #include <vector>
 
@@ -289,4 +291,57 @@ TEST(CoverageLambda, InitialScalesFollowTheRule) {
   EXPECT_NEAR(scales[9].item<float>(), lam * 2.0 / 50.0, 1e-5);
   so.cs_lambda_rule = CsLambdaRule::kFixed;
   EXPECT_FLOAT_EQ(initialScales(g, so)[9].item<float>(), 2.0f / 50.0f);
+}
+
+// The coverage rule's footprint uses an exact grid k-NN in the image; it must give the k-d tree's values bit for
+// bit (the refactor keeps every output byte-identical), on the point sets the mapper meets and on awkward ones.
+TEST(FootprintKnn, GridSearchEqualsTheKdTreeBitForBit) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> U(-0.5f, 639.5f), V(-0.5f, 479.5f);
+  std::normal_distribution<float> N(0.f, 3.f);
+  std::vector<std::vector<float>> sets;
+  for (int n : {2, 3, 4, 5, 40, 5000, 60000}) {  // uniform, incl. fewer points than k + 1
+    std::vector<float> p;
+    for (int i = 0; i < n; ++i) p.insert(p.end(), {U(rng), V(rng)});
+    sets.push_back(p);
+  }
+  {  // integer pixels with duplicates (an ED step's drawn pixels re-projected, map points on keypoints)
+    std::vector<float> p;
+    std::uniform_int_distribution<int> X(0, 639), Y(0, 479);
+    for (int i = 0; i < 20000; ++i) p.insert(p.end(), {static_cast<float>(X(rng)), static_cast<float>(Y(rng))});
+    for (int i = 0; i < 2000; ++i) p.insert(p.end(), {p[2 * i], p[2 * i + 1]});
+    sets.push_back(p);
+  }
+  {  // tight clusters far apart, and a regular lattice (many equal distances)
+    std::vector<float> p;
+    for (int c = 0; c < 30; ++c) {
+      const float cu = U(rng), cv = V(rng);
+      for (int i = 0; i < 200; ++i) p.insert(p.end(), {cu + N(rng), cv + N(rng)});
+    }
+    for (int y = 0; y < 480; y += 7)
+      for (int x = 0; x < 640; x += 7) p.insert(p.end(), {static_cast<float>(x) + 0.25f, static_cast<float>(y)});
+    sets.push_back(p);
+  }
+  {  // all points on one line, and all coincident
+    std::vector<float> line, same;
+    for (int i = 0; i < 3000; ++i) line.insert(line.end(), {U(rng), 100.f});
+    for (int i = 0; i < 50; ++i) same.insert(same.end(), {12.5f, 7.f});
+    sets.push_back(line);
+    sets.push_back(same);
+  }
+  for (int k : {1, 3, 8}) {
+    for (const auto& p : sets) {
+      const size_t n = p.size() / 2;
+      const std::vector<double> tree = geogs::mapper::detail::meanSquaredKnnDistances2dKdTree(p.data(), n, k);
+      const std::vector<double> grid = geogs::mapper::detail::meanSquaredKnnDistances2dGrid(p.data(), n, k);
+      ASSERT_EQ(tree.size(), grid.size());
+      size_t differ = 0;
+      for (size_t i = 0; i < n; ++i) differ += std::memcmp(&tree[i], &grid[i], sizeof(double)) != 0;
+      EXPECT_EQ(differ, 0u) << "k " << k << ", n " << n << ": first " << [&] {
+        for (size_t i = 0; i < n; ++i)
+          if (tree[i] != grid[i]) return std::to_string(i) + ": " + std::to_string(tree[i]) + " vs " + std::to_string(grid[i]);
+        return std::string("-");
+      }();
+    }
+  }
 }
