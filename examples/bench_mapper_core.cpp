@@ -37,9 +37,9 @@ namespace {
 using namespace geogs::mapper;
 
 struct BenchOptions {
-  int width = 320;        // CPU-path resolution of issue #3
+  int width = 320;        // the CPU path's resolution
   int height = 240;
-  int gaussians = 20000;  // issue #3's CPU-path scene size
+  int gaussians = 20000;  // the CPU path's scene size
   int iters = 20;         // timed repetitions per row (median / p90)
   int warmup = 3;         // untimed repetitions (allocator, thread pool start-up)
   int threads = 0;        // torch intra-op threads; 0 = torch default

@@ -35,7 +35,7 @@ using geogs::raster::RenderOutputs;
 struct BenchOptions {
   int width = 320;         // CPU-path resolution of the issue (#3): 320x240
   int height = 240;
-  int gaussians = 20000;   // issue #3: 20k Gaussians on the CPU path
+  int gaussians = 20000;   // 20k Gaussians on the CPU path
   int iters = 50;          // timed iterations (median / p90 over these)
   int warmup = 5;          // untimed iterations (page faults, caches, thread pool start-up)
   int sh_degree = 3;       // trained maps reach degree 3

@@ -1,4 +1,4 @@
-// bench_rasterizer: timings of the CUDA rasterizer and the fused mapping step (issue #3).
+// bench_rasterizer: timings of the CUDA rasterizer and the fused mapping step.
 //
 // Scene: a seeded SLAM-like room (8 m x 3 m x 6 m box), N flat surface-aligned Gaussians on its
 // walls, floor and ceiling (normal scale 5% of the in-plane scale, in-plane scale ~ the sample

@@ -1,4 +1,4 @@
-// Tracking-only run over an RGB-D dataset (issue #4):
+// Tracking-only run over an RGB-D dataset:
 //   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir>
 //                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]
 // --depth-sigma K: depth noise sigma_z = K z^2 of the RGB-D residual (0 = ORB-SLAM's u_r residual).

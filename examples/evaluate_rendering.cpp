@@ -1,5 +1,5 @@
 // evaluate_rendering: full-trajectory rendering evaluation of a finished run, as the Photo-SLAM
-// evaluation toolkit does it, built in (issue 5 / issue 6).
+// evaluation toolkit does it, built in.
 //
 //   evaluate_rendering <output_dir> <sequence_dir> [--format tum|replica|sevenscenes] [--camera FILE]
 //       [--association FILE] [--lpips FILE] [--strips N] [--stride S] [--background black|white]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Tracking-only benchmarks of issue #4 (results go to BENCHMARKS.md, section "Tracking").
+# Tracking-only benchmarks (results go to BENCHMARKS.md, section "Tracking").
 #   scripts/bench_tracking.sh                 # BUILD_DIR=build, OUT=/tmp/geogs_bench_tracking,
 #                                             # SEVEN_THREADED_RUNS=3
 # Runs: 7-Scenes redkitchen (shared 400 frames) threaded and deterministic; synthetic sequences from

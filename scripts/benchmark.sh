@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The paper's tables, reproducible (issue 6): scenes x {baseline, +TPD+CS, +TPD+CS+ED} x N runs on
+# The paper's tables, reproducible: scenes x {baseline, +TPD+CS, +TPD+CS+ED} x N runs on
 # whatever datasets are present, then Markdown tables in the shape of the paper's:
 #   1. rendering quality (PSNR / SSIM / LPIPS on the full estimated trajectory) and tracking FPS per
 #      scene, mean +- std over runs                                  (paper Table "render_efficiency")

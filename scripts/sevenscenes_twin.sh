@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A synthetic twin of a 7-Scenes sequence (BENCHMARKS.md, "Tracking", session 6): the generator's room followed
+# A synthetic twin of a 7-Scenes sequence (BENCHMARKS.md, "Tracking"): the generator's room followed
 # by the sequence's ground-truth trajectory, in the 7-Scenes layout, then tracked like the real frames.
 #   scripts/sevenscenes_twin.sh SEVEN_DIR OUT_DIR [generate_synthetic options...]
 #   e.g. scripts/sevenscenes_twin.sh ../shared/data/7scenes-redkitchen-0000-0399 /tmp/twin \

@@ -1,4 +1,4 @@
-// Mapping-only mode (--gt-poses, issue 5 "Hand-off from tracking"): turns a dataset's frames with
+// Mapping-only mode (--gt-poses): turns a dataset's frames with
 // ground-truth poses into the same KeyframeMessages the tracker publishes, so the Gaussian mapper
 // can be measured without tracking noise.
 //

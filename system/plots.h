@@ -1,4 +1,4 @@
-// Plots for the evaluation outputs people look at (issue 6), drawn directly into RGB images and
+// Plots for the evaluation outputs people look at, drawn directly into RGB images and
 // written with core/image_io's PNG writer: no plotting library is part of the dependency set.
 #pragma once
 

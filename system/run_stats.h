@@ -19,7 +19,7 @@ uint64_t peakResidentBytes();
 /// Current resident set size in bytes (VmRSS), 0 if unknown.
 uint64_t currentResidentBytes();
 
-/// What summary.json holds (issue 6): one object per run.
+/// What summary.json holds: one object per run.
 struct RunSummary {
   std::string dataset;           ///< "tum", "replica", "sevenscenes", "synthetic"
   std::string sequence_dir;

@@ -8,7 +8,7 @@
 //   monitor thread:   polls the mapper's stats for the progress line, so that the tracking thread
 //                     never waits on the mapper's model mutex.
 //
-// Three modes (issue 6 / issue 5): full SLAM, tracking only (--no-mapping), and mapping only from
+// Three modes: full SLAM, tracking only (--no-mapping), and mapping only from
 // ground-truth poses (--gt-poses, GtKeyframeFeeder replaces the tracker).
 // Deterministic mode runs everything in the caller's thread: tracking in step, then the mapper's
 // synchronous step API drains the queue and spends the fixed per-keyframe budget after each frame,

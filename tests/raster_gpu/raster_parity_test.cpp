@@ -1,5 +1,5 @@
 // CUDA rasterizer against the CPU reference (geogs_raster_cpu, float) on seeded random scenes.
-// Criteria (issue #3): colour/alpha max abs difference <= 1e-4 (depth: 1e-4 relative to the
+// Criteria: colour/alpha max abs difference <= 1e-4 (depth: 1e-4 relative to the
 // largest depth), every gradient's cosine similarity >= 0.9999 and relative norm difference
 // | |g_cuda| - |g_cpu| | / |g_cpu| <= 1e-3. Measured figures are printed.
 #include <algorithm>

@@ -1,4 +1,4 @@
-# Tests of the tracking front end (issue #4).
+# Tests of the tracking front end.
 if(TARGET geogs_tracking)
   geogs_add_test(test_tracking_units
     SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_settings.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_orb_extractor.cpp

@@ -1,4 +1,4 @@
-// Covisibility graph bookkeeping of orb_slam3/map.h under removal (issue #4: map, covisibility graph,
+// Covisibility graph bookkeeping of orb_slam3/map.h under removal (map, covisibility graph,
 // spanning tree). Reference: the graph built by hand in each test.
 #include <gtest/gtest.h>
 
