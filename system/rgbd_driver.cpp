@@ -62,6 +62,9 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   if (sys.mode != SystemMode::kTrackingOnly) {
     mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
     mapper::applyGaussianMapperOverrides(*mapper_options, args.mapper_overrides);
+  } else if (!args.mapper_overrides.empty()) {
+    std::fprintf(stderr, "note: --set / --iterations-per-keyframe / --profile have no effect with --no-mapping (the "
+                         "mapper does not run); they are recorded in summary.json\n");
   }
   // The camera file as read: the run's effective camera config (no option of the command line changes it).
   const std::string camera_text = readTextFile(args.camera_yaml);
