@@ -12,7 +12,8 @@ const BuildInfo& buildInfo() {
     b.commit = build_info_detail::kCommit;
     b.tree_dirty = build_info_detail::kTreeDirty;
     b.build_type = GEOGS_BUILD_TYPE;
-    b.with_cuda = GEOGS_BUILD_WITH_CUDA != 0;
+    b.cuda_kernels = GEOGS_BUILD_CUDA_KERNELS != 0;
+    b.mapper_cuda = GEOGS_BUILD_MAPPER_CUDA != 0;
     b.compiler = GEOGS_BUILD_COMPILER;
     b.cxx_flags = GEOGS_BUILD_CXX_FLAGS;
     return b;

@@ -11,7 +11,8 @@ struct BuildInfo {
   std::string commit;        ///< git commit of the source tree at build time ("unknown" outside a checkout)
   bool tree_dirty = false;   ///< the tree had uncommitted changes to tracked files at build time
   std::string build_type;    ///< CMAKE_BUILD_TYPE
-  bool with_cuda = false;    ///< the CUDA rasterizer and mapper paths were built
+  bool cuda_kernels = false;  ///< the CUDA rasterizer kernels were built (nvcc found)
+  bool mapper_cuda = false;   ///< the mapper can run on CUDA (a CUDA libtorch was found): --device cuda
   std::string compiler;      ///< compiler id and version
   std::string cxx_flags;     ///< CMAKE_CXX_FLAGS + the build type's flags
 };

@@ -44,7 +44,8 @@ std::string RunSummary::toJson(bool pretty) const {
   w.endArray();
   const BuildInfo& b = buildInfo();
   w.key("build").beginObject().field("commit", b.commit).field("tree_dirty", b.tree_dirty);
-  w.field("build_type", b.build_type).field("with_cuda", b.with_cuda).field("compiler", b.compiler);
+  w.field("build_type", b.build_type).field("cuda_kernels", b.cuda_kernels).field("mapper_cuda", b.mapper_cuda);
+  w.field("compiler", b.compiler);
   w.field("cxx_flags", b.cxx_flags).endObject();
   w.field("mode", mode).field("device", device);
   w.field("deterministic", deterministic).field("realtime", realtime).field("interrupted", interrupted);
