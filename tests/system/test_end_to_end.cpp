@@ -3,9 +3,6 @@
 // the generator's ground truth and the rendering PSNR of evaluate_rendering on the whole
 // trajectory; then mapping only from ground-truth poses (--gt-poses), tracking only (--no-mapping), a
 // Ctrl-C run and bad input.
-//
-// Until the tracker, the mapper and the generator exist this binary is built with
-// GEOGS_E2E_READY=0 and every test skips, naming what is missing.
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
@@ -30,12 +27,6 @@
 #include "core/image_io.h"
 #include "system/json_writer.h"
 
-#ifndef GEOGS_E2E_READY
-#define GEOGS_E2E_READY 0
-#endif
-#ifndef GEOGS_E2E_MISSING
-#define GEOGS_E2E_MISSING ""
-#endif
 
 namespace fs = std::filesystem;
 using geogs::system::jsonNumberField;
@@ -75,7 +66,6 @@ size_t countDataLines(const fs::path& p) {
 class EndToEnd : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    if (!GEOGS_E2E_READY) return;
     root_ = fs::temp_directory_path() / ("geogs_e2e_" + std::to_string(::getpid()));
     fs::create_directories(root_);
     const ShellResult g = shell(kBin + "generate_synthetic --out " + (root_ / "seq").string() +
@@ -104,7 +94,6 @@ class EndToEnd : public ::testing::Test {
     if (!root_.empty() && std::getenv("GEOGS_KEEP_E2E") == nullptr) fs::remove_all(root_);
   }
   void SetUp() override {
-    if (!GEOGS_E2E_READY) GTEST_SKIP() << "end-to-end test not built: missing targets: " << GEOGS_E2E_MISSING;
     ASSERT_TRUE(generated_) << generator_log_;
   }
   static std::string args(const std::string& out) {
