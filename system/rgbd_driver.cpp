@@ -122,6 +122,12 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   };
   int64_t done = 0;
   std::optional<std::string> frame_error;
+  ResourceLog resources;
+  auto sampleResources = [&](bool force) {
+    const SystemCounters c = system.counters();
+    resources.sample(done, c.keyframes, c.gaussians, force);
+  };
+  sampleResources(true);
   for (int64_t i = 0; i < total; ++i) {
     if (stopRequested()) {
       interrupted = true;
@@ -147,6 +153,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     }
     done = i + 1;
     progress.update(progressValues(done));
+    sampleResources(false);
   }
   if (stopRequested()) interrupted = true;
   loop_end = std::chrono::steady_clock::now();  // the final line's FPS excludes the mapper's tail
@@ -160,6 +167,9 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   progress.finish(progressValues(done));
   OutputFailures failures = system.save(args.output_dir, intrinsics);
   failures.append(config_failures);
+  sampleResources(true);  // after the final mapping and the save
+  const std::string resources_out = (std::filesystem::path(args.output_dir) / "resources.csv").string();
+  failures.attempt(resources_out, [&] { resources.write(resources_out); });
 
   const SystemCounters c = system.counters();
   RunSummary s;

@@ -2,6 +2,9 @@
 
 #include <unistd.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -32,6 +35,51 @@ uint64_t procStatusKb(const std::string& key) {
 
 uint64_t peakResidentBytes() { return procStatusKb("VmHWM"); }
 uint64_t currentResidentBytes() { return procStatusKb("VmRSS"); }
+
+int64_t currentThreadCount() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("Threads:", 0) == 0) return std::atoll(line.c_str() + 8);
+  return 0;
+}
+
+int64_t currentOpenFileCount() {
+  std::error_code ec;
+  int64_t n = 0;
+  for (std::filesystem::directory_iterator it("/proc/self/fd", ec), end; !ec && it != end; it.increment(ec)) ++n;
+  return n > 0 ? n - 1 : 0;  // the iterator's own descriptor is one of them
+}
+
+ResourceLog::ResourceLog(std::chrono::milliseconds period)
+    : start_(std::chrono::steady_clock::now()), last_(start_ - period), period_(period) {}
+
+void ResourceLog::sample(int64_t frame, int64_t keyframes, int64_t gaussians, bool force) {
+  const auto now = std::chrono::steady_clock::now();
+  if (!force && now - last_ < period_) return;
+  last_ = now;
+  Row r;
+  r.seconds = std::chrono::duration<double>(now - start_).count();
+  r.frame = frame, r.keyframes = keyframes, r.gaussians = gaussians;
+  r.rss_bytes = currentResidentBytes();
+  r.threads = currentThreadCount();
+  r.open_files = currentOpenFileCount();
+  rows_.push_back(r);
+}
+
+void ResourceLog::write(const std::string& path) const {
+  writeFileAtomically(path, [&](std::ostream& os) {
+    os << "seconds,frame,keyframes,gaussians,rss_bytes,threads,open_files\n";
+    char buf[160];
+    for (const Row& r : rows_) {
+      std::snprintf(buf, sizeof(buf), "%.3f,%lld,%lld,%lld,%llu,%lld,%lld\n", r.seconds, static_cast<long long>(r.frame),
+                    static_cast<long long>(r.keyframes), static_cast<long long>(r.gaussians),
+                    static_cast<unsigned long long>(r.rss_bytes), static_cast<long long>(r.threads),
+                    static_cast<long long>(r.open_files));
+      os << buf;
+    }
+  });
+}
 
 std::string RunSummary::toJson(bool pretty) const {
   JsonWriter w(pretty);

@@ -18,6 +18,33 @@ namespace geogs::system {
 uint64_t peakResidentBytes();
 /// Current resident set size in bytes (VmRSS), 0 if unknown.
 uint64_t currentResidentBytes();
+/// Threads of this process (/proc/self/status "Threads"), 0 if unknown.
+int64_t currentThreadCount();
+/// Open file descriptors of this process (entries of /proc/self/fd), 0 if unknown.
+int64_t currentOpenFileCount();
+
+/// resources.csv: the process's footprint over a run, one row about every second (and one at the end), so that
+/// a long run's memory, threads and open files can be read against its map size (scripts/long_run_memory.sh).
+class ResourceLog {
+ public:
+  struct Row {
+    double seconds = 0;  ///< since the run's start
+    int64_t frame = 0, keyframes = 0, gaussians = 0;
+    uint64_t rss_bytes = 0;
+    int64_t threads = 0, open_files = 0;
+  };
+  explicit ResourceLog(std::chrono::milliseconds period = std::chrono::milliseconds(1000));
+  /// Adds a row if a period has passed since the last (or `force`).
+  void sample(int64_t frame, int64_t keyframes, int64_t gaussians, bool force = false);
+  const std::vector<Row>& rows() const { return rows_; }
+  /// Writes the CSV atomically; throws OutputError.
+  void write(const std::string& path) const;
+
+ private:
+  std::chrono::steady_clock::time_point start_, last_;
+  std::chrono::milliseconds period_;
+  std::vector<Row> rows_;
+};
 
 /// What summary.json holds: one object per run.
 struct RunSummary {

@@ -2,7 +2,16 @@
 // realtime pacing, Ctrl-C flag, and the ground-truth keyframe feeder (mapping-only mode).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
 #include <csignal>
 #include <cstring>
 #include <random>
@@ -413,4 +422,45 @@ TEST(UndistortRgbd, MovesADistortedSampleToItsPinholeProjection) {
   EXPECT_GT(std::hypot(u_pin - ud, v_pin - vd), 3.0) << "test point should move noticeably";
   EXPECT_NEAR(su / n, u_pin, 1.0);
   EXPECT_NEAR(sv / n, v_pin, 1.0);
+}
+
+// resources.csv: what a long run's memory model and its "no thread or file-handle growth" check read.
+TEST(ResourceLog, CountsThreadsOpenFilesAndMemoryOfThisProcess) {
+  const int64_t files0 = currentOpenFileCount(), threads0 = currentThreadCount();
+  ASSERT_GE(files0, 3);  // stdin, stdout, stderr at least
+  ASSERT_GE(threads0, 1);
+  FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  EXPECT_EQ(currentOpenFileCount(), files0 + 1);
+  std::atomic<bool> go{false};
+  std::thread t([&] {
+    while (!go) std::this_thread::yield();
+  });
+  EXPECT_EQ(currentThreadCount(), threads0 + 1);
+  std::vector<char> block(64 << 20, 1);  // 64 MB touched
+  EXPECT_GT(currentResidentBytes(), static_cast<uint64_t>(60) << 20);
+  ResourceLog log(std::chrono::milliseconds(60000));
+  log.sample(1, 2, 3, true);
+  log.sample(4, 5, 6);  // within the period: no row
+  ASSERT_EQ(log.rows().size(), 1u);
+  EXPECT_EQ(log.rows()[0].frame, 1);
+  EXPECT_EQ(log.rows()[0].gaussians, 3);
+  EXPECT_EQ(log.rows()[0].threads, threads0 + 1);
+  EXPECT_EQ(log.rows()[0].open_files, files0 + 1);
+  go = true;
+  t.join();
+  std::fclose(f);
+  log.sample(7, 8, 9, true);
+  EXPECT_EQ(log.rows().back().threads, threads0);
+  EXPECT_EQ(log.rows().back().open_files, files0);
+  const std::string path = (std::filesystem::temp_directory_path() / ("geogs_resources_" + std::to_string(::getpid()) + ".csv")).string();
+  log.write(path);
+  std::ifstream in(path);
+  std::string header, row;
+  std::getline(in, header);
+  std::getline(in, row);
+  EXPECT_EQ(header, "seconds,frame,keyframes,gaussians,rss_bytes,threads,open_files");
+  EXPECT_EQ(row.substr(row.find(',') + 1, 6), "1,2,3,");
+  std::filesystem::remove(path);
+  EXPECT_GT(block[12345], 0);
 }
