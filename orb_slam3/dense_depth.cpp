@@ -8,7 +8,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "core/error.h"
-#include "orb_slam3/optimizer.h"
+#include "orb_slam3/pose_params.h"
 
 namespace geogs::orb {
 

@@ -16,6 +16,7 @@
 #include "orb_slam3/dense_depth.h"
 #include "orb_slam3/frame.h"
 #include "orb_slam3/map.h"
+#include "orb_slam3/pose_params.h"
 
 namespace geogs::orb {
 
@@ -73,10 +74,6 @@ int poseResidual(const PoseObservation& e, const Eigen::Vector3d& X_world, const
 /// T' = [Exp(omega) R, Exp(omega) t + rho] (the retraction the Jacobians above are taken for).
 Eigen::Isometry3d leftPerturb(const Eigen::Matrix<double, 6, 1>& delta, const Eigen::Isometry3d& T);
 }  // namespace detail
-
-/// [angle-axis, t] of T_cam_world, Ceres' parameterisation of poses here.
-void poseToParams(const Eigen::Isometry3d& T, double* p6);
-Eigen::Isometry3d paramsToPose(const double* p6);
 
 /// Pose-only optimisation of frame.T_cam_world against its matched map points; sets frame.outlier.
 /// Returns the number of inlier correspondences. The map mutex must be held.
