@@ -125,6 +125,92 @@ double threadCpuSeconds() {
 }
 }  // namespace
 
+bool Tracker::initializeOrDefer(const ImageRGB8& rgb, const ImageF& depth, TrackResult* result) {
+  bool track_now = state_ != TrackingState::NotInitialized;
+  if (state_ == TrackingState::NotInitialized) {
+    if (calib_->readout_seconds > 0 && !rs_init_) {
+      // Rolling shutter: the first keyframe's keypoints need the camera's motion during that frame, which
+      // only the next frame tells. Keep this frame; the next call estimates the step, compensates this
+      // frame, initialises from it and tracks the new frame against it.
+      rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
+    } else if (rs_init_) {
+      std::unique_ptr<PendingInit> p = std::move(rs_init_);
+      Frame next = std::move(cur_);
+      const std::shared_ptr<const DepthImageModel> next_dense = cur_dense_;
+      CameraTwist step;  // the same constant velocity holds over both frames
+      if (estimateInitialMotion(p->frame, next, &step)) {
+        p->frame.compensateRollingShutter(step);
+        next.compensateRollingShutter(step);
+      }
+      if (initializeFromPending(std::move(*p))) {
+        result->new_keyframe = true;
+        last_ = cur_;
+        track_now = true;
+      }
+      cur_ = std::move(next);
+      cur_dense_ = next_dense;
+      // The kept frame could not initialise: this one is kept instead (it waits for the next).
+      if (!track_now) rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
+    } else {
+      initialize(rgb, depth);
+      if (state_ == TrackingState::Ok) result->new_keyframe = true;
+    }
+  }
+  return track_now;
+}
+
+bool Tracker::trackAgainstMap(bool* from_relocalisation) {
+  bool ok = false;
+  *from_relocalisation = false;
+  if (state_ == TrackingState::Ok) {
+    updateLastFrame();
+    if (!velocity_valid_ || cur_.id < last_reloc_frame_id_ + 2) {
+      ok = trackReferenceKeyFrame();
+    } else {
+      ok = trackWithMotionModel();
+      if (!ok) ok = trackReferenceKeyFrame();
+    }
+  } else {
+    ok = relocalize();
+    *from_relocalisation = ok;
+  }
+  if (ok) {
+    cur_.ref_kf = ref_kf_;
+    ok = trackLocalMap();
+  }
+  return ok;
+}
+
+bool Tracker::decideKeyframe(const ImageRGB8& rgb, const ImageF& depth) {
+  velocity_ = cur_.T_cam_world * last_.T_cam_world.inverse();
+  velocity_dt_ = cur_.timestamp - last_.timestamp;
+  velocity_valid_ = true;
+  // Temporary visual-odometry points are dropped again.
+  for (size_t i = 0; i < cur_.size(); ++i)
+    if (cur_.map_points[i] && cur_.map_points[i]->numObs() < 1) {
+      cur_.map_points[i] = nullptr;
+      cur_.outlier[i] = false;
+    }
+  temp_points_.clear();
+  bool created = false;
+  if (needNewKeyFrame()) {
+    createNewKeyFrame(rgb, depth);
+    created = true;
+  }
+  for (size_t i = 0; i < cur_.size(); ++i)
+    if (cur_.map_points[i] && cur_.outlier[i]) cur_.map_points[i] = nullptr;
+  return created;
+}
+
+bool Tracker::markLost() {
+  velocity_valid_ = false;
+  for (auto& mp : cur_.map_points) mp = nullptr;
+  temp_points_.clear();
+  if (static_cast<int>(map_.numKeyFrames()) <= options_.reset_if_lost_below_keyframes) return true;
+  state_ = TrackingState::Lost;
+  return false;
+}
+
 TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double timestamp) {
   const auto t0 = std::chrono::steady_clock::now();
   const double cpu0 = threadCpuSeconds();
@@ -164,83 +250,15 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
   {
     std::unique_lock<std::mutex> lock(map_.mutex);
     result.wait_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-    bool track_now = state_ != TrackingState::NotInitialized;
-    if (state_ == TrackingState::NotInitialized) {
-      if (calib_->readout_seconds > 0 && !rs_init_) {
-        // Rolling shutter: the first keyframe's keypoints need the camera's motion during that frame, which
-        // only the next frame tells. Keep this frame; the next call estimates the step, compensates this
-        // frame, initialises from it and tracks the new frame against it.
-        rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
-      } else if (rs_init_) {
-        std::unique_ptr<PendingInit> p = std::move(rs_init_);
-        Frame next = std::move(cur_);
-        const std::shared_ptr<const DepthImageModel> next_dense = cur_dense_;
-        CameraTwist step;  // the same constant velocity holds over both frames
-        if (estimateInitialMotion(p->frame, next, &step)) {
-          p->frame.compensateRollingShutter(step);
-          next.compensateRollingShutter(step);
-        }
-        if (initializeFromPending(std::move(*p))) {
-          result.new_keyframe = true;
-          last_ = cur_;
-          track_now = true;
-        }
-        cur_ = std::move(next);
-        cur_dense_ = next_dense;
-        // The kept frame could not initialise: this one is kept instead (it waits for the next).
-        if (!track_now) rs_init_ = std::make_unique<PendingInit>(PendingInit{cur_, rgb, depth, cur_dense_});
-      } else {
-        initialize(rgb, depth);
-        if (state_ == TrackingState::Ok) result.new_keyframe = true;
-      }
-    }
+    const bool track_now = initializeOrDefer(rgb, depth, &result);
     if (track_now) {
-      bool ok = false;
       bool from_relocalisation = false;
-      if (state_ == TrackingState::Ok) {
-        updateLastFrame();
-        if (!velocity_valid_ || cur_.id < last_reloc_frame_id_ + 2) {
-          ok = trackReferenceKeyFrame();
-        } else {
-          ok = trackWithMotionModel();
-          if (!ok) ok = trackReferenceKeyFrame();
-        }
-      } else {
-        ok = relocalize();
-        from_relocalisation = ok;
-      }
-      if (ok) {
-        cur_.ref_kf = ref_kf_;
-        ok = trackLocalMap();
-      }
-      if (ok) {
+      if (trackAgainstMap(&from_relocalisation)) {
         state_ = TrackingState::Ok;
         result.relocalized = from_relocalisation;
-        velocity_ = cur_.T_cam_world * last_.T_cam_world.inverse();
-        velocity_dt_ = cur_.timestamp - last_.timestamp;
-        velocity_valid_ = true;
-        // Temporary visual-odometry points are dropped again.
-        for (size_t i = 0; i < cur_.size(); ++i)
-          if (cur_.map_points[i] && cur_.map_points[i]->numObs() < 1) {
-            cur_.map_points[i] = nullptr;
-            cur_.outlier[i] = false;
-          }
-        temp_points_.clear();
-        if (needNewKeyFrame()) {
-          createNewKeyFrame(rgb, depth);
-          result.new_keyframe = true;
-        }
-        for (size_t i = 0; i < cur_.size(); ++i)
-          if (cur_.map_points[i] && cur_.outlier[i]) cur_.map_points[i] = nullptr;
+        result.new_keyframe = decideKeyframe(rgb, depth) || result.new_keyframe;
       } else {
-        velocity_valid_ = false;
-        for (auto& mp : cur_.map_points) mp = nullptr;
-        temp_points_.clear();
-        if (static_cast<int>(map_.numKeyFrames()) <= options_.reset_if_lost_below_keyframes) {
-          reset_needed = true;
-        } else {
-          state_ = TrackingState::Lost;
-        }
+        reset_needed = markLost();
       }
     }
     if (!cur_.ref_kf) cur_.ref_kf = ref_kf_;

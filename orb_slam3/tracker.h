@@ -170,6 +170,18 @@ class Tracker {
  private:
   friend class LocalMapper;
   friend class LoopCloser;
+  // track()'s steps, each with the map mutex held:
+  /// Initialises the map from the current frame (or, with a rolling shutter, keeps it for the next one). Returns
+  /// whether the current frame is to be tracked against the map now; sets result->new_keyframe on initialising.
+  bool initializeOrDefer(const ImageRGB8& rgb, const ImageF& depth, TrackResult* result);
+  /// Motion model or reference keyframe (relocalisation when lost), then the local map. *from_relocalisation:
+  /// the pose came from relocalisation.
+  bool trackAgainstMap(bool* from_relocalisation);
+  /// After a tracked frame: the motion model's step, the temporary points dropped, a keyframe if ORB-SLAM3's
+  /// rules ask for one (returns whether it was made), the outliers' matches cleared.
+  bool decideKeyframe(const ImageRGB8& rgb, const ImageF& depth);
+  /// After a failed frame: lost, or (returns true) a map too small to relocalise in, to be reset.
+  bool markLost();
   void initialize(const ImageRGB8& rgb, const ImageF& depth);
   /// options_.min_init_features scaled to this camera's image size.
   int minInitFeatures() const;
