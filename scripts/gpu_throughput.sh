@@ -21,7 +21,9 @@
 #        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
 #        bench_mapper_core / viewer rows), ONLY ("name name ...": only these runs), TARGETS / CTEST_REGEX
 #        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
-#        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes)
+#        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes;
+#        made as: git -C <gsplat clone> archive HEAD gsplat | tar -x -C .gsplat, and its pinned glm commit's
+#        glm/ folder under .gsplat/gsplat/cuda/csrc/third_party/glm/; 9 MB, git-ignored, named in the carry)
 #   Everything lands in $OUT/results.tgz (the device returns few files), runs.jsonl beside it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
