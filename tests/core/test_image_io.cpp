@@ -10,6 +10,7 @@
 
 #include <unistd.h>
 
+#include "tests/support/input_error.h"
 #include "core/error.h"
 #include "core/image_io.h"
 
@@ -38,15 +39,7 @@ void truncateFile(const std::string& path, double keep_fraction) {
   fs::resize_file(path, static_cast<uintmax_t>(static_cast<double>(size) * keep_fraction));
 }
 
-template <typename F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using geogs::test::inputErrorOf;
 
 }  // namespace
 
@@ -171,29 +164,29 @@ TEST(ImageIO, ReadsSharedRealImages) {
 TEST(ImageIOErrors, MissingEmptyGarbageAndTruncatedFilesNameTheFile) {
   const std::string dir = tempDir();
   const std::string missing = dir + "/nope.png";
-  EXPECT_NE(errorOf([&] { readImageRGB8(missing); }).find(missing), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readImageRGB8(missing); }).find(missing), std::string::npos);
 
   { std::ofstream(dir + "/empty.png"); }
-  EXPECT_NE(errorOf([&] { readImageRGB8(dir + "/empty.png"); }).find("empty"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readImageRGB8(dir + "/empty.png"); }).find("empty"), std::string::npos);
 
   { std::ofstream(dir + "/text.png") << "this is not an image at all"; }
-  EXPECT_NE(errorOf([&] { readImageRGB8(dir + "/text.png"); }).find("not a PNG or JPEG"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readImageRGB8(dir + "/text.png"); }).find("not a PNG or JPEG"), std::string::npos);
 
   writePNG(dir + "/t.png", randomImage(64, 64, 3, 4));
   truncateFile(dir + "/t.png", 0.6);
-  const std::string e1 = errorOf([&] { readImageRGB8(dir + "/t.png"); });
+  const std::string e1 = inputErrorOf([&] { readImageRGB8(dir + "/t.png"); });
   EXPECT_NE(e1.find(dir + "/t.png"), std::string::npos) << e1;
   EXPECT_NE(e1.find("truncated"), std::string::npos) << e1;
 
   writeJPEG(dir + "/t.jpg", randomImage(64, 64, 3, 5), 90);
   truncateFile(dir + "/t.jpg", 0.6);
-  const std::string e2 = errorOf([&] { readImageRGB8(dir + "/t.jpg"); });
+  const std::string e2 = inputErrorOf([&] { readImageRGB8(dir + "/t.jpg"); });
   EXPECT_NE(e2.find("truncated"), std::string::npos) << e2;
 
   ImageU16 raw(32, 32, 1, 1000);
   writePNG16(dir + "/d.png", raw);
   truncateFile(dir + "/d.png", 0.5);
-  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", 5000.0); }).find("truncated"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readDepthPNG16(dir + "/d.png", 5000.0); }).find("truncated"), std::string::npos);
 }
 
 TEST(ImageIOErrors, CorruptedPngDataFailsItsCrc) {
@@ -213,7 +206,7 @@ TEST(ImageIOErrors, CorruptedPngDataFailsItsCrc) {
   f.seekp(size / 2);
   f.write(&c, 1);
   f.close();
-  const std::string e = errorOf([&] { readPNG16(dir + "/d.png"); });
+  const std::string e = inputErrorOf([&] { readPNG16(dir + "/d.png"); });
   EXPECT_NE(e.find(dir + "/d.png"), std::string::npos) << e;
   EXPECT_NE(e.find("cannot decode PNG"), std::string::npos) << e;
 }
@@ -221,19 +214,19 @@ TEST(ImageIOErrors, CorruptedPngDataFailsItsCrc) {
 TEST(ImageIOErrors, WrongKindOfImageForDepth) {
   const std::string dir = tempDir();
   writePNG(dir + "/rgb.png", randomImage(8, 8, 3, 6));
-  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/rgb.png", 5000.0); }).find("bit depth"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readDepthPNG16(dir + "/rgb.png", 5000.0); }).find("bit depth"), std::string::npos);
   writeJPEG(dir + "/rgb.jpg", randomImage(8, 8, 3, 6));
-  EXPECT_NE(errorOf([&] { readPNG16(dir + "/rgb.jpg"); }).find("JPEG"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readPNG16(dir + "/rgb.jpg"); }).find("JPEG"), std::string::npos);
   ImageU16 raw(4, 4, 1, 7);
   writePNG16(dir + "/d.png", raw);
-  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", std::nan("")); }).find("depth_scale"), std::string::npos);
-  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/d.png", 0.0); }).find("depth_scale"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readDepthPNG16(dir + "/d.png", std::nan("")); }).find("depth_scale"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readDepthPNG16(dir + "/d.png", 0.0); }).find("depth_scale"), std::string::npos);
 }
 
 TEST(ImageIOErrors, WritingOutOfRangeOrToMissingDirectory) {
   const std::string dir = tempDir();
   ImageF far(2, 2, 1, 20.0f);  // 20 m * 5000 > 65534
-  EXPECT_NE(errorOf([&] { writeDepthPNG16(dir + "/far.png", far, 5000.0); }).find("16-bit range"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { writeDepthPNG16(dir + "/far.png", far, 5000.0); }).find("16-bit range"), std::string::npos);
   EXPECT_THROW(writePNG(dir + "/no/such/dir/a.png", randomImage(4, 4, 3, 1)), InputError);
   EXPECT_THROW(writePNG16(dir + "/no/such/dir/a.png", ImageU16(4, 4, 1)), InputError);
   EXPECT_THROW(writePNG(dir + "/e.png", ImageRGB8()), InputError);
@@ -282,7 +275,7 @@ TEST(ImageIO, HeaderSizesAreCheckedBeforeAnyAllocation) {
   writePNG(dir + "/small.png", randomImage(16, 12, 3, 4));
   const std::string huge = dir + "/huge.png";
   spit(huge, pngClaiming(slurpBytes(dir + "/small.png"), 100000, 100000));
-  const std::string e = errorOf([&] { readImageRGB8(huge); });
+  const std::string e = inputErrorOf([&] { readImageRGB8(huge); });
   EXPECT_NE(e.find(huge), std::string::npos) << e;
   EXPECT_NE(e.find("100000x100000"), std::string::npos) << e;
   EXPECT_NE(e.find("impossible for a file of"), std::string::npos) << e;
@@ -291,7 +284,7 @@ TEST(ImageIO, HeaderSizesAreCheckedBeforeAnyAllocation) {
   writePNG16(dir + "/depth.png", d);
   const std::string huge16 = dir + "/huge16.png";
   spit(huge16, pngClaiming(slurpBytes(dir + "/depth.png"), 100000, 100000));
-  const std::string e16 = errorOf([&] { readDepthPNG16(huge16, 1000.0); });
+  const std::string e16 = inputErrorOf([&] { readDepthPNG16(huge16, 1000.0); });
   EXPECT_NE(e16.find("100000x100000"), std::string::npos) << e16;
 
   // JPEG: the size lives in the SOF0 segment (FF C0, length, precision, height, width), unprotected.
@@ -301,17 +294,17 @@ TEST(ImageIO, HeaderSizesAreCheckedBeforeAnyAllocation) {
   ASSERT_NE(sof, std::string::npos);
   jpg[sof + 5] = jpg[sof + 7] = static_cast<char>(0xFF);  // height and width high bytes: 65k x 65k
   spit(dir + "/huge.jpg", jpg);
-  const std::string ej = errorOf([&] { readImageRGB8(dir + "/huge.jpg"); });
+  const std::string ej = inputErrorOf([&] { readImageRGB8(dir + "/huge.jpg"); });
   EXPECT_NE(ej.find("impossible for a file of"), std::string::npos) << ej;
 
   // A sequence's reader also knows the camera's size: another size is refused from the header.
   ImageReadLimits camera;
   camera.expected_width = 640;
   camera.expected_height = 480;
-  const std::string es = errorOf([&] { readImageRGB8(dir + "/small.png", camera); });
+  const std::string es = inputErrorOf([&] { readImageRGB8(dir + "/small.png", camera); });
   EXPECT_NE(es.find("16x12"), std::string::npos) << es;
   EXPECT_NE(es.find("must equal the camera's 640x480"), std::string::npos) << es;
-  EXPECT_NE(errorOf([&] { readDepthPNG16(dir + "/depth.png", 1000.0, camera); }).find("640x480"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readDepthPNG16(dir + "/depth.png", 1000.0, camera); }).find("640x480"), std::string::npos);
   // The genuine files still read.
   EXPECT_EQ(readImageRGB8(dir + "/small.png").width(), 16);
   EXPECT_EQ(readDepthPNG16(dir + "/depth.png", 1000.0).height(), 12);
@@ -330,7 +323,7 @@ TEST(ImageIO, JpegHuffmanTablesOfMoreThan256CodesAreRefused) {
   for (size_t i = 0; i < 16; ++i) bad[dht + 5 + i] = 0x20;  // after FF C4, length (2) and class/id (1): 512 codes
   const std::string path = dir + "/bad_dht.jpg";
   spit(path, bad);
-  for (const std::string& e : {errorOf([&] { readImageRGB8(path); }), errorOf([&] { readImageInfo(path); })}) {
+  for (const std::string& e : {inputErrorOf([&] { readImageRGB8(path); }), inputErrorOf([&] { readImageInfo(path); })}) {
     EXPECT_NE(e.find(path), std::string::npos) << e;
     EXPECT_NE(e.find("Huffman table (DHT) at byte " + std::to_string(dht)), std::string::npos) << e;
     EXPECT_NE(e.find("= 512: must be at most 256"), std::string::npos) << e;
@@ -344,5 +337,5 @@ TEST(ImageIO, JpegHuffmanTablesOfMoreThan256CodesAreRefused) {
   const std::string bogus_dht = std::string("\xFF\xC4\x00\x13\x00", 5) + std::string(16, '\x20');
   late.insert(late.size() - 2, bogus_dht);  // just before EOI, after the scan
   spit(dir + "/late_dht.jpg", late);
-  EXPECT_NE(errorOf([&] { readImageRGB8(dir + "/late_dht.jpg"); }).find("must be at most 256"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readImageRGB8(dir + "/late_dht.jpg"); }).find("must be at most 256"), std::string::npos);
 }

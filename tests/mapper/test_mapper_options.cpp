@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/input_error.h"
 #include "core/error.h"
 #include "gaussian_mapper/mapper_options.h"
 
@@ -17,17 +18,7 @@ using namespace geogs::mapper;
 
 namespace {
 
-/// Runs `f`, expects InputError, returns its message.
-template <typename F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError thrown";
-  return "";
-}
+using geogs::test::inputErrorOf;
 
 /// The setting lines of a mapper YAML: comments, trailing blanks and empty lines dropped; the values of the
 /// three ablation switches (TPD, CS, ED) replaced by "<switch>".
@@ -131,7 +122,7 @@ TEST(MapperOptions, ParsesEverySection) {
 
 TEST(MapperOptions, UnknownKeyNamesFileLineAndKey) {
   // Photo-SLAM's silent defect: a misspelt key. Here it fails and says where.
-  const std::string msg = errorOf([] {
+  const std::string msg = inputErrorOf([] {
     parseGaussianMapperOptions("densification:\n  densification_interval: 100\n  densify_from_iter_: 1000\n", "m.yaml");
   });
   EXPECT_NE(msg.find("m.yaml:3"), std::string::npos) << msg;
@@ -140,55 +131,55 @@ TEST(MapperOptions, UnknownKeyNamesFileLineAndKey) {
 }
 
 TEST(MapperOptions, UnknownSectionIsAnError) {
-  const std::string msg = errorOf([] { parseGaussianMapperOptions("optimisation: {feature_lr: 0.1}\n", "m.yaml"); });
+  const std::string msg = inputErrorOf([] { parseGaussianMapperOptions("optimisation: {feature_lr: 0.1}\n", "m.yaml"); });
   EXPECT_NE(msg.find("optimisation"), std::string::npos) << msg;
   EXPECT_NE(msg.find("m.yaml:1"), std::string::npos) << msg;
 }
 
 TEST(MapperOptions, WrongTypeNamesKeyAndValue) {
   const std::string msg =
-      errorOf([] { parseGaussianMapperOptions("training:\n  iterations_per_keyframe: lots\n", "m.yaml"); });
+      inputErrorOf([] { parseGaussianMapperOptions("training:\n  iterations_per_keyframe: lots\n", "m.yaml"); });
   EXPECT_NE(msg.find("training.iterations_per_keyframe"), std::string::npos) << msg;
   EXPECT_NE(msg.find("lots"), std::string::npos) << msg;
   EXPECT_NE(msg.find("m.yaml:2"), std::string::npos) << msg;
-  const std::string msg2 = errorOf([] { parseGaussianMapperOptions("seeding: {scale_rule: big}\n", "m.yaml"); });
+  const std::string msg2 = inputErrorOf([] { parseGaussianMapperOptions("seeding: {scale_rule: big}\n", "m.yaml"); });
   EXPECT_NE(msg2.find("seeding.scale_rule"), std::string::npos) << msg2;
   EXPECT_NE(msg2.find("big"), std::string::npos) << msg2;
-  const std::string msg3 = errorOf([] { parseGaussianMapperOptions("error_guided: {enabled: maybe}\n", "m.yaml"); });
+  const std::string msg3 = inputErrorOf([] { parseGaussianMapperOptions("error_guided: {enabled: maybe}\n", "m.yaml"); });
   EXPECT_NE(msg3.find("maybe"), std::string::npos) << msg3;
-  const std::string msg4 = errorOf([] { parseGaussianMapperOptions("training: {z_far: .nan}\n", "m.yaml"); });
+  const std::string msg4 = inputErrorOf([] { parseGaussianMapperOptions("training: {z_far: .nan}\n", "m.yaml"); });
   EXPECT_NE(msg4.find("training.z_far"), std::string::npos) << msg4;
 }
 
 TEST(MapperOptions, OutOfRangeValueNamesFieldValueAndRule) {
-  const std::string msg = errorOf([] { parseGaussianMapperOptions("training: {resolution_scale: 0.3}\n", "m.yaml"); });
+  const std::string msg = inputErrorOf([] { parseGaussianMapperOptions("training: {resolution_scale: 0.3}\n", "m.yaml"); });
   EXPECT_NE(msg.find("m.yaml"), std::string::npos) << msg;
   EXPECT_NE(msg.find("resolution_scale"), std::string::npos) << msg;
   EXPECT_NE(msg.find("0.3"), std::string::npos) << msg;
   EXPECT_NE(msg.find("0.25"), std::string::npos) << msg;  // the rule lists the allowed values
   const std::string msg2 =
-      errorOf([] { parseGaussianMapperOptions("error_guided: {sample_fraction: 1.5}\n", "m.yaml"); });
+      inputErrorOf([] { parseGaussianMapperOptions("error_guided: {sample_fraction: 1.5}\n", "m.yaml"); });
   EXPECT_NE(msg2.find("sample_fraction = 1.5"), std::string::npos) << msg2;
   const std::string msg3 =
-      errorOf([] { parseGaussianMapperOptions("densification: {densify_from_iter: 10, densify_until_iter: 5}\n", "m"); });
+      inputErrorOf([] { parseGaussianMapperOptions("densification: {densify_from_iter: 10, densify_until_iter: 5}\n", "m"); });
   EXPECT_NE(msg3.find("densify_until_iter = 5"), std::string::npos) << msg3;
   const std::string msg4 =
-      errorOf([] { parseGaussianMapperOptions("training: {deterministic: true, budget: continuous}\n", "m"); });
+      inputErrorOf([] { parseGaussianMapperOptions("training: {deterministic: true, budget: continuous}\n", "m"); });
   EXPECT_NE(msg4.find("deterministic"), std::string::npos) << msg4;
   const std::string msg5 =
-      errorOf([] { parseGaussianMapperOptions("training: {smoothing_filter_variance: -0.2}\n", "m"); });
+      inputErrorOf([] { parseGaussianMapperOptions("training: {smoothing_filter_variance: -0.2}\n", "m"); });
   EXPECT_NE(msg5.find("smoothing_filter_variance = -0.2"), std::string::npos) << msg5;
   const std::string msg6 =
-      errorOf([] { parseGaussianMapperOptions("training: {max_iterations_per_second: -5}\n", "m"); });
+      inputErrorOf([] { parseGaussianMapperOptions("training: {max_iterations_per_second: -5}\n", "m"); });
   EXPECT_NE(msg6.find("max_iterations_per_second = -5"), std::string::npos) << msg6;
 }
 
 TEST(MapperOptions, RulesOfTheDerivedOptionsAreCheckedAtLoad) {
   // Both used to pass the loader and fail only mid-run (first densification / first keyframe).
-  const std::string m1 = errorOf([] { parseGaussianMapperOptions("densification: {percent_dense: 1.5}\n", "m.yaml"); });
+  const std::string m1 = inputErrorOf([] { parseGaussianMapperOptions("densification: {percent_dense: 1.5}\n", "m.yaml"); });
   EXPECT_NE(m1.find("m.yaml"), std::string::npos) << m1;
   EXPECT_NE(m1.find("percent_dense = 1.5"), std::string::npos) << m1;
-  const std::string m2 = errorOf([] {
+  const std::string m2 = inputErrorOf([] {
     parseGaussianMapperOptions("optimization: {position_lr_init: 0.0001, position_lr_final: 0.001}\n", "m.yaml");
   });
   EXPECT_NE(m2.find("position_lr_final"), std::string::npos) << m2;
@@ -203,29 +194,29 @@ TEST(MapperOptions, IntegersAreDecimalAndKeysUnique) {
             8000);
   EXPECT_EQ(parseGaussianMapperOptions("training: {seed: 18446744073709551615}\n", "m").training.seed,
             18446744073709551615ull);
-  const std::string big = errorOf([] { parseGaussianMapperOptions("error_guided: {period: 4294967297}\n", "m"); });
+  const std::string big = inputErrorOf([] { parseGaussianMapperOptions("error_guided: {period: 4294967297}\n", "m"); });
   EXPECT_NE(big.find("4294967297"), std::string::npos) << big;
-  const std::string hex = errorOf([] { parseGaussianMapperOptions("error_guided: {period: 0x10}\n", "m"); });
+  const std::string hex = inputErrorOf([] { parseGaussianMapperOptions("error_guided: {period: 0x10}\n", "m"); });
   EXPECT_NE(hex.find("0x10"), std::string::npos) << hex;
-  const std::string neg = errorOf([] { parseGaussianMapperOptions("training: {seed: -3}\n", "m"); });
+  const std::string neg = inputErrorOf([] { parseGaussianMapperOptions("training: {seed: -3}\n", "m"); });
   EXPECT_NE(neg.find("seed"), std::string::npos) << neg;
   const std::string dup_key =
-      errorOf([] { parseGaussianMapperOptions("error_guided:\n  period: 100\n  period: 50\n", "d.yaml"); });
+      inputErrorOf([] { parseGaussianMapperOptions("error_guided:\n  period: 100\n  period: 50\n", "d.yaml"); });
   EXPECT_NE(dup_key.find("d.yaml:3"), std::string::npos) << dup_key;
   EXPECT_NE(dup_key.find("error_guided.period"), std::string::npos) << dup_key;
-  const std::string dup_sec = errorOf([] {
+  const std::string dup_sec = inputErrorOf([] {
     parseGaussianMapperOptions("error_guided:\n  period: 100\nerror_guided:\n  enabled: true\n", "d.yaml");
   });
   EXPECT_NE(dup_sec.find("d.yaml:3"), std::string::npos) << dup_sec;
   EXPECT_NE(dup_sec.find("twice"), std::string::npos) << dup_sec;
-  const std::string seq_key = errorOf([] { parseGaussianMapperOptions("[a, b]: 1\n", "k.yaml"); });
+  const std::string seq_key = inputErrorOf([] { parseGaussianMapperOptions("[a, b]: 1\n", "k.yaml"); });
   EXPECT_NE(seq_key.find("k.yaml"), std::string::npos) << seq_key;
 }
 
 TEST(MapperOptions, SyntaxErrorAndMissingFile) {
-  const std::string msg = errorOf([] { parseGaussianMapperOptions("training: {seed: 1\nfoo: [\n", "bad.yaml"); });
+  const std::string msg = inputErrorOf([] { parseGaussianMapperOptions("training: {seed: 1\nfoo: [\n", "bad.yaml"); });
   EXPECT_NE(msg.find("bad.yaml:"), std::string::npos) << msg;
-  const std::string msg2 = errorOf([] { loadGaussianMapperOptions("/nonexistent/mapper.yaml"); });
+  const std::string msg2 = inputErrorOf([] { loadGaussianMapperOptions("/nonexistent/mapper.yaml"); });
   EXPECT_NE(msg2.find("/nonexistent/mapper.yaml"), std::string::npos) << msg2;
 }
 
@@ -265,10 +256,10 @@ TEST(MapperOptions, CoverageRuleKeys) {
   EXPECT_EQ(o.seeding.cs_lambda_rule, CsLambdaRule::kCoverage);
   EXPECT_DOUBLE_EQ(o.seeding.cs_coverage, 0.8);
   EXPECT_EQ(GaussianMapperOptions().seeding.cs_lambda_rule, CsLambdaRule::kFixed);  // the paper by default
-  const std::string bad = errorOf([] { parseGaussianMapperOptions("seeding: {cs_coverage: 1.0}\n", "c.yaml"); });
+  const std::string bad = inputErrorOf([] { parseGaussianMapperOptions("seeding: {cs_coverage: 1.0}\n", "c.yaml"); });
   EXPECT_NE(bad.find("cs_coverage"), std::string::npos) << bad;
   EXPECT_NE(bad.find("(0, 1)"), std::string::npos) << bad;
-  const std::string rule = errorOf([] { parseGaussianMapperOptions("seeding: {cs_lambda_rule: knn}\n", "c.yaml"); });
+  const std::string rule = inputErrorOf([] { parseGaussianMapperOptions("seeding: {cs_lambda_rule: knn}\n", "c.yaml"); });
   EXPECT_NE(rule.find("cs_lambda_rule"), std::string::npos) << rule;
   EXPECT_NE(rule.find("knn"), std::string::npos) << rule;
 }
@@ -319,16 +310,16 @@ TEST(MapperOptions, AFileMustNameEverySection) {
   fs::create_directories(dir);
   const std::string empty = (dir / "empty.yaml").string();
   std::ofstream(empty) << "# nothing but a comment\n";
-  std::string e = errorOf([&] { loadGaussianMapperOptions(empty); });
+  std::string e = inputErrorOf([&] { loadGaussianMapperOptions(empty); });
   EXPECT_NE(e.find(empty), std::string::npos) << e;
   EXPECT_NE(e.find("empty"), std::string::npos) << e;
 
-  e = errorOf([&] { loadGaussianMapperOptions(dir.string()); });
+  e = inputErrorOf([&] { loadGaussianMapperOptions(dir.string()); });
   EXPECT_NE(e.find("is a directory"), std::string::npos) << e;
 
   const std::string partial = (dir / "partial.yaml").string();
   std::ofstream(partial) << "training:\n  iterations_per_keyframe: 50\noutput: {}\n";
-  e = errorOf([&] { loadGaussianMapperOptions(partial); });
+  e = inputErrorOf([&] { loadGaussianMapperOptions(partial); });
   EXPECT_NE(e.find(partial), std::string::npos) << e;
   EXPECT_NE(e.find("missing: densification, error_guided, keyframes, optimization, seeding"), std::string::npos) << e;
 
@@ -403,7 +394,7 @@ TEST(MapperOptions, CommandLineOverridesUseTheFileRules) {
   EXPECT_EQ(o.seeding.scale_rule, ScaleInitRule::kCameraAware);
   EXPECT_EQ(o.optimization.lambda_dssim, 0.25);
   auto err = [](const std::string& a) {
-    return errorOf([&] {
+    return inputErrorOf([&] {
       GaussianMapperOptions x;
       applyGaussianMapperOverrides(x, {a});
     });

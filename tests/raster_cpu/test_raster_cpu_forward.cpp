@@ -13,6 +13,7 @@
 #include <omp.h>
 #endif
 
+#include "tests/support/input_error.h"
 #include "core/error.h"
 #include "cuda_rasterizer/cpu/raster_math.h"
 #include "raster_test_util.h"
@@ -523,14 +524,7 @@ TEST(RasterCpuDeterminism, BackwardIsBitwiseIndependentOfThreadCount) {
 // -------------------------------------------------------------------------------------------
 // Input validation.
 // -------------------------------------------------------------------------------------------
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "<no InputError>";
-}
+using geogs::test::inputErrorOf;
 
 TEST(RasterCpuValidation, BadInputsNameTheFieldAndValue) {
   const CameraParams cam = centredCamera();
@@ -541,44 +535,44 @@ TEST(RasterCpuValidation, BadInputsNameTheFieldAndValue) {
   {
     Scene<double> b = s;
     b.means[4] = std::nan("");
-    EXPECT_THAT(errorOf([&] { render(cam, st, b); }), HasSubstr("Gaussian 1: means[1] = nan: must be finite"));
+    EXPECT_THAT(inputErrorOf([&] { render(cam, st, b); }), HasSubstr("Gaussian 1: means[1] = nan: must be finite"));
   }
   {
     Scene<double> b = s;
     b.opacities[0] = 1.5;
-    EXPECT_THAT(errorOf([&] { render(cam, st, b); }), HasSubstr("Gaussian 0: opacities = 1.5"));
+    EXPECT_THAT(inputErrorOf([&] { render(cam, st, b); }), HasSubstr("Gaussian 0: opacities = 1.5"));
   }
   {
     Scene<double> b = s;
     b.scales[2] = -0.1;
-    EXPECT_THAT(errorOf([&] { render(cam, st, b); }), HasSubstr("scales[2] = -0.1"));
+    EXPECT_THAT(inputErrorOf([&] { render(cam, st, b); }), HasSubstr("scales[2] = -0.1"));
   }
   {
     Scene<double> b = s;
     for (int k = 4; k < 8; ++k) b.rotations[k] = 0;
-    EXPECT_THAT(errorOf([&] { render(cam, st, b); }), HasSubstr("Gaussian 1: rotations: quaternion"));
+    EXPECT_THAT(inputErrorOf([&] { render(cam, st, b); }), HasSubstr("Gaussian 1: rotations: quaternion"));
   }
   {
     RasterSettings bad = st;
     bad.sh_degree = 2;  // needs 9 coefficient rows, 1 stored
-    EXPECT_THAT(errorOf([&] { render(cam, bad, s); }), HasSubstr("RasterSettings: sh_coeffs = 1"));
+    EXPECT_THAT(inputErrorOf([&] { render(cam, bad, s); }), HasSubstr("RasterSettings: sh_coeffs = 1"));
     bad.sh_degree = 4;
-    EXPECT_THAT(errorOf([&] { render(cam, bad, s); }), HasSubstr("RasterSettings: sh_degree = 4"));
+    EXPECT_THAT(inputErrorOf([&] { render(cam, bad, s); }), HasSubstr("RasterSettings: sh_degree = 4"));
   }
   {
     CameraParams bad = cam;
     bad.fx = 0;
-    EXPECT_THAT(errorOf([&] { render(bad, st, s); }), HasSubstr("CameraParams: fx = 0: must be finite and > 0"));
+    EXPECT_THAT(inputErrorOf([&] { render(bad, st, s); }), HasSubstr("CameraParams: fx = 0: must be finite and > 0"));
     bad = cam;
     bad.T_cam_world[0] = 2;
-    EXPECT_THAT(errorOf([&] { render(bad, st, s); }), HasSubstr("R orthonormal"));
+    EXPECT_THAT(inputErrorOf([&] { render(bad, st, s); }), HasSubstr("R orthonormal"));
     bad = cam;
     bad.far_plane = 0.001f;
-    EXPECT_THAT(errorOf([&] { render(bad, st, s); }), HasSubstr("far_plane = 0.001"));
+    EXPECT_THAT(inputErrorOf([&] { render(bad, st, s); }), HasSubstr("far_plane = 0.001"));
   }
   {
     RenderOutputs<double> out;  // null colour buffer
-    EXPECT_THAT(errorOf([&] { forwardCpu<double>(cam, st, s.inputs(), out); }), HasSubstr("color must be non-null"));
+    EXPECT_THAT(inputErrorOf([&] { forwardCpu<double>(cam, st, s.inputs(), out); }), HasSubstr("color must be non-null"));
   }
 }
 

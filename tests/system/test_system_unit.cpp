@@ -18,6 +18,7 @@
 #include <set>
 #include <vector>
 
+#include "tests/support/input_error.h"
 #include "core/error.h"
 #include "system/gt_feeder.h"
 #include "system/json_writer.h"
@@ -31,14 +32,7 @@ using namespace geogs::system;
 
 namespace {
 
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using geogs::test::inputErrorOf;
 
 }  // namespace
 
@@ -71,7 +65,7 @@ TEST(RunArgs, MapperOverridesKeepTheCommandLineOrder) {
                                              "training.iterations_per_keyframe=50"};
   EXPECT_EQ(a.mapper_overrides, expected);
   EXPECT_TRUE(parseRunArgs({"c", "m", "s", "o"}).mapper_overrides.empty());
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--set"}); }).find("--set"), std::string::npos);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--set"}); }).find("--set"), std::string::npos);
   bool help = false;
   EXPECT_TRUE(parseRunArgs({"--help-mapper"}, &help).help_mapper);
   EXPECT_TRUE(help);
@@ -88,18 +82,18 @@ TEST(RunArgs, DefaultsMatchDocumentation) {
 }
 
 TEST(RunArgs, RejectsBadInputNamingTheProblem) {
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--bogus"}); }).find("--bogus"), std::string::npos);
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s"}); }).find("positional"), std::string::npos);
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--association"}); }).find("--association"),
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--bogus"}); }).find("--bogus"), std::string::npos);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s"}); }).find("positional"), std::string::npos);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--association"}); }).find("--association"),
             std::string::npos);
-  const std::string dev = errorOf([] { parseRunArgs({"c", "m", "s", "o", "--device", "tpu"}); });
+  const std::string dev = inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--device", "tpu"}); });
   EXPECT_NE(dev.find("device"), std::string::npos);
   EXPECT_NE(dev.find("tpu"), std::string::npos);
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--max-frames", "12x"}); }).find("12x"),
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--max-frames", "12x"}); }).find("12x"),
             std::string::npos);
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--max-frames", "0"}); }).find("max_frames"),
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--max-frames", "0"}); }).find("max_frames"),
             std::string::npos);
-  EXPECT_NE(errorOf([] { parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--no-mapping"}); }).find("gt_poses"),
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--no-mapping"}); }).find("gt_poses"),
             std::string::npos);
   bool help = false;
   parseRunArgs({"--help"}, &help);
@@ -141,7 +135,7 @@ TEST(RunSummary, JsonHasEveryIssue6Field) {
                           "\"mapping_iterations\": 900", "\"wall_time_s\": 7.25", "\"peak_memory_mb\": 3",
                           "\"ate_rmse_m\": 0.0123"})
     EXPECT_NE(j.find(key), std::string::npos) << key << " missing in\n" << j;
-  EXPECT_NE(errorOf([&] { s.write("/nonexistent-dir/summary.json"); }).find("/nonexistent-dir"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { s.write("/nonexistent-dir/summary.json"); }).find("/nonexistent-dir"), std::string::npos);
 }
 
 TEST(PeakMemory, HighWaterMarkCoversATouchedAllocation) {
@@ -312,22 +306,22 @@ TEST(GtKeyframeFeeder, RejectsMismatchedInputsAndBadOptions) {
   GtKeyframeFeeder feeder(grid);
   ImageRGB8 rgb(k.width, k.height, 3);
   ImageF depth(k.width - 1, k.height, 1);
-  EXPECT_NE(errorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth); }).find("depth size"),
+  EXPECT_NE(inputErrorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth); }).find("depth size"),
             std::string::npos);
   ImageRGB8 small(10, 10, 3);
-  EXPECT_NE(errorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, small, depth); }).find("rgb size"),
+  EXPECT_NE(inputErrorOf([&] { feeder.offer(0, 0, Eigen::Isometry3d::Identity(), k, small, depth); }).find("rgb size"),
             std::string::npos);
   GtFeederOptions bad;
   bad.keyframe_every = 0;
-  const std::string msg = errorOf([&] { bad.Check(); });
+  const std::string msg = inputErrorOf([&] { bad.Check(); });
   EXPECT_NE(msg.find("GtFeederOptions"), std::string::npos);
   EXPECT_NE(msg.find("keyframe_every = 0"), std::string::npos);
   bad = {};
   bad.seed_stride = -1;
-  EXPECT_NE(errorOf([&] { bad.Check(); }).find("seed_stride = -1"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { bad.Check(); }).find("seed_stride = -1"), std::string::npos);
   bad = {};
   bad.max_depth_m = 0.05;
-  EXPECT_NE(errorOf([&] { bad.Check(); }).find("max_depth_m"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { bad.Check(); }).find("max_depth_m"), std::string::npos);
 }
 
 TEST(GtKeyframeFeeder, OrbSeedingFollowsOrbSlam3sRgbdKeyframeRule) {
@@ -389,7 +383,7 @@ TEST(GtKeyframeFeeder, OrbSeedingFollowsOrbSlam3sRgbdKeyframeRule) {
   GtKeyframeFeeder every(all, [&](const ImageRGB8&) { return keys; });
   EXPECT_EQ(every.offer(0, 0, Eigen::Isometry3d::Identity(), k, rgb, depth)->new_points.size(), valid.size());
   // ORB seeding without a detector is an error naming the option.
-  EXPECT_NE(errorOf([&] { GtKeyframeFeeder none(o); }).find("seeding"), std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { GtKeyframeFeeder none(o); }).find("seeding"), std::string::npos);
 }
 
 TEST(UndistortRgbd, MovesADistortedSampleToItsPinholeProjection) {
