@@ -121,6 +121,12 @@ void OutputFailures::attempt(const std::string& path, const std::function<void()
   }
 }
 
+bool OutputFailures::contains(const std::string& path) const {
+  for (const OutputFailure& f : failures_)
+    if (f.path == path) return true;
+  return false;
+}
+
 void OutputFailures::append(const OutputFailures& other) {
   failures_.insert(failures_.end(), other.failures_.begin(), other.failures_.end());
 }

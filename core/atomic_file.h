@@ -68,6 +68,8 @@ class OutputFailures {
   void add(OutputFailure f) { failures_.push_back(std::move(f)); }
   void append(const OutputFailures& other);
   bool empty() const { return failures_.empty(); }
+  /// Whether the output at `path` failed.
+  bool contains(const std::string& path) const;
   const std::vector<OutputFailure>& list() const { return failures_; }
   /// "N output(s) failed: <message>; <message>" (empty when none failed).
   std::string describe() const;

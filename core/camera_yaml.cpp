@@ -103,13 +103,7 @@ std::optional<std::string> CameraFileReader::text(const char* key) const {
   return n.Scalar();
 }
 
-double CameraFileReader::number(std::initializer_list<const char*> keys, bool required, double fallback) const {
-  std::string key;
-  YAML::Node n;
-  if (!find(keys, &key, &n)) {
-    if (required) throwInputError(where_, "missing required key '" + key + "'");
-    return fallback;
-  }
+double CameraFileReader::numberOf(const YAML::Node& n, const std::string& key) const {
   const std::string at = where_ + ":" + std::to_string(n.Mark().line + 1);
   if (!n.IsScalar()) throwInputError(at, key, YAML::Dump(n), "must be a number");
   double v = 0;
@@ -122,6 +116,16 @@ double CameraFileReader::number(std::initializer_list<const char*> keys, bool re
   return v;
 }
 
+double CameraFileReader::number(std::initializer_list<const char*> keys, bool required, double fallback) const {
+  std::string key;
+  YAML::Node n;
+  if (!find(keys, &key, &n)) {
+    if (required) throwInputError(where_, "missing required key '" + key + "'");
+    return fallback;
+  }
+  return numberOf(n, key);
+}
+
 int CameraFileReader::integer(std::initializer_list<const char*> keys, bool required, int fallback, int lo,
                               int hi) const {
   std::string key;
@@ -130,7 +134,7 @@ int CameraFileReader::integer(std::initializer_list<const char*> keys, bool requ
     if (required) throwInputError(where_, "missing required key '" + key + "'");
     return fallback;
   }
-  const double v = number(keys, true);
+  const double v = numberOf(n, key);
   if (v != std::floor(v) || v < lo || v > hi)
     throwInputError(where_ + ":" + std::to_string(n.Mark().line + 1), key, n.Scalar(),
                     "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");

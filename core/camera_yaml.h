@@ -68,6 +68,8 @@ class CameraFileReader {
  private:
   /// The first present of `keys`: its name in *used, its node in *out.
   bool find(std::initializer_list<const char*> keys, std::string* used, YAML::Node* out) const;
+  /// The finite number in node `n` of `key`.
+  double numberOf(const YAML::Node& n, const std::string& key) const;
   std::string where_;
   std::unique_ptr<YAML::Node> root_;
 };

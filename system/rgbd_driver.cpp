@@ -83,11 +83,6 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
       writeFileAtomically(mapper_out,
                           [&](std::ostream& os) { os << mapper::gaussianMapperOptionsToYaml(*mapper_options); });
     });
-  auto failed = [&](const std::string& path) {
-    for (const OutputFailure& f : config_failures.list())
-      if (f.path == path) return true;
-    return false;
-  };
 
   installStopSignalHandlers();
   SlamSystem system(sys, tracker_settings, mapper_options);
@@ -178,8 +173,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
   s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
   s.mapper_overrides = args.mapper_overrides;
-  if (!failed(camera_out)) s.effective_camera_yaml = "camera.yaml";
-  if (mapper_options && !failed(mapper_out)) s.effective_mapper_yaml = "mapper.yaml";
+  if (!config_failures.contains(camera_out)) s.effective_camera_yaml = "camera.yaml";
+  if (mapper_options && !config_failures.contains(mapper_out)) s.effective_mapper_yaml = "mapper.yaml";
   s.mode = toString(sys.mode);
   s.device = args.device;
   s.deterministic = args.deterministic;

@@ -3,7 +3,6 @@
 #include <unistd.h>
 
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -16,16 +15,16 @@
 namespace geogs::system {
 namespace {
 
-// Reads a "<Key>:   <n> kB" line of /proc/self/status.
-uint64_t procStatusKb(const std::string& key) {
+// The number on the "<Key>:   <n> [kB]" line of /proc/self/status (0 if absent).
+uint64_t procStatusValue(const std::string& key) {
   std::ifstream in("/proc/self/status");
   std::string line;
   while (std::getline(in, line)) {
     if (line.compare(0, key.size(), key) == 0 && line.size() > key.size() && line[key.size()] == ':') {
       std::istringstream is(line.substr(key.size() + 1));
-      uint64_t kb = 0;
-      is >> kb;
-      return kb * 1024;
+      uint64_t v = 0;
+      is >> v;
+      return v;
     }
   }
   return 0;
@@ -33,16 +32,9 @@ uint64_t procStatusKb(const std::string& key) {
 
 }  // namespace
 
-uint64_t peakResidentBytes() { return procStatusKb("VmHWM"); }
-uint64_t currentResidentBytes() { return procStatusKb("VmRSS"); }
-
-int64_t currentThreadCount() {
-  std::ifstream in("/proc/self/status");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("Threads:", 0) == 0) return std::atoll(line.c_str() + 8);
-  return 0;
-}
+uint64_t peakResidentBytes() { return procStatusValue("VmHWM") * 1024; }
+uint64_t currentResidentBytes() { return procStatusValue("VmRSS") * 1024; }
+int64_t currentThreadCount() { return static_cast<int64_t>(procStatusValue("Threads")); }
 
 int64_t currentOpenFileCount() {
   std::error_code ec;

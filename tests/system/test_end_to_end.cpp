@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "core/image.h"
+#include "tests/support/camera_file.h"
 #include "tests/support/shell.h"
 #include "core/image_io.h"
 #include "system/json_writer.h"
@@ -75,15 +76,7 @@ class EndToEnd : public ::testing::Test {
     if (!generated_) return;
     // Tracker camera file: the generator's intrinsics + depth factor, plus the ORB-SLAM3 RGB-D
     // parameters of the repository's Kinect camera files.
-    std::string cam = readFile(root_ / "seq" / "camera.yaml");
-    std::ofstream c(root_ / "camera.yaml");
-    c << cam << "\n";
-    std::ifstream ref(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/sevenscenes.yaml");
-    std::string line;
-    while (std::getline(ref, line))
-      if (line.rfind("ORBextractor.", 0) == 0 || line.rfind("Stereo.", 0) == 0 || line.rfind("Camera.fps", 0) == 0 ||
-          line.rfind("Camera.RGB", 0) == 0)
-        c << line << "\n";
+    std::ofstream(root_ / "camera.yaml") << geogs::test::trackerCameraText(root_ / "seq" / "camera.yaml");
     // Mapper: a small fixed budget at half resolution so that the test stays quick on 2 CPU cores.
     std::ofstream m(root_ / "mapper.yaml");
     m << "keyframes: {}\noptimization: {}\ndensification: {}\nseeding: {}\nerror_guided: {}\n"

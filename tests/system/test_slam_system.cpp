@@ -16,6 +16,7 @@
 #include "gaussian_mapper/mapper_options.h"
 #include "orb_slam3/settings.h"
 #include "system/slam_system.h"
+#include "tests/support/camera_file.h"
 #include "tests/support/shell.h"
 
 namespace fs = std::filesystem;
@@ -40,15 +41,7 @@ TEST(SlamSystemInProcess, MatchesTheBinaryByteForByteAndTracksTheGroundTruth) {
   generateSyntheticSequence(so);
 
   // The configs as text, once: parsed here for the API, written to files for the binary.
-  std::string camera = readFile(root / "seq" / "camera.yaml") + "\n";
-  {
-    std::ifstream ref(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/sevenscenes.yaml");
-    std::string line;
-    while (std::getline(ref, line))
-      if (line.rfind("ORBextractor.", 0) == 0 || line.rfind("Stereo.", 0) == 0 || line.rfind("Camera.fps", 0) == 0 ||
-          line.rfind("Camera.RGB", 0) == 0)
-        camera += line + "\n";
-  }
+  const std::string camera = geogs::test::trackerCameraText(root / "seq" / "camera.yaml");
   const std::string mapper =
       "keyframes: {}\noptimization: {}\ndensification: {}\nseeding: {}\nerror_guided: {}\n"
       "training:\n  budget: fixed_per_keyframe\n  iterations_per_keyframe: 15\n  resolution_scale: 0.5\n"
