@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
     geogs::orb::Tracker tracker(settings, opt, nullptr);
     const size_t n = std::min(max_frames, seq->size());
     size_t lost = 0, not_initialised = 0, keyframes = 0;
-    double load_s = 0, extract_s = 0, wait_s = 0;
+    double load_s = 0, extract_s = 0, wait_s = 0, track_map_s = 0, keyframe_s = 0;
     std::vector<double> cpu_times;
     long reloc_frame = blank_to > blank_from ? -1 : 0;  // first frame tracked again after the covered lens
     double reloc_timestamp = 0;
@@ -116,6 +116,8 @@ int main(int argc, char** argv) {
       extract_s += r.extract_seconds;
       cpu_times.push_back(r.cpu_seconds);
       wait_s += r.wait_seconds;
+      track_map_s += r.track_map_seconds;
+      keyframe_s += r.keyframe_seconds;
       keyframes += r.new_keyframe;
       if (reloc_frame < 0 && i >= blank_to && r.state == geogs::orb::TrackingState::Ok) {
         reloc_frame = static_cast<long>(i);
@@ -132,8 +134,10 @@ int main(int argc, char** argv) {
     tracker.saveTrackingTimes(out_dir + "/TrackingTime.txt");
 
     std::vector<double> times;
-    std::printf("mean extraction %.1f ms, mean wait for map lock %.1f ms\n", 1e3 * extract_s / static_cast<double>(n),
-                1e3 * wait_s / static_cast<double>(n));
+    const double per_frame_ms = 1e3 / static_cast<double>(n);
+    std::printf("mean per frame: frame build (ORB extraction, undistortion, depth) %.1f ms, wait for map lock %.1f ms, "
+                "tracking against the map %.1f ms, keyframe decision %.1f ms\n",
+                extract_s * per_frame_ms, wait_s * per_frame_ms, track_map_s * per_frame_ms, keyframe_s * per_frame_ms);
     {
       FILE* fp = std::fopen((out_dir + "/TrackingTime.txt").c_str(), "r");
       double t;
@@ -180,12 +184,14 @@ int main(int argc, char** argv) {
         "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"not_initialised\":%zu,\"ate_matched\":%zu,"
         "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
         "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"kf_ate_rmse_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
+        "\"frame_build_ms\":%.3f,\"map_wait_ms\":%.3f,\"track_map_ms\":%.3f,\"keyframe_ms\":%.3f,"
         "\"blank_from\":%zu,\"blank_to\":%zu,\"reloc_frame\":%ld,\"ate_after_reloc_m\":%.6f,"
         "\"rolling_shutter_s\":%.4f,\"track_inliers\":%zu,\"track_chi2_mean\":%.4f,"
         "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
         seq->name().c_str(), n, est.size(), lost, not_initialised, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
         st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
-        st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95, blank_from, blank_to, reloc_frame,
+        st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95,
+        extract_s * per_frame_ms, wait_s * per_frame_ms, track_map_s * per_frame_ms, keyframe_s * per_frame_ms, blank_from, blank_to, reloc_frame,
         ate_after, settings.rolling_shutter_readout, st.track_inliers,
         st.track_inliers ? st.track_chi2_sum / static_cast<double>(st.track_inliers) : 0.0, wall, load_s,
         opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");

@@ -220,43 +220,52 @@ std::vector<cv::KeyPoint> OrbExtractor::distributeQuadtree(const std::vector<cv:
   return out;
 }
 
-std::vector<cv::KeyPoint> OrbExtractor::levelKeypoints(const cv::Mat& img, int level) const {
+OrbExtractor::CellGrid OrbExtractor::cellGrid(const cv::Mat& img) const {
   const int W = options_.cell_size;
+  CellGrid g;
   // FAST needs a 3 px ring, hence the border is EDGE_THRESHOLD - 3 and cells overlap by 6 px.
-  const int min_x = kEdgeThreshold - 3, min_y = min_x;
-  const int max_x = img.cols - kEdgeThreshold + 3, max_y = img.rows - kEdgeThreshold + 3;
-  if (max_x - min_x < 16 || max_y - min_y < 16) return {};
-  const float width = static_cast<float>(max_x - min_x), height = static_cast<float>(max_y - min_y);
-  const int n_cols = std::max(1, static_cast<int>(width / W)), n_rows = std::max(1, static_cast<int>(height / W));
-  const int w_cell = static_cast<int>(std::ceil(width / n_cols)), h_cell = static_cast<int>(std::ceil(height / n_rows));
-  std::vector<cv::KeyPoint> cand;
-  cand.reserve(options_.n_features * 10);
-  for (int i = 0; i < n_rows; ++i) {
-    const int ini_y = min_y + i * h_cell;
-    if (ini_y >= max_y - 3) continue;
-    const int end_y = std::min(ini_y + h_cell + 6, max_y);
-    for (int j = 0; j < n_cols; ++j) {
-      const int ini_x = min_x + j * w_cell;
-      if (ini_x >= max_x - 6) continue;
-      const int end_x = std::min(ini_x + w_cell + 6, max_x);
-      cv::Mat cell = img.rowRange(ini_y, end_y).colRange(ini_x, end_x);
-      std::vector<cv::KeyPoint> kps;
-      cv::FAST(cell, kps, options_.ini_th_fast, true);
-      if (kps.empty()) cv::FAST(cell, kps, options_.min_th_fast, true);
-      for (auto& kp : kps) {
-        // Coordinates relative to (min_x, min_y), as the quadtree expects.
-        kp.pt.x += static_cast<float>(j * w_cell);
-        kp.pt.y += static_cast<float>(i * h_cell);
-        cand.push_back(kp);
-      }
+  g.min_x = kEdgeThreshold - 3;
+  g.min_y = g.min_x;
+  g.max_x = img.cols - kEdgeThreshold + 3;
+  g.max_y = img.rows - kEdgeThreshold + 3;
+  if (g.max_x - g.min_x < 16 || g.max_y - g.min_y < 16) return g;  // n_rows = 0: nothing to detect
+  const float width = static_cast<float>(g.max_x - g.min_x), height = static_cast<float>(g.max_y - g.min_y);
+  g.n_cols = std::max(1, static_cast<int>(width / W));
+  g.n_rows = std::max(1, static_cast<int>(height / W));
+  g.w_cell = static_cast<int>(std::ceil(width / g.n_cols));
+  g.h_cell = static_cast<int>(std::ceil(height / g.n_rows));
+  return g;
+}
+
+void OrbExtractor::fastCellRow(const cv::Mat& img, const CellGrid& g, int i, std::vector<cv::KeyPoint>* out) const {
+  const int ini_y = g.min_y + i * g.h_cell;
+  if (ini_y >= g.max_y - 3) return;
+  const int end_y = std::min(ini_y + g.h_cell + 6, g.max_y);
+  for (int j = 0; j < g.n_cols; ++j) {
+    const int ini_x = g.min_x + j * g.w_cell;
+    if (ini_x >= g.max_x - 6) continue;
+    const int end_x = std::min(ini_x + g.w_cell + 6, g.max_x);
+    cv::Mat cell = img.rowRange(ini_y, end_y).colRange(ini_x, end_x);
+    std::vector<cv::KeyPoint> kps;
+    cv::FAST(cell, kps, options_.ini_th_fast, true);
+    if (kps.empty()) cv::FAST(cell, kps, options_.min_th_fast, true);
+    for (auto& kp : kps) {
+      // Coordinates relative to (min_x, min_y), as the quadtree expects.
+      kp.pt.x += static_cast<float>(j * g.w_cell);
+      kp.pt.y += static_cast<float>(i * g.h_cell);
+      out->push_back(kp);
     }
   }
+}
+
+std::vector<cv::KeyPoint> OrbExtractor::keepAndOrient(const cv::Mat& img, const CellGrid& g,
+                                                      const std::vector<cv::KeyPoint>& candidates, int level) const {
   std::vector<cv::KeyPoint> kept =
-      distributeQuadtree(cand, min_x, max_x, min_y, max_y, features_per_level_[level]);
+      distributeQuadtree(candidates, g.min_x, g.max_x, g.min_y, g.max_y, features_per_level_[level]);
   const float scale = scale_factors_[level];
   for (auto& kp : kept) {
-    kp.pt.x += static_cast<float>(min_x);
-    kp.pt.y += static_cast<float>(min_y);
+    kp.pt.x += static_cast<float>(g.min_x);
+    kp.pt.y += static_cast<float>(g.min_y);
     kp.octave = level;
     kp.size = kPatchSize * scale;
     kp.angle = intensityCentroidAngle(img, kp.pt);
@@ -269,13 +278,35 @@ void OrbExtractor::extract(const cv::Mat& gray, std::vector<cv::KeyPoint>* keypo
   if (gray.empty() || gray.type() != CV_8UC1)
     throwInputError("OrbExtractor::extract", "image", gray.type(), "must be a non-empty CV_8UC1 image");
   const std::vector<cv::Mat> pyr = buildPyramid(gray);
-  // The levels are independent (FAST in cells, quadtree, orientation on that level's image): they run in
-  // parallel on OpenCV's thread pool, each into its own vector, concatenated in level order, so the
-  // result does not depend on the thread count.
-  std::vector<std::vector<cv::KeyPoint>> per_level(static_cast<size_t>(options_.n_levels));
+  // FAST runs on every row of cells of every level as one task each (level 0 alone is a quarter of the
+  // pixels, so splitting by level only was bounded by it); then each level's quadtree and orientation.
+  // Every task writes its own vector and they are joined in (level, row) order, the serial order, so
+  // the result does not depend on the thread count.
+  const size_t L = static_cast<size_t>(options_.n_levels);
+  std::vector<CellGrid> grids(L);
+  std::vector<size_t> first_task(L + 1, 0);
+  for (size_t l = 0; l < L; ++l) {
+    grids[l] = cellGrid(pyr[l]);
+    first_task[l + 1] = first_task[l] + static_cast<size_t>(grids[l].n_rows);
+  }
+  std::vector<std::vector<cv::KeyPoint>> per_row(first_task[L]);
+  cv::parallel_for_(cv::Range(0, static_cast<int>(first_task[L])), [&](const cv::Range& r) {
+    for (int t = r.start; t < r.end; ++t) {
+      const size_t l = static_cast<size_t>(std::upper_bound(first_task.begin(), first_task.end(), t) -
+                                           first_task.begin()) - 1;
+      fastCellRow(pyr[l], grids[l], t - static_cast<int>(first_task[l]), &per_row[static_cast<size_t>(t)]);
+    }
+  });
+  std::vector<std::vector<cv::KeyPoint>> per_level(L);
   cv::parallel_for_(cv::Range(0, options_.n_levels), [&](const cv::Range& r) {
-    for (int level = r.start; level < r.end; ++level)
-      per_level[static_cast<size_t>(level)] = levelKeypoints(pyr[static_cast<size_t>(level)], level);
+    for (int level = r.start; level < r.end; ++level) {
+      const size_t l = static_cast<size_t>(level);
+      if (grids[l].n_rows == 0) continue;
+      std::vector<cv::KeyPoint> candidates;
+      for (size_t t = first_task[l]; t < first_task[l + 1]; ++t)
+        candidates.insert(candidates.end(), per_row[t].begin(), per_row[t].end());
+      per_level[l] = keepAndOrient(pyr[l], grids[l], candidates, level);
+    }
   });
   std::vector<cv::KeyPoint> all;
   all.reserve(options_.n_features * 2);

@@ -46,9 +46,20 @@ class OrbExtractor {
   float intensityCentroidAngle(const cv::Mat& level_image, cv::Point2f pt) const;
 
  private:
-  /// FAST in overlapping cells, the quadtree and the orientation on one pyramid level: its kept keypoints
-  /// with octave, size and angle set, in level-0-scaled coordinates (pt * scale, OpenCV ORB's convention).
-  std::vector<cv::KeyPoint> levelKeypoints(const cv::Mat& level_image, int level) const;
+  /// The FAST cells of one level: [min_x, max_x) x [min_y, max_y) split into n_rows x n_cols cells of
+  /// w_cell x h_cell px (plus 6 px overlap); n_rows = 0 where the level is too small to detect on.
+  struct CellGrid {
+    int min_x = 0, max_x = 0, min_y = 0, max_y = 0;
+    int n_rows = 0, n_cols = 0, w_cell = 0, h_cell = 0;
+  };
+  CellGrid cellGrid(const cv::Mat& level_image) const;
+  /// FAST (iniThFAST, else minThFAST) on the cells of row `row`, appended to `out` in cell order, in
+  /// coordinates relative to (min_x, min_y).
+  void fastCellRow(const cv::Mat& level_image, const CellGrid& grid, int row, std::vector<cv::KeyPoint>* out) const;
+  /// The quadtree and the orientation on one level: its kept keypoints with octave, size and angle set, in
+  /// level-0-scaled coordinates (pt * scale, OpenCV ORB's convention).
+  std::vector<cv::KeyPoint> keepAndOrient(const cv::Mat& level_image, const CellGrid& grid,
+                                          const std::vector<cv::KeyPoint>& candidates, int level) const;
   OrbExtractorOptions options_;
   std::vector<float> scale_factors_, level_sigma2_, inv_level_sigma2_;
   std::vector<int> features_per_level_;

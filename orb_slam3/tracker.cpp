@@ -253,10 +253,15 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
     const bool track_now = initializeOrDefer(rgb, depth, &result);
     if (track_now) {
       bool from_relocalisation = false;
-      if (trackAgainstMap(&from_relocalisation)) {
+      const auto tm = std::chrono::steady_clock::now();
+      const bool tracked = trackAgainstMap(&from_relocalisation);
+      const auto tk = std::chrono::steady_clock::now();
+      result.track_map_seconds = std::chrono::duration<double>(tk - tm).count();
+      if (tracked) {
         state_ = TrackingState::Ok;
         result.relocalized = from_relocalisation;
         result.new_keyframe = decideKeyframe(rgb, depth) || result.new_keyframe;
+        result.keyframe_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tk).count();
       } else {
         reset_needed = markLost();
       }

@@ -88,7 +88,9 @@ struct TrackResult {
   bool new_keyframe = false;
   double seconds = 0;  ///< wall time of track()
   double cpu_seconds = 0;  ///< CPU time of the calling thread in track() (independent of machine load)
-  double extract_seconds = 0;  ///< of which ORB extraction
+  double extract_seconds = 0;  ///< of which building the frame: grey image, ORB extraction, undistortion, depth
+  double track_map_seconds = 0;  ///< of which tracking against the map (motion model / reference / local map)
+  double keyframe_seconds = 0;   ///< of which the keyframe decision (and creating one)
   int inliers = 0;              ///< map points matched as inliers after local-map tracking
   double wait_seconds = 0;     ///< of which waiting for the map lock (local mapping / loop closing)
   bool map_reset = false;      ///< tracking was lost with too few keyframes: the map was archived, a new one starts

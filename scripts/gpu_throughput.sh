@@ -107,6 +107,19 @@ if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
   done
 fi
 
+# Tracking alone on this host (tracking only, local mapping threaded): CPU time per frame and its stages, with
+# OpenCV's default thread count and with one thread (what the parallel ORB extraction buys on many cores).
+if [[ -z "${ONLY:-}" || " $ONLY " == *" tracking "* ]] && (( $(left) > 60 )); then
+  for th in default 1; do
+    cv_threads=(); [[ $th == 1 ]] && cv_threads=(OPENCV_FOR_THREADS_NUM=1)
+    env "${cv_threads[@]}" OMP_NUM_THREADS=1 timeout 60 "$BIN/bench_tracking" \
+      cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEQ" "/tmp/geogs_track_$th" --max-frames "$FRAMES" --quiet \
+      > "$OUT/tracking_threads_$th.log" 2>&1
+    echo "tracking (OpenCV threads $th): $(grep -E '^mean per frame|CPU time per frame' "$OUT/tracking_threads_$th.log" | tr '\n' ' ')"
+    tail -1 "$OUT/tracking_threads_$th.log" | sed "s/^{/{\"name\":\"tracking_threads_$th\",/" >> "$OUT/runs.jsonl"
+  done
+fi
+
 # Per-op benches after the real runs (the throughput targets are about real runs); the 1M row only with time to spare.
 for size in "640 480 200000" "1200 680 200000" "640 480 1000000"; do
   [[ "${SKIP_BENCH:-0}" == 1 ]] && break
