@@ -64,8 +64,11 @@ OrbExtractor::OrbExtractor(const OrbExtractorOptions& options) : options_(option
     umax_[v] = v0;
     ++v0;
   }
-  descriptor_ = cv::ORB::create(options_.n_features, static_cast<float>(options_.scale_factor), L, kEdgeThreshold, 0,
-                                2, cv::ORB::HARRIS_SCORE, kPatchSize, options_.ini_th_fast);
+  // One ORB object per concurrent descriptor call (OpenCV does not promise that one object may compute from
+  // several threads at once).
+  for (auto& d : descriptors_)
+    d = cv::ORB::create(options_.n_features, static_cast<float>(options_.scale_factor), L, kEdgeThreshold, 0, 2,
+                        cv::ORB::HARRIS_SCORE, kPatchSize, options_.ini_th_fast);
 }
 
 std::vector<cv::Mat> OrbExtractor::buildPyramid(const cv::Mat& gray) const {
@@ -314,9 +317,35 @@ void OrbExtractor::extract(const cv::Mat& gray, std::vector<cv::KeyPoint>* keypo
   // Descriptors: OpenCV's steered BRIEF (learned 256-pair pattern, 7x7 Gaussian blur per level) on our
   // keypoints. It may drop keypoints too close to the border, so keep the correspondence via class_id.
   for (size_t i = 0; i < all.size(); ++i) all[i].class_id = static_cast<int>(i);
-  std::vector<cv::KeyPoint> kps = all;
+  // OpenCV computes each descriptor from the keypoint and its level's blurred image alone, so on a many-core
+  // machine the keypoints go to a few concurrent calls (each blurs its own pyramid, a fixed ~1.5 ms that is
+  // not worth paying twice on few cores) and their rows are joined in order: the same rows as one call.
+  const int n_chunks = std::clamp(cv::getNumThreads() / 4, 1, static_cast<int>(descriptors_.size()));
+  std::vector<cv::KeyPoint> kps;
   cv::Mat desc;
-  descriptor_->compute(gray, kps, desc);
+  if (n_chunks == 1 || all.size() < 64) {
+    kps = all;
+    descriptors_[0]->compute(gray, kps, desc);
+  } else {
+    std::vector<std::vector<cv::KeyPoint>> chunk_kps(static_cast<size_t>(n_chunks));
+    std::vector<cv::Mat> chunk_desc(static_cast<size_t>(n_chunks));
+    const size_t per_chunk = (all.size() + static_cast<size_t>(n_chunks) - 1) / static_cast<size_t>(n_chunks);
+    cv::parallel_for_(cv::Range(0, n_chunks), [&](const cv::Range& r) {
+      for (int c = r.start; c < r.end; ++c) {
+        const size_t b = std::min(all.size(), static_cast<size_t>(c) * per_chunk);
+        const size_t e = std::min(all.size(), b + per_chunk);
+        auto& ck = chunk_kps[static_cast<size_t>(c)];
+        ck.assign(all.begin() + static_cast<std::ptrdiff_t>(b), all.begin() + static_cast<std::ptrdiff_t>(e));
+        if (!ck.empty()) descriptors_[static_cast<size_t>(c)]->compute(gray, ck, chunk_desc[static_cast<size_t>(c)]);
+      }
+    });
+    std::vector<cv::Mat> rows;
+    for (size_t c = 0; c < chunk_kps.size(); ++c) {
+      kps.insert(kps.end(), chunk_kps[c].begin(), chunk_kps[c].end());
+      if (!chunk_desc[c].empty()) rows.push_back(chunk_desc[c]);
+    }
+    if (!rows.empty()) cv::vconcat(rows, desc);
+  }
   keypoints->clear();
   keypoints->reserve(kps.size());
   *descriptors = cv::Mat(static_cast<int>(kps.size()), 32, CV_8U);

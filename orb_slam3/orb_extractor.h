@@ -4,6 +4,7 @@
 // orientation (Rosin) and steered BRIEF descriptors (computed by OpenCV's ORB on our keypoints).
 #pragma once
 
+#include <array>
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 #include <vector>
@@ -64,7 +65,7 @@ class OrbExtractor {
   std::vector<float> scale_factors_, level_sigma2_, inv_level_sigma2_;
   std::vector<int> features_per_level_;
   std::vector<int> umax_;  ///< half-width of the circular patch per row
-  cv::Ptr<cv::ORB> descriptor_;
+  std::array<cv::Ptr<cv::ORB>, 4> descriptors_;  ///< steered BRIEF, one per concurrent descriptor call
 };
 
 }  // namespace geogs::orb

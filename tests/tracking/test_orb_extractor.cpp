@@ -150,8 +150,9 @@ TEST(OrbExtractor, DescriptorsAreRotationInvariant) {
 }
 
 TEST(OrbExtractor, ResultDoesNotDependOnTheThreadCount) {
-  // The levels run on OpenCV's thread pool: one thread and four give the same keypoints (position, angle,
-  // octave, response, in the same order) and the same descriptors, bit for bit.
+  // The cell rows and levels run on OpenCV's thread pool, and from 8 threads on the descriptors are computed in
+  // 2-4 concurrent chunks: one thread, four and sixteen give the same keypoints (position, angle, octave,
+  // response, in the same order) and the same descriptors, bit for bit.
   OrbExtractor ex(OrbExtractorOptions{});
   const cv::Mat gray = roomImage();
   const int threads_before = cv::getNumThreads();
@@ -159,23 +160,27 @@ TEST(OrbExtractor, ResultDoesNotDependOnTheThreadCount) {
     cv::setNumThreads(threads);
     ex.extract(gray, kps, desc);
   };
-  std::vector<cv::KeyPoint> k1, k4;
-  cv::Mat d1, d4;
+  std::vector<cv::KeyPoint> k1;
+  cv::Mat d1;
   run(1, &k1, &d1);
-  run(4, &k4, &d4);
-  cv::setNumThreads(threads_before);
   ASSERT_GT(k1.size(), 500u);
-  ASSERT_EQ(k1.size(), k4.size());
-  for (size_t i = 0; i < k1.size(); ++i) {
-    EXPECT_EQ(k1[i].pt, k4[i].pt) << i;
-    EXPECT_EQ(k1[i].angle, k4[i].angle) << i;
-    EXPECT_EQ(k1[i].octave, k4[i].octave) << i;
-    EXPECT_EQ(k1[i].response, k4[i].response) << i;
+  for (int threads : {4, 16}) {
+    std::vector<cv::KeyPoint> kn;
+    cv::Mat dn;
+    run(threads, &kn, &dn);
+    ASSERT_EQ(k1.size(), kn.size()) << threads;
+    for (size_t i = 0; i < k1.size(); ++i) {
+      EXPECT_EQ(k1[i].pt, kn[i].pt) << threads << " threads, keypoint " << i;
+      EXPECT_EQ(k1[i].angle, kn[i].angle) << threads << " threads, keypoint " << i;
+      EXPECT_EQ(k1[i].octave, kn[i].octave) << threads << " threads, keypoint " << i;
+      EXPECT_EQ(k1[i].response, kn[i].response) << threads << " threads, keypoint " << i;
+    }
+    ASSERT_EQ(d1.size(), dn.size()) << threads;
+    EXPECT_EQ(cv::norm(d1, dn, cv::NORM_HAMMING), 0.0) << threads;
   }
-  ASSERT_EQ(d1.size(), d4.size());
-  EXPECT_EQ(cv::norm(d1, d4, cv::NORM_HAMMING), 0.0);
+  cv::setNumThreads(threads_before);
   std::set<int> octaves;
-  for (const auto& kp : k4) octaves.insert(kp.octave);
+  for (const auto& kp : k1) octaves.insert(kp.octave);
   EXPECT_EQ(octaves.size(), 8u);  // every level contributed to the compared set
 }
 
