@@ -13,7 +13,7 @@ geogs_set_warnings(geogs_raster_cpu)
 
 file(GLOB RASTER_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cuda/*.cu
      ${CMAKE_CURRENT_SOURCE_DIR}/cuda/*.cpp)
-if(GEOGS_CUDA_KERNELS AND RASTER_CUDA_SOURCES)
+if(GEOGS_CUDA_KERNELS)
   add_library(geogs_raster_cuda ${RASTER_CUDA_SOURCES})
   target_include_directories(geogs_raster_cuda PUBLIC ${PROJECT_SOURCE_DIR})
   target_link_libraries(geogs_raster_cuda PUBLIC CUDA::cudart)

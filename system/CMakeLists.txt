@@ -7,8 +7,7 @@
 #                       CPU image metrics, PNG plots, the live viewer's GL-free interface and its
 #                       loader). Always built, so its tests always run.
 #   geogs_system      : SlamSystem (tracker in the caller's thread -> listener -> mapper thread) and
-#                       the shared example driver. Needs the tracker, the mapper and the datasets;
-#                       it appears once those targets exist.
+#                       the shared example driver, over the tracker, the mapper and the datasets.
 #   geogs_system_render : renders a saved PLY map at given poses (evaluation tools); needs the mapper.
 add_library(geogs_system_core
   ${CMAKE_CURRENT_SOURCE_DIR}/gt_feeder.cpp
@@ -30,31 +29,17 @@ if(OpenMP_CXX_FOUND)
 endif()
 geogs_set_warnings(geogs_system_core)
 
-if(TARGET geogs_mapper)
-  add_library(geogs_system_render ${CMAKE_CURRENT_SOURCE_DIR}/map_render.cpp)
-  target_include_directories(geogs_system_render PUBLIC ${PROJECT_SOURCE_DIR})
-  target_link_libraries(geogs_system_render PUBLIC geogs_system_core geogs_mapper)
-  geogs_set_warnings(geogs_system_render)
-endif()
+add_library(geogs_system_render ${CMAKE_CURRENT_SOURCE_DIR}/map_render.cpp)
+target_include_directories(geogs_system_render PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(geogs_system_render PUBLIC geogs_system_core geogs_mapper)
+geogs_set_warnings(geogs_system_render)
 
-set(GEOGS_SYSTEM_FULL OFF)
-if(TARGET geogs_tracking AND TARGET geogs_mapper AND TARGET geogs_datasets
-   AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp)
-  set(GEOGS_SYSTEM_FULL ON)
-endif()
-set(GEOGS_SYSTEM_FULL ${GEOGS_SYSTEM_FULL} PARENT_SCOPE)
-
-if(GEOGS_SYSTEM_FULL)
-  add_library(geogs_system
-    ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/live_source.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/rgbd_driver.cpp)
-  target_include_directories(geogs_system PUBLIC ${PROJECT_SOURCE_DIR})
-  # The mapper is linked here and into examples only, never into orb_slam3.
-  target_link_libraries(geogs_system PUBLIC geogs_system_core geogs_system_render geogs_tracking geogs_mapper
-                        geogs_datasets)
-  geogs_set_warnings(geogs_system)
-else()
-  message(STATUS "GeoGS: geogs_system (SlamSystem, example driver) waits for geogs_tracking, geogs_mapper "
-                 "and geogs_datasets")
-endif()
+add_library(geogs_system
+  ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/live_source.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/rgbd_driver.cpp)
+target_include_directories(geogs_system PUBLIC ${PROJECT_SOURCE_DIR})
+# The mapper is linked here and into examples only, never into orb_slam3.
+target_link_libraries(geogs_system PUBLIC geogs_system_core geogs_system_render geogs_tracking geogs_mapper
+                      geogs_datasets)
+geogs_set_warnings(geogs_system)

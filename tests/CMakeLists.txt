@@ -20,9 +20,7 @@ function(geogs_add_test name)
   gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-file(GLOB TEST_SUBDIRS LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
-foreach(dir ${TEST_SUBDIRS})
-  if(IS_DIRECTORY ${dir} AND EXISTS ${dir}/CMakeLists.txt)
-    add_subdirectory(${dir})
-  endif()
+# One folder per source folder it tests (support/ holds header-only helpers shared by all of them).
+foreach(dir core datasets raster_cpu raster_gpu tracking mapper_core mapper system viewer fuzz)
+  add_subdirectory(${dir})
 endforeach()

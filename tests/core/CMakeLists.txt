@@ -2,8 +2,9 @@ geogs_add_test(core_foundation_tests
   SOURCES test_image_io.cpp test_trajectory_io.cpp test_trajectory_eval.cpp test_camera_yaml.cpp test_atomic_file.cpp test_rgbd.cpp test_camera_keys.cpp test_blocking_queue.cpp
   LIBS geogs_core)
 
-# The command-line tool must reproduce the TUM benchmark's evaluate_ate.py figure and fail cleanly.
-if(TARGET evaluate_trajectory AND EXISTS "${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt")
+# The command-line tool must reproduce the TUM benchmark's evaluate_ate.py figure and fail cleanly (registered
+# only where the shared trajectories exist, since they are the tool's arguments).
+if(EXISTS "${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt")
   add_test(NAME cli_evaluate_trajectory_fr1_xyz
            COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
                    ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-rgbdslam.txt)

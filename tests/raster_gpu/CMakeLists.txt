@@ -1,6 +1,6 @@
 # GPU parity tests (label gpu: need an NVIDIA GPU; CI only compiles them, scripts/test.sh runs
 # ctest -LE gpu). Built whenever the CUDA kernels are (nvcc present).
-if(GEOGS_CUDA_KERNELS AND TARGET geogs_raster_cuda AND TARGET geogs_raster_cpu)
+if(GEOGS_CUDA_KERNELS)
   geogs_add_test(test_raster_gpu
     SOURCES raster_parity_test.cpp cuda_ops_test.cpp
     LIBS geogs_raster_cuda geogs_raster_cpu CUDA::cudart

@@ -1,18 +1,14 @@
 # Tests of the tracking front end.
-if(TARGET geogs_tracking)
-  geogs_add_test(test_tracking_units
-    SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_settings.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_orb_extractor.cpp
-            ${CMAKE_CURRENT_SOURCE_DIR}/test_optimizer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_vocabulary.cpp
-            ${CMAKE_CURRENT_SOURCE_DIR}/test_global_ba.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_dense_depth.cpp
-            ${CMAKE_CURRENT_SOURCE_DIR}/test_map.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_rolling_shutter.cpp
-    LIBS geogs_tracking)
-  geogs_add_test(test_tracking_system
-    SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_synthetic.cpp
-    LIBS geogs_tracking)
-endif()
+geogs_add_test(test_tracking_units
+  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_settings.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_orb_extractor.cpp
+          ${CMAKE_CURRENT_SOURCE_DIR}/test_optimizer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_vocabulary.cpp
+          ${CMAKE_CURRENT_SOURCE_DIR}/test_global_ba.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_dense_depth.cpp
+          ${CMAKE_CURRENT_SOURCE_DIR}/test_map.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_rolling_shutter.cpp
+  LIBS geogs_tracking)
+geogs_add_test(test_tracking_system
+  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_synthetic.cpp
+  LIBS geogs_tracking)
 # Real Kinect frames (../shared/data; the test skips without them).
-if(TARGET geogs_tracking AND TARGET geogs_datasets)
-  geogs_add_test(test_tracking_real
-    SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_real.cpp
-    LIBS geogs_tracking geogs_datasets)
-endif()
+geogs_add_test(test_tracking_real
+  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_tracker_real.cpp
+  LIBS geogs_tracking geogs_datasets)

@@ -3,7 +3,7 @@
 # its own Xvfb (Mesa's software GL; scripts/install_deps.sh installs both) and skips, saying why, without one.
 geogs_add_test(viewer_math_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_camera_control.cpp LIBS geogs_viewer_math)
 
-if(TARGET view_map AND TARGET tum_rgbd AND TARGET render_trajectory AND TARGET generate_synthetic)
+if(GEOGS_VIEWER_FOUND)
   geogs_add_test(viewer_window_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_viewer_window.cpp
                  LIBS geogs_core)
   add_dependencies(viewer_window_tests view_map tum_rgbd render_trajectory generate_synthetic geogs_live_viewer)
