@@ -3,6 +3,7 @@
 #include <nanoflann.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "core/error.h"
@@ -78,6 +79,152 @@ std::vector<double> meanSquaredKnnDistances(const float* points, size_t n, int k
   return out;
 }
 
+/// The exact grid search behind meanSquaredKnnDistances{2d,3d}Grid: points binned into cubic cells holding
+/// ~k points each, each query scanning rings of cells (Chebyshev distance r = 0, 1, ...) until the k-th
+/// distance found is shorter than any point outside the rings can be. Distances are the k-d tree's floats
+/// (nanoflann's L2_Simple_Adaptor<float>: d0*d0 + d1*d1 [+ d2*d2], in that order) and the k smallest are summed
+/// ascending in double, as from the tree, so both give the same doubles.
+template <int Dim>
+std::vector<double> meanSquaredKnnDistancesGrid(const float* p, size_t n, int k) {
+  static_assert(Dim == 2 || Dim == 3, "2D or 3D points");
+  std::vector<double> out(n, -1.0);
+  if (n < 2) return out;
+  const int want = static_cast<int>(std::min<int64_t>(std::min(k, 32), static_cast<int64_t>(n) - 1));
+  // The grid spans the points' extent: image points' bounding box (2D); for 3D clouds the robust extent (0.5 %
+  // to 99.5 % on each axis, so that a few far depth points do not coarsen it), points outside being binned into
+  // the border cells. That keeps the search exact: a point binned inward is only farther from every query than
+  // its cell says, which the ring bound below allows.
+  std::array<float, Dim> lo, hi;
+  if constexpr (Dim == 2) {
+    for (int d = 0; d < Dim; ++d) lo[d] = hi[d] = p[d];
+    for (size_t i = 1; i < n; ++i)
+      for (int d = 0; d < Dim; ++d) lo[d] = std::min(lo[d], p[Dim * i + d]), hi[d] = std::max(hi[d], p[Dim * i + d]);
+  } else {
+    std::vector<float> axis(n);
+    const size_t a = n / 200, b = n - 1 - n / 200;
+    for (int d = 0; d < Dim; ++d) {
+      for (size_t i = 0; i < n; ++i) axis[i] = p[Dim * i + d];
+      std::nth_element(axis.begin(), axis.begin() + static_cast<std::ptrdiff_t>(a), axis.end());
+      lo[d] = axis[a];
+      std::nth_element(axis.begin(), axis.begin() + static_cast<std::ptrdiff_t>(b), axis.end());
+      hi[d] = axis[b];
+    }
+  }
+  std::array<double, Dim> span;
+  double widest = 0;
+  for (int d = 0; d < Dim; ++d) {
+    span[d] = static_cast<double>(hi[d]) - static_cast<double>(lo[d]);
+    widest = std::max(widest, span[d]);
+  }
+  // Cells holding ~`want` points where the points lie: image points fill their rectangle (2D); seed clouds lie
+  // on surfaces (3D), whose area is taken as that of the box's three faces at a corner (ab + bc + ca: a room's
+  // floor and two walls). At most 2048 (2D) / 256 (3D) cells a side and ~8 cells per point.
+  double area = 0;
+  if constexpr (Dim == 2) area = span[0] * span[1];
+  else area = span[0] * span[1] + span[1] * span[2] + span[2] * span[0];
+  const double max_side = Dim == 2 ? 2048.0 : 256.0;
+  double cell = std::sqrt(std::max(area, Dim == 2 ? 1.0 : 1e-12) * want / static_cast<double>(n));
+  cell = std::max({cell, Dim == 2 ? 1e-3 : 1e-6, widest / max_side});
+  std::array<int, Dim> g;
+  size_t n_cells = 0;
+  for (;;) {
+    n_cells = 1;
+    for (int d = 0; d < Dim; ++d) {
+      g[d] = static_cast<int>(span[d] / cell) + 1;
+      n_cells *= static_cast<size_t>(g[d]);
+    }
+    if (n_cells <= 8 * n + 64) break;
+    cell *= 1.25;
+  }
+  auto coord = [&](size_t i, int d) {
+    const double x = (static_cast<double>(p[Dim * i + d]) - static_cast<double>(lo[d])) / cell;
+    return std::clamp(static_cast<int>(std::floor(x)), 0, g[d] - 1);
+  };
+  auto flat = [&](const std::array<int, Dim>& c) {
+    size_t f = static_cast<size_t>(c[Dim - 1]);
+    for (int d = Dim - 2; d >= 0; --d) f = f * static_cast<size_t>(g[d]) + static_cast<size_t>(c[d]);
+    return f;
+  };
+  // Points by cell (CSR): start[c] .. start[c + 1] in `order`, ascending point index within a cell.
+  std::vector<int> start(n_cells + 1, 0), order(n);
+  std::vector<std::array<int, Dim>> cell_of(n);
+  for (size_t i = 0; i < n; ++i) {
+    for (int d = 0; d < Dim; ++d) cell_of[i][d] = coord(i, d);
+    ++start[flat(cell_of[i]) + 1];
+  }
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (size_t i = 0; i < n; ++i) order[static_cast<size_t>(fill[flat(cell_of[i])]++)] = static_cast<int>(i);
+  }
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < static_cast<int64_t>(n); ++i) {
+    const float* q = p + Dim * i;
+    const std::array<int, Dim>& qc = cell_of[static_cast<size_t>(i)];
+    float best[32];  // the `want` smallest squared distances so far, ascending
+    int have = 0;
+    auto scanCell = [&](const std::array<int, Dim>& c) {
+      const size_t f = flat(c);
+      for (int j = start[f]; j < start[f + 1]; ++j) {
+        const size_t o = static_cast<size_t>(order[static_cast<size_t>(j)]);
+        if (o == static_cast<size_t>(i)) continue;
+        float d2 = 0;
+        for (int d = 0; d < Dim; ++d) {
+          const float diff = q[d] - p[Dim * o + d];
+          d2 += diff * diff;
+        }
+        if (have == want && !(d2 < best[want - 1])) continue;
+        int pos = have < want ? have++ : want - 1;
+        while (pos > 0 && best[pos - 1] > d2) {
+          best[pos] = best[pos - 1];
+          --pos;
+        }
+        best[pos] = d2;
+      }
+    };
+    for (int r = 0;; ++r) {
+      // Ring r: the cells at Chebyshev distance exactly r from the query's cell.
+      std::array<int, Dim> c;
+      if constexpr (Dim == 2) {
+        for (int dv = -r; dv <= r; ++dv) {
+          c[1] = qc[1] + dv;
+          if (c[1] < 0 || c[1] >= g[1]) continue;
+          const int step = (dv == -r || dv == r) ? 1 : 2 * r;
+          for (int du = -r; du <= r; du += step > 0 ? step : 1) {
+            c[0] = qc[0] + du;
+            if (c[0] >= 0 && c[0] < g[0]) scanCell(c);
+          }
+        }
+      } else {
+        for (int dw = -r; dw <= r; ++dw) {
+          c[2] = qc[2] + dw;
+          if (c[2] < 0 || c[2] >= g[2]) continue;
+          for (int dv = -r; dv <= r; ++dv) {
+            c[1] = qc[1] + dv;
+            if (c[1] < 0 || c[1] >= g[1]) continue;
+            const bool on_face = dw == -r || dw == r || dv == -r || dv == r;
+            const int step = on_face ? 1 : 2 * r;
+            for (int du = -r; du <= r; du += step > 0 ? step : 1) {
+              c[0] = qc[0] + du;
+              if (c[0] >= 0 && c[0] < g[0]) scanCell(c);
+            }
+          }
+        }
+      }
+      // Cells beyond ring r are at least r whole cells away from the query.
+      const double reach = static_cast<double>(r) * cell;
+      bool covered = true;
+      for (int d = 0; d < Dim; ++d) covered = covered && qc[d] - r <= 0 && qc[d] + r >= g[d] - 1;
+      // (Strictly inside, with a margin for the float rounding of a farther point's distance.)
+      if (covered || (have == want && static_cast<double>(best[want - 1]) < reach * reach * (1 - 1e-6))) break;
+    }
+    double sum = 0;
+    for (int j = 0; j < have; ++j) sum += static_cast<double>(best[j]);
+    if (have > 0) out[static_cast<size_t>(i)] = sum / have;
+  }
+  return out;
+}
+
 }  // namespace
 
 namespace detail {
@@ -85,86 +232,14 @@ namespace detail {
 std::vector<double> meanSquaredKnnDistances2dKdTree(const float* uv, size_t n, int k) {
   return meanSquaredKnnDistances<2>(uv, n, k);
 }
-
 std::vector<double> meanSquaredKnnDistances2dGrid(const float* uv, size_t n, int k) {
-  std::vector<double> out(n, -1.0);
-  if (n < 2) return out;
-  const int want = static_cast<int>(std::min<int64_t>(std::min(k, 32), static_cast<int64_t>(n) - 1));
-  float min_u = uv[0], max_u = uv[0], min_v = uv[1], max_v = uv[1];
-  for (size_t i = 1; i < n; ++i) {
-    min_u = std::min(min_u, uv[2 * i]), max_u = std::max(max_u, uv[2 * i]);
-    min_v = std::min(min_v, uv[2 * i + 1]), max_v = std::max(max_v, uv[2 * i + 1]);
-  }
-  // Cells holding ~`want` points each on average; at most 2048 cells a side (a wider spread gets bigger cells).
-  const double span_u = static_cast<double>(max_u) - static_cast<double>(min_u),
-               span_v = static_cast<double>(max_v) - static_cast<double>(min_v);
-  double cell = std::sqrt(std::max(span_u * span_v, 1.0) * want / static_cast<double>(n));
-  cell = std::max({cell, 1e-3, span_u / 2048.0, span_v / 2048.0});
-  const int gu = static_cast<int>(span_u / cell) + 1, gv = static_cast<int>(span_v / cell) + 1;
-  auto cellOf = [&](size_t i, int* cu, int* cv) {
-    *cu = std::min(gu - 1, static_cast<int>((static_cast<double>(uv[2 * i]) - static_cast<double>(min_u)) / cell));
-    *cv = std::min(gv - 1, static_cast<int>((static_cast<double>(uv[2 * i + 1]) - static_cast<double>(min_v)) / cell));
-  };
-  // Points by cell (CSR): start[c] .. start[c + 1] in `order`, ascending point index within a cell.
-  std::vector<int> start(static_cast<size_t>(gu) * gv + 1, 0), order(n);
-  std::vector<int> cell_of(n);
-  for (size_t i = 0; i < n; ++i) {
-    int cu, cv;
-    cellOf(i, &cu, &cv);
-    cell_of[i] = cv * gu + cu;
-    ++start[static_cast<size_t>(cell_of[i]) + 1];
-  }
-  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
-  {
-    std::vector<int> fill(start.begin(), start.end() - 1);
-    for (size_t i = 0; i < n; ++i) order[static_cast<size_t>(fill[static_cast<size_t>(cell_of[i])]++)] = static_cast<int>(i);
-  }
-#pragma omp parallel for schedule(static)
-  for (int64_t i = 0; i < static_cast<int64_t>(n); ++i) {
-    const float qu = uv[2 * i], qv = uv[2 * i + 1];
-    const int cu = cell_of[static_cast<size_t>(i)] % gu, cv = cell_of[static_cast<size_t>(i)] / gu;
-    float best[32];  // the `want` smallest squared distances so far, ascending
-    int have = 0;
-    for (int r = 0;; ++r) {
-      // Ring r: the cells at Chebyshev distance r from the query's cell.
-      for (int dv = -r; dv <= r; ++dv) {
-        const int y = cv + dv;
-        if (y < 0 || y >= gv) continue;
-        const int step = (dv == -r || dv == r) ? 1 : 2 * r;
-        for (int du = -r; du <= r; du += step > 0 ? step : 1) {
-          const int x = cu + du;
-          if (x < 0 || x >= gu) continue;
-          const size_t c = static_cast<size_t>(y) * gu + x;
-          for (int j = start[c]; j < start[c + 1]; ++j) {
-            if (order[static_cast<size_t>(j)] == i) continue;
-            const size_t o = static_cast<size_t>(order[static_cast<size_t>(j)]);
-            // The k-d tree's metric, term for term (nanoflann's L2_Simple_Adaptor<float>): the same floats.
-            float d2 = 0;
-            const float d0 = qu - uv[2 * o], d1 = qv - uv[2 * o + 1];
-            d2 += d0 * d0;
-            d2 += d1 * d1;
-            if (have == want && !(d2 < best[want - 1])) continue;
-            int p = have < want ? have++ : want - 1;
-            while (p > 0 && best[p - 1] > d2) {
-              best[p] = best[p - 1];
-              --p;
-            }
-            best[p] = d2;
-          }
-        }
-      }
-      // Cells beyond ring r are at least r whole cells away from the query.
-      const double reach = static_cast<double>(r) * cell;
-      const bool covered = cu - r <= 0 && cv - r <= 0 && cu + r >= gu - 1 && cv + r >= gv - 1;
-      // (Strictly inside, with a margin for the float rounding of a farther point's distance.)
-      if (covered || (have == want && static_cast<double>(best[want - 1]) < reach * reach * (1 - 1e-6))) break;
-    }
-    // The mean in the k-d tree's order (ascending), in double: the same sum.
-    double sum = 0;
-    for (int j = 0; j < have; ++j) sum += static_cast<double>(best[j]);
-    if (have > 0) out[static_cast<size_t>(i)] = sum / have;
-  }
-  return out;
+  return meanSquaredKnnDistancesGrid<2>(uv, n, k);
+}
+std::vector<double> meanSquaredKnnDistances3dKdTree(const float* xyz, size_t n, int k) {
+  return meanSquaredKnnDistances<3>(xyz, n, k);
+}
+std::vector<double> meanSquaredKnnDistances3dGrid(const float* xyz, size_t n, int k) {
+  return meanSquaredKnnDistancesGrid<3>(xyz, n, k);
 }
 
 }  // namespace detail
@@ -397,7 +472,8 @@ torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor&
   float* o = out.data_ptr<float>();
   const float* f = fb.data_ptr<float>();
   if (n == 1) return fallback.to(points.device()).clone();
-  const std::vector<double> d2 = meanSquaredKnnDistances<3>(xyz, static_cast<size_t>(n), k);
+  // The exact grid (the k-d tree's doubles, bit for bit; O(n) on the surface-like seed clouds).
+  const std::vector<double> d2 = detail::meanSquaredKnnDistances3dGrid(xyz, static_cast<size_t>(n), k);
   for (int64_t i = 0; i < n; ++i) {
     // 3DGS: dist2 = clamp_min(mean squared 3-NN distance, 1e-7); scale = sqrt(dist2).
     const double m = d2[static_cast<size_t>(i)];

@@ -2,8 +2,8 @@
 // and their initial isotropic scale (Photo-SLAM / 3DGS k-NN rule, or the paper's camera-aware rule).
 //
 // All tensors live on the caller's device; back-projection and scale rules are torch ops. Only the k-NN
-// search runs on the host (nanoflann k-d tree over the new points of one batch, as 3DGS's distCUDA2 does
-// over the initial cloud).
+// search runs on the host (an exact grid search over the new points of one batch, as 3DGS's distCUDA2 does
+// over the initial cloud; it returns nanoflann's k-d tree results bit for bit).
 #pragma once
 
 #include <torch/torch.h>
@@ -120,12 +120,15 @@ torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options);
 
 namespace detail {
-/// For each of the n 2D points (u, v floats, row-major): the mean squared distance to its k (<= 32) nearest
-/// other points (fewer when n - 1 < k), -1 when there is no other point. The k-d tree (nanoflann) and an exact
-/// grid search that computes the same float distances and sums them in the same order (bit-identical results;
-/// the grid is O(n) for image points). Exposed for the test that holds them equal.
+/// For each of the n 2D (u, v) / 3D (x, y, z) points (floats, row-major): the mean squared distance to its
+/// k (<= 32) nearest other points (fewer when n - 1 < k), -1 when there is no other point. The k-d tree
+/// (nanoflann) and an exact grid search that computes the same float distances and sums them in the same order
+/// (bit-identical results; the grid is O(n) for image points and surface-like clouds). The mapper uses the
+/// grids; the trees are exposed for the tests that hold them equal.
 std::vector<double> meanSquaredKnnDistances2dKdTree(const float* uv, size_t n, int k);
 std::vector<double> meanSquaredKnnDistances2dGrid(const float* uv, size_t n, int k);
+std::vector<double> meanSquaredKnnDistances3dKdTree(const float* xyz, size_t n, int k);
+std::vector<double> meanSquaredKnnDistances3dGrid(const float* xyz, size_t n, int k);
 }  // namespace detail
 
 }  // namespace geogs::mapper

@@ -345,3 +345,52 @@ TEST(FootprintKnn, GridSearchEqualsTheKdTreeBitForBit) {
     }
   }
 }
+
+TEST(SeedKnn, GridSearchEqualsTheKdTreeBitForBit3d) {
+  // The seeding k-NN's clouds: points on surfaces (back-projected depth), map points, duplicates where a
+  // keypoint's depth was seeded twice, a far outlier that stretches the bounding box.
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> U(-2.f, 2.f), D(0.5f, 4.f);
+  std::normal_distribution<float> N(0.f, 0.01f);
+  std::vector<std::vector<float>> sets;
+  for (int n : {2, 3, 4, 5, 40, 5000}) {  // uniform in a box, incl. fewer points than k + 1
+    std::vector<float> p;
+    for (int i = 0; i < n; ++i) p.insert(p.end(), {U(rng), U(rng), D(rng)});
+    sets.push_back(p);
+  }
+  {  // a room: floor, two walls and a table top sampled as a depth camera sees them, with noise
+    std::vector<float> p;
+    for (int i = 0; i < 6000; ++i) p.insert(p.end(), {U(rng), 1.2f + N(rng), D(rng)});
+    for (int i = 0; i < 6000; ++i) p.insert(p.end(), {U(rng), U(rng) * 0.6f, 4.f + N(rng)});
+    for (int i = 0; i < 4000; ++i) p.insert(p.end(), {-2.f + N(rng), U(rng) * 0.6f, D(rng)});
+    for (int i = 0; i < 3000; ++i) p.insert(p.end(), {U(rng) * 0.3f, 0.4f + N(rng), 2.f + U(rng) * 0.2f});
+    for (int i = 0; i < 1000; ++i) p.insert(p.end(), {p[3 * i], p[3 * i + 1], p[3 * i + 2]});  // duplicates
+    p.insert(p.end(), {30.f, -5.f, 39.f});  // one far point (depth up to 40 m is accepted)
+    sets.push_back(p);
+  }
+  {  // a regular lattice on a plane (many equal distances), points on one line, all coincident
+    std::vector<float> lattice, line, same;
+    for (int y = 0; y < 60; ++y)
+      for (int x = 0; x < 80; ++x) lattice.insert(lattice.end(), {0.05f * x, 0.05f * y, 2.f});
+    for (int i = 0; i < 3000; ++i) line.insert(line.end(), {U(rng), 0.5f, 1.5f});
+    for (int i = 0; i < 50; ++i) same.insert(same.end(), {0.25f, -0.5f, 1.f});
+    sets.push_back(lattice);
+    sets.push_back(line);
+    sets.push_back(same);
+  }
+  for (int k : {1, 3, 8}) {
+    for (const auto& p : sets) {
+      const size_t n = p.size() / 3;
+      const std::vector<double> tree = geogs::mapper::detail::meanSquaredKnnDistances3dKdTree(p.data(), n, k);
+      const std::vector<double> grid = geogs::mapper::detail::meanSquaredKnnDistances3dGrid(p.data(), n, k);
+      ASSERT_EQ(tree.size(), grid.size());
+      size_t differ = 0;
+      for (size_t i = 0; i < n; ++i) differ += std::memcmp(&tree[i], &grid[i], sizeof(double)) != 0;
+      EXPECT_EQ(differ, 0u) << "k " << k << ", n " << n << ": first " << [&] {
+        for (size_t i = 0; i < n; ++i)
+          if (tree[i] != grid[i]) return std::to_string(i) + ": " + std::to_string(tree[i]) + " vs " + std::to_string(grid[i]);
+        return std::string("-");
+      }();
+    }
+  }
+}
