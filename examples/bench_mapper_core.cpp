@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/json.h"
 #include "gaussian_mapper/adam.h"
 #include "gaussian_mapper/density_control.h"
 #include "gaussian_mapper/gaussian_model.h"
@@ -219,6 +220,25 @@ int main(int argc, char** argv) {
         (void)geogs::mapper::detail::meanSquaredKnnDistances2dGrid(px.data(), px.size() / 2, 3);
       }));
     }
+    {
+      // The seeding k-NN (k = 3, 3DGS's rule): ~10 keyframes of depth at the keypoints, points on the surfaces
+      // of a room (floor, back wall, side wall, a table top) with 1 cm of noise and one far point.
+      std::mt19937 rng(4);
+      std::uniform_real_distribution<float> U(-2.f, 2.f), D(0.5f, 4.f);
+      std::normal_distribution<float> N(0.f, 0.01f);
+      std::vector<float> xyz;
+      for (int i = 0; i < 6000; ++i) xyz.insert(xyz.end(), {U(rng), 1.2f + N(rng), D(rng)});
+      for (int i = 0; i < 6000; ++i) xyz.insert(xyz.end(), {U(rng), 0.6f * U(rng), 4.f + N(rng)});
+      for (int i = 0; i < 5000; ++i) xyz.insert(xyz.end(), {-2.f + N(rng), 0.6f * U(rng), D(rng)});
+      for (int i = 0; i < 3000; ++i) xyz.insert(xyz.end(), {0.3f * U(rng), 0.4f + N(rng), 2.f + 0.2f * U(rng)});
+      xyz.insert(xyz.end(), {30.f, -5.f, 39.f});
+      rows.push_back(timeIt("seed 3-NN, 20k surface points (k-d tree)", o, dev, none, [&] {
+        (void)geogs::mapper::detail::meanSquaredKnnDistances3dKdTree(xyz.data(), xyz.size() / 3, 3);
+      }));
+      rows.push_back(timeIt("seed 3-NN, 20k surface points (grid)", o, dev, none, [&] {
+        (void)geogs::mapper::detail::meanSquaredKnnDistances3dGrid(xyz.data(), xyz.size() / 3, 3);
+      }));
+    }
 
     if (o.viewer_width > 0) {
       // The live viewer's path while training runs on another thread (the mapper's): a copy of the map under
@@ -277,15 +297,20 @@ int main(int argc, char** argv) {
                 static_cast<long long>(ds.before), static_cast<long long>(ds.after));
     std::printf("%-36s %12s %12s\n", "operation", "median ms", "p90 ms");
     for (const Row& r : rows) std::printf("%-36s %12.3f %12.3f\n", r.name.c_str(), r.median_ms, r.p90_ms);
-    std::printf("{\"bench\":\"mapper_core\",\"device\":\"%s\",\"width\":%d,\"height\":%d,\"gaussians\":%d,\"threads\":%d",
-                o.device.c_str(), o.width, o.height, o.gaussians, torch::get_num_threads());
+    geogs::Json line = {{"bench", "mapper_core"},
+                        {"device", o.device},
+                        {"width", o.width},
+                        {"height", o.height},
+                        {"gaussians", o.gaussians},
+                        {"threads", torch::get_num_threads()}};
     for (const Row& r : rows) {
       std::string key = r.name;
       for (char& c : key)
         if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-      std::printf(",\"%s_median_ms\":%.4f,\"%s_p90_ms\":%.4f", key.c_str(), r.median_ms, key.c_str(), r.p90_ms);
+      line[key + "_median_ms"] = geogs::jsonRounded(r.median_ms, 4);
+      line[key + "_p90_ms"] = geogs::jsonRounded(r.p90_ms, 4);
     }
-    std::printf("}\n");
+    std::printf("%s\n", geogs::jsonLine(line).c_str());
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_mapper_core: %s\n", e.what());

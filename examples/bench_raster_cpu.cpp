@@ -21,6 +21,7 @@
 #endif
 
 #include "core/error.h"
+#include "core/json.h"
 #include "cuda_rasterizer/rasterizer.h"
 
 namespace {
@@ -212,13 +213,24 @@ int main(int argc, char** argv) {
     for (const auto& [name, tc] : rows)
       std::printf("%-18s %12.2f %12.2f %14.2f %18.2f\n", name, percentile(*tc.first, 0.5), percentile(*tc.first, 0.9),
                   percentile(*tc.second, 0.5), percentile(*tc.second, 0.5) / threads);
-    std::printf("{\"bench\":\"raster_cpu\",\"width\":%d,\"height\":%d,\"gaussians\":%d,\"visible\":%d,"
-                "\"sh_degree\":%d,\"threads\":%d,\"iters\":%d,\"forward_median_ms\":%.3f,\"forward_p90_ms\":%.3f,"
-                "\"backward_median_ms\":%.3f,\"backward_p90_ms\":%.3f,\"step_median_ms\":%.3f,"
-                "\"step_p90_ms\":%.3f,\"forward_cpu_median_ms\":%.3f,\"backward_cpu_median_ms\":%.3f}\n",
-                o.width, o.height, N, visible, o.sh_degree, threads, o.iters, percentile(t_fwd, 0.5),
-                percentile(t_fwd, 0.9), percentile(t_bwd, 0.5), percentile(t_bwd, 0.9), percentile(t_step, 0.5),
-                percentile(t_step, 0.9), percentile(c_fwd, 0.5), percentile(c_bwd, 0.5));
+    auto ms = [](double v) { return geogs::jsonRounded(v, 3); };
+    const geogs::Json line = {{"bench", "raster_cpu"},
+                              {"width", o.width},
+                              {"height", o.height},
+                              {"gaussians", N},
+                              {"visible", visible},
+                              {"sh_degree", o.sh_degree},
+                              {"threads", threads},
+                              {"iters", o.iters},
+                              {"forward_median_ms", ms(percentile(t_fwd, 0.5))},
+                              {"forward_p90_ms", ms(percentile(t_fwd, 0.9))},
+                              {"backward_median_ms", ms(percentile(t_bwd, 0.5))},
+                              {"backward_p90_ms", ms(percentile(t_bwd, 0.9))},
+                              {"step_median_ms", ms(percentile(t_step, 0.5))},
+                              {"step_p90_ms", ms(percentile(t_step, 0.9))},
+                              {"forward_cpu_median_ms", ms(percentile(c_fwd, 0.5))},
+                              {"backward_cpu_median_ms", ms(percentile(c_bwd, 0.5))}};
+    std::printf("%s\n", geogs::jsonLine(line).c_str());
     return 0;
   } catch (const geogs::InputError& e) {
     std::fprintf(stderr, "bench_raster_cpu: %s\n", e.what());

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "core/json.h"
 #include "cuda_rasterizer/cuda_ops.h"
 #include "cuda_rasterizer/rasterizer.h"
 
@@ -481,52 +482,63 @@ int main(int argc, char** argv) {
     std::printf("CPU reference %dx%d N=%d: forward %.1f ms, backward %.1f ms (median of %d)\n", cpu.w, cpu.h, cpu.n,
                 cpu.fwd_ms, cpu.bwd_ms, cpu_iters);
 
-    std::string json = "{\"bench\":\"rasterizer\",\"device\":\"" + device + "\",\"iters\":" + std::to_string(iters) +
-                       ",\"gpu\":[";
-    char buf[512];
-    for (size_t i = 0; i < timed.size(); ++i) {
-      const Row& r = timed[i];
-      std::snprintf(buf, sizeof(buf),
-                    "%s{\"camera\":\"%s\",\"w\":%d,\"h\":%d,\"n\":%d,\"visible\":%d,\"pairs\":%d,\"fwd_ms\":%.4f,\"fwd_p90_ms\":%.4f,"
-                    "\"bwd_ms\":%.4f,\"bwd_p90_ms\":%.4f,\"step_ms\":%.4f,\"step_p90_ms\":%.4f}",
-                    i ? "," : "", r.camera.c_str(), r.w, r.h, r.n, r.visible, r.pairs, r.fwd.median, r.fwd.p90, r.bwd.median, r.bwd.p90,
-                    r.step.median, r.step.p90);
-      json += buf;
-    }
-    std::snprintf(buf, sizeof(buf), "],\"cpu\":{\"w\":%d,\"h\":%d,\"n\":%d,\"fwd_ms\":%.2f,\"bwd_ms\":%.2f}}", cpu.w,
-                  cpu.h, cpu.n, cpu.fwd_ms, cpu.bwd_ms);
-    json += buf;
-    std::printf("%s\n", json.c_str());
+    using geogs::jsonRounded;
+    geogs::Json gpu_rows = geogs::Json::array();
+    for (const Row& r : timed)
+      gpu_rows.push_back({{"camera", r.camera},
+                          {"w", r.w},
+                          {"h", r.h},
+                          {"n", r.n},
+                          {"visible", r.visible},
+                          {"pairs", r.pairs},
+                          {"fwd_ms", jsonRounded(r.fwd.median, 4)},
+                          {"fwd_p90_ms", jsonRounded(r.fwd.p90, 4)},
+                          {"bwd_ms", jsonRounded(r.bwd.median, 4)},
+                          {"bwd_p90_ms", jsonRounded(r.bwd.p90, 4)},
+                          {"step_ms", jsonRounded(r.step.median, 4)},
+                          {"step_p90_ms", jsonRounded(r.step.p90, 4)}});
+    const geogs::Json line = {{"bench", "rasterizer"},
+                              {"device", device},
+                              {"iters", iters},
+                              {"gpu", std::move(gpu_rows)},
+                              {"cpu",
+                               {{"w", cpu.w},
+                                {"h", cpu.h},
+                                {"n", cpu.n},
+                                {"fwd_ms", jsonRounded(cpu.fwd_ms, 2)},
+                                {"bwd_ms", jsonRounded(cpu.bwd_ms, 2)}}}};
+    std::printf("%s\n", geogs::jsonLine(line).c_str());
     if (!export_dir.empty()) {
       // For scripts/gsplat_side_by_side.py: the scenes of the rows as PLY, every row's camera and our times.
-      std::string cams = "{\"rows\":[";
+      geogs::Json export_rows = geogs::Json::array();
       std::vector<int> written;
-      for (size_t i = 0; i < rows.size(); ++i) {
-        const Row& r = rows[i];
+      for (const Row& r : rows) {
         if (std::find(written.begin(), written.end(), r.n) == written.end()) {
           writeScenePly(makeRoom(r.n, 1234u + static_cast<uint32_t>(r.n)), export_dir + "/room_" + std::to_string(r.n) + ".ply");
           written.push_back(r.n);
         }
         const CameraParams c = r.camera == "wide" ? makeWideCamera(r.w, r.h)
                                                   : makeCamera(r.w, r.h, r.w == 640 ? 525.f : 600.f);
-        std::string T;
-        for (int k = 0; k < 16; ++k) {
-          char v[32];
-          std::snprintf(v, sizeof(v), "%s%.9g", k ? "," : "", static_cast<double>(k < 12 ? c.T_cam_world[k] : (k == 15 ? 1.f : 0.f)));
-          T += v;
-        }
+        geogs::Json T = geogs::Json::array();
+        for (int k = 0; k < 16; ++k) T.push_back(k < 12 ? geogs::jsonFloat(c.T_cam_world[k]) : (k == 15 ? 1.0 : 0.0));
         // Without a GPU (an export for another machine) our times are null.
-        auto ms = [&](double t) { return r.visible < 0 ? std::string("null") : std::to_string(t); };
-        std::snprintf(buf, sizeof(buf),
-                      "%s{\"camera\":\"%s\",\"w\":%d,\"h\":%d,\"n\":%d,\"ply\":\"room_%d.ply\",\"fx\":%.6f,"
-                      "\"fy\":%.6f,\"cx\":%.6f,\"cy\":%.6f,\"visible\":%d,\"ours_fwd_ms\":%s,\"ours_bwd_ms\":%s,"
-                      "\"ours_step_ms\":%s,\"T_cam_world\":[",
-                      i ? "," : "", r.camera.c_str(), r.w, r.h, r.n, r.n, static_cast<double>(c.fx), static_cast<double>(c.fy),
-                      static_cast<double>(c.cx), static_cast<double>(c.cy), r.visible,
-                      ms(r.fwd.median).c_str(), ms(r.bwd.median).c_str(), ms(r.step.median).c_str());
-        cams += buf + T + "]}";
+        auto ms = [&](double t) { return r.visible < 0 ? geogs::Json(nullptr) : geogs::Json(t); };
+        export_rows.push_back({{"camera", r.camera},
+                               {"w", r.w},
+                               {"h", r.h},
+                               {"n", r.n},
+                               {"ply", "room_" + std::to_string(r.n) + ".ply"},
+                               {"fx", geogs::jsonFloat(c.fx)},
+                               {"fy", geogs::jsonFloat(c.fy)},
+                               {"cx", geogs::jsonFloat(c.cx)},
+                               {"cy", geogs::jsonFloat(c.cy)},
+                               {"visible", r.visible},
+                               {"ours_fwd_ms", ms(r.fwd.median)},
+                               {"ours_bwd_ms", ms(r.bwd.median)},
+                               {"ours_step_ms", ms(r.step.median)},
+                               {"T_cam_world", std::move(T)}});
       }
-      cams += "]}\n";
+      const std::string cams = geogs::jsonLine(geogs::Json{{"rows", std::move(export_rows)}}) + "\n";
       std::FILE* f = std::fopen((export_dir + "/rows.json").c_str(), "w");
       if (!f || std::fputs(cams.c_str(), f) < 0 || std::fclose(f) != 0)
         throw std::runtime_error("cannot write " + export_dir + "/rows.json");

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/json.h"
 #include "core/trajectory_eval.h"
 #include "datasets/sequence.h"
 #include "orb_slam3/tracker.h"
@@ -180,21 +181,48 @@ int main(int argc, char** argv) {
     std::printf("| %s | %zu | %zu | %zu | %zu | %zu | %zu | %.2f | %.2f | %.2f | %.1f | %.1f |\n", seq->name().c_str(), n,
                 est.size(), lost, tracker.numKeyframes(), tracker.numMapPoints(), st.loops_closed, ate * 100,
                 ate_max * 100, kf_ate * 100, med, p95);
-    std::printf(
-        "{\"bench\":\"tracking\",\"sequence\":\"%s\",\"frames\":%zu,\"tracked\":%zu,\"lost\":%zu,\"not_initialised\":%zu,\"ate_matched\":%zu,"
-        "\"keyframes\":%zu,\"keyframes_created\":%zu,\"map_points\":%zu,\"loops\":%zu,\"relocalisations\":%zu,"
-        "\"resets\":%zu,\"loop_candidates\":%zu,\"loop_consistent\":%zu,\"loop_rejected\":%zu,\"ate_rmse_m\":%.6f,\"ate_max_m\":%.6f,\"kf_ate_rmse_m\":%.6f,\"median_ms\":%.2f,\"p95_ms\":%.2f,\"cpu_median_ms\":%.2f,\"cpu_p95_ms\":%.2f,"
-        "\"frame_build_ms\":%.3f,\"map_wait_ms\":%.3f,\"track_map_ms\":%.3f,\"keyframe_ms\":%.3f,"
-        "\"blank_from\":%zu,\"blank_to\":%zu,\"reloc_frame\":%ld,\"ate_after_reloc_m\":%.6f,"
-        "\"rolling_shutter_s\":%.4f,\"track_inliers\":%zu,\"track_chi2_mean\":%.4f,"
-        "\"wall_s\":%.2f,\"load_s\":%.2f,\"deterministic\":%s,\"loop_closing\":%s}\n",
-        seq->name().c_str(), n, est.size(), lost, not_initialised, matched, tracker.numKeyframes(), keyframes, tracker.numMapPoints(),
-        st.loops_closed, st.relocalisations, st.map_resets, st.loop_candidates, st.loop_consistent,
-        st.loop_rejected_geometry, ate, ate_max, kf_ate, med, p95, cpu_med, cpu_p95,
-        extract_s * per_frame_ms, wait_s * per_frame_ms, track_map_s * per_frame_ms, keyframe_s * per_frame_ms, blank_from, blank_to, reloc_frame,
-        ate_after, settings.rolling_shutter_readout, st.track_inliers,
-        st.track_inliers ? st.track_chi2_sum / static_cast<double>(st.track_inliers) : 0.0, wall, load_s,
-        opt.deterministic ? "true" : "false", opt.loop_closing ? "true" : "false");
+    using geogs::jsonRounded;
+    const geogs::Json line = {
+        {"bench", "tracking"},
+        {"sequence", seq->name()},
+        {"frames", n},
+        {"tracked", est.size()},
+        {"lost", lost},
+        {"not_initialised", not_initialised},
+        {"ate_matched", matched},
+        {"keyframes", tracker.numKeyframes()},
+        {"keyframes_created", keyframes},
+        {"map_points", tracker.numMapPoints()},
+        {"loops", st.loops_closed},
+        {"relocalisations", st.relocalisations},
+        {"resets", st.map_resets},
+        {"loop_candidates", st.loop_candidates},
+        {"loop_consistent", st.loop_consistent},
+        {"loop_rejected", st.loop_rejected_geometry},
+        {"ate_rmse_m", jsonRounded(ate, 6)},
+        {"ate_max_m", jsonRounded(ate_max, 6)},
+        {"kf_ate_rmse_m", jsonRounded(kf_ate, 6)},
+        {"median_ms", jsonRounded(med, 2)},
+        {"p95_ms", jsonRounded(p95, 2)},
+        {"cpu_median_ms", jsonRounded(cpu_med, 2)},
+        {"cpu_p95_ms", jsonRounded(cpu_p95, 2)},
+        {"frame_build_ms", jsonRounded(extract_s * per_frame_ms, 3)},
+        {"map_wait_ms", jsonRounded(wait_s * per_frame_ms, 3)},
+        {"track_map_ms", jsonRounded(track_map_s * per_frame_ms, 3)},
+        {"keyframe_ms", jsonRounded(keyframe_s * per_frame_ms, 3)},
+        {"blank_from", blank_from},
+        {"blank_to", blank_to},
+        {"reloc_frame", reloc_frame},
+        {"ate_after_reloc_m", jsonRounded(ate_after, 6)},
+        {"rolling_shutter_s", jsonRounded(settings.rolling_shutter_readout, 4)},
+        {"track_inliers", st.track_inliers},
+        {"track_chi2_mean",
+         jsonRounded(st.track_inliers ? st.track_chi2_sum / static_cast<double>(st.track_inliers) : 0.0, 4)},
+        {"wall_s", jsonRounded(wall, 2)},
+        {"load_s", jsonRounded(load_s, 2)},
+        {"deterministic", opt.deterministic},
+        {"loop_closing", opt.loop_closing}};
+    std::printf("%s\n", geogs::jsonLine(line).c_str());
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_tracking: %s\n", e.what());

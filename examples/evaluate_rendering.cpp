@@ -41,7 +41,7 @@
 #include "gaussian_mapper/ply_io.h"
 #include "system/gt_feeder.h"
 #include "system/image_metrics.h"
-#include "system/json_writer.h"
+#include "core/json.h"
 #include "system/map_render.h"
 #include "system/plots.h"
 

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/json.h"
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "datasets/sequence.h"
@@ -85,7 +86,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     geogs::Trajectory gt;
-    std::string dataset_json;
+    geogs::Json dataset_json = geogs::Json::object();  // members appended to the result line
     const size_t colon = gt_path.find(':');
     if (colon != std::string::npos && colon > 1) {  // FORMAT:DIR (a 1-letter prefix would be a drive)
       const auto seq = geogs::openSequence(gt_path.substr(0, colon), gt_path.substr(colon + 1));
@@ -94,9 +95,7 @@ int main(int argc, char** argv) {
       const geogs::PinholeIntrinsics& K = seq->intrinsics();
       std::printf("dataset %s: %zu frames, %dx%d, fx %.3f fy %.3f cx %.3f cy %.3f, depth factor %g\n",
                   gt_path.c_str(), seq->size(), K.width, K.height, K.fx, K.fy, K.cx, K.cy, seq->depthFactor());
-      char buf[256];
-      std::snprintf(buf, sizeof(buf), ", \"dataset_frames\": %zu", seq->size());
-      dataset_json = buf;
+      dataset_json["dataset_frames"] = seq->size();
       if (load_frames) {
         const auto t0 = std::chrono::steady_clock::now();
         double valid = 0, depth_sum = 0, pixels = 0;
@@ -113,9 +112,9 @@ int main(int argc, char** argv) {
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         std::printf("loaded %zu frames in %.2f s (%.1f frames/s): valid depth %.2f %%, mean depth %.3f m\n", seq->size(),
                     secs, seq->size() / secs, 100.0 * valid / pixels, valid > 0 ? depth_sum / valid : 0.0);
-        std::snprintf(buf, sizeof(buf), ", \"valid_depth_fraction\": %.6f, \"mean_depth_m\": %.6f, \"load_seconds\": %.3f",
-                      valid / pixels, valid > 0 ? depth_sum / valid : 0.0, secs);
-        dataset_json += buf;
+        dataset_json["valid_depth_fraction"] = valid / pixels;
+        dataset_json["mean_depth_m"] = valid > 0 ? depth_sum / valid : 0.0;
+        dataset_json["load_seconds"] = secs;
       }
     } else {
       gt = geogs::readTumTrajectory(gt_path);
@@ -156,18 +155,23 @@ int main(int argc, char** argv) {
     } else {
       std::printf("%-22s %10s   (no pose pair %g %s apart)\n", name_t, "n/a", opt.rpe_delta, unit.c_str());
     }
-    char rpe_t[32] = "null", rpe_r[32] = "null";
-    if (has_rpe) {
-      std::snprintf(rpe_t, sizeof(rpe_t), "%.9f", r.rpe_trans.rmse);
-      std::snprintf(rpe_r, sizeof(rpe_r), "%.9f", r.rpe_rot_deg.rmse);
-    }
-    std::printf(
-        "{\"pairs\": %zu, \"ate_rmse_m\": %.9f, \"ate_mean_m\": %.9f, \"ate_median_m\": %.9f, \"ate_std_m\": %.9f, "
-        "\"ate_max_m\": %.9f, \"scale\": %.9f, \"sim3\": %s, \"rpe_pairs\": %zu, \"rpe_trans_rmse_m\": %s, "
-        "\"rpe_rot_rmse_deg\": %s, \"rpe_delta\": %g, \"rpe_delta_unit\": \"%s\", \"gt_length_m\": %.6f%s}\n",
-        r.matches.size(), r.ate.rmse, r.ate.mean, r.ate.median, r.ate.stddev, r.ate.max, r.alignment.scale,
-        opt.sim3 ? "true" : "false", r.rpe_trans.count, rpe_t, rpe_r, opt.rpe_delta, unit.c_str(), r.gt_length_m,
-        dataset_json.c_str());
+    geogs::Json out;
+    out["pairs"] = r.matches.size();
+    out["ate_rmse_m"] = r.ate.rmse;
+    out["ate_mean_m"] = r.ate.mean;
+    out["ate_median_m"] = r.ate.median;
+    out["ate_std_m"] = r.ate.stddev;
+    out["ate_max_m"] = r.ate.max;
+    out["scale"] = r.alignment.scale;
+    out["sim3"] = opt.sim3;
+    out["rpe_pairs"] = r.rpe_trans.count;
+    out["rpe_trans_rmse_m"] = has_rpe ? geogs::Json(r.rpe_trans.rmse) : geogs::Json(nullptr);
+    out["rpe_rot_rmse_deg"] = has_rpe ? geogs::Json(r.rpe_rot_deg.rmse) : geogs::Json(nullptr);
+    out["rpe_delta"] = opt.rpe_delta;
+    out["rpe_delta_unit"] = unit;
+    out["gt_length_m"] = r.gt_length_m;
+    out.update(dataset_json);
+    std::printf("%s\n", geogs::jsonLine(out).c_str());
     return 0;
   } catch (const geogs::InputError& e) {
     std::fprintf(stderr, "evaluate_trajectory: %s\n", e.what());

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/json.h"
 #include "datasets/synthetic_dataset.h"
 
 #ifdef _OPENMP
@@ -125,11 +126,19 @@ int main(int argc, char** argv) {
                 "output", opt.out_dir.c_str(), "format", geogs::toString(opt.format).c_str(), "frames", opt.frames,
                 "camera", opt.width, opt.height, r.intrinsics.fx, "path length", path, "removed objects",
                 r.removed_objects, "threads", threads(), "wall time", r.seconds);
-    std::printf("{\"out\": \"%s\", \"format\": \"%s\", \"frames\": %d, \"width\": %d, \"height\": %d, \"fx\": %.6f, "
-                "\"seed\": %u, \"path_length_m\": %.6f, \"removed_objects\": %d, \"seconds\": %.3f, "
-                "\"frames_per_second\": %.3f}\n",
-                opt.out_dir.c_str(), geogs::toString(opt.format).c_str(), opt.frames, opt.width, opt.height,
-                r.intrinsics.fx, opt.seed, path, r.removed_objects, r.seconds, opt.frames / r.seconds);
+    using geogs::jsonRounded;
+    const geogs::Json line = {{"out", opt.out_dir},
+                              {"format", geogs::toString(opt.format)},
+                              {"frames", opt.frames},
+                              {"width", opt.width},
+                              {"height", opt.height},
+                              {"fx", jsonRounded(r.intrinsics.fx, 6)},
+                              {"seed", opt.seed},
+                              {"path_length_m", jsonRounded(path, 6)},
+                              {"removed_objects", r.removed_objects},
+                              {"seconds", jsonRounded(r.seconds, 3)},
+                              {"frames_per_second", jsonRounded(opt.frames / r.seconds, 3)}};
+    std::printf("%s\n", geogs::jsonLine(line).c_str());
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "generate_synthetic: error: %s\n", e.what());

@@ -20,6 +20,7 @@
 #include "core/camera_yaml.h"
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/json.h"
 #include "core/trajectory_io.h"
 #include "gaussian_mapper/ply_io.h"
 #include "system/live_source.h"
@@ -175,11 +176,19 @@ int run(int argc, char** argv) {
                 "|---|---|---|---|---|---|---|\n| %dx%d | %lld | %d | %.1f | %.1f | %.1f | %.1f |\n",
                 b.width, b.height, static_cast<long long>(source.snapshot(false).gaussians), threads, b.ui_fps,
                 b.map_renders_per_second, b.render_ms_median, b.render_ms_p90);
-    std::printf("{\"benchmark\": \"view_map\", \"width\": %d, \"height\": %d, \"gaussians\": %lld, \"threads\": %d, "
-                "\"seconds\": %.2f, \"ui_fps\": %.2f, \"map_renders_per_second\": %.2f, \"render_ms_median\": %.2f, "
-                "\"render_ms_p90\": %.2f, \"renderer\": \"%s\"}\n",
-                b.width, b.height, static_cast<long long>(source.snapshot(false).gaussians), threads, b.seconds, b.ui_fps,
-                b.map_renders_per_second, b.render_ms_median, b.render_ms_p90, app.renderer().c_str());
+    using geogs::jsonRounded;
+    const geogs::Json line = {{"benchmark", "view_map"},
+                              {"width", b.width},
+                              {"height", b.height},
+                              {"gaussians", source.snapshot(false).gaussians},
+                              {"threads", threads},
+                              {"seconds", jsonRounded(b.seconds, 2)},
+                              {"ui_fps", jsonRounded(b.ui_fps, 2)},
+                              {"map_renders_per_second", jsonRounded(b.map_renders_per_second, 2)},
+                              {"render_ms_median", jsonRounded(b.render_ms_median, 2)},
+                              {"render_ms_p90", jsonRounded(b.render_ms_p90, 2)},
+                              {"renderer", app.renderer()}};
+    std::printf("%s\n", geogs::jsonLine(line).c_str());
   }
   return 0;
 }

@@ -10,6 +10,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json.h"
 #include "gaussian_mapper/gaussian_mapper.h"
 
 #ifdef GEOGS_MAPPER_CUDA
@@ -49,27 +50,34 @@ ImageF tensorToImageF(const torch::Tensor& image) {
 }
 
 void writeCamerasJson(const std::string& path, const KeyframeStore& store) {
-  std::ostringstream out = openOut();
-  out << "[\n";
-  bool first = true;
+  Json cameras = Json::array();
   for (const auto& [id, kf] : store.keyframes()) {
     const Eigen::Isometry3d T_world_cam = kf.T_world_cam();
     const Eigen::Matrix3d R = T_world_cam.rotation();
     const Eigen::Vector3d c = T_world_cam.translation();
-    out << (first ? "" : ",\n") << "  {\"id\": " << id << ", \"img_name\": \"kf_" << id << "\", \"timestamp\": "
-        << kf.timestamp << ", \"width\": " << kf.intrinsics.width << ", \"height\": " << kf.intrinsics.height
-        << ", \"position\": [" << c.x() << ", " << c.y() << ", " << c.z() << "], \"rotation\": [";
-    for (int r = 0; r < 3; ++r)
-      out << (r ? ", " : "") << "[" << R(r, 0) << ", " << R(r, 1) << ", " << R(r, 2) << "]";
-    out << "], \"fx\": " << kf.intrinsics.fx << ", \"fy\": " << kf.intrinsics.fy << ", \"cx\": " << kf.intrinsics.cx
-        << ", \"cy\": " << kf.intrinsics.cy << ", \"T_cam_world\": [";
+    Json rotation = Json::array();
+    for (int r = 0; r < 3; ++r) rotation.push_back({R(r, 0), R(r, 1), R(r, 2)});
+    Json T_cam_world = Json::array();
     for (int r = 0; r < 4; ++r)
-      for (int cc = 0; cc < 4; ++cc) out << ((r || cc) ? ", " : "") << kf.T_cam_world.matrix()(r, cc);
-    out << "], \"times_used\": " << kf.times_used << "}";
-    first = false;
+      for (int cc = 0; cc < 4; ++cc) T_cam_world.push_back(kf.T_cam_world.matrix()(r, cc));
+    Json cam;
+    cam["id"] = id;
+    cam["img_name"] = "kf_" + std::to_string(id);
+    cam["timestamp"] = kf.timestamp;
+    cam["width"] = kf.intrinsics.width;
+    cam["height"] = kf.intrinsics.height;
+    cam["position"] = {c.x(), c.y(), c.z()};
+    cam["rotation"] = std::move(rotation);
+    cam["fx"] = kf.intrinsics.fx;
+    cam["fy"] = kf.intrinsics.fy;
+    cam["cx"] = kf.intrinsics.cx;
+    cam["cy"] = kf.intrinsics.cy;
+    cam["T_cam_world"] = std::move(T_cam_world);
+    cam["times_used"] = kf.times_used;
+    cameras.push_back(std::move(cam));
   }
-  out << "\n]\n";
-  commitOut(path, out);
+  const std::string text = jsonPretty(cameras) + "\n";
+  writeFileAtomically(path, [&](std::ostream& o) { o << text; });
 }
 
 void writeTrainingLogCsv(const std::string& path, const std::vector<TrainingLogRow>& rows) {
@@ -82,19 +90,30 @@ void writeTrainingLogCsv(const std::string& path, const std::vector<TrainingLogR
 }
 
 void writeMapperStatsJson(const std::string& path, const MapperStats& s, bool profile_stages) {
-  std::ostringstream out = openOut();
-  out << "{\"keyframes\": " << s.keyframes << ", \"gaussians\": " << s.gaussians << ", \"iterations\": "
-      << s.iterations << ", \"last_loss\": " << s.last_loss << ", \"ema_loss\": " << s.ema_loss
-      << ", \"budget\": " << s.budget << ", \"ed_steps\": " << s.ed_steps << ", \"ed_spawned\": " << s.ed_spawned << ", \"ed_guard_steps\": " << s.ed_guard_steps
-      << ", \"densify_steps\": " << s.densify_steps << ", \"cloned\": " << s.cloned << ", \"split\": " << s.split
-      << ", \"pruned\": " << s.pruned << ", \"rejected_messages\": " << s.rejected_messages
-      << ", \"dropped_after_stop\": " << s.dropped_after_stop << ", \"map_resets\": " << s.map_resets
-      << ", \"peak_gpu_memory_bytes\": " << s.peak_gpu_memory_bytes
-      << ", \"peak_rss_bytes\": " << s.peak_rss_bytes << ", \"training_seconds\": " << s.training_seconds;
-  out << ", \"training_wall_seconds\": " << s.training_wall_seconds;
-  if (profile_stages) out << ", \"profile\": " << s.profile.toJson();
-  out << "}\n";
-  commitOut(path, out);
+  Json j;
+  j["keyframes"] = s.keyframes;
+  j["gaussians"] = s.gaussians;
+  j["iterations"] = s.iterations;
+  j["last_loss"] = s.last_loss;
+  j["ema_loss"] = s.ema_loss;
+  j["budget"] = s.budget;
+  j["ed_steps"] = s.ed_steps;
+  j["ed_spawned"] = s.ed_spawned;
+  j["ed_guard_steps"] = s.ed_guard_steps;
+  j["densify_steps"] = s.densify_steps;
+  j["cloned"] = s.cloned;
+  j["split"] = s.split;
+  j["pruned"] = s.pruned;
+  j["rejected_messages"] = s.rejected_messages;
+  j["dropped_after_stop"] = s.dropped_after_stop;
+  j["map_resets"] = s.map_resets;
+  j["peak_gpu_memory_bytes"] = s.peak_gpu_memory_bytes;
+  j["peak_rss_bytes"] = s.peak_rss_bytes;
+  j["training_seconds"] = s.training_seconds;
+  j["training_wall_seconds"] = s.training_wall_seconds;
+  if (profile_stages) j["profile"] = s.profile.json();
+  const std::string text = jsonLine(j) + "\n";
+  writeFileAtomically(path, [&](std::ostream& o) { o << text; });
 }
 
 int64_t peakRssBytes() {

@@ -37,19 +37,16 @@ double StageProfile::total() const {
   return t;
 }
 
-std::string StageProfile::toJson() const {
-  std::string out = "{";
-  bool first = true;
+Json StageProfile::json() const {
+  Json out = Json::object();
   for (int i = 0; i < static_cast<int>(MapperStage::kCount); ++i) {
     if (calls[i] == 0) continue;
-    char buf[160];
-    std::snprintf(buf, sizeof(buf), "%s\"%s\": {\"seconds\": %.6f, \"calls\": %lld, \"ms_per_call\": %.4f}",
-                  first ? "" : ", ", toString(static_cast<MapperStage>(i)), seconds[i],
-                  static_cast<long long>(calls[i]), 1e3 * seconds[i] / static_cast<double>(calls[i]));
-    out += buf;
-    first = false;
+    out[toString(static_cast<MapperStage>(i))] = {
+        {"seconds", seconds[i]},
+        {"calls", calls[i]},
+        {"ms_per_call", 1e3 * seconds[i] / static_cast<double>(calls[i])}};
   }
-  return out + "}";
+  return out;
 }
 
 StageTimer::StageTimer(StageProfile* profile, const torch::Device& device) : profile_(profile), device_(device) {

@@ -14,6 +14,8 @@
 #include <cstdint>
 #include <string>
 
+#include "core/json.h"
+
 namespace geogs::mapper {
 
 /// The pieces of mapping, in the order one training iteration runs them (then the message handlers).
@@ -47,7 +49,8 @@ struct StageProfile {
   int64_t& callsOf(MapperStage s) { return calls[static_cast<size_t>(s)]; }
   double total() const;
   /// {"forward": {"seconds": s, "calls": n, "ms_per_call": m}, ...} for the stages that ran.
-  std::string toJson() const;
+  Json json() const;
+  std::string toJson() const { return jsonLine(json()); }
 };
 
 /// Charges the time since construction (or the last lap) to a stage. Inactive when `profile` is null.

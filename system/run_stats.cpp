@@ -10,7 +10,7 @@
 #include "core/atomic_file.h"
 #include "core/build_info.h"
 #include "core/error.h"
-#include "system/json_writer.h"
+#include "core/json.h"
 
 namespace geogs::system {
 namespace {

@@ -8,7 +8,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/trajectory_io.h"
-#include "system/json_writer.h"
+#include "core/json.h"
 #include "system/stop_signal.h"
 
 namespace geogs::system {

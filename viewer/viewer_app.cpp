@@ -24,6 +24,7 @@
 #include "core/atomic_file.h"
 #include "core/camera_yaml.h"
 #include "core/image_io.h"
+#include "core/json.h"
 #include "viewer/camera_control.h"
 #include "viewer/gl_window.h"
 #include "viewer/overlay_geometry.h"
@@ -616,11 +617,12 @@ struct ViewerApp::Impl {
       writePose(stem.string() + "_map_pose.txt", displayed->T_world_cam);
       writeCameraYaml(stem.string() + "_map_camera.yaml", displayed->k, 0.0);  // render_trajectory reads it
       if (displayed_snapshot) displayed_snapshot->savePly(stem.string() + "_map.ply");
-      writeFileAtomically(stem.string() + "_map.json", [&](std::ostream& out) {
-        out << "{\"frame\": " << snap.frame << ", \"total_frames\": " << snap.total_frames
-            << ", \"gaussians_drawn\": " << (displayed_snapshot ? displayed_snapshot->size() : 0)
-            << ", \"mapping_iterations\": " << snap.mapping_iterations << ", \"phase\": \"" << snap.phase << "\"}\n";
-      });
+      const Json info = {{"frame", snap.frame},
+                         {"total_frames", snap.total_frames},
+                         {"gaussians_drawn", displayed_snapshot ? displayed_snapshot->size() : 0},
+                         {"mapping_iterations", snap.mapping_iterations},
+                         {"phase", snap.phase}};
+      writeFileAtomically(stem.string() + "_map.json", [&](std::ostream& out) { out << jsonLine(info) << '\n'; });
     } catch (const std::exception& e) {
       last_message = std::string("screenshot failed: ") + e.what();
       capture_pending = false;

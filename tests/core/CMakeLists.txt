@@ -1,5 +1,5 @@
 geogs_add_test(core_foundation_tests
-  SOURCES test_image_io.cpp test_trajectory_io.cpp test_trajectory_eval.cpp test_camera_yaml.cpp test_atomic_file.cpp test_rgbd.cpp test_camera_keys.cpp test_blocking_queue.cpp
+  SOURCES test_image_io.cpp test_trajectory_io.cpp test_trajectory_eval.cpp test_camera_yaml.cpp test_atomic_file.cpp test_rgbd.cpp test_camera_keys.cpp test_blocking_queue.cpp test_json.cpp
   LIBS geogs_core)
 
 # The command-line tool must reproduce the TUM benchmark's evaluate_ate.py figure and fail cleanly (registered
@@ -9,7 +9,7 @@ if(EXISTS "${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt")
            COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
                    ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-rgbdslam.txt)
   set_tests_properties(cli_evaluate_trajectory_fr1_xyz PROPERTIES LABELS cpu
-                       PASS_REGULAR_EXPRESSION "\\{\"pairs\": 786, \"ate_rmse_m\": 0\\.01347[3-4]")
+                       PASS_REGULAR_EXPRESSION "\\{\"pairs\":786,\"ate_rmse_m\":0\\.01347[3-4]")
   add_test(NAME cli_evaluate_trajectory_missing_file
            COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
                    /nonexistent/estimate.txt)
@@ -24,11 +24,11 @@ if(EXISTS "${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt")
            COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
                    ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-rgbdslam.txt --rpe-frames 10)
   set_tests_properties(cli_evaluate_trajectory_rpe_frames PROPERTIES LABELS cpu
-                       PASS_REGULAR_EXPRESSION "\"rpe_delta\": 10, \"rpe_delta_unit\": \"frames\"")
+                       PASS_REGULAR_EXPRESSION "\"rpe_delta\":10(\\.0)?,\"rpe_delta_unit\":\"frames\"")
   # No pose pair the interval apart: RPE null, not 0.
   add_test(NAME cli_evaluate_trajectory_no_rpe_pairs_is_null
            COMMAND evaluate_trajectory ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-groundtruth.txt
                    ${GEOGS_SHARED_DATA}/trajectories/freiburg1_xyz-rgbdslam.txt --rpe-delta 100000)
   set_tests_properties(cli_evaluate_trajectory_no_rpe_pairs_is_null PROPERTIES LABELS cpu
-                       PASS_REGULAR_EXPRESSION "\"rpe_pairs\": 0, \"rpe_trans_rmse_m\": null, \"rpe_rot_rmse_deg\": null")
+                       PASS_REGULAR_EXPRESSION "\"rpe_pairs\":0,\"rpe_trans_rmse_m\":null,\"rpe_rot_rmse_deg\":null")
 endif()

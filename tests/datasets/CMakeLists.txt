@@ -7,7 +7,7 @@ add_test(NAME cli_generate_synthetic_small
          COMMAND generate_synthetic --out ${CMAKE_CURRENT_BINARY_DIR}/cli_synthetic --format replica --frames 3
                  --width 64 --height 48 --seed 3 --overwrite)
 set_tests_properties(cli_generate_synthetic_small PROPERTIES LABELS cpu
-                     PASS_REGULAR_EXPRESSION "\"format\": \"replica\", \"frames\": 3")
+                     PASS_REGULAR_EXPRESSION "\"format\":\"replica\",\"frames\":3")
 add_test(NAME cli_generate_synthetic_bad_frames
          COMMAND generate_synthetic --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad --frames 0)
 set_tests_properties(cli_generate_synthetic_bad_frames PROPERTIES LABELS cpu WILL_FAIL TRUE)

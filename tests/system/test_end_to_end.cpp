@@ -26,12 +26,12 @@
 #include "tests/support/camera_file.h"
 #include "tests/support/shell.h"
 #include "core/image_io.h"
-#include "system/json_writer.h"
+#include "core/json.h"
 
 
 namespace fs = std::filesystem;
-using geogs::system::jsonNumberField;
-using geogs::system::jsonStringField;
+using geogs::jsonNumberField;
+using geogs::jsonStringField;
 
 using geogs::test::readFile;
 using geogs::test::shell;
@@ -187,11 +187,12 @@ TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {
   EXPECT_EQ(jsonStringField(summary, "effective_camera_yaml").value_or(""), "camera.yaml");
   EXPECT_EQ(jsonStringField(summary, "effective_mapper_yaml").value_or(""), "mapper.yaml");
   EXPECT_NE(summary.find("\"seeding.knn_k=4\""), std::string::npos) << summary;
-  const std::string commit = jsonStringField(summary, "commit").value_or("");
+  const geogs::Json build = geogs::Json::parse(summary).value("build", geogs::Json::object());
+  const std::string commit = build.value("commit", "");
   EXPECT_TRUE(commit == "unknown" ||
               (commit.size() == 40 && commit.find_first_not_of("0123456789abcdef") == std::string::npos))
       << commit;
-  EXPECT_TRUE(jsonStringField(summary, "build_type").has_value()) << summary;
+  EXPECT_TRUE(build.contains("build_type") && build["build_type"].is_string()) << summary;
   // The overrides took effect: 15 iterations per keyframe (the test's file says 40), k = 4 in the file.
   // (The mapper's keyframes: the tracker's plus the closing keyframe.)
   const std::string stats = readFile(out_a / "mapper_stats.json");
@@ -398,10 +399,14 @@ TEST_F(EndToEnd, ALossThatResetsTheMapKeepsTheEarlierMapsPoses) {
   // Only the black frame (and at most the new map's first frame) is without a pose.
   EXPECT_LE(jsonNumberField(summary, "frames_lost").value_or(99), 2) << summary;
   // Each map is evaluated against the ground truth on its own.
-  const size_t maps = summary.find("\"maps\"");
-  ASSERT_NE(maps, std::string::npos) << summary;
-  EXPECT_LT(jsonNumberField(summary.substr(summary.find("\"map\": 1", maps)), "ate_rmse_m").value_or(1), 0.02)
-      << summary;
+  const geogs::Json parsed = geogs::Json::parse(summary);
+  ASSERT_TRUE(parsed.contains("maps") && parsed["maps"].is_array()) << summary;
+  const geogs::Json& maps = parsed["maps"];
+  double map1_ate = -1;
+  for (size_t i = 0; i < maps.size(); ++i)
+    if (maps[i].value("map", -1) == 1) map1_ate = maps[i].value("ate_rmse_m", 1.0);
+  ASSERT_GE(map1_ate, 0) << "no row for map 1 in\n" << summary;
+  EXPECT_LT(map1_ate, 0.02) << summary;
 }
 
 TEST_F(EndToEnd, ARunWithoutAnyPoseExitsNonZero) {

@@ -21,7 +21,6 @@
 #include "tests/support/input_error.h"
 #include "core/error.h"
 #include "system/gt_feeder.h"
-#include "system/json_writer.h"
 #include "system/pacing.h"
 #include "system/run_args.h"
 #include "system/run_stats.h"
@@ -101,26 +100,7 @@ TEST(RunArgs, RejectsBadInputNamingTheProblem) {
   EXPECT_NE(runUsage("tum_rgbd").find("--gt-poses"), std::string::npos);
 }
 
-TEST(JsonWriter, EscapesAndNests) {
-  JsonWriter w;
-  w.beginObject().field("s", std::string("a\"b\\c\n\x01")).field("n", 3).field("x", 0.5);
-  w.field("nan", std::nan("")).array("v", std::vector<int>{1, 2}).key("o").beginObject().endObject().endObject();
-  EXPECT_EQ(w.str(), "{\"s\":\"a\\\"b\\\\c\\n\\u0001\",\"n\":3,\"x\":0.5,\"nan\":null,\"v\":[1,2],\"o\":{}}");
-}
-
-TEST(JsonWriter, FieldReadersFindWhatTheWriterWrote) {
-  JsonWriter w(true);
-  w.beginObject().field("dataset", std::string("tum")).field("path", std::string("a \"b\"")).field("psnr", 27.125);
-  w.key("lpips").null().endObject();
-  const std::string j = w.str();
-  EXPECT_EQ(jsonStringField(j, "dataset").value_or(""), "tum");
-  EXPECT_EQ(jsonStringField(j, "path").value_or(""), "a \"b\"");
-  EXPECT_DOUBLE_EQ(jsonNumberField(j, "psnr").value_or(0), 27.125);
-  EXPECT_FALSE(jsonNumberField(j, "lpips").has_value());
-  EXPECT_FALSE(jsonStringField(j, "missing").has_value());
-}
-
-TEST(RunSummary, JsonHasEveryIssue6Field) {
+TEST(RunSummary, JsonHasEveryReportedField) {
   RunSummary s;
   s.frames = 120;
   s.keyframes = 12;

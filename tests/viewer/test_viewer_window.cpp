@@ -22,7 +22,7 @@
 #include "core/image.h"
 #include "tests/support/shell.h"
 #include "core/image_io.h"
-#include "system/json_writer.h"
+#include "core/json.h"
 
 namespace fs = std::filesystem;
 using geogs::ImageRGB8;
@@ -245,10 +245,10 @@ TEST_F(ViewerRun, LiveViewerLeavesTheOutputsAsTheHeadlessRunAndItsScreenshotShow
   const fs::path stem = root_ / "live_shot";
   // Taken mid-run (--realtime paces the 40 frames over 1.3 s), with Gaussians in the map it drew.
   const std::string info = readFile(stem.string() + "_map.json");
-  const double frame = geogs::system::jsonNumberField(info, "frame").value_or(-1);
+  const double frame = geogs::jsonNumberField(info, "frame").value_or(-1);
   EXPECT_GE(frame, 15) << info;
   EXPECT_LT(frame, 40) << info;
-  EXPECT_GT(geogs::system::jsonNumberField(info, "gaussians_drawn").value_or(0), 100) << info;
+  EXPECT_GT(geogs::jsonNumberField(info, "gaussians_drawn").value_or(0), 100) << info;
   const ImageRGB8 window = geogs::readImageRGB8(shot.string());
   EXPECT_EQ(window.width(), 700);
   EXPECT_EQ(window.height(), 240);
@@ -281,14 +281,14 @@ TEST_F(ViewerRun, AfterTheRunTheWindowShowsTheFinalMap) {
                                         "--viewer-screenshot 99999 " + shot.string());
   ASSERT_EQ(r.rc, 0) << r.output;
   const std::string info = readFile(root_ / "final_shot_map.json");
-  EXPECT_NE(info.find("\"phase\": \"done\""), std::string::npos) << info;
+  EXPECT_EQ(geogs::jsonStringField(info, "phase").value_or(""), "done") << info;
   // The Gaussians it drew are the saved map's (map.ply's vertex count).
   const std::string ply = readFile(root_ / "final" / "map.ply");
   const size_t at = ply.find("element vertex ");
   ASSERT_NE(at, std::string::npos);
   const long vertices = std::stol(ply.substr(at + 15, ply.find('\n', at) - at - 15));
   EXPECT_GT(vertices, 100);
-  EXPECT_EQ(geogs::system::jsonNumberField(info, "gaussians_drawn").value_or(-1), vertices) << info;
+  EXPECT_EQ(geogs::jsonNumberField(info, "gaussians_drawn").value_or(-1), vertices) << info;
   const ImageRGB8 pane = geogs::readImageRGB8((root_ / "final_shot_map.png").string());
   size_t lit = 0;
   for (uint8_t v : pane.vector()) lit += v > 10;
