@@ -3,6 +3,7 @@ find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)  # core/json.h: every JSON file and line
+find_package(CLI11 2.1 REQUIRED)  # core/command_line.h: the tools' and benchmarks' command lines
 find_package(OpenMP)
 
 # OpenCV: the tracker needs core, imgproc, features2d, calib3d. imgcodecs is not used anywhere

@@ -1,10 +1,10 @@
-# geogs_core: the shared layer. Eigen + stb/libpng + yaml-cpp + nlohmann-json only; no OpenCV, no libtorch.
+# geogs_core: the shared layer. Eigen + stb/libpng + yaml-cpp + nlohmann-json + CLI11 only; no OpenCV, no libtorch.
 file(GLOB GEOGS_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(geogs_core ${GEOGS_CORE_SOURCES})
 target_include_directories(geogs_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(geogs_core SYSTEM PRIVATE ${STB_INCLUDE_DIR})
-target_link_libraries(geogs_core PUBLIC Eigen3::Eigen yaml-cpp nlohmann_json::nlohmann_json Threads::Threads
-                      PRIVATE PNG::PNG)
+target_link_libraries(geogs_core PUBLIC Eigen3::Eigen yaml-cpp nlohmann_json::nlohmann_json CLI11::CLI11
+                      Threads::Threads PRIVATE PNG::PNG)
 geogs_set_warnings(geogs_core)
 
 # summary.json's "build": the commit is re-read at every build (a custom target that rewrites the generated

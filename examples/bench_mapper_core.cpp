@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/json.h"
 #include "gaussian_mapper/adam.h"
@@ -57,39 +58,6 @@ struct BenchOptions {
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, device, device == "cpu" || device == "cuda", "cpu or cuda");
   }
 };
-
-int parseInt(const std::string& flag, const char* v) {
-  char* end = nullptr;
-  const long x = std::strtol(v, &end, 10);
-  if (!end || *end != '\0') geogs::throwInputError("bench_mapper_core", flag, v, "must be an integer");
-  return static_cast<int>(x);
-}
-
-BenchOptions parse(int argc, char** argv) {
-  BenchOptions o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (i + 1 >= argc) geogs::throwInputError("bench_mapper_core", a, "<missing>", "needs a value");
-    const char* v = argv[++i];
-    if (a == "--width") o.width = parseInt(a, v);
-    else if (a == "--height") o.height = parseInt(a, v);
-    else if (a == "--gaussians") o.gaussians = parseInt(a, v);
-    else if (a == "--iters") o.iters = parseInt(a, v);
-    else if (a == "--warmup") o.warmup = parseInt(a, v);
-    else if (a == "--threads") o.threads = parseInt(a, v);
-    else if (a == "--seed") o.seed = parseInt(a, v);
-    else if (a == "--device") o.device = v;
-    else if (a == "--viewer") {
-      const std::string t = v;
-      const size_t x = t.find('x');
-      if (x == std::string::npos) geogs::throwInputError("bench_mapper_core", a, t, "must be WxH");
-      o.viewer_width = parseInt(a, t.substr(0, x).c_str());
-      o.viewer_height = parseInt(a, t.substr(x + 1).c_str());
-    } else geogs::throwInputError("bench_mapper_core", "argument", a, "must be one of the documented flags");
-  }
-  o.Check();
-  return o;
-}
 
 void sync(const torch::Device& d) {
   if (d.is_cuda()) torch::cuda::synchronize();
@@ -147,8 +115,31 @@ GaussianModel deepCopy(const GaussianModel& src) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  BenchOptions o;
+  std::string viewer;
+  CLI::App app{"Mapper-core benchmark: the per-iteration pieces of Gaussian mapping on one device, on a seeded "
+               "indoor-like scene; a table and a final JSON line"};
+  app.add_option("--width", o.width, "image width")->capture_default_str();
+  app.add_option("--height", o.height, "image height")->capture_default_str();
+  app.add_option("--gaussians", o.gaussians, "Gaussians in the scene")->capture_default_str();
+  app.add_option("--iters", o.iters, "timed repetitions per row (median / p90)")->capture_default_str();
+  app.add_option("--warmup", o.warmup, "untimed repetitions first")->capture_default_str();
+  app.add_option("--threads", o.threads, "torch intra-op threads (0: torch's default)")->capture_default_str();
+  app.add_option("--seed", o.seed, "scene seed")->capture_default_str();
+  app.add_option("--device", o.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--viewer", viewer, "WxH: add the live viewer's render row at that size while training runs");
+  if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
-    const BenchOptions o = parse(argc, argv);
+    if (!viewer.empty()) {
+      const size_t x = viewer.find('x');
+      char* end = nullptr;
+      if (x != std::string::npos) o.viewer_width = static_cast<int>(std::strtol(viewer.c_str(), &end, 10));
+      if (x == std::string::npos || end != viewer.c_str() + x ||
+          (o.viewer_height = static_cast<int>(std::strtol(viewer.c_str() + x + 1, &end, 10))) <= 0 || *end != '\0' ||
+          o.viewer_width <= 0)
+        geogs::throwInputError("command line", "--viewer", viewer, "must be WxH with W, H > 0");
+    }
+    o.Check();
     if (o.threads > 0) torch::set_num_threads(o.threads);
     if (o.device == "cuda" && !torch::cuda::is_available())
       geogs::throwInputError("bench_mapper_core", "--device", "cuda", "needs a CUDA libtorch build and a GPU");
@@ -312,6 +303,9 @@ int main(int argc, char** argv) {
     }
     std::printf("%s\n", geogs::jsonLine(line).c_str());
     return 0;
+  } catch (const geogs::InputError& e) {
+    std::fprintf(stderr, "bench_mapper_core: %s\n", e.what());
+    return 2;  // bad input, as every program of the project
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_mapper_core: %s\n", e.what());
     return 1;

@@ -20,6 +20,7 @@
 #include <omp.h>
 #endif
 
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/json.h"
 #include "cuda_rasterizer/rasterizer.h"
@@ -34,7 +35,7 @@ using geogs::raster::RasterSettings;
 using geogs::raster::RenderOutputs;
 
 struct BenchOptions {
-  int width = 320;         // CPU-path resolution of the issue (#3): 320x240
+  int width = 320;         // the CPU path trains at 320x240
   int height = 240;
   int gaussians = 20000;   // 20k Gaussians on the CPU path
   int iters = 50;          // timed iterations (median / p90 over these)
@@ -54,30 +55,6 @@ struct BenchOptions {
     GEOGS_CHECK_OPTION(w, *this, threads, threads >= 0, ">= 0");
   }
 };
-
-BenchOptions parseArgs(int argc, char** argv) {
-  BenchOptions o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (i + 1 >= argc) geogs::throwInputError("command line", a, "(missing)", "needs a value");
-    const std::string v = argv[++i];
-    char* end = nullptr;
-    const long x = std::strtol(v.c_str(), &end, 10);
-    if (end == v.c_str() || *end != '\0') geogs::throwInputError("command line", a, v, "must be an integer");
-    if (a == "--width") o.width = static_cast<int>(x);
-    else if (a == "--height") o.height = static_cast<int>(x);
-    else if (a == "--gaussians") o.gaussians = static_cast<int>(x);
-    else if (a == "--iters") o.iters = static_cast<int>(x);
-    else if (a == "--warmup") o.warmup = static_cast<int>(x);
-    else if (a == "--sh-degree") o.sh_degree = static_cast<int>(x);
-    else if (a == "--threads") o.threads = static_cast<int>(x);
-    else if (a == "--seed") o.seed = static_cast<unsigned>(x);
-    else geogs::throwInputError("command line", "option", a, "must be one of --width --height --gaussians --iters "
-                                "--warmup --sh-degree --threads --seed");
-  }
-  o.Check();
-  return o;
-}
 
 struct Scene {
   std::vector<float> means, scales, rotations, opacities, sh;
@@ -139,8 +116,20 @@ double percentile(std::vector<double> v, double q) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  BenchOptions o;
+  CLI::App app{"CPU reference rasterizer benchmark (float): forward and backward on a seeded room scene; a table and "
+               "a final JSON line"};
+  app.add_option("--width", o.width, "image width")->capture_default_str();
+  app.add_option("--height", o.height, "image height")->capture_default_str();
+  app.add_option("--gaussians", o.gaussians, "Gaussians in the scene")->capture_default_str();
+  app.add_option("--iters", o.iters, "timed iterations (median / p90 over these)")->capture_default_str();
+  app.add_option("--warmup", o.warmup, "untimed iterations first")->capture_default_str();
+  app.add_option("--sh-degree", o.sh_degree, "spherical-harmonics degree")->capture_default_str();
+  app.add_option("--threads", o.threads, "OpenMP threads (0: OMP_NUM_THREADS or all cores)")->capture_default_str();
+  app.add_option("--seed", o.seed, "scene seed")->capture_default_str();
+  if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
-    const BenchOptions o = parseArgs(argc, argv);
+    o.Check();
 #ifdef _OPENMP
     if (o.threads > 0) omp_set_num_threads(o.threads);
     const int threads = omp_get_max_threads();

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "core/command_line.h"
 #include "core/json.h"
 #include "cuda_rasterizer/cuda_ops.h"
 #include "cuda_rasterizer/rasterizer.h"
@@ -416,25 +417,15 @@ int main(int argc, char** argv) {
   int iters = 200, warmup = 20, cpu_iters = 5;
   bool quick = false;
   std::string export_dir;
-  for (int a = 1; a < argc; ++a) {
-    const std::string arg = argv[a];
-    auto next = [&]() -> int {
-      if (a + 1 >= argc) {
-        std::fprintf(stderr, "bench_rasterizer: %s needs a value\n", arg.c_str());
-        std::exit(2);
-      }
-      return std::atoi(argv[++a]);
-    };
-    if (arg == "--iters") iters = next();
-    else if (arg == "--warmup") warmup = next();
-    else if (arg == "--cpu-iters") cpu_iters = next();
-    else if (arg == "--quick") quick = true;
-    else if (arg == "--export" && a + 1 < argc) export_dir = argv[++a];
-    else {
-      std::fprintf(stderr, "usage: bench_rasterizer [--iters N] [--warmup N] [--cpu-iters N] [--quick] [--export DIR]\n");
-      return 2;
-    }
-  }
+  CLI::App app{"Timings of the CUDA rasterizer and the fused mapping step on seeded rooms (50k / 200k / 1M Gaussians, "
+               "640x480 and 1200x680), and of the CPU reference; a table and a final JSON line"};
+  app.add_option("--iters", iters, "timed iterations per row (median / p90)")->capture_default_str();
+  app.add_option("--warmup", warmup, "untimed iterations first")->capture_default_str();
+  app.add_option("--cpu-iters", cpu_iters, "CPU reference iterations (median)")->capture_default_str();
+  app.add_flag("--quick", quick, "only the 50k and 200k rows");
+  app.add_option("--export", export_dir,
+                 "also write the scenes as 3DGS PLY files and every row's camera with our times (rows.json) here");
+  if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   if (iters < 1 || warmup < 0 || cpu_iters < 1) {
     std::fprintf(stderr, "bench_rasterizer: --iters and --cpu-iters must be >= 1, --warmup >= 0\n");
     return 2;

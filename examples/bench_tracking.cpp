@@ -1,9 +1,5 @@
-// Tracking-only run over an RGB-D dataset:
-//   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir>
-//                  [--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] [--quiet]
-// --depth-sigma K: depth noise sigma_z = K z^2 of the RGB-D residual (0 = ORB-SLAM's u_r residual).
-// --rolling-shutter S: Camera1.RollingShutterReadout = S seconds (overrides the camera file; 0 = global shutter).
-// --keyframe-min-overlap R: TrackerOptions::keyframe_min_overlap (0 = ORB-SLAM3's keyframe rule only).
+// Tracking-only run over an RGB-D dataset (`bench_tracking --help` lists the options):
+//   bench_tracking <camera.yaml> <format: tum|replica|sevenscenes> <sequence_dir> <output_dir> [options]
 // --blank-frames A:B: frames A..B-1 are replaced by a uniform grey image without depth (a covered lens): tracking
 //   is lost there and must come back by relocalisation against the map when the real frames resume at B. The JSON
 //   then gives `reloc_frame` (the first frame tracked again, -1 if none) and the ATE of the frames from there on.
@@ -20,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/json.h"
 #include "core/trajectory_eval.h"
@@ -37,44 +34,49 @@ double percentile(std::vector<double> v, double p) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 5) {
-    std::fprintf(stderr,
-                 "usage: %s <camera.yaml> <tum|replica|sevenscenes> <sequence_dir> <output_dir> "
-                 "[--deterministic] [--no-loop] [--no-thread] [--max-frames N] [--depth-sigma K] "
-                 "[--keyframe-min-overlap R] [--blank-frames A:B] [--dense-weight W] [--dense-stride S] [--pose-solver-ceres] [--rolling-shutter S] [--quiet]\n",
-                 argv[0]);
-    return 2;
-  }
+  geogs::orb::TrackerOptions opt;
+  std::string camera_file, format, sequence_dir, out_dir, blank;
+  size_t max_frames = SIZE_MAX;
+  bool quiet = false, no_loop = false, no_thread = false;
+  double dense_weight = -1;  // < 0: the camera file's Tracking.DenseDepthWeight (or off)
+  double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
+  double rolling_shutter = -1;  // < 0: the camera file's Camera1.RollingShutterReadout (or global shutter)
+  CLI::App app{"Tracking-only run over an RGB-D dataset: trajectories, ATE against the ground truth, per-frame "
+               "times and stages; a table and a final JSON line"};
+  app.add_option("CAMERA", camera_file, "ORB-SLAM3 camera file")->required();
+  app.add_option("FORMAT", format, "tum, replica or sevenscenes")->required();
+  app.add_option("SEQUENCE", sequence_dir, "the sequence's directory")->required();
+  app.add_option("OUTPUT", out_dir, "output directory (trajectories, TrackingTime.txt)")->required();
+  app.add_flag("--deterministic", opt.deterministic, "local mapping and loop closing inline, in order");
+  app.add_flag("--no-loop", no_loop, "no loop closing");
+  app.add_flag("--no-thread", no_thread, "local mapping in the tracking thread");
+  app.add_flag("--quiet", quiet, "no per-frame progress");
+  app.add_flag("--pose-solver-ceres", opt.optimizer.pose_solver_ceres, "the reference (Ceres) pose solver");
+  app.add_option("--max-frames", max_frames, "at most N frames");
+  app.add_option("--depth-sigma", depth_sigma, "depth noise sigma_z = K z^2 of the RGB-D residual (0: ORB-SLAM's u_r)")
+      ->check(geogs::kFinite);
+  app.add_option("--dense-weight", dense_weight, "Tracking.DenseDepthWeight (overrides the camera file)")
+      ->check(geogs::kFinite);
+  app.add_option("--rolling-shutter", rolling_shutter, "Camera1.RollingShutterReadout in seconds (0: global shutter)")
+      ->check(geogs::kFinite);
+  app.add_option("--dense-stride", opt.dense.stride, "pixel stride of the dense depth term");
+  app.add_option("--keyframe-min-overlap", opt.keyframe_min_overlap,
+                 "TrackerOptions::keyframe_min_overlap (0: ORB-SLAM3's keyframe rule only)")
+      ->check(geogs::kFinite);
+  app.add_option("--blank-frames", blank,
+                 "A:B: frames A..B-1 replaced by a uniform grey image without depth (a covered lens); the JSON gives "
+                 "reloc_frame and the ATE from there on");
+  if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
-    geogs::orb::TrackerOptions opt;
-    size_t max_frames = SIZE_MAX;
-    bool quiet = false;
-    double dense_weight = -1;  // < 0: the camera file's Tracking.DenseDepthWeight (or off)
-    double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
-    double rolling_shutter = -1;  // < 0: the camera file's Camera1.RollingShutterReadout (or global shutter)
+    if (no_loop) opt.loop_closing = false;
+    if (no_thread) opt.local_mapping_thread = false;
     size_t blank_from = 0, blank_to = 0;  // [from, to): covered-lens frames (none when equal)
-    for (int i = 5; i < argc; ++i) {
-      const std::string a = argv[i];
-      if (a == "--deterministic") opt.deterministic = true;
-      else if (a == "--no-loop") opt.loop_closing = false;
-      else if (a == "--no-thread") opt.local_mapping_thread = false;
-      else if (a == "--quiet") quiet = true;
-      else if (a == "--pose-solver-ceres") opt.optimizer.pose_solver_ceres = true;  // the reference solver
-      else if (a == "--max-frames" && i + 1 < argc) max_frames = std::stoul(argv[++i]);
-      else if (a == "--depth-sigma" && i + 1 < argc) depth_sigma = std::stod(argv[++i]);
-      else if (a == "--dense-weight" && i + 1 < argc) dense_weight = std::stod(argv[++i]);
-      else if (a == "--rolling-shutter" && i + 1 < argc) rolling_shutter = std::stod(argv[++i]);
-      else if (a == "--dense-stride" && i + 1 < argc) opt.dense.stride = std::stoi(argv[++i]);
-      else if (a == "--keyframe-min-overlap" && i + 1 < argc) opt.keyframe_min_overlap = std::stod(argv[++i]);
-      else if (a == "--blank-frames" && i + 1 < argc) {
-        const std::string v = argv[++i];
-        char tail = 0;
-        if (std::sscanf(v.c_str(), "%zu:%zu%c", &blank_from, &blank_to, &tail) != 2 || blank_from >= blank_to)
-          geogs::throwInputError("command line", "--blank-frames", v, "must be A:B with frame indices A < B");
-      }
-      else geogs::throwInputError("command line", "argument", a, "is not a known option");
+    if (!blank.empty()) {
+      char tail = 0;
+      if (std::sscanf(blank.c_str(), "%zu:%zu%c", &blank_from, &blank_to, &tail) != 2 || blank_from >= blank_to)
+        geogs::throwInputError("command line", "--blank-frames", blank, "must be A:B with frame indices A < B");
     }
-    geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(argv[1]);
+    geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(camera_file);
     if (depth_sigma >= 0) {
       settings.depth_noise_coeff = depth_sigma;
       opt.optimizer.depth_sigma_coeff = depth_sigma;
@@ -85,9 +87,8 @@ int main(int argc, char** argv) {
     }
     if (rolling_shutter >= 0) settings.rolling_shutter_readout = rolling_shutter;
     geogs::SequenceOptions so;
-    so.camera_file = std::filesystem::absolute(argv[1]).string();
-    auto seq = geogs::openSequence(argv[2], argv[3], so);
-    const std::string out_dir = argv[4];
+    so.camera_file = std::filesystem::absolute(camera_file).string();
+    auto seq = geogs::openSequence(format, sequence_dir, so);
     std::filesystem::create_directories(out_dir);
     // The sequence's image size wins (the yaml may be shared between resolutions).
     settings.camera.width = seq->intrinsics().width;
@@ -224,6 +225,9 @@ int main(int argc, char** argv) {
         {"loop_closing", opt.loop_closing}};
     std::printf("%s\n", geogs::jsonLine(line).c_str());
     return 0;
+  } catch (const geogs::InputError& e) {
+    std::fprintf(stderr, "bench_tracking: %s\n", e.what());
+    return 2;  // bad input, as every program of the project
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_tracking: %s\n", e.what());
     return 1;

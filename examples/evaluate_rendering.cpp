@@ -33,15 +33,16 @@
 #include <vector>
 
 #include "core/atomic_file.h"
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/json.h"
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "datasets/sequence.h"
 #include "gaussian_mapper/ply_io.h"
 #include "system/gt_feeder.h"
 #include "system/image_metrics.h"
-#include "core/json.h"
 #include "system/map_render.h"
 #include "system/plots.h"
 
@@ -66,49 +67,6 @@ struct EvalArgs {
   /// per pixel; large enough that typical errors (0.01-0.1) use most of the colour scale.
   double heat_max = 0.25;
 };
-
-const char* kUsage =
-    "usage: evaluate_rendering <output_dir> <sequence_dir> [--format tum|replica|sevenscenes] [--camera FILE]\n"
-    "          [--association FILE] [--lpips FILE] [--strips N] [--stride S] [--background black|white]\n"
-    "          [--device cpu|cuda] [--max-dt SECONDS]\n";
-
-EvalArgs parseArgs(int argc, char** argv) {
-  EvalArgs a;
-  std::vector<std::string> pos;
-  for (int i = 1; i < argc; ++i) {
-    const std::string s = argv[i];
-    auto val = [&]() -> std::string {
-      if (i + 1 >= argc) throwInputError("command line", s, "(missing)", "needs a value");
-      return argv[++i];
-    };
-    auto num = [&](const std::string& text) {
-      char* end = nullptr;
-      const double v = std::strtod(text.c_str(), &end);
-      if (text.empty() || *end != '\0' || !std::isfinite(v)) throwInputError("command line", s, text, "must be a number");
-      return v;
-    };
-    if (s == "--format") a.format = val();
-    else if (s == "--camera") a.camera = val();
-    else if (s == "--association") a.association = val();
-    else if (s == "--lpips") a.lpips = val();
-    else if (s == "--strips") a.strips = static_cast<int>(num(val()));
-    else if (s == "--stride") a.stride = static_cast<int>(num(val()));
-    else if (s == "--background") a.background = val();
-    else if (s == "--device") a.device = val();
-    else if (s == "--max-dt") a.max_dt = num(val());
-    else if (s == "-h" || s == "--help") { std::cout << kUsage; std::exit(0); }
-    else if (s.size() > 1 && s[0] == '-') throwInputError("command line", "flag", s, "is not a known option");
-    else pos.push_back(s);
-  }
-  if (pos.size() != 2) throwInputError("command line", "positional arguments", pos.size(), "must be 2: <output_dir> <sequence_dir>");
-  a.output_dir = pos[0];
-  a.sequence_dir = pos[1];
-  if (a.strips < 0) throwInputError("command line", "--strips", a.strips, "must be >= 0");
-  if (a.stride < 1) throwInputError("command line", "--stride", a.stride, "must be >= 1");
-  if (a.background != "black" && a.background != "white") throwInputError("command line", "--background", a.background, "must be black or white");
-  if (!(a.max_dt > 0)) throwInputError("command line", "--max-dt", a.max_dt, "must be > 0");
-  return a;
-}
 
 std::string readFile(const std::string& path) {
   std::ifstream in(path);
@@ -316,10 +274,34 @@ int run(const EvalArgs& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  EvalArgs a;
+  CLI::App app{"Full-trajectory rendering evaluation of a finished run (as the Photo-SLAM evaluation toolkit): the map "
+               "rendered at every pose, PSNR / SSIM (and LPIPS with --lpips) against the dataset's frames"};
+  app.add_option("OUTPUT_DIR", a.output_dir, "the run's output directory (map.ply, CameraTrajectory_TUM.txt)")
+      ->required();
+  app.add_option("SEQUENCE_DIR", a.sequence_dir, "the dataset sequence")->required();
+  app.add_option("--format", a.format, "tum, replica or sevenscenes (default: summary.json's dataset)");
+  app.add_option("--camera", a.camera, "camera file (default: summary.json's camera_yaml, else the dataset's)");
+  app.add_option("--association", a.association, "TUM association file");
+  app.add_option("--lpips", a.lpips, "TorchScript LPIPS module, called as module(x, y) on (1, 3, H, W) in [-1, 1]");
+  app.add_option("--strips", a.strips, "side-by-side strips for this many evenly spaced frames")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--stride", a.stride, "evaluate every stride-th pose (1: every pose, the protocol)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--background", a.background, "black or white")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"black", "white"}));
+  app.add_option("--device", a.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--max-dt", a.max_dt, "association threshold in seconds (the TUM tools' default)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber & geogs::kFinite);
+  if (const auto rc = parseCommandLine(app, argc, argv)) return *rc;
   try {
-    return run(parseArgs(argc, argv));
+    return run(a);
   } catch (const InputError& e) {
-    std::cerr << "evaluate_rendering: " << e.what() << "\n" << kUsage;
+    std::cerr << "evaluate_rendering: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "evaluate_rendering: error: " << e.what() << "\n";

@@ -12,78 +12,46 @@
 #include <exception>
 #include <string>
 
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/json.h"
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "datasets/sequence.h"
 
-namespace {
-
-void usage() {
-  std::fprintf(stderr,
-               "usage: evaluate_trajectory GT EST [--max-dt S] [--offset S] [--sim3] [--rpe-delta D | --rpe-frames N]\n"
-               "                           [--aligned OUT.txt]\n"
-               "  GT, EST      TUM trajectories 'timestamp tx ty tz qx qy qz qw' (world-from-camera)\n"
-               "  --max-dt     association threshold in seconds (default 0.02, as evaluate_ate.py)\n"
-               "  --offset     time offset added to EST timestamps (default 0)\n"
-               "  --sim3       align with scale (monocular); default rigid\n"
-               "  --rpe-delta  RPE interval in seconds (default 1.0)\n"
-               "  --rpe-frames RPE interval in frames (N; without N, --rpe-delta counts frames)\n"
-               "  --aligned    write the aligned EST trajectory (TUM format)\n"
-               "  GT may be FORMAT:DIR (tum:, replica:, sevenscenes:) to use a dataset's ground truth;\n"
-               "  --load-frames then decodes every frame of it and prints depth statistics\n");
-}
-
-double parseArg(const std::string& flag, const char* v) {
-  char* end = nullptr;
-  const double d = std::strtod(v, &end);
-  if (end == v || *end != '\0' || !std::isfinite(d)) geogs::throwInputError("command line", flag, v, "must be a number");
-  return d;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
+  std::string gt_path, est_path, aligned_path;
+  bool load_frames = false;
+  geogs::TrajectoryEvalOptions opt;
+  std::string rpe_frames;
+  CLI::App app{"ATE (as the TUM benchmark's evaluate_ate.py) and RPE of a TUM-format estimate against ground truth"};
+  app.add_option("GT", gt_path,
+                 "ground truth: a TUM trajectory 'timestamp tx ty tz qx qy qz qw' (world-from-camera), or FORMAT:DIR "
+                 "(tum:, replica:, sevenscenes:) for a dataset's ground truth")
+      ->required();
+  app.add_option("EST", est_path, "the estimate, a TUM trajectory")->required();
+  app.add_option("--max-dt", opt.max_dt, "association threshold in seconds (evaluate_ate.py's default)")
+      ->capture_default_str()
+      ->check(geogs::kFinite);
+  app.add_option("--offset", opt.offset, "time offset added to EST timestamps (s)")->capture_default_str()->check(geogs::kFinite);
+  app.add_flag("--sim3", opt.sim3, "align with scale (monocular); default rigid");
+  auto* delta = app.add_option("--rpe-delta", opt.rpe_delta, "RPE interval in seconds")->capture_default_str()->check(geogs::kFinite);
+  auto* frames = app.add_option("--rpe-frames", rpe_frames,
+                                "RPE interval in frames (N); without N, --rpe-delta counts frames")
+                     ->expected(0, 1)
+                     ->check(CLI::PositiveNumber);
+  app.add_option("--aligned", aligned_path, "write the aligned EST trajectory (TUM format)");
+  app.add_flag("--load-frames", load_frames, "with GT as FORMAT:DIR: decode every frame and print depth statistics");
+  if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
-    std::string gt_path, est_path, aligned_path;
-    bool load_frames = false;
-    geogs::TrajectoryEvalOptions opt;
-    for (int i = 1; i < argc; ++i) {
-      const std::string a = argv[i];
-      auto next = [&]() -> const char* {
-        if (i + 1 >= argc) geogs::throwInputError("command line", a + " needs a value");
-        return argv[++i];
-      };
-      if (a == "--max-dt") opt.max_dt = parseArg(a, next());
-      else if (a == "--offset") opt.offset = parseArg(a, next());
-      else if (a == "--sim3") opt.sim3 = true;
-      else if (a == "--rpe-delta") opt.rpe_delta = parseArg(a, next());
-      else if (a == "--rpe-frames") {
-        // `--rpe-frames N` (the RPE interval in frames), or the older flag form that makes --rpe-delta count
-        // frames: a following number is taken as N.
-        opt.rpe_delta_in_frames = true;
-        if (i + 1 < argc) {
-          char* end = nullptr;
-          const double n = std::strtod(argv[i + 1], &end);
-          if (end != argv[i + 1] && *end == '\0') {
-            if (!(n >= 1) || n != std::floor(n)) geogs::throwInputError("command line", "--rpe-frames", argv[i + 1], "must be a whole number >= 1");
-            opt.rpe_delta = n;
-            ++i;
-          }
-        }
+    if (frames->count() > 0) {
+      opt.rpe_delta_in_frames = true;
+      if (!rpe_frames.empty()) {
+        const double n = std::stod(rpe_frames);
+        if (n != std::floor(n)) geogs::throwInputError("command line", "--rpe-frames", rpe_frames, "must be a whole number >= 1");
+        if (delta->count() > 0) geogs::throwInputError("command line", "--rpe-frames N and --rpe-delta D: give one interval");
+        opt.rpe_delta = n;
       }
-      else if (a == "--aligned") aligned_path = next();
-      else if (a == "--load-frames") load_frames = true;
-      else if (a == "-h" || a == "--help") { usage(); return 0; }
-      else if (!a.empty() && a[0] == '-') { usage(); geogs::throwInputError("command line", "unknown option " + a); }
-      else if (gt_path.empty()) gt_path = a;
-      else if (est_path.empty()) est_path = a;
-      else { usage(); geogs::throwInputError("command line", "unexpected argument " + a); }
-    }
-    if (gt_path.empty() || est_path.empty()) {
-      usage();
-      return 2;
     }
     geogs::Trajectory gt;
     geogs::Json dataset_json = geogs::Json::object();  // members appended to the result line

@@ -9,8 +9,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <string>
 
 #include "core/camera_yaml.h"
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/trajectory_io.h"
@@ -23,56 +25,53 @@ using namespace geogs::system;
 
 namespace {
 
-const char* kUsage =
-    "usage: render_trajectory <map.ply> <camera.yaml> <trajectory.txt> <out_dir> [--background black|white]\n"
-    "          [--device cpu|cuda]\n";
+struct Args {
+  std::string map, camera, trajectory, out_dir;
+  std::string background = "black", device = "cpu";
+};
 
-int run(int argc, char** argv) {
-  std::vector<std::string> pos;
-  std::string background = "black", device_name = "cpu";
-  for (int i = 1; i < argc; ++i) {
-    const std::string s = argv[i];
-    if ((s == "--background" || s == "--device") && i + 1 < argc) {
-      (s == "--background" ? background : device_name) = argv[++i];
-    } else if (s == "-h" || s == "--help") {
-      std::cout << kUsage;
-      return 0;
-    } else if (s.size() > 1 && s[0] == '-') {
-      throwInputError("command line", "flag", s, "is not a known option (or misses its value)");
-    } else {
-      pos.push_back(s);
-    }
-  }
-  if (pos.size() != 4) throwInputError("command line", "positional arguments", pos.size(), "must be 4");
-  if (background != "black" && background != "white") throwInputError("command line", "--background", background, "must be black or white");
-  const CameraFile cam = readCameraYaml(pos[1]);
+int run(const Args& a) {
+  const CameraFile cam = readCameraYaml(a.camera);
   PinholeIntrinsics k = cam.intrinsics;
-  if (k.width <= 0 || k.height <= 0) throwInputError(pos[1], "Camera.width/Camera.height", "(missing)", "are required to render");
+  if (k.width <= 0 || k.height <= 0) throwInputError(a.camera, "Camera.width/Camera.height", "(missing)", "are required to render");
   k.dist = {0, 0, 0, 0, 0};
-  k.check(pos[1]);
-  const torch::Device device = parseTorchDevice(device_name, "--device");
-  const mapper::GaussianModel model = mapper::loadPly(pos[0], device);
-  const Trajectory traj = readTumTrajectory(pos[2]);
-  std::filesystem::create_directories(pos[3]);
+  k.check(a.camera);
+  const torch::Device device = parseTorchDevice(a.device, "--device");
+  const mapper::GaussianModel model = mapper::loadPly(a.map, device);
+  const Trajectory traj = readTumTrajectory(a.trajectory);
+  std::filesystem::create_directories(a.out_dir);
   MapRenderOptions ro;
-  ro.white_background = background == "white";
+  ro.white_background = a.background == "white";
   for (const StampedPose& p : traj) {
     char name[64];
     std::snprintf(name, sizeof(name), "%.6f.png", p.timestamp);
-    writePNG((std::filesystem::path(pos[3]) / name).string(), toRgb8(renderMap(model, p.T_world_cam.inverse(), k, ro)));
+    writePNG((std::filesystem::path(a.out_dir) / name).string(), toRgb8(renderMap(model, p.T_world_cam.inverse(), k, ro)));
   }
-  std::printf("rendered %zu poses of %s (%lld Gaussians) into %s\n", traj.size(), pos[0].c_str(),
-              static_cast<long long>(model.size()), pos[3].c_str());
+  std::printf("rendered %zu poses of %s (%lld Gaussians) into %s\n", traj.size(), a.map.c_str(),
+              static_cast<long long>(model.size()), a.out_dir.c_str());
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  Args a;
+  CLI::App app{"Renders a saved Gaussian map at every pose of a TUM trajectory: one PNG per pose, named by its "
+               "timestamp with 6 decimals, as TUM names its images"};
+  app.add_option("MAP", a.map, "the map (3DGS PLY)")->required();
+  app.add_option("CAMERA", a.camera, "ORB-SLAM3-style camera file with Camera.width / height (its pinhole part)")
+      ->required();
+  app.add_option("TRAJECTORY", a.trajectory, "TUM trajectory (world-from-camera)")->required();
+  app.add_option("OUT_DIR", a.out_dir, "where the renders go")->required();
+  app.add_option("--background", a.background, "black or white")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"black", "white"}));
+  app.add_option("--device", a.device, "cpu or cuda")->capture_default_str();
+  if (const auto rc = parseCommandLine(app, argc, argv)) return *rc;
   try {
-    return run(argc, argv);
+    return run(a);
   } catch (const InputError& e) {
-    std::cerr << "render_trajectory: " << e.what() << "\n" << kUsage;
+    std::cerr << "render_trajectory: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "render_trajectory: error: " << e.what() << "\n";

@@ -18,6 +18,7 @@
 #include <sstream>
 
 #include "core/camera_yaml.h"
+#include "core/command_line.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/json.h"
@@ -30,11 +31,6 @@
 using namespace geogs;
 
 namespace {
-
-const char* kUsage =
-    "usage: view_map <map.ply> [camera.yaml] [trajectory.txt] [--pose \"tx ty tz qx qy qz qw\"] [--screenshot FILE]\n"
-    "                [--background black|white] [--device cpu|cuda] [--sh-degree N] [--scale-modifier S]\n"
-    "                [--size WxH] [--window-screenshot FILE] [--benchmark SECONDS]\n";
 
 bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -68,30 +64,22 @@ int run(int argc, char** argv) {
   std::string background = "black", device_name = "cpu", screenshot, pose_text, size_text, window_screenshot;
   double benchmark_seconds = 0;
   system::MapRenderControls controls;
-  for (int i = 1; i < argc; ++i) {
-    const std::string s = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throwInputError("command line", s, "(missing)", "needs a value");
-      return argv[++i];
-    };
-    if (s == "--background") background = value();
-    else if (s == "--device") device_name = value();
-    else if (s == "--screenshot") screenshot = value();
-    else if (s == "--pose") pose_text = value();
-    else if (s == "--size") size_text = value();
-    else if (s == "--window-screenshot") window_screenshot = value();
-    else if (s == "--benchmark") benchmark_seconds = parseNumber(s, value());
-    else if (s == "--sh-degree") controls.sh_degree = static_cast<int>(parseNumber(s, value()));
-    else if (s == "--scale-modifier") controls.scale_modifier = parseNumber(s, value());
-    else if (s == "-h" || s == "--help") {
-      std::cout << kUsage;
-      return 0;
-    } else if (s.size() > 1 && s[0] == '-') {
-      throwInputError("command line", "flag", s, "is not a known option (or misses its value)");
-    } else {
-      pos.push_back(s);
-    }
-  }
+  CLI::App cli{"Shows a saved Gaussian map (3DGS PLY) in the window: orbit / fly / follow the trajectory; "
+               "--screenshot renders one view with the CPU or CUDA rasterizer and exits"};
+  cli.add_option("FILES", pos, "map.ply, then optionally camera.yaml (its pinhole part) and a TUM trajectory")
+      ->required()
+      ->expected(1, 3);
+  cli.add_option("--background", background, "black or white")->capture_default_str();
+  cli.add_option("--device", device_name, "cpu or cuda")->capture_default_str();
+  cli.add_option("--screenshot", screenshot, "render the view to this PNG and exit");
+  cli.add_option("--pose", pose_text, "the view's world-from-camera pose \"tx ty tz qx qy qz qw\"");
+  cli.add_option("--size", size_text, "window size WxH");
+  cli.add_option("--window-screenshot", window_screenshot, "save the whole window (map and panel) to this PNG");
+  cli.add_option("--benchmark", benchmark_seconds, "run the UI this many seconds and print its frame rates")
+      ->check(geogs::kFinite);
+  cli.add_option("--sh-degree", controls.sh_degree, "spherical-harmonics degree shown (-1: the map's)");
+  cli.add_option("--scale-modifier", controls.scale_modifier, "Gaussian scale factor")->check(geogs::kFinite);
+  if (const auto rc = parseCommandLine(cli, argc, argv)) return *rc;
   if (pos.empty() || pos.size() > 3) throwInputError("command line", "positional arguments", pos.size(), "must be 1 to 3");
   if (background != "black" && background != "white")
     throwInputError("command line", "--background", background, "must be black or white");
@@ -199,7 +187,7 @@ int main(int argc, char** argv) {
   try {
     return run(argc, argv);
   } catch (const InputError& e) {
-    std::cerr << "view_map: " << e.what() << "\n" << kUsage;
+    std::cerr << "view_map: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "view_map: error: " << e.what() << "\n";

@@ -10,7 +10,7 @@ PACKAGES=(
   libeigen3-dev
   libopencv-dev libopencv-contrib-dev
   libceres-dev libsuitesparse-dev libgoogle-glog-dev libgflags-dev
-  libyaml-cpp-dev nlohmann-json3-dev
+  libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libglfw3-dev libglm-dev libimgui-dev libgl-dev
   xvfb libgl1-mesa-dri  # the viewer's window tests: a virtual X display and Mesa's software OpenGL
   libgtest-dev libgmock-dev

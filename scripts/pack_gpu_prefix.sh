@@ -2,7 +2,7 @@
 # Packs, on a Debian 12 machine, every build dependency that a bare CUDA machine (CUDA + a PyTorch with
 # CUDA libtorch, no apt access) lacks into ONE relocatable prefix, so the whole tree builds there:
 #   OpenCV core/imgproc/features2d/calib3d + Ceres   (via ../shared/tools/gpu-devroot.sh, when present)
-#   Eigen, yaml-cpp, nlohmann-json, GTest/GMock, stb, libpng, zlib, nanoflann   (Debian packages, unpacked)
+#   Eigen, yaml-cpp, nlohmann-json, CLI11, GTest/GMock, stb, libpng, zlib, nanoflann   (Debian packages, unpacked)
 # Usage:  scripts/pack_gpu_prefix.sh OUT_DIR      -> OUT_DIR/devroot.tar.xz and OUT_DIR/gpudeps.tar.xz
 # On the GPU machine: scripts/gpu_check.sh OUT_DIR   (unpacks both, builds, runs the gpu tests).
 set -euo pipefail
@@ -14,7 +14,7 @@ if [[ ! -f "$out/devroot.tar.xz" ]]; then
   bash "$devroot_tool" "$out/devroot.tar.xz"
 fi
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT; cd "$work"
-apt-get download libeigen3-dev libyaml-cpp-dev libyaml-cpp0.7 nlohmann-json3-dev libgtest-dev libgmock-dev googletest \
+apt-get download libeigen3-dev libyaml-cpp-dev libyaml-cpp0.7 nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev googletest \
   libstb-dev libstb0 libpng-dev libpng16-16 zlib1g-dev libnanoflann-dev >/dev/null
 mkdir root; for f in *.deb; do dpkg -x "$f" root; done
 rm -rf root/usr/share/doc root/usr/share/man
