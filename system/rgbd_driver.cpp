@@ -265,7 +265,7 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
       return 0;
     }
   } catch (const InputError& e) {
-    std::cerr << program << ": " << e.what() << "\n" << runUsage(program);
+    std::cerr << program << ": " << e.what() << " (" << program << " --help lists the options)\n";
     return 2;
   }
   try {

@@ -4,6 +4,8 @@
 #include <cstdlib>
 #include <limits>
 
+#include <CLI/CLI.hpp>
+
 #include "core/error.h"
 
 namespace geogs::system {
@@ -53,131 +55,125 @@ void RunArgs::Check() const {
     throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
 }
 
+namespace {
+
+/// The command line's options, bound to `r`. The help text is CLI11's, generated from these declarations.
+/// `positional`: the four paths; `screenshot`: --viewer-screenshot's FRAME FILE; `viewer_size`: --viewer-size.
+struct RunCli {
+  CLI::App app{"RGB-D SLAM (or mapping only from ground-truth poses, or tracking only) over a dataset sequence; "
+               "Ctrl-C stops and saves everything computed so far"};
+  std::string association;
+  std::vector<std::string> screenshot;
+  std::string viewer_size;
+  CLI::Option *set = nullptr, *iterations = nullptr, *profile = nullptr;
+
+  explicit RunCli(RunArgs& r) {
+    app.add_option("CAMERA_YAML", r.camera_yaml, "tracker settings: ORB-SLAM3 camera file")->required();
+    app.add_option("MAPPER_YAML", r.mapper_yaml, "Gaussian mapper options")->required();
+    app.add_option("SEQUENCE_DIR", r.sequence_dir, "the dataset sequence")->required();
+    app.add_option("OUTPUT_DIR", r.output_dir, "created if missing")->required();
+    app.add_option("--association", association, "TUM rgb/depth association file (default: the sequence's own / by "
+                                                 "timestamp)");
+    app.add_flag("--realtime", r.realtime, "feed frames at their recorded rate");
+    app.add_flag("--deterministic", r.deterministic, "single-threaded tracking, fixed mapping budget, seeded sampling");
+    app.add_flag("--no-mapping", r.no_mapping, "tracking only");
+    app.add_flag("--gt-poses", r.gt_poses, "mapping only from ground-truth poses (every K-th frame a keyframe)");
+    app.add_option("--device", r.device, "Gaussian mapper device: cpu or cuda")->capture_default_str();
+    app.add_option("--max-frames", r.max_frames, "stop after N frames (-1: all)")->capture_default_str();
+    app.add_option("--keyframe-every", r.keyframe_every, "--gt-poses keyframe spacing in frames")->capture_default_str();
+    app.add_option("--gt-seeding", r.gt_seeding,
+                   "--gt-poses seeding: orb (the SLAM mode's: the tracker's ORB keypoints, map points by ORB-SLAM3's "
+                   "RGB-D rule, depth at every keypoint) or grid (depth on a pixel grid)")
+        ->capture_default_str();
+    app.add_option("--seed-stride", r.seed_stride,
+                   "--gt-seeding grid: seed-point pixel stride (0: the mapper's own depth grid)")
+        ->capture_default_str();
+    iterations = app.add_option("--iterations-per-keyframe", r.iterations_per_keyframe,
+                                "mapper: fixed budget of N iterations per keyframe (the same as --set "
+                                "training.budget=fixed_per_keyframe --set training.iterations_per_keyframe=N)");
+    set = app.add_option("--set", r.mapper_overrides,
+                         "mapper: set key K of section S of MAPPER_YAML to V, as S.K=V (repeatable; a later one wins; "
+                         "read with the file's rules). The run writes the effective files to OUTPUT_DIR/mapper.yaml "
+                         "and camera.yaml: given back as the two configs they reproduce it")
+              ->allow_extra_args(false);
+    app.add_flag("--help-mapper", r.help_mapper, "every mapper key (section.key, as --set takes it) with its default");
+    app.add_option("--closing-keyframe-gap", r.closing_keyframe_gap,
+                   "SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is at least N frames "
+                   "before it (0: off; the tracker's map is unchanged)")
+        ->capture_default_str();
+    profile = app.add_flag("--profile", r.profile, "mapper: per-stage wall times in mapper_stats.json (synchronises the "
+                                                  "device)");
+    app.add_flag("--overwrite", r.overwrite, "replace an earlier run's outputs in OUTPUT_DIR (only the files a run "
+                                             "writes)");
+    app.add_flag("--quiet", r.quiet, "no progress line");
+    app.add_flag("--viewer", r.viewer,
+                 "live viewer window (map render, input frame, overlays, panel); without a display the run says so "
+                 "and goes on headless. Closing the window stops the run as Ctrl-C does");
+    app.add_option("--viewer-size", viewer_size, "window size WxH (default 1280x720; the map pane is W-380 x H)");
+    app.add_option("--viewer-camera", r.viewer_camera, "follow (the tracked camera), orbit or fly")->capture_default_str();
+    app.add_flag("--viewer-no-overlays{false}", r.viewer_overlays,
+                 "start without trajectory / keyframe / camera overlays");
+    app.add_flag("--viewer-close-on-finish", r.viewer_close_on_finish,
+                 "close the window when the run ends (default: it stays open on the final map)");
+    app.add_option("--viewer-screenshot", screenshot,
+                   "FRAME FILE: a screenshot when the run reaches FRAME, the map pane and its Gaussians beside")
+        ->expected(2);
+  }
+};
+
+}  // namespace
+
 std::string runUsage(const std::string& program) {
-  return "usage: " + program +
-         " <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>\n"
-         "         [--association FILE] [--realtime] [--deterministic] [--no-mapping] [--gt-poses]\n"
-         "         [--device cpu|cuda] [--max-frames N] [--keyframe-every K] [--gt-seeding orb|grid] [--seed-stride S]\n"
-         "         [--iterations-per-keyframe N] [--set section.key=value]... [--closing-keyframe-gap N] [--profile]\n"
-         "         [--overwrite] [--quiet]\n"
-         "         [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]\n"
-         "          [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]\n"
-         "  --association FILE  TUM rgb/depth association file (default: the sequence's own / by timestamp)\n"
-         "  --realtime          feed frames at their recorded rate\n"
-         "  --deterministic     single-threaded tracking, fixed mapping budget, seeded sampling\n"
-         "  --no-mapping        tracking only\n"
-         "  --gt-poses          mapping only from ground-truth poses (every K-th frame a keyframe)\n"
-         "  --device            Gaussian mapper device (default cpu)\n"
-         "  --max-frames N      stop after N frames\n"
-         "  --keyframe-every K  --gt-poses keyframe spacing in frames (default 10)\n"
-         "  --gt-seeding M      --gt-poses seeding: orb (default; the SLAM mode's: the tracker's ORB keypoints, map\n"
-         "                      points by ORB-SLAM3's RGB-D rule, depth at every keypoint) or grid (depth on a pixel grid)\n"
-         "  --seed-stride S     --gt-seeding grid: seed-point pixel stride (default 8; 0: the mapper's own depth grid)\n"
-         "  --iterations-per-keyframe N  mapper: fixed budget of N iterations per keyframe (overrides YAML; the same as\n"
-         "                      --set training.budget=fixed_per_keyframe --set training.iterations_per_keyframe=N)\n"
-         "  --set S.K=V         mapper: set key K of section S of <mapper.yaml> to V (repeatable; a later one wins;\n"
-         "                      read with the file's rules). The run writes the effective files to <output_dir>/\n"
-         "                      mapper.yaml and camera.yaml: given back as the two configs they reproduce it\n"
-         "  --help-mapper       every mapper key (section.key, as --set takes it) with its built-in default\n"
-         "  --closing-keyframe-gap N  SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is\n"
-         "                      at least N frames before it (default 10; 0 = off; the tracker's map is unchanged)\n"
-         "  --profile           mapper: per-stage wall times in mapper_stats.json (synchronises the device)\n"
-         "  --overwrite         replace an earlier run's outputs in <output_dir> (only the files a run writes)\n"
-         "  --quiet             no progress line\n"
-         "  --viewer            live viewer window (map render, input frame, overlays, panel); without a display the\n"
-         "                      run says so and goes on headless. Closing the window stops the run as Ctrl-C does\n"
-         "  --viewer-size WxH   window size (default 1280x720; the map pane is W-380 x H)\n"
-         "  --viewer-camera M   follow (default, the tracked camera), orbit or fly\n"
-         "  --viewer-no-overlays  start without trajectory / keyframe / camera overlays\n"
-         "  --viewer-close-on-finish  close the window when the run ends (default: it stays open on the final map)\n"
-         "  --viewer-screenshot FRAME FILE  screenshot when the run reaches FRAME, the map pane and its Gaussians beside\n"
-         "Ctrl-C stops and saves everything computed so far.\n";
+  RunArgs r;
+  RunCli cli(r);
+  cli.app.name(program);
+  return cli.app.help();
 }
 
 RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
   RunArgs r;
   if (help) *help = false;
-  std::vector<std::string> positional;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    auto needValue = [&](const std::string& flag) -> std::string {
-      if (i + 1 >= args.size()) throwInputError("command line", flag, "(missing)", "needs a value");
-      return args[++i];
-    };
-    if (a == "--help" || a == "-h") {
+  // --help and --help-mapper answer without the four paths.
+  for (const std::string& a : args) {
+    if (a == "--help" || a == "-h" || a == "--help-mapper") {
+      r.help_mapper = a == "--help-mapper";
       if (help) *help = true;
       return r;
-    } else if (a == "--help-mapper") {
-      r.help_mapper = true;
-      if (help) *help = true;
-      return r;
-    } else if (a == "--association") {
-      r.association = needValue(a);
-    } else if (a == "--realtime") {
-      r.realtime = true;
-    } else if (a == "--deterministic") {
-      r.deterministic = true;
-    } else if (a == "--no-mapping") {
-      r.no_mapping = true;
-    } else if (a == "--gt-poses") {
-      r.gt_poses = true;
-    } else if (a == "--device") {
-      r.device = needValue(a);
-    } else if (a == "--max-frames") {
-      r.max_frames = parseInt(a, needValue(a));
-    } else if (a == "--keyframe-every") {
-      r.keyframe_every = parseInt32(a, needValue(a));
-    } else if (a == "--gt-seeding") {
-      r.gt_seeding = needValue(a);
-    } else if (a == "--seed-stride") {
-      r.seed_stride = parseInt32(a, needValue(a));
-    } else if (a == "--iterations-per-keyframe") {
-      r.iterations_per_keyframe = parseInt32(a, needValue(a));
-      if (r.iterations_per_keyframe >= 1) {  // (other values fail Check() below)
-        r.mapper_overrides.push_back("training.budget=fixed_per_keyframe");
-        r.mapper_overrides.push_back("training.iterations_per_keyframe=" + std::to_string(r.iterations_per_keyframe));
-      }
-    } else if (a == "--set") {
-      r.mapper_overrides.push_back(needValue(a));
-    } else if (a == "--profile") {
-      r.profile = true;
-      r.mapper_overrides.push_back("output.profile_stages=true");
-    } else if (a == "--closing-keyframe-gap") {
-      r.closing_keyframe_gap = parseInt32(a, needValue(a));
-    } else if (a == "--overwrite") {
-      r.overwrite = true;
-    } else if (a == "--quiet") {
-      r.quiet = true;
-    } else if (a == "--viewer") {
-      r.viewer = true;
-    } else if (a == "--viewer-size") {
-      const std::string v = needValue(a);
-      const size_t x = v.find('x');
-      if (x == std::string::npos) throwInputError("command line", a, v, "must be WxH, e.g. 1280x720");
-      r.viewer_width = parseInt32(a, v.substr(0, x));
-      r.viewer_height = parseInt32(a, v.substr(x + 1));
-    } else if (a == "--viewer-camera") {
-      r.viewer_camera = needValue(a);
-    } else if (a == "--viewer-no-overlays") {
-      r.viewer_overlays = false;
-    } else if (a == "--viewer-close-on-finish") {
-      r.viewer_close_on_finish = true;
-    } else if (a == "--viewer-screenshot") {
-      r.viewer_screenshot_frame = parseInt(a, needValue(a));
-      r.viewer_screenshot_path = needValue(a);
-    } else if (a.size() > 1 && a[0] == '-') {
-      throwInputError("command line", "flag", a, "is not a known option (see --help)");
-    } else {
-      positional.push_back(a);
     }
   }
-  if (positional.size() != 4)
-    throwInputError("command line", "positional arguments", positional.size(),
-                    "must be exactly 4: <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir>");
-  r.camera_yaml = positional[0];
-  r.mapper_yaml = positional[1];
-  r.sequence_dir = positional[2];
-  r.output_dir = positional[3];
+  RunCli cli(r);
+  try {
+    std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 takes the arguments back to front
+    cli.app.parse(reversed);
+  } catch (const CLI::ParseError& e) {
+    throwInputError("command line", e.what());
+  }
+  if (!cli.association.empty()) r.association = cli.association;
+  if (!cli.viewer_size.empty()) {
+    const size_t x = cli.viewer_size.find('x');
+    if (x == std::string::npos) throwInputError("command line", "--viewer-size", cli.viewer_size, "must be WxH, e.g. 1280x720");
+    r.viewer_width = parseInt32("--viewer-size", cli.viewer_size.substr(0, x));
+    r.viewer_height = parseInt32("--viewer-size", cli.viewer_size.substr(x + 1));
+  }
+  if (cli.screenshot.size() == 2) {
+    r.viewer_screenshot_frame = parseInt("--viewer-screenshot", cli.screenshot[0]);
+    r.viewer_screenshot_path = cli.screenshot[1];
+  }
+  // The mapper overrides in command-line order: every --set, and the assignments --iterations-per-keyframe and
+  // --profile stand for, at their place (CLI11's parse order lists each option once per occurrence).
+  const std::vector<std::string> sets = r.mapper_overrides;
+  r.mapper_overrides.clear();
+  size_t next_set = 0;
+  for (const CLI::Option* o : cli.app.parse_order()) {
+    if (o == cli.set && next_set < sets.size()) {
+      r.mapper_overrides.push_back(sets[next_set++]);
+    } else if (o == cli.iterations && r.iterations_per_keyframe >= 1) {  // (other values fail Check() below)
+      r.mapper_overrides.push_back("training.budget=fixed_per_keyframe");
+      r.mapper_overrides.push_back("training.iterations_per_keyframe=" + std::to_string(r.iterations_per_keyframe));
+    } else if (o == cli.profile) {
+      r.mapper_overrides.push_back("output.profile_stages=true");
+    }
+  }
   r.Check();
   return r;
 }

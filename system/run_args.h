@@ -1,4 +1,5 @@
-// Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd):
+// Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd), on CLI11: `--help`
+// is generated from the option declarations in run_args.cpp.
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
 //   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
 //   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--set section.key=value]... [--closing-keyframe-gap N] [--profile]
@@ -63,11 +64,12 @@ struct RunArgs {
   void Check() const;
 };
 
-/// Usage text for `program` (argv[0]).
+/// Usage text for `program` (argv[0]'s file name), generated from the options.
 std::string runUsage(const std::string& program);
 
-/// Parses argv. Throws InputError for unknown flags, missing flag values, wrong positional count
-/// or values that fail RunArgs::Check(). "--help"/"-h" sets *help (if given) and returns defaults.
+/// Parses argv. Throws InputError (CLI11's message: it names the option and the value) for unknown flags,
+/// missing or unconvertible values, a missing path, or values that fail RunArgs::Check(). "--help"/"-h" and
+/// "--help-mapper" set *help (if given) and return defaults.
 RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help = nullptr);
 RunArgs parseRunArgs(int argc, char** argv, bool* help = nullptr);
 

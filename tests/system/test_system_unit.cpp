@@ -82,7 +82,15 @@ TEST(RunArgs, DefaultsMatchDocumentation) {
 
 TEST(RunArgs, RejectsBadInputNamingTheProblem) {
   EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--bogus"}); }).find("--bogus"), std::string::npos);
-  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s"}); }).find("positional"), std::string::npos);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s"}); }).find("OUTPUT_DIR"), std::string::npos);
+  // --set takes one value: a fifth path is not swallowed into it.
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--set", "a.b=1", "extra"}); }).find("extra"),
+            std::string::npos);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--viewer-screenshot", "3"}); }).find("--viewer-screenshot"),
+            std::string::npos);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--keyframe-every", "4294967297"}); })
+                .find("4294967297"),
+            std::string::npos);  // out of range for an int, not wrapped to 1
   EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--association"}); }).find("--association"),
             std::string::npos);
   const std::string dev = inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--device", "tpu"}); });
@@ -97,7 +105,20 @@ TEST(RunArgs, RejectsBadInputNamingTheProblem) {
   bool help = false;
   parseRunArgs({"--help"}, &help);
   EXPECT_TRUE(help);
-  EXPECT_NE(runUsage("tum_rgbd").find("--gt-poses"), std::string::npos);
+  // The usage is generated from the options: every flag the parser takes is in it.
+  const std::string usage = runUsage("tum_rgbd");
+  for (const char* flag : {"--association", "--realtime", "--deterministic", "--no-mapping", "--gt-poses", "--device",
+                           "--max-frames", "--keyframe-every", "--gt-seeding", "--seed-stride",
+                           "--iterations-per-keyframe", "--set", "--help-mapper", "--closing-keyframe-gap", "--profile",
+                           "--overwrite", "--quiet", "--viewer", "--viewer-size", "--viewer-camera",
+                           "--viewer-no-overlays", "--viewer-close-on-finish", "--viewer-screenshot"})
+    EXPECT_NE(usage.find(flag), std::string::npos) << flag;
+  EXPECT_NE(usage.find("tum_rgbd"), std::string::npos);
+  const RunArgs shot = parseRunArgs({"c", "m", "s", "o", "--viewer-screenshot", "12", "x.png", "--viewer-size", "800x600"});
+  EXPECT_EQ(shot.viewer_screenshot_frame, 12);
+  EXPECT_EQ(shot.viewer_screenshot_path, "x.png");
+  EXPECT_EQ(shot.viewer_width, 800);
+  EXPECT_EQ(shot.viewer_height, 600);
 }
 
 TEST(RunSummary, JsonHasEveryReportedField) {
