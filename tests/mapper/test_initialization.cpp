@@ -295,6 +295,18 @@ TEST(CoverageLambda, InitialScalesFollowTheRule) {
 
 // The coverage rule's footprint uses an exact grid k-NN in the image; it must give the k-d tree's values bit for
 // bit (the refactor keeps every output byte-identical), on the point sets the mapper meets and on awkward ones.
+namespace {
+/// The grid search's doubles equal the k-d tree's bit for bit (the first difference named otherwise).
+void expectBitIdentical(const std::vector<double>& tree, const std::vector<double>& grid, int k) {
+  ASSERT_EQ(tree.size(), grid.size());
+  size_t differ = 0, first = tree.size();
+  for (size_t i = 0; i < tree.size(); ++i)
+    if (std::memcmp(&tree[i], &grid[i], sizeof(double)) != 0 && differ++ == 0) first = i;
+  EXPECT_EQ(differ, 0u) << "k " << k << ", n " << tree.size() << ": first at " << first << ": "
+                        << (first < tree.size() ? std::to_string(tree[first]) + " vs " + std::to_string(grid[first]) : "-");
+}
+}  // namespace
+
 TEST(FootprintKnn, GridSearchEqualsTheKdTreeBitForBit) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> U(-0.5f, 639.5f), V(-0.5f, 479.5f);
@@ -334,14 +346,7 @@ TEST(FootprintKnn, GridSearchEqualsTheKdTreeBitForBit) {
       const size_t n = p.size() / 2;
       const std::vector<double> tree = geogs::mapper::detail::meanSquaredKnnDistances2dKdTree(p.data(), n, k);
       const std::vector<double> grid = geogs::mapper::detail::meanSquaredKnnDistances2dGrid(p.data(), n, k);
-      ASSERT_EQ(tree.size(), grid.size());
-      size_t differ = 0;
-      for (size_t i = 0; i < n; ++i) differ += std::memcmp(&tree[i], &grid[i], sizeof(double)) != 0;
-      EXPECT_EQ(differ, 0u) << "k " << k << ", n " << n << ": first " << [&] {
-        for (size_t i = 0; i < n; ++i)
-          if (tree[i] != grid[i]) return std::to_string(i) + ": " + std::to_string(tree[i]) + " vs " + std::to_string(grid[i]);
-        return std::string("-");
-      }();
+      expectBitIdentical(tree, grid, k);
     }
   }
 }
@@ -383,14 +388,7 @@ TEST(SeedKnn, GridSearchEqualsTheKdTreeBitForBit3d) {
       const size_t n = p.size() / 3;
       const std::vector<double> tree = geogs::mapper::detail::meanSquaredKnnDistances3dKdTree(p.data(), n, k);
       const std::vector<double> grid = geogs::mapper::detail::meanSquaredKnnDistances3dGrid(p.data(), n, k);
-      ASSERT_EQ(tree.size(), grid.size());
-      size_t differ = 0;
-      for (size_t i = 0; i < n; ++i) differ += std::memcmp(&tree[i], &grid[i], sizeof(double)) != 0;
-      EXPECT_EQ(differ, 0u) << "k " << k << ", n " << n << ": first " << [&] {
-        for (size_t i = 0; i < n; ++i)
-          if (tree[i] != grid[i]) return std::to_string(i) + ": " + std::to_string(tree[i]) + " vs " + std::to_string(grid[i]);
-        return std::string("-");
-      }();
+      expectBitIdentical(tree, grid, k);
     }
   }
 }
