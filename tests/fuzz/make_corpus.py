@@ -107,6 +107,7 @@ def plys():
     put("ply_header", "deg0_face_element.ply", ply(1, extra="element face 0\nproperty list uchar int vertex_indices\n"))
     put("ply_header", "ascii.ply", ply(1, ascii_fmt=True))
     put("ply_header", "crlf.ply", ply(1).replace(b"\n", b"\r\n", 20))
+    put("ply_header", "deg3_3v_kf.ply", ply(3, degree=3))
 
 
 def texts():
