@@ -8,17 +8,14 @@
 
 #include "core/camera_yaml.h"
 #include "core/error.h"
+#include "tests/support/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace geogs;
 
 namespace {
 std::string writeTemp(const std::string& name, const std::string& text) {
-  const fs::path dir = fs::temp_directory_path() / ("geogs_camera_yaml_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const std::string p = (dir / name).string();
-  std::ofstream(p) << text;
-  return p;
+  return test::writeTempFile("camera_yaml", name, text);
 }
 std::string errorOf(const std::string& path) {
   try {

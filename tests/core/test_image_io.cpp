@@ -13,6 +13,7 @@
 #include "tests/support/input_error.h"
 #include "core/error.h"
 #include "core/image_io.h"
+#include "tests/support/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace geogs;
@@ -20,11 +21,8 @@ using namespace geogs;
 namespace {
 
 std::string tempDir() {
-  const fs::path p = fs::temp_directory_path() /
-                     ("geogs_image_io_" + std::to_string(::getpid()) + "_" +
-                      ::testing::UnitTest::GetInstance()->current_test_info()->name());
-  fs::create_directories(p);
-  return p.string();
+  return test::tempDir(std::string("image_io_") + ::testing::UnitTest::GetInstance()->current_test_info()->name())
+      .string();
 }
 
 ImageRGB8 randomImage(int w, int h, int c, unsigned seed) {

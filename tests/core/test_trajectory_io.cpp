@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/text_parse.h"
 #include "core/trajectory_io.h"
+#include "tests/support/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace geogs;
@@ -19,11 +20,7 @@ using namespace geogs;
 namespace {
 
 std::string writeTemp(const std::string& name, const std::string& text) {
-  const fs::path dir = fs::temp_directory_path() / ("geogs_traj_io_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const std::string p = (dir / name).string();
-  std::ofstream(p) << text;
-  return p;
+  return test::writeTempFile("traj_io", name, text);
 }
 
 std::string errorOf(const std::string& path) {

@@ -13,17 +13,14 @@
 
 #include "core/error.h"
 #include "gaussian_mapper/ply_io.h"
+#include "tests/support/temp_dir.h"
 
 namespace geogs::mapper {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string tempPath(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("geogs_mapper_core_ply_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return (dir / name).string();
-}
+std::string tempPath(const std::string& name) { return (test::tempDir("mapper_core_ply") / name).string(); }
 
 GaussianModel randomModel(int degree, int n, uint64_t seed) {
   torch::manual_seed(seed);

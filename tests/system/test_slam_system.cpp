@@ -18,6 +18,7 @@
 #include "system/slam_system.h"
 #include "tests/support/camera_file.h"
 #include "tests/support/shell.h"
+#include "tests/support/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace geogs;
@@ -28,9 +29,7 @@ namespace {
 using geogs::test::readFile;
 
 TEST(SlamSystemInProcess, MatchesTheBinaryByteForByteAndTracksTheGroundTruth) {
-  const fs::path root = fs::temp_directory_path() / ("geogs_inprocess_" + std::to_string(::getpid()));
-  fs::remove_all(root);
-  fs::create_directories(root);
+  const fs::path root = test::freshTempDir("inprocess");
   SyntheticOptions so;
   so.out_dir = (root / "seq").string();
   so.format = DatasetFormat::kTum;

@@ -23,6 +23,7 @@
 #include "tests/support/shell.h"
 #include "core/image_io.h"
 #include "core/json.h"
+#include "tests/support/temp_dir.h"
 
 namespace fs = std::filesystem;
 using geogs::ImageRGB8;
@@ -137,12 +138,7 @@ ImageRGB8 cpuRender(const fs::path& dir, const fs::path& ply, const fs::path& ca
   return geogs::readImageRGB8((out / "1.000000.png").string());
 }
 
-fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("geogs_viewer_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path tempDir(const std::string& name) { return geogs::test::freshTempDir("viewer_" + name); }
 
 }  // namespace
 
