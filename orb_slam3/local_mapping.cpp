@@ -5,15 +5,14 @@
 #include <cmath>
 #include <cstdio>
 
-#include "orb_slam3/tracker.h"
 
 namespace geogs::orb {
 
-LocalMapper::LocalMapper(Tracker* tracker, bool threaded)
-    : tracker_(tracker), threaded_(threaded), loop_closer_(tracker, &db_) {
+LocalMapper::LocalMapper(TrackingContext& context, bool threaded)
+    : ctx_(context), threaded_(threaded), loop_closer_(context, &db_) {
   if (threaded_) {
     thread_ = std::thread([this] { run(); });
-    if (tracker_->options_.loop_closing) loop_thread_ = std::thread([this] { loopRun(); });
+    if (ctx_.options.loop_closing) loop_thread_ = std::thread([this] { loopRun(); });
   }
 }
 
@@ -44,7 +43,7 @@ void LocalMapper::processAll() {
     }
     abort_ba_ = false;
     processJob(job);
-    if (tracker_->options_.loop_closing) loop_closer_.process(job.kf);
+    if (ctx_.options.loop_closing) loop_closer_.process(job.kf);
   }
 }
 
@@ -66,7 +65,7 @@ void LocalMapper::run() {
     } catch (...) {
       keepThreadError("local mapping");
     }
-    if (tracker_->options_.loop_closing) {
+    if (ctx_.options.loop_closing) {
       {
         std::lock_guard<std::mutex> lock(loop_mutex_);
         loop_queue_.push_back(job.kf);
@@ -150,7 +149,7 @@ void LocalMapper::reset() {
     loop_queue_.clear();
   }
   std::lock_guard<std::mutex> pl(process_mutex_);
-  std::lock_guard<std::mutex> ml(tracker_->map_.mutex);
+  std::lock_guard<std::mutex> ml(ctx_.map.mutex);
   recent_points_.clear();
   db_.clear();
   loop_closer_.reset();
@@ -160,15 +159,15 @@ void LocalMapper::processJob(KeyFrameJob& job) {
   std::lock_guard<std::mutex> pl(process_mutex_);
   const auto t0 = std::chrono::steady_clock::now();
   struct Timer {  // adds the elapsed time to the statistics however we leave
-    Tracker* t;
+    TrackingContext& ctx;
     std::chrono::steady_clock::time_point t0;
     ~Timer() {
-      std::lock_guard<std::mutex> sl(t->stats_mutex_);
-      t->stats_.local_mapping_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::lock_guard<std::mutex> sl(ctx.stats_mutex);
+      ctx.stats.local_mapping_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
-  } timer{tracker_, t0};
+  } timer{ctx_, t0};
   KeyFrame* kf = job.kf;
-  Map& map = tracker_->map_;
+  Map& map = ctx_.map;
   {
     std::lock_guard<std::mutex> lock(map.mutex);
     if (kf->isBad()) return;
@@ -177,7 +176,7 @@ void LocalMapper::processJob(KeyFrameJob& job) {
     createNewMapPoints(kf, job.rgb);
   }
   // Publish before the (long) local BA: the mapper gets the keyframe early; BA pose changes follow.
-  tracker_->publishKeyFrame(kf, job.rgb, job.depth);
+  ctx_.publish_keyframe(kf, job.rgb, job.depth);
   {
     std::lock_guard<std::mutex> lock(map.mutex);
     if (kf->isBad()) return;
@@ -196,15 +195,15 @@ void LocalMapper::processJob(KeyFrameJob& job) {
     }
     if (n_kfs > 2) {
       const auto tb = std::chrono::steady_clock::now();
-      auto changed = localBundleAdjustment(kf, &map, tracker_->options_.optimizer, threaded_ ? &abort_ba_ : nullptr);
+      auto changed = localBundleAdjustment(kf, &map, ctx_.options.optimizer, threaded_ ? &abort_ba_ : nullptr);
       {
-        std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-        tracker_->stats_.local_ba_runs++;
-        tracker_->stats_.local_ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count();
+        std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+        ctx_.stats.local_ba_runs++;
+        ctx_.stats.local_ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count();
       }
       if (!changed.empty()) {
         std::lock_guard<std::mutex> lock(map.mutex);
-        tracker_->publishPoses(changed, false);
+        ctx_.publish_poses(changed, false);
       }
     }
     std::lock_guard<std::mutex> lock(map.mutex);
@@ -229,8 +228,8 @@ void LocalMapper::processNewKeyFrame(KeyFrame* kf) {
     }
   }
   kf->updateConnections();
-  const TrackerOptions& o = tracker_->options_;
-  Map& map = tracker_->map_;
+  const TrackerOptions& o = ctx_.options;
+  Map& map = ctx_.map;
   if (!db_.trained()) {
     if (static_cast<int>(map.numKeyFrames()) >= o.vocabulary_train_keyframes) {
       VocabularyOptions vo;
@@ -303,8 +302,8 @@ Eigen::Vector3f colorAt(const ImageRGB8& rgb, const cv::KeyPoint& kp) {
 }  // namespace
 
 void LocalMapper::createNewMapPoints(KeyFrame* kf, const ImageRGB8& rgb) {
-  const TrackerOptions& o = tracker_->options_;
-  Map& map = tracker_->map_;
+  const TrackerOptions& o = ctx_.options;
+  Map& map = ctx_.map;
   const Features& f1 = *kf->feat;
   const FrameCalibration& c = *f1.calib;
   const double baseline = c.bf / c.fx();
@@ -319,7 +318,7 @@ void LocalMapper::createNewMapPoints(KeyFrame* kf, const ImageRGB8& rgb) {
     const Features& f2 = *kf2->feat;
     const Eigen::Isometry3d T2w = kf2->T_cam_world();
     const Eigen::Matrix3d R_w2 = T2w.rotation().transpose();
-    for (auto& [i1, i2] : tracker_->matcher_.searchForTriangulation(kf, kf2)) {
+    for (auto& [i1, i2] : ctx_.matcher.searchForTriangulation(kf, kf2)) {
       const cv::KeyPoint& k1 = f1.keys_un[i1];
       const cv::KeyPoint& k2 = f2.keys_un[i2];
       const bool stereo1 = f1.depth[i1] > 0, stereo2 = f2.depth[i2] > 0;
@@ -377,8 +376,8 @@ void LocalMapper::searchInNeighbors(KeyFrame* kf) {
       n2->fuse_target_for_kf = kf->id;
       targets.push_back(n2);
     }
-  const Matcher& matcher = tracker_->matcher_;
-  Map& map = tracker_->map_;
+  const Matcher& matcher = ctx_.matcher;
+  Map& map = ctx_.map;
   std::vector<MapPoint*> own;
   for (MapPoint* mp : kf->mapPoints())
     if (mp && !mp->isBad()) own.push_back(mp);
@@ -404,7 +403,7 @@ void LocalMapper::keyFrameCulling(KeyFrame* kf) {
   // same or a finer scale (ORB-SLAM3, RGB-D: only points closer than ThDepth count).
   constexpr double kRedundant = 0.9;
   constexpr int kObsThreshold = 3;
-  Map& map = tracker_->map_;
+  Map& map = ctx_.map;
   const double th_depth = kf->feat->calib->th_depth;
   for (KeyFrame* k : kf->orderedCovisibles()) {
     if (k->isBad() || k->is_origin || k == kf) continue;
@@ -427,8 +426,8 @@ void LocalMapper::keyFrameCulling(KeyFrame* kf) {
     if (n_mps > 0 && n_redundant > kRedundant * n_mps) {
       k->setBadFlag(&map);
       if (k->isBad()) {
-        std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-        tracker_->stats_.keyframes_culled++;
+        std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+        ctx_.stats.keyframes_culled++;
       }
     }
   }

@@ -15,10 +15,9 @@
 #include "core/image.h"
 #include "orb_slam3/loop_closing.h"
 #include "orb_slam3/map.h"
+#include "orb_slam3/tracking_context.h"
 
 namespace geogs::orb {
-
-class Tracker;
 
 /// A keyframe waiting for local mapping, with the images that are published with it.
 struct KeyFrameJob {
@@ -29,7 +28,7 @@ struct KeyFrameJob {
 
 class LocalMapper {
  public:
-  LocalMapper(Tracker* tracker, bool threaded);
+  LocalMapper(TrackingContext& context, bool threaded);
   ~LocalMapper();
   void insert(KeyFrameJob job);
   /// Deterministic / in-step mode: processes every queued keyframe now (and the loop closer).
@@ -58,7 +57,7 @@ class LocalMapper {
   void keyFrameCulling(KeyFrame* kf);
   void loopRun();
 
-  Tracker* tracker_;
+  TrackingContext& ctx_;
   bool threaded_;
   KeyFrameDatabase db_;
   LoopCloser loop_closer_;

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <map>
 
-#include "orb_slam3/tracker.h"
 
 namespace geogs::orb {
 
@@ -230,8 +229,8 @@ Se3RansacResult se3Ransac(const std::vector<Eigen::Vector3d>& p1, const std::vec
 }
 
 // ---------------------------------------------------------------------------------------------- loop closer
-LoopCloser::LoopCloser(Tracker* tracker, KeyFrameDatabase* db)
-    : tracker_(tracker), db_(db), rng_(tracker->options_.seed) {}
+LoopCloser::LoopCloser(TrackingContext& context, KeyFrameDatabase* db)
+    : ctx_(context), db_(db), rng_(context.options.seed) {}
 
 void LoopCloser::reset() {
   abort_gba_ = true;  // the map is being cleared: a running global BA must not merge
@@ -243,21 +242,21 @@ void LoopCloser::reset() {
 
 bool LoopCloser::process(KeyFrame* kf) {
   {
-    std::unique_lock<std::mutex> lock(tracker_->map_.mutex);
+    std::unique_lock<std::mutex> lock(ctx_.map.mutex);
     if (kf->isBad()) return false;
     if (!detectLoop(kf)) return false;
     if (!computeSE3(kf)) {
-      std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-      tracker_->stats_.loop_rejected_geometry++;
+      std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+      ctx_.stats.loop_rejected_geometry++;
       return false;
     }
     abort_gba_ = true;  // a global BA of the previous loop is now stale (ORB-SLAM: mbStopGBA)
     correctLoop(kf);
   }
-  if (!tracker_->options_.global_ba_after_loop) return true;
+  if (!ctx_.options.global_ba_after_loop) return true;
   if (gba_thread_.joinable()) gba_thread_.join();  // aborted above; its merge sees the new epoch
   abort_gba_ = false;
-  const bool threaded = tracker_->options_.local_mapping_thread && !tracker_->options_.deterministic;
+  const bool threaded = ctx_.options.local_mapping_thread && !ctx_.options.deterministic;
   if (threaded)
     gba_thread_ = std::thread([this] {
       // An exception must not escape a std::thread (terminate): keep it for Tracker::shutdown().
@@ -289,24 +288,24 @@ std::exception_ptr LoopCloser::takeThreadError() {
 }
 
 void LoopCloser::runGlobalBA() {
-  Map& map = tracker_->map_;
+  Map& map = ctx_.map;
   const auto t0 = std::chrono::steady_clock::now();
-  const GlobalBAResult r = globalBundleAdjustment(&map, tracker_->options_.optimizer, &abort_gba_);
+  const GlobalBAResult r = globalBundleAdjustment(&map, ctx_.options.optimizer, &abort_gba_);
   std::lock_guard<std::mutex> lock(map.mutex);
   const std::vector<KeyFrame*> changed = (abort_gba_.load()) ? std::vector<KeyFrame*>{}
                                                              : applyGlobalBundleAdjustment(&map, r);
   {
-    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-    if (changed.empty()) tracker_->stats_.global_ba_aborted++;
-    else tracker_->stats_.global_ba_runs++;
-    tracker_->stats_.global_ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+    if (changed.empty()) ctx_.stats.global_ba_aborted++;
+    else ctx_.stats.global_ba_runs++;
+    ctx_.stats.global_ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
-  tracker_->publishPoses(changed, true);
+  ctx_.publish_poses(changed, true);
 }
 
 bool LoopCloser::detectLoop(KeyFrame* kf) {
-  const TrackerOptions& o = tracker_->options_;
-  Map& map = tracker_->map_;
+  const TrackerOptions& o = ctx_.options;
+  Map& map = ctx_.map;
   if (!db_->trained() || !kf->has_bow) return false;
   if (static_cast<int>(map.numKeyFrames()) < o.loop_min_keyframe_gap ||
       (last_loop_kf_id_ > 0 && kf->id < last_loop_kf_id_ + static_cast<uint64_t>(o.loop_min_keyframe_gap))) {
@@ -325,8 +324,8 @@ bool LoopCloser::detectLoop(KeyFrame* kf) {
     return false;
   }
   {
-    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-    tracker_->stats_.loop_candidates++;
+    std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+    ctx_.stats.loop_candidates++;
   }
   // Temporal consistency: a candidate's covisible group must overlap a group that was consistent
   // for the previous keyframes.
@@ -362,15 +361,15 @@ bool LoopCloser::detectLoop(KeyFrame* kf) {
   }
   consistent_groups_ = current_groups;
   if (!enough_consistent_.empty()) {
-    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-    tracker_->stats_.loop_consistent++;
+    std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+    ctx_.stats.loop_consistent++;
   }
   return !enough_consistent_.empty();
 }
 
 bool LoopCloser::computeSE3(KeyFrame* kf) {
-  const TrackerOptions& o = tracker_->options_;
-  const Matcher& matcher = tracker_->matcher_;
+  const TrackerOptions& o = ctx_.options;
+  const Matcher& matcher = ctx_.matcher;
   const FrameCalibration& c = *kf->feat->calib;
   std::vector<bool> mask_cur(kf->feat->size());
   for (size_t i = 0; i < mask_cur.size(); ++i) mask_cur[i] = kf->mapPoint(i) && !kf->mapPoint(i)->isBad();
@@ -440,8 +439,8 @@ bool LoopCloser::computeSE3(KeyFrame* kf) {
 }
 
 void LoopCloser::correctLoop(KeyFrame* kf) {
-  Map& map = tracker_->map_;
-  const Matcher& matcher = tracker_->matcher_;
+  Map& map = ctx_.map;
+  const Matcher& matcher = ctx_.matcher;
   map.big_change++;  // local BA in flight discards its result
   kf->updateConnections();
   std::vector<KeyFrame*> connected = kf->orderedCovisibles();
@@ -500,17 +499,17 @@ void LoopCloser::correctLoop(KeyFrame* kf) {
   }
   loop_connections[kf].insert(matched_kf_);
   auto changed = optimizeEssentialGraph(&map, matched_kf_, kf, non_corrected, loop_connections,
-                                        tracker_->options_.optimizer);
+                                        ctx_.options.optimizer);
   matched_kf_->addLoopEdge(kf);
   kf->addLoopEdge(matched_kf_);
   last_loop_kf_id_ = kf->id;
   map.big_change++;
   {
-    std::lock_guard<std::mutex> sl(tracker_->stats_mutex_);
-    tracker_->stats_.loops_closed++;
-    tracker_->stats_.loop_pairs.emplace_back(kf->id, matched_kf_->id);
+    std::lock_guard<std::mutex> sl(ctx_.stats_mutex);
+    ctx_.stats.loops_closed++;
+    ctx_.stats.loop_pairs.emplace_back(kf->id, matched_kf_->id);
   }
-  tracker_->publishPoses(changed, true);
+  ctx_.publish_poses(changed, true);
 }
 
 }  // namespace geogs::orb

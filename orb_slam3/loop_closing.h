@@ -17,6 +17,7 @@
 #include "orb_slam3/map.h"
 #include "orb_slam3/matcher.h"
 #include "orb_slam3/optimizer.h"
+#include "orb_slam3/tracking_context.h"
 #include "orb_slam3/vocabulary.h"
 
 namespace geogs::orb {
@@ -56,11 +57,10 @@ Se3RansacResult se3Ransac(const std::vector<Eigen::Vector3d>& p1, const std::vec
                           const std::vector<float>& sigma2_1, const std::vector<float>& sigma2_2,
                           const FrameCalibration& calib, int iterations, int min_inliers, std::mt19937_64* rng);
 
-class Tracker;
 
 class LoopCloser {
  public:
-  LoopCloser(Tracker* tracker, KeyFrameDatabase* db);
+  LoopCloser(TrackingContext& context, KeyFrameDatabase* db);
   ~LoopCloser();
   /// Processes one keyframe: detects a loop and corrects it, then runs a global BA (ORB-SLAM's
   /// RunGlobalBundleAdjustment): in its own thread when local mapping is threaded (a newer loop
@@ -80,7 +80,7 @@ class LoopCloser {
   void correctLoop(KeyFrame* kf);
   void runGlobalBA();  ///< solve, then merge under the map mutex and publish the pose changes
 
-  Tracker* tracker_;
+  TrackingContext& ctx_;
   KeyFrameDatabase* db_;
   std::mt19937_64 rng_;
   uint64_t last_loop_kf_id_ = 0;

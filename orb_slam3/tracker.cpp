@@ -75,11 +75,18 @@ Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListe
       options_(withSensorModel(options, settings_)),
       listener_(listener),
       extractor_(extractorOptions(settings_)),
-      matcher_(options_.matcher) {
+      matcher_(options_.matcher),
+      context_{options_,
+               map_,
+               matcher_,
+               stats_,
+               stats_mutex_,
+               [this](KeyFrame* kf, const ImageRGB8& rgb, const ImageF& depth) { publishKeyFrame(kf, rgb, depth); },
+               [this](const std::vector<KeyFrame*>& kfs, bool loop) { publishPoses(kfs, loop); }} {
   calib_ = FrameCalibration::create(settings_.camera, settings_.bf(), settings_.thDepthMetres(), extractor_);
   calib_->readout_seconds = settings_.rolling_shutter_readout;
   const bool threaded = options_.local_mapping_thread && !options_.deterministic;
-  local_mapper_ = std::make_unique<LocalMapper>(this, threaded);
+  local_mapper_ = std::make_unique<LocalMapper>(context_, threaded);
 }
 
 Tracker::~Tracker() {
