@@ -47,5 +47,9 @@ struct OrbSlamSettings {
 OrbSlamSettings loadOrbSlamSettings(const std::string& yaml_path);
 /// Same from a YAML string; `where` names the source in messages.
 OrbSlamSettings parseOrbSlamSettings(const std::string& yaml_text, const std::string& where);
+/// The settings as an ORB-SLAM3 camera file naming every key this project reads, defaults filled in (ORB-SLAM3
+/// names: Stereo.b, not ORB-SLAM2's Camera.bf), numbers as the shortest text that reads back exactly: parsing it
+/// gives these settings again. `header` (comment lines, each starting with '#') goes after the %YAML line.
+std::string orbSlamSettingsToYaml(const OrbSlamSettings& settings, const std::string& header = "");
 
 }  // namespace geogs::orb

@@ -66,8 +66,15 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     std::fprintf(stderr, "note: --set / --iterations-per-keyframe / --profile have no effect with --no-mapping (the "
                          "mapper does not run); they are recorded in summary.json\n");
   }
-  // The camera file as read: the run's effective camera config (no option of the command line changes it).
-  const std::string camera_text = readTextFile(args.camera_yaml);
+  // The run's effective camera config (no option of the command line changes it): the tracker's settings with
+  // every key and default written out; where the tracker's settings are not read (mapping only with grid
+  // seeding), the file as it is.
+  const std::string camera_text =
+      tracker_settings
+          ? orb::orbSlamSettingsToYaml(*tracker_settings,
+                                       "# The effective camera file of a GeoGS-SLAM run (summary.json's camera_yaml names the\n"
+                                       "# file it was read from): every key the run reads, defaults filled in.\n")
+          : readTextFile(args.camera_yaml);
 
   // Every input is checked above, before the output directory is touched.
   const OutputDirectory out_dir(args.output_dir, args.overwrite);

@@ -200,7 +200,11 @@ TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {
       << stats;
   const std::string mapper = readFile(out_a / "mapper.yaml");
   EXPECT_NE(mapper.find("  knn_k: 4\n"), std::string::npos) << mapper;
-  EXPECT_EQ(readFile(out_a / "camera.yaml"), readFile(root_ / "camera.yaml"));
+  // The effective camera file names every key the run read, defaults included (the test's file leaves some out).
+  const std::string camera = readFile(out_a / "camera.yaml");
+  for (const char* key : {"Camera1.fx:", "Camera.fps:", "Stereo.b:", "RGBD.DepthNoiseCoeff:", "Tracking.DenseDepthWeight:",
+                          "Camera1.RollingShutterReadout:", "ORBextractor.minThFAST:"})
+    EXPECT_NE(camera.find(key), std::string::npos) << key << " missing in\n" << camera;
 
   const ShellResult b = shell(kBin + "tum_rgbd " + (out_a / "camera.yaml").string() + " " +
                               (out_a / "mapper.yaml").string() + " " + (root_ / "seq").string() + " " +

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -236,6 +237,47 @@ TEST(OrbSlamSettings, ReadsOrbSlam2StyleFile) {
   EXPECT_NEAR(s.baseline_m, 40.0 / 520.908620, 1e-12);  // bf / fx
   EXPECT_NEAR(s.bf(), 40.0, 1e-9);
   EXPECT_NEAR(s.thDepthMetres(), 35.0 * 40.0 / 520.908620, 1e-12);
+}
+
+// The effective camera file a run writes: every key, defaults filled in, numbers exact. Read back it gives the
+// same settings to the last bit (shipped files, an ORB-SLAM2 file whose baseline is bf / fx, odd values).
+TEST(OrbSlamSettings, TheWrittenFileReadsBackToTheSameSettings) {
+  std::vector<OrbSlamSettings> all;
+  for (const char* name : {"tum_fr1.yaml", "tum_fr2.yaml", "tum_fr3.yaml", "replica.yaml", "sevenscenes.yaml",
+                           "synthetic.yaml"})
+    all.push_back(loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name));
+  all.push_back(parseOrbSlamSettings(kOrbSlam2Style, "TUM2.yaml"));
+  OrbSlamSettings odd = all.front();
+  odd.camera.fx = 1.0 / 3.0 * 1000;
+  odd.camera.dist = {1e-300, -0.1 + 0.2, 5e-324, -2.5e-7, 0.1 + 0.2};
+  odd.rolling_shutter_readout = 0.0123456789012345;
+  odd.rgb = false;
+  all.push_back(odd);
+  for (const OrbSlamSettings& a : all) {
+    SCOPED_TRACE(a.source);
+    const std::string text = orbSlamSettingsToYaml(a, "# a comment line\n");
+    const OrbSlamSettings b = parseOrbSlamSettings(text, "effective.yaml");
+    auto same = [](double x, double y) { return std::memcmp(&x, &y, sizeof x) == 0; };
+    EXPECT_EQ(a.camera.width, b.camera.width);
+    EXPECT_EQ(a.camera.height, b.camera.height);
+    for (auto [x, y] : {std::pair{a.camera.fx, b.camera.fx}, {a.camera.fy, b.camera.fy}, {a.camera.cx, b.camera.cx},
+                        {a.camera.cy, b.camera.cy}, {a.fps, b.fps}, {a.baseline_m, b.baseline_m},
+                        {a.th_depth_factor, b.th_depth_factor}, {a.depth_map_factor, b.depth_map_factor},
+                        {a.depth_noise_coeff, b.depth_noise_coeff}, {a.dense_depth_weight, b.dense_depth_weight},
+                        {a.rolling_shutter_readout, b.rolling_shutter_readout}, {a.scale_factor, b.scale_factor}})
+      EXPECT_TRUE(same(x, y)) << x << " vs " << y << "\n" << text;
+    for (size_t i = 0; i < 5; ++i) EXPECT_TRUE(same(a.camera.dist[i], b.camera.dist[i])) << i << "\n" << text;
+    EXPECT_EQ(a.rgb, b.rgb);
+    EXPECT_EQ(a.n_features, b.n_features);
+    EXPECT_EQ(a.n_levels, b.n_levels);
+    EXPECT_EQ(a.ini_th_fast, b.ini_th_fast);
+    EXPECT_EQ(a.min_th_fast, b.min_th_fast);
+    // ... and names every key, so that nothing is left to a default that could change.
+    for (const char* key : {"Camera1.fx:", "Camera1.k3:", "Camera.width:", "Camera.fps:", "Camera.RGB:", "Stereo.b:",
+                            "Stereo.ThDepth:", "RGBD.DepthMapFactor:", "RGBD.DepthNoiseCoeff:",
+                            "Tracking.DenseDepthWeight:", "Camera1.RollingShutterReadout:", "ORBextractor.minThFAST:"})
+      EXPECT_NE(text.find(key), std::string::npos) << key;
+  }
 }
 
 TEST(OrbSlamSettings, NoSpaceAfterColonKeepsLineNumbers) {
