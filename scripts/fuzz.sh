@@ -5,6 +5,8 @@
 #   scripts/fuzz.sh --runs N             # the same with N runs per target
 #   scripts/fuzz.sh --time S             # S seconds per target (-max_total_time), exploring beyond the seeds
 #   options: --build DIR (default build-fuzz)  --targets "image ply_header ..."  --jobs J (build jobs)
+#   ply_load (the whole of loadPly, libtorch included) is not among the default targets (its build compiles the
+#   mapper with the sanitizers): name it, --targets ply_load
 # Prints one row per target (time, executions, crashes) and exits 1 if any target crashed, leaked, hung
 # (-timeout=10 s per input), reported a sanitizer error or broke a property; 2 if it could not build.
 # A crashing input is written to DIR/fuzz-artifacts/<target>/; once fixed, it belongs in
@@ -58,7 +60,9 @@ fail=0
 rows=()
 for t in "${TARGETS[@]}"; do
   work="$B/fuzz-corpus/$t" art="$B/fuzz-artifacts/$t" log="$B/fuzz-$t.log"
-  mkdir -p "$art" "tests/fuzz/regressions/$t"
+  seeds=$t  # the seed corpus and regressions: ply_load (the whole loadPly) shares ply_header's PLY files
+  [[ $t == ply_load ]] && seeds=ply_header
+  mkdir -p "$art" "tests/fuzz/regressions/$seeds"
   if [[ $MODE == runs ]]; then
     rm -rf "$work"; mkdir -p "$work"
     limit=(-runs="$RUNS" -seed=1)
@@ -70,7 +74,7 @@ for t in "${TARGETS[@]}"; do
   # -max_len: the seeds are below 4 kB except the mapper files (~7 kB); -timeout: an input taking 10 s is a hang;
   # -rss_limit_mb / -malloc_limit_mb: an allocation of more than 2 GB from a file of a few kB is a finding.
   "$B/bin/fuzz_$t" "${limit[@]}" -max_len=8192 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
-    -print_final_stats=1 -artifact_prefix="$art/" "$work" "tests/fuzz/corpus/$t" "tests/fuzz/regressions/$t" \
+    -print_final_stats=1 -artifact_prefix="$art/" "$work" "tests/fuzz/corpus/$seeds" "tests/fuzz/regressions/$seeds" \
     > "$log" 2>&1
   rc=$?
   secs=$(( $(date +%s) - start ))
