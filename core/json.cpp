@@ -30,13 +30,15 @@ double jsonFloat(float f) {
 }
 
 double jsonRounded(double v, int decimals) {
-  if (!std::isfinite(v)) return v;
+  // (Beyond 1e15 a double has no decimals left to round, and the text below would not fit.)
+  if (!std::isfinite(v) || std::abs(v) >= 1e15 || decimals < 0 || decimals > 15) return v;
   const double scale = std::pow(10.0, decimals);
   const double r = std::round(v * scale) / scale;
   // The shortest text of r can still carry binary noise (0.1 + 0.2); print at the precision and read back.
   char buf[64];
   std::snprintf(buf, sizeof(buf), "%.*f", decimals, r);
-  return std::strtod(buf, nullptr);
+  const double back = std::strtod(buf, nullptr);
+  return back == 0 ? 0.0 : back;  // a tiny negative value rounds to 0, not -0
 }
 
 std::optional<std::string> jsonStringField(const std::string& text, const std::string& key) {

@@ -80,6 +80,13 @@ TEST(Json, FloatsAreWrittenAsTheirShortestText) {
   EXPECT_EQ(static_cast<float>(jsonNumberField(w.str(), "g").value_or(0)), 1.0f / 3.0f);
 }
 
+TEST(Json, RoundedNumbersAreWrittenAsRounded) {
+  JsonWriter w;
+  w.beginObject().field("ms", jsonRounded(12.3456789, 3)).field("sum", jsonRounded(0.1 + 0.2, 2));
+  w.field("big", jsonRounded(1e300, 4)).field("neg", jsonRounded(-2.5e-7, 3)).endObject();
+  EXPECT_EQ(w.str(), "{\"ms\":12.346,\"sum\":0.3,\"big\":1e+300,\"neg\":0.0}");
+}
+
 TEST(Json, InvalidUtf8IsReplacedNotFatal) {
   JsonWriter w;
   w.beginObject().field("path", std::string("/data/caf\xe9.png")).endObject();
