@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <iostream>
 
+#include "core/error.h"
+
 namespace geogs {
 
 const CLI::Validator kFinite(
@@ -13,6 +15,15 @@ const CLI::Validator kFinite(
       return std::isfinite(v) ? std::string() : "'" + text + "' must be a finite number";
     },
     "FINITE", "finite");
+
+std::pair<int, int> parseWxH(const std::string& flag, const std::string& text) {
+  const size_t x = text.find('x');
+  int w = 0, h = 0;
+  if (x == std::string::npos || !CLI::detail::lexical_cast(text.substr(0, x), w) ||
+      !CLI::detail::lexical_cast(text.substr(x + 1), h))
+    throwInputError("command line", flag, text, "must be WxH with whole numbers, e.g. 1280x720");
+  return {w, h};
+}
 
 std::optional<int> parseCommandLine(CLI::App& app, int argc, const char* const* argv) {
   try {

@@ -12,12 +12,17 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 
 namespace geogs {
 
 /// Parses argv into `app`'s options. nullopt: go on; otherwise the exit code (0 after --help, the usage on
 /// stdout; 2 on an error, the message on stderr).
 std::optional<int> parseCommandLine(CLI::App& app, int argc, const char* const* argv);
+
+/// "WxH" (e.g. 1280x720) as its two whole numbers; InputError naming `flag` and the text otherwise. Ranges are
+/// the caller's rule.
+std::pair<int, int> parseWxH(const std::string& flag, const std::string& text);
 
 /// A number that is neither NaN nor infinite (CLI11 converts "inf" and "nan" to doubles).
 extern const CLI::Validator kFinite;

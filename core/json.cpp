@@ -105,18 +105,8 @@ JsonWriter& JsonWriter::close() {
 }
 
 std::string JsonWriter::str() const {
-  if (open_.empty()) return has_root_ ? (pretty_ ? jsonPretty(root_) : jsonLine(root_)) : std::string();
-  // Close the open containers on a copy, innermost first.
-  std::vector<Json> stack = open_;
-  std::vector<std::string> keys = open_keys_;
-  while (stack.size() > 1) {
-    Json done = std::move(stack.back());
-    stack.pop_back();
-    if (stack.back().is_object()) stack.back()[keys.back()] = std::move(done);
-    else stack.back().push_back(std::move(done));
-    keys.pop_back();
-  }
-  return pretty_ ? jsonPretty(stack.front()) : jsonLine(stack.front());
+  if (!open_.empty()) throw std::logic_error("JsonWriter::str() with a container still open");
+  return has_root_ ? (pretty_ ? jsonPretty(root_) : jsonLine(root_)) : std::string();
 }
 
 }  // namespace geogs

@@ -66,7 +66,7 @@ class JsonWriter {
     return endArray();
   }
 
-  /// The value built so far (containers still open are closed in the text).
+  /// The value built (every container ended; a logic_error otherwise).
   std::string str() const;
 
  private:

@@ -5,6 +5,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
+#include <locale>
+#include <sstream>
 
 #include "core/error.h"
 
@@ -93,6 +96,19 @@ std::string joinPath(const std::string& a, const std::string& b) {
   if (a.empty() || b.front() == '/') return b;
   if (a.back() == '/') return a + b;
   return a + "/" + b;
+}
+
+std::string exactDoubleText(double v) {
+  for (int precision = 6; precision < 17; ++precision) {
+    std::ostringstream os;
+    os.imbue(std::locale::classic());
+    os << std::setprecision(precision) << v;
+    if (std::stod(os.str()) == v) return os.str();
+  }
+  std::ostringstream os;
+  os.imbue(std::locale::classic());
+  os << std::setprecision(17) << v;
+  return os.str();
 }
 
 }  // namespace geogs

@@ -26,6 +26,10 @@ void forEachDataLine(const std::string& path, const std::string& what, const std
 /// Parses a whole field as a finite double; throws InputError "<where>: field '<text>' ..." quoting `line`.
 double parseFiniteDouble(const std::string& field, const std::string& where, const std::string& line);
 
+/// `v` as the shortest text (6 to 17 significant digits, C locale) that reads back to the same double: what the
+/// effective config files write, so that a run fed them reads the values it ran with.
+std::string exactDoubleText(double v);
+
 /// Reads all numbers of a whitespace-separated numeric text file (e.g. a 4x4 pose matrix) and checks
 /// their count; comment lines are skipped. Throws naming file:line on a bad number.
 std::vector<double> readNumbers(const std::string& path, size_t expected_count);

@@ -21,6 +21,7 @@
 #include <random>
 #include <thread>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "core/command_line.h"
@@ -131,12 +132,8 @@ int main(int argc, char** argv) {
   if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
     if (!viewer.empty()) {
-      const size_t x = viewer.find('x');
-      char* end = nullptr;
-      if (x != std::string::npos) o.viewer_width = static_cast<int>(std::strtol(viewer.c_str(), &end, 10));
-      if (x == std::string::npos || end != viewer.c_str() + x ||
-          (o.viewer_height = static_cast<int>(std::strtol(viewer.c_str() + x + 1, &end, 10))) <= 0 || *end != '\0' ||
-          o.viewer_width <= 0)
+      std::tie(o.viewer_width, o.viewer_height) = geogs::parseWxH("--viewer", viewer);
+      if (o.viewer_width <= 0 || o.viewer_height <= 0)
         geogs::throwInputError("command line", "--viewer", viewer, "must be WxH with W, H > 0");
     }
     o.Check();

@@ -16,6 +16,8 @@
 #include <cstdio>
 #include <iostream>
 #include <sstream>
+#include <string>
+#include <tuple>
 
 #include "core/camera_yaml.h"
 #include "core/command_line.h"
@@ -34,14 +36,6 @@ namespace {
 
 bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-double parseNumber(const std::string& flag, const std::string& text) {
-  std::istringstream in(text);
-  double v = 0;
-  std::string rest;
-  if (!(in >> v) || (in >> rest)) throwInputError("command line", flag, text, "must be a number");
-  return v;
 }
 
 Eigen::Isometry3d parsePose(const std::string& text) {
@@ -138,10 +132,7 @@ int run(int argc, char** argv) {
   o.title = "view_map: " + pos[0];
   o.initial_T_world_cam = first_view;
   if (!size_text.empty()) {
-    const size_t x = size_text.find('x');
-    if (x == std::string::npos) throwInputError("command line", "--size", size_text, "must be WxH");
-    o.live.window_width = static_cast<int>(parseNumber("--size", size_text.substr(0, x)));
-    o.live.window_height = static_cast<int>(parseNumber("--size", size_text.substr(x + 1)));
+    std::tie(o.live.window_width, o.live.window_height) = parseWxH("--size", size_text);
   } else {
     o.live.window_width = k.width + 380;  // the panel's column; the map pane is then the camera's size
     o.live.window_height = k.height;

@@ -9,8 +9,6 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
-#include <iomanip>
-#include <locale>
 #include <limits>
 #include <map>
 #include <set>
@@ -19,6 +17,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/text_parse.h"
 
 namespace geogs::mapper {
 
@@ -187,19 +186,6 @@ struct Field {
   std::function<std::string()> get;
 };
 
-std::string exactDouble(double v) {
-  for (int precision = 6; precision < 17; ++precision) {
-    std::ostringstream os;
-    os.imbue(std::locale::classic());
-    os << std::setprecision(precision) << v;
-    if (std::stod(os.str()) == v) return os.str();
-  }
-  std::ostringstream os;
-  os.imbue(std::locale::classic());
-  os << std::setprecision(17) << v;
-  return os.str();
-}
-
 template <typename T>
 T convert(const YAML::Node& node, const std::string& where, const std::string& key, const char* type_name) {
   if (!node.IsScalar()) throwInputError(at(where, node), key, scalarText(node), std::string("must be a ") + type_name);
@@ -260,7 +246,7 @@ Field doubleField(double& field) {
     const double v = convert<double>(n, where, key, "number");
     if (!std::isfinite(v)) throwInputError(at(where, n), key, scalarText(n), "must be a finite number");
     field = v;
-  }, [&field] { return exactDouble(field); }};
+  }, [&field] { return exactDoubleText(field); }};
 }
 Field boolField(bool& field) {
   return {[&field](const YAML::Node& n, const std::string& where, const std::string& key) {

@@ -1,6 +1,5 @@
 #include "orb_slam3/settings.h"
 
-#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -9,6 +8,7 @@
 
 #include "core/camera_yaml.h"
 #include "core/error.h"
+#include "core/text_parse.h"
 
 namespace geogs::orb {
 
@@ -79,36 +79,27 @@ OrbSlamSettings loadOrbSlamSettings(const std::string& yaml_path) {
   return parseOrbSlamSettings(ss.str(), yaml_path);
 }
 
-namespace {
-/// The shortest text that reads back to the same double (so the file re-read gives the same settings).
-std::string exact(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
-  return std::string(buf, r.ptr);
-}
-}  // namespace
-
 std::string orbSlamSettingsToYaml(const OrbSlamSettings& s, const std::string& header) {
   std::ostringstream o;
   o << "%YAML:1.0\n" << header;
   o << "File.version: \"1.0\"\n"
     << "Camera.type: \"PinHole\"\n";
   const PinholeIntrinsics& k = s.camera;
-  o << "Camera1.fx: " << exact(k.fx) << "\nCamera1.fy: " << exact(k.fy) << "\nCamera1.cx: " << exact(k.cx)
-    << "\nCamera1.cy: " << exact(k.cy) << "\n";
+  o << "Camera1.fx: " << exactDoubleText(k.fx) << "\nCamera1.fy: " << exactDoubleText(k.fy) << "\nCamera1.cx: " << exactDoubleText(k.cx)
+    << "\nCamera1.cy: " << exactDoubleText(k.cy) << "\n";
   const char* dist_keys[5] = {"Camera1.k1", "Camera1.k2", "Camera1.p1", "Camera1.p2", "Camera1.k3"};
-  for (int i = 0; i < 5; ++i) o << dist_keys[i] << ": " << exact(k.dist[static_cast<size_t>(i)]) << "\n";
+  for (int i = 0; i < 5; ++i) o << dist_keys[i] << ": " << exactDoubleText(k.dist[static_cast<size_t>(i)]) << "\n";
   o << "Camera.width: " << k.width << "\nCamera.height: " << k.height << "\n"
-    << "Camera.fps: " << exact(s.fps) << "\n"
+    << "Camera.fps: " << exactDoubleText(s.fps) << "\n"
     << "Camera.RGB: " << (s.rgb ? 1 : 0) << "\n"
-    << "Camera1.RollingShutterReadout: " << exact(s.rolling_shutter_readout) << "\n"
-    << "Stereo.ThDepth: " << exact(s.th_depth_factor) << "\n"
-    << "Stereo.b: " << exact(s.baseline_m) << "\n"
-    << "RGBD.DepthMapFactor: " << exact(s.depth_map_factor) << "\n"
-    << "RGBD.DepthNoiseCoeff: " << exact(s.depth_noise_coeff) << "\n"
-    << "Tracking.DenseDepthWeight: " << exact(s.dense_depth_weight) << "\n"
+    << "Camera1.RollingShutterReadout: " << exactDoubleText(s.rolling_shutter_readout) << "\n"
+    << "Stereo.ThDepth: " << exactDoubleText(s.th_depth_factor) << "\n"
+    << "Stereo.b: " << exactDoubleText(s.baseline_m) << "\n"
+    << "RGBD.DepthMapFactor: " << exactDoubleText(s.depth_map_factor) << "\n"
+    << "RGBD.DepthNoiseCoeff: " << exactDoubleText(s.depth_noise_coeff) << "\n"
+    << "Tracking.DenseDepthWeight: " << exactDoubleText(s.dense_depth_weight) << "\n"
     << "ORBextractor.nFeatures: " << s.n_features << "\n"
-    << "ORBextractor.scaleFactor: " << exact(s.scale_factor) << "\n"
+    << "ORBextractor.scaleFactor: " << exactDoubleText(s.scale_factor) << "\n"
     << "ORBextractor.nLevels: " << s.n_levels << "\n"
     << "ORBextractor.iniThFAST: " << s.ini_th_fast << "\n"
     << "ORBextractor.minThFAST: " << s.min_th_fast << "\n";

@@ -3,9 +3,11 @@
 #include <cerrno>
 #include <cstdlib>
 #include <limits>
+#include <tuple>
 
 #include <CLI/CLI.hpp>
 
+#include "core/command_line.h"
 #include "core/error.h"
 
 namespace geogs::system {
@@ -149,12 +151,8 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
     throwInputError("command line", e.what());
   }
   if (!cli.association.empty()) r.association = cli.association;
-  if (!cli.viewer_size.empty()) {
-    const size_t x = cli.viewer_size.find('x');
-    if (x == std::string::npos) throwInputError("command line", "--viewer-size", cli.viewer_size, "must be WxH, e.g. 1280x720");
-    r.viewer_width = parseInt32("--viewer-size", cli.viewer_size.substr(0, x));
-    r.viewer_height = parseInt32("--viewer-size", cli.viewer_size.substr(x + 1));
-  }
+  if (!cli.viewer_size.empty())
+    std::tie(r.viewer_width, r.viewer_height) = parseWxH("--viewer-size", cli.viewer_size);
   if (cli.screenshot.size() == 2) {
     r.viewer_screenshot_frame = parseInt("--viewer-screenshot", cli.screenshot[0]);
     r.viewer_screenshot_path = cli.screenshot[1];
