@@ -103,7 +103,8 @@ std::string exactDoubleText(double v) {
     std::ostringstream os;
     os.imbue(std::locale::classic());
     os << std::setprecision(precision) << v;
-    if (std::stod(os.str()) == v) return os.str();
+    // strtod, not stod: stod throws on a subnormal (5e-324) instead of reading it
+    if (std::strtod(os.str().c_str(), nullptr) == v) return os.str();
   }
   std::ostringstream os;
   os.imbue(std::locale::classic());
