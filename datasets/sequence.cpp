@@ -8,7 +8,7 @@
 #include <fstream>
 #include <stdexcept>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/text_parse.h"
@@ -184,7 +184,7 @@ PinholeIntrinsics resolveIntrinsics(DatasetFormat format, const std::string& dir
     cam_path = joinPath(dir, "camera.yaml");
   }
   if (!cam_path.empty()) {
-    const CameraFile cf = readCameraYaml(cam_path);
+    const CameraFile cf = readCameraYaml(cam_path, opt.camera_file.empty() ? std::vector<std::string>{} : opt.camera_overrides);
     k = cf.intrinsics;
     file_df = cf.depth_factor;
   }

@@ -67,6 +67,8 @@ struct SequenceOptions {
   std::string association_file;
   /// ORB-SLAM3-style camera yaml (absolute or relative to the dir). Empty = <dir>/camera.yaml if present.
   std::string camera_file;
+  /// `key=value` assignments applied to camera_file as read (the command line's --set for camera keys).
+  std::vector<std::string> camera_overrides;
   /// TUM: max |t_rgb - t_depth| (s) for association; 0.02 s is associate.py's default.
   double max_dt = 0.02;
   /// TUM: a frame's ground-truth pose is interpolated between the two groundtruth.txt samples around

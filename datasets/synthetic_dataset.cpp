@@ -10,7 +10,7 @@
 #include <mutex>
 
 #include "core/atomic_file.h"
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/text_parse.h"

@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
       if (std::sscanf(blank.c_str(), "%zu:%zu%c", &blank_from, &blank_to, &tail) != 2 || blank_from >= blank_to)
         geogs::throwInputError("command line", "--blank-frames", blank, "must be A:B with frame indices A < B");
     }
-    geogs::orb::OrbSlamSettings settings = geogs::orb::loadOrbSlamSettings(camera_file);
+    geogs::CameraFileOptions settings = geogs::loadCameraFile(camera_file);
     if (depth_sigma >= 0) {
       settings.depth_noise_coeff = depth_sigma;
       opt.optimizer.depth_sigma_coeff = depth_sigma;

@@ -3,7 +3,7 @@
 //   render_trajectory <map.ply> <camera.yaml> <trajectory.txt> <out_dir> [--background black|white]
 //       [--device cpu|cuda]
 //
-// camera.yaml is an ORB-SLAM3-style camera file (core/camera_yaml.h) with width and height; the
+// camera.yaml is an ORB-SLAM3-style camera file (core/camera_file.h) with width and height; the
 // renders use its pinhole part (the map lives in undistorted image space). One PNG per pose,
 // named by its timestamp with 6 decimals (e.g. 1305031102.175304.png), as TUM names its images.
 #include <cstdio>
@@ -11,7 +11,7 @@
 #include <iostream>
 #include <string>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/command_line.h"
 #include "core/error.h"
 #include "core/image_io.h"

@@ -19,7 +19,7 @@
 #include <string>
 #include <tuple>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/command_line.h"
 #include "core/error.h"
 #include "core/image_io.h"

@@ -17,6 +17,10 @@
 #include <string>
 #include <vector>
 
+namespace geogs {
+class OptionTable;
+}
+
 namespace geogs::mapper {
 
 /// Which rule gives a new Gaussian its initial (isotropic) scale.
@@ -273,6 +277,12 @@ struct GaussianMapperOptions {
   /// Checks every section and the cross-section rules; throws geogs::InputError naming the field.
   void Check() const;
 };
+
+/// The file's keys ("section.key") bound to `options`' fields (core/option_table.h): one table gives the reader,
+/// the `--set` overrides, the writer and --help-mapper.
+void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& options);
+/// Whether `name` ("section.key") is a mapper key: `--set` sends it to the mapper file.
+bool isGaussianMapperKey(const std::string& name);
 
 /// Reads a mapper YAML file. Errors name the file, the line, the key and the offending value. A file must
 /// name every section (an empty one, `seeding: {}`, keeps that section's defaults): an empty file, a

@@ -46,7 +46,7 @@ void TrackerOptions::Check() const {
   dense.Check();
 }
 
-OrbExtractorOptions extractorOptions(const OrbSlamSettings& s) {
+OrbExtractorOptions extractorOptions(const CameraFileOptions& s) {
   OrbExtractorOptions o;
   o.n_features = s.n_features;
   o.scale_factor = s.scale_factor;
@@ -57,11 +57,11 @@ OrbExtractorOptions extractorOptions(const OrbSlamSettings& s) {
 }
 
 namespace {
-const OrbSlamSettings& checked(const OrbSlamSettings& s) {
+const CameraFileOptions& checked(const CameraFileOptions& s) {
   s.Check();
   return s;
 }
-TrackerOptions withSensorModel(TrackerOptions o, const OrbSlamSettings& s) {
+TrackerOptions withSensorModel(TrackerOptions o, const CameraFileOptions& s) {
   // The depth noise model is a property of the sensor: the camera file's value wins.
   if (s.depth_noise_coeff > 0) o.optimizer.depth_sigma_coeff = s.depth_noise_coeff;
   if (s.dense_depth_weight > 0) o.dense.weight = s.dense_depth_weight;
@@ -70,7 +70,7 @@ TrackerOptions withSensorModel(TrackerOptions o, const OrbSlamSettings& s) {
 }
 }  // namespace
 
-Tracker::Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListener* listener)
+Tracker::Tracker(CameraFileOptions settings, TrackerOptions options, KeyframeListener* listener)
     : settings_(checked(settings)),
       options_(withSensorModel(options, settings_)),
       listener_(listener),

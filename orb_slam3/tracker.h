@@ -21,7 +21,7 @@
 #include "orb_slam3/matcher.h"
 #include "orb_slam3/optimizer.h"
 #include "orb_slam3/orb_extractor.h"
-#include "orb_slam3/settings.h"
+#include "core/camera_file.h"
 #include "orb_slam3/tracker_options.h"
 #include "orb_slam3/tracking_context.h"
 #include "orb_slam3/vocabulary.h"
@@ -31,7 +31,7 @@ namespace geogs::orb {
 
 /// The camera file's ORBextractor.* values as the extractor's options (the tracker's own extractor; the
 /// mapping-only feeder seeds with the same).
-OrbExtractorOptions extractorOptions(const OrbSlamSettings& settings);
+OrbExtractorOptions extractorOptions(const CameraFileOptions& settings);
 
 /// NotInitialized: no map yet (or after a reset). Ok: tracked. Lost: not tracked; every following
 /// frame tries to relocalise (ORB-SLAM3's RECENTLY_LOST interval is an IMU feature, not used here).
@@ -67,7 +67,7 @@ class LocalMapper;
 
 class Tracker {
  public:
-  Tracker(OrbSlamSettings settings, TrackerOptions options, KeyframeListener* listener);
+  Tracker(CameraFileOptions settings, TrackerOptions options, KeyframeListener* listener);
   ~Tracker();
   Tracker(const Tracker&) = delete;
   Tracker& operator=(const Tracker&) = delete;
@@ -99,7 +99,7 @@ class Tracker {
   /// results stay as they are. nullopt when the last frame has no pose. Call after shutdown().
   std::optional<KeyframeMessage> lastFrameForMapping(const ImageRGB8& rgb, const ImageF& depth) const;
   TrackerStats stats() const;
-  const OrbSlamSettings& settings() const { return settings_; }
+  const CameraFileOptions& settings() const { return settings_; }
 
  private:
   // track()'s steps, each with the map mutex held:
@@ -144,7 +144,7 @@ class Tracker {
   void publishKeyFrame(KeyFrame* kf, const ImageRGB8& rgb, const ImageF& depth);
   void publishPoses(const std::vector<KeyFrame*>& kfs, bool loop);
 
-  OrbSlamSettings settings_;
+  CameraFileOptions settings_;
   TrackerOptions options_;
   KeyframeListener* listener_;
   OrbExtractor extractor_;

@@ -9,7 +9,7 @@
 #include "core/error.h"
 #include "core/trajectory_eval.h"
 #include "gaussian_mapper/mapper_options.h"
-#include "orb_slam3/settings.h"
+#include "core/camera_file.h"
 #include "orb_slam3/tracker.h"
 #include "system/live_source.h"
 #include "system/live_view.h"
@@ -19,24 +19,13 @@
 #include "system/stop_signal.h"
 
 namespace geogs::system {
-namespace {
-
-std::string readTextFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throwInputError(path, "cannot open camera file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throwInputError(path, "read error");
-  return ss.str();
-}
-
-}  // namespace
 
 RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSource* live) {
   args.Check();
   const auto wall_start = std::chrono::steady_clock::now();
   SequenceOptions so;
   so.camera_file = args.camera_yaml;  // the tracker's camera file also defines the loader's intrinsics
+  so.camera_overrides = args.camera_overrides;
   if (args.association) so.association_file = *args.association;
   std::unique_ptr<Sequence> seq = openSequence(format, args.sequence_dir, so);
   if (seq->size() == 0) throwInputError(args.sequence_dir, "sequence has no frames");
@@ -54,27 +43,32 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth())
     throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none");
 
-  std::optional<orb::OrbSlamSettings> tracker_settings;
-  // Mapping only with ORB seeding reads the tracker's extractor settings and ThDepth from the same file.
-  if (sys.mode != SystemMode::kMappingGtPoses || sys.gt_feeder.seeding == GtSeeding::kOrb)
-    tracker_settings = orb::loadOrbSlamSettings(args.camera_yaml);
+  // One read of the camera file (with its --set overrides) for the tracker; the loader read the same file with the
+  // same overrides for the intrinsics. Mapping only with ORB seeding takes the tracker's extractor settings and
+  // ThDepth from it too; with grid seeding only the intrinsics are needed.
+  const bool tracker_reads = sys.mode != SystemMode::kMappingGtPoses || sys.gt_feeder.seeding == GtSeeding::kOrb;
+  CameraFileOptions camera = loadCameraFile(
+      args.camera_yaml, tracker_reads ? CameraFileUse::kTracking : CameraFileUse::kIntrinsics, args.camera_overrides);
+  std::optional<CameraFileOptions> tracker_settings;
+  if (tracker_reads) tracker_settings = camera;
   std::optional<mapper::GaussianMapperOptions> mapper_options;
   if (sys.mode != SystemMode::kTrackingOnly) {
     mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
     mapper::applyGaussianMapperOverrides(*mapper_options, args.mapper_overrides);
   } else if (!args.mapper_overrides.empty()) {
-    std::fprintf(stderr, "note: --set / --iterations-per-keyframe / --profile have no effect with --no-mapping (the "
-                         "mapper does not run); they are recorded in summary.json\n");
+    mapper::GaussianMapperOptions unused;  // still checked: a misspelt key is an error in every mode
+    mapper::applyGaussianMapperOverrides(unused, args.mapper_overrides);
+    std::fprintf(stderr, "note: mapper --set / --iterations-per-keyframe / --profile have no effect with --no-mapping "
+                         "(the mapper does not run); they are recorded in summary.json\n");
   }
-  // The run's effective camera config (no option of the command line changes it): the tracker's settings with
-  // every key and default written out; where the tracker's settings are not read (mapping only with grid
-  // seeding), the file as it is.
-  const std::string camera_text =
-      tracker_settings
-          ? orb::orbSlamSettingsToYaml(*tracker_settings,
-                                       "# The effective camera file of a GeoGS-SLAM run (summary.json's camera_yaml names the\n"
-                                       "# file it was read from): every key the run reads, defaults filled in.\n")
-          : readTextFile(args.camera_yaml);
+  // The run's effective camera file: every key it reads, defaults and --set overrides applied, the size and (when
+  // the file gives none) the depth factor the sequence was read with, so that it reproduces the run given back.
+  if (camera.camera.width == 0) camera.camera.width = intrinsics.width;
+  if (camera.camera.height == 0) camera.camera.height = intrinsics.height;
+  if (camera.depth_map_factor == 0) camera.depth_map_factor = seq->depthFactor();
+  const std::string camera_text = cameraFileToYaml(
+      camera, "# The effective camera file of a GeoGS-SLAM run (summary.json's camera_yaml names the\n"
+              "# file it was read from): every key the run reads, defaults and --set overrides filled in.\n");
 
   // Every input is checked above, before the output directory is touched.
   const OutputDirectory out_dir(args.output_dir, args.overwrite);
@@ -180,6 +174,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
   s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
   s.mapper_overrides = args.mapper_overrides;
+  s.camera_overrides = args.camera_overrides;
   if (!config_failures.contains(camera_out)) s.effective_camera_yaml = "camera.yaml";
   if (mapper_options && !config_failures.contains(mapper_out)) s.effective_mapper_yaml = "mapper.yaml";
   s.mode = toString(sys.mode);
@@ -262,7 +257,11 @@ int rgbdExampleMain(int argc, char** argv, DatasetFormat format) {
     bool help = false;
     args = parseRunArgs(argc, argv, &help);
     if (help) {
-      if (args.help_mapper)
+      if (args.help_camera)
+        std::cout << "Camera-file keys, their built-in defaults, types and meanings (--set KEY=V overrides one key;\n"
+                     "the shipped files in cfg/orb_slam3/ are complete examples):\n"
+                  << describeCameraFileKeys();
+      else if (args.help_mapper)
         std::cout << mapper::gaussianMapperOptionsToYaml(
             mapper::GaussianMapperOptions{},
             "# Mapper keys and their built-in defaults (a mapper file names every section; --set S.K=V\n"

@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "core/camera_file.h"
 #include "core/command_line.h"
 #include "core/error.h"
 
@@ -67,6 +68,7 @@ struct RunCli {
   std::string association;
   std::vector<std::string> screenshot;
   std::string viewer_size;
+  std::vector<std::string> sets;
   CLI::Option *set = nullptr, *iterations = nullptr, *profile = nullptr;
 
   explicit RunCli(RunArgs& r) {
@@ -93,12 +95,14 @@ struct RunCli {
     iterations = app.add_option("--iterations-per-keyframe", r.iterations_per_keyframe,
                                 "mapper: fixed budget of N iterations per keyframe (the same as --set "
                                 "training.budget=fixed_per_keyframe --set training.iterations_per_keyframe=N)");
-    set = app.add_option("--set", r.mapper_overrides,
-                         "mapper: set key K of section S of MAPPER_YAML to V, as S.K=V (repeatable; a later one wins; "
-                         "read with the file's rules). The run writes the effective files to OUTPUT_DIR/mapper.yaml "
-                         "and camera.yaml: given back as the two configs they reproduce it")
+    set = app.add_option("--set", sets,
+                         "KEY=V: set a key of MAPPER_YAML (section.key, e.g. training.seed=3) or of CAMERA_YAML "
+                         "(e.g. ORBextractor.nFeatures=2000) to V (repeatable; a later one wins; read with that file's "
+                         "rules). The run writes the effective files to OUTPUT_DIR/mapper.yaml and camera.yaml: given "
+                         "back as the two configs they reproduce it")
               ->allow_extra_args(false);
     app.add_flag("--help-mapper", r.help_mapper, "every mapper key (section.key, as --set takes it) with its default");
+    app.add_flag("--help-camera", r.help_camera, "every camera-file key with its default, type and meaning");
     app.add_option("--closing-keyframe-gap", r.closing_keyframe_gap,
                    "SLAM: the last frame goes to the mapper as a keyframe when the last keyframe is at least N frames "
                    "before it (0: off; the tracker's map is unchanged)")
@@ -137,8 +141,9 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
   if (help) *help = false;
   // --help and --help-mapper answer without the four paths.
   for (const std::string& a : args) {
-    if (a == "--help" || a == "-h" || a == "--help-mapper") {
+    if (a == "--help" || a == "-h" || a == "--help-mapper" || a == "--help-camera") {
       r.help_mapper = a == "--help-mapper";
+      r.help_camera = a == "--help-camera";
       if (help) *help = true;
       return r;
     }
@@ -159,12 +164,15 @@ RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help) {
   }
   // The mapper overrides in command-line order: every --set, and the assignments --iterations-per-keyframe and
   // --profile stand for, at their place (CLI11's parse order lists each option once per occurrence).
-  const std::vector<std::string> sets = r.mapper_overrides;
-  r.mapper_overrides.clear();
+  // A --set goes to the file whose key it names (the mapper's keys are lower-case "section.key", the camera
+  // file's are ORB-SLAM3's names: no name is both).
   size_t next_set = 0;
   for (const CLI::Option* o : cli.app.parse_order()) {
-    if (o == cli.set && next_set < sets.size()) {
-      r.mapper_overrides.push_back(sets[next_set++]);
+    if (o == cli.set && next_set < cli.sets.size()) {
+      const std::string& a = cli.sets[next_set++];
+      const std::string key = a.substr(0, a.find('='));
+      // (An unknown key goes to the mapper's list: its reader names it with the closest mapper key.)
+      (isCameraFileKey(key) ? r.camera_overrides : r.mapper_overrides).push_back(a);
     } else if (o == cli.iterations && r.iterations_per_keyframe >= 1) {  // (other values fail Check() below)
       r.mapper_overrides.push_back("training.budget=fixed_per_keyframe");
       r.mapper_overrides.push_back("training.iterations_per_keyframe=" + std::to_string(r.iterations_per_keyframe));

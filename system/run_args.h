@@ -2,7 +2,7 @@
 // is generated from the option declarations in run_args.cpp.
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
 //   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
-//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--set section.key=value]... [--closing-keyframe-gap N] [--profile]
+//   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--set key=value]... [--closing-keyframe-gap N] [--profile]
 //   [--overwrite] [--quiet]
 //   [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]
 //    [--viewer-close-on-finish] [--viewer-screenshot FRAME FILE]]
@@ -48,8 +48,14 @@ struct RunArgs {
   /// fixed_per_keyframe and training.iterations_per_keyframe=N; --profile: output.profile_stages=true).
   /// Read with the mapper file's own schema (mapper::applyGaussianMapperOverrides).
   std::vector<std::string> mapper_overrides;
+  /// Camera-file overrides in command-line order: every `--set KEY=value` whose KEY is a camera-file key
+  /// (Camera1.fx, ORBextractor.nFeatures, ...; core/camera_file.h), read with the camera file's rules by the
+  /// tracker and the sequence loader alike.
+  std::vector<std::string> camera_overrides;
   /// --help-mapper: print every mapper key with its built-in default (the names --set takes) and exit.
   bool help_mapper = false;
+  /// --help-camera: print every camera-file key with its default, type and meaning and exit.
+  bool help_camera = false;
 
   /// --viewer: open the live viewer (GLFW window; without a display the run says so and goes on headless).
   bool viewer = false;
@@ -69,7 +75,7 @@ std::string runUsage(const std::string& program);
 
 /// Parses argv. Throws InputError (CLI11's message: it names the option and the value) for unknown flags,
 /// missing or unconvertible values, a missing path, or values that fail RunArgs::Check(). "--help"/"-h" and
-/// "--help-mapper" set *help (if given) and return defaults.
+/// "--help-mapper" / "--help-camera" set *help (if given) and return defaults.
 RunArgs parseRunArgs(const std::vector<std::string>& args, bool* help = nullptr);
 RunArgs parseRunArgs(int argc, char** argv, bool* help = nullptr);
 

@@ -82,6 +82,9 @@ std::string RunSummary::toJson(bool pretty) const {
   w.key("mapper_overrides").beginArray();
   for (const std::string& o : mapper_overrides) w.value(o);
   w.endArray();
+  w.key("camera_overrides").beginArray();
+  for (const std::string& o : camera_overrides) w.value(o);
+  w.endArray();
   const BuildInfo& b = buildInfo();
   w.key("build").beginObject().field("commit", b.commit).field("tree_dirty", b.tree_dirty);
   w.field("build_type", b.build_type).field("cuda_kernels", b.cuda_kernels).field("mapper_cuda", b.mapper_cuda);

@@ -56,7 +56,8 @@ struct RunSummary {
   /// camera.yaml (the camera file as read) and mapper.yaml (every mapper key after defaults and overrides).
   /// Given back as the two config arguments they reproduce the run (deterministic mode: byte-identical).
   std::string effective_camera_yaml, effective_mapper_yaml;
-  std::vector<std::string> mapper_overrides;  ///< --set assignments (and the flags that alias them), in order
+  std::vector<std::string> mapper_overrides;  ///< mapper --set assignments (and the flags that alias them), in order
+  std::vector<std::string> camera_overrides;  ///< camera-file --set assignments, in order
   std::string mode;              ///< "slam", "tracking_only" (--no-mapping), "mapping_gt_poses" (--gt-poses)
   std::string device;            ///< "cpu" or "cuda"
   bool deterministic = false;

@@ -108,7 +108,7 @@ void FanOutListener::onMapReset() {
   for (KeyframeListener* l : listeners_) l->onMapReset();
 }
 
-SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSettings> tracker_settings,
+SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOptions> tracker_settings,
                        std::optional<mapper::GaussianMapperOptions> mapper_options)
     : options_(std::move(options)) {
   options_.Check();

@@ -29,7 +29,7 @@
 #include "core/keyframe_messages.h"
 #include "datasets/sequence.h"
 #include "gaussian_mapper/gaussian_mapper.h"
-#include "orb_slam3/settings.h"
+#include "core/camera_file.h"
 #include "orb_slam3/tracker.h"
 #include "system/gt_feeder.h"
 #include "system/live_view.h"
@@ -99,7 +99,7 @@ struct SystemCounters {
 class SlamSystem {
  public:
   /// `tracker_settings` is required unless kMappingGtPoses; `mapper_options` unless kTrackingOnly.
-  SlamSystem(SlamSystemOptions options, std::optional<orb::OrbSlamSettings> tracker_settings,
+  SlamSystem(SlamSystemOptions options, std::optional<CameraFileOptions> tracker_settings,
              std::optional<mapper::GaussianMapperOptions> mapper_options);
   ~SlamSystem();
   SlamSystem(const SlamSystem&) = delete;

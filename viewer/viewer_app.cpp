@@ -22,7 +22,7 @@
 #include <utility>
 
 #include "core/atomic_file.h"
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/image_io.h"
 #include "core/json.h"
 #include "viewer/camera_control.h"

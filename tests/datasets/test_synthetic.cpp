@@ -5,7 +5,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "datasets/sequence.h"

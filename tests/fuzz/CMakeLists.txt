@@ -30,7 +30,7 @@ function(geogs_add_fuzz_target name)
 endfunction()
 
 geogs_add_fuzz_target(camera_file
-  SOURCES fuzz_camera_file.cpp ${PROJECT_SOURCE_DIR}/orb_slam3/settings.cpp LIBS geogs_core)
+  SOURCES fuzz_camera_file.cpp LIBS geogs_core)
 geogs_add_fuzz_target(mapper_options
   SOURCES fuzz_mapper_options.cpp ${PROJECT_SOURCE_DIR}/gaussian_mapper/mapper_options.cpp LIBS geogs_core)
 geogs_add_fuzz_target(trajectory SOURCES fuzz_trajectory.cpp LIBS geogs_core)

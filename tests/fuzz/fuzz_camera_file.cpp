@@ -1,13 +1,12 @@
-// Fuzz target: the camera file (ORB-SLAM3 settings format), through both of its readers: the sequence
-// loader's readCameraYaml (core/camera_yaml.cpp) and the tracker's loadOrbSlamSettings
-// (orb_slam3/settings.cpp), each of which runs the strict key check (core/camera_keys.cpp) first.
-// Accepted files must give what the rest of the pipeline relies on (PinholeIntrinsics::check holds).
+// Fuzz target: the camera file (ORB-SLAM3 settings format, core/camera_file.h) through its one reader, for both
+// uses: the sequence loaders' (readCameraYaml, intrinsics) and the tracker's (loadCameraFile, everything).
+// Accepted files must give what the rest of the pipeline relies on (PinholeIntrinsics::check holds), and the
+// effective file written from accepted settings must read back to the same text (the run-reproduction promise).
 #include <cmath>
 #include <string>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/error.h"
-#include "orb_slam3/settings.h"
 #include "tests/fuzz/fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -27,8 +26,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } catch (const InputError&) {
   }
   try {
-    const orb::OrbSlamSettings s = orb::loadOrbSlamSettings(path);
+    const CameraFileOptions s = loadCameraFile(path);
     s.Check();  // what it returns passed Check(); checking again must not throw
+    const std::string written = cameraFileToYaml(s);
+    if (cameraFileToYaml(parseCameraFile(written, "effective.yaml")) != written)
+      fuzz::fuzzFail("the effective camera file of accepted settings does not read back to itself");
   } catch (const InputError&) {
   }
   return 0;

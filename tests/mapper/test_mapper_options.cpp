@@ -400,13 +400,15 @@ TEST(MapperOptions, CommandLineOverridesUseTheFileRules) {
     });
   };
   // Malformed, unknown section, unknown key: the assignment is named.
-  EXPECT_NE(err("training.iterations_per_keyframe").find("section.key=value"), std::string::npos);
-  EXPECT_NE(err("iterations_per_keyframe=3").find("section.key=value"), std::string::npos);
-  EXPECT_NE(err("trainig.seed=1").find("is not a mapper section"), std::string::npos);
+  EXPECT_NE(err("training.iterations_per_keyframe").find("must be name=value"), std::string::npos);
+  EXPECT_NE(err("iterations_per_keyframe=3").find("iterations_per_keyframe = 3"), std::string::npos);
+  EXPECT_NE(err("iterations_per_keyframe=3").find("is not a known key"), std::string::npos);
+  EXPECT_NE(err("trainig.seed=1").find("trainig.seed = 1"), std::string::npos);
+  EXPECT_NE(err("trainig.seed=1").find("(did you mean training.seed?)"), std::string::npos);
   EXPECT_NE(err("training.iterations_per_kf=3").find("training.iterations_per_kf"), std::string::npos);
-  EXPECT_NE(err("training.iterations_per_kf=3").find("unknown key"), std::string::npos);
+  EXPECT_NE(err("training.iterations_per_kf=3").find("is not a known key"), std::string::npos);
   // The file's value rules: types, decimal integers, enum names, one scalar; then Check().
-  EXPECT_NE(err("training.iterations_per_keyframe=abc").find("must be a integer"), std::string::npos);
+  EXPECT_NE(err("training.iterations_per_keyframe=abc").find("must be a 32-bit integer"), std::string::npos);
   EXPECT_EQ(([] {
               GaussianMapperOptions x;
               applyGaussianMapperOverrides(x, {"training.iterations_per_keyframe=010"});

@@ -180,13 +180,17 @@ TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {
   // overrides); a second run given those two files and no override must give the same outputs, byte for byte.
   const ShellResult a = shell(kBin + "tum_rgbd " + args("cfg_a") +
                               " --deterministic --quiet --set training.iterations_per_keyframe=15"
-                              " --set seeding.knn_k=4 --set output.log_interval=5");
+                              " --set seeding.knn_k=4 --set output.log_interval=5"
+                              " --set ORBextractor.nFeatures=900 --set Camera.fps=25");
   ASSERT_EQ(a.rc, 0) << a.output;
   const fs::path out_a = root_ / "cfg_a", out_b = root_ / "cfg_b";
   const std::string summary = readFile(out_a / "summary.json");
   EXPECT_EQ(jsonStringField(summary, "effective_camera_yaml").value_or(""), "camera.yaml");
   EXPECT_EQ(jsonStringField(summary, "effective_mapper_yaml").value_or(""), "mapper.yaml");
   EXPECT_NE(summary.find("\"seeding.knn_k=4\""), std::string::npos) << summary;
+  // Camera-file keys go to the camera file: the tracker and the loader read it with them.
+  const geogs::Json camera_sets = geogs::Json::parse(summary).value("camera_overrides", geogs::Json::array());
+  EXPECT_EQ(camera_sets, geogs::Json::parse(R"(["ORBextractor.nFeatures=900", "Camera.fps=25"])")) << summary;
   const geogs::Json build = geogs::Json::parse(summary).value("build", geogs::Json::object());
   const std::string commit = build.value("commit", "");
   EXPECT_TRUE(commit == "unknown" ||
@@ -205,6 +209,9 @@ TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {
   for (const char* key : {"Camera1.fx:", "Camera.fps:", "Stereo.b:", "RGBD.DepthNoiseCoeff:", "Tracking.DenseDepthWeight:",
                           "Camera1.RollingShutterReadout:", "ORBextractor.minThFAST:"})
     EXPECT_NE(camera.find(key), std::string::npos) << key << " missing in\n" << camera;
+  EXPECT_NE(camera.find("\nORBextractor.nFeatures: 900\n"), std::string::npos) << camera;
+  EXPECT_NE(camera.find("\nCamera.fps: 25\n"), std::string::npos) << camera;
+  // (If the tracker had run on the file's 1000 features, the reproduction below, on 900, would differ.)
 
   const ShellResult b = shell(kBin + "tum_rgbd " + (out_a / "camera.yaml").string() + " " +
                               (out_a / "mapper.yaml").string() + " " + (root_ / "seq").string() + " " +

@@ -14,7 +14,7 @@
 #include "datasets/sequence.h"
 #include "datasets/synthetic_dataset.h"
 #include "gaussian_mapper/mapper_options.h"
-#include "orb_slam3/settings.h"
+#include "core/camera_file.h"
 #include "system/slam_system.h"
 #include "tests/support/camera_file.h"
 #include "tests/support/shell.h"
@@ -58,7 +58,7 @@ TEST(SlamSystemInProcess, MatchesTheBinaryByteForByteAndTracksTheGroundTruth) {
   const fs::path out = root / "api";
   fs::create_directories(out);
   {
-    SlamSystem system(opt, orb::parseOrbSlamSettings(camera, "camera.yaml"), mo);
+    SlamSystem system(opt, parseCameraFile(camera, "camera.yaml"), mo);
     for (size_t i = 0; i < seq->size(); ++i) system.processFrame(seq->frame(i), seq->intrinsics());
     system.finish(false);
     EXPECT_TRUE(system.save(out.string(), seq->intrinsics()).empty());

@@ -68,6 +68,18 @@ TEST(RunArgs, MapperOverridesKeepTheCommandLineOrder) {
   bool help = false;
   EXPECT_TRUE(parseRunArgs({"--help-mapper"}, &help).help_mapper);
   EXPECT_TRUE(help);
+  help = false;
+  EXPECT_TRUE(parseRunArgs({"--help-camera"}, &help).help_camera);
+  EXPECT_TRUE(help);
+}
+
+TEST(RunArgs, SetSendsCameraFileKeysToTheCameraFile) {
+  // ORB-SLAM3's names (and ORB-SLAM2's aliases) are camera-file keys; everything else is the mapper's to read.
+  RunArgs a = parseRunArgs({"c", "m", "s", "o", "--set", "ORBextractor.nFeatures=2000", "--set", "training.seed=3",
+                            "--set", "Camera.fx=500", "--set", "Camera1.fx=510", "--set", "trainig.sed=1"});
+  EXPECT_EQ(a.camera_overrides, (std::vector<std::string>{"ORBextractor.nFeatures=2000", "Camera.fx=500",
+                                                          "Camera1.fx=510"}));
+  EXPECT_EQ(a.mapper_overrides, (std::vector<std::string>{"training.seed=3", "trainig.sed=1"}));
 }
 
 TEST(RunArgs, DefaultsMatchDocumentation) {

@@ -1,6 +1,6 @@
 # Tests of the tracking front end.
 geogs_add_test(test_tracking_units
-  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_settings.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_orb_extractor.cpp
+  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_orb_extractor.cpp
           ${CMAKE_CURRENT_SOURCE_DIR}/test_optimizer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_vocabulary.cpp
           ${CMAKE_CURRENT_SOURCE_DIR}/test_global_ba.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_dense_depth.cpp
           ${CMAKE_CURRENT_SOURCE_DIR}/test_map.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_rolling_shutter.cpp

@@ -27,7 +27,7 @@ struct RealRun {
 // covered lens (uniform grey, no depth).
 RealRun runSevenScenes(const Sequence& seq, size_t end, size_t blank_from, size_t blank_to) {
   const std::string camera_file = std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/sevenscenes.yaml";
-  OrbSlamSettings settings = loadOrbSlamSettings(camera_file);
+  CameraFileOptions settings = loadCameraFile(camera_file);
   settings.camera.width = seq.intrinsics().width;
   settings.camera.height = seq.intrinsics().height;
   TrackerOptions opt;

@@ -56,7 +56,7 @@ const Sequence& sequence(const std::string& name) {
   return cache[name] = std::move(s);
 }
 
-OrbSlamSettings settings() { return loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/synthetic.yaml"); }
+CameraFileOptions settings() { return loadCameraFile(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/synthetic.yaml"); }
 
 double ate(const Sequence& s, const std::vector<std::pair<double, Eigen::Isometry3d>>& est_poses) {
   Trajectory gt, est;
@@ -75,7 +75,7 @@ struct RunResult {
 
 RunResult run(const Sequence& s, TrackerOptions opt, size_t frames = SIZE_MAX, KeyframeListener* listener = nullptr,
               double readout = 0.0) {
-  OrbSlamSettings cam = settings();
+  CameraFileOptions cam = settings();
   cam.rolling_shutter_readout = readout;
   Tracker tracker(cam, opt, listener);
   RunResult r;

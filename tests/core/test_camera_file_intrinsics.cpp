@@ -6,7 +6,7 @@
 
 #include <unistd.h>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/error.h"
 #include "tests/support/temp_dir.h"
 
@@ -103,11 +103,4 @@ TEST(CameraYaml, OpenCvKeyValueWithoutSpaceAndDepthFactorZero) {
                                                     "Camera.cx: 1\nCamera.cy: 1\n");
   EXPECT_NE(errorOf(fisheye).find("KannalaBrandt8"), std::string::npos) << errorOf(fisheye);
   EXPECT_NE(errorOf(fisheye).find(fisheye + ":1"), std::string::npos) << errorOf(fisheye);
-}
-
-TEST(CameraYaml, NormalizeOpenCvYamlOnlyTouchesKeyColonValue) {
-  EXPECT_EQ(normalizeOpenCvYaml("%YAML:1.0\na.b:2\nc: 3\nd: \"x:y\"\n# e:f\n  g:h\nurl: http://x\n"),
-            "\na.b: 2\nc: 3\nd: \"x:y\"\n# e:f\n  g:h\nurl: http://x\n");
-  EXPECT_EQ(normalizeOpenCvYaml("k:v"), "k: v");
-  EXPECT_EQ(normalizeOpenCvYaml("k:\n"), "k:\n");
 }

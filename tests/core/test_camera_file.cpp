@@ -6,11 +6,12 @@
 #include <string>
 #include <unistd.h>
 
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/error.h"
-#include "orb_slam3/settings.h"
+#include "tests/support/input_error.h"
+#include "tests/support/temp_dir.h"
 
-namespace geogs::orb {
+namespace geogs {
 namespace {
 
 const char* kValid = R"(%YAML:1.0
@@ -39,8 +40,8 @@ ORBextractor.iniThFAST: 20
 ORBextractor.minThFAST: 7
 )";
 
-TEST(OrbSlamSettings, ParsesOpenCvStyleFile) {
-  OrbSlamSettings s = parseOrbSlamSettings(kValid, "tum_fr1.yaml");
+TEST(CameraFileOptions, ParsesOpenCvStyleFile) {
+  CameraFileOptions s = parseCameraFile(kValid, "tum_fr1.yaml");
   EXPECT_DOUBLE_EQ(s.camera.fx, 517.306408);
   EXPECT_DOUBLE_EQ(s.camera.cy, 255.313989);
   EXPECT_DOUBLE_EQ(s.camera.dist[0], 0.262383);
@@ -53,20 +54,20 @@ TEST(OrbSlamSettings, ParsesOpenCvStyleFile) {
   EXPECT_NEAR(s.thDepthMetres(), 40.0 * 0.07732, 1e-12);
 }
 
-TEST(OrbSlamSettings, PlainYamlWithoutDirectiveAndWithoutOptionalKeys) {
+TEST(CameraFileOptions, PlainYamlWithoutDirectiveAndWithoutOptionalKeys) {
   std::string text = kValid;
   text = text.substr(text.find('\n') + 1);  // drop %YAML:1.0
   for (const char* k : {"Camera1.k3: 1.163314\n", "Camera.fps: 30\n"}) text.erase(text.find(k), std::string(k).size());
-  OrbSlamSettings s = parseOrbSlamSettings(text, "plain.yaml");
+  CameraFileOptions s = parseCameraFile(text, "plain.yaml");
   EXPECT_EQ(s.camera.dist[4], 0.0);
   EXPECT_EQ(s.fps, 30.0);
 }
 
-TEST(OrbSlamSettings, MissingKeyIsNamed) {
+TEST(CameraFileOptions, MissingKeyIsNamed) {
   std::string text = kValid;
   text.erase(text.find("Camera1.fy"), std::string("Camera1.fy: 516.469215\n").size());
   try {
-    parseOrbSlamSettings(text, "cam.yaml");
+    parseCameraFile(text, "cam.yaml");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("cam.yaml"), std::string::npos) << e.what();
@@ -74,12 +75,12 @@ TEST(OrbSlamSettings, MissingKeyIsNamed) {
   }
 }
 
-TEST(OrbSlamSettings, BadValueNamesLineKeyAndValue) {
+TEST(CameraFileOptions, BadValueNamesLineKeyAndValue) {
   std::string text = kValid;
   const std::string key = "ORBextractor.nLevels: 8";
   text.replace(text.find(key), key.size(), "ORBextractor.nLevels: eight");
   try {
-    parseOrbSlamSettings(text, "cam.yaml");
+    parseCameraFile(text, "cam.yaml");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     const std::string w = e.what();
@@ -89,25 +90,25 @@ TEST(OrbSlamSettings, BadValueNamesLineKeyAndValue) {
   }
 }
 
-TEST(OrbSlamSettings, OutOfRangeValueNamesRule) {
+TEST(CameraFileOptions, OutOfRangeValueNamesRule) {
   std::string text = kValid;
   const std::string key = "ORBextractor.scaleFactor: 1.2";
   text.replace(text.find(key), key.size(), "ORBextractor.scaleFactor: 0.9");
-  EXPECT_THROW(parseOrbSlamSettings(text, "cam.yaml"), InputError);
+  EXPECT_THROW(parseCameraFile(text, "cam.yaml"), InputError);
   try {
-    parseOrbSlamSettings(text, "cam.yaml");
+    parseCameraFile(text, "cam.yaml");
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("ORBextractor.scaleFactor = 0.9"), std::string::npos) << e.what();
   }
 }
 
-TEST(OrbSlamSettings, DenseDepthWeightKey) {
-  EXPECT_EQ(parseOrbSlamSettings(kValid, "cam.yaml").dense_depth_weight, 0.0);  // absent: off
+TEST(CameraFileOptions, DenseDepthWeightKey) {
+  EXPECT_EQ(parseCameraFile(kValid, "cam.yaml").dense_depth_weight, 0.0);  // absent: off
   const std::string on = std::string(kValid) + "Tracking.DenseDepthWeight: 1.5\n";
-  EXPECT_DOUBLE_EQ(parseOrbSlamSettings(on, "cam.yaml").dense_depth_weight, 1.5);
+  EXPECT_DOUBLE_EQ(parseCameraFile(on, "cam.yaml").dense_depth_weight, 1.5);
   const std::string bad = std::string(kValid) + "Tracking.DenseDepthWeight: -1\n";
   try {
-    parseOrbSlamSettings(bad, "cam.yaml");
+    parseCameraFile(bad, "cam.yaml");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     const std::string m = e.what();
@@ -116,14 +117,14 @@ TEST(OrbSlamSettings, DenseDepthWeightKey) {
   }
 }
 
-TEST(OrbSlamSettings, RollingShutterReadoutKey) {
-  EXPECT_EQ(parseOrbSlamSettings(kValid, "cam.yaml").rolling_shutter_readout, 0.0);  // absent: global shutter
+TEST(CameraFileOptions, RollingShutterReadoutKey) {
+  EXPECT_EQ(parseCameraFile(kValid, "cam.yaml").rolling_shutter_readout, 0.0);  // absent: global shutter
   const std::string on = std::string(kValid) + "Camera1.RollingShutterReadout: 0.02\n";
-  EXPECT_DOUBLE_EQ(parseOrbSlamSettings(on, "cam.yaml").rolling_shutter_readout, 0.02);
+  EXPECT_DOUBLE_EQ(parseCameraFile(on, "cam.yaml").rolling_shutter_readout, 0.02);
   for (const char* bad : {"-0.01", "0.05"}) {  // negative; longer than one frame at Camera.fps 30
     SCOPED_TRACE(bad);
     try {
-      parseOrbSlamSettings(std::string(kValid) + "Camera1.RollingShutterReadout: " + bad + "\n", "cam.yaml");
+      parseCameraFile(std::string(kValid) + "Camera1.RollingShutterReadout: " + bad + "\n", "cam.yaml");
       FAIL() << "expected InputError";
     } catch (const InputError& e) {
       const std::string m = e.what();
@@ -134,29 +135,29 @@ TEST(OrbSlamSettings, RollingShutterReadoutKey) {
   }
 }
 
-TEST(OrbSlamSettings, BrokenYamlAndMissingFile) {
-  EXPECT_THROW(parseOrbSlamSettings("Camera1.fx: [1, 2\n", "broken.yaml"), InputError);
-  EXPECT_THROW(loadOrbSlamSettings("/nonexistent/cam.yaml"), InputError);
+TEST(CameraFileOptions, BrokenYamlAndMissingFile) {
+  EXPECT_THROW(parseCameraFile("Camera1.fx: [1, 2\n", "broken.yaml"), InputError);
+  EXPECT_THROW(loadCameraFile("/nonexistent/cam.yaml"), InputError);
 }
 
-TEST(OrbSlamSettings, ShippedCameraFilesLoad) {
+TEST(CameraFileOptions, ShippedCameraFilesLoad) {
   for (const char* name : {"tum_fr1.yaml", "tum_fr2.yaml", "tum_fr3.yaml", "replica.yaml", "sevenscenes.yaml",
                            "synthetic.yaml"}) {
     SCOPED_TRACE(name);
-    const OrbSlamSettings s = loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name);
+    const CameraFileOptions s = loadCameraFile(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name);
     EXPECT_GT(s.camera.fx, 0);
     EXPECT_EQ(s.n_levels, 8);
   }
 }
 
-// The sequence loaders (readCameraYaml) and the tracker (loadOrbSlamSettings) read the camera file through
+// The sequence loaders (readCameraYaml) and the tracker (loadCameraFile) read the camera file through
 // one reader: the same intrinsics from every shipped file, and the same message for the same bad value.
-TEST(OrbSlamSettings, TheLoaderAndTheTrackerReadTheCameraFileTheSameWay) {
+TEST(CameraFileOptions, TheLoaderAndTheTrackerReadTheCameraFileTheSameWay) {
   for (const char* name : {"tum_fr1.yaml", "tum_fr2.yaml", "tum_fr3.yaml", "replica.yaml", "sevenscenes.yaml",
                            "synthetic.yaml"}) {
     SCOPED_TRACE(name);
     const std::string path = std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name;
-    const PinholeIntrinsics a = readCameraYaml(path).intrinsics, b = loadOrbSlamSettings(path).camera;
+    const PinholeIntrinsics a = readCameraYaml(path).intrinsics, b = loadCameraFile(path).camera;
     EXPECT_EQ(a.fx, b.fx);
     EXPECT_EQ(a.fy, b.fy);
     EXPECT_EQ(a.cx, b.cx);
@@ -177,7 +178,7 @@ TEST(OrbSlamSettings, TheLoaderAndTheTrackerReadTheCameraFileTheSameWay) {
       loader = e.what();
     }
     try {
-      loadOrbSlamSettings(tmp);
+      loadCameraFile(tmp);
     } catch (const InputError& e) {
       tracker = e.what();
     }
@@ -186,8 +187,8 @@ TEST(OrbSlamSettings, TheLoaderAndTheTrackerReadTheCameraFileTheSameWay) {
   };
   for (const auto& [from, to, rule] :
        {std::tuple<std::string, std::string, std::string>{"Camera1.fx: 517.306408", "Camera1.fx: abc", "must be a number"},
-        {"Camera1.cy: 255.313989", "Camera1.cy: .nan", "must be finite"},
-        {"Camera.width: 640", "Camera.width: 640.5", "must be an integer in [0, 65536]"},
+        {"Camera1.cy: 255.313989", "Camera1.cy: .nan", "must be a finite number"},
+        {"Camera.width: 640", "Camera.width: 640.5", "must be a 32-bit integer"},
         {"Camera.height: 480", "Camera.height: 70000", "must be an integer in [0, 65536]"},
         {"Camera.type: \"PinHole\"", "Camera.type: \"KannalaBrandt8\"", "KannalaBrandt8"}}) {
     SCOPED_TRACE(to);
@@ -227,8 +228,8 @@ Viewer.PointSize:2
 Viewer.ViewpointF: 500
 )";
 
-TEST(OrbSlamSettings, ReadsOrbSlam2StyleFile) {
-  OrbSlamSettings s = parseOrbSlamSettings(kOrbSlam2Style, "TUM2.yaml");
+TEST(CameraFileOptions, ReadsOrbSlam2StyleFile) {
+  CameraFileOptions s = parseCameraFile(kOrbSlam2Style, "TUM2.yaml");
   EXPECT_DOUBLE_EQ(s.camera.fx, 520.908620);
   EXPECT_DOUBLE_EQ(s.camera.dist[4], 0.917205);
   EXPECT_DOUBLE_EQ(s.fps, 25.0);  // not the default 30
@@ -241,22 +242,22 @@ TEST(OrbSlamSettings, ReadsOrbSlam2StyleFile) {
 
 // The effective camera file a run writes: every key, defaults filled in, numbers exact. Read back it gives the
 // same settings to the last bit (shipped files, an ORB-SLAM2 file whose baseline is bf / fx, odd values).
-TEST(OrbSlamSettings, TheWrittenFileReadsBackToTheSameSettings) {
-  std::vector<OrbSlamSettings> all;
+TEST(CameraFileOptions, TheWrittenFileReadsBackToTheSameSettings) {
+  std::vector<CameraFileOptions> all;
   for (const char* name : {"tum_fr1.yaml", "tum_fr2.yaml", "tum_fr3.yaml", "replica.yaml", "sevenscenes.yaml",
                            "synthetic.yaml"})
-    all.push_back(loadOrbSlamSettings(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name));
-  all.push_back(parseOrbSlamSettings(kOrbSlam2Style, "TUM2.yaml"));
-  OrbSlamSettings odd = all.front();
+    all.push_back(loadCameraFile(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3/" + name));
+  all.push_back(parseCameraFile(kOrbSlam2Style, "TUM2.yaml"));
+  CameraFileOptions odd = all.front();
   odd.camera.fx = 1.0 / 3.0 * 1000;
   odd.camera.dist = {1e-300, -0.1 + 0.2, 5e-324, -2.5e-7, 0.1 + 0.2};
   odd.rolling_shutter_readout = 0.0123456789012345;
   odd.rgb = false;
   all.push_back(odd);
-  for (const OrbSlamSettings& a : all) {
+  for (const CameraFileOptions& a : all) {
     SCOPED_TRACE(a.source);
-    const std::string text = orbSlamSettingsToYaml(a, "# a comment line\n");
-    const OrbSlamSettings b = parseOrbSlamSettings(text, "effective.yaml");
+    const std::string text = cameraFileToYaml(a, "# a comment line\n");
+    const CameraFileOptions b = parseCameraFile(text, "effective.yaml");
     auto same = [](double x, double y) { return std::memcmp(&x, &y, sizeof x) == 0; };
     EXPECT_EQ(a.camera.width, b.camera.width);
     EXPECT_EQ(a.camera.height, b.camera.height);
@@ -280,14 +281,14 @@ TEST(OrbSlamSettings, TheWrittenFileReadsBackToTheSameSettings) {
   }
 }
 
-TEST(OrbSlamSettings, NoSpaceAfterColonKeepsLineNumbers) {
+TEST(CameraFileOptions, NoSpaceAfterColonKeepsLineNumbers) {
   std::string text = kValid;
   text.replace(text.find("Camera.fps: 30"), std::string("Camera.fps: 30").size(), "Camera.fps:20");
-  EXPECT_DOUBLE_EQ(parseOrbSlamSettings(text, "nospace.yaml").fps, 20.0);
+  EXPECT_DOUBLE_EQ(parseCameraFile(text, "nospace.yaml").fps, 20.0);
   text.replace(text.find("ORBextractor.nLevels: 8"), std::string("ORBextractor.nLevels: 8").size(),
                "ORBextractor.nLevels:eight");
   try {
-    parseOrbSlamSettings(text, "nospace.yaml");
+    parseCameraFile(text, "nospace.yaml");
     FAIL() << "non-numeric nLevels accepted";
   } catch (const InputError& e) {
     const std::string msg = e.what();
@@ -297,11 +298,11 @@ TEST(OrbSlamSettings, NoSpaceAfterColonKeepsLineNumbers) {
   }
 }
 
-TEST(OrbSlamSettings, FisheyeCameraTypeIsRejected) {
+TEST(CameraFileOptions, FisheyeCameraTypeIsRejected) {
   std::string text = kValid;
   text.replace(text.find("\"PinHole\""), std::string("\"PinHole\"").size(), "\"KannalaBrandt8\"");
   try {
-    parseOrbSlamSettings(text, "fisheye.yaml");
+    parseCameraFile(text, "fisheye.yaml");
     FAIL() << "KannalaBrandt8 accepted";
   } catch (const InputError& e) {
     const std::string msg = e.what();
@@ -312,4 +313,49 @@ TEST(OrbSlamSettings, FisheyeCameraTypeIsRejected) {
 }
 
 }  // namespace
-}  // namespace geogs::orb
+}  // namespace geogs
+
+namespace geogs {
+namespace {
+
+// --set overrides are read with the file's rules, by the loader and the tracker alike, before Check().
+TEST(CameraFileOptions, OverridesApplyToEveryReaderWithTheFilesRules) {
+  const std::string path = test::writeTempFile("camera_file_set", "cam.yaml", kValid);
+  const std::vector<std::string> sets = {"Camera.fx=500", "Camera1.fx=510.5", "ORBextractor.nFeatures=2000"};
+  const CameraFileOptions t = loadCameraFile(path, CameraFileUse::kTracking, sets);
+  EXPECT_EQ(t.camera.fx, 510.5);  // a later one wins; Camera.fx is Camera1.fx's ORB-SLAM2 name
+  EXPECT_EQ(t.n_features, 2000);
+  EXPECT_EQ(readCameraYaml(path, sets).intrinsics.fx, 510.5);
+  const std::string bad = test::inputErrorOf([&] { loadCameraFile(path, CameraFileUse::kTracking, {"Camera.fps=abc"}); });
+  EXPECT_NE(bad.find("command line (--set): Camera.fps = abc: must be a number"), std::string::npos) << bad;
+  const std::string range =
+      test::inputErrorOf([&] { loadCameraFile(path, CameraFileUse::kTracking, {"ORBextractor.nLevels=0"}); });
+  EXPECT_NE(range.find("ORBextractor.nLevels = 0: must be in [1, 16]"), std::string::npos) << range;
+  const std::string zero =
+      test::inputErrorOf([&] { loadCameraFile(path, CameraFileUse::kIntrinsics, {"RGBD.DepthMapFactor=0"}); });
+  EXPECT_NE(zero.find("RGBD.DepthMapFactor = 0: must be > 0"), std::string::npos) << zero;
+}
+
+// ORB-SLAM2's Camera.bf is b * fx; where a file also gives Stereo.b, that wins (ORB-SLAM3's name).
+TEST(CameraFileOptions, StereoBaselineWinsOverCameraBf) {
+  std::string both = kValid;
+  both += "Camera.bf: 40.0\n";
+  EXPECT_EQ(parseCameraFile(both, "both.yaml").baseline_m, 0.07732);
+  std::string bf_only = kValid;
+  bf_only.replace(bf_only.find("Stereo.b: 0.07732\n"), std::string("Stereo.b: 0.07732\n").size(), "Camera.bf: 40.0\n");
+  EXPECT_DOUBLE_EQ(parseCameraFile(bf_only, "bf.yaml").baseline_m, 40.0 / 517.306408);
+  // Not written back: the effective file says Stereo.b.
+  const std::string written = cameraFileToYaml(parseCameraFile(bf_only, "bf.yaml"));
+  EXPECT_EQ(written.find("Camera.bf"), std::string::npos) << written;
+  EXPECT_EQ(parseCameraFile(written, "effective.yaml").baseline_m, parseCameraFile(bf_only, "bf.yaml").baseline_m);
+}
+
+TEST(CameraFileOptions, HelpListsEveryKeyWithItsDefault) {
+  const std::string help = describeCameraFileKeys();
+  for (const char* line : {"Camera1.fx = 0", "ORBextractor.nFeatures = 1000", "Stereo.b = 0.08", "[also: Camera.fx]",
+                           "[also: ThDepth]", "Tracking.DenseDepthWeight = 0"})
+    EXPECT_NE(help.find(line), std::string::npos) << line << " not in\n" << help;
+}
+
+}  // namespace
+}  // namespace geogs

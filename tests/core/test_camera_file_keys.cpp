@@ -1,4 +1,4 @@
-// The camera file's keys, checked strictly by both readers (core/camera_keys.h).
+// The camera file's keys, checked strictly by its one reader (core/camera_file.h) for every use.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -6,8 +6,7 @@
 #include <sstream>
 #include <string>
 
-#include "core/camera_keys.h"
-#include "core/camera_yaml.h"
+#include "core/camera_file.h"
 #include "core/error.h"
 
 using namespace geogs;
@@ -35,7 +34,7 @@ Viewer.ViewpointF: 500 # a comment
 
 std::string errorOf(const std::string& text) {
   try {
-    checkCameraFileKeys(text, "cam.yaml");
+    parseCameraFile(text, "cam.yaml", CameraFileUse::kIntrinsics);
   } catch (const InputError& e) {
     return e.what();
   }
@@ -48,7 +47,8 @@ std::string with(const std::string& line) { return kGood + line + "\n"; }
 
 TEST(CameraFileKeys, AcceptsOurKeysOrbSlam2NamesAndTheViewer) {
   EXPECT_EQ(errorOf(kGood), "");
-  EXPECT_EQ(errorOf("Camera.fx: 520.9\nCamera.bf: 40.0\nThDepth: 35\nDepthMapFactor:5208\n"), "");
+  EXPECT_EQ(errorOf("Camera.fx: 520.9\nCamera.fy: 521.0\nCamera.cx: 325.1\nCamera.cy: 249.7\nCamera.bf: 40.0\n"
+                    "ThDepth: 35\nDepthMapFactor:5208\n"), "");
   // Every shipped camera file passes.
   for (const auto& e : std::filesystem::directory_iterator(std::string(GEOGS_SOURCE_DIR) + "/cfg/orb_slam3")) {
     std::ifstream in(e.path());
@@ -103,6 +103,6 @@ TEST(CameraFileKeys, YamlExplicitKeysAreErrors) {
   const std::string e = errorOf(with("? [a]\n: 1"));
   EXPECT_NE(e.find("cam.yaml:18"), std::string::npos) << e;
   EXPECT_NE(e.find("key = ? [a]"), std::string::npos) << e;
-  EXPECT_NE(e.find("'?' keys are not camera-file keys"), std::string::npos) << e;
+  EXPECT_NE(e.find("YAML '?' keys are not keys here"), std::string::npos) << e;
   EXPECT_EQ(errorOf(kGood), "");  // the check itself refuses nothing else of a valid file
 }
