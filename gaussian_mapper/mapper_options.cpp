@@ -267,16 +267,18 @@ void checkFrom(const GaussianMapperOptions& o, const std::string& where) {
 }  // namespace
 
 GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where,
-                                                 bool require_all_sections) {
+                                                 bool require_all_sections, const std::vector<std::string>& overrides) {
   GaussianMapperOptions o;
   OptionTable table;
   bindGaussianMapperOptions(table, o);
   readNestedYaml(table, yaml_text, where, require_all_sections);
-  checkFrom(o, where);
+  table.assign(overrides, "command line");
+  checkFrom(o, overrides.empty() ? where : where + " (after --set)");
   return o;
 }
 
-GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path) {
+GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path,
+                                                const std::vector<std::string>& overrides) {
   std::error_code ec;
   if (std::filesystem::is_directory(yaml_path, ec))
     throwInputError(yaml_path, "is a directory, not a mapper options file");
@@ -285,7 +287,7 @@ GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path) {
   std::stringstream ss;
   ss << in.rdbuf();
   if (in.bad()) throwInputError(yaml_path, "read error");
-  return parseGaussianMapperOptions(ss.str(), yaml_path, /*require_all_sections=*/true);
+  return parseGaussianMapperOptions(ss.str(), yaml_path, /*require_all_sections=*/true, overrides);
 }
 
 void applyGaussianMapperOverrides(GaussianMapperOptions& options, const std::vector<std::string>& assignments,

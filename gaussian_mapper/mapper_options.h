@@ -288,11 +288,15 @@ bool isGaussianMapperKey(const std::string& name);
 /// name every section (an empty one, `seeding: {}`, keeps that section's defaults): an empty file, a
 /// directory or a file without, say, `training:` is far more often a mistake (wrong path, lost indentation)
 /// than a wish for built-in defaults, and would otherwise run silently on them.
-GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path);
+/// `overrides`: `--set section.key=value` assignments applied after the file (see applyGaussianMapperOverrides);
+/// Check() runs once, on the result.
+GaussianMapperOptions loadGaussianMapperOptions(const std::string& yaml_path,
+                                                const std::vector<std::string>& overrides = {});
 /// From YAML text; `where` names the source in error messages. `require_all_sections` as for files; false
 /// (fragments in tests and tools) lets missing sections and an empty text keep the defaults.
 GaussianMapperOptions parseGaussianMapperOptions(const std::string& yaml_text, const std::string& where,
-                                                 bool require_all_sections = false);
+                                                 bool require_all_sections = false,
+                                                 const std::vector<std::string>& overrides = {});
 
 /// Command-line overrides (`--set section.key=value`, in order; a later one wins) read with the file's own
 /// schema and rules (types, decimal integers, enum names), then Check(). Errors name `where`, the assignment,

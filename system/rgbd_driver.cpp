@@ -53,10 +53,12 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   if (tracker_reads) tracker_settings = camera;
   std::optional<mapper::GaussianMapperOptions> mapper_options;
   if (sys.mode != SystemMode::kTrackingOnly) {
-    mapper_options = mapper::loadGaussianMapperOptions(args.mapper_yaml);
-    mapper::applyGaussianMapperOverrides(*mapper_options, args.mapper_overrides);
+    // The file, its --set overrides and what the run's mode implies, checked once: what mapper.yaml records.
+    mapper_options = mapperOptionsForMode(
+        mapper::loadGaussianMapperOptions(args.mapper_yaml, args.mapper_overrides), sys);
   } else if (!args.mapper_overrides.empty()) {
-    mapper::GaussianMapperOptions unused;  // still checked: a misspelt key is an error in every mode
+    // Still checked: a misspelt key is an error in every mode.
+    mapper::GaussianMapperOptions unused;
     mapper::applyGaussianMapperOverrides(unused, args.mapper_overrides);
     std::fprintf(stderr, "note: mapper --set / --iterations-per-keyframe / --profile have no effect with --no-mapping "
                          "(the mapper does not run); they are recorded in summary.json\n");

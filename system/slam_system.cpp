@@ -108,6 +108,21 @@ void FanOutListener::onMapReset() {
   for (KeyframeListener* l : listeners_) l->onMapReset();
 }
 
+mapper::GaussianMapperOptions mapperOptionsForMode(mapper::GaussianMapperOptions mo, const SlamSystemOptions& system) {
+  if (system.deterministic) {
+    // --deterministic is shared with tracking: fixed per-keyframe budget and seeded sampling.
+    mo.training.deterministic = true;
+    mo.training.budget = mapper::IterationBudget::kFixedPerKeyframe;
+  }
+  if (system.mode == SystemMode::kMappingGtPoses && system.gt_feeder.seeding == GtSeeding::kGrid &&
+      system.gt_feeder.seed_stride > 0) {
+    // The feeder's seeds already are de-duplicated depth back-projections; the mapper's
+    // depth-at-keypoints seeding would back-project the same pixels again and double every seed.
+    mo.seeding.from_depth_at_keypoints = false;
+  }
+  return mo;  // (checked by the mapper it configures)
+}
+
 SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOptions> tracker_settings,
                        std::optional<mapper::GaussianMapperOptions> mapper_options)
     : options_(std::move(options)) {
@@ -116,19 +131,7 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
   const bool need_mapper = options_.mode != SystemMode::kTrackingOnly;
   if (need_mapper) {
     if (!mapper_options) throwInputError("SlamSystem", "mapper options are required in mode " + std::string(toString(options_.mode)));
-    mapper::GaussianMapperOptions mo = *mapper_options;
-    if (options_.deterministic) {
-      // --deterministic is shared with tracking: fixed per-keyframe budget and seeded sampling.
-      mo.training.deterministic = true;
-      mo.training.budget = mapper::IterationBudget::kFixedPerKeyframe;
-    }
-    if (options_.mode == SystemMode::kMappingGtPoses && options_.gt_feeder.seeding == GtSeeding::kGrid &&
-        options_.gt_feeder.seed_stride > 0) {
-      // The feeder's seeds already are de-duplicated depth back-projections; the mapper's
-      // depth-at-keypoints seeding would back-project the same pixels again and double every seed.
-      mo.seeding.from_depth_at_keypoints = false;
-    }
-    mo.Check();
+    const mapper::GaussianMapperOptions mo = mapperOptionsForMode(*mapper_options, options_);
     mapper_ = std::make_unique<mapper::GaussianMapper>(mo, parseDevice(options_.device));
     mapper_listener_ = std::make_unique<mapper::GaussianMapperListener>(*mapper_);
     fan_out_.add(mapper_listener_.get());

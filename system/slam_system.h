@@ -56,6 +56,12 @@ struct SlamSystemOptions {
   void Check() const;
 };
 
+/// The mapper options a system in `system`'s mode runs with: --deterministic's fixed per-keyframe budget and
+/// seeded sampling, and, mapping only with grid seeds, no second depth seeding of the same pixels. Idempotent;
+/// the driver writes its result as the run's effective mapper.yaml, SlamSystem applies it to what it is given.
+mapper::GaussianMapperOptions mapperOptionsForMode(mapper::GaussianMapperOptions options,
+                                                   const SlamSystemOptions& system);
+
 /// Forwards every keyframe and pose update to several listeners (the mapper now, a live viewer
 /// later). Thread-safe: the tracker's threads call it concurrently; listeners must be too.
 class FanOutListener : public KeyframeListener {

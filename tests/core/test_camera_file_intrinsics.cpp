@@ -9,6 +9,7 @@
 #include "core/camera_file.h"
 #include "core/error.h"
 #include "tests/support/temp_dir.h"
+#include "tests/support/intrinsics.h"
 
 namespace fs = std::filesystem;
 using namespace geogs;
@@ -47,13 +48,7 @@ TEST(CameraYaml, ReadsOrbSlam3StyleFileWithOpenCvDirective) {
 }
 
 TEST(CameraYaml, WriteReadRoundTrip) {
-  PinholeIntrinsics k;
-  k.width = 320;
-  k.height = 240;
-  k.fx = 262.5;
-  k.fy = 263.25;
-  k.cx = 159.5;
-  k.cy = 119.5;
+  PinholeIntrinsics k = geogs::test::pinhole(320, 240, 262.5, 263.25, 159.5, 119.5);
   k.dist = {0.1, -0.2, 0.001, -0.002, 0.3};
   const std::string p = writeTemp("rt.yaml", "");
   writeCameraYaml(p, k, 6553.5);

@@ -3,17 +3,12 @@
 #include <gtest/gtest.h>
 
 #include "core/rgbd.h"
+#include "tests/support/intrinsics.h"
 
 using namespace geogs;
 
 TEST(UndistortRgbdMask, MarksExactlyThePixelsWithASource) {
-  PinholeIntrinsics k;
-  k.width = 160;
-  k.height = 120;
-  k.fx = 120;
-  k.fy = 121;
-  k.cx = 80;
-  k.cy = 60;
+  PinholeIntrinsics k = geogs::test::pinhole(160, 120, 120, 121, 80, 60);
   k.dist = {0.25, 0.05, 0.002, -0.001, 0.0};  // pincushion: the undistorted corners have no source
   // An all-white input: an undistorted pixel is white exactly where it sampled the image, black elsewhere.
   ImageRGB8 rgb(k.width, k.height, 3, 255);

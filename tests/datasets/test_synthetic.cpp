@@ -11,6 +11,7 @@
 #include "datasets/sequence.h"
 #include "datasets/synthetic_dataset.h"
 #include "test_helpers.h"
+#include "tests/support/intrinsics.h"
 
 namespace fs = std::filesystem;
 using namespace geogs;
@@ -116,12 +117,7 @@ TEST(SyntheticRender, SupersamplingKeepsPixelCentreDepthAndAveragesColour) {
   SyntheticRoom room(ro, 3);
   const Eigen::Vector3d c = room.center();
   const Eigen::Isometry3d T = lookAt(c, c + Eigen::Vector3d(1, 0.5, -0.4));
-  PinholeIntrinsics K;
-  K.width = 64;
-  K.height = 48;
-  K.fx = K.fy = 52.5;
-  K.cx = 31.5;
-  K.cy = 23.5;
+  PinholeIntrinsics K = geogs::test::pinhole(64, 48, 52.5, 52.5, 31.5, 23.5);
   ImageRGB8 rgb1, rgb2, rgb3;
   ImageF d1, d2, d3, c1, c2, c3;
   renderView(room, K, T, 1, &rgb1, &d1, &c1);
@@ -336,12 +332,7 @@ TEST(SyntheticNoise, KinectModelStatisticsAndHoles) {
   EmptyRoom e;
   const Eigen::Vector3d c = e.room->center();
   // Frontal view of the far wall only: every exact depth is S.x / 2 = 3 m.
-  PinholeIntrinsics K;
-  K.width = 160;
-  K.height = 120;
-  K.fx = K.fy = 131.25;
-  K.cx = 79.5;
-  K.cy = 59.5;
+  PinholeIntrinsics K = geogs::test::pinhole(160, 120, 131.25, 131.25, 79.5, 59.5);
   ImageRGB8 rgb;
   ImageF depth, cosi;
   renderView(*e.room, K, lookAt(c, c + Eigen::Vector3d::UnitX()), 1, &rgb, &depth, &cosi);

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "gaussian_mapper/error_guided_densification.h"
+#include "tests/support/intrinsics.h"
 
 using namespace geogs;
 using namespace geogs::mapper;
@@ -157,12 +158,7 @@ TEST(ErrorGuided, DrawsFollowTheResidualDistributionChiSquare) {
 
 TEST(ErrorGuided, SeedsBackProjectAtObservedDepthWithObservedColour) {
   const Scene s = makeScene();
-  PinholeIntrinsics K;
-  K.width = 12;
-  K.height = 10;
-  K.fx = K.fy = 10.0;
-  K.cx = 5.5;
-  K.cy = 4.5;
+  PinholeIntrinsics K = geogs::test::pinhole(12, 10, 10.0, 10.0, 5.5, 4.5);
   Eigen::Isometry3d T_world_cam = Eigen::Isometry3d::Identity();
   T_world_cam.translation() = Eigen::Vector3d(1, 2, 3);
   ErrorGuidedDensificationOptions o;

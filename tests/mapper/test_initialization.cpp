@@ -10,6 +10,7 @@
 
 #include "cuda_rasterizer/rasterizer.h"
 #include "gaussian_mapper/initialization.h"
+#include "tests/support/intrinsics.h"
 
 using namespace geogs;
 using namespace geogs::mapper;
@@ -17,13 +18,7 @@ using namespace geogs::mapper;
 namespace {
 
 PinholeIntrinsics testCamera() {
-  PinholeIntrinsics K;
-  K.width = 40;
-  K.height = 30;
-  K.fx = 52.0;
-  K.fy = 48.0;  // fx != fy so that the mean focal matters
-  K.cx = 19.5;
-  K.cy = 14.5;
+  PinholeIntrinsics K = geogs::test::pinhole(40, 30, 52.0, 48.0, 19.5, 14.5);  // fx != fy so that the mean focal matters
   return K;
 }
 

@@ -10,17 +10,13 @@
 #include "gaussian_mapper/gaussian_model.h"
 #include "gaussian_mapper/rasterize_function.h"
 #include "gaussian_mapper/smoothing_filter.h"
+#include "tests/support/intrinsics.h"
 
 namespace geogs::mapper {
 namespace {
 
 PinholeIntrinsics camera(int w = 64, int h = 48, double f = 50) {
-  PinholeIntrinsics k;
-  k.width = w;
-  k.height = h;
-  k.fx = k.fy = f;
-  k.cx = w / 2.0;
-  k.cy = h / 2.0;
+  PinholeIntrinsics k = geogs::test::pinhole(w, h, f, f, w / 2.0, h / 2.0);
   return k;
 }
 

@@ -14,6 +14,7 @@
 #include "gaussian_mapper/rasterize_function.h"
 #include "gaussian_mapper/smoothing_filter.h"
 #include "test_util.h"
+#include "tests/support/intrinsics.h"
 
 namespace geogs::mapper {
 namespace {
@@ -180,12 +181,7 @@ TEST_F(MapperCoreGpu, ModelRenderOnCudaUsesRawParametersAndMatchesCpu) {
     return m;
   };
   GaussianModel mc = build(torch::kCPU), mg = build(torch::kCUDA);
-  PinholeIntrinsics k;
-  k.width = 200;
-  k.height = 150;
-  k.fx = k.fy = 150;
-  k.cx = 100;
-  k.cy = 75;
+  PinholeIntrinsics k = geogs::test::pinhole(200, 150, 150, 150, 100, 75);
   const raster::CameraParams cam = makeCameraParams(k, Eigen::Isometry3d::Identity());
   torch::manual_seed(24);
   const torch::Tensor w = torch::randn({3, k.height, k.width});
@@ -349,12 +345,7 @@ TEST_F(MapperCoreGpu, AdamAndDensityControlMatchCpu) {
 TEST_F(MapperCoreGpu, SmoothingFilterMatchesCpu) {
   // 2000 Gaussians 1.5-4.5 m in front of two views (one 0.5 m to the side, other intrinsics): the
   // filter variance, the filtered render and the gradients through the filter agree across devices.
-  PinholeIntrinsics k;
-  k.width = 160;
-  k.height = 120;
-  k.fx = k.fy = 120;
-  k.cx = 80;
-  k.cy = 60;
+  PinholeIntrinsics k = geogs::test::pinhole(160, 120, 120, 120, 80, 60);
   PinholeIntrinsics k2 = k;
   k2.fx = 150;
   k2.fy = 140;

@@ -12,6 +12,7 @@
 #include "gaussian_mapper/gaussian_model.h"
 #include "gaussian_mapper/rasterize_function.h"
 #include "test_util.h"
+#include "tests/support/intrinsics.h"
 
 namespace geogs::mapper {
 namespace {
@@ -323,13 +324,7 @@ TEST(RasterizeFunction, ModelRenderEqualsLowLevelCallOnActivations) {
 }
 
 TEST(RasterizeFunction, MakeCameraParamsCopiesIntrinsicsAndPose) {
-  PinholeIntrinsics k;
-  k.width = 64;
-  k.height = 48;
-  k.fx = 50;
-  k.fy = 51;
-  k.cx = 31.5;
-  k.cy = 23.5;
+  PinholeIntrinsics k = geogs::test::pinhole(64, 48, 50, 51, 31.5, 23.5);
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(0, 1, 0)).toRotationMatrix();
   T.translation() = Eigen::Vector3d(0.1, -0.2, 0.3);

@@ -25,6 +25,7 @@
 #include "system/run_args.h"
 #include "system/run_stats.h"
 #include "system/stop_signal.h"
+#include "tests/support/intrinsics.h"
 
 using namespace geogs;
 using namespace geogs::system;
@@ -204,13 +205,7 @@ TEST(StopSignal, SigintSetsTheFlagInsteadOfKilling) {
 namespace {
 
 PinholeIntrinsics testIntrinsics(int w = 64, int h = 48) {
-  PinholeIntrinsics k;
-  k.width = w;
-  k.height = h;
-  k.fx = 50;
-  k.fy = 52;
-  k.cx = 31.5;
-  k.cy = 23.25;
+  PinholeIntrinsics k = geogs::test::pinhole(w, h, 50, 52, 31.5, 23.25);
   return k;
 }
 

@@ -5,18 +5,13 @@
 
 #include "core/error.h"
 #include "orb_slam3/dense_depth.h"
+#include "tests/support/intrinsics.h"
 
 namespace geogs::orb {
 namespace {
 
 PinholeIntrinsics camera640() {
-  PinholeIntrinsics c;
-  c.width = 640;
-  c.height = 480;
-  c.fx = 525;
-  c.fy = 525;
-  c.cx = 319.5;
-  c.cy = 239.5;
+  PinholeIntrinsics c = geogs::test::pinhole(640, 480, 525, 525, 319.5, 239.5);
   return c;
 }
 

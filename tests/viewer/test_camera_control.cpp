@@ -6,6 +6,7 @@
 
 #include "viewer/camera_control.h"
 #include "viewer/overlay_geometry.h"
+#include "tests/support/intrinsics.h"
 
 using namespace geogs;
 using namespace geogs::viewer;
@@ -13,13 +14,7 @@ using namespace geogs::viewer;
 namespace {
 
 PinholeIntrinsics kinect() {
-  PinholeIntrinsics k;
-  k.width = 640;
-  k.height = 480;
-  k.fx = 525;
-  k.fy = 520;
-  k.cx = 319.5;
-  k.cy = 239.5;
+  PinholeIntrinsics k = geogs::test::pinhole(640, 480, 525, 520, 319.5, 239.5);
   return k;
 }
 
