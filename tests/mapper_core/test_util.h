@@ -6,6 +6,7 @@
 #include <string>
 
 #include "cuda_rasterizer/rasterizer.h"
+#include "tests/support/torch_scene.h"
 
 namespace geogs::mapper::test {
 
@@ -21,24 +22,10 @@ inline raster::CameraParams frontCamera(int width, int height, float f = 40.0f) 
   return c;
 }
 
-/// Leaf tensors of a random, well-conditioned scene in front of frontCamera: Gaussians well inside
-/// the image at depth 2..3, moderate opacities (away from the 0.99 clamp and 1/255 cut), moderately
-/// anisotropic scales, random rotations, SH of `k` coefficients.
-struct Scene {
-  torch::Tensor means, scales, rotations, opacities, sh;
-};
-
+/// The mapper-core tests' random scene (tests/support/torch_scene.h).
+using Scene = geogs::test::TensorScene;
 inline Scene randomScene(int n, int k, torch::Dtype dtype, uint64_t seed, float half_extent_xy = 0.25f) {
-  torch::manual_seed(seed);
-  const auto o = torch::TensorOptions().dtype(dtype);
-  Scene s;
-  s.means = torch::cat({(torch::rand({n, 2}, o) * 2 - 1) * half_extent_xy, 2.0 + torch::rand({n, 1}, o)}, 1);
-  s.scales = 0.03 + 0.05 * torch::rand({n, 3}, o);
-  s.rotations = torch::randn({n, 4}, o);
-  s.opacities = 0.3 + 0.4 * torch::rand({n, 1}, o);
-  s.sh = 0.4 * torch::randn({n, k, 3}, o);
-  s.sh.select(1, 0).add_(1.0);  // positive DC so colours stay above the 0 clamp
-  return s;
+  return geogs::test::randomTensorScene(n, k, dtype, seed, half_extent_xy);
 }
 
 }  // namespace geogs::mapper::test

@@ -8,44 +8,12 @@
 #include <vector>
 
 #include "cuda_rasterizer/rasterizer.h"
+#include "tests/support/gaussian_scenes.h"
 
 namespace geogs::raster::test {
 
 template <typename T>
-struct Scene {
-  int K = 1;  // SH rows stored per Gaussian
-  std::vector<T> means, scales, rotations, opacities, sh;
-  int size() const { return static_cast<int>(opacities.size()); }
-
-  /// Appends a Gaussian; sh_dc is the DC coefficient per channel, the higher rows are zero.
-  void add(T x, T y, T z, T sx, T sy, T sz, T qw, T qx, T qy, T qz, T opacity, T r, T g, T b) {
-    means.insert(means.end(), {x, y, z});
-    scales.insert(scales.end(), {sx, sy, sz});
-    rotations.insert(rotations.end(), {qw, qx, qy, qz});
-    opacities.push_back(opacity);
-    sh.insert(sh.end(), {r, g, b});
-    sh.insert(sh.end(), static_cast<size_t>(3 * (K - 1)), T(0));
-  }
-  GaussianInputs<T> inputs() const {
-    GaussianInputs<T> in;
-    in.num_gaussians = size();
-    in.means = means.data();
-    in.scales = scales.data();
-    in.rotations = rotations.data();
-    in.opacities = opacities.data();
-    in.sh = sh.data();
-    return in;
-  }
-  template <typename U>
-  Scene<U> cast() const {
-    Scene<U> s;
-    s.K = K;
-    auto cv = [](const std::vector<T>& v) { return std::vector<U>(v.begin(), v.end()); };
-    s.means = cv(means), s.scales = cv(scales), s.rotations = cv(rotations), s.opacities = cv(opacities);
-    s.sh = cv(sh);
-    return s;
-  }
-};
+using Scene = geogs::test::GaussianScene<T>;
 
 /// Identity-pose pinhole camera.
 inline CameraParams makeCamera(int W, int H, float fx, float fy, float cx, float cy) {
@@ -117,29 +85,10 @@ Grads<T> backward(const CameraParams& cam, const RasterSettings& settings, const
   return g;
 }
 
-/// Seeded random scene in front of an identity camera looking down +z: means spread over the
-/// image at depth [zmin, zmax], anisotropic scales, random rotations, opacities in [omin, omax],
-/// positive-ish SH DC and small higher-order SH.
+/// Seeded random scene in front of an identity camera (tests/support/gaussian_scenes.h).
 inline Scene<double> randomScene(uint32_t seed, int N, int K, const CameraParams& cam, double zmin, double zmax,
                                  double smin, double smax, double omin, double omax) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> U(0, 1);
-  Scene<double> s;
-  s.K = K;
-  for (int i = 0; i < N; ++i) {
-    const double z = zmin + (zmax - zmin) * U(rng);
-    // Pixel position inside the image with a margin of 4 px.
-    const double u = 4 + (cam.width - 8) * U(rng), v = 4 + (cam.height - 8) * U(rng);
-    const double x = (u - cam.cx) * z / cam.fx, y = (v - cam.cy) * z / cam.fy;
-    double q[4];
-    for (double& qi : q) qi = 2 * U(rng) - 1;
-    s.add(x, y, z, smin + (smax - smin) * U(rng), smin + (smax - smin) * U(rng), smin + (smax - smin) * U(rng),
-          q[0], q[1], q[2], q[3], omin + (omax - omin) * U(rng), 0.4 + 0.8 * U(rng), 0.4 + 0.8 * U(rng),
-          0.4 + 0.8 * U(rng));
-    for (int k = 1; k < K; ++k)
-      for (int ch = 0; ch < 3; ++ch) s.sh[(static_cast<size_t>(i) * K + k) * 3 + ch] = 0.3 * (2 * U(rng) - 1);
-  }
-  return s;
+  return geogs::test::wellConditionedScene(seed, N, K, cam, zmin, zmax, smin, smax, omin, omax);
 }
 
 inline std::vector<double> randomWeights(uint32_t seed, size_t n) {
