@@ -168,12 +168,30 @@ void LocalMapper::processJob(KeyFrameJob& job) {
   } timer{ctx_, t0};
   KeyFrame* kf = job.kf;
   Map& map = ctx_.map;
+  std::vector<KeyFrame*> vocabulary_keyframes;  // the keyframes to train the vocabulary on, once there are enough
   {
     std::lock_guard<std::mutex> lock(map.mutex);
     if (kf->isBad()) return;
     processNewKeyFrame(kf);
+    if (!db_.trained() && static_cast<int>(map.numKeyFrames()) >= ctx_.options.vocabulary_train_keyframes)
+      vocabulary_keyframes = map.keyFrames();
     mapPointCulling(kf);
     createNewMapPoints(kf, job.rgb);
+  }
+  // The place-recognition database, its long part without the map mutex (tracking goes on meanwhile): the
+  // vocabulary trained on the first keyframes, or the new keyframe's BoW. Relocalisation and loop detection see
+  // the keyframe once it is indexed, before loop closing is handed it.
+  if (!vocabulary_keyframes.empty()) {
+    VocabularyOptions vo;
+    vo.num_words = ctx_.options.vocabulary_words;
+    vo.seed = ctx_.options.seed;
+    KeyFrameDatabase::Trained trained = KeyFrameDatabase::trainVocabulary(vocabulary_keyframes, vo);
+    std::lock_guard<std::mutex> lock(map.mutex);
+    db_.install(std::move(trained), vocabulary_keyframes);
+  } else if (db_.trained()) {
+    BowVector bow = db_.bowOf(kf);
+    std::lock_guard<std::mutex> lock(map.mutex);
+    if (!kf->isBad()) db_.add(kf, std::move(bow));
   }
   // Publish before the (long) local BA: the mapper gets the keyframe early; BA pose changes follow.
   ctx_.publish_keyframe(kf, job.rgb, job.depth);
@@ -228,18 +246,7 @@ void LocalMapper::processNewKeyFrame(KeyFrame* kf) {
     }
   }
   kf->updateConnections();
-  const TrackerOptions& o = ctx_.options;
-  Map& map = ctx_.map;
-  if (!db_.trained()) {
-    if (static_cast<int>(map.numKeyFrames()) >= o.vocabulary_train_keyframes) {
-      VocabularyOptions vo;
-      vo.num_words = o.vocabulary_words;
-      vo.seed = o.seed;
-      db_.train(map.keyFrames(), vo);
-    }
-  } else {
-    db_.add(kf);
-  }
+  // (The keyframe database is updated by processJob, partly without the map mutex.)
 }
 
 void LocalMapper::mapPointCulling(KeyFrame* kf) {

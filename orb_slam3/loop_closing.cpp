@@ -10,7 +10,8 @@
 namespace geogs::orb {
 
 // ---------------------------------------------------------------------------------------------- database
-void KeyFrameDatabase::train(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options) {
+KeyFrameDatabase::Trained KeyFrameDatabase::trainVocabulary(const std::vector<KeyFrame*>& kfs,
+                                                             const VocabularyOptions& options) {
   int rows = 0;
   for (KeyFrame* kf : kfs) rows += kf->feat->descriptors.rows;
   cv::Mat all(rows, 32, CV_8U);
@@ -26,18 +27,35 @@ void KeyFrameDatabase::train(const std::vector<KeyFrame*>& kfs, const Vocabulary
   VocabularyOptions o = options;
   // Keep ~8 training descriptors per word so that every word is well populated.
   o.num_words = std::max(2, std::min(options.num_words, rows / 8));
-  vocab_.train(all, image_of_row, o);
+  Trained t;
+  t.vocab.train(all, image_of_row, o);
+  t.bows.reserve(kfs.size());
+  for (KeyFrame* kf : kfs) t.bows.push_back(t.vocab.transform(kf->feat->descriptors));
+  return t;
+}
+
+void KeyFrameDatabase::install(Trained trained, const std::vector<KeyFrame*>& kfs) {
+  vocab_ = std::move(trained.vocab);
   inverted_.assign(static_cast<size_t>(vocab_.numWords()), {});
-  for (KeyFrame* kf : kfs) {
-    kf->has_bow = false;
-    add(kf);
+  for (size_t i = 0; i < kfs.size(); ++i) {
+    kfs[i]->has_bow = false;
+    add(kfs[i], std::move(trained.bows[i]));
   }
+}
+
+void KeyFrameDatabase::train(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options) {
+  install(trainVocabulary(kfs, options), kfs);
 }
 
 void KeyFrameDatabase::add(KeyFrame* kf) {
   if (!trained()) return;
+  add(kf, kf->has_bow ? BowVector() : bowOf(kf));
+}
+
+void KeyFrameDatabase::add(KeyFrame* kf, BowVector bow) {
+  if (!trained()) return;
   if (!kf->has_bow) {
-    kf->bow = vocab_.transform(kf->feat->descriptors);
+    kf->bow = std::move(bow);
     kf->has_bow = true;
   }
   for (auto& [w, v] : kf->bow) inverted_[static_cast<size_t>(w)].push_back(kf);

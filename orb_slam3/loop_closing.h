@@ -30,6 +30,23 @@ class KeyFrameDatabase {
   void train(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options);
   /// Computes kf->bow (if needed) and adds it to the inverted index.
   void add(KeyFrame* kf);
+
+  // The same in two halves, so that the long half runs without the map mutex (training on the first
+  // keyframes takes ~0.5 s, a BoW transform ~4 ms: under the mutex they stalled tracking for as long). A
+  // keyframe's descriptors never change once it exists, so reading them needs no lock.
+  /// A vocabulary trained on `kfs`' descriptors, and each keyframe's BoW in it (what train() installs).
+  struct Trained {
+    Vocabulary vocab;
+    std::vector<BowVector> bows;  ///< one per keyframe, in order
+  };
+  static Trained trainVocabulary(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options);
+  /// Installs a trained vocabulary and indexes `kfs` (the keyframes it was trained on) with their BoW.
+  /// Caller holds the map mutex.
+  void install(Trained trained, const std::vector<KeyFrame*>& kfs);
+  /// kf's BoW in the current vocabulary, for add(kf, bow) (no lock needed: only this database's owner trains).
+  BowVector bowOf(const KeyFrame* kf) const { return vocab_.transform(kf->feat->descriptors); }
+  /// Sets kf->bow (if not set yet) to `bow` and indexes kf. Caller holds the map mutex.
+  void add(KeyFrame* kf, BowVector bow);
   void clear();
   /// Keyframes not covisible with kf and at least min_id_gap keyframes older that look like it
   /// (score >= min_score), the best of each covisible group.
