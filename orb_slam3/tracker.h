@@ -13,15 +13,15 @@
 #include <thread>
 #include <vector>
 
+#include "core/camera_file.h"
 #include "core/image.h"
 #include "core/keyframe_messages.h"
+#include "orb_slam3/dense_depth.h"
 #include "orb_slam3/frame.h"
 #include "orb_slam3/map.h"
-#include "orb_slam3/dense_depth.h"
 #include "orb_slam3/matcher.h"
 #include "orb_slam3/optimizer.h"
 #include "orb_slam3/orb_extractor.h"
-#include "core/camera_file.h"
 #include "orb_slam3/tracker_options.h"
 #include "orb_slam3/tracking_context.h"
 #include "orb_slam3/vocabulary.h"

@@ -9,7 +9,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 B=${1:-build-asan}
-TARGETS=(core_foundation_tests datasets_tests test_tracking_units system_unit_tests raster_cpu_tests)
+TARGETS=(core_tests datasets_tests tracking_unit_tests system_unit_tests raster_cpu_tests)
 # UBSan reports stay recoverable in the build so that scripts/ubsan.supp (third-party frames only) applies;
 # halt_on_error below still stops at the first report that is not suppressed.
 FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -g -O1"

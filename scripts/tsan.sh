@@ -13,7 +13,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 B=${1:-build-tsan}
-TARGETS=(core_foundation_tests test_tracking_system)
+TARGETS=(core_tests tracking_system_tests)
 [[ "${TSAN_SKIP_MAPPER:-0}" == 1 ]] || TARGETS+=(mapper_thread_tests generate_synthetic tum_rgbd)
 GEN=(); command -v ninja >/dev/null && GEN=(-G Ninja)
 if [[ ! -f "$B/CMakeCache.txt" ]]; then

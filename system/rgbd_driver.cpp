@@ -6,10 +6,10 @@
 #include <sstream>
 #include <iostream>
 
+#include "core/camera_file.h"
 #include "core/error.h"
 #include "core/trajectory_eval.h"
 #include "gaussian_mapper/mapper_options.h"
-#include "core/camera_file.h"
 #include "orb_slam3/tracker.h"
 #include "system/live_source.h"
 #include "system/live_view.h"

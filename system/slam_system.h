@@ -26,10 +26,10 @@
 #include <vector>
 
 #include "core/atomic_file.h"
+#include "core/camera_file.h"
 #include "core/keyframe_messages.h"
 #include "datasets/sequence.h"
 #include "gaussian_mapper/gaussian_mapper.h"
-#include "core/camera_file.h"
 #include "orb_slam3/tracker.h"
 #include "system/gt_feeder.h"
 #include "system/live_view.h"

@@ -1,4 +1,6 @@
-# Tests: one sub-folder per module. geogs_add_test(NAME SOURCES ... LIBS ... [LABELS ...]).
+# Tests: one sub-folder per source folder. geogs_add_test(NAME SOURCES ... LIBS ... [LABELS ...]).
+# Names: a folder's test programs are <folder>[_<part>]_tests (core_tests, tracking_system_tests, raster_gpu_tests),
+# their sources test_<what>.cpp (.cu for CUDA), shared helpers in support/ (header-only).
 # Label `gpu`: needs an NVIDIA GPU; excluded from CI (scripts/test.sh runs ctest -LE gpu).
 # Tests that need ../shared/data find it through GEOGS_SHARED_DATA and skip (GTEST_SKIP) if absent.
 find_package(GTest REQUIRED)

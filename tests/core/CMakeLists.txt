@@ -1,4 +1,4 @@
-geogs_add_test(core_foundation_tests
+geogs_add_test(core_tests
   SOURCES test_image_io.cpp test_trajectory_io.cpp test_trajectory_eval.cpp test_camera_file.cpp test_camera_file_intrinsics.cpp test_camera_file_keys.cpp test_option_table.cpp test_atomic_file.cpp test_rgbd.cpp test_blocking_queue.cpp test_json.cpp
   LIBS geogs_core)
 

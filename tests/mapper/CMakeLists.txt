@@ -16,6 +16,6 @@ if(GEOGS_MAPPER_CUDA)
                  LIBS geogs_mapper geogs_datasets LABELS gpu)
 endif()
 # Manual CPU-budget measurement on the shared 7-Scenes frames (DISABLED test; see the source).
-geogs_add_test(mapper_sevenscenes_cpu_check
+geogs_add_test(mapper_sevenscenes_tests
   SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_sevenscenes_cpu_budget.cpp
   LIBS geogs_mapper geogs_datasets geogs_system_core)

@@ -1,7 +1,7 @@
 // CPU practicality check: mapping-only on 150 real 640x480 7-Scenes frames with the shipped
 // sevenscenes CPU defaults must finish within 15 minutes on 2 cores. A measurement, not a unit test: it is
 // DISABLED (ctest does not run it); run it by hand:
-//   build/bin/mapper_sevenscenes_cpu_check --gtest_also_run_disabled_tests [--variant=tpd_cs_ed]
+//   build/bin/mapper_sevenscenes_tests --gtest_also_run_disabled_tests [--variant=tpd_cs_ed]
 // It prints a table and a final JSON line (frames, keyframes, iterations, Gaussians, seconds, PSNR on all
 // 150 frames at the training resolution).
 #include <gtest/gtest.h>

@@ -10,11 +10,11 @@
 #include <fstream>
 #include <string>
 
+#include "core/camera_file.h"
 #include "core/trajectory_eval.h"
 #include "datasets/sequence.h"
 #include "datasets/synthetic_dataset.h"
 #include "gaussian_mapper/mapper_options.h"
-#include "core/camera_file.h"
 #include "system/slam_system.h"
 #include "tests/support/camera_file.h"
 #include "tests/support/shell.h"
