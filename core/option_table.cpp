@@ -201,22 +201,26 @@ OptionTable::Field& OptionTable::addCustom(std::string key, std::string type, Se
   return fields_.back();
 }
 
-OptionTable::Field& OptionTable::addInt(std::string key, int& field, std::string doc) {
-  Field& f = addCustom(std::move(key), "integer", nullptr, [&field] { return std::to_string(field); }, std::move(doc));
-  f.set = [&field, &f](const std::string& text, const std::string& where, const std::string& name) {
-    field = static_cast<int>(readInteger(text, where, name, std::numeric_limits<int>::min(),
-                                         std::numeric_limits<int>::max(), "a 32-bit integer", f.integral_real));
+namespace {
+/// A signed integer field of type T: decimal within T's range (`integral_real`: also "640.0").
+template <typename T>
+OptionTable::Field& addSigned(OptionTable& table, std::string key, T& field, std::string doc, const char* type_name) {
+  OptionTable::Field& f =
+      table.addCustom(std::move(key), "integer", nullptr, [&field] { return std::to_string(field); }, std::move(doc));
+  f.set = [&field, &f, type_name](const std::string& text, const std::string& where, const std::string& name) {
+    field = static_cast<T>(readInteger(text, where, name, std::numeric_limits<T>::min(), std::numeric_limits<T>::max(),
+                                       type_name, f.integral_real));
   };
   return f;
 }
+}  // namespace
+
+OptionTable::Field& OptionTable::addInt(std::string key, int& field, std::string doc) {
+  return addSigned(*this, std::move(key), field, std::move(doc), "a 32-bit integer");
+}
 
 OptionTable::Field& OptionTable::addInt64(std::string key, int64_t& field, std::string doc) {
-  Field& f = addCustom(std::move(key), "integer", nullptr, [&field] { return std::to_string(field); }, std::move(doc));
-  f.set = [&field, &f](const std::string& text, const std::string& where, const std::string& name) {
-    field = static_cast<int64_t>(readInteger(text, where, name, std::numeric_limits<int64_t>::min(),
-                                             std::numeric_limits<int64_t>::max(), "a 64-bit integer", f.integral_real));
-  };
-  return f;
+  return addSigned(*this, std::move(key), field, std::move(doc), "a 64-bit integer");
 }
 
 OptionTable::Field& OptionTable::addUint64(std::string key, uint64_t& field, std::string doc) {
