@@ -42,7 +42,7 @@ GaussianMapper::GaussianMapper(GaussianMapperOptions options, torch::Device devi
       schedule_(options_),
       store_(options_.keyframes, options_.training.resolution_scale, device, options_.training.seed),
       model_(options_.optimization.sh_degree, device, torch::kFloat32) {
-  options_.Check();
+  // options_ was checked by schedule_'s constructor, before anything else was built from it.
   // The structs the schedule derives are checked now, not at the first keyframe or densification step.
   schedule_.learningRates().Check();
   schedule_.densityControl(0).Check();
