@@ -27,7 +27,7 @@ if(NOT GEOGS_WITH_VIEWER STREQUAL "OFF")
   if(PkgConfig_FOUND)
     pkg_check_modules(IMGUI QUIET IMPORTED_TARGET imgui)
   endif()
-  if(TARGET glfw AND OpenGL_FOUND AND IMGUI_FOUND AND TARGET geogs_system_core)
+  if(TARGET glfw AND OpenGL_FOUND AND IMGUI_FOUND)
     set(GEOGS_VIEWER_FOUND ON)
   elseif(GEOGS_WITH_VIEWER STREQUAL "ON")
     message(FATAL_ERROR "GEOGS_WITH_VIEWER=ON but GLFW (${glfw3_FOUND}), OpenGL (${OpenGL_FOUND}) or Dear ImGui "
