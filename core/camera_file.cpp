@@ -25,12 +25,12 @@ const std::vector<std::string_view> kUnsupported = {"Camera.newWidth", "Camera.n
                                                     "Camera1.k4"};
 
 FlatFileRules rulesFor(CameraFileUse use) {
-  FlatFileRules r{kIgnored, kUnsupported, {"Camera1.fx", "Camera1.fy", "Camera1.cx", "Camera1.cy"}};
+  FlatFileRules r{kIgnored, kUnsupported, {{"Camera1.fx"}, {"Camera1.fy"}, {"Camera1.cx"}, {"Camera1.cy"}}};
   if (use == CameraFileUse::kTracking)
-    for (const char* k : {"Camera.width", "Camera.height", "Stereo.ThDepth", "ORBextractor.nFeatures",
-                          "ORBextractor.scaleFactor", "ORBextractor.nLevels", "ORBextractor.iniThFAST",
-                          "ORBextractor.minThFAST"})
-      r.required.emplace_back(k);
+    r.required.insert(r.required.end(),
+                      {{"Camera.width"}, {"Camera.height"}, {"Stereo.ThDepth"}, {"Stereo.b", "Camera.bf"},
+                       {"ORBextractor.nFeatures"}, {"ORBextractor.scaleFactor"}, {"ORBextractor.nLevels"},
+                       {"ORBextractor.iniThFAST"}, {"ORBextractor.minThFAST"}});
   return r;
 }
 
@@ -145,8 +145,6 @@ CameraFileOptions parseCameraFile(const std::string& text, const std::string& wh
   OptionTable table;
   bindCameraFileOptions(table, o);
   std::set<std::string> given = readFlatYaml(table, text, where, rulesFor(use));
-  if (use == CameraFileUse::kTracking && !given.count("Stereo.b") && !given.count("Camera.bf"))
-    throwInputError(where, "missing required key 'Stereo.b' (or ORB-SLAM2 'Camera.bf')");
   const std::set<std::string> set_keys = table.assign(overrides, "command line (--set)");
   given.insert(set_keys.begin(), set_keys.end());
   // A depth factor that is given must be one (0 in the options means "not given").

@@ -372,8 +372,13 @@ std::set<std::string> readFlatYaml(const OptionTable& table, const std::string& 
   } catch (const YAML::Exception& e) {  // anything the checks above did not foresee still names the file
     throwInputError(where + ":" + std::to_string(e.mark.line + 1), std::string("YAML error: ") + e.msg);
   }
-  for (const std::string& r : rules.required)
-    if (!present.count(r)) throwInputError(where, "missing required key '" + r + "'");
+  for (const std::vector<std::string>& alternatives : rules.required) {
+    if (std::any_of(alternatives.begin(), alternatives.end(), [&](const std::string& k) { return present.count(k); }))
+      continue;
+    std::string message = "missing required key '" + alternatives.front() + "'";
+    for (size_t i = 1; i < alternatives.size(); ++i) message += (i == 1 ? " (or '" : ", or '") + alternatives[i] + "'";
+    throwInputError(where, message + (alternatives.size() > 1 ? ")" : ""));
+  }
   return present;
 }
 

@@ -102,8 +102,9 @@ struct FlatFileRules {
   std::vector<std::string_view> ignored;
   /// Keys or namespaces that would change results and are not implemented here: errors.
   std::vector<std::string_view> unsupported;
-  /// Keys that must be present.
-  std::vector<std::string> required;
+  /// Keys that must be present: each entry one key, or alternatives of which one must be (ORB-SLAM3's Stereo.b or
+  /// ORB-SLAM2's Camera.bf), the preferred first.
+  std::vector<std::vector<std::string>> required;
 };
 
 /// Reads a flat file into `table`'s fields: every top-level key a field's key or alias (else an error naming

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 
-
 namespace geogs::orb {
 
 LocalMapper::LocalMapper(TrackingContext& context, bool threaded)

@@ -43,15 +43,6 @@ void KeyFrameDatabase::install(Trained trained, const std::vector<KeyFrame*>& kf
   }
 }
 
-void KeyFrameDatabase::train(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options) {
-  install(trainVocabulary(kfs, options), kfs);
-}
-
-void KeyFrameDatabase::add(KeyFrame* kf) {
-  if (!trained()) return;
-  add(kf, kf->has_bow ? BowVector() : bowOf(kf));
-}
-
 void KeyFrameDatabase::add(KeyFrame* kf, BowVector bow) {
   if (!trained()) return;
   if (!kf->has_bow) {

@@ -26,15 +26,10 @@ class KeyFrameDatabase {
  public:
   bool trained() const { return vocab_.trained(); }
   const Vocabulary& vocabulary() const { return vocab_; }
-  /// Trains the vocabulary on the descriptors of `kfs` and indexes them. Caller holds the map mutex.
-  void train(const std::vector<KeyFrame*>& kfs, const VocabularyOptions& options);
-  /// Computes kf->bow (if needed) and adds it to the inverted index.
-  void add(KeyFrame* kf);
-
-  // The same in two halves, so that the long half runs without the map mutex (training on the first
-  // keyframes takes ~0.5 s, a BoW transform ~4 ms: under the mutex they stalled tracking for as long). A
+  // Training and indexing come in two halves, so that the long half runs without the map mutex (training on the
+  // first keyframes takes ~0.5 s, a BoW transform ~4 ms: under the mutex they stalled tracking for as long). A
   // keyframe's descriptors never change once it exists, so reading them needs no lock.
-  /// A vocabulary trained on `kfs`' descriptors, and each keyframe's BoW in it (what train() installs).
+  /// A vocabulary trained on `kfs`' descriptors, and each keyframe's BoW in it (what install() indexes).
   struct Trained {
     Vocabulary vocab;
     std::vector<BowVector> bows;  ///< one per keyframe, in order
@@ -73,7 +68,6 @@ Se3RansacResult se3Ransac(const std::vector<Eigen::Vector3d>& p1, const std::vec
                           const std::vector<cv::Point2f>& uv1, const std::vector<cv::Point2f>& uv2,
                           const std::vector<float>& sigma2_1, const std::vector<float>& sigma2_2,
                           const FrameCalibration& calib, int iterations, int min_inliers, std::mt19937_64* rng);
-
 
 class LoopCloser {
  public:

@@ -23,14 +23,6 @@ int64_t parseInt(const std::string& flag, const std::string& text) {
   return v;
 }
 
-/// An int-valued flag: out-of-range values are errors, not wrapped (4294967297 must not become 1).
-int parseInt32(const std::string& flag, const std::string& text) {
-  const int64_t v = parseInt(flag, text);
-  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
-    throwInputError("command line", flag, text, "is out of range for a 32-bit integer");
-  return static_cast<int>(v);
-}
-
 }  // namespace
 
 void RunArgs::Check() const {

@@ -118,7 +118,7 @@ TEST(OptionTable, FlatReaderPrefersTheKeyToItsAliasAndChecksEveryKey) {
   Probe p;
   OptionTable t;
   bindFlat(t, p);
-  FlatFileRules rules{{"Viewer."}, {"IMU."}, {"Probe.x"}};
+  FlatFileRules rules{{"Viewer."}, {"IMU."}, {{"Probe.x"}}};
   // The alias comes first in the file; the key wins wherever it is.
   const std::set<std::string> given =
       readFlatYaml(t, "%YAML:1.0\nOld.x: 9\nProbe.x:1.5\nViewer.PointSize: 2\nProbe.on: true\n", "f.yaml", rules);
