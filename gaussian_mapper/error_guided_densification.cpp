@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "gaussian_mapper/keyframe_store.h"
 #include "gaussian_mapper/torch_utils.h"
 
 #ifdef GEOGS_MAPPER_CUDA
@@ -28,6 +29,37 @@ at::Generator makeSeededGenerator(const torch::Device& device, uint64_t seed) {
   }
 #endif
   throwInputError(kWhere, "device", device.str(), "must be CPU or CUDA (in a CUDA build)");
+}
+
+int edDownsampleFactor(const PinholeIntrinsics& intrinsics, double max_focal_px) {
+  if (max_focal_px <= 0) return 1;
+  const double f = 0.5 * (intrinsics.fx + intrinsics.fy);
+  // The smallest k with f / k <= max_focal_px; the tolerance keeps an exact ratio (f = 4 x max) at k = 4.
+  return std::max(1, static_cast<int>(std::ceil(f / max_focal_px - 1e-9)));
+}
+
+EdView edWorkingView(const torch::Tensor& image, const torch::Tensor& depth, const torch::Tensor& mask,
+                     const PinholeIntrinsics& intrinsics, double max_focal_px) {
+  checkShape(image, {3, intrinsics.height, intrinsics.width}, kWhere, "image");
+  checkShape(depth, {intrinsics.height, intrinsics.width}, kWhere, "depth");
+  EdView v;
+  v.factor = edDownsampleFactor(intrinsics, max_focal_px);
+  if (v.factor >= intrinsics.width || v.factor >= intrinsics.height)
+    throwInputError(kWhere, "error_guided.max_focal_px", max_focal_px,
+                    "leaves fewer than 2 x 2 pixels for ED at a training size of " + std::to_string(intrinsics.width) +
+                        "x" + std::to_string(intrinsics.height));
+  if (v.factor == 1) {  // the training view itself (scaled(1) could move cx, cy in the last bit)
+    v.image = image;
+    v.depth = depth;
+    v.mask = mask;
+    v.intrinsics = intrinsics;
+    return v;
+  }
+  v.image = downsampleImage(image, v.factor);
+  v.depth = downsampleDepth(depth, v.factor);
+  if (mask.defined()) v.mask = downsampleImage(mask, v.factor);
+  v.intrinsics = downsampleIntrinsics(intrinsics, v.factor);
+  return v;
 }
 
 torch::Tensor edResidualMap(const torch::Tensor& rendered, const torch::Tensor& target, EdResidualNorm norm) {

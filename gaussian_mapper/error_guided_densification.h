@@ -57,6 +57,26 @@ EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor
                               uint64_t keyframe_id, const ErrorGuidedDensificationOptions& options,
                               const SeedingOptions& seeding, uint64_t seed);
 
+/// ED's downsampling factor k >= 1 for a view of mean focal length f = (fx + fy) / 2 px: the smallest
+/// integer with f / k <= max_focal_px, or 1 when max_focal_px is 0 (the paper: ED at the training
+/// resolution). A keyframe seeds at its ORB keypoints whatever the training resolution, but per-pixel ED
+/// spawns ~(f / f_ED)^2 times more Gaussians at focal f than at f_ED: bounding f_ED keeps ED's share of
+/// the map, and its cost per iteration, what it is at the resolution the method was tuned at.
+int edDownsampleFactor(const PinholeIntrinsics& intrinsics, double max_focal_px);
+
+/// The view one ED step works on: the keyframe's training view box-downsampled by edDownsampleFactor
+/// (image and mask averaged, depth averaged over each block's valid pixels, as the coarse pyramid levels).
+struct EdView {
+  torch::Tensor image;  ///< (3, H/k, W/k) in [0, 1]
+  torch::Tensor depth;  ///< (H/k, W/k) metres, 0 = invalid
+  torch::Tensor mask;   ///< (1, H/k, W/k), or undefined when the view has none
+  PinholeIntrinsics intrinsics;  ///< of the downsampled view (size floored like the images)
+  int factor = 1;                ///< k
+};
+/// image (3, H, W), depth (H, W), mask (1, H, W) or undefined, intrinsics of size W x H.
+EdView edWorkingView(const torch::Tensor& image, const torch::Tensor& depth, const torch::Tensor& mask,
+                     const PinholeIntrinsics& intrinsics, double max_focal_px);
+
 /// A torch generator for `device` seeded with `seed` (CPU or CUDA; same spelling in libtorch 1.13 and 2.x).
 at::Generator makeSeededGenerator(const torch::Device& device, uint64_t seed);
 

@@ -501,7 +501,8 @@ void GaussianMapper::applyPendingStructuralSteps(StageTimer* timer) {
 }
 
 void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer) {
-  const TrainingView view = KeyframeStore::fullView(kf);
+  const TrainingView full = KeyframeStore::fullView(kf);
+  const EdView view = edWorkingView(full.image, kf.depth, full.mask, full.intrinsics, options_.error_guided.max_focal_px);
   torch::Tensor rendered;
   if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   if (model_.size() > 0) {
@@ -517,7 +518,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   if (timer) timer->lap(MapperStage::kEdRender);
   // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
-  EdStepResult ed = errorGuidedSeeds(rendered, view.image, kf.depth, view.intrinsics, kf.T_world_cam(), kf.id,
+  EdStepResult ed = errorGuidedSeeds(rendered, view.image, view.depth, view.intrinsics, kf.T_world_cam(), kf.id,
                                      options_.error_guided, options_.seeding, seed);
   if (timer) timer->lap(MapperStage::kEdSample);
   const int64_t guard = options_.error_guided.max_total_gaussians;

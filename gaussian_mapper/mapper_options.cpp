@@ -122,6 +122,8 @@ void ErrorGuidedDensificationOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, max_total_gaussians, max_total_gaussians >= 0, ">= 0 (0 = no guard)");
   GEOGS_CHECK_OPTION(s, *this, initial_opacity,
                      std::isfinite(initial_opacity) && initial_opacity > 0 && initial_opacity < 1, "in (0, 1)");
+  GEOGS_CHECK_OPTION(s, *this, max_focal_px, max_focal_px == 0 || (std::isfinite(max_focal_px) && max_focal_px >= 1),
+                     "0 (the training resolution) or finite and >= 1 px");
 }
 
 void MapperTrainingOptions::Check() const {
@@ -226,6 +228,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addInt("error_guided.max_spawn_per_step", g.max_spawn_per_step);
   table.addInt64("error_guided.max_total_gaussians", g.max_total_gaussians);
   table.addDouble("error_guided.initial_opacity", g.initial_opacity);
+  table.addDouble("error_guided.max_focal_px", g.max_focal_px);
   auto& t = o.training;
   table.addEnum("training.budget", t.budget,
                 {{"continuous", IterationBudget::kContinuous}, {"fixed_per_keyframe", IterationBudget::kFixedPerKeyframe}});

@@ -204,6 +204,11 @@ struct ErrorGuidedDensificationOptions {
   /// to it (0 = no guard). When it binds it is counted (mapper_stats.json ed_guard_steps) and said once.
   int64_t max_total_gaussians = 3000000;
   double initial_opacity = 0.1;  ///< alpha_0 (paper: 0.1)
+  /// Finest angular resolution ED works at, as a mean focal length in pixels; 0 = the training resolution
+  /// (the paper). When the training focal length f exceeds it, the step renders, thresholds, draws and
+  /// back-projects on the keyframe box-downsampled by k = ceil(f / max_focal_px) (edDownsampleFactor), so
+  /// the number of Gaussians a step spawns stops growing with the square of the training resolution.
+  double max_focal_px = 0.0;
   /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda follows seeding.cs_lambda_rule
   /// (fixed: seeding.cs_lambda; coverage: from the step's spacing sqrt(candidates / drawn) and alpha_0).
 

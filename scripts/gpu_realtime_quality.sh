@@ -10,14 +10,16 @@
 #     DATA_DIR   a folder holding 7scenes-redkitchen-0000-0399 (see gpu_throughput.sh)
 #     CAP        iterations per second of the throttled cells
 #   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; a
-#        name ending in -noed, e.g. geo-noed, is that file with error-guided densification off), EVAL_STRIDE (5)
+#        name ending in -noed, e.g. geo-noed, is that file with error-guided densification off; -edfull, that
+#        file with ED at the training resolution, error_guided.max_focal_px: 0), EVAL_STRIDE (5),
+#        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [[ $# -eq 3 ]] || { sed -n 2,14p "$0" >&2; exit 2; }
 B=$1; DATA=$(readlink -f "$2"); CAP=$3
 OUT=${OUT:-/tmp/geogs_gpu_quality}; mkdir -p "$OUT"
 T0=$(date +%s); LIMIT=${LIMIT:-560}; RUNS=${RUNS:-3}; FRAMES=${FRAMES:-200}
-VARIANTS=${VARIANTS:-baseline geo}; EVAL_STRIDE=${EVAL_STRIDE:-5}
+VARIANTS=${VARIANTS:-baseline geo}; EVAL_STRIDE=${EVAL_STRIDE:-5}; CAPS=${CAPS:-0 $CAP}
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
 L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
 export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
@@ -27,8 +29,10 @@ BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 CFG=/tmp/geogs_cfg_quality; mkdir -p "$CFG"
 for v in $VARIANTS; do
   # "<variant>-noed": the shipped file with error-guided densification switched off (an experiment, not a file).
-  base=${v%-noed}; noed=(); [[ "$v" == *-noed ]] && noed=(-e 's/^\(  enabled:\) *true/\1 false/')
-  for cap in 0 "$CAP"; do
+  base=${v%-noed}; base=${base%-edfull}; noed=()
+  [[ "$v" == *-noed ]] && noed=(-e 's/^\(  enabled:\) *true/\1 false/')
+  [[ "$v" == *-edfull ]] && noed=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
+  for cap in $CAPS; do
     sed -e 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' -e 's/^\(  budget:\) *[a-z_]*/\1 continuous/' \
         -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "${noed[@]}" \
         "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$CFG/${v}_cap$cap.yaml"
@@ -39,7 +43,7 @@ done
 # Interleaved (run r of every cell before run r + 1), so that a time-out leaves whole rounds.
 for ((r = 1; r <= RUNS; ++r)); do
   for v in $VARIANTS; do
-    for cap in 0 "$CAP"; do
+    for cap in $CAPS; do
       (( $(left) > 40 )) || { echo "stop: time"; break 3; }
       d=/tmp/geogs_quality_${v}_cap${cap}_$r; rm -rf "$d"
       OMP_NUM_THREADS=1 timeout $(( $(left) - 25 )) "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \

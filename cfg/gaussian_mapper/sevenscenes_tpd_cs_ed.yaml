@@ -72,6 +72,7 @@ error_guided:
   max_spawn_per_step: 0         # cap on Gaussians per ED step; 0 = none (the paper: N = 50% of the candidates)
   max_total_gaussians: 3000000  # memory guard: ED stops growing the map past this many Gaussians (counted as ed_guard_steps when it binds)
   initial_opacity: 0.1        # alpha_0
+  max_focal_px: 0             # finest focal length ED works at (px); 0 = the training resolution (the paper)
 
 training:
   budget: fixed_per_keyframe    # continuous (Photo-SLAM) | fixed_per_keyframe (paper's iteration ablation)

@@ -13,6 +13,14 @@
 #                                      (the paper's lambda = 1 on per-pixel seeds is c = 0.4665). Chosen on
 #                                      generated rooms (exact and Kinect-like depth) and 7-Scenes frames 0-199
 #                                      only; accepted on frames 200-399 (BENCHMARKS.md, "geo").
+#   error_guided.max_focal_px: 160     ED renders, draws and back-projects on the keyframe box-downsampled to a
+#                                      focal length of at most 160 px (k = ceil(f / 160): 1 for the CPU files'
+#                                      quarter-size 7-Scenes / TUM training, 4 at full 640x480 or 1200x680).
+#                                      A keyframe seeds at its ORB keypoints whatever the training size, but
+#                                      per-pixel ED spawns (f / f_ED)^2 times more Gaussians at focal f: at full
+#                                      size geo's ED made 0.8-0.95M Gaussians against the baseline's 26k and
+#                                      iterations 5x dearer, where c was chosen and accepted with ED at 131-150 px.
+#                                      The bound keeps ED's share of the map what it was there, at every size.
 # Every number is a key (gaussian_mapper/mapper_options.h documents each). Defaults are Photo-SLAM's
 # RGB-D configuration (cfg/gaussian_mapper/RGB-D/TUM/tum_rgbd.yaml) and the paper's hyperparameter table, as Photo-SLAM's
 # code effectively runs them: where its code departs from its config (misspelt keys, rules that never fire, the
@@ -86,6 +94,7 @@ error_guided:
   max_spawn_per_step: 0         # cap on Gaussians per ED step; 0 = none (the paper: N = 50% of the candidates)
   max_total_gaussians: 3000000  # memory guard: ED stops growing the map past this many Gaussians (counted as ed_guard_steps when it binds)
   initial_opacity: 0.1        # alpha_0
+  max_focal_px: 160           # geo: ED works at a focal length of at most 160 px (the keyframe box-downsampled; see the header)
 
 training:
   budget: continuous    # continuous (Photo-SLAM) | fixed_per_keyframe (paper's iteration ablation)

@@ -173,3 +173,68 @@ TEST(ErrorGuided, SeedsBackProjectAtObservedDepthWithObservedColour) {
     EXPECT_EQ(r.seeds.source_keyframe[i].item<int64_t>(), 5);
   }
 }
+
+TEST(ErrorGuided, DownsampleFactorIsTheSmallestThatBoundsTheFocalLength) {
+  // k = the smallest integer with f / k <= max_focal_px, f = (fx + fy) / 2.
+  auto k = [](double fx, double fy, double max_focal) {
+    return edDownsampleFactor(geogs::test::pinhole(640, 480, fx, fy, 320, 240), max_focal);
+  };
+  EXPECT_EQ(k(585, 585, 0), 1);         // 0: the training resolution (the paper)
+  EXPECT_EQ(k(146.25, 146.25, 160), 1);  // 7-Scenes at 1/4: already at most 160 px
+  EXPECT_EQ(k(292.5, 292.5, 160), 2);    // 1/2: 146.25 after k = 2
+  EXPECT_EQ(k(585, 585, 160), 4);        // full: 585 / 3 = 195 > 160, 585 / 4 = 146.25
+  EXPECT_EQ(k(640, 640, 160), 4);        // exactly 4 x the bound: 160 <= 160
+  EXPECT_EQ(k(641, 641, 160), 5);
+  EXPECT_EQ(k(500, 540, 130), 4);        // mean focal 520: 130 <= 130
+  EXPECT_EQ(k(100, 100, 1), 100);
+}
+
+TEST(ErrorGuided, WorkingViewIsTheKeyframeBoxDownsampledByTheFactor) {
+  const int W = 8, H = 6;
+  torch::Tensor image = torch::rand({3, H, W});
+  torch::Tensor depth = torch::full({H, W}, 2.0f);
+  depth[0][0] = 0.0f;  // block (0, 0) has three valid pixels: its depth averages those
+  depth[0][1] = 3.0f;
+  depth[1][0] = 4.0f;
+  depth[1][1] = 5.0f;
+  depth.index_put_({torch::indexing::Slice(4, 6), torch::indexing::Slice(6, 8)}, 0.0f);  // block (3, 2): none valid
+  torch::Tensor mask = torch::ones({1, H, W});
+  mask[0][5][7] = 0.0f;
+  const PinholeIntrinsics K = geogs::test::pinhole(W, H, 8.0, 8.0, 3.5, 2.5);
+  const EdView v = edWorkingView(image, depth, mask, K, 4.0);  // f = 8 -> k = 2
+  ASSERT_EQ(v.factor, 2);
+  ASSERT_EQ(v.image.sizes(), (std::vector<int64_t>{3, 3, 4}));
+  ASSERT_EQ(v.depth.sizes(), (std::vector<int64_t>{3, 4}));
+  ASSERT_EQ(v.mask.sizes(), (std::vector<int64_t>{1, 3, 4}));
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 4; ++x) {
+        double sum = 0;
+        for (int dy = 0; dy < 2; ++dy)
+          for (int dx = 0; dx < 2; ++dx) sum += static_cast<double>(image[c][2 * y + dy][2 * x + dx].item<float>());
+        EXPECT_NEAR(v.image[c][y][x].item<float>(), sum / 4, 1e-6);
+      }
+  EXPECT_NEAR(v.depth[0][0].item<float>(), 4.0f, 1e-6);  // (3 + 4 + 5) / 3: the invalid pixel is left out
+  EXPECT_EQ(v.depth[2][3].item<float>(), 0.0f);         // no valid pixel: invalid
+  EXPECT_NEAR(v.depth[1][1].item<float>(), 2.0f, 1e-6);
+  EXPECT_NEAR(v.mask[0][2][3].item<float>(), 0.75f, 1e-6);
+  // Pixel centres: a coarse pixel's centre is the mean of its block's centres, u' = (u + 0.5) / k - 0.5.
+  EXPECT_EQ(v.intrinsics.width, 4);
+  EXPECT_EQ(v.intrinsics.height, 3);
+  EXPECT_NEAR(v.intrinsics.fx, 4.0, 1e-12);
+  EXPECT_NEAR(v.intrinsics.cx, (3.5 + 0.5) / 2 - 0.5, 1e-12);
+  EXPECT_NEAR(v.intrinsics.cy, (2.5 + 0.5) / 2 - 0.5, 1e-12);
+  // Off: the training view itself.
+  const EdView same = edWorkingView(image, depth, torch::Tensor(), K, 0.0);
+  EXPECT_EQ(same.factor, 1);
+  EXPECT_TRUE(torch::equal(same.image, image));
+  EXPECT_TRUE(torch::equal(same.depth, depth));
+  EXPECT_FALSE(same.mask.defined());
+  // A bound that leaves no image is an input error naming the key.
+  try {
+    (void)edWorkingView(image, depth, mask, K, 1.0);
+    ADD_FAILURE() << "expected an input error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("max_focal_px"), std::string::npos) << e.what();
+  }
+}

@@ -620,3 +620,28 @@ TEST(GaussianMapper, EdTotalCountGuardBindsAndIsCounted) {
   EXPECT_LE(guarded.stats().ed_spawned, free_run.stats().ed_spawned);
   EXPECT_LT(guarded.stats().ed_spawned, free_run.stats().ed_spawned);
 }
+
+TEST(GaussianMapper, EdAtABoundedFocalLengthSpawnsAsAtThatTrainingResolution) {
+  // error_guided.max_focal_px: training at full size with ED bounded to half the focal length spawns about
+  // what training at half size spawns, and about a quarter of what full-size ED spawns (per-pixel draws).
+  const SyntheticFrames& f = sharedFrames();
+  const double focal = 0.5 * (f.K.fx + f.K.fy);
+  auto spawned = [&](double scale, double max_focal) {
+    GaussianMapperOptions o = testOptions(true, true);
+    o.training.resolution_scale = scale;
+    o.training.iterations_per_keyframe = 30;
+    o.error_guided.period = 20;
+    o.error_guided.max_focal_px = max_focal;
+    GaussianMapper mapper(o, torch::kCPU);
+    mapKeyframes(mapper, 24, 8);
+    EXPECT_GT(mapper.stats().ed_steps, 0);
+    return static_cast<double>(mapper.stats().ed_spawned);
+  };
+  const double full = spawned(1.0, 0.0);
+  const double bounded = spawned(1.0, focal / 2);
+  const double half = spawned(0.5, 0.0);
+  std::printf("ED spawned: full size %.0f, full size bounded to f/2 %.0f, half size %.0f\n", full, bounded, half);
+  ASSERT_GT(bounded, 0);
+  EXPECT_NEAR(full / bounded, 4.0, 0.6);  // measured 3.65
+  EXPECT_NEAR(bounded / half, 1.0, 0.15);  // measured 1.06
+}
