@@ -13,12 +13,14 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "core/command_line.h"
 #include "core/error.h"
 #include "core/json.h"
+#include "core/ordered_prefetcher.h"
 #include "core/trajectory_eval.h"
 #include "datasets/sequence.h"
 #include "orb_slam3/tracker.h"
@@ -38,6 +40,7 @@ int main(int argc, char** argv) {
   std::string camera_file, format, sequence_dir, out_dir, blank;
   size_t max_frames = SIZE_MAX;
   bool quiet = false, no_loop = false, no_thread = false;
+  int pipeline = 0;  // frames in flight ahead of the tracker (0: none)
   double dense_weight = -1;  // < 0: the camera file's Tracking.DenseDepthWeight (or off)
   double depth_sigma = -1;  // < 0: the camera file's RGBD.DepthNoiseCoeff (or the ORB-SLAM residual)
   double rolling_shutter = -1;  // < 0: the camera file's Camera1.RollingShutterReadout (or global shutter)
@@ -51,6 +54,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-loop", no_loop, "no loop closing");
   app.add_flag("--no-thread", no_thread, "local mapping in the tracking thread");
   app.add_flag("--quiet", quiet, "no per-frame progress");
+  app.add_option("--pipeline", pipeline,
+                 "frame pipeline with N frames in flight: workers read the next frames and extract their ORB features "
+                 "while this one is tracked (the drivers do with framePipelineDepth(); 0: off)")
+      ->check(CLI::Range(0, 16));
   app.add_flag("--pose-solver-ceres", opt.optimizer.pose_solver_ceres, "the reference (Ceres) pose solver");
   app.add_option("--max-frames", max_frames, "at most N frames");
   app.add_option("--depth-sigma", depth_sigma, "depth noise sigma_z = K z^2 of the RGB-D residual (0: ORB-SLAM's u_r)")
@@ -101,16 +108,39 @@ int main(int argc, char** argv) {
     long reloc_frame = blank_to > blank_from ? -1 : 0;  // first frame tracked again after the covered lens
     double reloc_timestamp = 0;
     const auto t_start = std::chrono::steady_clock::now();
-    for (size_t i = 0; i < n; ++i) {
+    // One frame read (and, with --pipeline, its features extracted): on this thread, or ahead on a worker.
+    struct Loaded {
+      geogs::Frame frame;
+      geogs::orb::ExtractedFeatures features;
+      double load_seconds = 0;
+    };
+    auto load = [&](int64_t i) {
       const auto tl = std::chrono::steady_clock::now();
-      geogs::Frame f = seq->frame(i);
-      const bool blank = i >= blank_from && i < blank_to;
-      if (blank) {
-        f.rgb = geogs::ImageRGB8(f.rgb.width(), f.rgb.height(), 3, 128);
-        f.depth = geogs::ImageF(f.depth.width(), f.depth.height(), 1, 0.0f);
+      Loaded l;
+      l.frame = seq->frame(static_cast<size_t>(i));
+      if (static_cast<size_t>(i) >= blank_from && static_cast<size_t>(i) < blank_to) {
+        l.frame.rgb = geogs::ImageRGB8(l.frame.rgb.width(), l.frame.rgb.height(), 3, 128);
+        l.frame.depth = geogs::ImageF(l.frame.depth.width(), l.frame.depth.height(), 1, 0.0f);
       }
-      load_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
-      auto r = tracker.track(f.rgb, f.depth, f.timestamp);
+      l.load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
+      if (pipeline > 0) l.features = tracker.extractFeatures(l.frame.rgb);
+      return l;
+    };
+    std::optional<geogs::OrderedPrefetcher<Loaded>> ahead;
+    if (pipeline > 0) ahead.emplace(load, 0, static_cast<int64_t>(n), pipeline);
+    double extract_ahead_s = 0;
+    std::vector<double> intervals;  // between consecutive frames' ends of track(): the pipeline's period
+    auto last_end = std::chrono::steady_clock::now();
+    for (size_t i = 0; i < n; ++i) {
+      Loaded l = ahead ? ahead->next() : load(i);
+      load_s += l.load_seconds;
+      extract_ahead_s += l.features.seconds;
+      const geogs::Frame& f = l.frame;
+      auto r = pipeline > 0 ? tracker.track(f.rgb, f.depth, f.timestamp, std::move(l.features))
+                        : tracker.track(f.rgb, f.depth, f.timestamp);
+      const auto end = std::chrono::steady_clock::now();
+      if (i > 0) intervals.push_back(std::chrono::duration<double>(end - last_end).count());
+      last_end = end;
       // Not initialised: before the map exists (or after an early reset); a rolling-shutter camera's first frame
       // waits for the second and then enters the trajectory as the first keyframe.
       if (r.state == geogs::orb::TrackingState::NotInitialized) ++not_initialised;
@@ -177,6 +207,10 @@ int main(int argc, char** argv) {
     const double med = percentile(times, 0.5) * 1e3, p95 = percentile(times, 0.95) * 1e3;
     const double cpu_med = percentile(cpu_times, 0.5) * 1e3, cpu_p95 = percentile(cpu_times, 0.95) * 1e3;
     std::printf("tracking thread CPU time per frame: median %.1f ms, p95 %.1f ms\n", cpu_med, cpu_p95);
+    const double interval_med = percentile(intervals, 0.5) * 1e3;
+    std::printf("frame interval (reading%s and tracking): median %.1f ms = %.1f frames per second%s\n",
+                pipeline > 0 ? ", extraction ahead" : "", interval_med, interval_med > 0 ? 1e3 / interval_med : 0.0,
+                pipeline > 0 ? " (pipelined)" : "");
     std::printf("\n| sequence | frames | tracked | lost | keyframes | map points | loops | ATE RMSE (cm) | "
                 "ATE max (cm) | keyframe ATE RMSE (cm) | median ms | p95 ms |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     std::printf("| %s | %zu | %zu | %zu | %zu | %zu | %zu | %.2f | %.2f | %.2f | %.1f | %.1f |\n", seq->name().c_str(), n,
@@ -221,6 +255,9 @@ int main(int argc, char** argv) {
          jsonRounded(st.track_inliers ? st.track_chi2_sum / static_cast<double>(st.track_inliers) : 0.0, 4)},
         {"wall_s", jsonRounded(wall, 2)},
         {"load_s", jsonRounded(load_s, 2)},
+        {"pipeline", pipeline},
+        {"extract_ahead_ms", jsonRounded(extract_ahead_s * per_frame_ms, 3)},
+        {"interval_median_ms", jsonRounded(interval_med, 2)},
         {"deterministic", opt.deterministic},
         {"loop_closing", opt.loop_closing}};
     std::printf("%s\n", geogs::jsonLine(line).c_str());

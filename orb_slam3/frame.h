@@ -72,6 +72,11 @@ class Frame {
   Frame(uint64_t id, double timestamp, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
         std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion = nullptr);
 
+  /// The same frame from features extracted beforehand (OrbExtractor::extract on this image's grey
+  /// conversion, e.g. on another thread): depth lookup, undistortion and rolling shutter as above.
+  Frame(uint64_t id, double timestamp, std::vector<cv::KeyPoint> keys, cv::Mat descriptors, const cv::Mat& depth_m,
+        std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion = nullptr);
+
   /// Builds a frame from given (distorted) keypoints, descriptors and a per-keypoint depth (m, <= 0 =
   /// none): undistortion, virtual right coordinate and grid as for extracted features (tests, tools).
   static Frame fromKeypoints(uint64_t id, double timestamp, std::vector<cv::KeyPoint> keys, cv::Mat descriptors,

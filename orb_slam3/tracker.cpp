@@ -218,7 +218,38 @@ bool Tracker::markLost() {
   return false;
 }
 
+namespace {
+cv::Mat grayOf(const ImageRGB8& rgb) {
+  cv::Mat gray;
+  cv::cvtColor(cv::Mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data())), gray, cv::COLOR_RGB2GRAY);
+  return gray;
+}
+}  // namespace
+
+ExtractedFeatures Tracker::extractFeatures(const ImageRGB8& rgb) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  ExtractedFeatures f;
+  f.width = rgb.width();
+  f.height = rgb.height();
+  extractor_.extract(grayOf(rgb), &f.keys, &f.descriptors);
+  f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return f;
+}
+
 TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double timestamp) {
+  return trackFrame(rgb, depth, timestamp, nullptr);
+}
+
+TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double timestamp, ExtractedFeatures features) {
+  if (features.width != rgb.width() || features.height != rgb.height())
+    throwInputError("Tracker::track(t=" + std::to_string(timestamp) + ")", "extracted features' image size",
+                    std::to_string(features.width) + "x" + std::to_string(features.height),
+                    "must be the rgb image's " + std::to_string(rgb.width()) + "x" + std::to_string(rgb.height()));
+  return trackFrame(rgb, depth, timestamp, &features);
+}
+
+TrackResult Tracker::trackFrame(const ImageRGB8& rgb, const ImageF& depth, double timestamp,
+                                ExtractedFeatures* features) {
   const auto t0 = std::chrono::steady_clock::now();
   const double cpu0 = threadCpuSeconds();
   const std::string where = "Tracker::track(t=" + std::to_string(timestamp) + ")";
@@ -235,16 +266,17 @@ TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double tim
     throwInputError(where, "timestamp", timestamp, "must be finite and increase");
   last_timestamp_ = timestamp;
 
-  cv::Mat rgb_mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data()));
-  cv::Mat gray;
-  cv::cvtColor(rgb_mat, gray, cv::COLOR_RGB2GRAY);
   cv::Mat depth_mat(depth.height(), depth.width(), CV_32F, const_cast<float*>(depth.data()));
   // Rolling shutter: the camera's motion during this frame is taken from the motion model (the last step's
   // velocity); without one (start, after a loss or relocalisation) the frame is treated as global-shutter.
   CameraTwist motion;
   const bool rs = calib_->readout_seconds > 0 && velocity_valid_ && velocity_dt_ > 0;
   if (rs) motion = twistFromStep(velocity_, velocity_dt_);
-  cur_ = Frame(frame_counter_++, timestamp, gray, depth_mat, extractor_, calib_, rs ? &motion : nullptr);
+  if (features)
+    cur_ = Frame(frame_counter_++, timestamp, std::move(features->keys), std::move(features->descriptors), depth_mat,
+                 calib_, rs ? &motion : nullptr);
+  else
+    cur_ = Frame(frame_counter_++, timestamp, grayOf(rgb), depth_mat, extractor_, calib_, rs ? &motion : nullptr);
   if (options_.dense.weight > 0) {
     if (!dense_rays_) dense_rays_ = std::make_shared<const RayTable>(settings_.camera);
     cur_dense_ = std::make_shared<const DepthImageModel>(dense_rays_, depth_mat, options_.dense);

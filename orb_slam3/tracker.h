@@ -54,6 +54,14 @@ struct TrackResult {
 };
 
 
+/// ORB features of one colour image, extracted ahead of Tracker::track (see Tracker::extractFeatures).
+struct ExtractedFeatures {
+  std::vector<cv::KeyPoint> keys;  ///< as detected (distorted image), level-0 pixel coordinates
+  cv::Mat descriptors;             ///< one 32-byte row (CV_8U) per keypoint
+  int width = 0, height = 0;       ///< size of the image they were extracted from
+  double seconds = 0;              ///< wall time of the extraction, grey conversion included
+};
+
 /// The poses of one map. A reset (tracking lost while the map has too few keyframes to relocalise in)
 /// starts a new map in a new world frame, as ORB-SLAM3's Atlas does; the earlier map's poses are kept as
 /// they were at the reset, not dropped.
@@ -74,6 +82,13 @@ class Tracker {
 
   /// rgb: 3 channels (R, G, B); depth_m: metres, 0 = invalid, same size. Timestamps must increase.
   TrackResult track(const ImageRGB8& rgb, const ImageF& depth_m, double timestamp);
+  /// The same with this image's ORB features extracted beforehand by extractFeatures(rgb), e.g. on another
+  /// thread while the previous frame was tracked (a frame pipeline): the result is the one track(rgb, ...)
+  /// gives, and extract_seconds no longer contains the extraction (features.seconds has it).
+  TrackResult track(const ImageRGB8& rgb, const ImageF& depth_m, double timestamp, ExtractedFeatures features);
+  /// Grey conversion (Camera.RGB order) and ORB extraction of `rgb` with the tracker's extractor. Safe to
+  /// call from any thread, also while track() runs: it reads only the extractor's fixed configuration.
+  ExtractedFeatures extractFeatures(const ImageRGB8& rgb) const;
   /// Joins the local mapping and loop closing threads (after they drain their queues). Idempotent. Rethrows
   /// the first error those threads met (they log it and carry on), once the threads are joined.
   void shutdown();
@@ -102,6 +117,8 @@ class Tracker {
   const CameraFileOptions& settings() const { return settings_; }
 
  private:
+  /// track() with the frame's features extracted here (features == nullptr) or given.
+  TrackResult trackFrame(const ImageRGB8& rgb, const ImageF& depth_m, double timestamp, ExtractedFeatures* features);
   // track()'s steps, each with the map mutex held:
   /// Initialises the map from the current frame (or, with a rolling shutter, keeps it for the next one). Returns
   /// whether the current frame is to be tracked against the map now; sets result->new_keyframe on initialising.

@@ -8,6 +8,7 @@
 
 #include "core/camera_file.h"
 #include "core/error.h"
+#include "core/ordered_prefetcher.h"
 #include "core/trajectory_eval.h"
 #include "gaussian_mapper/mapper_options.h"
 #include "orb_slam3/tracker.h"
@@ -126,6 +127,17 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     resources.sample(done, c.keyframes, c.gaussians, force);
   };
   sampleResources(true);
+  // Frame pipeline: while frame i is tracked (or fed), workers read the next frames and extract their ORB
+  // features (framePipelineDepth() in flight), so the frame rate is set by the tracker rather than by the
+  // sum of the stages. Off with
+  // --realtime (a frame exists only from its timestamp on) and --deterministic (single-threaded by
+  // definition); tracking results do not depend on it (the extraction is the same function of the image on
+  // any thread).
+  const bool pipelined = args.frame_pipeline && !args.realtime && !args.deterministic;
+  std::optional<OrderedPrefetcher<PreparedFrame>> ahead;
+  if (pipelined)
+    ahead.emplace([&system, &seq](int64_t i) { return system.prepareFrame(seq->frame(static_cast<size_t>(i))); }, 0,
+                  total, framePipelineDepth());
   for (int64_t i = 0; i < total; ++i) {
     if (stopRequested()) {
       interrupted = true;
@@ -139,10 +151,15 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
       }
     }
     try {
-      Frame frame = seq->frame(static_cast<size_t>(i));
-      if (args.realtime) pacer.waitFor(frame.timestamp);
-      const FrameOutcome outcome = system.processFrame(frame, intrinsics);
-      if (live) live->onFrame(outcome, frame.rgb);
+      PreparedFrame prepared;
+      if (pipelined) {
+        prepared = ahead->next();
+      } else {
+        prepared.frame = seq->frame(static_cast<size_t>(i));
+        if (args.realtime) pacer.waitFor(prepared.frame.timestamp);
+      }
+      const FrameOutcome outcome = system.processFrame(prepared, intrinsics);
+      if (live) live->onFrame(outcome, prepared.frame.rgb);
     } catch (const InputError& e) {
       // A corrupt or missing file mid-sequence: stop there, but keep (and save) what the run has so far.
       frame_error = "frame " + std::to_string(i) + ": " + e.what();
@@ -195,6 +212,9 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   s.mapping_wall_seconds = c.mapping_wall_seconds;
   s.tracking_seconds_total = c.tracking_seconds_total;
   s.tracking_fps = c.tracking_seconds_total > 0 ? c.frames / c.tracking_seconds_total : 0;
+  s.frame_pipeline = pipelined;
+  const double loop_seconds = std::chrono::duration<double>(*loop_end - loop_start).count();
+  s.frames_per_second = loop_seconds > 0 ? c.frames / loop_seconds : 0;
   s.peak_gpu_memory_bytes = c.peak_gpu_memory_bytes;
   s.map_resets = c.map_resets;
   s.closing_keyframe = c.closing_keyframe;

@@ -74,6 +74,8 @@ struct RunCli {
     app.add_flag("--deterministic", r.deterministic, "single-threaded tracking, fixed mapping budget, seeded sampling");
     app.add_flag("--no-mapping", r.no_mapping, "tracking only");
     app.add_flag("--gt-poses", r.gt_poses, "mapping only from ground-truth poses (every K-th frame a keyframe)");
+    app.add_flag("--no-frame-pipeline{false}", r.frame_pipeline,
+                 "read and extract each frame only when it is tracked (default: the next one is prepared meanwhile)");
     app.add_option("--device", r.device, "Gaussian mapper device: cpu or cuda")->capture_default_str();
     app.add_option("--max-frames", r.max_frames, "stop after N frames (-1: all)")->capture_default_str();
     app.add_option("--keyframe-every", r.keyframe_every, "--gt-poses keyframe spacing in frames")->capture_default_str();

@@ -24,6 +24,9 @@ struct RunArgs {
   bool deterministic = false;  ///< tracker without threads + mapper fixed budget and seeded sampling
   bool no_mapping = false;     ///< tracking only (no Gaussian mapper)
   bool gt_poses = false;       ///< mapping only, keyframes from the ground-truth poses (no tracking)
+  /// Read the next frame and extract its ORB features on a worker while this one is tracked (ignored with
+  /// --realtime and --deterministic); --no-frame-pipeline clears it.
+  bool frame_pipeline = true;
   std::string device = "cpu";  ///< mapper device: "cpu" or "cuda"
   int64_t max_frames = -1;     ///< stop after this many frames (-1: the whole sequence)
   /// --gt-poses: every k-th frame becomes a keyframe. 10 = 3 keyframes per second at 30 Hz, the

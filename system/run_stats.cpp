@@ -104,6 +104,7 @@ std::string RunSummary::toJson(bool pretty) const {
   if (mapping_wall_seconds > 0) w.value(mapping_iterations / mapping_wall_seconds); else w.null();
   w.endObject();
   w.field("tracking_seconds_total", tracking_seconds_total).field("tracking_fps", tracking_fps);
+  w.field("frame_pipeline", frame_pipeline).field("frames_per_second", frames_per_second);
   w.field("wall_time_s", wall_seconds);
   w.field("peak_memory_bytes", static_cast<unsigned long long>(peak_memory_bytes));
   w.field("peak_memory_mb", static_cast<double>(peak_memory_bytes) / (1024.0 * 1024.0));

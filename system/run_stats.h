@@ -76,6 +76,10 @@ struct RunSummary {
   double mapping_wall_seconds = 0;  ///< mapper's first training iteration's start to its last one's end
   double tracking_seconds_total = 0;  ///< sum of per-frame tracking times
   double tracking_fps = 0;       ///< frames / tracking_seconds_total (throughput of the tracker alone)
+  /// Frames were read and their ORB features extracted ahead on a worker while the previous frame was
+  /// tracked (not with --realtime or --deterministic): tracking_seconds_total then excludes the extraction.
+  bool frame_pipeline = false;
+  double frames_per_second = 0;  ///< frames / wall time of the frame loop (reading, extraction, tracking)
   double wall_seconds = 0;       ///< first frame to everything saved
   uint64_t peak_memory_bytes = 0;      ///< host VmHWM
   int64_t peak_gpu_memory_bytes = -1;  ///< from the mapper, -1 if not applicable

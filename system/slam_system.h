@@ -102,6 +102,12 @@ struct SystemCounters {
   int64_t peak_gpu_memory_bytes = -1;
 };
 
+/// A frame and, when the system tracks, its ORB features extracted ahead (SlamSystem::prepareFrame).
+struct PreparedFrame {
+  Frame frame;
+  std::optional<orb::ExtractedFeatures> features;
+};
+
 class SlamSystem {
  public:
   /// `tracker_settings` is required unless kMappingGtPoses; `mapper_options` unless kTrackingOnly.
@@ -119,6 +125,12 @@ class SlamSystem {
   /// Tracks (or, with ground-truth poses, feeds) one frame in the caller's thread. Throws
   /// InputError for a frame whose size disagrees with the camera.
   FrameOutcome processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics);
+  /// The same for a frame whose ORB features were extracted ahead by prepareFrame (a frame pipeline: the
+  /// next frame's extraction overlaps this one's tracking); outcomes equal processFrame(prepared.frame).
+  FrameOutcome processFrame(const PreparedFrame& prepared, const PinholeIntrinsics& intrinsics);
+  /// The frame with its ORB features extracted by the tracker's extractor (none without a tracker). Safe on
+  /// any thread, also while processFrame runs on another.
+  PreparedFrame prepareFrame(Frame frame) const;
 
   /// Stops everything. interrupted=false: tracker shuts down after draining, the mapper drains its
   /// queue and runs the remaining budget. interrupted=true (Ctrl-C): the mapper stops after its
@@ -146,6 +158,8 @@ class SlamSystem {
   const orb::Tracker* tracker() const { return tracker_.get(); }
 
  private:
+  FrameOutcome processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics,
+                            const orb::ExtractedFeatures* features);
   void pollMapperStats();
   void monitorMain();
 

@@ -120,13 +120,16 @@ TEST(RunArgs, RejectsBadInputNamingTheProblem) {
   EXPECT_TRUE(help);
   // The usage is generated from the options: every flag the parser takes is in it.
   const std::string usage = runUsage("tum_rgbd");
-  for (const char* flag : {"--association", "--realtime", "--deterministic", "--no-mapping", "--gt-poses", "--device",
+  for (const char* flag : {"--association", "--realtime", "--deterministic", "--no-mapping", "--gt-poses",
+                           "--no-frame-pipeline", "--device",
                            "--max-frames", "--keyframe-every", "--gt-seeding", "--seed-stride",
                            "--iterations-per-keyframe", "--set", "--help-mapper", "--closing-keyframe-gap", "--profile",
                            "--overwrite", "--quiet", "--viewer", "--viewer-size", "--viewer-camera",
                            "--viewer-no-overlays", "--viewer-close-on-finish", "--viewer-screenshot"})
     EXPECT_NE(usage.find(flag), std::string::npos) << flag;
   EXPECT_NE(usage.find("tum_rgbd"), std::string::npos);
+  EXPECT_TRUE(parseRunArgs({"c", "m", "s", "o"}).frame_pipeline);
+  EXPECT_FALSE(parseRunArgs({"c", "m", "s", "o", "--no-frame-pipeline"}).frame_pipeline);
   const RunArgs shot = parseRunArgs({"c", "m", "s", "o", "--viewer-screenshot", "12", "x.png", "--viewer-size", "800x600"});
   EXPECT_EQ(shot.viewer_screenshot_frame, 12);
   EXPECT_EQ(shot.viewer_screenshot_path, "x.png");

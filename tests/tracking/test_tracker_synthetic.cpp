@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <map>
 #include <mutex>
 
@@ -73,14 +74,26 @@ struct RunResult {
   size_t keyframes = 0;
 };
 
+/// pipelined: each frame's ORB features are extracted on another thread while the previous frame is tracked
+/// (Tracker::extractFeatures, then track() with them), as the drivers' frame pipeline does.
 RunResult run(const Sequence& s, TrackerOptions opt, size_t frames = SIZE_MAX, KeyframeListener* listener = nullptr,
-              double readout = 0.0) {
+              double readout = 0.0, bool pipelined = false) {
   CameraFileOptions cam = settings();
   cam.rolling_shutter_readout = readout;
   Tracker tracker(cam, opt, listener);
   RunResult r;
-  for (size_t i = 0; i < std::min(frames, s.rgb.size()); ++i) {
-    auto res = tracker.track(s.rgb[i], s.depth[i], s.t[i]);
+  const size_t n = std::min(frames, s.rgb.size());
+  std::future<ExtractedFeatures> next;
+  if (pipelined && n > 0) next = std::async(std::launch::async, [&] { return tracker.extractFeatures(s.rgb[0]); });
+  for (size_t i = 0; i < n; ++i) {
+    TrackResult res;
+    if (pipelined) {
+      ExtractedFeatures features = next.get();
+      if (i + 1 < n) next = std::async(std::launch::async, [&, i] { return tracker.extractFeatures(s.rgb[i + 1]); });
+      res = tracker.track(s.rgb[i], s.depth[i], s.t[i], std::move(features));
+    } else {
+      res = tracker.track(s.rgb[i], s.depth[i], s.t[i]);
+    }
     if (getenv("TRK_DEBUG")) {
       const Eigen::Isometry3d d = (s.T_world_cam[0].inverse() * s.T_world_cam[i]).inverse() * res.T_cam_world.inverse();
       std::printf("frame %zu inliers %d kf %d err %.4f m %.3f deg\n", i, res.inliers, res.new_keyframe, d.translation().norm(),
@@ -171,6 +184,35 @@ TEST(TrackerSynthetic, DeterministicModeGivesIdenticalTrajectories) {
     EXPECT_TRUE(a.traj[i].second.matrix() == b.traj[i].second.matrix()) << "frame " << i;
   }
   EXPECT_EQ(a.keyframes, b.keyframes);
+}
+
+TEST(TrackerSynthetic, FeaturesExtractedAheadOnAnotherThreadGiveTheSameTrajectory) {
+  // The frame pipeline: extraction of frame i + 1 runs concurrently with track() of frame i. With a rolling
+  // shutter the frame's keypoints are compensated with the motion of the frame before, inside track(), so the
+  // extraction ahead must not change that either.
+  const Sequence& s = sequence("arc_rs");
+  TrackerOptions opt;
+  opt.deterministic = true;
+  const RunResult serial = run(s, opt, 45, nullptr, kArcReadout, false);
+  const RunResult piped = run(s, opt, 45, nullptr, kArcReadout, true);
+  ASSERT_EQ(serial.traj.size(), piped.traj.size());
+  ASSERT_GT(serial.traj.size(), 40u);
+  for (size_t i = 0; i < serial.traj.size(); ++i) {
+    EXPECT_EQ(serial.traj[i].first, piped.traj[i].first);
+    EXPECT_TRUE(serial.traj[i].second.matrix() == piped.traj[i].second.matrix()) << "frame " << i;
+  }
+  EXPECT_EQ(serial.keyframes, piped.keyframes);
+  EXPECT_EQ(serial.stats.track_inliers, piped.stats.track_inliers);
+  // Features of another image size are refused, naming what is wrong.
+  Tracker tracker(settings(), opt, nullptr);
+  ExtractedFeatures wrong = tracker.extractFeatures(s.rgb[0]);
+  wrong.width += 1;
+  try {
+    (void)tracker.track(s.rgb[0], s.depth[0], s.t[0], std::move(wrong));
+    ADD_FAILURE() << "expected an input error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("extracted features"), std::string::npos) << e.what();
+  }
 }
 
 TEST(TrackerSynthetic, LoopIsDetectedOnRevisitOnly) {
