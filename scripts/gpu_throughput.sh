@@ -107,16 +107,17 @@ if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
   done
 fi
 
-# Tracking alone on this host (tracking only, local mapping threaded): CPU time per frame and its stages, with
-# OpenCV's default thread count and with one thread (what the parallel ORB extraction buys on many cores).
+# Tracking alone on this host (tracking only, local mapping threaded): CPU time per frame and its stages, and
+# the frame interval with and without the frame pipeline (twice each, alternating).
 if [[ -z "${ONLY:-}" || " $ONLY " == *" tracking "* ]] && (( $(left) > 60 )); then
-  for th in default 1; do
-    cv_threads=(); [[ $th == 1 ]] && cv_threads=(OPENCV_FOR_THREADS_NUM=1)
-    env "${cv_threads[@]}" OMP_NUM_THREADS=1 timeout 60 "$BIN/bench_tracking" \
-      cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEQ" "/tmp/geogs_track_$th" --max-frames "$FRAMES" --quiet \
-      > "$OUT/tracking_threads_$th.log" 2>&1
-    echo "tracking (OpenCV threads $th): $(grep -E '^mean per frame|CPU time per frame' "$OUT/tracking_threads_$th.log" | tr '\n' ' ')"
-    tail -1 "$OUT/tracking_threads_$th.log" | sed "s/^{/{\"name\":\"tracking_threads_$th\",/" >> "$OUT/runs.jsonl"
+  # pipeline N: N frames read and ORB-extracted ahead on workers while the tracker runs (the drivers' default
+  # on this host is 4); 0: each frame read and extracted in the tracking thread.
+  for pl in 0 4 0 4; do
+    OMP_NUM_THREADS=1 timeout 60 "$BIN/bench_tracking" \
+      cfg/orb_slam3/sevenscenes.yaml sevenscenes "$SEQ" "/tmp/geogs_track_$pl" --max-frames "$FRAMES" --quiet \
+      --pipeline "$pl" > "$OUT/tracking_pipeline_$pl.log" 2>&1
+    echo "tracking (pipeline $pl): $(grep -E '^mean per frame|CPU time per frame|^frame interval' "$OUT/tracking_pipeline_$pl.log" | tr '\n' ' ')"
+    tail -1 "$OUT/tracking_pipeline_$pl.log" | sed "s/^{/{\"name\":\"tracking_pipeline_$pl\",/" >> "$OUT/runs.jsonl"
   done
 fi
 
