@@ -57,12 +57,19 @@ bool Features::posInGrid(const cv::KeyPoint& kp, int* gx, int* gy) const {
 
 std::vector<size_t> Features::featuresInArea(float x, float y, float r, int min_level, int max_level) const {
   std::vector<size_t> idx;
+  featuresInArea(x, y, r, min_level, max_level, &idx);
+  return idx;
+}
+
+void Features::featuresInArea(float x, float y, float r, int min_level, int max_level, std::vector<size_t>* out) const {
+  std::vector<size_t>& idx = *out;
+  idx.clear();
   const FrameCalibration& c = *calib;
   const int min_cx = std::max(0, static_cast<int>(std::floor((x - c.min_x - r) * c.grid_inv_w)));
   const int max_cx = std::min(kGridCols - 1, static_cast<int>(std::ceil((x - c.min_x + r) * c.grid_inv_w)));
   const int min_cy = std::max(0, static_cast<int>(std::floor((y - c.min_y - r) * c.grid_inv_h)));
   const int max_cy = std::min(kGridRows - 1, static_cast<int>(std::ceil((y - c.min_y + r) * c.grid_inv_h)));
-  if (min_cx >= kGridCols || max_cx < 0 || min_cy >= kGridRows || max_cy < 0) return idx;
+  if (min_cx >= kGridCols || max_cx < 0 || min_cy >= kGridRows || max_cy < 0) return;
   const bool check_levels = (min_level > 0) || (max_level >= 0);
   for (int ix = min_cx; ix <= max_cx; ++ix)
     for (int iy = min_cy; iy <= max_cy; ++iy)
@@ -74,7 +81,6 @@ std::vector<size_t> Features::featuresInArea(float x, float y, float r, int min_
         }
         if (std::fabs(kp.pt.x - x) < r && std::fabs(kp.pt.y - y) < r) idx.push_back(i);
       }
-  return idx;
 }
 
 Eigen::Vector3d Features::unproject(size_t i) const {

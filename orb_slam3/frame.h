@@ -57,6 +57,9 @@ struct Features {
   /// Keypoints whose undistorted position lies within r of (x, y) (square window), optionally
   /// restricted to octaves [min_level, max_level] (negative = no bound).
   std::vector<size_t> featuresInArea(float x, float y, float r, int min_level = -1, int max_level = -1) const;
+  /// The same into `out` (cleared first): the matchers' per-point loops reuse one buffer instead of
+  /// allocating a vector per map point.
+  void featuresInArea(float x, float y, float r, int min_level, int max_level, std::vector<size_t>* out) const;
   /// Back-projects keypoint i with its depth into the camera frame (requires depth[i] > 0).
   Eigen::Vector3d unproject(size_t i) const;
   bool posInGrid(const cv::KeyPoint& kp, int* gx, int* gy) const;

@@ -6,9 +6,9 @@
 
 namespace geogs::orb {
 
-int descriptorDistance(const uchar* a, const uchar* b) {
-  // SWAR bit count (Hacker's Delight 5-1): without -mpopcnt, __builtin_popcount becomes a libgcc call
-  // that dominated the profile.
+namespace {
+// SWAR bit count (Hacker's Delight 5-1): without -mpopcnt, __builtin_popcount becomes a libgcc call.
+int distanceSwar(const uchar* a, const uchar* b) {
   int d = 0;
   for (int i = 0; i < 4; ++i) {
     uint64_t x, y;
@@ -21,6 +21,35 @@ int descriptorDistance(const uchar* a, const uchar* b) {
     d += static_cast<int>((v * 0x0101010101010101ULL) >> 56);
   }
   return d;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// The POPCNT instruction (every x86-64 CPU since 2008), chosen at run time: the build targets baseline
+// x86-64, which has none. The same integer as distanceSwar.
+__attribute__((target("popcnt"))) int distancePopcnt(const uchar* a, const uchar* b) {
+  int d = 0;
+  for (int i = 0; i < 4; ++i) {
+    uint64_t x, y;
+    std::memcpy(&x, a + 8 * i, 8);
+    std::memcpy(&y, b + 8 * i, 8);
+    d += __builtin_popcountll(x ^ y);
+  }
+  return d;
+}
+
+bool cpuHasPopcnt() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("popcnt");
+}
+#endif
+}  // namespace
+
+int descriptorDistance(const uchar* a, const uchar* b) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const bool popcnt = cpuHasPopcnt();
+  if (popcnt) return distancePopcnt(a, b);
+#endif
+  return distanceSwar(a, b);
 }
 
 // ---------------------------------------------------------------------------------------------- MapPoint

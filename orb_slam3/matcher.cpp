@@ -69,11 +69,12 @@ void MatcherOptions::Check() const {
 int Matcher::searchByProjection(Frame& F, const std::vector<MapPoint*>& points, float th) const {
   int n = 0;
   const Features& f = *F.feat;
+  std::vector<size_t> idx;
   for (MapPoint* mp : points) {
     if (!mp->track_in_view || mp->isBad()) continue;
     const int level = mp->track_scale_level;
     const float r = radiusByViewingCos(mp->track_view_cos) * th * f.calib->scale_factors[level];
-    auto idx = f.featuresInArea(mp->track_proj_x, mp->track_proj_y, r, level - 1, level);
+    f.featuresInArea(mp->track_proj_x, mp->track_proj_y, r, level - 1, level, &idx);
     if (idx.empty()) continue;
     const uchar* d_mp = mp->descriptor().ptr();
     int best = 256, best2 = 256, best_level = -1, best_level2 = -1;
@@ -111,6 +112,7 @@ int Matcher::searchByProjection(Frame& cur, const Frame& last, float th) const {
   // Camera moving forward / backward by more than a baseline: the point's scale changes predictably.
   const double tz = T_cur_last.inverse().translation().z();
   const bool forward = tz > c.bf / c.fx(), backward = -tz > c.bf / c.fx();
+  std::vector<size_t> idx;
   for (size_t i = 0; i < last.size(); ++i) {
     MapPoint* mp = last.map_points[i];
     if (!mp || last.outlier[i] || mp->isBad()) continue;
@@ -122,10 +124,9 @@ int Matcher::searchByProjection(Frame& cur, const Frame& last, float th) const {
     if (u < c.min_x || u > c.max_x || v < c.min_y || v > c.max_y) continue;
     const int last_octave = last.feat->keys_un[i].octave;
     const float r = th * c.scale_factors[last_octave];
-    std::vector<size_t> idx;
-    if (forward) idx = f.featuresInArea(u, v, r, last_octave);
-    else if (backward) idx = f.featuresInArea(u, v, r, 0, last_octave);
-    else idx = f.featuresInArea(u, v, r, last_octave - 1, last_octave + 1);
+    if (forward) f.featuresInArea(u, v, r, last_octave, -1, &idx);
+    else if (backward) f.featuresInArea(u, v, r, 0, last_octave, &idx);
+    else f.featuresInArea(u, v, r, last_octave - 1, last_octave + 1, &idx);
     if (idx.empty()) continue;
     const float ur = static_cast<float>(static_cast<double>(u) - c.bf * inv_z);
     const uchar* d_mp = mp->descriptor().ptr();
@@ -160,6 +161,7 @@ int Matcher::searchByProjection(Frame& cur, KeyFrame* kf, const std::set<MapPoin
   const FrameCalibration& c = *f.calib;
   const Eigen::Vector3d Ow = cur.cameraCenter();
   const auto& mps = kf->mapPoints();
+  std::vector<size_t> idx;
   for (size_t i = 0; i < mps.size(); ++i) {
     MapPoint* mp = mps[i];
     if (!mp || mp->isBad() || already.count(mp)) continue;
@@ -172,7 +174,7 @@ int Matcher::searchByProjection(Frame& cur, KeyFrame* kf, const std::set<MapPoin
     if (dist < mp->minDistance() || dist > mp->maxDistance()) continue;
     const int level = mp->predictScale(dist, c);
     const float r = th * c.scale_factors[level];
-    auto idx = f.featuresInArea(u, v, r, level - 1, level + 1);
+    f.featuresInArea(u, v, r, level - 1, level + 1, &idx);
     const uchar* d_mp = mp->descriptor().ptr();
     int best = 256;
     long best_idx = -1;
@@ -205,6 +207,7 @@ int Matcher::searchByProjection(KeyFrame* kf, const Eigen::Isometry3d& T_cw, con
   for (MapPoint* mp : *matched)
     if (mp) already.insert(mp);
   int n = 0;
+  std::vector<size_t> idx;
   for (MapPoint* mp : points) {
     if (mp->isBad() || already.count(mp)) continue;
     const Eigen::Vector3d Pc = T_cw * mp->pos();
@@ -218,7 +221,7 @@ int Matcher::searchByProjection(KeyFrame* kf, const Eigen::Isometry3d& T_cw, con
     if (PO.dot(mp->normal()) < 0.5 * static_cast<double>(dist)) continue;  // viewing angle > 60 deg
     const int level = mp->predictScale(dist, c);
     const float r = th * c.scale_factors[level];
-    auto idx = f.featuresInArea(u, v, r);
+    f.featuresInArea(u, v, r, -1, -1, &idx);
     const uchar* d_mp = mp->descriptor().ptr();
     int best = 256;
     long best_idx = -1;
