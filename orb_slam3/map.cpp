@@ -6,27 +6,12 @@
 
 namespace geogs::orb {
 
-namespace {
-// SWAR bit count (Hacker's Delight 5-1): without -mpopcnt, __builtin_popcount becomes a libgcc call.
-int distanceSwar(const uchar* a, const uchar* b) {
-  int d = 0;
-  for (int i = 0; i < 4; ++i) {
-    uint64_t x, y;
-    std::memcpy(&x, a + 8 * i, 8);
-    std::memcpy(&y, b + 8 * i, 8);
-    uint64_t v = x ^ y;
-    v = v - ((v >> 1) & 0x5555555555555555ULL);
-    v = (v & 0x3333333333333333ULL) + ((v >> 2) & 0x3333333333333333ULL);
-    v = (v + (v >> 4)) & 0x0F0F0F0F0F0F0F0FULL;
-    d += static_cast<int>((v * 0x0101010101010101ULL) >> 56);
-  }
-  return d;
-}
-
-#if defined(__x86_64__) && defined(__GNUC__)
-// The POPCNT instruction (every x86-64 CPU since 2008), chosen at run time: the build targets baseline
-// x86-64, which has none. The same integer as distanceSwar.
-__attribute__((target("popcnt"))) int distancePopcnt(const uchar* a, const uchar* b) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// Two clones chosen once at load time (ifunc): the POPCNT instruction on every x86-64 CPU since 2008, the
+// generic bit count elsewhere (the build targets baseline x86-64, which has no POPCNT).
+__attribute__((target_clones("popcnt", "default")))
+#endif
+int descriptorDistance(const uchar* a, const uchar* b) {
   int d = 0;
   for (int i = 0; i < 4; ++i) {
     uint64_t x, y;
@@ -35,21 +20,6 @@ __attribute__((target("popcnt"))) int distancePopcnt(const uchar* a, const uchar
     d += __builtin_popcountll(x ^ y);
   }
   return d;
-}
-
-bool cpuHasPopcnt() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("popcnt");
-}
-#endif
-}  // namespace
-
-int descriptorDistance(const uchar* a, const uchar* b) {
-#if defined(__x86_64__) && defined(__GNUC__)
-  static const bool popcnt = cpuHasPopcnt();
-  if (popcnt) return distancePopcnt(a, b);
-#endif
-  return distanceSwar(a, b);
 }
 
 // ---------------------------------------------------------------------------------------------- MapPoint
