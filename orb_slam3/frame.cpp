@@ -73,7 +73,10 @@ void Features::featuresInArea(float x, float y, float r, int min_level, int max_
   const bool check_levels = (min_level > 0) || (max_level >= 0);
   for (int ix = min_cx; ix <= max_cx; ++ix)
     for (int iy = min_cy; iy <= max_cy; ++iy)
-      for (size_t i : grid[ix][iy]) {
+      for (uint32_t k = grid_start[static_cast<size_t>(ix * kGridRows + iy)],
+                    end = grid_start[static_cast<size_t>(ix * kGridRows + iy + 1)];
+           k < end; ++k) {
+        const size_t i = grid_items[k];
         const cv::KeyPoint& kp = keys_un[i];
         if (check_levels) {
           if (kp.octave < min_level) continue;
@@ -118,11 +121,21 @@ std::shared_ptr<Features> buildFeatures(std::vector<cv::KeyPoint> keys, cv::Mat 
       f->depth[i] = -1.0f;
     }
   }
-  f->grid.assign(Features::kGridCols, std::vector<std::vector<size_t>>(Features::kGridRows));
+  // Counting sort by cell: indices stay in increasing order within each cell.
+  constexpr size_t kCells = static_cast<size_t>(Features::kGridCols) * Features::kGridRows;
+  std::vector<int32_t> cell_of(n, -1);
+  f->grid_start.assign(kCells + 1, 0);
   for (size_t i = 0; i < n; ++i) {
     int gx, gy;
-    if (f->posInGrid(f->keys_un[i], &gx, &gy)) f->grid[gx][gy].push_back(i);
+    if (!f->posInGrid(f->keys_un[i], &gx, &gy)) continue;
+    cell_of[i] = gx * Features::kGridRows + gy;
+    ++f->grid_start[static_cast<size_t>(cell_of[i]) + 1];
   }
+  for (size_t c = 0; c < kCells; ++c) f->grid_start[c + 1] += f->grid_start[c];
+  f->grid_items.resize(f->grid_start[kCells]);
+  std::vector<uint32_t> fill(f->grid_start.begin(), f->grid_start.end() - 1);
+  for (size_t i = 0; i < n; ++i)
+    if (cell_of[i] >= 0) f->grid_items[fill[static_cast<size_t>(cell_of[i])]++] = static_cast<uint32_t>(i);
   return f;
 }
 }  // namespace

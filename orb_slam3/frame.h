@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -51,7 +52,11 @@ struct Features {
   std::vector<float> depth_measured;  ///< as read from the depth map (before rolling-shutter compensation)
   std::vector<float> u_right;         ///< virtual right coordinate, < 0 when unknown
   cv::Mat descriptors;                ///< N x 32, CV_8U
-  std::vector<std::vector<std::vector<size_t>>> grid;  ///< [col][row] -> keypoint indices
+  /// Keypoint indices by grid cell, in increasing order within a cell: cell (col, row) holds
+  /// grid_items[grid_start[c] .. grid_start[c + 1]) with c = col * kGridRows + row (one allocation per frame
+  /// instead of one vector per cell).
+  std::vector<uint32_t> grid_start;
+  std::vector<uint32_t> grid_items;
 
   size_t size() const { return keys_un.size(); }
   /// Keypoints whose undistorted position lies within r of (x, y) (square window), optionally
