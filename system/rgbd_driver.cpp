@@ -129,10 +129,9 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   sampleResources(true);
   // Frame pipeline: while frame i is tracked (or fed), workers read the next frames and extract their ORB
   // features (framePipelineDepth() in flight), so the frame rate is set by the tracker rather than by the
-  // sum of the stages. Off with
-  // --realtime (a frame exists only from its timestamp on) and --deterministic (single-threaded by
-  // definition); tracking results do not depend on it (the extraction is the same function of the image on
-  // any thread).
+  // sum of the stages. Off with --realtime (a frame exists only from its timestamp on) and --deterministic
+  // (single-threaded by definition); tracking results do not depend on it (the extraction is the same
+  // function of the image on any thread).
   const bool pipelined = args.frame_pipeline && !args.realtime && !args.deterministic;
   std::optional<OrderedPrefetcher<PreparedFrame>> ahead;
   if (pipelined)
@@ -172,6 +171,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   }
   if (stopRequested()) interrupted = true;
   loop_end = std::chrono::steady_clock::now();  // the final line's FPS excludes the mapper's tail
+  ahead.reset();  // frames still being prepared (after a stop or a bad frame) finish before the shutdown
   if (interrupted && !args.quiet) std::fprintf(stderr, "\nstopping (Ctrl-C): saving what exists...\n");
   if (live) live->setPhase(interrupted || frame_error ? "stopping" : "final mapping");
   // After a bad frame the mapper stops promptly too (as on Ctrl-C): the run ends with an error.
