@@ -226,15 +226,17 @@ cv::Mat grayOf(const ImageRGB8& rgb) {
 }
 }  // namespace
 
-ExtractedFeatures Tracker::extractFeatures(const ImageRGB8& rgb) const {
+ExtractedFeatures extractFeatures(const OrbExtractor& extractor, const ImageRGB8& rgb) {
   const auto t0 = std::chrono::steady_clock::now();
   ExtractedFeatures f;
   f.width = rgb.width();
   f.height = rgb.height();
-  extractor_.extract(grayOf(rgb), &f.keys, &f.descriptors);
+  extractor.extract(grayOf(rgb), &f.keys, &f.descriptors);
   f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return f;
 }
+
+ExtractedFeatures Tracker::extractFeatures(const ImageRGB8& rgb) const { return orb::extractFeatures(extractor_, rgb); }
 
 TrackResult Tracker::track(const ImageRGB8& rgb, const ImageF& depth, double timestamp) {
   return trackFrame(rgb, depth, timestamp, nullptr);

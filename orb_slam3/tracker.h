@@ -62,6 +62,10 @@ struct ExtractedFeatures {
   double seconds = 0;              ///< wall time of the extraction, grey conversion included
 };
 
+/// Grey conversion (images arrive in R, G, B order) and ORB extraction of `rgb` with `extractor`: the tracker's
+/// frame features, and the mapping-only feeder's keyframe keypoints.
+ExtractedFeatures extractFeatures(const OrbExtractor& extractor, const ImageRGB8& rgb);
+
 /// The poses of one map. A reset (tracking lost while the map has too few keyframes to relocalise in)
 /// starts a new map in a new world frame, as ORB-SLAM3's Atlas does; the earlier map's poses are kept as
 /// they were at the reset, not dropped.

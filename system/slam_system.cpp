@@ -3,8 +3,6 @@
 #include <filesystem>
 #include <fstream>
 
-#include <opencv2/imgproc.hpp>
-
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/trajectory_io.h"
@@ -154,16 +152,10 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
     fo.max_points_new_keyframe = orb::TrackerOptions{}.max_points_new_keyframe;
     auto extractor = std::make_shared<orb::OrbExtractor>(orb::extractorOptions(*tracker_settings));
     gt_feeder_ = std::make_unique<GtKeyframeFeeder>(fo, [extractor](const ImageRGB8& rgb) {
-      cv::Mat gray;
-      // The tracker's conversion (Camera.RGB: images arrive in RGB order).
-      cv::cvtColor(cv::Mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data())), gray,
-                   cv::COLOR_RGB2GRAY);
-      std::vector<cv::KeyPoint> keys;
-      cv::Mat descriptors;
-      extractor->extract(gray, &keys, &descriptors);
+      const orb::ExtractedFeatures f = orb::extractFeatures(*extractor, rgb);  // the tracker's own extraction
       std::vector<Eigen::Vector2f> out;
-      out.reserve(keys.size());
-      for (const cv::KeyPoint& kp : keys) out.emplace_back(kp.pt.x, kp.pt.y);
+      out.reserve(f.keys.size());
+      for (const cv::KeyPoint& kp : f.keys) out.emplace_back(kp.pt.x, kp.pt.y);
       return out;
     });
   } else {
