@@ -4,6 +4,7 @@
 // the tracker alone, not by the tracker plus the decoding and extraction of each frame.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -18,8 +19,7 @@ namespace geogs {
 /// extracting a frame takes about twice as long as tracking it on one core, and the tracker, local mapping
 /// and the mapper need their own cores; beyond 4 the queue only holds more decoded frames in memory.
 inline int framePipelineDepth() {
-  const unsigned n = std::thread::hardware_concurrency();
-  return n >= 16 ? 4 : (n >= 4 ? static_cast<int>(n / 4) : 1);
+  return std::clamp(static_cast<int>(std::thread::hardware_concurrency() / 4), 1, 4);
 }
 
 template <class T>

@@ -155,21 +155,6 @@ Frame Frame::fromKeypoints(uint64_t frame_id, double ts, std::vector<cv::KeyPoin
   return fr;
 }
 
-namespace {
-std::vector<cv::KeyPoint> extracted(const cv::Mat& gray, const OrbExtractor& extractor, cv::Mat* desc) {
-  std::vector<cv::KeyPoint> keys;
-  extractor.extract(gray, &keys, desc);
-  return keys;
-}
-}  // namespace
-
-Frame::Frame(uint64_t frame_id, double ts, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
-             std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion) {
-  cv::Mat desc;
-  std::vector<cv::KeyPoint> keys = extracted(gray, extractor, &desc);
-  *this = Frame(frame_id, ts, std::move(keys), std::move(desc), depth_m, std::move(calib), motion);
-}
-
 Frame::Frame(uint64_t frame_id, double ts, std::vector<cv::KeyPoint> keys, cv::Mat desc, const cv::Mat& depth_m,
              std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion)
     : id(frame_id), timestamp(ts) {

@@ -73,15 +73,11 @@ struct Features {
 class Frame {
  public:
   Frame() = default;
-  /// Extracts ORB features from `gray`, looks up depth (metres) at each keypoint. With
-  /// calib->readout_seconds > 0 and a `motion` (the camera's twist during this frame, e.g. the motion
-  /// model's), the undistorted keypoints and their depths are moved to the middle row's capture time
-  /// (compensateRollingShutter); without a motion the frame is taken as global-shutter.
-  Frame(uint64_t id, double timestamp, const cv::Mat& gray, const cv::Mat& depth_m, const OrbExtractor& extractor,
-        std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion = nullptr);
-
-  /// The same frame from features extracted beforehand (OrbExtractor::extract on this image's grey
-  /// conversion, e.g. on another thread): depth lookup, undistortion and rolling shutter as above.
+  /// A frame from the ORB features extracted from its image (OrbExtractor::extract, on any thread): looks up
+  /// depth (metres) at each keypoint. With calib->readout_seconds > 0 and a `motion` (the camera's twist
+  /// during this frame, e.g. the motion model's), the undistorted keypoints and their depths are moved to the
+  /// middle row's capture time (compensateRollingShutter); without a motion the frame is taken as
+  /// global-shutter.
   Frame(uint64_t id, double timestamp, std::vector<cv::KeyPoint> keys, cv::Mat descriptors, const cv::Mat& depth_m,
         std::shared_ptr<const FrameCalibration> calib, const CameraTwist* motion = nullptr);
 

@@ -218,20 +218,14 @@ bool Tracker::markLost() {
   return false;
 }
 
-namespace {
-cv::Mat grayOf(const ImageRGB8& rgb) {
-  cv::Mat gray;
-  cv::cvtColor(cv::Mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data())), gray, cv::COLOR_RGB2GRAY);
-  return gray;
-}
-}  // namespace
-
 ExtractedFeatures extractFeatures(const OrbExtractor& extractor, const ImageRGB8& rgb) {
   const auto t0 = std::chrono::steady_clock::now();
   ExtractedFeatures f;
   f.width = rgb.width();
   f.height = rgb.height();
-  extractor.extract(grayOf(rgb), &f.keys, &f.descriptors);
+  cv::Mat gray;
+  cv::cvtColor(cv::Mat(rgb.height(), rgb.width(), CV_8UC3, const_cast<uint8_t*>(rgb.data())), gray, cv::COLOR_RGB2GRAY);
+  extractor.extract(gray, &f.keys, &f.descriptors);
   f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return f;
 }
@@ -274,11 +268,13 @@ TrackResult Tracker::trackFrame(const ImageRGB8& rgb, const ImageF& depth, doubl
   CameraTwist motion;
   const bool rs = calib_->readout_seconds > 0 && velocity_valid_ && velocity_dt_ > 0;
   if (rs) motion = twistFromStep(velocity_, velocity_dt_);
-  if (features)
-    cur_ = Frame(frame_counter_++, timestamp, std::move(features->keys), std::move(features->descriptors), depth_mat,
-                 calib_, rs ? &motion : nullptr);
-  else
-    cur_ = Frame(frame_counter_++, timestamp, grayOf(rgb), depth_mat, extractor_, calib_, rs ? &motion : nullptr);
+  ExtractedFeatures own;
+  if (!features) {
+    own = extractFeatures(rgb);
+    features = &own;
+  }
+  cur_ = Frame(frame_counter_++, timestamp, std::move(features->keys), std::move(features->descriptors), depth_mat,
+               calib_, rs ? &motion : nullptr);
   if (options_.dense.weight > 0) {
     if (!dense_rays_) dense_rays_ = std::make_shared<const RayTable>(settings_.camera);
     cur_dense_ = std::make_shared<const DepthImageModel>(dense_rays_, depth_mat, options_.dense);

@@ -29,12 +29,12 @@ BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 CFG=/tmp/geogs_cfg_quality; mkdir -p "$CFG"
 for v in $VARIANTS; do
   # "<variant>-noed": the shipped file with error-guided densification switched off (an experiment, not a file).
-  base=${v%-noed}; base=${base%-edfull}; noed=()
-  [[ "$v" == *-noed ]] && noed=(-e 's/^\(  enabled:\) *true/\1 false/')
-  [[ "$v" == *-edfull ]] && noed=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
+  base=${v%-noed}; base=${base%-edfull}; edits=()
+  [[ "$v" == *-noed ]] && edits=(-e 's/^\(  enabled:\) *true/\1 false/')
+  [[ "$v" == *-edfull ]] && edits=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
   for cap in $CAPS; do
     sed -e 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' -e 's/^\(  budget:\) *[a-z_]*/\1 continuous/' \
-        -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "${noed[@]}" \
+        -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "${edits[@]}" \
         "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$CFG/${v}_cap$cap.yaml"
     grep -q "max_iterations_per_second: $cap" "$CFG/${v}_cap$cap.yaml" || { echo "cap key missing in $v" >&2; exit 5; }
   done

@@ -157,7 +157,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
         prepared.frame = seq->frame(static_cast<size_t>(i));
         if (args.realtime) pacer.waitFor(prepared.frame.timestamp);
       }
-      const FrameOutcome outcome = system.processFrame(prepared, intrinsics);
+      const FrameOutcome outcome = system.processFrame(prepared.frame, intrinsics, std::move(prepared.features));
       if (live) live->onFrame(outcome, prepared.frame.rgb);
     } catch (const InputError& e) {
       // A corrupt or missing file mid-sequence: stop there, but keep (and save) what the run has so far.

@@ -208,23 +208,15 @@ PreparedFrame SlamSystem::prepareFrame(Frame frame) const {
   return p;
 }
 
-FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics) {
-  return processFrame(frame, intrinsics, nullptr);
-}
-
-FrameOutcome SlamSystem::processFrame(const PreparedFrame& prepared, const PinholeIntrinsics& intrinsics) {
-  return processFrame(prepared.frame, intrinsics, prepared.features ? &*prepared.features : nullptr);
-}
-
 FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics,
-                                      const orb::ExtractedFeatures* features) {
+                                      std::optional<orb::ExtractedFeatures> features) {
   if (finished_) throwInputError("SlamSystem::processFrame", "called after finish()");
   FrameOutcome out;
   out.frame_index = frame.index;
   out.timestamp = frame.timestamp;
   ++frames_;
   if (tracker_) {
-    const orb::TrackResult r = features ? tracker_->track(frame.rgb, frame.depth, frame.timestamp, *features)
+    const orb::TrackResult r = features ? tracker_->track(frame.rgb, frame.depth, frame.timestamp, std::move(*features))
                                         : tracker_->track(frame.rgb, frame.depth, frame.timestamp);
     out.tracked = r.state == orb::TrackingState::Ok;
     out.keyframe = r.new_keyframe;

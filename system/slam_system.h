@@ -124,10 +124,10 @@ class SlamSystem {
 
   /// Tracks (or, with ground-truth poses, feeds) one frame in the caller's thread. Throws
   /// InputError for a frame whose size disagrees with the camera.
-  FrameOutcome processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics);
-  /// The same for a frame whose ORB features were extracted ahead by prepareFrame (a frame pipeline: the
-  /// next frame's extraction overlaps this one's tracking); outcomes equal processFrame(prepared.frame).
-  FrameOutcome processFrame(const PreparedFrame& prepared, const PinholeIntrinsics& intrinsics);
+  /// `features`: the frame's ORB features extracted ahead by prepareFrame (a frame pipeline: the next frame's
+  /// extraction overlaps this one's tracking); the outcome is the same as without them.
+  FrameOutcome processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics,
+                            std::optional<orb::ExtractedFeatures> features = std::nullopt);
   /// The frame with its ORB features extracted by the tracker's extractor (none without a tracker). Safe on
   /// any thread, also while processFrame runs on another.
   PreparedFrame prepareFrame(Frame frame) const;
@@ -158,8 +158,6 @@ class SlamSystem {
   const orb::Tracker* tracker() const { return tracker_.get(); }
 
  private:
-  FrameOutcome processFrame(const Frame& frame, const PinholeIntrinsics& intrinsics,
-                            const orb::ExtractedFeatures* features);
   void pollMapperStats();
   void monitorMain();
 
