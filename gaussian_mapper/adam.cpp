@@ -178,10 +178,32 @@ void Adam::keepRows(int gi, const torch::Tensor& keep_mask, const torch::Tensor&
   const std::string where = "Adam::keepRows(" + g.name + ")";
   checkShape(keep_mask, {g.exp_avg.size(0)}, where, "keep_mask");
   if (keep_mask.scalar_type() != torch::kBool) throwInputError(where, "keep_mask dtype", keep_mask.dtype(), "must be bool");
-  torch::Tensor m = g.exp_avg.index({keep_mask});
-  torch::Tensor v = g.exp_avg_sq.index({keep_mask});
-  if (!new_param.defined() || new_param.sizes() != m.sizes()) {
-    throwInputError(where, "new_param shape", shapeString(new_param), "must be " + shapeString(m) + " (old rows masked)");
+  const torch::Tensor idx = maskToIndices(keep_mask.to(g.exp_avg.device()));
+  std::vector<int64_t> want = g.exp_avg.sizes().vec();
+  want[0] = idx.size(0);
+  checkShape(new_param, want, where, "new_param");  // the old rows masked
+  gatherRows(gi, idx, new_param);
+}
+
+void Adam::gatherRows(int gi, const torch::Tensor& indices, const torch::Tensor& new_param) {
+  Group& g = mutableGroup(gi);
+  const std::string where = "Adam::gatherRows(" + g.name + ")";
+  if (!indices.defined() || indices.dim() != 1 || indices.scalar_type() != torch::kInt64)
+    throwInputError(where, "indices", shapeString(indices), "must be 1-D int64");
+  bool ok = new_param.defined() && new_param.dim() == g.exp_avg.dim() && new_param.size(0) >= indices.size(0);
+  for (int64_t d = 1; ok && d < new_param.dim(); ++d) ok = new_param.size(d) == g.exp_avg.size(d);
+  if (!ok)
+    throwInputError(where, "new_param shape", shapeString(new_param),
+                    "must have >= " + std::to_string(indices.size(0)) + " rows of " + shapeString(g.exp_avg) + "'s trailing shape");
+  const torch::Tensor idx = indices.to(g.exp_avg.device());
+  torch::Tensor m = g.exp_avg.index_select(0, idx), v = g.exp_avg_sq.index_select(0, idx);
+  const int64_t extra = new_param.size(0) - idx.size(0);
+  if (extra > 0) {
+    std::vector<int64_t> zshape = g.exp_avg.sizes().vec();
+    zshape[0] = extra;
+    const torch::Tensor zeros = torch::zeros(zshape, g.exp_avg.options());
+    m = torch::cat({m, zeros}, 0);
+    v = torch::cat({v, zeros}, 0);
   }
   g.exp_avg = std::move(m);
   g.exp_avg_sq = std::move(v);

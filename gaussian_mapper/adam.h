@@ -79,6 +79,9 @@ class Adam {
   void appendRows(int g, const torch::Tensor& new_param);
   /// new_param = old_param[keep]: moments are masked by the same bool mask (size = old rows).
   void keepRows(int g, const torch::Tensor& keep_mask, const torch::Tensor& new_param);
+  /// new_param = cat(old_param[indices], extra rows): moments are gathered at `indices` (int64 (K), rows of the
+  /// old param) and get zero rows for the rest of new_param. No host synchronisation.
+  void gatherRows(int g, const torch::Tensor& indices, const torch::Tensor& new_param);
   /// Resets the moments of rows `rows_mask` to zero and rebinds to `new_param` (same shape); used
   /// when values are overwritten wholesale (3DGS's opacity reset replaces the optimizer tensor).
   void resetRows(int g, const torch::Tensor& rows_mask, const torch::Tensor& new_param);

@@ -52,15 +52,46 @@ torch::Tensor quaternionToRotation(const torch::Tensor& q_in) {
   return torch::stack({r0, r1, r2}, 1);
 }
 
-torch::Tensor pruneMask(const GaussianModel& model, const DensityControlOptions& o, double scene_extent) {
-  torch::NoGradGuard no_grad;
-  torch::Tensor mask = (model.opacities() < o.min_opacity).view({-1});
-  if (o.max_screen_size > 0.0) mask = torch::logical_or(mask, model.maxRadii2D() > o.max_screen_size);
-  if (o.max_world_size_factor > 0.0) {
-    const torch::Tensor max_scale = std::get<0>(model.scales().max(1));
-    mask = torch::logical_or(mask, max_scale > o.max_world_size_factor * scene_extent);
-  }
+// The prune test of 3DGS on given values: opacity (M) < min_opacity, or (when on) max screen radius (M) >
+// max_screen_size, or max world scale (M) > factor * extent. An undefined `max_radii` skips the screen test
+// (rows that have not been rendered since they were made: their radii are 0).
+torch::Tensor pruneTest(const torch::Tensor& opacity, const torch::Tensor& max_radii, const torch::Tensor& max_scale,
+                        const DensityControlOptions& o, double scene_extent) {
+  torch::Tensor mask = opacity < o.min_opacity;
+  if (o.max_screen_size > 0.0 && max_radii.defined()) mask = torch::logical_or(mask, max_radii > o.max_screen_size);
+  if (o.max_world_size_factor > 0.0) mask = torch::logical_or(mask, max_scale > o.max_world_size_factor * scene_extent);
   return mask;
+}
+
+// Row indices of the `count` true entries of a bool vector, ascending, without reading anything back: the
+// i-th true entry is where the running count of trues first reaches i + 1.
+torch::Tensor indicesOfTrue(const torch::Tensor& mask, int64_t count) {
+  const torch::Tensor running = torch::cumsum(mask.to(torch::kInt64), 0);
+  return torch::searchsorted(running, torch::arange(1, count + 1, running.options()));
+}
+
+GaussianTensors selectRows(const GaussianTensors& t, const torch::Tensor& idx) {
+  GaussianTensors r;
+  r.means = t.means.index_select(0, idx);
+  r.features_dc = t.features_dc.index_select(0, idx);
+  r.features_rest = t.features_rest.index_select(0, idx);
+  r.log_scales = t.log_scales.index_select(0, idx);
+  r.rotations = t.rotations.index_select(0, idx);
+  r.opacity_logits = t.opacity_logits.index_select(0, idx);
+  r.keyframe_ids = t.keyframe_ids.index_select(0, idx);
+  return r;
+}
+
+GaussianTensors concatRows(const GaussianTensors& a, const GaussianTensors& b) {
+  GaussianTensors r;
+  r.means = torch::cat({a.means, b.means}, 0);
+  r.features_dc = torch::cat({a.features_dc, b.features_dc}, 0);
+  r.features_rest = torch::cat({a.features_rest, b.features_rest}, 0);
+  r.log_scales = torch::cat({a.log_scales, b.log_scales}, 0);
+  r.rotations = torch::cat({a.rotations, b.rotations}, 0);
+  r.opacity_logits = torch::cat({a.opacity_logits, b.opacity_logits}, 0);
+  r.keyframe_ids = torch::cat({a.keyframe_ids, b.keyframe_ids}, 0);
+  return r;
 }
 
 }  // namespace
@@ -68,11 +99,18 @@ torch::Tensor pruneMask(const GaussianModel& model, const DensityControlOptions&
 int64_t prune(GaussianModel& model, Adam* adam, const DensityControlOptions& options, double scene_extent) {
   options.Check();
   checkExtent(scene_extent, "prune");
-  if (model.size() == 0) return 0;
-  const torch::Tensor mask = pruneMask(model, options, scene_extent);
-  const int64_t n = mask.sum().item<int64_t>();
-  if (n > 0) model.remove(mask, adam);
-  return n;
+  const int64_t n = model.size();
+  if (n == 0) return 0;
+  torch::Tensor keep;
+  {
+    torch::NoGradGuard no_grad;
+    keep = torch::logical_not(pruneTest(model.opacities().view({-1}), model.maxRadii2D(),
+                                        std::get<0>(model.scales().max(1)), options, scene_extent));
+  }
+  const torch::Tensor kept = maskToIndices(keep);  // the one host read
+  const int64_t removed = n - kept.size(0);
+  if (removed > 0) model.gatherAndAppend(kept, nullptr, adam);
+  return removed;
 }
 
 DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityControlOptions& o, double scene_extent,
@@ -80,45 +118,62 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
   o.Check();
   checkExtent(scene_extent, "densifyAndPrune");
   DensifySummary sum;
-  sum.before = model.size();
-  if (model.size() == 0) return sum;
+  const int64_t n = sum.before = model.size();
+  if (n == 0) return sum;
+  const int64_t k = o.split_count;
+  torch::NoGradGuard no_grad;
 
-  torch::Tensor grads, max_scale;
-  {
-    torch::NoGradGuard no_grad;
-    // Mean view-space gradient norm over the views that saw the Gaussian (0 when never seen).
-    grads = (model.gradAccum() / model.gradDenom()).view({-1});
-    grads = torch::where(torch::isnan(grads), torch::zeros_like(grads), grads);
-    max_scale = std::get<0>(model.scales().max(1));
-  }
+  // ---- which rows clone, split, and which of the rows that exist afterwards the prune removes ----------
+  // Mean view-space gradient norm over the views that saw the Gaussian (0 when never seen).
+  torch::Tensor grads = (model.gradAccum() / model.gradDenom()).view({-1});
+  grads = torch::where(torch::isnan(grads), torch::zeros_like(grads), grads);
+  const torch::Tensor max_scale = std::get<0>(model.scales().max(1));
   const double size_limit = o.percent_dense * scene_extent;
   const torch::Tensor high_grad = grads >= o.grad_threshold;
   const torch::Tensor clone_mask = torch::logical_and(high_grad, max_scale <= size_limit);
   const torch::Tensor split_mask = torch::logical_and(high_grad, max_scale > size_limit);
+  // The prune runs on the densified set: originals (clone parents with their TPD opacity, split parents
+  // gone), clones (the parent's values, no radii yet) and children (the parent's opacity, scales / 0.8 k,
+  // no radii yet). Its test is evaluated here on the parents' rows, so that every count is known at once.
+  const torch::Tensor logits = model.opacityLogits();
+  const torch::Tensor clone_logits = o.tpd ? transmittancePreservingLogit(logits) : logits;
+  const torch::Tensor opacity = torch::sigmoid(logits).view({-1});
+  const torch::Tensor clone_opacity = o.tpd ? torch::sigmoid(clone_logits).view({-1}) : opacity;
+  const torch::Tensor original_opacity = torch::where(clone_mask, clone_opacity, opacity);
+  const torch::Tensor child_max_scale =
+      std::get<0>(torch::exp(torch::log(model.scales() / (0.8 * static_cast<double>(k)))).max(1));
+  const torch::Tensor keep_original = torch::logical_and(
+      torch::logical_not(split_mask),
+      torch::logical_not(pruneTest(original_opacity, model.maxRadii2D(), max_scale, o, scene_extent)));
+  const torch::Tensor keep_clone =
+      torch::logical_and(clone_mask, torch::logical_not(pruneTest(clone_opacity, {}, max_scale, o, scene_extent)));
+  const torch::Tensor keep_children =
+      torch::logical_and(split_mask, torch::logical_not(pruneTest(opacity, {}, child_max_scale, o, scene_extent)));
+  // The one host read of the step: five counts in one copy.
+  const torch::Tensor counts = torch::stack({clone_mask.sum(), split_mask.sum(), keep_original.sum(), keep_clone.sum(),
+                                             keep_children.sum()})
+                                   .to(torch::kCPU);
+  const int64_t* c = counts.data_ptr<int64_t>();
+  sum.cloned = c[0];
+  sum.split = c[1];
 
   // ---- clone: duplicate in place (3DGS densify_and_clone) --------------------------------------
-  const torch::Tensor clone_idx = maskToIndices(clone_mask);
-  sum.cloned = clone_idx.size(0);
-  if (sum.cloned > 0) {
-    GaussianTensors clones = model.rows(clone_idx);
-    if (o.tpd) {
-      torch::NoGradGuard no_grad;
-      // TPD (paper Eq. 11): parent and clone both get alpha_hat = 1 - sqrt(1 - alpha).
-      // Evaluated in logit space: sigmoid(l) rounds to exactly 1 in float for l > ~17, and
-      // logit(1 - sqrt(1 - 1)) = +inf would poison the map (seen on GPU at full resolution).
-      clones.opacity_logits = transmittancePreservingLogit(clones.opacity_logits);
-      model.assignRows(kOpacityLogits, clone_idx, clones.opacity_logits);
-    }
-    model.append(clones, adam);
+  const torch::Tensor clone_idx = indicesOfTrue(clone_mask, sum.cloned);
+  GaussianTensors clones = model.rows(clone_idx);
+  if (o.tpd && sum.cloned > 0) {
+    // TPD (paper Eq. 11): parent and clone both get alpha_hat = 1 - sqrt(1 - alpha).
+    // Evaluated in logit space: sigmoid(l) rounds to exactly 1 in float for l > ~17, and
+    // logit(1 - sqrt(1 - 1)) = +inf would poison the map (seen on GPU at full resolution).
+    clones.opacity_logits = transmittancePreservingLogit(clones.opacity_logits);
+    model.assignRows(kOpacityLogits, clone_idx, clones.opacity_logits);
   }
+  clones = selectRows(clones, indicesOfTrue(keep_clone.index_select(0, clone_idx), c[3]));
 
   // ---- split: split_count samples from N(mean, Sigma), scales / (0.8 N) (3DGS densify_and_split)
-  const torch::Tensor split_idx = maskToIndices(split_mask);
-  sum.split = split_idx.size(0);
-  if (sum.split > 0) {
-    const int64_t k = o.split_count;
-    GaussianTensors parents = model.rows(split_idx);
-    torch::NoGradGuard no_grad;
+  const torch::Tensor split_idx = indicesOfTrue(split_mask, sum.split);
+  GaussianTensors children;
+  {
+    const GaussianTensors parents = model.rows(split_idx);
     const torch::Tensor stds = torch::exp(parents.log_scales).repeat({k, 1});  // (k M, 3)
     torch::Tensor unit;
     if (generator_seed >= 0) {
@@ -130,7 +185,6 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
     }
     const torch::Tensor samples = unit * stds;  // z ~ N(0, diag(s^2)) in the Gaussian's frame
     const torch::Tensor rots = quaternionToRotation(parents.rotations).repeat({k, 1, 1});
-    GaussianTensors children;
     // x = R z + mu ~ N(mu, R S S^T R^T) = N(mu, Sigma)
     children.means = torch::bmm(rots, samples.unsqueeze(-1)).squeeze(-1) + parents.means.repeat({k, 1});
     // 0.8 * N: 3DGS's empirical shrink so that N children roughly cover the parent's extent.
@@ -140,17 +194,17 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
     children.features_rest = parents.features_rest.repeat({k, 1, 1});
     children.opacity_logits = parents.opacity_logits.repeat({k, 1});
     children.keyframe_ids = parents.keyframe_ids.repeat({k});
-    model.append(children, adam);
-    // Remove the parents (their indices are unchanged by the appends, which add rows at the end).
-    torch::Tensor remove = torch::zeros({model.size()}, torch::TensorOptions().dtype(torch::kBool).device(model.device()));
-    remove.index_fill_(0, split_idx, true);
-    model.remove(remove, adam);
+    // Children in blocks of one sample per parent; all children of a parent share its prune test.
+    const torch::Tensor kept_parent = keep_children.index_select(0, split_idx).repeat({k});
+    children = selectRows(children, indicesOfTrue(kept_parent, k * c[4]));
   }
 
-  // ---- prune (uses the radii recorded before densification, see density_control.h) ------------
-  sum.pruned = prune(model, adam, o, scene_extent);
+  // ---- one rebuild: surviving originals (split parents removed), then kept clones, then kept children -----
+  const GaussianTensors extra = concatRows(clones, children);
+  model.gatherAndAppend(indicesOfTrue(keep_original, c[2]), &extra, adam);
   model.resetDensificationStats();
   sum.after = model.size();
+  sum.pruned = (n - sum.split + sum.cloned + k * sum.split) - sum.after;
   return sum;
 }
 

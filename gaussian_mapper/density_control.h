@@ -10,8 +10,11 @@
 //              0.8 * split_count (3DGS), same rotation, SH and opacity (tpd does not apply).
 //   * prune  : opacity < min_opacity, or (max_screen_size > 0) max 2D radius > max_screen_size, or
 //              (max_world_size_factor > 0) max world scale > factor * scene_extent.
-// All as torch ops on the model's device; optimizer moments of survivors are kept, new rows start
-// at zero (GaussianModel::append/keep).
+// All as torch ops on the model's device with one host read per call (the five row counts, read together:
+// the prune test of the densified set is evaluated on the parents' rows before it exists); the model is
+// rebuilt in one gather + append per tensor, optimizer moments of survivors kept, new rows at zero
+// (GaussianModel::gatherAndAppend). The seeded split sampling (generator_seed >= 0) adds a host-to-device
+// copy of the normals (a stream synchronisation on CUDA); the default unseeded one draws on the device.
 #pragma once
 
 #include <cstdint>

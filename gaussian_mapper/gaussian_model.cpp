@@ -201,19 +201,49 @@ void GaussianModel::append(const GaussianTensors& r, Adam* adam) {
 
 void GaussianModel::keep(const torch::Tensor& keep_mask, Adam* adam) {
   const std::string where = "GaussianModel::keep";
-  checkAdam(adam, where.c_str());
   checkShape(keep_mask, {size()}, where, "keep_mask");
   if (keep_mask.scalar_type() != torch::kBool) throwInputError(where, "keep_mask dtype", keep_mask.dtype(), "must be bool");
-  const torch::Tensor mask = keep_mask.to(device_);
+  // One mask -> index conversion (the one host read) for all tensors, instead of one per masked index.
+  gatherAndAppend(maskToIndices(keep_mask.to(device_)), nullptr, adam);
+}
+
+void GaussianModel::gatherAndAppend(const torch::Tensor& indices, const GaussianTensors* extra, Adam* adam) {
+  const std::string where = "GaussianModel::gatherAndAppend";
+  checkAdam(adam, where.c_str());
+  if (!indices.defined() || indices.dim() != 1 || indices.scalar_type() != torch::kInt64)
+    throwInputError(where, "indices", shapeString(indices), "must be 1-D int64");
+  const int64_t m = extra ? extra->size() : 0;
+  const int64_t k = shCoeffs() - 1;
+  if (extra) {
+    checkShape(extra->means, {m, 3}, where, "means");
+    checkShape(extra->features_dc, {m, 1, 3}, where, "features_dc");
+    checkShape(extra->features_rest, {m, k, 3}, where, "features_rest");
+    checkShape(extra->log_scales, {m, 3}, where, "log_scales");
+    checkShape(extra->rotations, {m, 4}, where, "rotations");
+    checkShape(extra->opacity_logits, {m, 1}, where, "opacity_logits");
+    checkShape(extra->keyframe_ids, {m}, where, "keyframe_ids");
+  }
+  const torch::Tensor idx = indices.to(device_);
+  const auto opt = torch::TensorOptions().dtype(dtype_).device(device_);
+  torch::NoGradGuard no_grad;
+  auto withExtra = [&](torch::Tensor gathered, const torch::Tensor& rows) {
+    return m > 0 ? torch::cat({gathered, rows.detach().to(gathered.options())}, 0) : gathered;
+  };
   for (int g = 0; g < kNumParamGroups; ++g) {
     const size_t gi = static_cast<size_t>(g);
-    setParam(static_cast<ParamGroup>(g), params_[gi].detach().index({mask}));
-    if (adam) adam->keepRows(g, mask, params_[gi]);
+    const torch::Tensor* rows = nullptr;
+    if (extra) {
+      const torch::Tensor* all[kNumParamGroups] = {&extra->means, &extra->features_dc, &extra->features_rest,
+                                                   &extra->log_scales, &extra->rotations, &extra->opacity_logits};
+      rows = all[g];
+    }
+    setParam(static_cast<ParamGroup>(g), withExtra(params_[gi].detach().index_select(0, idx), rows ? *rows : torch::Tensor()));
+    if (adam) adam->gatherRows(g, idx, params_[gi]);
   }
-  keyframe_ids_ = keyframe_ids_.index({mask});
-  grad_accum_ = grad_accum_.index({mask});
-  grad_denom_ = grad_denom_.index({mask});
-  max_radii2d_ = max_radii2d_.index({mask});
+  keyframe_ids_ = withExtra(keyframe_ids_.index_select(0, idx), extra ? extra->keyframe_ids : torch::Tensor());
+  grad_accum_ = withExtra(grad_accum_.index_select(0, idx), torch::zeros({m, 1}, opt));
+  grad_denom_ = withExtra(grad_denom_.index_select(0, idx), torch::zeros({m, 1}, opt));
+  max_radii2d_ = withExtra(max_radii2d_.index_select(0, idx), torch::zeros({m}, opt));
 }
 
 void GaussianModel::remove(const torch::Tensor& remove_mask, Adam* adam) {

@@ -129,6 +129,10 @@ class GaussianModel {
   void append(const GaussianTensors& rows, Adam* adam = nullptr);
   /// Keeps rows where keep_mask (N, bool) is true; moments and stats of survivors are preserved.
   void keep(const torch::Tensor& keep_mask, Adam* adam = nullptr);
+  /// Replaces the rows by rows `indices` (int64 (K), any order) of the current ones followed by `extra`
+  /// (may be null), in one pass over every tensor: gathered rows keep their optimizer moments and
+  /// densification statistics, the extra rows start at zero. No host synchronisation.
+  void gatherAndAppend(const torch::Tensor& indices, const GaussianTensors* extra, Adam* adam = nullptr);
   /// Removes rows where remove_mask (N, bool) is true (keep(!remove_mask)).
   void remove(const torch::Tensor& remove_mask, Adam* adam = nullptr);
   /// Detached copies of the rows `indices` (int64 (M)) or `mask` (bool (N)).

@@ -248,6 +248,78 @@ TEST(DensityControl, PruneMasks) {
   EXPECT_TRUE(torch::equal(kf_nw, torch::tensor({2, 3}, torch::kInt64)));
 }
 
+TEST(DensityControl, OneRebuildEqualsDensifyingThenPruningTheDensifiedSet) {
+  // densifyAndPrune evaluates the prune test of the densified set on the parents' rows (one host read for
+  // every count) and rebuilds the model once. The reference is the order 3DGS runs: densify (clones and
+  // children appended, split parents removed), then prune the set that exists then. 600 float Gaussians with
+  // clones, splits and prunes in every block: TPD clones below min_opacity with their parents (alpha < ~0.1
+  // gives alpha_hat < 0.05), split children whose scale / 1.6 still exceeds the world-size bound, parents
+  // whose children survive. Everything must agree exactly: values, order, keyframe ids, Adam moments.
+  const int64_t n = 600;
+  const auto kF = torch::TensorOptions().dtype(torch::kFloat32);
+  torch::manual_seed(41);
+  const torch::Tensor means = torch::randn({n, 3}, kF) + torch::tensor({0.f, 0.f, 3.f});
+  const torch::Tensor rgb = torch::rand({n, 3}, kF);
+  const torch::Tensor scales =
+      torch::exp(torch::empty({n, 1}, kF).uniform_(std::log(0.002), std::log(0.3))) * torch::tensor({1.f, 0.8f, 0.6f});
+  const torch::Tensor alpha = torch::empty({n}, kF).uniform_(0.01f, 0.99f);
+  const torch::Tensor grads = torch::where(torch::rand({n}, kF) < 0.6, torch::full({n}, 1e-3f, kF), torch::full({n}, 1e-5f, kF));
+  auto make = [&](GaussianModel& m, Adam& adam) {
+    m.add(means, rgb, scales, alpha, torch::arange(n, torch::kInt64));
+    adam = m.makeOptimizer(GaussianLearningRates{}, 1.0);
+    torch::manual_seed(42);
+    for (int g = 0; g < kNumParamGroups; ++g) {
+      torch::Tensor p = m.param(static_cast<ParamGroup>(g));
+      p.mutable_grad() = torch::randn_like(p);
+    }
+    adam.step();
+    adam.zeroGrad();
+    RenderResult r;
+    r.means2d = torch::zeros({n, 2}, kF).requires_grad_(true);
+    r.means2d.mutable_grad() = torch::stack({grads, torch::zeros_like(grads)}, 1);
+    r.visibility = torch::ones({n}, torch::kBool);
+    r.radii = torch::full({n}, 3, torch::kInt32);
+    m.addDensificationStats(r);
+  };
+  GaussianModel a(0, torch::kCPU, torch::kFloat32), b(0, torch::kCPU, torch::kFloat32);
+  Adam adam_a = a.makeOptimizer(GaussianLearningRates{}, 1.0), adam_b = adam_a;
+  make(a, adam_a);
+  make(b, adam_b);
+  DensityControlOptions o;
+  o.tpd = true;
+  o.min_opacity = 0.05;
+  o.max_screen_size = 0;  // the reference's separate prune sees radii reset by the densification
+  o.max_world_size_factor = 0.1;
+  const double extent = 1.0;  // clone / split boundary 0.01, world-size bound 0.1
+  const DensifySummary s = densifyAndPrune(a, &adam_a, o, extent, 5);
+  DensityControlOptions densify_only = o;
+  densify_only.min_opacity = 0;
+  densify_only.max_world_size_factor = 0;
+  const DensifySummary d = densifyAndPrune(b, &adam_b, densify_only, extent, 5);
+  const int64_t pruned = prune(b, &adam_b, o, extent);
+  EXPECT_EQ(s.cloned, d.cloned);
+  EXPECT_EQ(s.split, d.split);
+  EXPECT_EQ(s.pruned, pruned);
+  EXPECT_EQ(s.after, b.size());
+  EXPECT_EQ(s.after, n - s.split + s.cloned + 2 * s.split - s.pruned);
+  // Every block is exercised.
+  EXPECT_GT(s.cloned, 50);
+  EXPECT_GT(s.split, 50);
+  EXPECT_GT(s.pruned, 20);
+  ASSERT_EQ(d.after, n - s.split + s.cloned + 2 * s.split);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_TRUE(torch::equal(a.keyframeIds(), b.keyframeIds()));
+  for (int g = 0; g < kNumParamGroups; ++g) {
+    EXPECT_TRUE(torch::equal(a.param(static_cast<ParamGroup>(g)), b.param(static_cast<ParamGroup>(g)))) << g;
+    EXPECT_TRUE(torch::equal(adam_a.group(g).exp_avg, adam_b.group(g).exp_avg)) << g;
+    EXPECT_TRUE(torch::equal(adam_a.group(g).exp_avg_sq, adam_b.group(g).exp_avg_sq)) << g;
+    EXPECT_TRUE(adam_a.group(g).param.is_same(a.param(static_cast<ParamGroup>(g)))) << g;
+  }
+  // The densification statistics restart from zero at the new size.
+  EXPECT_EQ(a.gradAccum().size(0), a.size());
+  EXPECT_EQ(a.gradDenom().abs().max().item<float>(), 0.f);
+}
+
 TEST(DensityControl, ResetOpacityClampsAndZeroesMoments) {
   GaussianModel m = fourGaussians();
   Adam adam = m.makeOptimizer(GaussianLearningRates{}, 1.0);
