@@ -4,7 +4,8 @@
 //   * adamStepCuda: one Adam step (torch.optim.Adam semantics) fused with the chain rule through
 //     the parameter's activation and the re-activation of the updated parameter;
 //   * adamStepGroupsCuda: every parameter group's Adam step in one launch (the mapper's optimiser);
-//   * densificationStatsCuda: the density-control statistics of one iteration in one launch.
+//   * densificationStatsCuda: the density-control statistics of one iteration in one launch;
+//   * meanSquaredKnnDistancesCuda: the seeding / ED-footprint k-NN, exact (the host searches' doubles).
 // Plain C++ declarations (no CUDA or libtorch headers); all pointers are device pointers and
 // `stream` is a cudaStream_t. Defined only in CUDA builds of geogs_raster_cuda: call them under
 // `#if GEOGS_HAVE_CUDA_KERNELS` (the target's public compile definition).
@@ -107,5 +108,15 @@ void adamStepGroupsCuda(const AdamGroupArgs* groups, int num_groups, const uint8
 /// grad2d (n, 2) dL/dmeans2d; radii (n) int32; accum, denom, max_radii (n) float, updated in place.
 void densificationStatsCuda(const float* grad2d, const int32_t* radii, float* accum, float* denom, float* max_radii,
                             size_t n, void* stream);
+
+constexpr int kMaxKnn = 32;  // neighbours per query at most (the mapper's seeding.knn_k range)
+
+/// For each of the n points (dim = 2 or 3 floats per row, device memory, finite): the mean squared Euclidean
+/// distance to its min(k, n - 1) nearest OTHER points (duplicates count, at distance 0), or -1 when n == 1.
+/// Computed as the host searches compute it (gaussian_mapper/initialization.cpp): float squared distances
+/// with every operation rounded on its own, the kept ones summed ascending in double, so the results equal
+/// them bit for bit. Brute force (n^2 distance tests, no workspace, no host sync): meant for the
+/// 10^3 - 10^5 points of one seeding or ED step. points (n, dim) float; out (n) double. k in [1, kMaxKnn].
+void meanSquaredKnnDistancesCuda(const float* points, int64_t n, int dim, int k, double* out, void* stream);
 
 }  // namespace geogs::raster

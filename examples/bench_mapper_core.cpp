@@ -207,6 +207,11 @@ int main(int argc, char** argv) {
       rows.push_back(timeIt("footprint 3-NN, 16% of the pixels (grid)", o, dev, none, [&] {
         (void)geogs::mapper::detail::meanSquaredKnnDistances2dGrid(px.data(), px.size() / 2, 3);
       }));
+      if (dev.is_cuda()) {  // the mapper's path for CUDA seeds: the brute-force kernel on the device
+        const torch::Tensor t = torch::from_blob(px.data(), {static_cast<int64_t>(px.size() / 2), 2}, torch::kFloat32).to(dev);
+        rows.push_back(timeIt("footprint 3-NN, 16% of the pixels (CUDA kernel)", o, dev, none,
+                              [&] { (void)geogs::mapper::detail::meanSquaredKnnDistancesOf(t, 3); }));
+      }
     }
     {
       // The seeding k-NN (k = 3, 3DGS's rule): ~10 keyframes of depth at the keypoints, points on the surfaces
@@ -226,6 +231,11 @@ int main(int argc, char** argv) {
       rows.push_back(timeIt("seed 3-NN, 20k surface points (grid)", o, dev, none, [&] {
         (void)geogs::mapper::detail::meanSquaredKnnDistances3dGrid(xyz.data(), xyz.size() / 3, 3);
       }));
+      if (dev.is_cuda()) {
+        const torch::Tensor t = torch::from_blob(xyz.data(), {static_cast<int64_t>(xyz.size() / 3), 3}, torch::kFloat32).to(dev);
+        rows.push_back(timeIt("seed 3-NN, 20k surface points (CUDA kernel)", o, dev, none,
+                              [&] { (void)geogs::mapper::detail::meanSquaredKnnDistancesOf(t, 3); }));
+      }
     }
 
     if (o.viewer_width > 0) {

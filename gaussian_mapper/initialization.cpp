@@ -7,6 +7,14 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "gaussian_mapper/torch_utils.h"
+
+#if defined(GEOGS_MAPPER_CUDA) && defined(GEOGS_HAVE_CUDA_KERNELS)
+#include <c10/cuda/CUDAGuard.h>
+
+#include "cuda_rasterizer/cuda_ops.h"
+#define GEOGS_CUDA_KNN 1
+#endif
 
 namespace geogs::mapper {
 
@@ -242,6 +250,31 @@ std::vector<double> meanSquaredKnnDistances3dGrid(const float* xyz, size_t n, in
   return meanSquaredKnnDistancesGrid<3>(xyz, n, k);
 }
 
+torch::Tensor meanSquaredKnnDistancesOf(const torch::Tensor& points, int k) {
+  const char* where = "meanSquaredKnnDistancesOf";
+  checkShape(points, {-1, -1}, where, "points");
+  const int64_t n = points.size(0), dim = points.size(1);
+  if (dim != 2 && dim != 3) throwInputError(where, "points columns", dim, "must be 2 or 3");
+  if (k < 1 || k > 32) throwInputError(where, "k", k, "must be in [1, 32]");
+  const auto dbl = torch::TensorOptions().dtype(torch::kFloat64).device(points.device());
+  if (n == 0) return torch::empty({0}, dbl);
+  const torch::Tensor p = points.to(torch::kFloat32).contiguous();
+#ifdef GEOGS_CUDA_KNN
+  if (p.is_cuda() && n <= kCudaKnnMaxPoints) {
+    const c10::cuda::CUDAGuard guard(p.device());
+    torch::Tensor out = torch::empty({n}, dbl);
+    raster::meanSquaredKnnDistancesCuda(p.data_ptr<float>(), n, static_cast<int>(dim), k, out.data_ptr<double>(),
+                                        currentCudaStream(p.device()));
+    return out;
+  }
+#endif
+  const torch::Tensor host = p.to(torch::kCPU);
+  const std::vector<double> d2 = dim == 2 ? meanSquaredKnnDistancesGrid<2>(host.data_ptr<float>(), static_cast<size_t>(n), k)
+                                          : meanSquaredKnnDistancesGrid<3>(host.data_ptr<float>(), static_cast<size_t>(n), k);
+  return torch::from_blob(const_cast<double*>(d2.data()), {n}, torch::kFloat64).to(points.device(), /*non_blocking=*/false,
+                                                                                    /*copy=*/true);
+}
+
 }  // namespace detail
 
 void GaussianSeeds::append(const GaussianSeeds& other) {
@@ -420,39 +453,39 @@ torch::Tensor coverageLambda(const torch::Tensor& spacing_px, double initial_opa
 
 void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::Isometry3d& T_cam_world,
                          const PinholeIntrinsics& K, int k) {
-  using torch::indexing::Slice;
-  // Project every seed of every set; remember which (set, row) each projected point is.
-  std::vector<float> uv;
-  std::vector<std::pair<size_t, int64_t>> owner;
-  for (size_t si = 0; si < sets.size(); ++si) {
-    const GaussianSeeds& s = *sets[si];
-    if (s.empty()) continue;
-    const torch::Tensor pc = transformPoints(T_cam_world, s.points_in_world).to(torch::kCPU).contiguous();
-    const auto a = pc.accessor<float, 2>();
-    for (int64_t i = 0; i < pc.size(0); ++i) {
-      const double z = a[i][2];
-      if (!(z > 0)) continue;
-      const double u = static_cast<double>(a[i][0]) / z * K.fx + K.cx, v = static_cast<double>(a[i][1]) / z * K.fy + K.cy;
-      if (!(u >= -0.5 && v >= -0.5 && u <= K.width - 0.5 && v <= K.height - 0.5)) continue;
-      uv.push_back(static_cast<float>(u));
-      uv.push_back(static_cast<float>(v));
-      owner.emplace_back(si, i);
-    }
+  // Project every seed of every set (in double, on the seeds' device); keep those in front of the camera and
+  // inside the image, in set order, then row order.
+  std::vector<GaussianSeeds*> used;
+  std::vector<torch::Tensor> u_parts, v_parts, in_parts;
+  for (GaussianSeeds* s : sets) {
+    if (s->empty()) continue;
+    const torch::Tensor pc = transformPoints(T_cam_world, s->points_in_world).to(torch::kFloat64);
+    const torch::Tensor z = pc.select(1, 2);
+    const torch::Tensor u = pc.select(1, 0) / z * K.fx + K.cx, v = pc.select(1, 1) / z * K.fy + K.cy;
+    in_parts.push_back((z > 0) & (u >= -0.5) & (v >= -0.5) & (u <= K.width - 0.5) & (v <= K.height - 0.5));
+    u_parts.push_back(u);
+    v_parts.push_back(v);
+    used.push_back(s);
   }
-  const size_t n = owner.size();
-  if (n <= static_cast<size_t>(k)) return;
-  // A grid search (O(n), exact: the k-d tree's distances bit for bit) instead of nanoflann's tree: an ED step
-  // draws ~50k pixels at 640x480.
-  const std::vector<double> d2 = detail::meanSquaredKnnDistances2dGrid(uv.data(), n, k);
-  std::vector<float> spacing(n);
-  for (size_t i = 0; i < n; ++i) spacing[i] = static_cast<float>(std::max(1.0, std::sqrt(std::max(d2[i], 0.0))));
-  // Write back per set (on the CPU, then to the set's device).
-  std::vector<torch::Tensor> host(sets.size());
-  for (size_t si = 0; si < sets.size(); ++si)
-    if (!sets[si]->empty()) host[si] = sets[si]->spacing_px.to(torch::kCPU).contiguous().clone();
-  for (size_t i = 0; i < n; ++i) host[owner[i].first].data_ptr<float>()[owner[i].second] = spacing[i];
-  for (size_t si = 0; si < sets.size(); ++si)
-    if (!sets[si]->empty()) sets[si]->spacing_px = host[si].to(sets[si]->points_in_world.device());
+  if (used.empty()) return;
+  const torch::Tensor rows = maskToIndices(torch::cat(in_parts));  // the one host read: the projected count
+  const int64_t n = rows.size(0);
+  if (n <= static_cast<int64_t>(k)) return;
+  const torch::Tensor uv =
+      torch::stack({torch::cat(u_parts).index_select(0, rows), torch::cat(v_parts).index_select(0, rows)}, 1).to(torch::kFloat32);
+  // Exact k-NN among the projected seeds (the CUDA kernel on the GPU, the grid search on the host: the same
+  // doubles); an ED step draws ~50k pixels at 640x480.
+  const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(uv, k);
+  const torch::Tensor spacing = torch::clamp_min(torch::sqrt(torch::clamp_min(d2, 0.0)), 1.0).to(torch::kFloat32);
+  // Write back: the sets' spacings end to end, the projected rows overwritten, then split per set.
+  std::vector<torch::Tensor> old;
+  for (GaussianSeeds* s : used) old.push_back(s->spacing_px.to(torch::kFloat32));
+  torch::Tensor all = torch::cat(old).index_copy_(0, rows, spacing);
+  int64_t offset = 0;
+  for (GaussianSeeds* s : used) {
+    s->spacing_px = all.narrow(0, offset, s->size()).clone();
+    offset += s->size();
+  }
 }
 
 torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity) {
@@ -465,21 +498,12 @@ torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions
 torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor& fallback) {
   const int64_t n = points.size(0);
   if (n == 0) return torch::empty({0}, points.options());
-  const torch::Tensor host = points.to(torch::kCPU).to(torch::kFloat32).contiguous();
-  const torch::Tensor fb = fallback.to(torch::kCPU).to(torch::kFloat32).contiguous();
-  torch::Tensor out = torch::empty({n}, torch::kFloat32);
-  const float* xyz = host.data_ptr<float>();
-  float* o = out.data_ptr<float>();
-  const float* f = fb.data_ptr<float>();
   if (n == 1) return fallback.to(points.device()).clone();
-  // The exact grid (the k-d tree's doubles, bit for bit; O(n) on the surface-like seed clouds).
-  const std::vector<double> d2 = detail::meanSquaredKnnDistances3dGrid(xyz, static_cast<size_t>(n), k);
-  for (int64_t i = 0; i < n; ++i) {
-    // 3DGS: dist2 = clamp_min(mean squared 3-NN distance, 1e-7); scale = sqrt(dist2).
-    const double m = d2[static_cast<size_t>(i)];
-    o[i] = m >= 0 ? static_cast<float>(std::sqrt(std::max(m, 1e-7))) : f[i];
-  }
-  return out.to(points.device());
+  // Exact k-NN (the CUDA kernel on the GPU, the grid search on the host: the k-d tree's doubles, bit for bit).
+  const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(points, k);
+  // 3DGS: dist2 = clamp_min(mean squared 3-NN distance, 1e-7); scale = sqrt(dist2).
+  const torch::Tensor scales = torch::sqrt(torch::clamp_min(d2, 1e-7)).to(torch::kFloat32);
+  return torch::where(d2 >= 0, scales, fallback.to(scales.options()));
 }
 
 torch::Tensor initialScales(const GaussianSeeds& seeds, const SeedingOptions& options) {

@@ -129,6 +129,15 @@ std::vector<double> meanSquaredKnnDistances2dKdTree(const float* uv, size_t n, i
 std::vector<double> meanSquaredKnnDistances2dGrid(const float* uv, size_t n, int k);
 std::vector<double> meanSquaredKnnDistances3dKdTree(const float* xyz, size_t n, int k);
 std::vector<double> meanSquaredKnnDistances3dGrid(const float* xyz, size_t n, int k);
+
+/// The grids' results for a tensor of points (n, 2 or 3) on any device, as (n) float64 on that device: on CUDA
+/// (a CUDA build) the brute-force kernel meanSquaredKnnDistancesCuda (the same doubles) up to
+/// kCudaKnnMaxPoints points, else the host grid. k in [1, 32].
+torch::Tensor meanSquaredKnnDistancesOf(const torch::Tensor& points, int k);
+/// 2^18: n^2 = 7e10 distance tests (an estimate of ~20 ms on an H100 from its FP32 rate; BENCHMARKS.md has the
+/// measured rows); beyond it the host grid's O(n) should win. The seeding and ED-footprint clouds stay far
+/// below (10^3 - 10^5 points).
+constexpr int64_t kCudaKnnMaxPoints = int64_t{1} << 18;
 }  // namespace detail
 
 }  // namespace geogs::mapper

@@ -19,7 +19,7 @@
 #   env: OUT ($OUT on the device, else /tmp/geogs_gpu_throughput), BUILD_DIR (build-gpu), LIMIT (s, 570),
 #        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
 #        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
-#        bench_mapper_core / viewer rows), ONLY ("name name ...": only these runs), TARGETS / CTEST_REGEX
+#        bench_mapper_core / viewer rows), SKIP_NSYS=1 (no nsys run), ONLY ("name name ...": only these runs), TARGETS / CTEST_REGEX
 #        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
 #        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes;
 #        made as: git -C <gsplat clone> archive HEAD gsplat | tar -x -C .gsplat, and its pinned glm commit's
@@ -138,7 +138,7 @@ done
   echo "viewer render 1280x720 1M: $(grep -E 'viewer:|training during' "$OUT/viewer_render_1280x720_1M.txt" | tr '\n' ' ')"
 }
 
-if command -v nsys >/dev/null && (( $(left) > 90 )); then
+if [[ "${SKIP_NSYS:-0}" != 1 ]] && command -v nsys >/dev/null && (( $(left) > 90 )); then
   OMP_NUM_THREADS=1 timeout $(( $(left) - 30 )) nsys profile -t cuda,osrt -s none --cpuctxsw=none \
     -o /tmp/geogs_nsys --force-overwrite true "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \
     "$CFG/sevenscenes_baseline.yaml" "$SEQ" /tmp/geogs_run_nsys --device cuda --max-frames 80 --gt-poses --quiet \

@@ -1,6 +1,8 @@
 // GPU (ctest label gpu): the mapper loop on CUDA. There the loss values are not read back every iteration
 // (a read would wait for the whole iteration): the moving average stays on the device and a log row's
 // values arrive through an asynchronous copy. Checked here against the host recurrence over the log.
+// Also ED's step (working view, residual, candidates, the residual-weighted draw, back-projection) on CUDA
+// against the CPU.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -10,7 +12,9 @@
 #include "datasets/synthetic_dataset.h"
 #include "datasets/synthetic_motion.h"
 #include "datasets/synthetic_scene.h"
+#include "gaussian_mapper/error_guided_densification.h"
 #include "gaussian_mapper/gaussian_mapper.h"
+#include "gaussian_mapper/keyframe_store.h"
 
 using namespace geogs;
 using namespace geogs::mapper;
@@ -77,4 +81,65 @@ TEST(GaussianMapperGpu, DeferredLossReadsMatchTheHostRecurrence) {
   EXPECT_LT(log.back().loss, log.front().loss);  // it trained
   EXPECT_EQ(s.profile.calls[static_cast<size_t>(MapperStage::kForward)], s.iterations);
   std::printf("CUDA profile (%lld iterations): %s\n", static_cast<long long>(s.iterations), s.profile.toJson().c_str());
+}
+
+TEST(GaussianMapperGpu, ErrorGuidedStepOnCudaMatchesCpu) {
+  if (!torch::cuda::is_available()) GTEST_SKIP() << "no CUDA device";
+  // A generated room view (160x120, exact depth) and a "render" of it that is washed out everywhere and
+  // black in one block (a hole in the map): ED on the view box-downsampled by 2 (max_focal_px = f / 2).
+  const KeyframeMessage kf = std::move(syntheticKeyframes(1, 1).front());
+  const torch::Tensor target = rgbToTensor(kf.rgb, torch::kCPU), depth = depthToTensor(kf.depth, torch::kCPU);
+  torch::Tensor rendered = 0.6 * target + 0.2;
+  rendered.narrow(1, 30, 40).narrow(2, 50, 60).zero_();
+  ErrorGuidedDensificationOptions o;
+  o.enabled = true;
+  o.max_focal_px = 0.25 * (kf.intrinsics.fx + kf.intrinsics.fy);
+  const SeedingOptions seeding;
+  const torch::Device cuda(torch::kCUDA, 0);
+  const EdView vc = edWorkingView(target, depth, torch::Tensor(), kf.intrinsics, o.max_focal_px);
+  const EdView vg = edWorkingView(target.to(cuda), depth.to(cuda), torch::Tensor(), kf.intrinsics, o.max_focal_px);
+  ASSERT_EQ(vc.factor, 2);
+  ASSERT_EQ(vg.factor, 2);
+  EXPECT_TRUE(torch::allclose(vc.image, vg.image.cpu(), 0, 1e-6));
+  EXPECT_TRUE(torch::allclose(vc.depth, vg.depth.cpu(), 0, 1e-6));
+  const torch::Tensor rc = edWorkingView(rendered, depth, torch::Tensor(), kf.intrinsics, o.max_focal_px).image;
+  const torch::Tensor rg = edWorkingView(rendered.to(cuda), depth.to(cuda), torch::Tensor(), kf.intrinsics, o.max_focal_px).image;
+  // Residual and candidate set: the same float operations on both devices.
+  const torch::Tensor ec = edResidualMap(rc, vc.image, o.residual_norm), eg = edResidualMap(rg, vg.image, o.residual_norm);
+  EXPECT_TRUE(torch::allclose(ec, eg.cpu(), 0, 1e-6));
+  const torch::Tensor cc = edCandidateMask(ec, vc.depth, o, seeding.min_depth, seeding.max_depth);
+  const torch::Tensor cg = edCandidateMask(eg, vg.depth, o, seeding.min_depth, seeding.max_depth);
+  const int64_t candidates = cc.sum().item<int64_t>();
+  EXPECT_GT(candidates, 1000);  // most of the washed-out view, all of the hole
+  EXPECT_EQ((cc != cg.cpu()).sum().item<int64_t>(), 0);
+  // The draw: each device's generator draws its own pixels, so compare what they must share: N distinct
+  // candidate pixels, and a residual-weighted sample (their mean residual, within 5 standard errors).
+  const torch::Tensor uc = edSamplePixels(ec, cc, o, 7), ug = edSamplePixels(eg, cg, o, 7);
+  ASSERT_TRUE(ug.is_cuda());
+  const int64_t n = edSampleCount(candidates, o);
+  ASSERT_EQ(uc.size(0), n);
+  ASSERT_EQ(ug.size(0), n);
+  const torch::Tensor ugc = ug.cpu();
+  const int64_t w = ec.size(1);
+  const torch::Tensor flat = ugc.select(1, 1) * w + ugc.select(1, 0);
+  const torch::Tensor sorted = std::get<0>(torch::sort(flat));
+  EXPECT_TRUE((sorted.slice(0, 1) != sorted.slice(0, 0, n - 1)).all().item<bool>());  // distinct
+  EXPECT_TRUE(cc.reshape({-1}).index_select(0, flat).all().item<bool>());
+  auto meanResidual = [&](const torch::Tensor& uv) {
+    return ec.index({uv.select(1, 1), uv.select(1, 0)}).to(torch::kFloat64);
+  };
+  const torch::Tensor mc = meanResidual(uc), mg = meanResidual(ugc);
+  const double se = std::sqrt((mc.var().item<double>() + mg.var().item<double>()) / static_cast<double>(n));
+  EXPECT_LT(std::abs(mc.mean().item<double>() - mg.mean().item<double>()), 5 * se);
+  // ... and weighted: the drawn pixels' mean residual is above the candidates' plain mean.
+  EXPECT_GT(mg.mean().item<double>(), ec.index({cc}).to(torch::kFloat64).mean().item<double>());
+  // Back-projection at the same pixels: the same seeds to float rounding.
+  const Eigen::Isometry3d T_world_cam = kf.T_cam_world.inverse();
+  const GaussianSeeds sc = seedsFromDepthAtPixels(vc.depth, vc.image, uc, vc.intrinsics, T_world_cam, 3, seeding);
+  const GaussianSeeds sg = seedsFromDepthAtPixels(vg.depth, vg.image, uc.to(cuda), vg.intrinsics, T_world_cam, 3, seeding);
+  ASSERT_EQ(sc.size(), n);
+  ASSERT_EQ(sg.size(), n);
+  EXPECT_TRUE(torch::allclose(sc.points_in_world, sg.points_in_world.cpu(), 1e-5, 1e-5));
+  EXPECT_TRUE(torch::allclose(sc.colors, sg.colors.cpu(), 0, 1e-6));
+  EXPECT_TRUE(torch::allclose(sc.depths, sg.depths.cpu(), 0, 1e-6));
 }

@@ -4,12 +4,17 @@
 //  * the raw-parameter render (activations inside the kernels) vs the CPU oracle behind torch's activations;
 //  * Adam (sparse) and densifyAndPrune on CUDA vs CPU; the fused multi-group Adam (dense and sparse, several
 //    steps) vs the torch-op Adam on CUDA and CPU; the fused density statistics vs the torch ops;
-//  * the 3D smoothing filter (variance, filtered render and its gradients) on CUDA vs CPU.
+//  * the 3D smoothing filter (variance, filtered render and its gradients) on CUDA vs CPU;
+//  * the CUDA k-NN of seeding and the ED footprint vs the host grid search (bit for bit), and the seeding
+//    functions built on it (knnScales, setFootprintSpacing) on CUDA vs CPU.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <random>
+
 #include "gaussian_mapper/density_control.h"
 #include "gaussian_mapper/gaussian_model.h"
+#include "gaussian_mapper/initialization.h"
 #include "gaussian_mapper/losses.h"
 #include "gaussian_mapper/rasterize_function.h"
 #include "gaussian_mapper/smoothing_filter.h"
@@ -340,6 +345,103 @@ TEST_F(MapperCoreGpu, AdamAndDensityControlMatchCpu) {
   EXPECT_EQ(sc.after, sg.after);
   EXPECT_TRUE(torch::allclose(mc.means(), mg.means().cpu(), 1e-5, 1e-6));
   EXPECT_TRUE(torch::allclose(mc.opacities(), mg.opacities().cpu(), 1e-5, 1e-6));
+}
+
+TEST_F(MapperCoreGpu, KnnKernelEqualsTheHostGridBitForBit) {
+  // The clouds of the host searches' own tests: image points (uniform, integer pixels with duplicates, a
+  // lattice with many equal distances, coincident points, fewer points than k + 1) and 3D surfaces with a far
+  // outlier; k from 1 to the maximum. The kernel scans every point, the grid only nearby cells: equal doubles.
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> U(-0.5f, 639.5f), V(-0.5f, 479.5f), X(-2.f, 2.f), D(0.5f, 4.f);
+  std::uniform_int_distribution<int> Px(0, 639), Py(0, 479);
+  std::normal_distribution<float> N(0.f, 0.01f);
+  std::vector<std::pair<int, std::vector<float>>> clouds;  // (dim, points)
+  for (int n : {1, 2, 3, 5, 40, 5000, 30000}) {
+    std::vector<float> p;
+    for (int i = 0; i < n; ++i) p.insert(p.end(), {U(rng), V(rng)});
+    clouds.emplace_back(2, p);
+  }
+  {
+    std::vector<float> p;
+    for (int i = 0; i < 20000; ++i) p.insert(p.end(), {static_cast<float>(Px(rng)), static_cast<float>(Py(rng))});
+    for (int i = 0; i < 2000; ++i) p.insert(p.end(), {p[2 * i], p[2 * i + 1]});
+    for (int y = 0; y < 480; y += 7)
+      for (int x = 0; x < 640; x += 7) p.insert(p.end(), {static_cast<float>(x) + 0.25f, static_cast<float>(y)});
+    for (int i = 0; i < 50; ++i) p.insert(p.end(), {12.5f, 7.f});
+    clouds.emplace_back(2, p);
+  }
+  for (int n : {2, 4, 5000}) {
+    std::vector<float> p;
+    for (int i = 0; i < n; ++i) p.insert(p.end(), {X(rng), X(rng), D(rng)});
+    clouds.emplace_back(3, p);
+  }
+  {
+    std::vector<float> p;
+    for (int i = 0; i < 8000; ++i) p.insert(p.end(), {X(rng), 1.2f + N(rng), D(rng)});
+    for (int i = 0; i < 8000; ++i) p.insert(p.end(), {X(rng), 0.6f * X(rng), 4.f + N(rng)});
+    for (int i = 0; i < 500; ++i) p.insert(p.end(), {p[3 * i], p[3 * i + 1], p[3 * i + 2]});
+    p.insert(p.end(), {30.f, -5.f, 39.f});
+    clouds.emplace_back(3, p);
+  }
+  int compared = 0;
+  for (int k : {1, 3, 8, 32}) {
+    for (const auto& [dim, p] : clouds) {
+      const int64_t n = static_cast<int64_t>(p.size()) / dim;
+      const std::vector<double> host = dim == 2 ? detail::meanSquaredKnnDistances2dGrid(p.data(), n, k)
+                                                : detail::meanSquaredKnnDistances3dGrid(p.data(), n, k);
+      const torch::Tensor pts = torch::from_blob(const_cast<float*>(p.data()), {n, dim}, torch::kFloat32).to(torch::kCUDA);
+      const torch::Tensor gpu = detail::meanSquaredKnnDistancesOf(pts, k);
+      ASSERT_TRUE(gpu.is_cuda());
+      const torch::Tensor got = gpu.cpu();
+      const torch::Tensor want = torch::from_blob(const_cast<double*>(host.data()), {n}, torch::kFloat64);
+      EXPECT_TRUE(torch::equal(got, want)) << "dim " << dim << ", n " << n << ", k " << k << ": max |diff| "
+                                           << (got - want).abs().max().item<double>();
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 4 * 12);
+}
+
+TEST_F(MapperCoreGpu, SeedingScalesAndFootprintsOnCudaMatchCpu) {
+  // The seeding functions over the kernel: knnScales on the same points gives the same floats on both
+  // devices; setFootprintSpacing projects on the seeds' device (a float matmul, so not bit for bit) and then
+  // gives the same spacings to 1e-5 relative, the seeds outside the image keeping theirs on both.
+  torch::manual_seed(31);
+  const int64_t n = 6000;
+  // Depth 1-4 m, ~64 % of the points inside the 320x240 view below.
+  const torch::Tensor z = torch::rand({n, 1}) * 3 + 1;
+  const torch::Tensor pts = torch::cat({(torch::rand({n, 1}) * 2 - 1) * 0.8 * z, (torch::rand({n, 1}) * 2 - 1) * 0.6 * z, z}, 1);
+  const torch::Tensor fallback = torch::full({n}, 0.01f);
+  const torch::Tensor cpu_scales = knnScales(pts, 3, fallback);
+  const torch::Tensor gpu_scales = knnScales(pts.to(torch::kCUDA), 3, fallback.to(torch::kCUDA));
+  ASSERT_TRUE(gpu_scales.is_cuda());
+  EXPECT_TRUE(torch::equal(cpu_scales, gpu_scales.cpu()));
+  const PinholeIntrinsics K = geogs::test::pinhole(320, 240, 250, 250, 159.5, 119.5);
+  auto seedsOn = [&](const torch::Device& dev, int64_t rows, int64_t from) {
+    GaussianSeeds s;
+    s.points_in_world = pts.narrow(0, from, rows).to(dev);
+    s.colors = torch::zeros({rows, 3}, torch::TensorOptions().device(dev));
+    s.depths = s.points_in_world.select(1, 2).contiguous();
+    s.mean_focal = torch::full({rows}, 250.f, torch::TensorOptions().device(dev));
+    s.source_keyframe = torch::zeros({rows}, torch::TensorOptions().dtype(torch::kInt64).device(dev));
+    s.spacing_px = torch::full({rows}, 7.f, torch::TensorOptions().device(dev));
+    return s;
+  };
+  GaussianSeeds a = seedsOn(torch::kCPU, 4000, 0), b = seedsOn(torch::kCPU, 2000, 4000);
+  GaussianSeeds ga = seedsOn(torch::kCUDA, 4000, 0), gb = seedsOn(torch::kCUDA, 2000, 4000);
+  Eigen::Isometry3d T_cam_world = Eigen::Isometry3d::Identity();
+  T_cam_world.translation() = Eigen::Vector3d(0.1, -0.05, 0.2);
+  setFootprintSpacing({&a, &b}, T_cam_world, K, 3);
+  setFootprintSpacing({&ga, &gb}, T_cam_world, K, 3);
+  ASSERT_TRUE(ga.spacing_px.is_cuda());
+  for (auto [c, g] : {std::make_pair(&a, &ga), std::make_pair(&b, &gb)}) {
+    EXPECT_LE(relativeError(c->spacing_px, g->spacing_px), 1e-5);
+    // Some seeds project outside the 320x240 view and keep their 7 px; most got a footprint.
+    const int64_t kept = (c->spacing_px == 7.f).sum().item<int64_t>();
+    EXPECT_GT(kept, 0);
+    EXPECT_LT(kept, c->size() / 2);
+    EXPECT_EQ(kept, (g->spacing_px == 7.f).sum().item<int64_t>());
+  }
 }
 
 TEST_F(MapperCoreGpu, SmoothingFilterMatchesCpu) {
