@@ -109,11 +109,17 @@ int64_t edSampleCount(int64_t num_candidates, const ErrorGuidedDensificationOpti
 
 torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,
                              const ErrorGuidedDensificationOptions& options, uint64_t seed) {
+  checkShape(candidates, {residual.size(0), residual.size(1)}, kWhere, "candidates");
+  return edSamplePixels(residual, candidates, options, seed, candidates.sum().item<int64_t>());  // the host read: sizes N
+}
+
+
+torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,
+                             const ErrorGuidedDensificationOptions& options, uint64_t seed, int64_t count) {
   options.Check();
   checkShape(candidates, {residual.size(0), residual.size(1)}, kWhere, "candidates");
   const int64_t W = residual.size(1);
   const torch::Tensor weights = torch::where(candidates, residual, torch::zeros_like(residual)).reshape({-1});
-  const int64_t count = candidates.sum().item<int64_t>();  // the one host read: sizes N
   const int64_t n = edSampleCount(count, options);
   auto long_opts = torch::TensorOptions().dtype(torch::kInt64).device(residual.device());
   if (n == 0) return torch::empty({0, 2}, long_opts);
@@ -131,12 +137,17 @@ EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor
   const torch::Tensor e = edResidualMap(rendered.detach(), target, options.residual_norm);
   const torch::Tensor cand = edCandidateMask(e, depth, options, seeding.min_depth, seeding.max_depth);
   EdStepResult out;
-  out.num_candidates = cand.sum().item<int64_t>();
-  out.mean_residual = e.mean().item<double>();
-  const torch::Tensor uv = edSamplePixels(e, cand, options, seed);
+  {
+    // |V| and the mean residual in one host read.
+    const torch::Tensor both = torch::stack({cand.sum().to(torch::kFloat64), e.mean().to(torch::kFloat64)}).to(torch::kCPU);
+    out.num_candidates = static_cast<int64_t>(both[0].item<double>());
+    out.mean_residual = both[1].item<double>();
+  }
+  const torch::Tensor uv = edSamplePixels(e, cand, options, seed, out.num_candidates);
   // Back-project with T_wc (paper Eq. backproject), colour I(u, v); the scale is set by the caller from
   // seeds.depths and seeds.mean_focal (camera-aware rule, paper Eq. cone).
-  out.seeds = seedsFromDepthAtPixels(depth, target, uv, intrinsics, T_world_cam, keyframe_id, seeding);
+  // The drawn pixels are in V, inside the image with depth valid under the seeding range: no selection.
+  out.seeds = seedsAtValidDepthPixels(depth, target, uv, intrinsics, T_world_cam, keyframe_id);
   // The drawn pixels sample the candidate region, not the whole image: that is their spacing.
   setSamplingSpacing(out.seeds, static_cast<double>(out.num_candidates));
   return out;

@@ -41,6 +41,9 @@ int64_t edSampleCount(int64_t num_candidates, const ErrorGuidedDensificationOpti
 /// on the residual's device). Returns (M, 2) int64 pixel coordinates (u, v).
 torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,
                              const ErrorGuidedDensificationOptions& options, uint64_t seed);
+/// The same with |V| = `count` already known (no host read).
+torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,
+                             const ErrorGuidedDensificationOptions& options, uint64_t seed, int64_t count);
 
 /// What one ED step produced.
 struct EdStepResult {

@@ -146,13 +146,21 @@ void GaussianModel::add(const torch::Tensor& means, const torch::Tensor& rgb, co
   const torch::Tensor col = rgb.detach().to(opt);
   const torch::Tensor sc = scales_in.detach().to(opt);
   const torch::Tensor a = op.detach().to(opt);
-  checkFinite(mu, where, "means");
-  checkFinite(col, where, "rgb");
-  checkFinite(sc, where, "scales");
-  checkFinite(a, where, "opacities");
-  if ((sc <= 0).any().item<bool>()) throwInputError(where, "scales", "a value <= 0", "must all be > 0 (stored as log)");
-  if (torch::logical_or(a <= 0, a >= 1).any().item<bool>())
-    throwInputError(where, "opacities", "a value outside (0,1)", "must all be in (0, 1) (stored as logit)");
+  {
+    // Every check in one host read (seeding and ED call this once per step): non-finite counts of the four
+    // inputs, then the scales <= 0 and the opacities outside (0, 1).
+    auto nonFinite = [](const torch::Tensor& t) { return torch::logical_not(torch::isfinite(t)).sum(); };
+    const torch::Tensor bad = torch::stack({nonFinite(mu), nonFinite(col), nonFinite(sc), nonFinite(a), (sc <= 0).sum(),
+                                            torch::logical_or(a <= 0, a >= 1).sum()})
+                                  .to(torch::kCPU);
+    const int64_t* b = bad.data_ptr<int64_t>();
+    const char* names[] = {"means", "rgb", "scales", "opacities"};
+    for (int i = 0; i < 4; ++i)
+      if (b[i] > 0)
+        throwInputError(where, names[i], std::to_string(b[i]) + " non-finite values", "must contain only finite numbers");
+    if (b[4] > 0) throwInputError(where, "scales", "a value <= 0", "must all be > 0 (stored as log)");
+    if (b[5] > 0) throwInputError(where, "opacities", "a value outside (0,1)", "must all be in (0, 1) (stored as logit)");
+  }
   GaussianTensors rows_in;
   rows_in.means = mu;
   rows_in.features_dc = rgbToSh(col).view({m, 1, 3});

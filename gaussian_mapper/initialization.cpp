@@ -363,24 +363,33 @@ GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Te
                                      const Eigen::Isometry3d& T_world_cam, uint64_t keyframe_id,
                                      const SeedingOptions& options) {
   using torch::indexing::Slice;
+  const int64_t H = depth.size(0), W = depth.size(1);
+  if (pixels_uv.numel() == 0) return seedsAtValidDepthPixels(depth, rgb, pixels_uv, intrinsics, T_world_cam, keyframe_id);
+  const torch::Tensor uv = pixels_uv.to(depth.device()).to(torch::kInt64);
+  const torch::Tensor u = uv.index({Slice(), 0}), v = uv.index({Slice(), 1});
+  const torch::Tensor inside = (u >= 0) & (u < W) & (v >= 0) & (v < H);
+  // Depth at every pixel (clamped into the image: the outside ones are dropped here), then one selection of
+  // the pixels inside with valid depth: the one host read (the seed count).
+  const torch::Tensor d = depth.reshape({-1}).index_select(0, v.clamp(0, H - 1) * W + u.clamp(0, W - 1));
+  const torch::Tensor keep = maskToIndices(inside & torch::isfinite(d) & (d > options.min_depth) & (d < options.max_depth));
+  return seedsAtValidDepthPixels(depth, rgb, uv.index_select(0, keep), intrinsics, T_world_cam, keyframe_id);
+}
+
+GaussianSeeds seedsAtValidDepthPixels(const torch::Tensor& depth, const torch::Tensor& rgb, const torch::Tensor& pixels_uv,
+                                      const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_world_cam,
+                                      uint64_t keyframe_id) {
+  using torch::indexing::Slice;
   const torch::Device device = depth.device();
   const int64_t H = depth.size(0), W = depth.size(1);
   if (rgb.dim() != 3 || rgb.size(0) != 3 || rgb.size(1) != H || rgb.size(2) != W)
     throwInputError("seedsFromDepthAtPixels", "rgb shape", rgb.sizes(), "must be (3, H, W) matching depth");
   if (pixels_uv.numel() == 0) return emptySeeds(device);
   const torch::Tensor uv = pixels_uv.to(device).to(torch::kInt64);
-  const torch::Tensor u = uv.index({Slice(), 0}), v = uv.index({Slice(), 1});
-  const torch::Tensor inside = (u >= 0) & (u < W) & (v >= 0) & (v < H);
-  const torch::Tensor ui = u.index({inside}), vi = v.index({inside});
-  const torch::Tensor lin = vi * W + ui;
-  const torch::Tensor d = depth.reshape({-1}).index({lin});
-  const torch::Tensor col = rgb.reshape({3, -1}).index({Slice(), lin}).t();
-  const torch::Tensor valid = torch::isfinite(d) & (d > options.min_depth) & (d < options.max_depth);
+  const torch::Tensor lin = uv.index({Slice(), 1}) * W + uv.index({Slice(), 0});
   GaussianSeeds s;
-  const torch::Tensor uv_valid = torch::stack({ui.index({valid}), vi.index({valid})}, 1);
-  s.depths = d.index({valid}).contiguous();
-  s.points_in_world = backprojectPixels(uv_valid, s.depths, intrinsics, T_world_cam);
-  s.colors = col.index({valid}).clamp(0.0, 1.0).contiguous();
+  s.depths = depth.reshape({-1}).index_select(0, lin).contiguous();
+  s.points_in_world = backprojectPixels(uv, s.depths, intrinsics, T_world_cam);
+  s.colors = rgb.reshape({3, -1}).index_select(1, lin).t().clamp(0.0, 1.0).contiguous();
   const int64_t n = s.depths.size(0);
   s.mean_focal = torch::full({n}, static_cast<float>(intrinsics.meanFocal()), floatOn(device));
   s.source_keyframe = torch::full({n}, static_cast<int64_t>(keyframe_id),

@@ -61,6 +61,11 @@ GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Te
                                      const torch::Tensor& pixels_uv, const PinholeIntrinsics& intrinsics,
                                      const Eigen::Isometry3d& T_world_cam, uint64_t keyframe_id,
                                      const SeedingOptions& options);
+/// The same for pixels already known to be inside the image with valid depth (ED draws only such pixels): no
+/// selection, so no host read.
+GaussianSeeds seedsAtValidDepthPixels(const torch::Tensor& depth, const torch::Tensor& rgb, const torch::Tensor& pixels_uv,
+                                      const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_world_cam,
+                                      uint64_t keyframe_id);
 
 /// Integer pixels where world points project inside the image (in front of the camera), (M, 2) int64.
 torch::Tensor projectToPixels(const torch::Tensor& points_in_world, const Eigen::Isometry3d& T_cam_world,

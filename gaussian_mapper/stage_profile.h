@@ -24,7 +24,7 @@ enum class MapperStage : int {
   kOpacityReset,     ///< the 3DGS opacity reset
   kEdRender,         ///< ED: render the keyframe (no gradients)
   kEdSample,         ///< ED: residual map, candidate pixels, the weighted draw, back-projection
-  kEdFootprint,      ///< ED: the seeds' image footprint (coverage rule only; a host k-NN)
+  kEdFootprint,      ///< ED: the seeds' image footprint (coverage rule only; k-NN on the seeds' device)
   kEdInsert,         ///< ED: the memory guard, the seeds' scales, insertion into model and optimiser
   kPick,             ///< keyframe choice (times-of-use schedule) and its pyramid level image
   kSchedule,         ///< SH degree, learning rates, smoothing-filter refresh
