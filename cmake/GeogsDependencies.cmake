@@ -51,5 +51,31 @@ set(GEOGS_MAPPER_CUDA OFF)
 if(GEOGS_CUDA_KERNELS AND GEOGS_TORCH_HAS_CUDA)
   set(GEOGS_MAPPER_CUDA ON)
 endif()
+# The profile's host-sync count needs libtorch's warning API of 2.1+ (c10::Warning objects, WarningUtils) and its
+# CUDA sync debug mode: compile-checked, so that another libtorch only leaves the count out.
+set(GEOGS_TORCH_SYNC_DEBUG OFF)
+if(GEOGS_MAPPER_CUDA)
+  include(CheckCXXSourceCompiles)
+  set(CMAKE_REQUIRED_INCLUDES ${TORCH_INCLUDE_DIRS} ${CUDAToolkit_INCLUDE_DIRS})
+  set(CMAKE_REQUIRED_FLAGS "-std=c++17 ${TORCH_CXX_FLAGS}")
+  set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
+  check_cxx_source_compiles([=[
+#include <c10/cuda/CUDAFunctions.h>
+#include <c10/util/Exception.h>
+struct Counter : c10::WarningHandler {
+  void process(const c10::Warning& w) override { (void)w; ++n; }
+  int n = 0;
+};
+int f() {
+  Counter c;
+  c10::WarningUtils::WarningHandlerGuard guard(&c);
+  c10::cuda::warning_state().set_sync_debug_mode(c10::cuda::SyncDebugMode::L_WARN);
+  return c.n;
+}
+]=] GEOGS_TORCH_SYNC_DEBUG)
+  unset(CMAKE_REQUIRED_INCLUDES)
+  unset(CMAKE_REQUIRED_FLAGS)
+  unset(CMAKE_TRY_COMPILE_TARGET_TYPE)
+endif()
 message(STATUS "GeoGS: CUDA kernels=${GEOGS_CUDA_KERNELS} torch CUDA=${GEOGS_TORCH_HAS_CUDA} "
                "mapper CUDA dispatch=${GEOGS_MAPPER_CUDA} (GEOGS_WITH_CUDA=${GEOGS_WITH_CUDA})")

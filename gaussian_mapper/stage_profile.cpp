@@ -4,6 +4,13 @@
 
 #ifdef GEOGS_MAPPER_CUDA
 #include <torch/cuda.h>
+#ifdef GEOGS_TORCH_SYNC_DEBUG  // libtorch's warning API of 2.1+ (compile-checked by cmake)
+#include <c10/cuda/CUDAFunctions.h>
+#include <c10/util/Exception.h>
+
+#include <optional>
+#define GEOGS_COUNT_HOST_SYNCS 1
+#endif
 #endif
 
 namespace geogs::mapper {
@@ -45,19 +52,55 @@ Json StageProfile::json() const {
         {"seconds", seconds[i]},
         {"calls", calls[i]},
         {"ms_per_call", 1e3 * seconds[i] / static_cast<double>(calls[i])}};
+    if (host_syncs_counted) out[toString(static_cast<MapperStage>(i))]["host_syncs"] = host_syncs[i];
   }
   return out;
 }
 
+#ifdef GEOGS_COUNT_HOST_SYNCS
+// libtorch reports each synchronising CUDA call (a device-to-host copy, a pageable host-to-device copy, a
+// stream or device synchronisation, an op that sizes its output on the host such as nonzero) as a warning
+// when its sync debug mode is "warn"; this handler counts the warnings of the thread it is installed on.
+struct StageTimer::SyncCounter : c10::WarningHandler {
+  SyncCounter() : previous(c10::cuda::warning_state().get_sync_debug_mode()) {
+    guard.emplace(this);
+    c10::cuda::warning_state().set_sync_debug_mode(c10::cuda::SyncDebugMode::L_WARN);
+  }
+  ~SyncCounter() override { c10::cuda::warning_state().set_sync_debug_mode(previous); }
+  void process(const c10::Warning& /*warning*/) override { ++count; }
+  c10::cuda::SyncDebugMode previous;
+  std::optional<c10::WarningUtils::WarningHandlerGuard> guard;
+  int64_t count = 0;
+};
+#else
+struct StageTimer::SyncCounter {
+  int64_t count = 0;
+};
+#endif
+
 StageTimer::StageTimer(StageProfile* profile, const torch::Device& device) : profile_(profile), device_(device) {
   if (profile_ == nullptr) return;
   synchronize();  // work queued before this point is not ours
+#ifdef GEOGS_COUNT_HOST_SYNCS
+  if (device_.is_cuda()) {
+    syncs_ = std::make_unique<SyncCounter>();
+    profile_->host_syncs_counted = true;
+  }
+#endif
   last_ = std::chrono::steady_clock::now();
 }
 
+StageTimer::~StageTimer() = default;
+
+int64_t StageTimer::syncsSoFar() const { return syncs_ ? syncs_->count : 0; }
+
 void StageTimer::synchronize() const {
 #ifdef GEOGS_MAPPER_CUDA
-  if (device_.is_cuda()) torch::cuda::synchronize(device_.index() < 0 ? -1 : device_.index());
+  if (!device_.is_cuda()) return;
+  // The timer's own boundary synchronisation is not the code's: not counted.
+  const int64_t before = syncsSoFar();
+  torch::cuda::synchronize(device_.index() < 0 ? -1 : device_.index());
+  if (syncs_) syncs_->count = before;
 #endif
 }
 
@@ -67,6 +110,9 @@ void StageTimer::lap(MapperStage stage) {
   const auto now = std::chrono::steady_clock::now();
   profile_->secondsOf(stage) += std::chrono::duration<double>(now - last_).count();
   ++profile_->callsOf(stage);
+  const int64_t syncs = syncsSoFar();
+  profile_->host_syncs[static_cast<size_t>(stage)] += syncs - last_syncs_;
+  last_syncs_ = syncs;
   last_ = now;
 }
 

@@ -5,6 +5,9 @@
 // every stage boundary synchronises the device first. That makes a profiled run slower than an unprofiled
 // one: read the shares of a profiled run and the it/s of an unprofiled one. When profiling is off a
 // StageTimer does nothing (no clock read, no synchronisation).
+// On CUDA (libtorch >= 2.1, cmake's GEOGS_TORCH_SYNC_DEBUG check) a profiled stage also counts the host synchronisations libtorch makes in it (its
+// sync debug mode set to warn while a timer lives, the warnings counted instead of printed; the timer's own
+// boundary synchronisations are not counted): `host_syncs` per stage, the figure behind "<= 1 per iteration".
 #pragma once
 
 #include <torch/torch.h>
@@ -12,6 +15,7 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "core/json.h"
@@ -44,11 +48,14 @@ const char* toString(MapperStage s);
 struct StageProfile {
   std::array<double, static_cast<int>(MapperStage::kCount)> seconds{};
   std::array<int64_t, static_cast<int>(MapperStage::kCount)> calls{};
+  /// Host synchronisations counted in the stage (CUDA, libtorch >= 2.1; else 0 and host_syncs_counted false).
+  std::array<int64_t, static_cast<int>(MapperStage::kCount)> host_syncs{};
+  bool host_syncs_counted = false;
 
   double& secondsOf(MapperStage s) { return seconds[static_cast<size_t>(s)]; }
   int64_t& callsOf(MapperStage s) { return calls[static_cast<size_t>(s)]; }
   double total() const;
-  /// {"forward": {"seconds": s, "calls": n, "ms_per_call": m}, ...} for the stages that ran.
+  /// {"forward": {"seconds": s, "calls": n, "ms_per_call": m[, "host_syncs": k]}, ...} for the stages that ran.
   Json json() const;
   std::string toJson() const { return jsonLine(json()); }
 };
@@ -57,14 +64,21 @@ struct StageProfile {
 class StageTimer {
  public:
   StageTimer(StageProfile* profile, const torch::Device& device);
-  /// Synchronises the device (CUDA), then adds the time since the previous lap to `stage`.
+  ~StageTimer();
+  StageTimer(const StageTimer&) = delete;
+  StageTimer& operator=(const StageTimer&) = delete;
+  /// Synchronises the device (CUDA), then adds the time (and the host syncs) since the previous lap to `stage`.
   void lap(MapperStage stage);
 
  private:
+  struct SyncCounter;  // defined where libtorch can count them (stage_profile.cpp)
   void synchronize() const;
+  int64_t syncsSoFar() const;
   StageProfile* profile_;
   torch::Device device_;
   std::chrono::steady_clock::time_point last_;
+  std::unique_ptr<SyncCounter> syncs_;
+  int64_t last_syncs_ = 0;
 };
 
 }  // namespace geogs::mapper
