@@ -97,6 +97,27 @@ TEST(DepthSeeding, DropsInvalidAndOutOfRangeDepthAndOutsidePixels) {
   EXPECT_FLOAT_EQ(s.depths[0].item<float>(), 1.5f);
 }
 
+TEST(DepthSeeding, ValidPixelsGiveTheSameSeedsWithoutTheSelection) {
+  // ED's path: pixels known to be inside with valid depth skip the selection and give the same seeds, in order.
+  const PinholeIntrinsics K = testCamera();
+  torch::manual_seed(8);
+  torch::Tensor depth = torch::rand({K.height, K.width}) * 3 + 0.5;
+  depth[4][7] = 0.0f;  // one invalid pixel, among the requested ones below
+  const torch::Tensor rgb = torch::rand({3, K.height, K.width});
+  const torch::Tensor px = torch::tensor({{5, 3}, {7, 4}, {0, 0}, {39, 29}, {12, 20}, {5, 3}}, torch::kInt64);
+  const Eigen::Isometry3d T_world_cam = somePose();
+  const GaussianSeeds all = seedsFromDepthAtPixels(depth, rgb, px, K, T_world_cam, 2, SeedingOptions{});
+  ASSERT_EQ(all.size(), 5);  // (7, 4) dropped; the repeated (5, 3) kept twice
+  const torch::Tensor valid = torch::tensor({{5, 3}, {0, 0}, {39, 29}, {12, 20}, {5, 3}}, torch::kInt64);
+  const GaussianSeeds direct = seedsAtValidDepthPixels(depth, rgb, valid, K, T_world_cam, 2);
+  EXPECT_TRUE(torch::equal(all.points_in_world, direct.points_in_world));
+  EXPECT_TRUE(torch::equal(all.colors, direct.colors));
+  EXPECT_TRUE(torch::equal(all.depths, direct.depths));
+  EXPECT_TRUE(torch::equal(all.spacing_px, direct.spacing_px));
+  EXPECT_FLOAT_EQ(direct.depths[3].item<float>(), depth[20][12].item<float>());
+  for (int c = 0; c < 3; ++c) EXPECT_FLOAT_EQ(direct.colors[2][c].item<float>(), rgb[c][29][39].item<float>());
+}
+
 TEST(KnnScale, MatchesBruteForceThreeNearestNeighbours) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> U(-1.0f, 1.0f);
