@@ -382,7 +382,7 @@ GaussianSeeds seedsAtValidDepthPixels(const torch::Tensor& depth, const torch::T
   const torch::Device device = depth.device();
   const int64_t H = depth.size(0), W = depth.size(1);
   if (rgb.dim() != 3 || rgb.size(0) != 3 || rgb.size(1) != H || rgb.size(2) != W)
-    throwInputError("seedsFromDepthAtPixels", "rgb shape", rgb.sizes(), "must be (3, H, W) matching depth");
+    throwInputError("seedsAtValidDepthPixels", "rgb shape", rgb.sizes(), "must be (3, H, W) matching depth");
   if (pixels_uv.numel() == 0) return emptySeeds(device);
   const torch::Tensor uv = pixels_uv.to(device).to(torch::kInt64);
   const torch::Tensor lin = uv.index({Slice(), 1}) * W + uv.index({Slice(), 0});
@@ -483,7 +483,7 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
   const torch::Tensor uv =
       torch::stack({torch::cat(u_parts).index_select(0, rows), torch::cat(v_parts).index_select(0, rows)}, 1).to(torch::kFloat32);
   // Exact k-NN among the projected seeds (the CUDA kernel on the GPU, the grid search on the host: the same
-  // doubles); an ED step draws ~50k pixels at 640x480.
+  // doubles); an ED step at 640x480 draws ~50k pixels without its focal bound, ~8k with geo's.
   const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(uv, k);
   const torch::Tensor spacing = torch::clamp_min(torch::sqrt(torch::clamp_min(d2, 0.0)), 1.0).to(torch::kFloat32);
   // Write back: the sets' spacings end to end, the projected rows overwritten, then split per set.
