@@ -180,9 +180,7 @@ void GaussianModel::add(const torch::Tensor& means, const torch::Tensor& rgb, co
       torch::full({m}, keyframe_id, torch::TensorOptions().dtype(torch::kInt64).device(device_)), adam);
 }
 
-void GaussianModel::append(const GaussianTensors& r, Adam* adam) {
-  const std::string where = "GaussianModel::append";
-  checkAdam(adam, where.c_str());
+void GaussianModel::checkRows(const GaussianTensors& r, const std::string& where) const {
   const int64_t m = r.size();
   const int64_t k = shCoeffs() - 1;
   checkShape(r.means, {m, 3}, where, "means");
@@ -192,6 +190,13 @@ void GaussianModel::append(const GaussianTensors& r, Adam* adam) {
   checkShape(r.rotations, {m, 4}, where, "rotations");
   checkShape(r.opacity_logits, {m, 1}, where, "opacity_logits");
   checkShape(r.keyframe_ids, {m}, where, "keyframe_ids");
+}
+
+void GaussianModel::append(const GaussianTensors& r, Adam* adam) {
+  const std::string where = "GaussianModel::append";
+  checkAdam(adam, where.c_str());
+  const int64_t m = r.size();
+  checkRows(r, where);
   if (m == 0) return;
   const auto opt = torch::TensorOptions().dtype(dtype_).device(device_);
   const torch::Tensor extra[kNumParamGroups] = {r.means, r.features_dc, r.features_rest,
@@ -221,16 +226,7 @@ void GaussianModel::gatherAndAppend(const torch::Tensor& indices, const Gaussian
   if (!indices.defined() || indices.dim() != 1 || indices.scalar_type() != torch::kInt64)
     throwInputError(where, "indices", shapeString(indices), "must be 1-D int64");
   const int64_t m = extra ? extra->size() : 0;
-  const int64_t k = shCoeffs() - 1;
-  if (extra) {
-    checkShape(extra->means, {m, 3}, where, "means");
-    checkShape(extra->features_dc, {m, 1, 3}, where, "features_dc");
-    checkShape(extra->features_rest, {m, k, 3}, where, "features_rest");
-    checkShape(extra->log_scales, {m, 3}, where, "log_scales");
-    checkShape(extra->rotations, {m, 4}, where, "rotations");
-    checkShape(extra->opacity_logits, {m, 1}, where, "opacity_logits");
-    checkShape(extra->keyframe_ids, {m}, where, "keyframe_ids");
-  }
+  if (extra) checkRows(*extra, where);
   const torch::Tensor idx = indices.to(device_);
   const auto opt = torch::TensorOptions().dtype(dtype_).device(device_);
   torch::NoGradGuard no_grad;

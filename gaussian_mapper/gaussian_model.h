@@ -202,6 +202,8 @@ class GaussianModel {
  private:
   void setParam(ParamGroup g, torch::Tensor value);  // detaches, sets requires_grad
   void checkAdam(const Adam* adam, const char* where) const;
+  /// Throws InputError naming the field unless `r`'s tensors are rows of this model's shapes.
+  void checkRows(const GaussianTensors& r, const std::string& where) const;
 
   int max_sh_degree_;
   int active_sh_degree_ = 0;

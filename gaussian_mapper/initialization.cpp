@@ -507,8 +507,8 @@ torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions
 torch::Tensor knnScales(const torch::Tensor& points, int k, const torch::Tensor& fallback) {
   const int64_t n = points.size(0);
   if (n == 0) return torch::empty({0}, points.options());
-  if (n == 1) return fallback.to(points.device()).clone();
-  // Exact k-NN (the CUDA kernel on the GPU, the grid search on the host: the k-d tree's doubles, bit for bit).
+  // Exact k-NN (the CUDA kernel on the GPU, the grid search on the host: the k-d tree's doubles, bit for bit);
+  // -1 for a lone point, which then takes its fallback.
   const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(points, k);
   // 3DGS: dist2 = clamp_min(mean squared 3-NN distance, 1e-7); scale = sqrt(dist2).
   const torch::Tensor scales = torch::sqrt(torch::clamp_min(d2, 1e-7)).to(torch::kFloat32);
