@@ -143,7 +143,8 @@ EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor
     out.num_candidates = static_cast<int64_t>(both[0].item<double>());
     out.mean_residual = both[1].item<double>();
   }
-  const torch::Tensor uv = edSamplePixels(e, cand, options, seed, out.num_candidates);
+  out.pixels_uv = edSamplePixels(e, cand, options, seed, out.num_candidates);
+  const torch::Tensor& uv = out.pixels_uv;
   // Back-project with T_wc (paper Eq. backproject), colour I(u, v); the scale is set by the caller from
   // seeds.depths and seeds.mean_focal (camera-aware rule, paper Eq. cone).
   // The drawn pixels are in V, inside the image with depth valid under the seeding range: no selection.

@@ -48,6 +48,7 @@ torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor&
 /// What one ED step produced.
 struct EdStepResult {
   GaussianSeeds seeds;             ///< one per drawn pixel: back-projected point, observed colour, depth
+  torch::Tensor pixels_uv;         ///< (N, 2) int64 (u, v): the drawn pixel of each seed, row for row
   int64_t num_candidates = 0;      ///< |V|
   double mean_residual = 0.0;      ///< mean e over the whole image (diagnostics)
 };

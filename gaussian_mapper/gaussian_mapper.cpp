@@ -212,12 +212,13 @@ void GaussianMapper::handlePoseUpdate(const KeyframePoseUpdate& update) {
   timer.lap(MapperStage::kPoseUpdate);
 }
 
-void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity) {
+void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity,
+                              GaussianModel::InsertCheck check) {
   if (seeds.empty()) return;
   const int64_t n = seeds.size();
   const torch::Tensor s3 = scales.reshape({n, 1}).expand({n, 3}).contiguous();
   const torch::Tensor op = torch::full({n, 1}, opacity, torch::TensorOptions().dtype(torch::kFloat32).device(device_));
-  model_.add(seeds.points_in_world, seeds.colors, s3, op, seeds.source_keyframe, adam_.get());
+  model_.add(seeds.points_in_world, seeds.colors, s3, op, seeds.source_keyframe, adam_.get(), check);
   // Photo-SLAM: any insertion restarts the density statistics of every Gaussian (densification_postfix).
   if (!options_.densification.keep_stats_on_insertion) model_.resetDensificationStats();
 }
@@ -527,17 +528,20 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
     if (stats_.ed_guard_steps++ == 0)
       std::fprintf(stderr, "[GaussianMapper] ED: the map reached error_guided.max_total_gaussians = %lld at iteration %lld; "
                    "ED steps now spawn only up to it\n", static_cast<long long>(guard), static_cast<long long>(iteration_));
-    const torch::Tensor keep =
-        torch::arange(ed.seeds.size(), torch::TensorOptions().dtype(torch::kInt64).device(device_)) < room;
-    ed.seeds = ed.seeds.select(keep);
+    ed.seeds = ed.seeds.head(room);
+    ed.pixels_uv = ed.pixels_uv.narrow(0, 0, ed.seeds.size());
   }
   // ED Gaussians: camera-aware scale lambda * d / f (paper Eq. cone), opacity alpha_0.
   const double alpha0 = options_.error_guided.initial_opacity;
   if (options_.seeding.cs_lambda_rule == CsLambdaRule::kCoverage) {
-    setFootprintSpacing({&ed.seeds}, kf.T_cam_world, view.intrinsics, options_.seeding.knn_k);
+    setFootprintSpacingAtPixels(ed.seeds, ed.pixels_uv, options_.seeding.knn_k);
     if (timer) timer->lap(MapperStage::kEdFootprint);
   }
-  addSeeds(ed.seeds, cameraAwareScales(ed.seeds, options_.seeding, alpha0), alpha0);
+  // Built finite and in range: depth in (min_depth, max_depth) at the drawn pixels (the candidate mask),
+  // colours of an 8-bit image, a finite pose (checked when the keyframe or its update came in), scale
+  // lambda d / f > 0 and alpha_0 in (0, 1) (checked options): the insertion skips its value read.
+  addSeeds(ed.seeds, cameraAwareScales(ed.seeds, options_.seeding, alpha0), alpha0,
+           GaussianModel::InsertCheck::kShapesOnly);
   ++stats_.ed_steps;
   stats_.ed_spawned += ed.seeds.size();
   if (timer) timer->lap(MapperStage::kEdInsert);

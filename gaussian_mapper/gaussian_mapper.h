@@ -174,7 +174,8 @@ class GaussianMapper {
   void handlePoseUpdate(const KeyframePoseUpdate& update);
   void handleMapReset();
   void initialMapping();
-  void addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity);
+  void addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity,
+                GaussianModel::InsertCheck check = GaussianModel::InsertCheck::kValues);
   void flushDepthCache(bool force);
   void trainOneIteration();
   /// Runs the structural steps the last iteration scheduled (see the file comment). Caller holds mutex_.

@@ -128,7 +128,8 @@ void GaussianModel::checkAdam(const Adam* adam, const char* where) const {
 }
 
 void GaussianModel::add(const torch::Tensor& means, const torch::Tensor& rgb, const torch::Tensor& scales_in,
-                        const torch::Tensor& opacities_in, const torch::Tensor& keyframe_ids, Adam* adam) {
+                        const torch::Tensor& opacities_in, const torch::Tensor& keyframe_ids, Adam* adam,
+                        InsertCheck check) {
   const std::string where = "GaussianModel::add";
   if (!means.defined()) throwInputError(where, "means", "<undefined>", "must be a (M,3) tensor");
   const int64_t m = means.size(0);
@@ -146,7 +147,7 @@ void GaussianModel::add(const torch::Tensor& means, const torch::Tensor& rgb, co
   const torch::Tensor col = rgb.detach().to(opt);
   const torch::Tensor sc = scales_in.detach().to(opt);
   const torch::Tensor a = op.detach().to(opt);
-  {
+  if (check == InsertCheck::kValues) {
     // Every check in one host read (seeding and ED call this once per step): non-finite counts of the four
     // inputs, then the scales <= 0 and the opacities outside (0, 1).
     auto nonFinite = [](const torch::Tensor& t) { return torch::logical_not(torch::isfinite(t)).sum(); };

@@ -120,9 +120,14 @@ class GaussianModel {
   /// Adds M Gaussians from activated values: means (M,3), rgb (M,3) in [0,1] (-> SH DC, rest 0),
   /// scales (M,3) > 0 (-> log), opacities (M) or (M,1) in (0,1) (-> logit), keyframe ids (M) int64
   /// or a single id. Rotations start at identity. Tensors are moved to the model's device/dtype.
-  /// Throws InputError naming the argument on bad shapes, non-finite or out-of-range values.
+  /// Throws InputError naming the argument on bad shapes, non-finite or out-of-range values. The value
+  /// checks cost one host read; `InsertCheck::kShapesOnly` skips them for rows the caller built finite
+  /// and in range by construction (the mapper's ED seeds), where that read would be the step's only one
+  /// besides the count it must read.
+  enum class InsertCheck { kValues, kShapesOnly };
   void add(const torch::Tensor& means, const torch::Tensor& rgb, const torch::Tensor& scales,
-           const torch::Tensor& opacities, const torch::Tensor& keyframe_ids, Adam* adam = nullptr);
+           const torch::Tensor& opacities, const torch::Tensor& keyframe_ids, Adam* adam = nullptr,
+           InsertCheck check = InsertCheck::kValues);
   void add(const torch::Tensor& means, const torch::Tensor& rgb, const torch::Tensor& scales,
            const torch::Tensor& opacities, int64_t keyframe_id, Adam* adam = nullptr);
   /// Appends raw rows; their optimizer moments start at zero, densification stats at zero.

@@ -302,6 +302,19 @@ GaussianSeeds GaussianSeeds::select(const torch::Tensor& mask) const {
   return s;
 }
 
+GaussianSeeds GaussianSeeds::head(int64_t n) const {
+  if (n >= size()) return *this;
+  const int64_t m = std::max<int64_t>(0, n);
+  GaussianSeeds s;
+  s.points_in_world = points_in_world.narrow(0, 0, m);
+  s.colors = colors.narrow(0, 0, m);
+  s.depths = depths.narrow(0, 0, m);
+  s.mean_focal = mean_focal.narrow(0, 0, m);
+  s.source_keyframe = source_keyframe.narrow(0, 0, m);
+  s.spacing_px = spacing_px.narrow(0, 0, m);
+  return s;
+}
+
 torch::Tensor transformPoints(const Eigen::Isometry3d& T, const torch::Tensor& points) {
   const torch::Tensor Rt = rigidTensor(T, points.device());
   using torch::indexing::Slice;
@@ -495,6 +508,15 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
     s->spacing_px = all.narrow(0, offset, s->size()).clone();
     offset += s->size();
   }
+}
+
+void setFootprintSpacingAtPixels(GaussianSeeds& seeds, const torch::Tensor& pixels_uv, int k) {
+  const int64_t n = seeds.size();
+  checkShape(pixels_uv, {n, 2}, "setFootprintSpacingAtPixels", "pixels_uv");
+  if (n <= static_cast<int64_t>(k)) return;
+  // Integer pixel coordinates are exact in float: the k-NN's distances are exact too.
+  const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(pixels_uv.to(torch::kFloat32), k);
+  seeds.spacing_px = torch::clamp_min(torch::sqrt(torch::clamp_min(d2, 0.0)), 1.0).to(torch::kFloat32);
 }
 
 torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity) {

@@ -36,6 +36,8 @@ struct GaussianSeeds {
   void append(const GaussianSeeds& other);
   /// Rows where `mask` (N, bool) is true.
   GaussianSeeds select(const torch::Tensor& mask) const;
+  /// The first min(n, size()) rows (no host read).
+  GaussianSeeds head(int64_t n) const;
 };
 
 /// pixel -> camera -> world (paper Eq. backproject): p_c = d K^-1 [u v 1]^T, mu = T_world_cam p_c.
@@ -104,6 +106,12 @@ void setSamplingSpacing(GaussianSeeds& seeds, double area_px);
 /// s. A seed outside the image, or a set of <= k seeds, keeps its spacing_px (sqrt(area / count)).
 void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::Isometry3d& T_cam_world,
                          const PinholeIntrinsics& intrinsics, int k);
+
+/// The same footprint for seeds placed at known pixels: `pixels_uv` (N, 2) int64 (u, v), row i the pixel
+/// of seed i (ED's drawn pixels). The k-NN runs on the pixels themselves instead of the seeds'
+/// re-projection (which returns them up to float rounding, inside the image by construction), so no
+/// count is read. A set of <= k seeds keeps its spacing_px.
+void setFootprintSpacingAtPixels(GaussianSeeds& seeds, const torch::Tensor& pixels_uv, int k);
 
 /// Coverage rule for CS's lambda (our extension; the paper fixes lambda = 1). Seeds on a lattice of
 /// spacing s px with opacity o0 and isotropic screen sigma lambda px: a pixel receives the opacity

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "gaussian_mapper/error_guided_densification.h"
+#include "gaussian_mapper/initialization.h"
 #include "tests/support/intrinsics.h"
 
 using namespace geogs;
@@ -172,6 +173,66 @@ TEST(ErrorGuided, SeedsBackProjectAtObservedDepthWithObservedColour) {
     EXPECT_NEAR(r.seeds.colors[i][0].item<float>(), 0.5f, 1e-6);  // colour from I, not from I_hat
     EXPECT_EQ(r.seeds.source_keyframe[i].item<int64_t>(), 5);
   }
+}
+
+TEST(ErrorGuided, FootprintAtTheDrawnPixelsEqualsTheReprojectedFootprint) {
+  // The mapper takes an ED step's footprint (coverage rule) from the drawn pixels instead of re-projecting
+  // the back-projected seeds: the two must agree up to the float rounding of back-projection and
+  // re-projection. A 64 x 48 view, depth 1.2-2.9 m with holes, random residual, a general pose.
+  torch::manual_seed(11);
+  const int H = 48, W = 64;
+  const PinholeIntrinsics K = geogs::test::pinhole(W, H, 58.5, 58.0, 31.7, 23.4);
+  const torch::Tensor target = torch::rand({3, H, W});
+  const torch::Tensor rendered = torch::rand({3, H, W});
+  // A slanted plane (no depth edges) with 10 % holes.
+  const torch::Tensor u = torch::arange(W, torch::kFloat32).view({1, W}), v = torch::arange(H, torch::kFloat32).view({H, 1});
+  torch::Tensor depth = (1.2f + 0.02f * u + 0.01f * v).contiguous();
+  depth.masked_fill_(torch::rand({H, W}) < 0.1, 0.0f);
+  Eigen::Isometry3d T_world_cam = Eigen::Isometry3d::Identity();
+  T_world_cam.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -1.0, 0.5).normalized()).toRotationMatrix();
+  T_world_cam.translation() = Eigen::Vector3d(1.5, -0.4, 2.2);
+  ErrorGuidedDensificationOptions o;
+  o.residual_threshold = 0.05;
+  SeedingOptions so;
+  const EdStepResult r = errorGuidedSeeds(rendered, target, depth, K, T_world_cam, 3, o, so, 5);
+  const int64_t n = r.seeds.size();
+  ASSERT_GT(n, 500);
+  ASSERT_EQ(r.pixels_uv.sizes(), (std::vector<int64_t>{n, 2}));
+  // Row i of pixels_uv is seed i's pixel: the seed's depth is the depth there.
+  for (int64_t i = 0; i < n; ++i)
+    ASSERT_EQ(r.seeds.depths[i].item<float>(),
+              depth[r.pixels_uv[i][1].item<int64_t>()][r.pixels_uv[i][0].item<int64_t>()].item<float>());
+  GaussianSeeds at_pixels = r.seeds, reprojected = r.seeds;
+  setFootprintSpacingAtPixels(at_pixels, r.pixels_uv, 3);
+  setFootprintSpacing({&reprojected}, T_world_cam.inverse(), K, 3);
+  const torch::Tensor diff = (at_pixels.spacing_px - reprojected.spacing_px).abs();
+  EXPECT_LT(diff.max().item<float>(), 5e-5f);  // measured 9e-6
+  // Not the fallback sqrt(area / n): the footprint varies with the local draw density.
+  EXPECT_GT((at_pixels.spacing_px - r.seeds.spacing_px).abs().max().item<float>(), 0.1f);
+  // A set of <= k seeds keeps its spacing.
+  GaussianSeeds few = r.seeds.head(3);
+  const torch::Tensor before = few.spacing_px.clone();
+  setFootprintSpacingAtPixels(few, r.pixels_uv.narrow(0, 0, 3), 3);
+  EXPECT_TRUE(torch::equal(few.spacing_px, before));
+}
+
+TEST(ErrorGuided, SeedsHeadKeepsTheFirstRowsOfEveryField) {
+  const Scene s = makeScene();
+  const EdStepResult r = errorGuidedSeeds(s.rendered, s.target, s.depth, geogs::test::pinhole(12, 10, 10.0, 10.0, 5.5, 4.5),
+                                          Eigen::Isometry3d::Identity(), 2, ErrorGuidedDensificationOptions(),
+                                          SeedingOptions(), 9);
+  const int64_t n = r.seeds.size();
+  ASSERT_GT(n, 4);
+  const GaussianSeeds h = r.seeds.head(4);
+  ASSERT_EQ(h.size(), 4);
+  EXPECT_TRUE(torch::equal(h.points_in_world, r.seeds.points_in_world.narrow(0, 0, 4)));
+  EXPECT_TRUE(torch::equal(h.colors, r.seeds.colors.narrow(0, 0, 4)));
+  EXPECT_TRUE(torch::equal(h.depths, r.seeds.depths.narrow(0, 0, 4)));
+  EXPECT_TRUE(torch::equal(h.mean_focal, r.seeds.mean_focal.narrow(0, 0, 4)));
+  EXPECT_TRUE(torch::equal(h.source_keyframe, r.seeds.source_keyframe.narrow(0, 0, 4)));
+  EXPECT_TRUE(torch::equal(h.spacing_px, r.seeds.spacing_px.narrow(0, 0, 4)));
+  EXPECT_EQ(r.seeds.head(n + 5).size(), n);
+  EXPECT_EQ(r.seeds.head(0).size(), 0);
 }
 
 TEST(ErrorGuided, DownsampleFactorIsTheSmallestThatBoundsTheFocalLength) {
