@@ -100,23 +100,6 @@ torch::Tensor edCandidateMask(const torch::Tensor& residual, const torch::Tensor
   return (residual > options.residual_threshold) & valid & (g < options.depth_edge_threshold);
 }
 
-torch::Tensor edFillDepthHoles(const torch::Tensor& depth, const torch::Tensor& rendered_depth,
-                               const torch::Tensor& rendered_alpha, double min_alpha, double min_depth,
-                               double max_depth) {
-  const int64_t H = depth.size(0), W = depth.size(1);
-  checkShape(depth, {H, W}, "edFillDepthHoles", "depth");
-  auto asImage = [&](torch::Tensor t, const char* name) {
-    if (t.defined() && t.dim() == 3 && t.size(0) == 1) t = t.squeeze(0);
-    checkShape(t, {H, W}, "edFillDepthHoles", name);
-    return t;
-  };
-  const torch::Tensor zw = asImage(rendered_depth, "rendered_depth"), a = asImage(rendered_alpha, "rendered_alpha");
-  const torch::Tensor valid = torch::isfinite(depth) & (depth > min_depth) & (depth < max_depth);
-  const torch::Tensor opaque = a >= static_cast<float>(min_alpha);
-  const torch::Tensor filled = torch::where(opaque, zw / a.clamp_min(1e-6f), torch::zeros_like(zw));
-  return torch::where(valid, depth, filled.to(depth.scalar_type()));
-}
-
 int64_t edSampleCount(int64_t num_candidates, const ErrorGuidedDensificationOptions& options) {
   if (num_candidates <= 0) return 0;
   const auto n = static_cast<int64_t>(std::ceil(options.sample_fraction * static_cast<double>(num_candidates)));

@@ -45,14 +45,6 @@ torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor&
 torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor& candidates,
                              const ErrorGuidedDensificationOptions& options, uint64_t seed, int64_t count);
 
-/// ED's depth with the sensor's holes filled from the render (ErrorGuidedDensificationOptions::
-/// hole_fill_min_alpha): `depth` (H, W) metres, valid where finite and in (min_depth, max_depth);
-/// `rendered_depth` and `rendered_alpha` (1, H, W) or (H, W), the rasterizer's sum z w and 1 - T.
-/// Returns depth where it is valid, else rendered_depth / alpha where alpha >= min_alpha, else 0.
-torch::Tensor edFillDepthHoles(const torch::Tensor& depth, const torch::Tensor& rendered_depth,
-                               const torch::Tensor& rendered_alpha, double min_alpha, double min_depth,
-                               double max_depth);
-
 /// What one ED step produced.
 struct EdStepResult {
   GaussianSeeds seeds;             ///< one per drawn pixel: back-projected point, observed colour, depth

@@ -505,18 +505,13 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   const TrainingView full = KeyframeStore::fullView(kf);
   const EdView view = edWorkingView(full.image, kf.depth, full.mask, full.intrinsics, options_.error_guided.max_focal_px);
   torch::Tensor rendered;
-  torch::Tensor ed_depth = view.depth;
   if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   if (model_.size() > 0) {
     const raster::CameraParams cam =
         makeCameraParams(view.intrinsics, kf.T_cam_world, static_cast<float>(options_.training.z_near),
                          static_cast<float>(options_.training.z_far));
-    const RenderResult r = model_.render(cam, background(options_));
-    rendered = r.color.detach();
+    rendered = model_.render(cam, background(options_)).color.detach();
     if (view.mask.defined()) rendered = rendered * view.mask;  // no residual in the undistortion border
-    if (options_.error_guided.hole_fill_min_alpha > 0)
-      ed_depth = edFillDepthHoles(view.depth, r.depth.detach(), r.alpha.detach(), options_.error_guided.hole_fill_min_alpha,
-                                  options_.seeding.min_depth, options_.seeding.max_depth);
   } else {
     const auto bg = background(options_);
     rendered = torch::full_like(view.image, bg[0]);
@@ -524,7 +519,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   if (timer) timer->lap(MapperStage::kEdRender);
   // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
-  EdStepResult ed = errorGuidedSeeds(rendered, view.image, ed_depth, view.intrinsics, kf.T_world_cam(), kf.id,
+  EdStepResult ed = errorGuidedSeeds(rendered, view.image, view.depth, view.intrinsics, kf.T_world_cam(), kf.id,
                                      options_.error_guided, options_.seeding, seed);
   if (timer) timer->lap(MapperStage::kEdSample);
   const int64_t guard = options_.error_guided.max_total_gaussians;

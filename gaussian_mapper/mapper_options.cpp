@@ -124,8 +124,6 @@ void ErrorGuidedDensificationOptions::Check() const {
                      std::isfinite(initial_opacity) && initial_opacity > 0 && initial_opacity < 1, "in (0, 1)");
   GEOGS_CHECK_OPTION(s, *this, max_focal_px, max_focal_px == 0 || (std::isfinite(max_focal_px) && max_focal_px >= 1),
                      "0 (the training resolution) or finite and >= 1 px");
-  GEOGS_CHECK_OPTION(s, *this, hole_fill_min_alpha, hole_fill_min_alpha == 0 || (hole_fill_min_alpha > 0 && hole_fill_min_alpha <= 1),
-                     "0 (off, the paper) or in (0, 1]");
 }
 
 void MapperTrainingOptions::Check() const {
@@ -231,7 +229,6 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addInt64("error_guided.max_total_gaussians", g.max_total_gaussians);
   table.addDouble("error_guided.initial_opacity", g.initial_opacity);
   table.addDouble("error_guided.max_focal_px", g.max_focal_px);
-  table.addDouble("error_guided.hole_fill_min_alpha", g.hole_fill_min_alpha);
   auto& t = o.training;
   table.addEnum("training.budget", t.budget,
                 {{"continuous", IterationBudget::kContinuous}, {"fixed_per_keyframe", IterationBudget::kFixedPerKeyframe}});

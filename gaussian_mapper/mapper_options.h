@@ -209,12 +209,6 @@ struct ErrorGuidedDensificationOptions {
   /// back-projects on the keyframe box-downsampled by k = ceil(f / max_focal_px) (edDownsampleFactor), so
   /// the number of Gaussians a step spawns stops growing with the square of the training resolution.
   double max_focal_px = 0.0;
-  /// Depth holes (our extension; 0 = off, the paper: a pixel without valid sensor depth is never a
-  /// candidate). When > 0, ED's depth at a pixel whose sensor depth is missing or out of range is the
-  /// map's rendered depth there (sum z w / alpha) if the render's alpha is at least this, so residual
-  /// pixels in Kinect holes (~10 % of 7-Scenes pixels) can spawn Gaussians on the surface the map already
-  /// places there. The candidate rule (tau, the depth range, the edge test) then runs on that depth.
-  double hole_fill_min_alpha = 0.0;
   /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda follows seeding.cs_lambda_rule
   /// (fixed: seeding.cs_lambda; coverage: from the step's spacing sqrt(candidates / drawn) and alpha_0).
 

@@ -7,7 +7,6 @@
 #include <set>
 
 #include "gaussian_mapper/error_guided_densification.h"
-#include "core/error.h"
 #include "gaussian_mapper/initialization.h"
 #include "tests/support/intrinsics.h"
 
@@ -215,31 +214,6 @@ TEST(ErrorGuided, FootprintAtTheDrawnPixelsEqualsTheReprojectedFootprint) {
   const torch::Tensor before = few.spacing_px.clone();
   setFootprintSpacingAtPixels(few, r.pixels_uv.narrow(0, 0, 3), 3);
   EXPECT_TRUE(torch::equal(few.spacing_px, before));
-}
-
-TEST(ErrorGuided, DepthHolesTakeTheRenderedDepthWhereTheRenderIsOpaque) {
-  // 2 x 3 view: sensor depth valid (2.0), missing (0), non-finite, too far (50 m > max 40); rendered
-  // sum z w = 1.2 with alpha 0.6 (depth 2.0) or 0.3 (below the bound: stays a hole).
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  const torch::Tensor depth = torch::tensor({2.0f, 0.0f, nan, 50.0f, 0.0f, 3.0f}).view({2, 3});
-  const torch::Tensor zw = torch::tensor({0.9f, 1.2f, 1.2f, 1.2f, 0.3f, 0.3f}).view({1, 2, 3});
-  const torch::Tensor a = torch::tensor({0.6f, 0.6f, 0.6f, 0.6f, 0.3f, 0.3f}).view({1, 2, 3});
-  const torch::Tensor d = edFillDepthHoles(depth, zw, a, 0.5, 1e-6, 40.0);
-  const torch::Tensor want = torch::tensor({2.0f, 2.0f, 2.0f, 2.0f, 0.0f, 3.0f}).view({2, 3});
-  EXPECT_TRUE(torch::allclose(d, want, 0, 1e-6)) << d;
-  // Candidates (every residual above tau, edge threshold above every depth step, so only validity and the
-  // invalid-neighbour rule act). Sensor depth: only (1,2), the one valid pixel without an invalid forward
-  // neighbour. Filled: (0,0), (0,2), (1,2); (0,1) and (1,0) border the remaining hole at (1,1).
-  ErrorGuidedDensificationOptions o;
-  o.depth_edge_threshold = 10.0;
-  const torch::Tensor e = torch::full({2, 3}, 0.5f);
-  const torch::Tensor before = torch::tensor({0, 0, 0, 0, 0, 1}, torch::kBool).view({2, 3});
-  const torch::Tensor after = torch::tensor({1, 0, 1, 0, 0, 1}, torch::kBool).view({2, 3});
-  EXPECT_TRUE(torch::equal(edCandidateMask(e, depth, o, 1e-6, 40.0), before));
-  EXPECT_TRUE(torch::equal(edCandidateMask(e, d, o, 1e-6, 40.0), after));
-  ErrorGuidedDensificationOptions bad;
-  bad.hole_fill_min_alpha = 1.5;
-  EXPECT_THROW(bad.Check(), InputError);
 }
 
 TEST(ErrorGuided, SeedsHeadKeepsTheFirstRowsOfEveryField) {
