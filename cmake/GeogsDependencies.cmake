@@ -72,7 +72,10 @@ int f() {
   c10::cuda::warning_state().set_sync_debug_mode(c10::cuda::SyncDebugMode::L_WARN);
   return c.n;
 }
-]=] GEOGS_TORCH_SYNC_DEBUG)
+]=] GEOGS_TORCH_SYNC_DEBUG_COMPILES)
+  # A result variable of its own: check_cxx_source_compiles skips its test when the variable is already
+  # defined, and GEOGS_TORCH_SYNC_DEBUG is (OFF, above).
+  set(GEOGS_TORCH_SYNC_DEBUG ${GEOGS_TORCH_SYNC_DEBUG_COMPILES})
   unset(CMAKE_REQUIRED_INCLUDES)
   unset(CMAKE_REQUIRED_FLAGS)
   unset(CMAKE_TRY_COMPILE_TARGET_TYPE)
