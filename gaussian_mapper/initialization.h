@@ -147,10 +147,11 @@ std::vector<double> meanSquaredKnnDistances3dGrid(const float* xyz, size_t n, in
 /// (a CUDA build) the brute-force kernel meanSquaredKnnDistancesCuda (the same doubles) up to
 /// kCudaKnnMaxPoints points, else the host grid. k in [1, 32].
 torch::Tensor meanSquaredKnnDistancesOf(const torch::Tensor& points, int k);
-/// 2^18: n^2 = 7e10 distance tests (an estimate of ~20 ms on an H100 from its FP32 rate; BENCHMARKS.md has the
-/// measured rows); beyond it the host grid's O(n) should win. The seeding and ED-footprint clouds stay far
-/// below (10^3 - 10^5 points).
-constexpr int64_t kCudaKnnMaxPoints = int64_t{1} << 18;
+/// 2^16, from bench_mapper_core on an H200 host (BENCHMARKS.md, session 18): 2D, 49k points, the kernel 4.8 ms vs
+/// the grid 2.6 ms; 130k points 18.3 vs 8.3 ms (the kernel's O(n^2) overtakes the grid's O(n)); 3D, 20k points,
+/// 2.0 vs 4.3 ms. Below it the two are within ~2 ms and the kernel saves the round trip to the host; the
+/// seeding and bounded-ED footprint clouds (10^3 - 10^4 points) stay far below. Both give the same doubles.
+constexpr int64_t kCudaKnnMaxPoints = int64_t{1} << 16;
 }  // namespace detail
 
 }  // namespace geogs::mapper
