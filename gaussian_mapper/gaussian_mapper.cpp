@@ -133,6 +133,7 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   // its seeds join (so that they see the map that iteration left, and new seeds are not pruned untrained).
   applyPendingStructuralSteps(&timer);
   MapperKeyframe& kf = store_.add(msg, iteration_);
+  timer.lap(MapperStage::kKeyframeStore);
   const SeedingOptions& so = options_.seeding;
 
   // Map points (Photo-SLAM increasePcd: a batch is used only if it has >= 30 points).
@@ -162,6 +163,7 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     sets.push_back(&depth_seeds);
     setFootprintSpacing(sets, kf.T_cam_world, kf.intrinsics, so.knn_k);
   }
+  timer.lap(MapperStage::kSeeding);
   if (use_map_seeds) {
     if (initialized_) addSeeds(map_seeds, initialScales(map_seeds, so), so.initial_opacity);
     else pending_seeds_.append(map_seeds);
@@ -180,7 +182,7 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     initialMapping();
   stats_.keyframes = store_.size();
   stats_.budget = schedule_.budget(store_.size());
-  timer.lap(MapperStage::kSeeding);
+  timer.lap(MapperStage::kSeedInsert);
 }
 
 void GaussianMapper::handlePoseUpdate(const KeyframePoseUpdate& update) {

@@ -31,7 +31,9 @@ const char* toString(MapperStage s) {
     case MapperStage::kReadback: return "readback";
     case MapperStage::kDensityStats: return "density_stats";
     case MapperStage::kOptimizer: return "optimizer";
+    case MapperStage::kKeyframeStore: return "keyframe_store";
     case MapperStage::kSeeding: return "seeding";
+    case MapperStage::kSeedInsert: return "seed_insert";
     case MapperStage::kPoseUpdate: return "pose_update";
     case MapperStage::kCount: break;
   }

@@ -38,7 +38,9 @@ enum class MapperStage : int {
   kReadback,         ///< host reads of the loss values (log rows; every iteration on the CPU)
   kDensityStats,     ///< accumulation of the view-space gradient norms and max radii
   kOptimizer,        ///< Adam step and gradient reset
-  kSeeding,          ///< a keyframe message: store, seeds (map points, depth at keypoints), k-NN scales
+  kKeyframeStore,    ///< a keyframe message's images as tensors on the device (colour, depth, mask, pyramid)
+  kSeeding,          ///< its seeds built: map points, depth at keypoints (or a grid), the coverage footprint
+  kSeedInsert,       ///< their scales (k-NN), insertion into model and optimiser, depth-cache flush, initial map
   kPoseUpdate,       ///< a pose-update message (local BA, loop closing)
   kCount
 };

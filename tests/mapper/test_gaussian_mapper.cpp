@@ -582,7 +582,8 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
                          MapperStage::kBackward, MapperStage::kReadback, MapperStage::kDensityStats,
                          MapperStage::kOptimizer})
     EXPECT_EQ(p.callsOf(st), s.iterations) << toString(st);  // the map is never empty once training starts
-  EXPECT_EQ(p.callsOf(MapperStage::kSeeding), 3);            // keyframes 0, 8, 16
+  for (MapperStage st : {MapperStage::kKeyframeStore, MapperStage::kSeeding, MapperStage::kSeedInsert})
+    EXPECT_EQ(p.callsOf(st), 3) << toString(st);  // keyframes 0, 8, 16
   EXPECT_EQ(p.callsOf(MapperStage::kDensify), s.densify_steps);
   for (MapperStage st : {MapperStage::kEdRender, MapperStage::kEdSample, MapperStage::kEdInsert})
     EXPECT_EQ(p.callsOf(st), s.ed_steps) << toString(st);
