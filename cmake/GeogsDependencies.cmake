@@ -62,14 +62,22 @@ if(GEOGS_MAPPER_CUDA)
   check_cxx_source_compiles([=[
 #include <c10/cuda/CUDAFunctions.h>
 #include <c10/util/Exception.h>
+#include <optional>
+// The constructs of stage_profile.cpp's SyncCounter, so that a libtorch without one leaves the count out
+// instead of breaking the build.
 struct Counter : c10::WarningHandler {
+  Counter() : previous(c10::cuda::warning_state().get_sync_debug_mode()) {
+    guard.emplace(this);
+    c10::cuda::warning_state().set_sync_debug_mode(c10::cuda::SyncDebugMode::L_WARN);
+  }
+  ~Counter() override { c10::cuda::warning_state().set_sync_debug_mode(previous); }
   void process(const c10::Warning& w) override { (void)w; ++n; }
-  int n = 0;
+  c10::cuda::SyncDebugMode previous;
+  std::optional<c10::WarningUtils::WarningHandlerGuard> guard;
+  long n = 0;
 };
-int f() {
+long f() {
   Counter c;
-  c10::WarningUtils::WarningHandlerGuard guard(&c);
-  c10::cuda::warning_state().set_sync_debug_mode(c10::cuda::SyncDebugMode::L_WARN);
   return c.n;
 }
 ]=] GEOGS_TORCH_SYNC_DEBUG_COMPILES)
