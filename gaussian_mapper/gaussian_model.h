@@ -122,8 +122,8 @@ class GaussianModel {
   /// or a single id. Rotations start at identity. Tensors are moved to the model's device/dtype.
   /// Throws InputError naming the argument on bad shapes, non-finite or out-of-range values. The value
   /// checks cost one host read; `InsertCheck::kShapesOnly` skips them for rows the caller built finite
-  /// and in range by construction (the mapper's ED seeds), where that read would be the step's only one
-  /// besides the count it must read.
+  /// and in range by construction (the mapper's ED seeds), where it would be one more read than the step's
+  /// own count.
   enum class InsertCheck { kValues, kShapesOnly };
   void add(const torch::Tensor& means, const torch::Tensor& rgb, const torch::Tensor& scales,
            const torch::Tensor& opacities, const torch::Tensor& keyframe_ids, Adam* adam = nullptr,

@@ -89,6 +89,24 @@ TEST(KeyframeSchedule, PyramidCoarseToFine) {
   EXPECT_NEAR(kf.pyramid_intrinsics[0].fx, 30.0 / 4, 1e-12);
 }
 
+TEST(KeyframeStore, RgbImageBecomesAContiguousChannelsFirstTensorOverTwoFiftyFive) {
+  // Interleaved 8-bit RGB (x fastest, then y) -> (3, H, W) float, value / 255, for a non-square image whose
+  // every byte differs from its neighbours (a transposed or channel-swapped layout would be caught).
+  const int W = 7, H = 5;
+  ImageRGB8 im(W, H, 3);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      for (int c = 0; c < 3; ++c) im.at(x, y, c) = static_cast<uint8_t>((37 * x + 11 * y + 101 * c) % 256);
+  const torch::Tensor t = rgbToTensor(im, torch::kCPU);
+  ASSERT_EQ(t.sizes(), (std::vector<int64_t>{3, H, W}));
+  EXPECT_EQ(t.scalar_type(), torch::kFloat32);
+  EXPECT_TRUE(t.is_contiguous());
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        ASSERT_EQ(t[c][y][x].item<float>(), static_cast<float>(im.at(x, y, c)) / 255.0f) << c << " " << y << " " << x;
+}
+
 TEST(KeyframeStore, TrainingResolutionAndDepthDownsamplingIgnoreInvalid) {
   KeyframeScheduleOptions o;
   o.pyramid_enabled = false;
