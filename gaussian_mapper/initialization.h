@@ -149,8 +149,9 @@ std::vector<double> meanSquaredKnnDistances3dGrid(const float* xyz, size_t n, in
 torch::Tensor meanSquaredKnnDistancesOf(const torch::Tensor& points, int k);
 /// 2^16, from bench_mapper_core on an H200 host (BENCHMARKS.md, session 18): 2D, 49k points, the kernel 4.8 ms vs
 /// the grid 2.6 ms; 130k points 18.3 vs 8.3 ms (the kernel's O(n^2) overtakes the grid's O(n)); 3D, 20k points,
-/// 2.0 vs 4.3 ms. Below it the two are within ~2 ms and the kernel saves the round trip to the host; the
-/// seeding and bounded-ED footprint clouds (10^3 - 10^4 points) stay far below. Both give the same doubles.
+/// 2.0 vs 4.3 ms. Below it the two differ by a few ms at most (planar clouds near the bound favour the grid by
+/// ~2x) and the kernel saves the round trip to the host; the seeding and bounded-ED footprint clouds (10^3 -
+/// 10^4 points) stay far below, where the kernel's cost is small. Both give the same doubles.
 constexpr int64_t kCudaKnnMaxPoints = int64_t{1} << 16;
 }  // namespace detail
 
