@@ -91,6 +91,8 @@ run slam_tpd_cs_nomap tpd_cs --no-mapping
 run gt_tpd_cs tpd_cs --gt-poses
 run gt_geo geo --gt-poses
 run gt_geo_profile geo --gt-poses --profile
+run slam_geo geo
+run slam_geo_profile geo --profile
 # Replica size (1200x680): no Replica frames travel to the device, so a generated room in Replica's layout with
 # Replica's camera (fx = fy = 600, the shipped cfg/orb_slam3/replica.yaml), mapping only, the shipped files
 # (already full resolution) on a fixed budget.
