@@ -292,13 +292,16 @@ void GaussianSeeds::append(const GaussianSeeds& other) {
 }
 
 GaussianSeeds GaussianSeeds::select(const torch::Tensor& mask) const {
+  // One mask -> index conversion for the six fields: on CUDA every masked index reads its count from the
+  // device, this reads it once.
+  const torch::Tensor idx = maskToIndices(mask.to(points_in_world.device()));
   GaussianSeeds s;
-  s.points_in_world = points_in_world.index({mask});
-  s.colors = colors.index({mask});
-  s.depths = depths.index({mask});
-  s.mean_focal = mean_focal.index({mask});
-  s.source_keyframe = source_keyframe.index({mask});
-  s.spacing_px = spacing_px.index({mask});
+  s.points_in_world = points_in_world.index_select(0, idx);
+  s.colors = colors.index_select(0, idx);
+  s.depths = depths.index_select(0, idx);
+  s.mean_focal = mean_focal.index_select(0, idx);
+  s.source_keyframe = source_keyframe.index_select(0, idx);
+  s.spacing_px = spacing_px.index_select(0, idx);
   return s;
 }
 
@@ -422,7 +425,7 @@ torch::Tensor projectToPixels(const torch::Tensor& points_in_world, const Eigen:
   const torch::Tensor u = torch::round(pc.index({Slice(), 0}) / zs * static_cast<float>(K.fx) + static_cast<float>(K.cx));
   const torch::Tensor v = torch::round(pc.index({Slice(), 1}) / zs * static_cast<float>(K.fy) + static_cast<float>(K.cy));
   const torch::Tensor ok = (z > 0) & (u >= 0) & (u <= K.width - 1) & (v >= 0) & (v <= K.height - 1);
-  return torch::stack({u.index({ok}), v.index({ok})}, 1).to(torch::kInt64);
+  return torch::stack({u, v}, 1).index_select(0, maskToIndices(ok)).to(torch::kInt64);  // one host read
 }
 
 torch::Tensor keypointPixels(const std::vector<Eigen::Vector2f>& keypoints, const PinholeIntrinsics& S,

@@ -34,7 +34,7 @@ struct GaussianSeeds {
   bool empty() const { return size() == 0; }
   /// Concatenates `other` (same device) after this.
   void append(const GaussianSeeds& other);
-  /// Rows where `mask` (N, bool) is true.
+  /// Rows where `mask` (N, bool) is true (one host read on CUDA).
   GaussianSeeds select(const torch::Tensor& mask) const;
   /// The first min(n, size()) rows (no host read).
   GaussianSeeds head(int64_t n) const;

@@ -173,6 +173,32 @@ TEST(MapPointSeeds, DepthFromPoseWhenUnknownAndRangeFilter) {
   EXPECT_FLOAT_EQ(s.mean_focal[0].item<float>(), 50.0f);
 }
 
+TEST(MapPointSeeds, SelectKeepsTheMaskedRowsOfEveryFieldInOrder) {
+  // GaussianSeeds::select against torch's masked index of each field (the reference), 23 rows, a random mask.
+  torch::manual_seed(3);
+  const int64_t n = 23;
+  GaussianSeeds s;
+  s.points_in_world = torch::rand({n, 3});
+  s.colors = torch::rand({n, 3});
+  s.depths = torch::rand({n}) + 1.0f;
+  s.mean_focal = torch::rand({n}) * 100.0f;
+  s.source_keyframe = torch::randint(0, 1000, {n}, torch::kInt64);
+  s.spacing_px = torch::rand({n}) * 5.0f;
+  const torch::Tensor mask = torch::rand({n}) < 0.5;
+  const int64_t kept = mask.sum().item<int64_t>();
+  ASSERT_GT(kept, 0);
+  ASSERT_LT(kept, n);
+  const GaussianSeeds t = s.select(mask);
+  ASSERT_EQ(t.size(), kept);
+  EXPECT_TRUE(torch::equal(t.points_in_world, s.points_in_world.index({mask})));
+  EXPECT_TRUE(torch::equal(t.colors, s.colors.index({mask})));
+  EXPECT_TRUE(torch::equal(t.depths, s.depths.index({mask})));
+  EXPECT_TRUE(torch::equal(t.mean_focal, s.mean_focal.index({mask})));
+  EXPECT_TRUE(torch::equal(t.source_keyframe, s.source_keyframe.index({mask})));
+  EXPECT_TRUE(torch::equal(t.spacing_px, s.spacing_px.index({mask})));
+  EXPECT_EQ(s.select(torch::zeros({n}, torch::kBool)).size(), 0);
+}
+
 TEST(GridPixels, CoversTheImageWithStride) {
   const torch::Tensor g = gridPixels(40, 30, 8, torch::kCPU);
   // u in {4, 12, 20, 28, 36}, v in {4, 12, 20, 28}.
