@@ -291,31 +291,38 @@ void GaussianSeeds::append(const GaussianSeeds& other) {
   spacing_px = torch::cat({spacing_px, other.spacing_px}, 0);
 }
 
+namespace {
+/// The seed set with `f` applied to each of its six per-row fields.
+template <class F>
+GaussianSeeds eachField(const GaussianSeeds& in, F f) {
+  GaussianSeeds s;
+  s.points_in_world = f(in.points_in_world);
+  s.colors = f(in.colors);
+  s.depths = f(in.depths);
+  s.mean_focal = f(in.mean_focal);
+  s.source_keyframe = f(in.source_keyframe);
+  s.spacing_px = f(in.spacing_px);
+  return s;
+}
+
+/// sqrt(mean squared distance to the k nearest of `uv` (n, 2) float image points), at least 1 px; (n) float.
+torch::Tensor knnFootprintPx(const torch::Tensor& uv, int k) {
+  const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(uv, k);
+  return torch::clamp_min(torch::sqrt(torch::clamp_min(d2, 0.0)), 1.0).to(torch::kFloat32);
+}
+}  // namespace
+
 GaussianSeeds GaussianSeeds::select(const torch::Tensor& mask) const {
   // One mask -> index conversion for the six fields: on CUDA every masked index reads its count from the
   // device, this reads it once.
   const torch::Tensor idx = maskToIndices(mask.to(points_in_world.device()));
-  GaussianSeeds s;
-  s.points_in_world = points_in_world.index_select(0, idx);
-  s.colors = colors.index_select(0, idx);
-  s.depths = depths.index_select(0, idx);
-  s.mean_focal = mean_focal.index_select(0, idx);
-  s.source_keyframe = source_keyframe.index_select(0, idx);
-  s.spacing_px = spacing_px.index_select(0, idx);
-  return s;
+  return eachField(*this, [&](const torch::Tensor& t) { return t.index_select(0, idx); });
 }
 
 GaussianSeeds GaussianSeeds::head(int64_t n) const {
   if (n >= size()) return *this;
   const int64_t m = std::max<int64_t>(0, n);
-  GaussianSeeds s;
-  s.points_in_world = points_in_world.narrow(0, 0, m);
-  s.colors = colors.narrow(0, 0, m);
-  s.depths = depths.narrow(0, 0, m);
-  s.mean_focal = mean_focal.narrow(0, 0, m);
-  s.source_keyframe = source_keyframe.narrow(0, 0, m);
-  s.spacing_px = spacing_px.narrow(0, 0, m);
-  return s;
+  return eachField(*this, [&](const torch::Tensor& t) { return t.narrow(0, 0, m); });
 }
 
 torch::Tensor transformPoints(const Eigen::Isometry3d& T, const torch::Tensor& points) {
@@ -500,8 +507,7 @@ void setFootprintSpacing(const std::vector<GaussianSeeds*>& sets, const Eigen::I
       torch::stack({torch::cat(u_parts).index_select(0, rows), torch::cat(v_parts).index_select(0, rows)}, 1).to(torch::kFloat32);
   // Exact k-NN among the projected seeds (the CUDA kernel on the GPU, the grid search on the host: the same
   // doubles); an ED step at 640x480 draws ~50k pixels without its focal bound, ~8k with geo's.
-  const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(uv, k);
-  const torch::Tensor spacing = torch::clamp_min(torch::sqrt(torch::clamp_min(d2, 0.0)), 1.0).to(torch::kFloat32);
+  const torch::Tensor spacing = knnFootprintPx(uv, k);
   // Write back: the sets' spacings end to end, the projected rows overwritten, then split per set.
   std::vector<torch::Tensor> old;
   for (GaussianSeeds* s : used) old.push_back(s->spacing_px.to(torch::kFloat32));
@@ -518,8 +524,7 @@ void setFootprintSpacingAtPixels(GaussianSeeds& seeds, const torch::Tensor& pixe
   checkShape(pixels_uv, {n, 2}, "setFootprintSpacingAtPixels", "pixels_uv");
   if (n <= static_cast<int64_t>(k)) return;
   // Integer pixel coordinates are exact in float: the k-NN's distances are exact too.
-  const torch::Tensor d2 = detail::meanSquaredKnnDistancesOf(pixels_uv.to(torch::kFloat32), k);
-  seeds.spacing_px = torch::clamp_min(torch::sqrt(torch::clamp_min(d2, 0.0)), 1.0).to(torch::kFloat32);
+  seeds.spacing_px = knnFootprintPx(pixels_uv.to(torch::kFloat32), k);
 }
 
 torch::Tensor cameraAwareScales(const GaussianSeeds& seeds, const SeedingOptions& options, double initial_opacity) {
