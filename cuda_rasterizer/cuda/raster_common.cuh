@@ -385,9 +385,14 @@ struct GeometryState {
   uint8_t* clamped;         // bit c: colour channel c was clamped at 0
   int32_t* radii;
   uint32_t* tiles_touched;
-  uint32_t* point_offsets;  // inclusive scan of tiles_touched
-  float* grad_scratch;      // (N, kGradScratch) backward accumulators
-  char* scan_temp;
+  uint32_t* depth_keys;         // (N) view depth's bits (positive floats order like them); culled: UINT32_MAX
+  uint32_t* depth_keys_sorted;  // (N) scratch of the depth sort
+  uint32_t* indices;            // (N) 0 .. N-1, the depth sort's input values
+  uint32_t* depth_order;        // (N) Gaussian index by depth rank (stable: equal depths by index)
+  uint32_t* touched_by_rank;    // (N) tiles_touched[depth_order[r]]
+  uint32_t* point_offsets;      // (N) inclusive scan of touched_by_rank: rank r's pairs end there
+  float* grad_scratch;          // (N, kGradScratch) backward accumulators
+  char* scan_temp;              // cub's temporary storage, shared by the depth sort and the scan
   size_t scan_temp_bytes;
 
   // Every array but scan_temp (last) has an offset independent of scan_temp_bytes, so backward
@@ -401,6 +406,11 @@ struct GeometryState {
     g.clamped = cv.take<uint8_t>(n);
     g.radii = cv.take<int32_t>(n);
     g.tiles_touched = cv.take<uint32_t>(n);
+    g.depth_keys = cv.take<uint32_t>(n);
+    g.depth_keys_sorted = cv.take<uint32_t>(n);
+    g.indices = cv.take<uint32_t>(n);
+    g.depth_order = cv.take<uint32_t>(n);
+    g.touched_by_rank = cv.take<uint32_t>(n);
     g.point_offsets = cv.take<uint32_t>(n);
     g.grad_scratch = cv.take<float>(static_cast<size_t>(n) * kGradScratch);
     g.scan_temp = cv.take<char>(scan_temp_bytes);
@@ -411,8 +421,8 @@ struct GeometryState {
 };
 
 struct BinningState {
-  uint64_t* keys_unsorted;
-  uint64_t* keys;
+  uint32_t* keys_unsorted;  // tile index per pair, pairs in depth order
+  uint32_t* keys;
   uint32_t* values_unsorted;
   uint32_t* values;  // Gaussian index per sorted (tile, depth) pair
   char* sort_temp;
@@ -421,8 +431,8 @@ struct BinningState {
   static BinningState carve(char* base, size_t pairs, size_t sort_temp_bytes, size_t* total) {
     Carver cv(base);
     BinningState b{};
-    b.keys_unsorted = cv.take<uint64_t>(pairs);
-    b.keys = cv.take<uint64_t>(pairs);
+    b.keys_unsorted = cv.take<uint32_t>(pairs);
+    b.keys = cv.take<uint32_t>(pairs);
     b.values_unsorted = cv.take<uint32_t>(pairs);
     b.values = cv.take<uint32_t>(pairs);
     b.sort_temp = cv.take<char>(sort_temp_bytes);

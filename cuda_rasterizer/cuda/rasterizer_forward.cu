@@ -3,13 +3,16 @@
 // Pipeline (one host synchronisation: reading the number of tile-Gaussian pairs):
 //   1. preprocess: one thread per Gaussian projects it (EWA), computes its opacity-aware radius,
 //      tile rectangle and SH colour, and counts the tiles it touches;
-//   2. inclusive prefix sum of the counts (cub) -> each Gaussian's slot range in the pair list;
-//   3. duplicate: each Gaussian writes one 64-bit key (tile << 32 | depth bits) per touched tile;
-//   4. stable radix sort of the keys on the bits actually used (cub);
+//   2. stable radix sort of the Gaussians by view depth (cub, 32-bit keys), then an inclusive prefix sum of
+//      their counts in depth order -> each Gaussian's slot range in the pair list;
+//   3. duplicate: one thread per pair writes its tile index and Gaussian (pairs in depth order);
+//   4. stable radix sort of the pairs by tile on the bits the tile count needs (cub): (tile, depth, index);
 //   5. per-tile [begin, end) ranges from the sorted keys;
 //   6. render: one 16x16 block per tile, Gaussians streamed front to back through shared memory
 //      in batches of 256, one thread per pixel.
 #include <cub/cub.cuh>
+
+#include <algorithm>
 
 #include <string>
 
@@ -28,6 +31,8 @@ __global__ void __launch_bounds__(256)
   if (i >= n) return;
   g.radii[i] = 0;
   g.tiles_touched[i] = 0;
+  g.depth_keys[i] = 0xFFFFFFFFu;  // culled: last (it has no pairs either way)
+  g.indices[i] = static_cast<uint32_t>(i);
   if (out_radii) out_radii[i] = 0;
 
   float scale[3];
@@ -75,40 +80,58 @@ __global__ void __launch_bounds__(256)
   g.clamped[i] = clamped;
   g.radii[i] = radius;
   g.tiles_touched[i] = static_cast<uint32_t>((rmax.x - rmin.x) * (rmax.y - rmin.y));
+  g.depth_keys[i] = __float_as_uint(p.tc[2]);  // z > z_near > 0: positive floats order like their bits
   if (out_radii) out_radii[i] = radius;
 }
 
-// Rule 6/7: one key per (tile, Gaussian); keys are written in Gaussian-index order so that the
-// stable sort orders equal depths by index.
+// Rules 6/7, ordered by (tile, depth, index) in two sorts: the Gaussians by depth (a 32-bit sort of N
+// keys), then the pairs, emitted in depth order, by tile alone (a stable sort of ceil(log2 tiles) bits). The
+// same order as one stable sort of (tile << 32 | depth bits) keys emitted in index order, in 2 radix passes
+// over the pairs instead of 6 and half the key bytes.
+
+/// Rank r's slot count: the tiles its Gaussian touches (culled: 0).
 __global__ void __launch_bounds__(256)
-    duplicateKernel(int n, DeviceCamera cam, GeometryState g, uint64_t* __restrict__ keys,
+    gatherTouchedKernel(int n, const uint32_t* __restrict__ depth_order, const uint32_t* __restrict__ tiles_touched,
+                        uint32_t* __restrict__ touched_by_rank) {
+  const int r = blockIdx.x * blockDim.x + threadIdx.x;
+  if (r < n) touched_by_rank[r] = tiles_touched[depth_order[r]];
+}
+
+/// One thread per pair (not per Gaussian: a large Gaussian's hundreds of tiles would serialise in one thread
+/// while its warp idles): pair p belongs to the first depth rank whose inclusive offset exceeds p, and is the
+/// (p - start)-th tile of that Gaussian's rectangle, row by row.
+__global__ void __launch_bounds__(256)
+    duplicateKernel(int pairs, int n, DeviceCamera cam, GeometryState g, uint32_t* __restrict__ keys,
                     uint32_t* __restrict__ values) {
-  const int i = blockIdx.x * blockDim.x + threadIdx.x;
-  if (i >= n || g.radii[i] == 0) return;
-  uint32_t off = i == 0 ? 0u : g.point_offsets[i - 1];
+  const int p = blockIdx.x * blockDim.x + threadIdx.x;
+  if (p >= pairs) return;
+  const uint32_t up = static_cast<uint32_t>(p);
+  int lo = 0, hi = n - 1;  // smallest r with point_offsets[r] > p (exists: point_offsets[n - 1] = pairs > p)
+  while (lo < hi) {
+    const int mid = (lo + hi) >> 1;
+    if (g.point_offsets[mid] > up) hi = mid;
+    else lo = mid + 1;
+  }
+  const uint32_t i = g.depth_order[lo];
+  const uint32_t j = up - (lo == 0 ? 0u : g.point_offsets[lo - 1]);
   const float2 uv = g.means2d[i];
   int2 rmin, rmax;
   tileRect(cam, uv.x, uv.y, static_cast<float>(g.radii[i]), rmin, rmax);
-  const int x0 = rmin.x, x1 = rmax.x, y0 = rmin.y, y1 = rmax.y;
-  // Positive IEEE floats order like their bit patterns, so the depth sorts as an integer.
-  const uint64_t depth_bits = __float_as_uint(g.rgbd[i].w);
-  for (int ty = y0; ty < y1; ++ty)
-    for (int tx = x0; tx < x1; ++tx) {
-      keys[off] = (static_cast<uint64_t>(ty * cam.grid_x + tx) << 32) | depth_bits;
-      values[off] = static_cast<uint32_t>(i);
-      ++off;
-    }
+  const uint32_t w = static_cast<uint32_t>(rmax.x - rmin.x);
+  keys[p] = static_cast<uint32_t>(rmin.y + static_cast<int>(j / w)) * static_cast<uint32_t>(cam.grid_x) +
+            static_cast<uint32_t>(rmin.x + static_cast<int>(j % w));
+  values[p] = i;
 }
 
 __global__ void __launch_bounds__(256)
-    tileRangesKernel(int pairs, const uint64_t* __restrict__ keys, uint2* __restrict__ ranges) {
+    tileRangesKernel(int pairs, const uint32_t* __restrict__ keys, uint2* __restrict__ ranges) {
   const int idx = blockIdx.x * blockDim.x + threadIdx.x;
   if (idx >= pairs) return;
-  const uint32_t tile = static_cast<uint32_t>(keys[idx] >> 32);
+  const uint32_t tile = keys[idx];
   if (idx == 0) {
     ranges[tile].x = 0;
   } else {
-    const uint32_t prev = static_cast<uint32_t>(keys[idx - 1] >> 32);
+    const uint32_t prev = keys[idx - 1];
     if (prev != tile) {
       ranges[prev].y = static_cast<uint32_t>(idx);
       ranges[tile].x = static_cast<uint32_t>(idx);
@@ -247,11 +270,17 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
   const int tiles = dcam.grid_x * dcam.grid_y;
   const int pixels = cam.width * cam.height;
 
-  // Geometry buffer.
+  // Geometry buffer; its cub storage serves the depth sort, then the scan.
   size_t scan_bytes = 0;
-  if (n > 0)
+  if (n > 0) {
+    size_t depth_sort_bytes = 0;
     GEOGS_CUDA_CHECK(cub::DeviceScan::InclusiveSum(nullptr, scan_bytes, static_cast<uint32_t*>(nullptr),
                                                    static_cast<uint32_t*>(nullptr), n, stream));
+    GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, depth_sort_bytes, static_cast<uint32_t*>(nullptr),
+                                                     static_cast<uint32_t*>(nullptr), static_cast<uint32_t*>(nullptr),
+                                                     static_cast<uint32_t*>(nullptr), n, 0, 32, stream));
+    scan_bytes = std::max(scan_bytes, depth_sort_bytes);
+  }
   size_t geom_bytes = 0;
   GeometryState::carve(nullptr, n, scan_bytes, &geom_bytes);
   char* geom_base = geometry_alloc(geom_bytes);
@@ -268,7 +297,15 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
                                                           in.means, in.scales, in.rotations, in.opacities,
                                                           in.sh, in.raw_parameters, in.sh_rest, geom, out.radii);
     GEOGS_CUDA_CHECK_LAUNCH();
-    GEOGS_CUDA_CHECK(cub::DeviceScan::InclusiveSum(geom.scan_temp, scan_bytes, geom.tiles_touched,
+    size_t temp_bytes = scan_bytes;
+    GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(geom.scan_temp, temp_bytes, geom.depth_keys,
+                                                     geom.depth_keys_sorted, geom.indices, geom.depth_order, n, 0,
+                                                     32, stream));
+    gatherTouchedKernel<<<(n + 255) / 256, 256, 0, stream>>>(n, geom.depth_order, geom.tiles_touched,
+                                                             geom.touched_by_rank);
+    GEOGS_CUDA_CHECK_LAUNCH();
+    temp_bytes = scan_bytes;
+    GEOGS_CUDA_CHECK(cub::DeviceScan::InclusiveSum(geom.scan_temp, temp_bytes, geom.touched_by_rank,
                                                    geom.point_offsets, n, stream));
     uint32_t total = 0;
     GEOGS_CUDA_CHECK(cudaMemcpyAsync(&total, geom.point_offsets + (n - 1), sizeof(uint32_t),
@@ -280,12 +317,12 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
     num_rendered = static_cast<int>(total);
   }
 
-  // Binning buffer.
-  const int end_bit = 32 + bitsFor(static_cast<uint32_t>(tiles));
+  // Binning buffer. Tile indices < tiles: the sort needs only their bits (11 at 640x480).
+  const int end_bit = std::max(1, bitsFor(static_cast<uint32_t>(tiles - 1)));
   size_t sort_bytes = 0;
   if (num_rendered > 0)
     GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(
-        nullptr, sort_bytes, static_cast<uint64_t*>(nullptr), static_cast<uint64_t*>(nullptr),
+        nullptr, sort_bytes, static_cast<uint32_t*>(nullptr), static_cast<uint32_t*>(nullptr),
         static_cast<uint32_t*>(nullptr), static_cast<uint32_t*>(nullptr), num_rendered, 0, end_bit, stream));
   size_t bin_bytes = 0;
   BinningState::carve(nullptr, static_cast<size_t>(num_rendered), sort_bytes, &bin_bytes);
@@ -294,7 +331,8 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
 
   GEOGS_CUDA_CHECK(cudaMemsetAsync(img.ranges, 0, sizeof(uint2) * tiles, stream));
   if (num_rendered > 0) {
-    duplicateKernel<<<(n + 255) / 256, 256, 0, stream>>>(n, dcam, geom, bin.keys_unsorted, bin.values_unsorted);
+    duplicateKernel<<<(num_rendered + 255) / 256, 256, 0, stream>>>(num_rendered, n, dcam, geom, bin.keys_unsorted,
+                                                                    bin.values_unsorted);
     GEOGS_CUDA_CHECK_LAUNCH();
     GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(bin.sort_temp, sort_bytes, bin.keys_unsorted, bin.keys,
                                                      bin.values_unsorted, bin.values, num_rendered, 0, end_bit,

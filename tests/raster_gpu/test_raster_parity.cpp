@@ -111,8 +111,8 @@ ImageDiff imageDiff(const std::vector<float>& a, const std::vector<float>& b, do
 }
 
 /// Returns the fraction of pixels whose accumulated alpha exceeds 0.999 (near early termination).
-double expectParity(int width, int height, float f, int n, uint32_t seed, const SceneKnobs& knobs = SceneKnobs()) {
-  const HostScene s = makeRandomScene(width, height, f, n, seed, knobs);
+double expectParityOn(const HostScene& s, uint32_t seed) {
+  const int width = s.cam.width, height = s.cam.height, n = s.n;
   const Upstream up = makeUpstream(width, height, seed + 1);
   const Rendered cpu = runCpu(s, up);
   const Rendered gpu = runCuda(s, up);
@@ -160,6 +160,10 @@ double expectParity(int width, int height, float f, int n, uint32_t seed, const 
   return saturated_frac;
 }
 
+double expectParity(int width, int height, float f, int n, uint32_t seed, const SceneKnobs& knobs = SceneKnobs()) {
+  return expectParityOn(makeRandomScene(width, height, f, n, seed, knobs), seed);
+}
+
 bool haveGpu() { return cudaKernelsAvailable(); }
 
 TEST(RasterGpuParity, Vga640x480) {
@@ -192,6 +196,22 @@ TEST(RasterGpuParity, DenseOpaqueSaturated640x480) {
   if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
   const double saturated = expectParity(640, 480, 525.f, 20000, 131, k);
   EXPECT_GT(saturated, 0.2) << "scene meant to drive most pixels to early termination";
+}
+
+// Exact depth ties: the second half of the Gaussians repeats the first half's means, scales and rotations
+// (so the same depth bits and tiles) with their own colours and opacities. Blending order among equals is
+// the index (rule 7): swapping a pair changes a pixel by ~a1 a2 |c1 - c2|, far above the tolerance.
+TEST(RasterGpuParity, EqualDepthsBlendInIndexOrder) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  HostScene s = makeRandomScene(640, 480, 525.f, 6000, 301);
+  const int half = s.n / 2;
+  for (int i = half; i < s.n; ++i) {
+    const int j = i - half;
+    std::copy_n(s.means.begin() + 3 * j, 3, s.means.begin() + 3 * i);
+    std::copy_n(s.scales.begin() + 3 * j, 3, s.scales.begin() + 3 * i);
+    std::copy_n(s.rotations.begin() + 4 * j, 4, s.rotations.begin() + 4 * i);
+  }
+  expectParityOn(s, 301);
 }
 
 // Lower SH degrees with K = 16 stored rows (unused rows must get zero gradient); odd image size
