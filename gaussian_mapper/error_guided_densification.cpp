@@ -123,9 +123,13 @@ torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor&
   const int64_t n = edSampleCount(count, options);
   auto long_opts = torch::TensorOptions().dtype(torch::kInt64).device(residual.device());
   if (n == 0) return torch::empty({0, 2}, long_opts);
-  // pi(u,v) ∝ e(u,v) on V (weights are 0 off V, and e > tau >= 0 on V). Without replacement: N distinct pixels.
-  const torch::Tensor idx = torch::multinomial(weights.to(torch::kFloat32), n, /*replacement=*/false,
-                                               makeSeededGenerator(residual.device(), seed));
+  // pi(u,v) ∝ e(u,v) on V (weights are 0 off V, and e > tau >= 0 on V). Without replacement: N distinct pixels,
+  // by the exponential race (the N largest w / Exp(1), Efraimidis-Spirakis), which is what torch::multinomial
+  // does without replacement, less its validity checks: each reads the device (two syncs on CUDA), and these
+  // weights are finite and >= 0 by construction. Same draws as torch::multinomial for the same generator.
+  const torch::Tensor w = weights.to(torch::kFloat32);
+  const torch::Tensor race = w / torch::empty_like(w).exponential_(1.0, makeSeededGenerator(residual.device(), seed));
+  const torch::Tensor idx = std::get<1>(torch::topk(race, n));
   return torch::stack({idx.remainder(W), idx.div(W, "floor")}, 1);
 }
 

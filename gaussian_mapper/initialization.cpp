@@ -348,37 +348,40 @@ torch::Tensor backprojectPixels(const torch::Tensor& pixels_uv, const torch::Ten
 GaussianSeeds seedsFromMapPoints(const std::vector<MapPointSeed>& points, const Eigen::Isometry3d& T_cam_world,
                                  const PinholeIntrinsics& intrinsics, uint64_t keyframe_id,
                                  const SeedingOptions& options, const torch::Device& device) {
-  const int64_t n = static_cast<int64_t>(points.size());
-  if (n == 0) return emptySeeds(device);
-  torch::Tensor xyz = torch::empty({n, 3}, torch::kFloat32);
-  torch::Tensor rgb = torch::empty({n, 3}, torch::kFloat32);
-  torch::Tensor depth = torch::empty({n}, torch::kFloat32);
-  auto a_xyz = xyz.accessor<float, 2>();
-  auto a_rgb = rgb.accessor<float, 2>();
-  auto a_d = depth.accessor<float, 1>();
-  for (int64_t i = 0; i < n; ++i) {
-    const MapPointSeed& p = points[static_cast<size_t>(i)];
-    for (int c = 0; c < 3; ++c) {
-      a_xyz[i][c] = static_cast<float>(p.point_in_world[c]);
-      a_rgb[i][c] = std::clamp(p.color[c], 0.0f, 1.0f);
-    }
+  // The points are on the host: they are filtered there (finite, depth in range, in order) and go to the
+  // device as one (n, 7) block of xyz, rgb, depth, one asynchronous copy and no count to read back.
+  std::vector<float> rows;
+  rows.reserve(points.size() * 7);
+  for (const MapPointSeed& p : points) {
     double d = p.depth_in_keyframe;
     if (!(d > 0)) d = (T_cam_world * p.point_in_world).z();
-    a_d[i] = static_cast<float>(d);
+    float row[7];
+    for (int c = 0; c < 3; ++c) {
+      row[c] = static_cast<float>(p.point_in_world[c]);
+      row[3 + c] = std::clamp(p.color[c], 0.0f, 1.0f);
+    }
+    row[6] = static_cast<float>(d);
+    // Finite position and depth, depth within [min_depth, max_depth], compared in float as a float tensor
+    // against a double scalar is.
+    const bool finite = std::isfinite(row[0]) && std::isfinite(row[1]) && std::isfinite(row[2]) && std::isfinite(row[6]);
+    if (!finite || !(row[6] >= static_cast<float>(options.min_depth)) || !(row[6] <= static_cast<float>(options.max_depth)))
+      continue;
+    rows.insert(rows.end(), row, row + 7);
   }
+  const int64_t n = static_cast<int64_t>(rows.size() / 7);
+  if (n == 0) return emptySeeds(device);
+  const torch::Tensor block =
+      toDeviceAsync(torch::from_blob(rows.data(), {n, 7}, torch::kFloat32), device);
+  using torch::indexing::Slice;
   GaussianSeeds s;
-  s.points_in_world = xyz.to(device);
-  s.colors = rgb.to(device);
-  s.depths = depth.to(device);
+  s.points_in_world = block.index({Slice(), Slice(0, 3)}).contiguous();
+  s.colors = block.index({Slice(), Slice(3, 6)}).contiguous();
+  s.depths = block.index({Slice(), 6}).contiguous();
   s.mean_focal = torch::full({n}, static_cast<float>(intrinsics.meanFocal()), floatOn(device));
   s.source_keyframe = torch::full({n}, static_cast<int64_t>(keyframe_id),
                                   torch::TensorOptions().dtype(torch::kInt64).device(device));
-  s.spacing_px = torch::empty({n}, floatOn(device));
-  const torch::Tensor finite = torch::isfinite(s.points_in_world).all(1) & torch::isfinite(s.depths);
-  const torch::Tensor keep = finite & (s.depths >= options.min_depth) & (s.depths <= options.max_depth);
-  GaussianSeeds kept = s.select(keep);
-  setSamplingSpacing(kept, static_cast<double>(intrinsics.width) * intrinsics.height);
-  return kept;
+  setSamplingSpacing(s, static_cast<double>(intrinsics.width) * intrinsics.height);
+  return s;
 }
 
 GaussianSeeds seedsFromDepthAtPixels(const torch::Tensor& depth, const torch::Tensor& rgb,
@@ -449,7 +452,7 @@ torch::Tensor keypointPixels(const std::vector<Eigen::Vector2f>& keypoints, cons
   }
   if (uv.empty()) return torch::empty({0, 2}, opts);
   const torch::Tensor p = torch::tensor(uv, torch::kInt64).view({-1, 2});
-  return std::get<0>(torch::unique_dim(p, 0)).to(device);
+  return toDeviceAsync(std::get<0>(torch::unique_dim(p, 0)), device);
 }
 
 torch::Tensor gridPixels(int width, int height, int stride, const torch::Device& device) {

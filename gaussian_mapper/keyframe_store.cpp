@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "gaussian_mapper/torch_utils.h"
 
 namespace geogs::mapper {
 
@@ -13,12 +14,13 @@ torch::Tensor rgbToTensor(const ImageRGB8& rgb, const torch::Device& device) {
   // converting the permuted view to float first made a strided float image and a second transposing copy.
   const torch::Tensor chw =
       torch::from_blob(const_cast<uint8_t*>(rgb.data()), {H, W, 3}, torch::kUInt8).permute({2, 0, 1}).contiguous();
-  return chw.to(device).to(torch::kFloat32).div_(255.0f);
+  return toDeviceAsync(chw, device).to(torch::kFloat32).div_(255.0f);
 }
 
 torch::Tensor depthToTensor(const ImageF& depth, const torch::Device& device) {
   const int64_t H = depth.height(), W = depth.width();
-  torch::Tensor t = torch::from_blob(const_cast<float*>(depth.data()), {H, W}, torch::kFloat32).clone().to(device);
+  const torch::Tensor t =
+      toDeviceAsync(torch::from_blob(const_cast<float*>(depth.data()), {H, W}, torch::kFloat32), device);
   return torch::where(torch::isfinite(t), t, torch::zeros_like(t));
 }
 
@@ -92,12 +94,10 @@ MapperKeyframe& KeyframeStore::add(const KeyframeMessage& m, int64_t iteration) 
                                             torch::TensorOptions().dtype(torch::kFloat32).device(device_))
                              : downsampleDepth(depthToTensor(m.depth, device_), factor_);
   if (!m.undistortion_mask.empty()) {
-    const torch::Tensor full = torch::from_blob(const_cast<uint8_t*>(m.undistortion_mask.data()),
-                                                {1, m.undistortion_mask.height(), m.undistortion_mask.width()},
-                                                torch::kUInt8)
-                                   .to(torch::kFloat32)
-                                   .div(255.0f)
-                                   .to(device_);
+    const torch::Tensor bytes = torch::from_blob(const_cast<uint8_t*>(m.undistortion_mask.data()),
+                                                 {1, m.undistortion_mask.height(), m.undistortion_mask.width()},
+                                                 torch::kUInt8);
+    const torch::Tensor full = toDeviceAsync(bytes, device_).to(torch::kFloat32).div(255.0f);
     kf.mask = downsampleImage(full, factor_);
   }
   if (options_.pyramid_enabled) {

@@ -72,6 +72,17 @@ inline void* currentCudaStream([[maybe_unused]] const torch::Device& device) {
 #endif
 }
 
+/// A host tensor on `device`, without a host sync on CUDA: staged through page-locked memory and copied
+/// asynchronously on the current stream (a copy from pageable memory waits for the stream; the pinned block
+/// is not reused before the copy has run: the caching host allocator records the copy's event). Off CUDA a
+/// copy. Either way the result never aliases `host` (which may be a view of a caller's buffer).
+inline torch::Tensor toDeviceAsync(const torch::Tensor& host, const torch::Device& device) {
+  if (!device.is_cuda()) return host.to(device, /*non_blocking=*/false, /*copy=*/true);
+  torch::Tensor pinned = torch::empty(host.sizes(), host.options().pinned_memory(true));
+  pinned.copy_(host);
+  return pinned.to(device, /*non_blocking=*/true);
+}
+
 /// Boolean row mask -> int64 row indices, on the mask's device. torch::nonzero returns (K, 1)
 /// in both versions; squeeze to (K).
 inline torch::Tensor maskToIndices(const torch::Tensor& mask) {

@@ -102,7 +102,7 @@ if [[ -z "${ONLY:-}" || "$ONLY" == *replica* ]] && (( $(left) > 100 )); then
     --width 1200 --height 680 --focal 600 --overwrite > "$OUT/generate_replica.log" 2>&1
   # Replica's files train on Photo-SLAM's continuous budget; with frames fed as fast as they load that is a
   # few hundred iterations: these rows train 100 it/kf, like the 7-Scenes rows.
-  for v in baseline tpd_cs; do
+  for v in baseline tpd_cs geo; do
     sed 's/^\(  budget:\) *[a-z_]*/\1 fixed_per_keyframe/' "cfg/gaussian_mapper/replica_$v.yaml" > "$CFG/replica_$v.yaml"
     RUN_BIN=replica_rgbd RUN_CAM=cfg/orb_slam3/replica.yaml RUN_CFG=$CFG/replica_ RUN_SEQ=$RSEQ \
       FRAMES=200 run "replica_gt_$v" "$v" --gt-poses

@@ -116,6 +116,26 @@ TEST(ErrorGuided, SamplesHalfOfTheCandidatesDistinctAndInsideV) {
   EXPECT_TRUE(torch::equal(edSamplePixels(e, c, o, 42), edSamplePixels(e, c, o, 42)));
 }
 
+TEST(ErrorGuided, DrawsEqualTorchMultinomialWithoutReplacement) {
+  // The draw avoids torch::multinomial's device reads; on the CPU it must be the same draw, pixel for pixel
+  // and in the same order, for the same generator seed (the reference: libtorch's own sampler).
+  torch::manual_seed(3);
+  const int H = 40, W = 56;
+  const torch::Tensor e = torch::rand({H, W}) * 2.0f;
+  const torch::Tensor c = (e > 0.8f) & (torch::rand({H, W}) > 0.2f);
+  ErrorGuidedDensificationOptions o;
+  for (uint64_t seed : {5ull, 6ull, 1234ull}) {
+    const torch::Tensor uv = edSamplePixels(e, c, o, seed);
+    const int64_t n = uv.size(0);
+    ASSERT_EQ(n, edSampleCount(c.sum().item<int64_t>(), o));
+    const torch::Tensor weights = torch::where(c, e, torch::zeros_like(e)).reshape({-1});
+    const torch::Tensor ref = torch::multinomial(weights, n, /*replacement=*/false,
+                                                 makeSeededGenerator(torch::Device(torch::kCPU), seed));
+    const torch::Tensor flat = uv.select(1, 1) * W + uv.select(1, 0);
+    EXPECT_TRUE(torch::equal(flat, ref)) << "seed " << seed;
+  }
+}
+
 TEST(ErrorGuided, DrawsFollowTheResidualDistributionChiSquare) {
   // With one draw per step the drawn pixel has probability e / sum_V e exactly; over many seeded draws the
   // counts must pass a chi-square goodness-of-fit test at p = 1e-4, and must FAIL one against the uniform
