@@ -5,7 +5,8 @@
 //      tile rectangle and SH colour, and counts the tiles it touches;
 //   2. stable radix sort of the Gaussians by view depth (cub, 32-bit keys), then an inclusive prefix sum of
 //      their counts in depth order -> each Gaussian's slot range in the pair list;
-//   3. duplicate: one thread per pair writes its tile index and Gaussian (pairs in depth order);
+//   3. duplicate: one thread per pair of the Gaussian's tile rectangle writes its tile index and Gaussian
+//      (pairs in depth order); a tile the Gaussian reaches nowhere above kAlphaMin gets no pair;
 //   4. stable radix sort of the pairs by tile on the bits the tile count needs (cub): (tile, depth, index);
 //   5. per-tile [begin, end) ranges from the sorted keys;
 //   6. render: one 16x16 block per tile, Gaussians streamed front to back through shared memory
@@ -97,12 +98,45 @@ __global__ void __launch_bounds__(256)
   if (r < n) touched_by_rank[r] = tiles_touched[depth_order[r]];
 }
 
+/// Smallest q(d) = A dx^2 + 2 B dx dy + C dy^2 (rule 8's power is -q / 2) over dx in [dx0, dx1], dy in
+/// [dy0, dy1], for a positive-definite conic: 0 when the rectangle holds d = 0, else the least of its four edges'
+/// minima (q is convex: its minimum over a rectangle not holding the origin lies on the boundary; along an edge
+/// with one coordinate fixed at a, q is a parabola in the other, least at -B a / (its own coefficient), clamped).
+__device__ __forceinline__ float minQuadraticOverRect(float A, float B, float C, float dx0, float dx1, float dy0,
+                                                      float dy1) {
+  if (dx0 <= 0.f && dx1 >= 0.f && dy0 <= 0.f && dy1 >= 0.f) return 0.f;
+  // Edge dx = a: q = A a^2 + 2 B a t + C t^2, t in [lo, hi]; edge dy = b: the same with A and C swapped.
+  auto edge = [B](float P, float Q, float a, float lo, float hi) {
+    const float t = fminf(hi, fmaxf(lo, -B * a / Q));
+    return P * a * a + 2.f * B * a * t + Q * t * t;
+  };
+  return fminf(fminf(edge(A, C, dx0, dy0, dy1), edge(A, C, dx1, dy0, dy1)),
+               fminf(edge(C, A, dy0, dx0, dx1), edge(C, A, dy1, dx0, dx1)));
+}
+
+/// Whether the Gaussian's alpha stays below rule 8's kAlphaMin at every pixel of tile (tx, ty): then every pixel
+/// skips it and leaving it out of the tile's list changes no output bit, only the work. Conservative: the
+/// continuous maximum over the tile's pixel square bounds the pixels' values, and the 1e-3 margin (relative)
+/// covers this float evaluation's rounding against the pixels' own (accurateExp's, ~1e-6), so that a Gaussian
+/// some pixel would blend is never left out. A degenerate conic is never left out.
+__device__ __forceinline__ bool tileBelowAlphaMin(float2 uv, float4 co, int tx, int ty) {
+  if (!(co.x > 0.f) || !(co.z > 0.f) || !(co.x * co.z - co.y * co.y > 0.f)) return false;
+  const float x0 = static_cast<float>(tx * kTileSize), y0 = static_cast<float>(ty * kTileSize);
+  const float last = static_cast<float>(kTileSize - 1);
+  // d = mean - pixel, as the render kernels take it.
+  const float q = minQuadraticOverRect(co.x, co.y, co.z, uv.x - (x0 + last), uv.x - x0, uv.y - (y0 + last), uv.y - y0);
+  return co.w * expf(-0.5f * q) < kAlphaMin * (1.f - 1e-3f);
+}
+
 /// One thread per pair (not per Gaussian: a large Gaussian's hundreds of tiles would serialise in one thread
 /// while its warp idles): pair p belongs to the first depth rank whose inclusive offset exceeds p, and is the
 /// (p - start)-th tile of that Gaussian's rectangle, row by row.
 __global__ void __launch_bounds__(256)
     duplicateKernel(int pairs, int n, DeviceCamera cam, GeometryState g, uint32_t* __restrict__ keys,
                     uint32_t* __restrict__ values) {
+  // A pair whose tile the Gaussian does not reach above kAlphaMin gets the key `tiles` (after every tile):
+  // sorted last and in no tile's range. The rectangle stays the pair layout (so that pairs map to tiles
+  // without a per-Gaussian walk); only the render kernels' lists get shorter.
   const int p = blockIdx.x * blockDim.x + threadIdx.x;
   if (p >= pairs) return;
   const uint32_t up = static_cast<uint32_t>(p);
@@ -118,26 +152,24 @@ __global__ void __launch_bounds__(256)
   int2 rmin, rmax;
   tileRect(cam, uv.x, uv.y, static_cast<float>(g.radii[i]), rmin, rmax);
   const uint32_t w = static_cast<uint32_t>(rmax.x - rmin.x);
-  keys[p] = static_cast<uint32_t>(rmin.y + static_cast<int>(j / w)) * static_cast<uint32_t>(cam.grid_x) +
-            static_cast<uint32_t>(rmin.x + static_cast<int>(j % w));
+  const int tx = rmin.x + static_cast<int>(j % w), ty = rmin.y + static_cast<int>(j / w);
+  const bool reached = !tileBelowAlphaMin(uv, g.conic_opacity[i], tx, ty);
+  keys[p] = reached ? static_cast<uint32_t>(ty * cam.grid_x + tx) : static_cast<uint32_t>(cam.grid_x * cam.grid_y);
   values[p] = i;
 }
 
 __global__ void __launch_bounds__(256)
-    tileRangesKernel(int pairs, const uint32_t* __restrict__ keys, uint2* __restrict__ ranges) {
+    tileRangesKernel(int pairs, uint32_t tiles, const uint32_t* __restrict__ keys, uint2* __restrict__ ranges) {
   const int idx = blockIdx.x * blockDim.x + threadIdx.x;
   if (idx >= pairs) return;
+  // Keys >= tiles are the left-out pairs, sorted after every tile: they open and close no range.
   const uint32_t tile = keys[idx];
-  if (idx == 0) {
-    ranges[tile].x = 0;
-  } else {
-    const uint32_t prev = keys[idx - 1];
-    if (prev != tile) {
-      ranges[prev].y = static_cast<uint32_t>(idx);
-      ranges[tile].x = static_cast<uint32_t>(idx);
-    }
+  const uint32_t prev = idx == 0 ? tiles : keys[idx - 1];
+  if (prev != tile) {
+    if (tile < tiles) ranges[tile].x = static_cast<uint32_t>(idx);
+    if (prev < tiles) ranges[prev].y = static_cast<uint32_t>(idx);
   }
-  if (idx == pairs - 1) ranges[tile].y = static_cast<uint32_t>(pairs);
+  if (idx == pairs - 1 && tile < tiles) ranges[tile].y = static_cast<uint32_t>(pairs);
 }
 
 // Rule 8, front to back. One block per tile, one thread per pixel.
@@ -317,8 +349,8 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
     num_rendered = static_cast<int>(total);
   }
 
-  // Binning buffer. Tile indices < tiles: the sort needs only their bits (11 at 640x480).
-  const int end_bit = std::max(1, bitsFor(static_cast<uint32_t>(tiles - 1)));
+  // Binning buffer. Keys <= tiles (tiles: a left-out pair): the sort needs only their bits (11 at 640x480).
+  const int end_bit = bitsFor(static_cast<uint32_t>(tiles));
   size_t sort_bytes = 0;
   if (num_rendered > 0)
     GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(
@@ -337,7 +369,8 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
     GEOGS_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(bin.sort_temp, sort_bytes, bin.keys_unsorted, bin.keys,
                                                      bin.values_unsorted, bin.values, num_rendered, 0, end_bit,
                                                      stream));
-    tileRangesKernel<<<(num_rendered + 255) / 256, 256, 0, stream>>>(num_rendered, bin.keys, img.ranges);
+    tileRangesKernel<<<(num_rendered + 255) / 256, 256, 0, stream>>>(num_rendered, static_cast<uint32_t>(tiles),
+                                                                     bin.keys, img.ranges);
     GEOGS_CUDA_CHECK_LAUNCH();
   }
 
