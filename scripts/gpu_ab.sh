@@ -27,7 +27,10 @@ echo "new built after $(( $(date +%s) - T0 )) s"; side new
 for f in "${FILES[@]}"; do cp "$OLD/$f" "$f"; done
 cmake --build build-gpu --target sevenscenes_rgbd > "$OUT/build_old.log" 2>&1 || tail -20 "$OUT/build_old.log"
 echo "old built after $(( $(date +%s) - T0 )) s"; side old
-for f in "${FILES[@]}"; do cp "$SAVE/$f" "$f"; done
+# Restore and rebuild: the next call on this warm machine copies the tree with its own (older) mtimes, which
+# would not make ninja rebuild over the old side's newer objects.
+for f in "${FILES[@]}"; do cp "$SAVE/$f" "$f"; touch "$f"; done
+cmake --build build-gpu --target sevenscenes_rgbd > "$OUT/build_restore.log" 2>&1 || tail -20 "$OUT/build_restore.log"
 python3 - "$OUT/ab.jsonl" <<'PY'
 import json, sys, collections
 rows = collections.defaultdict(list)

@@ -106,9 +106,13 @@ __device__ __forceinline__ float minQuadraticOverRect(float A, float B, float C,
                                                       float dy1) {
   if (dx0 <= 0.f && dx1 >= 0.f && dy0 <= 0.f && dy1 >= 0.f) return 0.f;
   // Edge dx = a: q = A a^2 + 2 B a t + C t^2, t in [lo, hi]; edge dy = b: the same with A and C swapped.
+  // Less a bound on the rounding of this sum and of the pixels' own (blendPower: a few float ulps of the
+  // terms' magnitudes each): for a thin Gaussian the terms cancel to ~1e-3 of their size, and the result must
+  // never exceed what a pixel of the tile computes.
   auto edge = [B](float P, float Q, float a, float lo, float hi) {
     const float t = fminf(hi, fmaxf(lo, -B * a / Q));
-    return P * a * a + 2.f * B * a * t + Q * t * t;
+    const float pa = P * a * a, cross = 2.f * B * a * t, qt = Q * t * t;
+    return pa + cross + qt - 1e-6f * (fabsf(pa) + fabsf(cross) + fabsf(qt));
   };
   return fminf(fminf(edge(A, C, dx0, dy0, dy1), edge(A, C, dx1, dy0, dy1)),
                fminf(edge(C, A, dy0, dx0, dx1), edge(C, A, dy1, dx0, dx1)));
@@ -116,9 +120,10 @@ __device__ __forceinline__ float minQuadraticOverRect(float A, float B, float C,
 
 /// Whether the Gaussian's alpha stays below rule 8's kAlphaMin at every pixel of tile (tx, ty): then every pixel
 /// skips it and leaving it out of the tile's list changes no output bit, only the work. Conservative: the
-/// continuous maximum over the tile's pixel square bounds the pixels' values, and the 1e-3 margin (relative)
-/// covers this float evaluation's rounding against the pixels' own (accurateExp's, ~1e-6), so that a Gaussian
-/// some pixel would blend is never left out. A degenerate conic is never left out.
+/// continuous maximum over the tile's pixel square bounds the pixels' values, the quadratic is taken less a
+/// bound on its rounding (see minQuadraticOverRect), and the 1e-3 margin (relative) covers the exponential's
+/// (accurateExp's ~1e-6, expf's), so that a Gaussian some pixel would blend is never left out. A degenerate
+/// conic is never left out.
 __device__ __forceinline__ bool tileBelowAlphaMin(float2 uv, float4 co, int tx, int ty) {
   if (!(co.x > 0.f) || !(co.z > 0.f) || !(co.x * co.z - co.y * co.y > 0.f)) return false;
   const float x0 = static_cast<float>(tx * kTileSize), y0 = static_cast<float>(ty * kTileSize);
