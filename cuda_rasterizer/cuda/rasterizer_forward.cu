@@ -18,6 +18,7 @@
 #include <string>
 
 #include "cuda_rasterizer/cuda/raster_common.cuh"
+#include "cuda_rasterizer/tile_cull.h"
 
 namespace geogs::raster {
 namespace cuda_detail {
@@ -98,41 +99,6 @@ __global__ void __launch_bounds__(256)
   if (r < n) touched_by_rank[r] = tiles_touched[depth_order[r]];
 }
 
-/// Smallest q(d) = A dx^2 + 2 B dx dy + C dy^2 (rule 8's power is -q / 2) over dx in [dx0, dx1], dy in
-/// [dy0, dy1], for a positive-definite conic: 0 when the rectangle holds d = 0, else the least of its four edges'
-/// minima (q is convex: its minimum over a rectangle not holding the origin lies on the boundary; along an edge
-/// with one coordinate fixed at a, q is a parabola in the other, least at -B a / (its own coefficient), clamped).
-__device__ __forceinline__ float minQuadraticOverRect(float A, float B, float C, float dx0, float dx1, float dy0,
-                                                      float dy1) {
-  if (dx0 <= 0.f && dx1 >= 0.f && dy0 <= 0.f && dy1 >= 0.f) return 0.f;
-  // Edge dx = a: q = A a^2 + 2 B a t + C t^2, t in [lo, hi]; edge dy = b: the same with A and C swapped.
-  // Less a bound on the rounding of this sum and of the pixels' own (blendPower: a few float ulps of the
-  // terms' magnitudes each): for a thin Gaussian the terms cancel to ~1e-3 of their size, and the result must
-  // never exceed what a pixel of the tile computes.
-  auto edge = [B](float P, float Q, float a, float lo, float hi) {
-    const float t = fminf(hi, fmaxf(lo, -B * a / Q));
-    const float pa = P * a * a, cross = 2.f * B * a * t, qt = Q * t * t;
-    return pa + cross + qt - 1e-6f * (fabsf(pa) + fabsf(cross) + fabsf(qt));
-  };
-  return fminf(fminf(edge(A, C, dx0, dy0, dy1), edge(A, C, dx1, dy0, dy1)),
-               fminf(edge(C, A, dy0, dx0, dx1), edge(C, A, dy1, dx0, dx1)));
-}
-
-/// Whether the Gaussian's alpha stays below rule 8's kAlphaMin at every pixel of tile (tx, ty): then every pixel
-/// skips it and leaving it out of the tile's list changes no output bit, only the work. Conservative: the
-/// continuous maximum over the tile's pixel square bounds the pixels' values, the quadratic is taken less a
-/// bound on its rounding (see minQuadraticOverRect), and the 1e-3 margin (relative) covers the exponential's
-/// (accurateExp's ~1e-6, expf's), so that a Gaussian some pixel would blend is never left out. A degenerate
-/// conic is never left out.
-__device__ __forceinline__ bool tileBelowAlphaMin(float2 uv, float4 co, int tx, int ty) {
-  if (!(co.x > 0.f) || !(co.z > 0.f) || !(co.x * co.z - co.y * co.y > 0.f)) return false;
-  const float x0 = static_cast<float>(tx * kTileSize), y0 = static_cast<float>(ty * kTileSize);
-  const float last = static_cast<float>(kTileSize - 1);
-  // d = mean - pixel, as the render kernels take it.
-  const float q = minQuadraticOverRect(co.x, co.y, co.z, uv.x - (x0 + last), uv.x - x0, uv.y - (y0 + last), uv.y - y0);
-  return co.w * expf(-0.5f * q) < kAlphaMin * (1.f - 1e-3f);
-}
-
 /// One thread per pair (not per Gaussian: a large Gaussian's hundreds of tiles would serialise in one thread
 /// while its warp idles): pair p belongs to the first depth rank whose inclusive offset exceeds p, and is the
 /// (p - start)-th tile of that Gaussian's rectangle, row by row.
@@ -158,7 +124,8 @@ __global__ void __launch_bounds__(256)
   tileRect(cam, uv.x, uv.y, static_cast<float>(g.radii[i]), rmin, rmax);
   const uint32_t w = static_cast<uint32_t>(rmax.x - rmin.x);
   const int tx = rmin.x + static_cast<int>(j % w), ty = rmin.y + static_cast<int>(j / w);
-  const bool reached = !tileBelowAlphaMin(uv, g.conic_opacity[i], tx, ty);
+  const float4 co = g.conic_opacity[i];
+  const bool reached = !tileBelowAlphaMin(uv.x, uv.y, co.x, co.y, co.z, co.w, tx * kTileSize, ty * kTileSize, kTileSize);
   keys[p] = reached ? static_cast<uint32_t>(ty * cam.grid_x + tx) : static_cast<uint32_t>(cam.grid_x * cam.grid_y);
   values[p] = i;
 }

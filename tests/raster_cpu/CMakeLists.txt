@@ -2,6 +2,7 @@
 geogs_add_test(raster_cpu_tests
   SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_raster_cpu_forward.cpp
           ${CMAKE_CURRENT_SOURCE_DIR}/test_raster_cpu_gradients.cpp
+          ${CMAKE_CURRENT_SOURCE_DIR}/test_tile_cull.cpp
   LIBS geogs_raster_cpu GTest::gmock)
 # The tests compare float camera parameters and float kernels against double references on
 # purpose; every such promotion is intended.
