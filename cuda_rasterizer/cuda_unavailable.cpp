@@ -7,6 +7,8 @@ namespace geogs::raster {
 
 bool cudaKernelsAvailable() { return false; }
 
+int64_t cudaHostSyncCount() { return 0; }
+
 CudaForwardState forwardCuda(const CameraParams&, const RasterSettings&, const GaussianInputs<float>&,
                              const RenderOutputs<float>&, const BufferAlloc&, const BufferAlloc&,
                              const BufferAlloc&, void*) {

@@ -257,6 +257,11 @@ struct CudaForwardState {
 
 bool cudaKernelsAvailable();  // compiled in and a device is present
 
+/// Host synchronisations the calling thread's forwardCuda calls have made (one each with Gaussians: the read
+/// of the pair count that sizes the sort). Not seen by libtorch's sync accounting (a raw CUDA call), so the
+/// mapper's profile adds it. 0 without CUDA kernels.
+int64_t cudaHostSyncCount();
+
 /// Returns the state to pass to backwardCuda. geometry/binning/image allocators are called once each.
 CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& settings,
                              const GaussianInputs<float>& in, const RenderOutputs<float>& out,

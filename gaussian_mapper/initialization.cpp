@@ -30,7 +30,7 @@ torch::Tensor rigidTensor(const Eigen::Isometry3d& T, const torch::Device& devic
   auto a = m.accessor<float, 2>();
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 4; ++c) a[r][c] = static_cast<float>(T.matrix()(r, c));
-  return m.to(device);
+  return toDeviceAsync(m, device);  // a pageable upload would wait for the stream (each seeding / ED transform)
 }
 
 GaussianSeeds emptySeeds(const torch::Device& device) {

@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "cuda_rasterizer/rasterizer.h"
+
 #ifdef GEOGS_MAPPER_CUDA
 #include <torch/cuda.h>
 #ifdef GEOGS_TORCH_SYNC_DEBUG  // libtorch's warning API of 2.1+ (compile-checked by cmake)
@@ -86,6 +88,7 @@ StageTimer::StageTimer(StageProfile* profile, const torch::Device& device) : pro
 #ifdef GEOGS_COUNT_HOST_SYNCS
   if (device_.is_cuda()) {
     syncs_ = std::make_unique<SyncCounter>();
+    raster_syncs_base_ = raster::cudaHostSyncCount();
     profile_->host_syncs_counted = true;
   }
 #endif
@@ -94,7 +97,10 @@ StageTimer::StageTimer(StageProfile* profile, const torch::Device& device) : pro
 
 StageTimer::~StageTimer() = default;
 
-int64_t StageTimer::syncsSoFar() const { return syncs_ ? syncs_->count : 0; }
+int64_t StageTimer::syncsSoFar() const {
+  // libtorch's count plus the rasterizer's own (its pair-count read is a raw CUDA call libtorch does not see).
+  return syncs_ ? syncs_->count + (raster::cudaHostSyncCount() - raster_syncs_base_) : 0;
+}
 
 void StageTimer::synchronize() const {
 #ifdef GEOGS_MAPPER_CUDA

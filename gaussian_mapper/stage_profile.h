@@ -50,7 +50,8 @@ const char* toString(MapperStage s);
 struct StageProfile {
   std::array<double, static_cast<int>(MapperStage::kCount)> seconds{};
   std::array<int64_t, static_cast<int>(MapperStage::kCount)> calls{};
-  /// Host synchronisations counted in the stage (CUDA, libtorch >= 2.1; else 0 and host_syncs_counted false).
+  /// Host synchronisations counted in the stage: libtorch's (CUDA, libtorch >= 2.1; else 0 and
+  /// host_syncs_counted false) and the CUDA rasterizer's own (raster::cudaHostSyncCount: one per forward).
   std::array<int64_t, static_cast<int>(MapperStage::kCount)> host_syncs{};
   bool host_syncs_counted = false;
 
@@ -81,6 +82,7 @@ class StageTimer {
   std::chrono::steady_clock::time_point last_;
   std::unique_ptr<SyncCounter> syncs_;
   int64_t last_syncs_ = 0;
+  int64_t raster_syncs_base_ = 0;  // raster::cudaHostSyncCount() when counting began
 };
 
 }  // namespace geogs::mapper

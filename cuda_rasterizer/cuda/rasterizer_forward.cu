@@ -235,6 +235,8 @@ int bitsFor(uint32_t x) {
 
 }  // namespace
 
+thread_local int64_t t_host_syncs = 0;  // see cudaHostSyncCount
+
 void checkCudaInputs(const char* fn, const CameraParams& cam, const RasterSettings& settings,
                      const GaussianInputs<float>& in) {
   cam.Check();
@@ -251,6 +253,8 @@ void checkCudaInputs(const char* fn, const CameraParams& cam, const RasterSettin
 }
 
 }  // namespace cuda_detail
+
+int64_t cudaHostSyncCount() { return cuda_detail::t_host_syncs; }
 
 bool cudaKernelsAvailable() {
   int count = 0;
@@ -315,6 +319,7 @@ CudaForwardState forwardCuda(const CameraParams& cam, const RasterSettings& sett
     GEOGS_CUDA_CHECK(cudaMemcpyAsync(&total, geom.point_offsets + (n - 1), sizeof(uint32_t),
                                      cudaMemcpyDeviceToHost, stream));
     GEOGS_CUDA_CHECK(cudaStreamSynchronize(stream));  // the one host sync: sizes the sort buffer
+    ++cuda_detail::t_host_syncs;
     if (total > static_cast<uint32_t>(INT32_MAX))
       throw std::runtime_error("forwardCuda: " + std::to_string(total) +
                                " tile-Gaussian pairs exceed the int32 range of CudaForwardState::num_rendered");

@@ -238,6 +238,19 @@ TEST(RasterGpu, EmptySceneRendersBackground) {
   }
 }
 
+TEST(RasterGpu, HostSyncCountIsOnePerForwardWithGaussians) {
+  // The count the mapper's profile adds to libtorch's: the forward's pair-count read, nothing for an empty
+  // scene, nothing in the backward.
+  if (!cudaKernelsAvailable()) GTEST_SKIP() << "no CUDA device";
+  const HostScene empty = makeRandomScene(50, 37, 40.f, 0, 1);
+  const HostScene full = makeRandomScene(160, 120, 150.f, 500, 3);
+  const int64_t c0 = cudaHostSyncCount();
+  (void)runCuda(empty, makeUpstream(50, 37, 2));
+  EXPECT_EQ(cudaHostSyncCount() - c0, 0);
+  (void)runCuda(full, makeUpstream(160, 120, 4), /*backward_runs=*/2);
+  EXPECT_EQ(cudaHostSyncCount() - c0, 1);
+}
+
 TEST(RasterGpu, CulledGaussiansGetZeroGradients) {
   if (!cudaKernelsAvailable()) GTEST_SKIP() << "no CUDA device";
   HostScene s = makeRandomScene(64, 48, 50.f, 200, 5);
