@@ -39,9 +39,12 @@
 //     "+ BLOCK_X - 1" form, which drops the tile of the last pixel column/row inside the radius
 //     whenever frac((u + radius) / 16) < 1/16 (a visible cut, and the image then changes under an
 //     integer shift of the principal point; test RasterCpuPrincipalPoint.ArbitraryIntegerShift...).
+//     A covered tile where no pixel's alpha reaches kAlphaMin (rule 8 would skip it everywhere) may be left
+//     out of the Gaussian's tiles: the same output, less work (the CUDA forward does, tile_cull.h).
 //  7. Per-tile order: ascending view-space depth z = t_c.z; equal depths are ordered by ascending
 //     Gaussian index (stable), which is what a stable radix sort of (tile | depth) keys built
-//     in index order gives.
+//     in index order gives (and, as the CUDA forward does it, a stable sort of the Gaussians by depth, then a
+//     stable sort of their pairs, emitted in that order, by tile).
 //  8. Blending, per pixel, front to back, T starts at 1 (Kerbl et al. 2023 Eq. 3):
 //       d = (u - px, v - py);  power = -0.5 (A d.x^2 + C d.y^2) - B d.x d.y;  skip if power > 0;
 //       G = exp(power);  alpha = min(kAlphaMax, opacity * G);  skip if alpha < kAlphaMin;

@@ -6,7 +6,8 @@
 //   2. stable radix sort of the Gaussians by view depth (cub, 32-bit keys), then an inclusive prefix sum of
 //      their counts in depth order -> each Gaussian's slot range in the pair list;
 //   3. duplicate: one thread per pair of the Gaussian's tile rectangle writes its tile index and Gaussian
-//      (pairs in depth order); a tile the Gaussian reaches nowhere above kAlphaMin gets no pair;
+//      (pairs in depth order); a tile the Gaussian reaches nowhere above kAlphaMin is keyed past every tile
+//      (in no tile's list: tile_cull.h);
 //   4. stable radix sort of the pairs by tile on the bits the tile count needs (cub): (tile, depth, index);
 //   5. per-tile [begin, end) ranges from the sorted keys;
 //   6. render: one 16x16 block per tile, Gaussians streamed front to back through shared memory
@@ -14,7 +15,6 @@
 #include <cub/cub.cuh>
 
 #include <algorithm>
-
 #include <string>
 
 #include "cuda_rasterizer/cuda/raster_common.cuh"
