@@ -24,7 +24,10 @@ left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
 L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
 export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
 BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
-[[ -x $BIN/sevenscenes_rgbd && -x $BIN/evaluate_rendering ]] || { echo "no build in $B" >&2; exit 4; }
+[[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
+# A build made for other targets (gpu_check.sh with TARGETS) may lack the evaluator: build it here (~40 s).
+[[ -x $BIN/evaluate_rendering ]] || cmake --build "$B" --target evaluate_rendering > "$OUT/build_evaluate.log" 2>&1 ||
+  { tail -20 "$OUT/build_evaluate.log" >&2; exit 4; }
 
 CFG=/tmp/geogs_cfg_quality; mkdir -p "$CFG"
 for v in $VARIANTS; do
