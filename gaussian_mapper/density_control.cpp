@@ -114,7 +114,7 @@ int64_t prune(GaussianModel& model, Adam* adam, const DensityControlOptions& opt
 }
 
 DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityControlOptions& o, double scene_extent,
-                               int64_t generator_seed) {
+                               int64_t generator_seed, StageTimer* timer) {
   o.Check();
   checkExtent(scene_extent, "densifyAndPrune");
   DensifySummary sum;
@@ -156,6 +156,7 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
   const int64_t* c = counts.data_ptr<int64_t>();
   sum.cloned = c[0];
   sum.split = c[1];
+  if (timer) timer->lap(MapperStage::kDensifyDecide);
 
   // ---- clone: duplicate in place (3DGS densify_and_clone) --------------------------------------
   const torch::Tensor clone_idx = indicesOfTrue(clone_mask, sum.cloned);
@@ -198,6 +199,8 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
     const torch::Tensor kept_parent = keep_children.index_select(0, split_idx).repeat({k});
     children = selectRows(children, indicesOfTrue(kept_parent, k * c[4]));
   }
+
+  if (timer) timer->lap(MapperStage::kDensifyBuild);
 
   // ---- one rebuild: surviving originals (split parents removed), then kept clones, then kept children -----
   const GaussianTensors extra = concatRows(clones, children);

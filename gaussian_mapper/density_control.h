@@ -21,6 +21,7 @@
 
 #include "gaussian_mapper/adam.h"
 #include "gaussian_mapper/gaussian_model.h"
+#include "gaussian_mapper/stage_profile.h"
 
 namespace geogs::mapper {
 
@@ -55,9 +56,10 @@ struct DensifySummary {
 /// statistics of the pre-clone set; clones are not split in the same call). Resets the
 /// densification statistics afterwards. `generator_seed` >= 0 makes the split sampling
 /// deterministic (torch generator seeded per call); < 0 uses the global torch RNG.
-/// Throws InputError on invalid options or scene_extent <= 0 / non-finite.
+/// Throws InputError on invalid options or scene_extent <= 0 / non-finite. A `timer` (the mapper's profile)
+/// gets the decision and the building of new rows as kDensifyDecide and kDensifyBuild; the caller laps the rest.
 DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityControlOptions& options,
-                               double scene_extent, int64_t generator_seed = -1);
+                               double scene_extent, int64_t generator_seed = -1, StageTimer* timer = nullptr);
 
 /// Only the pruning part (same masks as densifyAndPrune); returns the number removed.
 int64_t prune(GaussianModel& model, Adam* adam, const DensityControlOptions& options, double scene_extent);

@@ -136,7 +136,7 @@ torch::Tensor edSamplePixels(const torch::Tensor& residual, const torch::Tensor&
 EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor& target, const torch::Tensor& depth,
                               const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_world_cam,
                               uint64_t keyframe_id, const ErrorGuidedDensificationOptions& options,
-                              const SeedingOptions& seeding, uint64_t seed) {
+                              const SeedingOptions& seeding, uint64_t seed, StageTimer* timer) {
   torch::NoGradGuard no_grad;
   const torch::Tensor e = edResidualMap(rendered.detach(), target, options.residual_norm);
   const torch::Tensor cand = edCandidateMask(e, depth, options, seeding.min_depth, seeding.max_depth);
@@ -147,6 +147,7 @@ EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor
     out.num_candidates = static_cast<int64_t>(both[0].item<double>());
     out.mean_residual = both[1].item<double>();
   }
+  if (timer) timer->lap(MapperStage::kEdCandidates);
   out.pixels_uv = edSamplePixels(e, cand, options, seed, out.num_candidates);
   const torch::Tensor& uv = out.pixels_uv;
   // Back-project with T_wc (paper Eq. backproject), colour I(u, v); the scale is set by the caller from

@@ -15,6 +15,7 @@
 #include "core/camera.h"
 #include "gaussian_mapper/initialization.h"
 #include "gaussian_mapper/mapper_options.h"
+#include "gaussian_mapper/stage_profile.h"
 
 namespace geogs::mapper {
 
@@ -55,11 +56,12 @@ struct EdStepResult {
 
 /// One ED step on a rendered keyframe: `rendered` and `target` (3, H, W) in [0, 1], `depth` (H, W) metres
 /// at the resolution of `intrinsics`, pose T_world_cam (paper's T^t_wc). Seeds carry the observed colour
-/// I(u, v), the depth d and the keyframe's mean focal length (for the CS scale lambda d / f).
+/// I(u, v), the depth d and the keyframe's mean focal length (for the CS scale lambda d / f). A `timer` (the
+/// mapper's profile) gets the residual, candidates and count read as kEdCandidates; the caller laps the rest.
 EdStepResult errorGuidedSeeds(const torch::Tensor& rendered, const torch::Tensor& target, const torch::Tensor& depth,
                               const PinholeIntrinsics& intrinsics, const Eigen::Isometry3d& T_world_cam,
                               uint64_t keyframe_id, const ErrorGuidedDensificationOptions& options,
-                              const SeedingOptions& seeding, uint64_t seed);
+                              const SeedingOptions& seeding, uint64_t seed, StageTimer* timer = nullptr);
 
 /// ED's downsampling factor k >= 1 for a view of mean focal length f = (fx + fy) / 2 px: the smallest
 /// integer with f / k <= max_focal_px, or 1 when max_focal_px is 0 (the paper: ED at the training

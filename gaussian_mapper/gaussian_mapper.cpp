@@ -486,12 +486,12 @@ void GaussianMapper::applyPendingStructuralSteps(StageTimer* timer) {
     const int64_t seed =
         options_.training.deterministic ? static_cast<int64_t>(options_.training.seed) + p.iteration : -1;
     const DensifySummary s =
-        densifyAndPrune(model_, adam_.get(), schedule_.densityControl(p.iteration), scene_extent_, seed);
+        densifyAndPrune(model_, adam_.get(), schedule_.densityControl(p.iteration), scene_extent_, seed, timer);
     ++stats_.densify_steps;
     stats_.cloned += s.cloned;
     stats_.split += s.split;
     stats_.pruned += s.pruned;
-    if (timer) timer->lap(MapperStage::kDensify);
+    if (timer) timer->lap(MapperStage::kDensifyRebuild);
   }
   if (p.reset_opacity && model_.size() > 0) {
     resetOpacity(model_, adam_.get());
@@ -522,7 +522,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
   EdStepResult ed = errorGuidedSeeds(rendered, view.image, view.depth, view.intrinsics, kf.T_world_cam(), kf.id,
-                                     options_.error_guided, options_.seeding, seed);
+                                     options_.error_guided, options_.seeding, seed, timer);
   if (timer) timer->lap(MapperStage::kEdSample);
   const int64_t guard = options_.error_guided.max_total_gaussians;
   if (guard > 0 && model_.size() + ed.seeds.size() > guard) {

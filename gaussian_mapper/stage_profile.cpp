@@ -19,9 +19,12 @@ namespace geogs::mapper {
 
 const char* toString(MapperStage s) {
   switch (s) {
-    case MapperStage::kDensify: return "densify";
+    case MapperStage::kDensifyDecide: return "densify_decide";
+    case MapperStage::kDensifyBuild: return "densify_build";
+    case MapperStage::kDensifyRebuild: return "densify_rebuild";
     case MapperStage::kOpacityReset: return "opacity_reset";
     case MapperStage::kEdRender: return "ed_render";
+    case MapperStage::kEdCandidates: return "ed_candidates";
     case MapperStage::kEdSample: return "ed_sample";
     case MapperStage::kEdFootprint: return "ed_footprint";
     case MapperStage::kEdInsert: return "ed_insert";

@@ -24,10 +24,14 @@ namespace geogs::mapper {
 
 /// The pieces of mapping, in the order one training iteration runs them (then the message handlers).
 enum class MapperStage : int {
-  kDensify = 0,      ///< clone / split / prune (density control) scheduled by the previous iteration
-  kOpacityReset,     ///< the 3DGS opacity reset
-  kEdRender,         ///< ED: render the keyframe (no gradients)
-  kEdSample,         ///< ED: residual map, candidate pixels, the weighted draw, back-projection
+  kDensifyDecide = 0,  ///< density control (scheduled by the previous iteration): which rows clone, split and are
+                       ///< pruned, and the step's one count read
+  kDensifyBuild,       ///< density control: the clones (TPD on parent and clone) and the split children
+  kDensifyRebuild,     ///< density control: model and optimiser rebuilt in one gather + append, statistics reset
+  kOpacityReset,       ///< the 3DGS opacity reset
+  kEdRender,           ///< ED: render the keyframe (no gradients)
+  kEdCandidates,       ///< ED: residual map, candidate pixels, the step's one count read (|V| and mean residual)
+  kEdSample,           ///< ED: the weighted draw of N pixels, back-projection
   kEdFootprint,      ///< ED: the seeds' image footprint (coverage rule only; k-NN on the seeds' device)
   kEdInsert,         ///< ED: the memory guard, the seeds' scales, insertion into model and optimiser
   kPick,             ///< keyframe choice (times-of-use schedule) and its pyramid level image

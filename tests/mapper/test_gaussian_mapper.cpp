@@ -584,8 +584,9 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
     EXPECT_EQ(p.callsOf(st), s.iterations) << toString(st);  // the map is never empty once training starts
   for (MapperStage st : {MapperStage::kKeyframeStore, MapperStage::kSeeding, MapperStage::kSeedInsert})
     EXPECT_EQ(p.callsOf(st), 3) << toString(st);  // keyframes 0, 8, 16
-  EXPECT_EQ(p.callsOf(MapperStage::kDensify), s.densify_steps);
-  for (MapperStage st : {MapperStage::kEdRender, MapperStage::kEdSample, MapperStage::kEdInsert})
+  for (MapperStage st : {MapperStage::kDensifyDecide, MapperStage::kDensifyBuild, MapperStage::kDensifyRebuild})
+    EXPECT_EQ(p.callsOf(st), s.densify_steps) << toString(st);
+  for (MapperStage st : {MapperStage::kEdRender, MapperStage::kEdCandidates, MapperStage::kEdSample, MapperStage::kEdInsert})
     EXPECT_EQ(p.callsOf(st), s.ed_steps) << toString(st);
   EXPECT_EQ(p.callsOf(MapperStage::kEdFootprint), 0);  // the fixed lambda rule: no footprint
   EXPECT_EQ(p.callsOf(MapperStage::kPoseUpdate), 0);
@@ -597,8 +598,10 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
                          MapperStage::kOptimizer})
     in_iteration += p.secondsOf(st);
   EXPECT_LE(in_iteration, s.training_seconds);
-  EXPECT_GE(in_iteration, 0.8 * (s.training_seconds - p.secondsOf(MapperStage::kDensify) -
-                                 p.secondsOf(MapperStage::kEdRender) - p.secondsOf(MapperStage::kEdSample) -
+  EXPECT_GE(in_iteration, 0.8 * (s.training_seconds - p.secondsOf(MapperStage::kDensifyDecide) -
+                                 p.secondsOf(MapperStage::kDensifyBuild) - p.secondsOf(MapperStage::kDensifyRebuild) -
+                                 p.secondsOf(MapperStage::kEdRender) - p.secondsOf(MapperStage::kEdCandidates) -
+                                 p.secondsOf(MapperStage::kEdSample) -
                                  p.secondsOf(MapperStage::kEdInsert) - p.secondsOf(MapperStage::kOpacityReset)));
   EXPECT_GE(s.training_wall_seconds, s.training_seconds * 0.999);
   std::printf("profile (CPU, %lld iterations): %s\n", static_cast<long long>(s.iterations), p.toJson().c_str());
