@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "gaussian_mapper/keyframe_store.h"
+#include "gaussian_mapper/torch_utils.h"
 #include "gaussian_mapper/training_schedule.h"
 
 using namespace geogs;
@@ -105,6 +106,18 @@ TEST(KeyframeStore, RgbImageBecomesAContiguousChannelsFirstTensorOverTwoFiftyFiv
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x)
         ASSERT_EQ(t[c][y][x].item<float>(), static_cast<float>(im.at(x, y, c)) / 255.0f) << c << " " << y << " " << x;
+}
+
+TEST(KeyframeStore, HostUploadCopiesTheCallersBuffer) {
+  // toDeviceAsync (the keyframe images', map points' and poses' way to the device) must not alias its input,
+  // which is often a view of a message's buffer: on the CPU it copies, as the staging copy does on CUDA.
+  std::vector<float> buf{1.f, 2.f, 3.f, 4.f, 5.f, 6.f};
+  const torch::Tensor view = torch::from_blob(buf.data(), {2, 3}, torch::kFloat32);
+  const torch::Tensor t = toDeviceAsync(view, torch::kCPU);
+  ASSERT_TRUE(torch::equal(t, view));
+  EXPECT_NE(t.data_ptr(), view.data_ptr());
+  buf[4] = -1.f;
+  EXPECT_EQ(t[1][1].item<float>(), 5.f);
 }
 
 TEST(KeyframeStore, TrainingResolutionAndDepthDownsamplingIgnoreInvalid) {
