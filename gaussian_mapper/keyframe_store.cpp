@@ -10,11 +10,11 @@ namespace geogs::mapper {
 
 torch::Tensor rgbToTensor(const ImageRGB8& rgb, const torch::Device& device) {
   const int64_t H = rgb.height(), W = rgb.width();
-  // Channels first while still 8-bit (the one copy out of the message's buffer), then float on the device:
-  // converting the permuted view to float first made a strided float image and a second transposing copy.
-  const torch::Tensor chw =
-      torch::from_blob(const_cast<uint8_t*>(rgb.data()), {H, W, 3}, torch::kUInt8).permute({2, 0, 1}).contiguous();
-  return toDeviceAsync(chw, device).to(torch::kFloat32).div_(255.0f);
+  // Channels first while still 8-bit (the upload's one host copy out of the message's buffer makes the layout),
+  // then float on the device: converting the permuted view to float first made a strided float image and a
+  // second transposing copy.
+  const torch::Tensor hwc = torch::from_blob(const_cast<uint8_t*>(rgb.data()), {H, W, 3}, torch::kUInt8);
+  return toDeviceAsync(hwc.permute({2, 0, 1}), device).to(torch::kFloat32).div_(255.0f);
 }
 
 torch::Tensor depthToTensor(const ImageF& depth, const torch::Device& device) {

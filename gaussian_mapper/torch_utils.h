@@ -75,9 +75,10 @@ inline void* currentCudaStream([[maybe_unused]] const torch::Device& device) {
 /// A host tensor on `device`, without a host sync on CUDA: staged through page-locked memory and copied
 /// asynchronously on the current stream (a copy from pageable memory waits for the stream; the pinned block
 /// is not reused before the copy has run: the caching host allocator records the copy's event). Off CUDA a
-/// copy. Either way the result never aliases `host` (which may be a view of a caller's buffer).
+/// copy. Either way the result is contiguous and never aliases `host` (which may be a view of a caller's buffer,
+/// strided: the one host copy also makes the layout, e.g. an interleaved image's channels first).
 inline torch::Tensor toDeviceAsync(const torch::Tensor& host, const torch::Device& device) {
-  if (!device.is_cuda()) return host.to(device, /*non_blocking=*/false, /*copy=*/true);
+  if (!device.is_cuda()) return host.clone(at::MemoryFormat::Contiguous).to(device);
   torch::Tensor pinned = torch::empty(host.sizes(), host.options().pinned_memory(true));
   pinned.copy_(host);
   return pinned.to(device, /*non_blocking=*/true);
