@@ -10,8 +10,7 @@ cd "$(dirname "$0")/.."
 P=$(readlink -f "$1"); B=${2:-build-gpu}
 mkdir -p /tmp/geogs_devroot /tmp/geogs_gpudeps
 tar -C /tmp/geogs_devroot -xJf "$P/devroot.tar.xz"; tar -C /tmp/geogs_gpudeps -xJf "$P/gpudeps.tar.xz"
-L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
-export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 export CPATH=/tmp/geogs_gpudeps/usr/include:${CPATH:-}   # header-only nanoflann
 TORCH=$(python3 -c 'import torch;print(torch.utils.cmake_prefix_path)') || { echo "no PyTorch" >&2; exit 1; }
 cmake -S . -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=Release -DGEOGS_WITH_CUDA=ON \

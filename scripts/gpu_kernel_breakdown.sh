@@ -16,14 +16,10 @@ if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   TARGETS=sevenscenes_rgbd CTEST_REGEX=NoTestHasThisName bash scripts/gpu_check.sh "$PREFIX" "$B" > "$OUT/build.log" 2>&1
   [[ -x $B/bin/sevenscenes_rgbd ]] || { tail -30 "$OUT/build.log"; exit 4; }
 fi
-L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
-export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 NCU=$(command -v ncu || ls /usr/local/cuda*/bin/ncu 2>/dev/null | head -1)
 [[ -n "$NCU" ]] || { echo "ncu not found" >&2; exit 5; }
-CFG=/tmp/geogs_cfg_full; mkdir -p "$CFG"
-for f in cfg/gaussian_mapper/sevenscenes_*.yaml; do
-  sed 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' "$f" > "$CFG/$(basename "$f")"
-done
+CFG=/tmp/geogs_cfg_full; full_res_mapper_files "$CFG"
 for v in ${VARIANTS:-geo baseline}; do
   d=/tmp/geogs_ncu_$v; rm -rf "$d"
   OMP_NUM_THREADS=1 timeout 240 "$NCU" --metrics gpu__time_duration.sum --launch-skip "${SKIP:-30000}" \

@@ -21,8 +21,7 @@ OUT=${OUT:-/tmp/geogs_gpu_quality}; mkdir -p "$OUT"
 T0=$(date +%s); LIMIT=${LIMIT:-560}; RUNS=${RUNS:-3}; FRAMES=${FRAMES:-200}
 VARIANTS=${VARIANTS:-baseline geo}; EVAL_STRIDE=${EVAL_STRIDE:-5}; CAPS=${CAPS:-0 $CAP}
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
-L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
-export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 [[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
 # A build made for other targets (gpu_check.sh with TARGETS) may lack the evaluator: build it here (~40 s).

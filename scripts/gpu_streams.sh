@@ -24,8 +24,7 @@ command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,driver_version -
 bash scripts/gpu_check.sh "$PREFIX" "$B" > "$OUT/build.log" 2>&1
 echo "gpu_check rc=$? after $(( $(date +%s) - T0 )) s"
 grep -E "tests passed|tests failed|Failed|Passed" "$OUT/build.log" | tail -25
-L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
-export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 restore() { git checkout -- cfg/gaussian_mapper/; rm -f cfg/gaussian_mapper/*_tpd_cs_edmean.yaml cfg/gaussian_mapper/*_tpd_cs_edcap.yaml; }
 trap restore EXIT
 for d in sevenscenes synthetic tum replica; do

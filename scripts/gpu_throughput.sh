@@ -39,16 +39,12 @@ if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   echo "gpu_check rc=$? after $(( $(date +%s) - T0 )) s"
   grep -E "tests passed|tests failed|\*\*\*Failed|Failed  |bench_rasterizer|^\{" "$OUT/build.log" | tail -20
 fi
-L=/tmp/geogs_devroot/usr/lib/x86_64-linux-gnu; G=/tmp/geogs_gpudeps/usr/lib/x86_64-linux-gnu
-export LD_LIBRARY_PATH=$L:$L/blas:$L/lapack:$G:${LD_LIBRARY_PATH:-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 BIN=$B/bin
 [[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
 
 # Full-resolution copies of the shipped files (the shipped ones train at 1/4 for the CPU).
-CFG=/tmp/geogs_cfg_full; mkdir -p "$CFG"
-for f in cfg/gaussian_mapper/sevenscenes_*.yaml; do
-  sed 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' "$f" > "$CFG/$(basename "$f")"
-done
+CFG=/tmp/geogs_cfg_full; full_res_mapper_files "$CFG"
 SEQ=$DATA/7scenes-redkitchen-0000-0399
 run() {  # name variant extra-args...
   local name=$1 variant=$2; shift 2
