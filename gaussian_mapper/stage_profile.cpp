@@ -108,8 +108,10 @@ int64_t StageTimer::syncsSoFar() const {
 void StageTimer::synchronize() const {
 #ifdef GEOGS_MAPPER_CUDA
   if (!device_.is_cuda()) return;
-  // The timer's own boundary synchronisation is not the code's: not counted.
-  const int64_t before = syncsSoFar();
+  // The timer's own boundary synchronisation is not the code's: not counted. Only libtorch's count is put
+  // back (restoring syncsSoFar() here would fold the rasterizer's count into libtorch's at every boundary and
+  // charge each later stage of the timer one sync per forward it never made).
+  const int64_t before = syncs_ ? syncs_->count : 0;
   torch::cuda::synchronize(device_.index() < 0 ? -1 : device_.index());
   if (syncs_) syncs_->count = before;
 #endif

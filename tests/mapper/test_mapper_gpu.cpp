@@ -83,6 +83,43 @@ TEST(GaussianMapperGpu, DeferredLossReadsMatchTheHostRecurrence) {
   std::printf("CUDA profile (%lld iterations): %s\n", static_cast<long long>(s.iterations), s.profile.toJson().c_str());
 }
 
+// The profile's per-stage host-sync counts are the code's own: a training iteration syncs once, in the
+// forward (the rasterizer reads its pair count), the other training stages never, and a density-control step
+// once (its new count). The timer's boundary synchronisations must not leak into any stage.
+TEST(GaussianMapperGpu, ProfileCountsOneHostSyncPerTrainingIteration) {
+  if (!torch::cuda::is_available()) GTEST_SKIP() << "no CUDA device";
+  GaussianMapperOptions o;
+  o.keyframes.min_num_initial_map_kfs = 1;
+  o.training.budget = IterationBudget::kFixedPerKeyframe;
+  o.training.iterations_per_keyframe = 60;
+  o.training.deterministic = true;
+  o.seeding.depth_grid_stride = 4;
+  o.densification.densify_from_iter = 20;
+  o.densification.densification_interval = 50;
+  o.output.profile_stages = true;
+  GaussianMapper mapper(o, torch::Device(torch::kCUDA, 0));
+  for (KeyframeMessage& kf : syntheticKeyframes(30, 8)) {
+    mapper.pushKeyframe(std::move(kf));
+    mapper.processQueuedMessages();
+    mapper.runRemainingBudget();
+  }
+  const MapperStats s = mapper.stats();
+  std::printf("CUDA profile (%lld iterations): %s\n", static_cast<long long>(s.iterations), s.profile.toJson().c_str());
+  if (!s.profile.host_syncs_counted) GTEST_SKIP() << "this libtorch build has no sync accounting";
+  auto syncs = [&](MapperStage st) { return s.profile.host_syncs[static_cast<size_t>(st)]; };
+  auto calls = [&](MapperStage st) { return s.profile.calls[static_cast<size_t>(st)]; };
+  ASSERT_GT(s.iterations, 300);
+  EXPECT_EQ(calls(MapperStage::kForward), s.iterations);
+  EXPECT_EQ(syncs(MapperStage::kForward), s.iterations);
+  for (MapperStage st : {MapperStage::kPick, MapperStage::kSchedule, MapperStage::kLoss, MapperStage::kBackward,
+                         MapperStage::kDensityStats, MapperStage::kOptimizer})
+    EXPECT_EQ(syncs(st), 0) << toString(st);
+  ASSERT_GT(calls(MapperStage::kDensifyDecide), 0);
+  EXPECT_EQ(syncs(MapperStage::kDensifyDecide), calls(MapperStage::kDensifyDecide));
+  EXPECT_EQ(syncs(MapperStage::kDensifyBuild), 0);
+  EXPECT_EQ(syncs(MapperStage::kDensifyRebuild), 0);
+}
+
 TEST(GaussianMapperGpu, ErrorGuidedStepOnCudaMatchesCpu) {
   if (!torch::cuda::is_available()) GTEST_SKIP() << "no CUDA device";
   // A generated room view (160x120, exact depth) and a "render" of it that is washed out everywhere and
