@@ -58,7 +58,8 @@ Json StageProfile::json() const {
     out[toString(static_cast<MapperStage>(i))] = {
         {"seconds", seconds[i]},
         {"calls", calls[i]},
-        {"ms_per_call", 1e3 * seconds[i] / static_cast<double>(calls[i])}};
+        {"ms_per_call", 1e3 * seconds[i] / static_cast<double>(calls[i])},
+        {"first_call_ms", 1e3 * first_seconds[i]}};
     if (host_syncs_counted) out[toString(static_cast<MapperStage>(i))]["host_syncs"] = host_syncs[i];
   }
   return out;
@@ -121,8 +122,9 @@ void StageTimer::lap(MapperStage stage) {
   if (profile_ == nullptr) return;
   synchronize();
   const auto now = std::chrono::steady_clock::now();
-  profile_->secondsOf(stage) += std::chrono::duration<double>(now - last_).count();
-  ++profile_->callsOf(stage);
+  const double dt = std::chrono::duration<double>(now - last_).count();
+  profile_->secondsOf(stage) += dt;
+  if (profile_->callsOf(stage)++ == 0) profile_->first_seconds[static_cast<size_t>(stage)] = dt;
   const int64_t syncs = syncsSoFar();
   profile_->host_syncs[static_cast<size_t>(stage)] += syncs - last_syncs_;
   last_syncs_ = syncs;

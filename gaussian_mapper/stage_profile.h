@@ -54,6 +54,9 @@ const char* toString(MapperStage s);
 struct StageProfile {
   std::array<double, static_cast<int>(MapperStage::kCount)> seconds{};
   std::array<int64_t, static_cast<int>(MapperStage::kCount)> calls{};
+  /// The first call's time: one-time costs (CUDA's lazy module loading of a kernel's first use, the caching
+  /// allocator's first cudaMalloc of a size) land there, so `seconds - first_seconds` is the steady state.
+  std::array<double, static_cast<int>(MapperStage::kCount)> first_seconds{};
   /// Host synchronisations counted in the stage: libtorch's (CUDA, libtorch >= 2.1; else 0 and
   /// host_syncs_counted false) and the CUDA rasterizer's own (raster::cudaHostSyncCount: one per forward).
   std::array<int64_t, static_cast<int>(MapperStage::kCount)> host_syncs{};
@@ -62,7 +65,8 @@ struct StageProfile {
   double& secondsOf(MapperStage s) { return seconds[static_cast<size_t>(s)]; }
   int64_t& callsOf(MapperStage s) { return calls[static_cast<size_t>(s)]; }
   double total() const;
-  /// {"forward": {"seconds": s, "calls": n, "ms_per_call": m[, "host_syncs": k]}, ...} for the stages that ran.
+  /// {"forward": {"seconds": s, "calls": n, "ms_per_call": m, "first_call_ms": f[, "host_syncs": k]}, ...} for the
+  /// stages that ran.
   Json json() const;
   std::string toJson() const { return jsonLine(json()); }
 };

@@ -62,9 +62,9 @@ stages = prof.get("profile", {})
 busy = prof["training_seconds"]
 print(f"mapper loop profile: {dataset} {variant}, mode {mode}, device {device}, {prof['iterations']} iterations, "
       f"{prof['gaussians']} Gaussians at the end")
-print(f"{'stage':<15} {'calls':>8} {'seconds':>10} {'ms/call':>10} {'share':>7}")
+print(f"{'stage':<15} {'calls':>8} {'seconds':>10} {'ms/call':>10} {'first ms':>9} {'share':>7}")
 for name, s in sorted(stages.items(), key=lambda kv: -kv[1]["seconds"]):
-    print(f"{name:<15} {s['calls']:>8} {s['seconds']:>10.3f} {s['ms_per_call']:>10.3f} {100 * s['seconds'] / busy:>6.1f}%")
+    print(f"{name:<15} {s['calls']:>8} {s['seconds']:>10.3f} {s['ms_per_call']:>10.3f} {s.get('first_call_ms', 0):>9.3f} {100 * s['seconds'] / busy:>6.1f}%")
 print(f"{'(training)':<15} {prof['iterations']:>8} {busy:>10.3f} {1e3 * busy / max(1, prof['iterations']):>10.3f}")
 ips = summary.get("mapping_iterations_per_second", {})
 print(f"unprofiled run: {plain['iterations']} iterations, busy {plain['training_seconds']:.3f} s, "

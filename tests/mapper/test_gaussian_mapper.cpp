@@ -604,6 +604,16 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
                                  p.secondsOf(MapperStage::kEdSample) -
                                  p.secondsOf(MapperStage::kEdInsert) - p.secondsOf(MapperStage::kOpacityReset)));
   EXPECT_GE(s.training_wall_seconds, s.training_seconds * 0.999);
+  // The first call's time is one of the calls that make up the stage's total.
+  for (int i = 0; i < static_cast<int>(MapperStage::kCount); ++i) {
+    EXPECT_GE(p.first_seconds[i], 0.0);
+    EXPECT_LE(p.first_seconds[i], p.seconds[i]);
+    if (p.calls[i] == 0) {
+      EXPECT_EQ(p.first_seconds[i], 0.0);
+    } else if (p.calls[i] == 1) {
+      EXPECT_EQ(p.first_seconds[i], p.seconds[i]);
+    }
+  }
   std::printf("profile (CPU, %lld iterations): %s\n", static_cast<long long>(s.iterations), p.toJson().c_str());
 }
 
