@@ -20,6 +20,7 @@
 #include "gaussian_mapper/ply_io.h"
 #include "gaussian_mapper/rasterize_function.h"
 #include "gaussian_mapper/smoothing_filter.h"
+#include "gaussian_mapper/warm_up.h"
 
 namespace geogs::mapper {
 
@@ -597,6 +598,17 @@ void GaussianMapper::start() {
 
 void GaussianMapper::threadMain() {
   try {
+    if (device_.is_cuda() && options_.training.cuda_warm_up && !options_.training.deterministic) {
+      double seconds = 0.0;
+      try {
+        seconds = warmUpMapperKernels(options_, device_).seconds;
+      } catch (const std::exception& e) {
+        // Only a head start: the loop itself runs (and reports its own errors) either way.
+        std::fprintf(stderr, "[GaussianMapper] CUDA warm-up failed (the loop pays its one-time costs): %s\n", e.what());
+      }
+      StatsPublishingLock lock(*this);
+      stats_.warm_up_seconds = seconds;
+    }
     threadLoop();
   } catch (...) {
     thread_error_ = std::current_exception();

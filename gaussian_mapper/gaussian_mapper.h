@@ -73,6 +73,9 @@ struct MapperStats {
   double training_seconds = 0.0;      ///< wall time spent in training iterations (busy time)
   /// Wall time from the first training iteration's start to the last one's end (busy + idle + messages).
   double training_wall_seconds = 0.0;
+  /// Time the mapper thread spent in its CUDA warm-up before the first message (training.cuda_warm_up;
+  /// 0 when it did not run). Neither busy nor training wall time.
+  double warm_up_seconds = 0.0;
   StageProfile profile;               ///< per-stage times when output.profile_stages (else all zero)
 };
 

@@ -245,6 +245,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addDouble("training.smoothing_filter_variance", t.smoothing_filter_variance);
   table.addInt("training.smoothing_filter_interval", t.smoothing_filter_interval);
   table.addDouble("training.max_iterations_per_second", t.max_iterations_per_second);
+  table.addBool("training.cuda_warm_up", t.cuda_warm_up);
   auto& u = o.output;
   table.addInt("output.log_interval", u.log_interval);
   table.addBool("output.save_keyframe_renders", u.save_keyframe_renders);

@@ -111,6 +111,7 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& s, bool pr
   j["peak_rss_bytes"] = s.peak_rss_bytes;
   j["training_seconds"] = s.training_seconds;
   j["training_wall_seconds"] = s.training_wall_seconds;
+  j["warm_up_seconds"] = s.warm_up_seconds;
   if (profile_stages) j["profile"] = s.profile.json();
   const std::string text = jsonLine(j) + "\n";
   writeFileAtomically(path, [&](std::ostream& o) { o << text; });

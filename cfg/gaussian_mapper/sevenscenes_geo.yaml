@@ -111,6 +111,7 @@ training:
   smoothing_filter_variance: 0.2  # filter variance in squared training pixels (Mip-Splatting)
   smoothing_filter_interval: 100  # recompute every N iterations and on every size change
   max_iterations_per_second: 0  # cap on training it/s (0 = none; emulates a slower mapper in experiments)
+  cuda_warm_up: true  # CUDA, threaded: run the loop once on a generated scene before the first keyframe (one-time costs)
 
 output:
   log_interval: 10            # training_log.csv row every 10 iterations

@@ -18,6 +18,7 @@
 #include "datasets/synthetic_motion.h"
 #include "datasets/synthetic_scene.h"
 #include "gaussian_mapper/gaussian_mapper.h"
+#include "gaussian_mapper/warm_up.h"
 #include "gaussian_mapper/losses.h"
 #include "gaussian_mapper/mapper_outputs.h"
 #include "gaussian_mapper/ply_io.h"
@@ -615,6 +616,47 @@ TEST(GaussianMapper, StageProfileChargesEachStageAndLeavesTheMapUnchanged) {
     }
   }
   std::printf("profile (CPU, %lld iterations): %s\n", static_cast<long long>(s.iterations), p.toJson().c_str());
+}
+
+// The warm-up goes through every path it exists for (training iterations, density control with splits and
+// clones, ED, seeding from map points and keypoint depth), and it leaves the caller's mapping untouched: the
+// same deterministic run with and without a warm-up in between gives the same map, bit for bit.
+TEST(GaussianMapper, WarmUpRunsTheLoopsPathsAndLeavesTheCallersMapUnchanged) {
+  GaussianMapperOptions o = testOptions(true, true);
+  o.training.iterations_per_keyframe = 30;
+  o.densification.densify_from_iter = 30;
+  o.densification.densification_interval = 25;
+  o.error_guided.period = 20;
+  const WarmUpSummary w = warmUpMapperKernels(o, torch::kCPU);
+  EXPECT_GT(w.seconds, 0.0);
+  ASSERT_EQ(w.passes.size(), 2u);
+  for (const MapperStats& p : w.passes) {
+    std::printf("warm-up pass (CPU): %lld Gaussians, %lld densify steps (%lld split, %lld cloned), %lld ED steps\n",
+                static_cast<long long>(p.gaussians), static_cast<long long>(p.densify_steps),
+                static_cast<long long>(p.split), static_cast<long long>(p.cloned), static_cast<long long>(p.ed_steps));
+    EXPECT_EQ(p.keyframes, 3u);
+    EXPECT_EQ(p.iterations, 18);
+    EXPECT_EQ(p.densify_steps, 3);
+    EXPECT_GT(p.ed_steps, 0);
+    EXPECT_GT(p.gaussians, 3 * 300);  // more than the map points alone: depth seeds, ED, clones or splits
+  }
+  EXPECT_GT(w.passes[0].cloned, 0);
+  EXPECT_EQ(w.passes[0].split, 0);
+  EXPECT_GT(w.passes[1].split, 0);
+  EXPECT_EQ(w.passes[1].cloned, 0);
+
+  auto run = [&](bool warm_up) {
+    auto mapper = std::make_unique<GaussianMapper>(o, torch::kCPU);
+    if (warm_up) (void)warmUpMapperKernels(o, torch::kCPU);
+    mapKeyframes(*mapper, 24, 8);
+    return mapper;
+  };
+  const auto plain = run(false);
+  const auto warmed = run(true);
+  ASSERT_EQ(plain->model().size(), warmed->model().size());
+  EXPECT_TRUE(torch::equal(plain->model().means().detach(), warmed->model().means().detach()));
+  EXPECT_TRUE(torch::equal(plain->model().opacityLogits().detach(), warmed->model().opacityLogits().detach()));
+  EXPECT_TRUE(torch::equal(plain->model().scales().detach(), warmed->model().scales().detach()));
 }
 
 TEST(GaussianMapper, EdTotalCountGuardBindsAndIsCounted) {

@@ -15,6 +15,7 @@
 #include "gaussian_mapper/error_guided_densification.h"
 #include "gaussian_mapper/gaussian_mapper.h"
 #include "gaussian_mapper/keyframe_store.h"
+#include "gaussian_mapper/warm_up.h"
 
 using namespace geogs;
 using namespace geogs::mapper;
@@ -92,13 +93,13 @@ TEST(GaussianMapperGpu, ProfileCountsOneHostSyncPerTrainingIteration) {
   o.keyframes.min_num_initial_map_kfs = 1;
   o.training.budget = IterationBudget::kFixedPerKeyframe;
   o.training.iterations_per_keyframe = 60;
-  o.training.deterministic = true;
+  o.training.deterministic = false;  // the real runs' path (deterministic splits draw on the host: one upload)
   o.seeding.depth_grid_stride = 4;
   o.densification.densify_from_iter = 20;
   o.densification.densification_interval = 50;
   o.output.profile_stages = true;
   GaussianMapper mapper(o, torch::Device(torch::kCUDA, 0));
-  for (KeyframeMessage& kf : syntheticKeyframes(30, 8)) {
+  for (KeyframeMessage& kf : syntheticKeyframes(60, 8)) {
     mapper.pushKeyframe(std::move(kf));
     mapper.processQueuedMessages();
     mapper.runRemainingBudget();
@@ -108,7 +109,7 @@ TEST(GaussianMapperGpu, ProfileCountsOneHostSyncPerTrainingIteration) {
   if (!s.profile.host_syncs_counted) GTEST_SKIP() << "this libtorch build has no sync accounting";
   auto syncs = [&](MapperStage st) { return s.profile.host_syncs[static_cast<size_t>(st)]; };
   auto calls = [&](MapperStage st) { return s.profile.calls[static_cast<size_t>(st)]; };
-  ASSERT_GT(s.iterations, 300);
+  ASSERT_GE(s.iterations, 400);  // 8 keyframes x 60
   EXPECT_EQ(calls(MapperStage::kForward), s.iterations);
   EXPECT_EQ(syncs(MapperStage::kForward), s.iterations);
   for (MapperStage st : {MapperStage::kPick, MapperStage::kSchedule, MapperStage::kLoss, MapperStage::kBackward,
@@ -118,6 +119,39 @@ TEST(GaussianMapperGpu, ProfileCountsOneHostSyncPerTrainingIteration) {
   EXPECT_EQ(syncs(MapperStage::kDensifyDecide), calls(MapperStage::kDensifyDecide));
   EXPECT_EQ(syncs(MapperStage::kDensifyBuild), 0);
   EXPECT_EQ(syncs(MapperStage::kDensifyRebuild), 0);
+}
+
+// On CUDA the threaded mapper warms up before its first message (training.cuda_warm_up), through every
+// structural path, and says how long it took; switched off, it does not.
+TEST(GaussianMapperGpu, ThreadedMapperWarmsUpThroughEveryStructuralPath) {
+  if (!torch::cuda::is_available()) GTEST_SKIP() << "no CUDA device";
+  GaussianMapperOptions o;
+  o.error_guided.enabled = true;
+  o.densification.transmittance_preserving = true;
+  o.seeding.scale_rule = ScaleInitRule::kCameraAware;
+  const WarmUpSummary w = warmUpMapperKernels(o, torch::Device(torch::kCUDA, 0));
+  ASSERT_EQ(w.passes.size(), 2u);
+  for (const MapperStats& p : w.passes) {
+    EXPECT_EQ(p.iterations, 18);
+    EXPECT_EQ(p.densify_steps, 3);
+    EXPECT_GT(p.ed_steps, 0);
+  }
+  EXPECT_GT(w.passes[0].cloned, 0);
+  EXPECT_GT(w.passes[1].split, 0);
+  std::printf("warm-up on CUDA: %.3f s, %lld + %lld Gaussians\n", w.seconds,
+              static_cast<long long>(w.passes[0].gaussians), static_cast<long long>(w.passes[1].gaussians));
+  for (bool on : {true, false}) {
+    GaussianMapperOptions t;
+    t.training.cuda_warm_up = on;
+    GaussianMapper mapper(t, torch::Device(torch::kCUDA, 0));
+    mapper.start();
+    mapper.finish();
+    if (on) {
+      EXPECT_GT(mapper.stats().warm_up_seconds, 0.0);
+    } else {
+      EXPECT_EQ(mapper.stats().warm_up_seconds, 0.0);
+    }
+  }
 }
 
 TEST(GaussianMapperGpu, ErrorGuidedStepOnCudaMatchesCpu) {
