@@ -19,7 +19,8 @@
 #   env: OUT ($OUT on the device, else /tmp/geogs_gpu_throughput), BUILD_DIR (build-gpu), LIMIT (s, 570),
 #        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
 #        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
-#        bench_mapper_core / viewer rows), SKIP_NSYS=1 (no nsys run), ONLY ("name name ...": only these runs), TARGETS / CTEST_REGEX
+#        bench_mapper_core / viewer rows), SKIP_NSYS=1 (no nsys run), ONLY ("name name ...": only these runs),
+#        AB_WARMUP=N (N alternating rounds of geo with the CUDA warm-up on / off), TARGETS / CTEST_REGEX
 #        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
 #        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes;
 #        made as: git -C <gsplat clone> archive HEAD gsplat | tar -x -C .gsplat, and its pinned glm commit's
@@ -64,7 +65,7 @@ for f, keys in (("summary.json", ("frames", "keyframes", "gaussians", "mapping_i
                                   "wall_time_s", "peak_gpu_memory_bytes", "ate_rmse_m", "mapping_busy_seconds",
                                   "mapping_wall_seconds", "mapping_iterations_per_second")),
                 ("mapper_stats.json", ("iterations", "training_seconds", "training_wall_seconds", "densify_steps",
-                                       "gaussians", "profile"))):
+                                       "gaussians", "warm_up_seconds", "profile"))):
     try:
         j = json.load(open(f"{d}/{f}"))
         for k in keys:
@@ -89,6 +90,14 @@ run gt_geo geo --gt-poses
 run gt_geo_profile geo --gt-poses --profile
 run slam_geo geo
 run slam_geo_profile geo --profile
+# The CUDA warm-up (training.cuda_warm_up) on and off, alternating, AB_WARMUP rounds (0 = none): mapping only
+# and full SLAM with geo, the same build.
+for ((r = 1; r <= ${AB_WARMUP:-0}; ++r)); do
+  ONLY= run "gt_geo_warm_$r" geo --gt-poses
+  ONLY= run "gt_geo_nowarm_$r" geo --gt-poses --set training.cuda_warm_up=false
+  ONLY= run "slam_geo_warm_$r" geo
+  ONLY= run "slam_geo_nowarm_$r" geo --set training.cuda_warm_up=false
+done
 # Replica size (1200x680): no Replica frames travel to the device, so a generated room in Replica's layout with
 # Replica's camera (fx = fy = 600, the shipped cfg/orb_slam3/replica.yaml), mapping only, the shipped files
 # (already full resolution) on a fixed budget.
