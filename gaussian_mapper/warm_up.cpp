@@ -6,6 +6,10 @@
 
 #include "gaussian_mapper/gaussian_mapper.h"
 
+#ifdef GEOGS_MAPPER_CUDA
+#include <c10/cuda/CUDACachingAllocator.h>
+#endif
+
 namespace geogs::mapper {
 namespace {
 
@@ -103,7 +107,11 @@ WarmUpSummary warmUpMapperKernels(const GaussianMapperOptions& options, const to
   }
   // All the queued work (and the loading it triggers) done here, not in the caller's first steps.
 #ifdef GEOGS_MAPPER_CUDA
-  if (device.is_cuda()) torch::cuda::synchronize(device.index() < 0 ? -1 : device.index());
+  if (device.is_cuda()) {
+    torch::cuda::synchronize(device.index() < 0 ? -1 : device.index());
+    // The scratch maps are gone; the peak the run reports (peak_gpu_memory_bytes) is its own map's.
+    c10::cuda::CUDACachingAllocator::resetPeakStats(device.index() < 0 ? 0 : device.index());
+  }
 #endif
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
