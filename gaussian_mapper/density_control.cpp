@@ -178,9 +178,11 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
     const torch::Tensor stds = torch::exp(parents.log_scales).repeat({k, 1});  // (k M, 3)
     torch::Tensor unit;
     if (generator_seed >= 0) {
-      // Seeded CPU generator, then moved: identical samples on every device.
+      // Seeded CPU generator, then moved (page-locked, no host sync): identical samples on every device.
       at::Generator gen = at::detail::createCPUGenerator(static_cast<uint64_t>(generator_seed));
-      unit = torch::randn({stds.size(0), 3}, gen, torch::TensorOptions().dtype(torch::kFloat64)).to(stds.options());
+      unit = toDeviceAsync(torch::randn({stds.size(0), 3}, gen, torch::TensorOptions().dtype(torch::kFloat64)),
+                           stds.device())
+                 .to(stds.scalar_type());
     } else {
       unit = torch::randn({stds.size(0), 3}, stds.options());
     }

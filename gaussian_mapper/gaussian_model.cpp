@@ -261,14 +261,15 @@ GaussianTensors GaussianModel::rows(const torch::Tensor& sel) const {
   if (sel.scalar_type() == torch::kBool) checkShape(sel, {size()}, "GaussianModel::rows", "mask");
   const torch::Tensor idx = sel.scalar_type() == torch::kBool ? maskToIndices(sel.to(device_)) : sel.to(device_).to(torch::kInt64);
   torch::NoGradGuard no_grad;
+  // index_select always writes new storage: the rows never alias the model's parameters.
   GaussianTensors r;
-  r.means = params_[kMeans].index_select(0, idx).clone();
-  r.features_dc = params_[kFeaturesDc].index_select(0, idx).clone();
-  r.features_rest = params_[kFeaturesRest].index_select(0, idx).clone();
-  r.log_scales = params_[kLogScales].index_select(0, idx).clone();
-  r.rotations = params_[kRotations].index_select(0, idx).clone();
-  r.opacity_logits = params_[kOpacityLogits].index_select(0, idx).clone();
-  r.keyframe_ids = keyframe_ids_.index_select(0, idx).clone();
+  r.means = params_[kMeans].index_select(0, idx);
+  r.features_dc = params_[kFeaturesDc].index_select(0, idx);
+  r.features_rest = params_[kFeaturesRest].index_select(0, idx);
+  r.log_scales = params_[kLogScales].index_select(0, idx);
+  r.rotations = params_[kRotations].index_select(0, idx);
+  r.opacity_logits = params_[kOpacityLogits].index_select(0, idx);
+  r.keyframe_ids = keyframe_ids_.index_select(0, idx);
   return r;
 }
 
