@@ -72,6 +72,14 @@ for f, keys in (("summary.json", ("frames", "keyframes", "gaussians", "mapping_i
             row[(f.split('.')[0] + "." + k) if f.startswith("mapper") else k] = j.get(k)
     except Exception as e:
         row[f + "_error"] = str(e)
+try:  # per-frame tracking seconds (ORB-SLAM3's TrackingTime.txt): the target is on the median
+    t = sorted(float(x) for x in open(f"{d}/TrackingTime.txt") if x.strip())
+    if t:
+        med = t[len(t) // 2] if len(t) % 2 else 0.5 * (t[len(t) // 2 - 1] + t[len(t) // 2])
+        row["tracking_ms_median"] = round(1e3 * med, 3)
+        row["tracking_fps_median"] = round(1.0 / med, 1) if med > 0 else None
+except OSError:
+    pass
 it, busy, wall = row.get("mapper_stats.iterations"), row.get("mapper_stats.training_seconds"), row.get("wall_time_s")
 if it and busy: row["it_per_s_busy"] = round(it / busy, 1)
 if it and wall: row["it_per_s_wall"] = round(it / wall, 1)
