@@ -174,32 +174,28 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
   const torch::Tensor split_idx = indicesOfTrue(split_mask, sum.split);
   GaussianTensors children;
   {
-    const GaussianTensors parents = model.rows(split_idx);
-    const torch::Tensor stds = torch::exp(parents.log_scales).repeat({k, 1});  // (k M, 3)
-    torch::Tensor unit;
+    // Children in blocks of one sample per parent (position j M + i: sample j of parent i); all children of
+    // a parent share its prune test. Only the kept ones are built: one gather of their parents' rows.
+    const int64_t m = split_idx.size(0);
+    const torch::Tensor kept_child = indicesOfTrue(keep_children.index_select(0, split_idx).repeat({k}), k * c[4]);
+    children = model.rows(split_idx.repeat({k}).index_select(0, kept_child));  // the parent's values
+    const torch::Tensor stds = torch::exp(children.log_scales);                 // (K, 3)
+    torch::Tensor unit;  // (k M, 3): drawn for every child, kept or not, so the draw does not depend on the prune
     if (generator_seed >= 0) {
       // Seeded CPU generator, then moved (page-locked, no host sync): identical samples on every device.
       at::Generator gen = at::detail::createCPUGenerator(static_cast<uint64_t>(generator_seed));
-      unit = toDeviceAsync(torch::randn({stds.size(0), 3}, gen, torch::TensorOptions().dtype(torch::kFloat64)),
+      unit = toDeviceAsync(torch::randn({k * m, 3}, gen, torch::TensorOptions().dtype(torch::kFloat64)),
                            stds.device())
                  .to(stds.scalar_type());
     } else {
-      unit = torch::randn({stds.size(0), 3}, stds.options());
+      unit = torch::randn({k * m, 3}, stds.options());
     }
-    const torch::Tensor samples = unit * stds;  // z ~ N(0, diag(s^2)) in the Gaussian's frame
-    const torch::Tensor rots = quaternionToRotation(parents.rotations).repeat({k, 1, 1});
+    const torch::Tensor samples = unit.index_select(0, kept_child) * stds;  // z ~ N(0, diag(s^2)), parent's frame
+    const torch::Tensor rots = quaternionToRotation(children.rotations);
     // x = R z + mu ~ N(mu, R S S^T R^T) = N(mu, Sigma)
-    children.means = torch::bmm(rots, samples.unsqueeze(-1)).squeeze(-1) + parents.means.repeat({k, 1});
+    children.means = torch::bmm(rots, samples.unsqueeze(-1)).squeeze(-1) + children.means;
     // 0.8 * N: 3DGS's empirical shrink so that N children roughly cover the parent's extent.
     children.log_scales = torch::log(stds / (0.8 * static_cast<double>(k)));
-    children.rotations = parents.rotations.repeat({k, 1});
-    children.features_dc = parents.features_dc.repeat({k, 1, 1});
-    children.features_rest = parents.features_rest.repeat({k, 1, 1});
-    children.opacity_logits = parents.opacity_logits.repeat({k, 1});
-    children.keyframe_ids = parents.keyframe_ids.repeat({k});
-    // Children in blocks of one sample per parent; all children of a parent share its prune test.
-    const torch::Tensor kept_parent = keep_children.index_select(0, split_idx).repeat({k});
-    children = selectRows(children, indicesOfTrue(kept_parent, k * c[4]));
   }
 
   if (timer) timer->lap(MapperStage::kDensifyBuild);
