@@ -70,18 +70,6 @@ torch::Tensor indicesOfTrue(const torch::Tensor& mask, int64_t count) {
   return torch::searchsorted(running, torch::arange(1, count + 1, running.options()));
 }
 
-GaussianTensors selectRows(const GaussianTensors& t, const torch::Tensor& idx) {
-  GaussianTensors r;
-  r.means = t.means.index_select(0, idx);
-  r.features_dc = t.features_dc.index_select(0, idx);
-  r.features_rest = t.features_rest.index_select(0, idx);
-  r.log_scales = t.log_scales.index_select(0, idx);
-  r.rotations = t.rotations.index_select(0, idx);
-  r.opacity_logits = t.opacity_logits.index_select(0, idx);
-  r.keyframe_ids = t.keyframe_ids.index_select(0, idx);
-  return r;
-}
-
 GaussianTensors concatRows(const GaussianTensors& a, const GaussianTensors& b) {
   GaussianTensors r;
   r.means = torch::cat({a.means, b.means}, 0);
@@ -160,15 +148,15 @@ DensifySummary densifyAndPrune(GaussianModel& model, Adam* adam, const DensityCo
 
   // ---- clone: duplicate in place (3DGS densify_and_clone) --------------------------------------
   const torch::Tensor clone_idx = indicesOfTrue(clone_mask, sum.cloned);
-  GaussianTensors clones = model.rows(clone_idx);
   if (o.tpd && sum.cloned > 0) {
-    // TPD (paper Eq. 11): parent and clone both get alpha_hat = 1 - sqrt(1 - alpha).
-    // Evaluated in logit space: sigmoid(l) rounds to exactly 1 in float for l > ~17, and
-    // logit(1 - sqrt(1 - 1)) = +inf would poison the map (seen on GPU at full resolution).
-    clones.opacity_logits = transmittancePreservingLogit(clones.opacity_logits);
-    model.assignRows(kOpacityLogits, clone_idx, clones.opacity_logits);
+    // TPD (paper Eq. 11): parent and clone both get alpha_hat = 1 - sqrt(1 - alpha), evaluated in logit space
+    // above (clone_logits): sigmoid(l) rounds to exactly 1 in float for l > ~17, and logit(1 - sqrt(1 - 1)) =
+    // +inf would poison the map (seen on GPU at full resolution).
+    model.assignRows(kOpacityLogits, clone_idx, clone_logits.index_select(0, clone_idx));
   }
-  clones = selectRows(clones, indicesOfTrue(keep_clone.index_select(0, clone_idx), c[3]));
+  // Only the kept clones are built: one gather of their parents' rows (with TPD, the parent's new opacity).
+  const GaussianTensors clones =
+      model.rows(clone_idx.index_select(0, indicesOfTrue(keep_clone.index_select(0, clone_idx), c[3])));
 
   // ---- split: split_count samples from N(mean, Sigma), scales / (0.8 N) (3DGS densify_and_split)
   const torch::Tensor split_idx = indicesOfTrue(split_mask, sum.split);
