@@ -256,7 +256,7 @@ struct MapperTrainingOptions {
   /// the same wall-clock schedule. The waits are not training (busy) time.
   double max_iterations_per_second = 0.0;
   /// Threaded runs on CUDA (not deterministic ones): before the first message the mapper thread runs the
-  /// whole loop once on a small generated scene (warm_up.h), so that CUDA's one-time costs (lazy kernel
+  /// whole loop on a small generated scene (warm_up.h: a clone pass and a split pass), so that CUDA's one-time costs (lazy kernel
   /// loading, cuBLAS's handle, first allocations: ~0.2 s of structural steps and ~0.3 s of the first
   /// keyframe on an H200 host) are paid while it waits for keyframes, not as stalls of its first steps.
   /// No effect on the CPU. Our addition (Photo-SLAM pays those costs in its loop).

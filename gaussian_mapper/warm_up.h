@@ -6,17 +6,16 @@
 // each stage: on an H200 host, ~70 ms in the first density-control build, ~80 ms in the first ED draw, ~30 ms
 // in the first density decision and ~0.3 s in the first keyframe's upload and seeding (BENCHMARKS.md,
 // "Session 20"), i.e. stalls of the mapping loop while the tracker already sends keyframes. The mapper thread
-// instead runs the whole loop once on a small generated keyframe set while it waits for the first message:
-// training iterations, density control (clone and split), ED, seeding from map points and from depth at
-// keypoints, in a scratch mapper whose map is then dropped.
+// instead runs the whole loop on a small generated keyframe set while it waits for the first message:
+// training iterations, density control (a pass that clones, one that splits), ED, seeding from map points and
+// from depth at keypoints, in scratch mappers whose maps are then dropped.
 #pragma once
 
 #include <torch/torch.h>
 
 #include <vector>
 
-#include "gaussian_mapper/gaussian_mapper.h"
-#include "gaussian_mapper/mapper_options.h"
+#include "gaussian_mapper/gaussian_mapper.h"  // MapperStats, GaussianMapperOptions
 
 namespace geogs::mapper {
 
