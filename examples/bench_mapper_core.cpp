@@ -5,8 +5,15 @@
 //
 //   bench_mapper_core [--width 320] [--height 240] [--gaussians 20000] [--iters 20] [--warmup 3]
 //                     [--threads 0 (= torch default)] [--seed 1] [--device cpu|cuda] [--viewer WxH]
+//                     [--capacity MAX]
 // --viewer WxH adds the live viewer's row: a copy of the map under a lock that a training thread holds for each
 // of its iterations, a no-grad render of the copy at WxH and the image's copy to the host.
+// --capacity MAX measures memory instead of time: the largest map that still trains on the device. From
+// --gaussians, doubling up to MAX, then bisecting between the last size that fit and the first that did not:
+// one training iteration (render + loss + backward + dense Adam step) and one worst-case density step (every
+// Gaussian with a gradient clones or splits, TPD) on a fresh scene of that size, the caching allocator's peak
+// of each; a size fits when both complete. The mapper's own peak per Gaussian is lower (its density steps
+// touch the few Gaussians over the gradient threshold), so the largest fit is a floor for what a run can hold.
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -32,6 +39,7 @@
 #include "gaussian_mapper/gaussian_model.h"
 #include "gaussian_mapper/initialization.h"
 #include "gaussian_mapper/losses.h"
+#include "gaussian_mapper/mapper_outputs.h"
 #include "gaussian_mapper/ply_io.h"
 #include "gaussian_mapper/rasterize_function.h"
 
@@ -49,6 +57,7 @@ struct BenchOptions {
   int seed = 1;
   std::string device = "cpu";
   int viewer_width = 0, viewer_height = 0;  // --viewer WxH: the live viewer's render while training runs
+  int64_t capacity = 0;  // --capacity MAX: the memory rows up to MAX Gaussians instead of the timed ones (0 = off)
   void Check() const {
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, width, width >= 16 && width <= 8192, "in [16, 8192]");
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, height, height >= 16 && height <= 8192, "in [16, 8192]");
@@ -57,6 +66,8 @@ struct BenchOptions {
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, warmup, warmup >= 0, ">= 0");
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, threads, threads >= 0, ">= 0");
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, device, device == "cpu" || device == "cuda", "cpu or cuda");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, capacity, capacity == 0 || capacity >= gaussians,
+                       "0 (off) or >= --gaussians");
   }
 };
 
@@ -89,9 +100,9 @@ Row timeIt(const std::string& name, const BenchOptions& o, const torch::Device& 
 
 // Gaussians on a back wall (z = 4) and a floor (y = 1.2) in front of an identity camera, with
 // colours, small surface-aligned-ish scales (thin along the surface normal) and moderate opacity.
-GaussianModel makeScene(const BenchOptions& o, const torch::Device& dev) {
+GaussianModel makeScene(const BenchOptions& o, const torch::Device& dev, int64_t n) {
   torch::manual_seed(static_cast<uint64_t>(o.seed));
-  const int64_t n = o.gaussians, n_wall = n / 2, n_floor = n - n_wall;
+  const int64_t n_wall = n / 2, n_floor = n - n_wall;
   const torch::Tensor wall = torch::stack({(torch::rand({n_wall}) * 2 - 1) * 3.0, (torch::rand({n_wall}) * 2 - 1) * 1.2,
                                            torch::full({n_wall}, 4.0)}, 1);
   const torch::Tensor floor = torch::stack({(torch::rand({n_floor}) * 2 - 1) * 3.0, torch::full({n_floor}, 1.2),
@@ -104,6 +115,101 @@ GaussianModel makeScene(const BenchOptions& o, const torch::Device& dev) {
   m.add(means, torch::rand({n, 3}), scales, 0.2 + 0.6 * torch::rand({n}), 0);
   m.setActiveShDegree(3);
   return m;
+}
+
+/// Whether an exception is the device running out of memory (the caching allocator's error, or a CUDA call's).
+bool isOutOfMemory(const std::exception& e) {
+  std::string what = e.what();
+  std::transform(what.begin(), what.end(), what.begin(), [](unsigned char c) { return std::tolower(c); });
+  return what.find("out of memory") != std::string::npos;
+}
+
+struct CapacityRow {
+  int64_t gaussians = 0;
+  int64_t peak_iteration_bytes = 0;  // allocator peak over the scene and one training iteration
+  int64_t peak_density_bytes = 0;    // ... and the worst-case density step after it (0 if not reached)
+  int64_t after_density = 0;         // Gaussians after that step
+  bool fits = false;
+  std::string failed_in;             // "scene", "iteration" or "density step" when it did not fit
+};
+
+/// One size of the --capacity rows: a fresh scene of n Gaussians, one training iteration, one worst-case density
+/// step; an out-of-memory error ends the row (everything it allocated is freed when the scope unwinds).
+CapacityRow capacityRow(const BenchOptions& o, const torch::Device& dev, const geogs::raster::CameraParams& cam,
+                        const torch::Tensor& target, int64_t n) {
+  CapacityRow row;
+  row.gaussians = n;
+  // The peak is of allocated bytes, so the previous size's cached blocks do not count; and before it reports
+  // out of memory the caching allocator returns its cached blocks to the driver and tries again itself.
+  resetPeakCudaBytes(dev);
+  const char* stage = "scene";
+  try {
+    GaussianModel model = makeScene(o, dev, n);
+    Adam adam = model.makeOptimizer(GaussianLearningRates{}, 4.0);
+    stage = "iteration";
+    RenderResult r = model.render(cam);
+    photometricLoss(r.color, target).backward();
+    adam.step();
+    sync(dev);
+    row.peak_iteration_bytes = peakCudaBytes(dev);
+    stage = "density step";
+    model.addDensificationStats(r);
+    r = RenderResult{};
+    DensityControlOptions dopt;
+    dopt.tpd = true;
+    dopt.grad_threshold = 1e-12;  // every Gaussian with a gradient clones or splits: the worst case
+    row.after_density = densifyAndPrune(model, &adam, dopt, 4.0, 7).after;
+    sync(dev);
+    row.peak_density_bytes = peakCudaBytes(dev);
+    row.fits = true;
+  } catch (const std::exception& e) {
+    if (!isOutOfMemory(e)) throw;
+    row.failed_in = stage;
+  }
+  return row;
+}
+
+/// The --capacity rows: doubling from o.gaussians while sizes fit (up to o.capacity), then bisecting the last
+/// interval to 1/16 of its lower end.
+int runCapacity(const BenchOptions& o, const torch::Device& dev, const geogs::raster::CameraParams& cam,
+                const torch::Tensor& target) {
+  std::vector<CapacityRow> rows;
+  int64_t fit = 0, fail = 0;
+  for (int64_t n = o.gaussians; n <= o.capacity; n = std::min(o.capacity, 2 * n)) {
+    rows.push_back(capacityRow(o, dev, cam, target, n));
+    std::printf("  %lld Gaussians: %s\n", static_cast<long long>(n), rows.back().fits ? "fits" : "does not fit");
+    std::fflush(stdout);
+    if (!rows.back().fits) { fail = n; break; }
+    fit = n;
+    if (n == o.capacity) break;
+  }
+  while (fit > 0 && fail > 0 && fail - fit > fit / 16) {
+    const int64_t n = fit + (fail - fit) / 2;
+    rows.push_back(capacityRow(o, dev, cam, target, n));
+    std::printf("  %lld Gaussians: %s\n", static_cast<long long>(n), rows.back().fits ? "fits" : "does not fit");
+    std::fflush(stdout);
+    (rows.back().fits ? fit : fail) = n;
+  }
+  std::sort(rows.begin(), rows.end(), [](const CapacityRow& a, const CapacityRow& b) { return a.gaussians < b.gaussians; });
+  std::printf("bench_mapper_core --capacity: device %s, %dx%d, one training iteration + one worst-case density step\n",
+              o.device.c_str(), o.width, o.height);
+  if (!dev.is_cuda()) std::printf("(CPU: the peaks are the CUDA allocator's, 0 here; the rows only run the sizes)\n");
+  std::printf("%14s %18s %18s %14s %14s  %s\n", "Gaussians", "peak iteration MB", "peak density MB", "after density",
+              "B / Gaussian", "fits");
+  geogs::Json list = geogs::Json::array();
+  for (const CapacityRow& r : rows) {
+    const double per = r.fits ? static_cast<double>(r.peak_density_bytes) / static_cast<double>(r.gaussians) : 0.0;
+    std::printf("%14lld %18.1f %18.1f %14lld %14.1f  %s\n", static_cast<long long>(r.gaussians),
+                r.peak_iteration_bytes / 1e6, r.peak_density_bytes / 1e6, static_cast<long long>(r.after_density), per,
+                r.fits ? "yes" : ("no (" + r.failed_in + ")").c_str());
+    list.push_back({{"gaussians", r.gaussians}, {"fits", r.fits}, {"peak_iteration_bytes", r.peak_iteration_bytes},
+                    {"peak_density_bytes", r.peak_density_bytes}, {"after_density", r.after_density},
+                    {"failed_in", r.failed_in}});
+  }
+  geogs::Json line = {{"bench", "mapper_capacity"}, {"device", o.device}, {"width", o.width}, {"height", o.height},
+                      {"largest_fit", fit}, {"smallest_failure", fail}, {"rows", list}};
+  std::printf("%s\n", geogs::jsonLine(line).c_str());
+  return 0;
 }
 
 GaussianModel deepCopy(const GaussianModel& src) {
@@ -128,6 +234,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", o.threads, "torch intra-op threads (0: torch's default)")->capture_default_str();
   app.add_option("--seed", o.seed, "scene seed")->capture_default_str();
   app.add_option("--device", o.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--capacity", o.capacity,
+                 "MAX: memory rows instead of timed ones, the largest map (<= MAX) that trains on the device")
+      ->capture_default_str();
   app.add_option("--viewer", viewer, "WxH: add the live viewer's render row at that size while training runs");
   if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
@@ -141,7 +250,6 @@ int main(int argc, char** argv) {
     if (o.device == "cuda" && !torch::cuda::is_available())
       geogs::throwInputError("bench_mapper_core", "--device", "cuda", "needs a CUDA libtorch build and a GPU");
     const torch::Device dev = o.device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
-    GaussianModel model = makeScene(o, dev);
     geogs::PinholeIntrinsics k;
     k.width = o.width;
     k.height = o.height;
@@ -149,8 +257,13 @@ int main(int argc, char** argv) {
     k.cx = 0.5 * o.width - 0.5;
     k.cy = 0.5 * o.height - 0.5;
     const geogs::raster::CameraParams cam = makeCameraParams(k, Eigen::Isometry3d::Identity());
-    torch::manual_seed(static_cast<uint64_t>(o.seed) + 1);
-    const torch::Tensor target = torch::rand({3, o.height, o.width}, torch::TensorOptions().device(dev));
+    const auto makeTarget = [&] {
+      torch::manual_seed(static_cast<uint64_t>(o.seed) + 1);
+      return torch::rand({3, o.height, o.width}, torch::TensorOptions().device(dev));
+    };
+    if (o.capacity > 0) return runCapacity(o, dev, cam, makeTarget());
+    GaussianModel model = makeScene(o, dev, o.gaussians);
+    const torch::Tensor target = makeTarget();
     AdamOptions ao;
     Adam adam = model.makeOptimizer(GaussianLearningRates{}, 4.0, ao);
     AdamOptions so;

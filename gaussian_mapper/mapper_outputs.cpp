@@ -134,4 +134,13 @@ int64_t peakCudaBytes([[maybe_unused]] const torch::Device& device) {
   return 0;
 }
 
+void resetPeakCudaBytes([[maybe_unused]] const torch::Device& device) {
+#ifdef GEOGS_MAPPER_CUDA
+  if (device.is_cuda()) {
+    torch::cuda::synchronize(device.index() < 0 ? -1 : device.index());
+    c10::cuda::CUDACachingAllocator::resetPeakStats(device.index() < 0 ? 0 : device.index());
+  }
+#endif
+}
+
 }  // namespace geogs::mapper

@@ -35,5 +35,8 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& stats, boo
 int64_t peakRssBytes();
 /// Peak bytes allocated by the CUDA caching allocator on `device` (0 on CPU or CPU-only builds).
 int64_t peakCudaBytes(const torch::Device& device);
+/// Starts a new peak for peakCudaBytes (after a device synchronisation, so that no queued work is counted in the
+/// old window); no-op on CPU or CPU-only builds.
+void resetPeakCudaBytes(const torch::Device& device);
 
 }  // namespace geogs::mapper

@@ -5,10 +5,7 @@
 #include <vector>
 
 #include "gaussian_mapper/gaussian_mapper.h"
-
-#ifdef GEOGS_MAPPER_CUDA
-#include <c10/cuda/CUDACachingAllocator.h>
-#endif
+#include "gaussian_mapper/mapper_outputs.h"
 
 namespace geogs::mapper {
 namespace {
@@ -105,14 +102,9 @@ WarmUpSummary warmUpMapperKernels(const GaussianMapperOptions& options, const to
     }
     out.passes.push_back(scratch.stats());
   }
-  // All the queued work (and the loading it triggers) done here, not in the caller's first steps.
-#ifdef GEOGS_MAPPER_CUDA
-  if (device.is_cuda()) {
-    torch::cuda::synchronize(device.index() < 0 ? -1 : device.index());
-    // The scratch maps are gone; the peak the run reports (peak_gpu_memory_bytes) is its own map's.
-    c10::cuda::CUDACachingAllocator::resetPeakStats(device.index() < 0 ? 0 : device.index());
-  }
-#endif
+  // Synchronises first: all the queued work (and the loading it triggers) is done here, not in the caller's first
+  // steps. The scratch maps are gone; the peak the run reports (peak_gpu_memory_bytes) is its own map's.
+  resetPeakCudaBytes(device);
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

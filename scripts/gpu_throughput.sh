@@ -20,7 +20,8 @@
 #        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
 #        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
 #        bench_mapper_core / viewer rows), SKIP_NSYS=1 (no nsys run), ONLY ("name name ...": only these runs),
-#        AB_WARMUP=N (N alternating rounds of geo with the CUDA warm-up on / off), TARGETS / CTEST_REGEX
+#        AB_WARMUP=N (N alternating rounds of geo with the CUDA warm-up on / off), CAPACITY=1 (the largest map that
+#        trains on the card: bench_mapper_core --capacity), TARGETS / CTEST_REGEX
 #        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
 #        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes;
 #        made as: git -C <gsplat clone> archive HEAD gsplat | tar -x -C .gsplat, and its pinned glm commit's
@@ -152,6 +153,14 @@ done
     --warmup 5 --viewer 1280x720 > "$OUT/viewer_render_1280x720_1M.txt" 2>&1
   echo "viewer render 1280x720 1M: $(grep -E 'viewer:|training during' "$OUT/viewer_render_1280x720_1M.txt" | tr '\n' ' ')"
 }
+
+# The largest map that trains in the card's memory (one iteration + one worst-case density step per size; doubling
+# from 1M, then bisecting): CAPACITY=1 runs it (~2 min on an H100), also with SKIP_BENCH=1.
+if [[ "${CAPACITY:-0}" == 1 ]] && (( $(left) > 150 )); then
+  timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 \
+    --capacity 400000000 > "$OUT/mapper_capacity_640x480.txt" 2>&1
+  echo "capacity 640x480: $(grep -c "Gaussians: " "$OUT/mapper_capacity_640x480.txt") sizes; $(tail -1 "$OUT/mapper_capacity_640x480.txt" | cut -c1-200)"
+fi
 
 if [[ "${SKIP_NSYS:-0}" != 1 ]] && command -v nsys >/dev/null && (( $(left) > 90 )); then
   OMP_NUM_THREADS=1 timeout $(( $(left) - 30 )) nsys profile -t cuda,osrt -s none --cpuctxsw=none \
