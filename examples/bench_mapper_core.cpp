@@ -117,11 +117,12 @@ GaussianModel makeScene(const BenchOptions& o, const torch::Device& dev, int64_t
   return m;
 }
 
-/// Whether an exception is the device running out of memory (the caching allocator's error, or a CUDA call's).
+/// Whether an exception is the device running out of memory: the caching allocator's error, a CUDA call's
+/// (cudaErrorMemoryAllocation reads "out of memory"), or cuBLAS failing to allocate its workspace.
 bool isOutOfMemory(const std::exception& e) {
   std::string what = e.what();
   std::transform(what.begin(), what.end(), what.begin(), [](unsigned char c) { return std::tolower(c); });
-  return what.find("out of memory") != std::string::npos;
+  return what.find("out of memory") != std::string::npos || what.find("alloc_failed") != std::string::npos;
 }
 
 struct CapacityRow {
@@ -169,6 +170,15 @@ CapacityRow capacityRow(const BenchOptions& o, const torch::Device& dev, const g
   return row;
 }
 
+/// One line per size as it completes (the table comes at the end; an error other than out of memory ends the
+/// program before it).
+void printProgress(const CapacityRow& r) {
+  std::printf("  %lld Gaussians: %s (peak iteration %.1f MB, density step %.1f MB)\n", static_cast<long long>(r.gaussians),
+              r.fits ? "fits" : ("does not fit, out of memory in the " + r.failed_in).c_str(),
+              r.peak_iteration_bytes / 1e6, r.peak_density_bytes / 1e6);
+  std::fflush(stdout);
+}
+
 /// The --capacity rows: doubling from o.gaussians while sizes fit (up to o.capacity), then bisecting the last
 /// interval to 1/16 of its lower end.
 int runCapacity(const BenchOptions& o, const torch::Device& dev, const geogs::raster::CameraParams& cam,
@@ -177,8 +187,7 @@ int runCapacity(const BenchOptions& o, const torch::Device& dev, const geogs::ra
   int64_t fit = 0, fail = 0;
   for (int64_t n = o.gaussians; n <= o.capacity; n = std::min(o.capacity, 2 * n)) {
     rows.push_back(capacityRow(o, dev, cam, target, n));
-    std::printf("  %lld Gaussians: %s\n", static_cast<long long>(n), rows.back().fits ? "fits" : "does not fit");
-    std::fflush(stdout);
+    printProgress(rows.back());
     if (!rows.back().fits) { fail = n; break; }
     fit = n;
     if (n == o.capacity) break;
@@ -186,8 +195,7 @@ int runCapacity(const BenchOptions& o, const torch::Device& dev, const geogs::ra
   while (fit > 0 && fail > 0 && fail - fit > fit / 16) {
     const int64_t n = fit + (fail - fit) / 2;
     rows.push_back(capacityRow(o, dev, cam, target, n));
-    std::printf("  %lld Gaussians: %s\n", static_cast<long long>(n), rows.back().fits ? "fits" : "does not fit");
-    std::fflush(stdout);
+    printProgress(rows.back());
     (rows.back().fits ? fit : fail) = n;
   }
   std::sort(rows.begin(), rows.end(), [](const CapacityRow& a, const CapacityRow& b) { return a.gaussians < b.gaussians; });
