@@ -117,6 +117,14 @@ GaussianModel makeScene(const BenchOptions& o, const torch::Device& dev, int64_t
   return m;
 }
 
+/// The worst-case density step of both modes: every Gaussian with a gradient clones or splits, with TPD.
+DensityControlOptions worstCaseDensityOptions() {
+  DensityControlOptions d;
+  d.tpd = true;
+  d.grad_threshold = 1e-12;
+  return d;
+}
+
 /// Whether an exception is the device running out of memory: the caching allocator's error, a CUDA call's
 /// (cudaErrorMemoryAllocation reads "out of memory"), or cuBLAS failing to allocate its workspace.
 bool isOutOfMemory(const std::exception& e) {
@@ -156,10 +164,7 @@ CapacityRow capacityRow(const BenchOptions& o, const torch::Device& dev, const g
     stage = "density step";
     model.addDensificationStats(r);
     r = RenderResult{};
-    DensityControlOptions dopt;
-    dopt.tpd = true;
-    dopt.grad_threshold = 1e-12;  // every Gaussian with a gradient clones or splits: the worst case
-    row.after_density = densifyAndPrune(model, &adam, dopt, 4.0, 7).after;
+    row.after_density = densifyAndPrune(model, &adam, worstCaseDensityOptions(), 4.0, 7).after;
     sync(dev);
     row.peak_density_bytes = peakCudaBytes(dev);
     row.fits = true;
@@ -185,19 +190,14 @@ int runCapacity(const BenchOptions& o, const torch::Device& dev, const geogs::ra
                 const torch::Tensor& target) {
   std::vector<CapacityRow> rows;
   int64_t fit = 0, fail = 0;
-  for (int64_t n = o.gaussians; n <= o.capacity; n = std::min(o.capacity, 2 * n)) {
-    rows.push_back(capacityRow(o, dev, cam, target, n));
-    printProgress(rows.back());
-    if (!rows.back().fits) { fail = n; break; }
-    fit = n;
-    if (n == o.capacity) break;
-  }
-  while (fit > 0 && fail > 0 && fail - fit > fit / 16) {
-    const int64_t n = fit + (fail - fit) / 2;
+  const auto measure = [&](int64_t n) {  // true when n fits
     rows.push_back(capacityRow(o, dev, cam, target, n));
     printProgress(rows.back());
     (rows.back().fits ? fit : fail) = n;
-  }
+    return rows.back().fits;
+  };
+  for (int64_t n = o.gaussians; measure(n) && n < o.capacity;) n = std::min(o.capacity, 2 * n);
+  while (fit > 0 && fail > 0 && fail - fit > fit / 16) measure(fit + (fail - fit) / 2);
   std::sort(rows.begin(), rows.end(), [](const CapacityRow& a, const CapacityRow& b) { return a.gaussians < b.gaussians; });
   std::printf("bench_mapper_core --capacity: device %s, %dx%d, one training iteration + one worst-case density step\n",
               o.device.c_str(), o.width, o.height);
@@ -302,9 +302,7 @@ int main(int argc, char** argv) {
     GaussianModel work = model;
     Adam work_adam = adam;
     DensifySummary ds;
-    DensityControlOptions dopt;
-    dopt.tpd = true;
-    dopt.grad_threshold = 1e-12;  // densify everything with a gradient: the worst case
+    const DensityControlOptions dopt = worstCaseDensityOptions();
     rows.push_back(timeIt("densifyAndPrune (tpd, all grads)", o, dev, [&] {
       work = deepCopy(model);
       work_adam = work.makeOptimizer(GaussianLearningRates{}, 4.0);

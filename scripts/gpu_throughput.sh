@@ -59,7 +59,7 @@ run() {  # name variant extra-args...
     > "$OUT/run_$name.log" 2>&1
   local rc=$?
   python3 - "$d" "$name" "$rc" >> "$OUT/runs.jsonl" <<'EOF'
-import json, sys
+import json, statistics, sys
 d, name, rc = sys.argv[1], sys.argv[2], int(sys.argv[3])
 row = {"name": name, "rc": rc}
 for f, keys in (("summary.json", ("frames", "keyframes", "gaussians", "mapping_iterations", "tracking_fps",
@@ -74,9 +74,9 @@ for f, keys in (("summary.json", ("frames", "keyframes", "gaussians", "mapping_i
     except Exception as e:
         row[f + "_error"] = str(e)
 try:  # per-frame tracking seconds (ORB-SLAM3's TrackingTime.txt): the target is on the median
-    t = sorted(float(x) for x in open(f"{d}/TrackingTime.txt") if x.strip())
+    t = [float(x) for x in open(f"{d}/TrackingTime.txt") if x.strip()]
     if t:
-        med = t[len(t) // 2] if len(t) % 2 else 0.5 * (t[len(t) // 2 - 1] + t[len(t) // 2])
+        med = statistics.median(t)
         row["tracking_ms_median"] = round(1e3 * med, 3)
         row["tracking_fps_median"] = round(1.0 / med, 1) if med > 0 else None
 except OSError:
