@@ -5,7 +5,7 @@
 //
 //   bench_mapper_core [--width 320] [--height 240] [--gaussians 20000] [--iters 20] [--warmup 3]
 //                     [--threads 0 (= torch default)] [--seed 1] [--device cpu|cuda] [--viewer WxH]
-//                     [--capacity MAX]
+//                     [--capacity MAX [--memory-limit-gib G]]
 // --viewer WxH adds the live viewer's row: a copy of the map under a lock that a training thread holds for each
 // of its iterations, a no-grad render of the copy at WxH and the image's copy to the host.
 // --capacity MAX measures memory instead of time: the largest map that still trains on the device. From
@@ -14,6 +14,8 @@
 // Gaussian with a gradient clones or splits, TPD) on a fresh scene of that size, the caching allocator's peak
 // of each; a size fits when both complete. The mapper's own peak per Gaussian is lower (its density steps
 // touch the few Gaussians over the gradient threshold), so the largest fit is a floor for what a run can hold.
+// --memory-limit-gib G caps the caching allocator at G GiB first, so that a larger card answers for a smaller
+// one (an H200 for the 78 GiB of an H100); the context lies outside the cap, as it lies outside a card's free memory.
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -58,6 +60,7 @@ struct BenchOptions {
   std::string device = "cpu";
   int viewer_width = 0, viewer_height = 0;  // --viewer WxH: the live viewer's render while training runs
   int64_t capacity = 0;  // --capacity MAX: the memory rows up to MAX Gaussians instead of the timed ones (0 = off)
+  double memory_limit_gib = 0;  // --memory-limit-gib: the caching allocator's cap for --capacity (0 = the card's)
   void Check() const {
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, width, width >= 16 && width <= 8192, "in [16, 8192]");
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, height, height >= 16 && height <= 8192, "in [16, 8192]");
@@ -68,6 +71,9 @@ struct BenchOptions {
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, device, device == "cpu" || device == "cuda", "cpu or cuda");
     GEOGS_CHECK_OPTION("bench_mapper_core", *this, capacity, capacity == 0 || capacity >= gaussians,
                        "0 (off) or >= --gaussians");
+    GEOGS_CHECK_OPTION("bench_mapper_core", *this, memory_limit_gib,
+                       memory_limit_gib == 0 || (memory_limit_gib > 0 && capacity > 0 && device == "cuda"),
+                       "0 (off), or > 0 with --capacity on --device cuda");
   }
 };
 
@@ -245,6 +251,9 @@ int main(int argc, char** argv) {
   app.add_option("--capacity", o.capacity,
                  "MAX: memory rows instead of timed ones, the largest map (<= MAX) that trains on the device")
       ->capture_default_str();
+  app.add_option("--memory-limit-gib", o.memory_limit_gib,
+                 "G: with --capacity, cap the CUDA caching allocator at G GiB (a smaller card on a larger one)")
+      ->capture_default_str();
   app.add_option("--viewer", viewer, "WxH: add the live viewer's render row at that size while training runs");
   if (const auto rc = geogs::parseCommandLine(app, argc, argv)) return *rc;
   try {
@@ -269,6 +278,12 @@ int main(int argc, char** argv) {
       torch::manual_seed(static_cast<uint64_t>(o.seed) + 1);
       return torch::rand({3, o.height, o.width}, torch::TensorOptions().device(dev));
     };
+    if (o.memory_limit_gib > 0) {
+      const auto cap = static_cast<int64_t>(o.memory_limit_gib * 1024.0 * 1024.0 * 1024.0);
+      const int64_t total = geogs::mapper::limitCudaMemory(dev, cap);
+      std::printf("caching allocator capped at %.2f GiB of the card's %.2f GiB\n", o.memory_limit_gib,
+                  static_cast<double>(total) / (1024.0 * 1024.0 * 1024.0));
+    }
     if (o.capacity > 0) return runCapacity(o, dev, cam, makeTarget());
     GaussianModel model = makeScene(o, dev, o.gaussians);
     const torch::Tensor target = makeTarget();

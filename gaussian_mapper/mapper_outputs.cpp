@@ -15,6 +15,7 @@
 
 #ifdef GEOGS_MAPPER_CUDA
 #include <c10/cuda/CUDACachingAllocator.h>
+#include <cuda_runtime_api.h>
 #endif
 
 namespace geogs::mapper {
@@ -141,6 +142,25 @@ void resetPeakCudaBytes([[maybe_unused]] const torch::Device& device) {
     c10::cuda::CUDACachingAllocator::resetPeakStats(device.index() < 0 ? 0 : device.index());
   }
 #endif
+}
+
+int64_t limitCudaMemory([[maybe_unused]] const torch::Device& device, [[maybe_unused]] int64_t bytes) {
+#ifdef GEOGS_MAPPER_CUDA
+  if (device.is_cuda()) {
+    const int index = device.index() < 0 ? 0 : device.index();
+    size_t free_bytes = 0, total_bytes = 0;
+    cudaSetDevice(index);
+    if (cudaMemGetInfo(&free_bytes, &total_bytes) != cudaSuccess)
+      throwInputError("limitCudaMemory", "device", index, "cudaMemGetInfo failed");
+    if (bytes <= 0 || static_cast<size_t>(bytes) > total_bytes)
+      throwInputError("limitCudaMemory", "bytes", bytes,
+                      "must be in (0, " + std::to_string(total_bytes) + "], the card's memory");
+    c10::cuda::CUDACachingAllocator::setMemoryFraction(static_cast<double>(bytes) / static_cast<double>(total_bytes),
+                                                       static_cast<c10::DeviceIndex>(index));
+    return static_cast<int64_t>(total_bytes);
+  }
+#endif
+  throwInputError("limitCudaMemory", "device", device, "needs a CUDA device in a GEOGS_MAPPER_CUDA build");
 }
 
 }  // namespace geogs::mapper

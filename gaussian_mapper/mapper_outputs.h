@@ -38,5 +38,11 @@ int64_t peakCudaBytes(const torch::Device& device);
 /// Starts a new peak for peakCudaBytes (after a device synchronisation, so that no queued work is counted in the
 /// old window); no-op on CPU or CPU-only builds.
 void resetPeakCudaBytes(const torch::Device& device);
+/// Caps what the CUDA caching allocator may hold on `device` at `bytes` (its per-process memory fraction of the
+/// card's total), so that a larger card answers "does it fit in N GiB" for a smaller one. Allocations past the cap
+/// fail as out of memory, as they would on the smaller card; the CUDA context and the driver's own memory lie
+/// outside the cap (a smaller card has them too, outside its usable memory). Throws when `device` is not CUDA,
+/// when the build has no CUDA, or when `bytes` exceeds the card's memory. Returns the card's total bytes.
+int64_t limitCudaMemory(const torch::Device& device, int64_t bytes);
 
 }  // namespace geogs::mapper

@@ -21,7 +21,8 @@
 #        scripts/gpu_realtime_quality.sh with the time left, QUALITY_RUNS runs per cell), SKIP_BENCH=1 (no
 #        bench_mapper_core / viewer rows), SKIP_NSYS=1 (no nsys run), ONLY ("name name ...": only these runs),
 #        AB_WARMUP=N (N alternating rounds of geo with the CUDA warm-up on / off), CAPACITY=1 (the largest map that
-#        trains on the card: bench_mapper_core --capacity), TARGETS / CTEST_REGEX
+#        trains on the card: bench_mapper_core --capacity; on a card above CAPACITY_GIB (78) also capped at
+#        it), TARGETS / CTEST_REGEX
 #        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
 #        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes;
 #        made as: git -C <gsplat clone> archive HEAD gsplat | tar -x -C .gsplat, and its pinned glm commit's
@@ -160,6 +161,15 @@ if [[ "${CAPACITY:-0}" == 1 ]] && (( $(left) > 150 )); then
   timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 \
     --capacity 400000000 > "$OUT/mapper_capacity_640x480.txt" 2>&1
   echo "capacity 640x480: $(grep -c "Gaussians: " "$OUT/mapper_capacity_640x480.txt") sizes; $(tail -1 "$OUT/mapper_capacity_640x480.txt" | cut -c1-200)"
+  # On a card larger than an H100 the same search again with the allocator capped at CAPACITY_GIB (78: the
+  # question is asked of the H100's memory), so that an H200 answers it too.
+  TOTAL_MIB=$(nvidia-smi --query-gpu=memory.total --format=csv,noheader,nounits 2>/dev/null | head -1)
+  GIB=${CAPACITY_GIB:-78}
+  if [[ -n "$TOTAL_MIB" ]] && (( TOTAL_MIB > GIB * 1024 + 4096 )) && (( $(left) > 120 )); then
+    timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 \
+      --capacity 400000000 --memory-limit-gib "$GIB" > "$OUT/mapper_capacity_640x480_${GIB}gib.txt" 2>&1
+    echo "capacity 640x480 capped at $GIB GiB: $(tail -1 "$OUT/mapper_capacity_640x480_${GIB}gib.txt" | cut -c1-200)"
+  fi
 fi
 
 if [[ "${SKIP_NSYS:-0}" != 1 ]] && command -v nsys >/dev/null && (( $(left) > 90 )); then
