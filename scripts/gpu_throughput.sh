@@ -22,7 +22,7 @@
 #        bench_mapper_core / viewer rows), SKIP_NSYS=1 (no nsys run), ONLY ("name name ...": only these runs),
 #        AB_WARMUP=N (N alternating rounds of geo with the CUDA warm-up on / off), CAPACITY=1 (the largest map that
 #        trains on the card: bench_mapper_core --capacity; on a card above CAPACITY_GIB (78) also capped at
-#        it), TARGETS / CTEST_REGEX
+#        it; CAPACITY=capped: only that one), TARGETS / CTEST_REGEX
 #        (passed to gpu_check.sh: build only these targets, run only the matching gpu tests), GSPLAT_SRC (a gsplat
 #        source tree with glm: then, last, scripts/gsplat_side_by_side.py on bench_rasterizer's exported scenes;
 #        made as: git -C <gsplat clone> archive HEAD gsplat | tar -x -C .gsplat, and its pinned glm commit's
@@ -157,15 +157,18 @@ done
 
 # The largest map that trains in the card's memory (one iteration + one worst-case density step per size; doubling
 # from 1M, then bisecting): CAPACITY=1 runs it (~2 min on an H100), also with SKIP_BENCH=1.
-if [[ "${CAPACITY:-0}" == 1 ]] && (( $(left) > 150 )); then
-  timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 \
-    --capacity 400000000 > "$OUT/mapper_capacity_640x480.txt" 2>&1
-  echo "capacity 640x480: $(grep -c "Gaussians: " "$OUT/mapper_capacity_640x480.txt") sizes; $(tail -1 "$OUT/mapper_capacity_640x480.txt" | cut -c1-200)"
-  # On a card larger than an H100 the same search again with the allocator capped at CAPACITY_GIB (78: the
-  # question is asked of the H100's memory), so that an H200 answers it too.
+if [[ "${CAPACITY:-0}" == 1 || "${CAPACITY:-0}" == capped ]] && (( $(left) > 150 )); then
+  # On a card larger than an H100 the search also runs with the allocator capped at CAPACITY_GIB (78: the question
+  # is asked of the H100's memory), so that an H200 answers it too; CAPACITY=capped skips the uncapped search there.
   TOTAL_MIB=$(nvidia-smi --query-gpu=memory.total --format=csv,noheader,nounits 2>/dev/null | head -1)
-  GIB=${CAPACITY_GIB:-78}
-  if [[ -n "$TOTAL_MIB" ]] && (( TOTAL_MIB > GIB * 1024 + 4096 )) && (( $(left) > 120 )); then
+  GIB=${CAPACITY_GIB:-78}; LARGER=0
+  [[ -n "$TOTAL_MIB" ]] && (( TOTAL_MIB > GIB * 1024 + 4096 )) && LARGER=1
+  if [[ "$CAPACITY" == 1 || $LARGER == 0 ]]; then
+    timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 \
+      --gaussians 1000000 --capacity 400000000 > "$OUT/mapper_capacity_640x480.txt" 2>&1
+    echo "capacity 640x480: $(grep -c "Gaussians: " "$OUT/mapper_capacity_640x480.txt") sizes; $(tail -1 "$OUT/mapper_capacity_640x480.txt" | cut -c1-200)"
+  fi
+  if (( LARGER == 1 )) && (( $(left) > 120 )); then
     timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 \
       --capacity 400000000 --memory-limit-gib "$GIB" > "$OUT/mapper_capacity_640x480_${GIB}gib.txt" 2>&1
     echo "capacity 640x480 capped at $GIB GiB: $(tail -1 "$OUT/mapper_capacity_640x480_${GIB}gib.txt" | cut -c1-200)"
