@@ -148,6 +148,8 @@ int64_t limitCudaMemory([[maybe_unused]] const torch::Device& device, [[maybe_un
 #ifdef GEOGS_MAPPER_CUDA
   if (device.is_cuda()) {
     const int index = device.index() < 0 ? 0 : device.index();
+    // The caching allocator keeps its per-device state from the first allocation on; the fraction needs it.
+    (void)torch::empty({1}, torch::TensorOptions().device(torch::kCUDA, static_cast<c10::DeviceIndex>(index)));
     size_t free_bytes = 0, total_bytes = 0;
     cudaSetDevice(index);
     if (cudaMemGetInfo(&free_bytes, &total_bytes) != cudaSuccess)
