@@ -39,6 +39,7 @@ std::array<float, 3> background(const GaussianMapperOptions& o) {
 
 GaussianMapper::GaussianMapper(GaussianMapperOptions options, torch::Device device)
     : options_(std::move(options)),
+      seeding_(effectiveSeedingOptions(options_)),
       device_(device),
       schedule_(options_),
       store_(options_.keyframes, options_.training.resolution_scale, device, options_.training.seed),
@@ -135,7 +136,7 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   applyPendingStructuralSteps(&timer);
   MapperKeyframe& kf = store_.add(msg, iteration_);
   timer.lap(MapperStage::kKeyframeStore);
-  const SeedingOptions& so = options_.seeding;
+  const SeedingOptions& so = seeding_;
 
   // Map points (Photo-SLAM increasePcd: a batch is used only if it has >= 30 points).
   GaussianSeeds map_seeds = seedsFromMapPoints(msg.new_points, kf.T_cam_world, kf.intrinsics, kf.id, so, device_);
@@ -228,8 +229,8 @@ void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& s
 
 void GaussianMapper::flushDepthCache(bool force) {
   if (depth_cache_.empty()) return;
-  if (!force && depth_cache_count_ < options_.seeding.depth_cache_keyframes) return;
-  addSeeds(depth_cache_, initialScales(depth_cache_, options_.seeding), options_.seeding.initial_opacity);
+  if (!force && depth_cache_count_ < seeding_.depth_cache_keyframes) return;
+  addSeeds(depth_cache_, initialScales(depth_cache_, seeding_), seeding_.initial_opacity);
   depth_cache_ = GaussianSeeds();
   depth_cache_count_ = 0;
 }
@@ -247,7 +248,7 @@ void GaussianMapper::initialMapping() {
   constexpr double kMinExtent = 1e-6;
   scene_extent_ = std::max({1.1 * radius, options_.training.min_scene_extent, kMinExtent});
 
-  addSeeds(pending_seeds_, initialScales(pending_seeds_, options_.seeding), options_.seeding.initial_opacity);
+  addSeeds(pending_seeds_, initialScales(pending_seeds_, seeding_), seeding_.initial_opacity);
   pending_seeds_ = GaussianSeeds();
   adam_ = std::make_unique<Adam>(model_.makeOptimizer(schedule_.learningRates(), scene_extent_));
   initialized_ = true;
@@ -523,7 +524,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
   EdStepResult ed = errorGuidedSeeds(rendered, view.image, view.depth, view.intrinsics, kf.T_world_cam(), kf.id,
-                                     options_.error_guided, options_.seeding, seed, timer);
+                                     options_.error_guided, seeding_, seed, timer);
   if (timer) timer->lap(MapperStage::kEdSample);
   const int64_t guard = options_.error_guided.max_total_gaussians;
   if (guard > 0 && model_.size() + ed.seeds.size() > guard) {
@@ -536,14 +537,14 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   }
   // ED Gaussians: camera-aware scale lambda * d / f (paper Eq. cone), opacity alpha_0.
   const double alpha0 = options_.error_guided.initial_opacity;
-  if (options_.seeding.cs_lambda_rule == CsLambdaRule::kCoverage) {
-    setFootprintSpacingAtPixels(ed.seeds, ed.pixels_uv, options_.seeding.knn_k);
+  if (seeding_.cs_lambda_rule == CsLambdaRule::kCoverage) {
+    setFootprintSpacingAtPixels(ed.seeds, ed.pixels_uv, seeding_.knn_k);
     if (timer) timer->lap(MapperStage::kEdFootprint);
   }
   // Built finite and in range: depth in (min_depth, max_depth) at the drawn pixels (the candidate mask),
   // colours of an 8-bit image, a finite pose (checked when the keyframe or its update came in), scale
   // lambda d / f > 0 and alpha_0 in (0, 1) (checked options): the insertion skips its value read.
-  addSeeds(ed.seeds, cameraAwareScales(ed.seeds, options_.seeding, alpha0), alpha0,
+  addSeeds(ed.seeds, cameraAwareScales(ed.seeds, seeding_, alpha0), alpha0,
            GaussianModel::InsertCheck::kShapesOnly);
   ++stats_.ed_steps;
   stats_.ed_spawned += ed.seeds.size();

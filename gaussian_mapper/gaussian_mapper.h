@@ -221,6 +221,7 @@ class GaussianMapper {
   std::vector<TrainingLogRow> logWithLosses() const;
 
   GaussianMapperOptions options_;
+  SeedingOptions seeding_;  ///< effectiveSeedingOptions(options_): what every seeding step (depth, map points, ED) uses
   torch::Device device_;
   TrainingSchedule schedule_;
 

@@ -27,6 +27,13 @@ const char* toString(IterationBudget budget) {
   return budget == IterationBudget::kContinuous ? "continuous" : "fixed_per_keyframe";
 }
 
+SeedingOptions effectiveSeedingOptions(const GaussianMapperOptions& options) {
+  SeedingOptions seeding = options.seeding;
+  if (options.training.budget == IterationBudget::kContinuous && seeding.cs_coverage_continuous > 0)
+    seeding.cs_coverage = seeding.cs_coverage_continuous;
+  return seeding;
+}
+
 // ------------------------------------------------------------------------------------------------
 // Check()
 // ------------------------------------------------------------------------------------------------
@@ -103,6 +110,10 @@ void SeedingOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, cs_lambda, std::isfinite(cs_lambda) && cs_lambda > 0, "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, cs_coverage, std::isfinite(cs_coverage) && cs_coverage > 0 && cs_coverage < 1,
                      "in (0, 1)");
+  GEOGS_CHECK_OPTION(s, *this, cs_coverage_continuous,
+                     std::isfinite(cs_coverage_continuous) && cs_coverage_continuous >= 0 &&
+                         cs_coverage_continuous < 1,
+                     "0 (= cs_coverage) or in (0, 1)");
 }
 
 void ErrorGuidedDensificationOptions::Check() const {
@@ -217,6 +228,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addEnum("seeding.cs_lambda_rule", e.cs_lambda_rule,
                 {{"fixed", CsLambdaRule::kFixed}, {"coverage", CsLambdaRule::kCoverage}});
   table.addDouble("seeding.cs_coverage", e.cs_coverage);
+  table.addDouble("seeding.cs_coverage_continuous", e.cs_coverage_continuous);
   auto& g = o.error_guided;
   table.addBool("error_guided.enabled", g.enabled);
   table.addInt("error_guided.period", g.period);

@@ -179,6 +179,12 @@ struct SeedingOptions {
   /// c of the coverage rule: the fraction of each pixel the new seeds alone cover, in (0, 1). The
   /// default 1 - exp(-0.2 pi) is what the paper's lambda = 1 gives seeds on every pixel at o0 = 0.1.
   double cs_coverage = 0.4665;
+  /// c of the coverage rule under the continuous budget (0 = cs_coverage there too). There the iterations are
+  /// wall-clock time: a seed's area grows as lambda^2 ~ -ln(1 - c) (4.7x from c = 0.4665 to 0.95), and so does
+  /// the blending work of every pixel it covers, so coverage beyond what the first renders need is paid for in
+  /// iterations. Under a fixed budget the iteration count does not depend on that cost.
+  /// effectiveSeedingOptions() resolves it.
+  double cs_coverage_continuous = 0;
 
   void Check() const;
 };
@@ -326,5 +332,8 @@ std::string gaussianMapperOptionsToYaml(
 const char* toString(ScaleInitRule rule);
 const char* toString(EdResidualNorm norm);
 const char* toString(IterationBudget budget);
+/// The seeding options a mapper with `options` runs: cs_coverage replaced by cs_coverage_continuous under the
+/// continuous budget when that is set (> 0); otherwise options.seeding as it is.
+SeedingOptions effectiveSeedingOptions(const GaussianMapperOptions& options);
 
 }  // namespace geogs::mapper

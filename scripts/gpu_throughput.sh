@@ -44,7 +44,7 @@ if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
 fi
 source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 BIN=$B/bin
-[[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
+[[ -x $BIN/sevenscenes_rgbd || -x $BIN/bench_mapper_core ]] || { echo "no build in $B" >&2; exit 4; }
 
 # Full-resolution copies of the shipped files (the shipped ones train at 1/4 for the CPU).
 CFG=/tmp/geogs_cfg_full; full_res_mapper_files "$CFG"
@@ -189,7 +189,7 @@ fi
 # Optional: does the speed show up as quality (scripts/gpu_realtime_quality.sh, fast vs capped at QUALITY_CAP it/s)?
 if [[ -n "${QUALITY_CAP:-}" ]] && (( $(left) > 100 )); then
   OUT=$OUT/quality LIMIT=$(( $(left) - 10 )) RUNS=${QUALITY_RUNS:-3} \
-    bash scripts/gpu_realtime_quality.sh "$B" "$DATA" "$QUALITY_CAP" 2>&1 | grep -E "^quality|stop|^[a-z]+ +[0-9n]|variant"
+    bash scripts/gpu_realtime_quality.sh "$B" "$DATA" "$QUALITY_CAP" 2>&1 | grep -E "^quality|stop|^[a-z][a-z0-9.-]* +[0-9n]|variant"
 fi
 # Last, capped by the time left: gsplat's rasterizer on the bench's scenes and cameras, beside ours
 # (GSPLAT_SRC: a gsplat tree with its glm submodule, e.g. the git-ignored .gsplat named in the carry).

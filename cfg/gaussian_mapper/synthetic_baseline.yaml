@@ -61,6 +61,7 @@ seeding:
   cs_lambda: 1.0              # CS coverage factor lambda (paper Tab. hyperparameters)
   cs_lambda_rule: fixed       # fixed = the paper's one lambda | coverage (ours): lambda from each seed set's spacing, initialization.h
   cs_coverage: 0.4665          # coverage rule: fraction of each pixel a keyframe's new seeds alone cover (0.4665: the paper's lambda = 1 on per-pixel seeds)
+  cs_coverage_continuous: 0      # c under the continuous budget (0: cs_coverage)
 
 error_guided:
   enabled: false              # ED: spawn Gaussians at high-residual pixels every K_ED iterations

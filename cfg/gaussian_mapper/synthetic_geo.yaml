@@ -13,6 +13,13 @@
 #                                      (the paper's lambda = 1 on per-pixel seeds is c = 0.4665). Chosen on
 #                                      generated rooms (exact and Kinect-like depth) and 7-Scenes frames 0-199
 #                                      only; accepted on frames 200-399 (BENCHMARKS.md, "geo").
+#   seeding.cs_coverage_continuous: 0.4665  c under the continuous budget (Photo-SLAM's schedule), where the
+#                                      iterations are wall-clock time: a seed's area grows as -ln(1 - c), 4.7x
+#                                      from 0.4665 to 0.95, and so does every covered pixel's blending work, so
+#                                      coverage past the paper's lambda = 1 is paid for in iterations. Chosen on
+#                                      7-Scenes frames 0-199 only (BENCHMARKS.md, session 22): under the continuous
+#                                      schedule 0.4665 is ahead of 0.95 on the GPU at full speed and on the CPU,
+#                                      level with it when the GPU loop is throttled; 0.95 is ahead at fixed budgets.
 #   error_guided.max_focal_px: 160     ED renders, draws and back-projects on the keyframe box-downsampled to a
 #                                      focal length of at most 160 px (k = ceil(f / 160): 1 for the CPU files'
 #                                      quarter-size 7-Scenes / TUM training, 4 at full 640x480 or 1200x680).
@@ -83,6 +90,7 @@ seeding:
   cs_lambda: 1.0              # CS coverage factor lambda (paper Tab. hyperparameters)
   cs_lambda_rule: coverage    # geo: lambda from each keyframe's seed footprint (see the header)
   cs_coverage: 0.95            # geo: fraction of each pixel a keyframe's new seeds alone cover
+  cs_coverage_continuous: 0.4665  # geo: c under the continuous budget, where iterations are wall-clock time (the paper's lambda = 1 on per-pixel seeds)
 
 error_guided:
   enabled: true               # ED: spawn Gaussians at high-residual pixels every K_ED iterations

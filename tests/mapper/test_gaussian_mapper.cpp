@@ -701,3 +701,36 @@ TEST(GaussianMapper, EdAtABoundedFocalLengthSpawnsAsAtThatTrainingResolution) {
   EXPECT_NEAR(full / bounded, 4.0, 0.6);  // measured 3.65
   EXPECT_NEAR(bounded / half, 1.0, 0.15);  // measured 1.06
 }
+
+TEST(GaussianMapper, ContinuousBudgetSeedsAtItsOwnCoverage) {
+  // seeding.cs_coverage_continuous replaces cs_coverage under the continuous budget only, for every seed the
+  // mapper places. The coverage rule's lambda is s sqrt(-ln(1 - c) / (2 pi o0)), so the same seeds at c1 and
+  // c2 differ in log scale by exactly 0.5 ln(ln(1 - c1) / ln(1 - c2)) on every axis.
+  const SyntheticFrames& f = sharedFrames();
+  auto seededLogScales = [&](IterationBudget budget, double coverage, double coverage_continuous) {
+    GaussianMapperOptions o = testOptions(true, false);
+    o.seeding.cs_lambda_rule = CsLambdaRule::kCoverage;
+    o.seeding.cs_coverage = coverage;
+    o.seeding.cs_coverage_continuous = coverage_continuous;
+    o.training.budget = budget;
+    o.training.deterministic = budget == IterationBudget::kFixedPerKeyframe;
+    GaussianMapper mapper(o, torch::kCPU);
+    EXPECT_DOUBLE_EQ(mapper.options().seeding.cs_coverage, coverage);  // the options as given stay visible
+    for (int i = 0; i < 2; ++i) mapper.pushKeyframe(keyframeOf(f, 8 * i));
+    mapper.processQueuedMessages();  // the initial map: seeds, no training yet
+    EXPECT_EQ(mapper.stats().iterations, 0);
+    return mapper.model().logScales().clone();
+  };
+  const torch::Tensor fixed = seededLogScales(IterationBudget::kFixedPerKeyframe, 0.95, 0.4665);
+  const torch::Tensor continuous = seededLogScales(IterationBudget::kContinuous, 0.95, 0.4665);
+  const torch::Tensor reference = seededLogScales(IterationBudget::kFixedPerKeyframe, 0.4665, 0.0);
+  const torch::Tensor unset = seededLogScales(IterationBudget::kContinuous, 0.95, 0.0);
+  ASSERT_GT(fixed.size(0), 100);
+  ASSERT_TRUE(fixed.sizes() == continuous.sizes() && continuous.sizes() == reference.sizes());
+  EXPECT_TRUE(torch::equal(continuous, reference));  // continuous at 0.4665 = any budget at cs_coverage 0.4665
+  EXPECT_TRUE(torch::equal(unset, fixed));             // 0 = cs_coverage under the continuous budget too
+  const double expected = 0.5 * std::log(std::log(1.0 - 0.4665) / std::log(1.0 - 0.95));
+  const torch::Tensor diff = continuous - fixed;
+  EXPECT_NEAR(diff.min().item<double>(), expected, 1e-5);
+  EXPECT_NEAR(diff.max().item<double>(), expected, 1e-5);
+}

@@ -259,6 +259,19 @@ TEST(MapperOptions, CoverageRuleKeys) {
   const std::string bad = inputErrorOf([] { parseGaussianMapperOptions("seeding: {cs_coverage: 1.0}\n", "c.yaml"); });
   EXPECT_NE(bad.find("cs_coverage"), std::string::npos) << bad;
   EXPECT_NE(bad.find("(0, 1)"), std::string::npos) << bad;
+  const std::string cont =
+      inputErrorOf([] { parseGaussianMapperOptions("seeding: {cs_coverage_continuous: -0.5}\n", "c.yaml"); });
+  EXPECT_NE(cont.find("cs_coverage_continuous"), std::string::npos) << cont;
+  EXPECT_NE(cont.find("-0.5"), std::string::npos) << cont;
+  // Under the continuous budget cs_coverage_continuous (when > 0) is the coverage every seed uses.
+  GaussianMapperOptions m = parseGaussianMapperOptions(
+      "training: {budget: continuous}\nseeding: {cs_coverage: 0.9, cs_coverage_continuous: 0.3}\n", "c.yaml");
+  EXPECT_DOUBLE_EQ(effectiveSeedingOptions(m).cs_coverage, 0.3);
+  m.training.budget = IterationBudget::kFixedPerKeyframe;
+  EXPECT_DOUBLE_EQ(effectiveSeedingOptions(m).cs_coverage, 0.9);
+  m.training.budget = IterationBudget::kContinuous;
+  m.seeding.cs_coverage_continuous = 0;
+  EXPECT_DOUBLE_EQ(effectiveSeedingOptions(m).cs_coverage, 0.9);
   const std::string rule = inputErrorOf([] { parseGaussianMapperOptions("seeding: {cs_lambda_rule: knn}\n", "c.yaml"); });
   EXPECT_NE(rule.find("cs_lambda_rule"), std::string::npos) << rule;
   EXPECT_NE(rule.find("knn"), std::string::npos) << rule;
@@ -270,7 +283,8 @@ TEST(MapperOptions, GeoFilesAreThePaperVariantPlusOneSetOfOurKeys) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::path(GEOGS_SOURCE_DIR) / "cfg" / "gaussian_mapper";
   if (!fs::exists(dir)) GTEST_SKIP() << dir << " not present";
-  const std::set<std::string> geo_keys = {"seeding.cs_lambda_rule", "seeding.cs_coverage", "error_guided.max_focal_px"};
+  const std::set<std::string> geo_keys = {"seeding.cs_lambda_rule", "seeding.cs_coverage", "seeding.cs_coverage_continuous",
+                                          "error_guided.max_focal_px"};
   std::map<std::string, std::string> first;
   int loaded = 0;
   for (const char* ds : {"tum", "replica", "sevenscenes", "synthetic"}) {
