@@ -12,9 +12,8 @@
 #   scripts/gpu_throughput.sh PREFIX_DIR DATA_DIR
 #     PREFIX_DIR  made by scripts/pack_gpu_prefix.sh (git-ignored .devroot; name it in the device's carry)
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399 (frames 0-199 + camera-intrinsics.txt), e.g.
-#                 mkdir -p .gpudata/7scenes-redkitchen-0000-0399 && for i in $(seq -f %06g 0 199); do
-#                 cp ../shared/data/7scenes-redkitchen-0000-0399/frame-$i.* .gpudata/7scenes-redkitchen-0000-0399/;
-#                 done; cp ../shared/data/7scenes-redkitchen-0000-0399/camera-intrinsics.txt .gpudata/7scenes-*/
+#                 bash scripts/pack_gpu_data.sh .gpudata [development|held-out] (frames 0-199, or 200-399
+#                 renumbered from 0)
 #                 (git-ignored; name .devroot and .gpudata in the device's carry: 27 + 14 MB)
 #   env: OUT ($OUT on the device, else /tmp/geogs_gpu_throughput), BUILD_DIR (build-gpu), LIMIT (s, 570),
 #        FRAMES (200), SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), QUALITY_CAP (it/s: then also
