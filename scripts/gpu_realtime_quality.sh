@@ -12,7 +12,7 @@
 #   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; a
 #        name ending in -noed, e.g. geo-noed, is that file with error-guided densification off; -edfull, that
 #        file with ED at the training resolution, error_guided.max_focal_px: 0; -cX, that file with seeding.cs_coverage:
-#        X, e.g. geo-c0.4665), EVAL_STRIDE (5),
+#        X under every budget (cs_coverage_continuous 0), e.g. geo-c0.95), EVAL_STRIDE (5),
 #        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones)
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -35,7 +35,8 @@ for v in $VARIANTS; do
   base=${v%-noed}; base=${base%-edfull}; base=${base%-c[0-9]*}; edits=()
   [[ "$v" == *-noed ]] && edits=(-e 's/^\(  enabled:\) *true/\1 false/')
   [[ "$v" == *-edfull ]] && edits=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
-  [[ "$v" =~ -c([0-9.]+)$ ]] && edits=(-e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${BASH_REMATCH[1]}/")
+  [[ "$v" =~ -c([0-9.]+)$ ]] && edits=(-e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${BASH_REMATCH[1]}/"
+                                       -e 's/^\(  cs_coverage_continuous:\) *[0-9.]*/\1 0/')
   for cap in $CAPS; do
     sed -e 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' -e 's/^\(  budget:\) *[a-z_]*/\1 continuous/' \
         -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "${edits[@]}" \
