@@ -42,7 +42,8 @@ void resetPeakCudaBytes(const torch::Device& device);
 /// card's total), so that a larger card answers "does it fit in N GiB" for a smaller one. Allocations past the cap
 /// fail as out of memory, as they would on the smaller card; the CUDA context and the driver's own memory lie
 /// outside the cap (a smaller card has them too, outside its usable memory). Throws when `device` is not CUDA,
-/// when the build has no CUDA, or when `bytes` exceeds the card's memory. Returns the card's total bytes.
+/// when the build has no CUDA, or when `bytes` exceeds the card's memory. Makes `device` the current CUDA device
+/// (cudaMemGetInfo reads the current one). Returns the card's total bytes.
 int64_t limitCudaMemory(const torch::Device& device, int64_t bytes);
 
 }  // namespace geogs::mapper
