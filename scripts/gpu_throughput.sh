@@ -162,16 +162,15 @@ if [[ "${CAPACITY:-0}" == 1 || "${CAPACITY:-0}" == capped ]] && (( $(left) > 150
   TOTAL_MIB=$(nvidia-smi --query-gpu=memory.total --format=csv,noheader,nounits 2>/dev/null | head -1)
   GIB=${CAPACITY_GIB:-78}; LARGER=0
   [[ -n "$TOTAL_MIB" ]] && (( TOTAL_MIB > GIB * 1024 + 4096 )) && LARGER=1
-  if [[ "$CAPACITY" == 1 || $LARGER == 0 ]]; then
+  capacity_search() {  # name label [extra bench_mapper_core arguments]
+    local name=$1 label=$2; shift 2
     timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 \
-      --gaussians 1000000 --capacity 400000000 > "$OUT/mapper_capacity_640x480.txt" 2>&1
-    echo "capacity 640x480: $(grep -c "Gaussians: " "$OUT/mapper_capacity_640x480.txt") sizes; $(tail -1 "$OUT/mapper_capacity_640x480.txt" | cut -c1-200)"
-  fi
-  if (( LARGER == 1 )) && (( $(left) > 120 )); then
-    timeout $(( $(left) - 20 )) "$BIN/bench_mapper_core" --device cuda --width 640 --height 480 --gaussians 1000000 \
-      --capacity 400000000 --memory-limit-gib "$GIB" > "$OUT/mapper_capacity_640x480_${GIB}gib.txt" 2>&1
-    echo "capacity 640x480 capped at $GIB GiB: $(tail -1 "$OUT/mapper_capacity_640x480_${GIB}gib.txt" | cut -c1-200)"
-  fi
+      --gaussians 1000000 --capacity 400000000 "$@" > "$OUT/$name.txt" 2>&1
+    echo "capacity 640x480$label: $(grep -c "Gaussians: " "$OUT/$name.txt") sizes; $(tail -1 "$OUT/$name.txt" | cut -c1-200)"
+  }
+  [[ "$CAPACITY" == 1 || $LARGER == 0 ]] && capacity_search mapper_capacity_640x480 ""
+  (( LARGER == 1 )) && (( $(left) > 120 )) &&
+    capacity_search "mapper_capacity_640x480_${GIB}gib" " capped at $GIB GiB" --memory-limit-gib "$GIB"
 fi
 
 if [[ "${SKIP_NSYS:-0}" != 1 ]] && command -v nsys >/dev/null && (( $(left) > 90 )); then
