@@ -63,6 +63,10 @@ struct EvalArgs {
   std::string background = "black";
   std::string device = "cpu";
   double max_dt = 0.02;     ///< association threshold (s): the TUM tools' default
+  /// Size the frames are scored at, a fraction of the input: 1 (the protocol, and Photo-SLAM's: every run scored at
+  /// the sensor's size whatever it trained at), or 0.5 / 0.25, the frames box-downsampled exactly as the mapper
+  /// makes its training targets at that training.resolution_scale, to score a map against what it trained on.
+  double resolution_scale = 1.0;
   /// Residual that saturates the heat map: a mean absolute error of 0.25 (a quarter of the range)
   /// per pixel; large enough that typical errors (0.01-0.1) use most of the colour scale.
   double heat_max = 0.25;
@@ -123,6 +127,9 @@ int run(const EvalArgs& args) {
   so.association_file = args.association;
   const std::unique_ptr<Sequence> seq = openSequence(format, args.sequence_dir, so);
 
+  const int factor = static_cast<int>(std::lround(1.0 / args.resolution_scale));
+  if (!(factor == 1 || factor == 2 || factor == 4) || std::abs(1.0 / factor - args.resolution_scale) > 1e-9)
+    throwInputError("evaluate_rendering", "--resolution-scale", args.resolution_scale, "must be 1, 0.5 or 0.25");
   const torch::Device device = parseTorchDevice(args.device, "--device");
   const mapper::GaussianModel model = mapper::loadPly((out / "map.ply").string(), device);
   const Trajectory est = readTumTrajectory((out / "CameraTrajectory_TUM.txt").string());
@@ -167,7 +174,15 @@ int run(const EvalArgs& args) {
     Frame frame = seq->frame(fi);
     // Depth goes through the same undistortion as colour: it only splits the error by valid / invalid depth.
     intrinsics_u = undistortRgbd(seq->intrinsics(), frame.rgb, frame.depth);
-    const ImageF gt = toFloat01(frame.rgb);
+    ImageF gt = toFloat01(frame.rgb);
+    if (factor > 1) {  // the mapper's training view at this scale: box-filtered frame, intrinsics scaled by 1 / factor
+      gt = boxDownsample(gt, factor);
+      if (!frame.depth.empty()) frame.depth = boxDownsampleDepth(frame.depth, factor);
+      const PinholeIntrinsics full = intrinsics_u;
+      intrinsics_u = full.scaled(1.0 / factor);
+      intrinsics_u.width = full.width / factor;
+      intrinsics_u.height = full.height / factor;
+    }
     const ImageF render = renderMap(model, est[ei].T_world_cam.inverse(), intrinsics_u, ro);
     const double p = psnr(render, gt), s = ssim(render, gt);
     if (!frame.depth.empty()) by_depth.add(render, gt, frame.depth);
@@ -185,7 +200,7 @@ int run(const EvalArgs& args) {
     }
     csv << '\n';
     if (strip_at.count(m)) {
-      const ImageRGB8 strip = hconcat({frame.rgb, toRgb8(render), heatMap(absResidual(render, gt), args.heat_max)});
+      const ImageRGB8 strip = hconcat({factor > 1 ? toRgb8(gt) : frame.rgb, toRgb8(render), heatMap(absResidual(render, gt), args.heat_max)});
       Canvas c(strip);
       char label[128];
       std::snprintf(label, sizeof(label), "GT | RENDER | RESIDUAL (0-%.2f)   PSNR %.2f DB", args.heat_max, p);
@@ -248,6 +263,8 @@ int run(const EvalArgs& args) {
     j.field("invalid_depth_fraction", by_depth.invalidFraction());
     j.key("ate_rmse_m");
     if (ate) j.value(ate->ate.rmse); else j.null();
+    j.field("resolution_scale", args.resolution_scale).field("width", static_cast<int64_t>(intrinsics_u.width));
+    j.field("height", static_cast<int64_t>(intrinsics_u.height));
     j.field("stride", args.stride).field("poses_in_trajectory", static_cast<int64_t>(est.size()));
     j.field("poses_associated", static_cast<int64_t>(matches.size()));
     j.endObject();
@@ -294,6 +311,10 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"black", "white"}));
   app.add_option("--device", a.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--resolution-scale", a.resolution_scale,
+                 "score at this fraction of the input size: 1 (the protocol), or 0.5 / 0.25, the frames box-downsampled "
+                 "as the mapper's training targets at that training.resolution_scale")
+      ->capture_default_str();
   app.add_option("--max-dt", a.max_dt, "association threshold in seconds (the TUM tools' default)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber & geogs::kFinite);

@@ -69,6 +69,50 @@ ImageF toFloat01(const ImageRGB8& rgb) {
   return out;
 }
 
+namespace {
+void checkDownsample(const ImageF& img, int factor, const char* what) {
+  if (factor < 1) throwInputError(what, "factor", factor, "must be >= 1");
+  if (img.width() / factor < 1 || img.height() / factor < 1)
+    throwInputError(what, "image size", std::to_string(img.width()) + "x" + std::to_string(img.height()),
+                    "holds no " + std::to_string(factor) + "x" + std::to_string(factor) + " block");
+}
+}  // namespace
+
+ImageF boxDownsample(const ImageF& img, int factor) {
+  checkDownsample(img, factor, "boxDownsample");
+  const int w = img.width() / factor, h = img.height() / factor, C = img.channels();
+  ImageF out(w, h, C);
+  const double inv = 1.0 / (static_cast<double>(factor) * factor);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < C; ++c) {
+        double sum = 0;
+        for (int dy = 0; dy < factor; ++dy)
+          for (int dx = 0; dx < factor; ++dx) sum += static_cast<double>(img.at(x * factor + dx, y * factor + dy, c));
+        out.at(x, y, c) = static_cast<float>(sum * inv);
+      }
+  return out;
+}
+
+ImageF boxDownsampleDepth(const ImageF& depth, int factor) {
+  checkDownsample(depth, factor, "boxDownsampleDepth");
+  if (depth.channels() != 1) throwInputError("boxDownsampleDepth", "channels", depth.channels(), "must be 1");
+  const int w = depth.width() / factor, h = depth.height() / factor;
+  ImageF out(w, h, 1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      double sum = 0;
+      int n = 0;
+      for (int dy = 0; dy < factor; ++dy)
+        for (int dx = 0; dx < factor; ++dx) {
+          const float d = depth.at(x * factor + dx, y * factor + dy);
+          if (std::isfinite(d) && d > 0) sum += static_cast<double>(d), ++n;
+        }
+      out.at(x, y) = n > 0 ? static_cast<float>(sum / n) : 0.0f;
+    }
+  return out;
+}
+
 ImageRGB8 toRgb8(const ImageF& img) {
   ImageRGB8 out(img.width(), img.height(), img.channels());
   for (size_t i = 0; i < img.size(); ++i) {

@@ -13,6 +13,16 @@ ImageF toFloat01(const ImageRGB8& rgb);
 /// Float [0,1] -> RGB8 with rounding and clamping.
 ImageRGB8 toRgb8(const ImageF& img);
 
+/// `img` box-filtered over factor x factor blocks, each output value the mean of its block per channel; sizes
+/// floored, so trailing rows / columns that fill no block are dropped. This is how the mapper makes its training
+/// targets at training.resolution_scale = 1 / factor (keyframe_store.cpp's average pooling of the [0, 1] colour),
+/// so a map trained at reduced size can be scored against what it was trained on. factor 1 returns a copy;
+/// throws InputError when factor < 1 or the image has no full block.
+ImageF boxDownsample(const ImageF& img, int factor);
+/// Depth (1 channel, metres) over factor x factor blocks: the mean of each block's valid (> 0, finite) values,
+/// 0 where none is valid: the mapper's training depth at the same scale.
+ImageF boxDownsampleDepth(const ImageF& depth, int factor);
+
 /// Mean squared error over all pixels and channels. Throws InputError if sizes differ or empty.
 double meanSquaredError(const ImageF& a, const ImageF& b);
 

@@ -15,7 +15,8 @@ if(GEOGS_MAPPER_CUDA)
   geogs_add_test(mapper_thread_gpu_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_mapper_gpu.cpp
                  LIBS geogs_mapper geogs_datasets LABELS gpu)
 endif()
-# Manual CPU-budget measurement on the shared 7-Scenes frames (DISABLED test; see the source).
+# Manual CPU-budget measurement on the shared 7-Scenes frames (DISABLED test; see the source), and the
+# evaluation's downsample checked against the mapper's training targets.
 geogs_add_test(mapper_sevenscenes_tests
-  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_sevenscenes_cpu_budget.cpp
+  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_sevenscenes_cpu_budget.cpp ${CMAKE_CURRENT_SOURCE_DIR}/test_training_targets.cpp
   LIBS geogs_mapper geogs_datasets geogs_system_core)

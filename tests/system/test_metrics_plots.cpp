@@ -91,6 +91,43 @@ TEST(ImageMetrics, DepthSplitPsnrIsClosedFormPerRegion) {
   EXPECT_THROW(e.add(a, b, ImageF(W, H + 1, 1)), InputError);
 }
 
+TEST(ImageMetrics, BoxDownsampleRecoversTheBlockMeans) {
+  // A 3-channel 5x3 image of block means, each 4x4 block given a zero-sum pattern on top (+d / -d in a
+  // checkerboard), plus two trailing columns and one trailing row that fill no block: the downsample returns the
+  // means exactly (to float rounding) and drops the remainder.
+  const int f = 4, w = 5, h = 3;
+  const ImageF means = randomImage(w, h, 3, 7);
+  ImageF full(w * f + 2, h * f + 1, 3, 9.0f);  // 9: the dropped remainder would show in any mean it entered
+  for (int y = 0; y < h * f; ++y)
+    for (int x = 0; x < w * f; ++x)
+      for (int c = 0; c < 3; ++c)
+        full.at(x, y, c) = means.at(x / f, y / f, c) + (((x + y) % 2) ? 0.03f : -0.03f) * static_cast<float>(c + 1);
+  const ImageF down = boxDownsample(full, f);
+  ASSERT_EQ(down.width(), w);
+  ASSERT_EQ(down.height(), h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(down.at(x, y, c), means.at(x, y, c), 1e-6) << x << "," << y << "," << c;
+  const ImageF same = boxDownsample(full, 1);
+  EXPECT_EQ(same.width(), full.width());
+  EXPECT_FLOAT_EQ(same.at(3, 2, 1), full.at(3, 2, 1));
+  EXPECT_THROW(boxDownsample(full, 0), InputError);
+  EXPECT_THROW(boxDownsample(ImageF(3, 3, 3), 4), InputError);
+}
+
+TEST(ImageMetrics, BoxDownsampleDepthAveragesOnlyValidDepth) {
+  // 2x2 blocks: all valid (mean), two holes and a NaN (the one valid value), all holes (0).
+  ImageF depth(6, 2, 1, 0.0f);
+  depth.at(0, 0) = 1.0f, depth.at(1, 0) = 2.0f, depth.at(0, 1) = 3.0f, depth.at(1, 1) = 6.0f;
+  depth.at(2, 0) = std::nanf(""), depth.at(3, 1) = 2.5f;
+  const ImageF down = boxDownsampleDepth(depth, 2);
+  ASSERT_EQ(down.width(), 3);
+  EXPECT_FLOAT_EQ(down.at(0, 0), 3.0f);
+  EXPECT_FLOAT_EQ(down.at(1, 0), 2.5f);
+  EXPECT_FLOAT_EQ(down.at(2, 0), 0.0f);
+  EXPECT_THROW(boxDownsampleDepth(ImageF(6, 2, 3), 2), InputError);
+}
+
 TEST(ImageMetrics, SsimOfIdenticalImagesIsOne) {
   const ImageF a = randomImage(37, 23, 3, 1);
   EXPECT_NEAR(ssim(a, a), 1.0, 1e-6);
