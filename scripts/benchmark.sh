@@ -22,6 +22,11 @@
 #          [--budget continuous|fixed]   (main tables only; continuous: Photo-SLAM's schedule, the paper's main
 #          tables: train while frames arrive at their recorded rate (--realtime); the shipped files'
 #          training.budget is replaced in a copy under <out>/cfg. The iteration table stays fixed budgets.)
+#          [--training-scale 1|0.5|0.25]   (training.resolution_scale replaced in that copy: e.g. 1 for the
+#          paper's full-size training on a GPU, where the shipped 7-Scenes / TUM files train at 0.25 for the CPU)
+#          [--eval-scale 1|0.5|0.25]   (evaluate_rendering --resolution-scale: 1, the protocol, scores at the
+#          sensor's size; 0.25 against the frames box-downsampled as the quarter-size training targets)
+#          [--iter-variants "baseline tpd_cs"]   (the iteration table's variants; default the paper's pair)
 #          [--tables-only]   (re-aggregate <out>/results.jsonl into tables.md without running)
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
 #   tracking noise. Results: <out>/results.jsonl (one JSON per run), <out>/tables.md, run folders
@@ -51,6 +56,9 @@ DETERMINISTIC=""
 EXTRA=""
 BUDGET=""
 EVAL_STRIDE=1
+TRAINING_SCALE=""
+EVAL_SCALE=1
+ITER_VARIANTS="baseline tpd_cs"
 TABLES_ONLY=""
 
 usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
@@ -76,6 +84,9 @@ while (($#)); do
     --extra) EXTRA="$2"; shift 2 ;;
     --budget) BUDGET="$2"; shift 2 ;;
     --eval-stride) EVAL_STRIDE="$2"; shift 2 ;;
+    --training-scale) TRAINING_SCALE="$2"; shift 2 ;;
+    --eval-scale) EVAL_SCALE="$2"; shift 2 ;;
+    --iter-variants) ITER_VARIANTS="$2"; shift 2 ;;
     --tables-only) TABLES_ONLY=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "benchmark.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
@@ -85,6 +96,10 @@ done
   { echo "benchmark.sh: --budget must be continuous or fixed, got '$BUDGET'" >&2; exit 2; }
 [[ "$MODE" == slam || "$MODE" == gt ]] || { echo "benchmark.sh: --mode must be slam or gt, got '$MODE'" >&2; exit 2; }
 [[ "$DEVICE" == cpu || "$DEVICE" == cuda ]] || { echo "benchmark.sh: --device must be cpu or cuda, got '$DEVICE'" >&2; exit 2; }
+[[ -z "$TRAINING_SCALE" || "$TRAINING_SCALE" =~ ^(1|1\.0|0\.5|0\.25)$ ]] ||
+  { echo "benchmark.sh: --training-scale must be 1, 0.5 or 0.25, got '$TRAINING_SCALE'" >&2; exit 2; }
+[[ "$EVAL_SCALE" =~ ^(1|1\.0|0\.5|0\.25)$ ]] ||
+  { echo "benchmark.sh: --eval-scale must be 1, 0.5 or 0.25, got '$EVAL_SCALE'" >&2; exit 2; }
 [[ "$RUNS" =~ ^[1-9][0-9]*$ ]] || { echo "benchmark.sh: --runs must be a positive integer, got '$RUNS'" >&2; exit 2; }
 [[ "$SYN_SIZE" =~ ^[0-9]+x[0-9]+$ ]] || { echo "benchmark.sh: --synthetic-size must be WxH, got '$SYN_SIZE'" >&2; exit 2; }
 BIN="$BUILD_DIR/bin"
@@ -174,11 +189,15 @@ run_one() {
   fi
   mkdir -p "$rundir"
   local budget="$BUDGET"; [[ -n "$iters" ]] && budget=""  # the iteration table is fixed budgets by definition
-  if [[ -n "$budget" ]]; then  # a copy of the shipped file with its budget replaced, kept beside the runs
-    local b=fixed_per_keyframe; [[ "$budget" == continuous ]] && b=continuous
+  if [[ -n "$budget" || -n "$TRAINING_SCALE" ]]; then  # a copy of the shipped file, edited, kept beside the runs
+    local b=""; [[ "$budget" == fixed ]] && b=fixed_per_keyframe; [[ "$budget" == continuous ]] && b=continuous
+    local edits=()
+    [[ -n "$b" ]] && edits+=(-e "s/^\(  budget:\) *[a-z_]*/\1 $b/")
+    [[ -n "$TRAINING_SCALE" ]] && edits+=(-e "s/^\(  resolution_scale:\) *[0-9.]*/\1 $TRAINING_SCALE/")
+    local copy="$OUT/cfg/$(basename "$mapper" .yaml)${iters:+_it}.yaml"
     mkdir -p "$OUT/cfg"
-    sed "s/^\(  budget:\) *[a-z_]*/\1 $b/" "$mapper" > "$OUT/cfg/$(basename "$mapper")"
-    mapper="$OUT/cfg/$(basename "$mapper")"
+    sed "${edits[@]}" "$mapper" > "$copy"
+    mapper="$copy"
   fi
   local args=("$cam" "$mapper" "$seqdir" "$rundir" --quiet --device "$DEVICE" --overwrite)
   [[ "$budget" == continuous ]] && args+=(--realtime)
@@ -194,6 +213,7 @@ run_one() {
   fi
   local summary; summary="$(tail -n1 "$rundir/run.log")"
   if ! "$BIN/evaluate_rendering" "$rundir" "$seqdir" --device "$DEVICE" --stride "$EVAL_STRIDE" --strips 3 \
+        --resolution-scale "$EVAL_SCALE" \
         > "$rundir/eval.log" 2>&1; then
     echo "FAILED: evaluate_rendering $rundir (see $rundir/eval.log)" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
   fi
@@ -226,7 +246,7 @@ if [[ -n "$ITERS" ]]; then
   ((${#ITER_LINES[@]})) || ITER_LINES=("${SCENES[@]}")
   for line in "${ITER_LINES[@]}"; do
     for it in $ITERS; do
-      for variant in baseline tpd_cs; do
+      for variant in $ITER_VARIANTS; do
         for ((r = 1; r <= ${ITER_RUNS:-$RUNS}; ++r)); do run_one "$line" "$variant" "$r" "$it" iters; done
       done
     done
@@ -237,8 +257,8 @@ fi  # TABLES_ONLY
 COMMIT="$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo unknown)"
 CPU="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ //') x $(nproc)"
 GPU="$(command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name --format=csv,noheader | head -n1 || echo none)"
-python3 - "$RESULTS" "$OUT/tables.md" "$MODE" "$DEVICE" "$COMMIT" "$CPU" "$GPU" "$RUNS" <<'PY'
-import json, math, sys, datetime
+TRAINING_SCALE="$TRAINING_SCALE" python3 - "$RESULTS" "$OUT/tables.md" "$MODE" "$DEVICE" "$COMMIT" "$CPU" "$GPU" "$RUNS" <<'PY'
+import json, math, os, sys, datetime
 results_path, tables_path, mode, device, commit, cpu, gpu, runs = sys.argv[1:9]
 rows = [json.loads(l) for l in open(results_path) if l.strip()]
 for r in rows:  # generated sequences are stored in TUM layout but form their own group
@@ -248,6 +268,9 @@ LABELS = {"baseline": "Baseline (Photo-SLAM)", "tpd_cs": "+TPD+CS", "tpd_cs_ed":
 present = list(dict.fromkeys(r["variant"] for r in rows))
 VARIANTS = [(v, LABELS[v]) for v in LABELS if v in present] + [(v, v) for v in present if v not in LABELS]
 DATASET_NAMES = {"tum": "TUM RGB-D", "replica": "Replica", "sevenscenes": "7-Scenes", "synthetic": "Synthetic"}
+
+def scales(key):  # the evaluation sizes the rows report (rows from before the key: the sensor's size, 1)
+    return ", ".join(sorted({f"{(r.get('eval') or {}).get(key, 1.0):g}" for r in rows}))
 
 def stats(vals):
     vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
@@ -285,10 +308,12 @@ run_commits = sorted(set(r.get("commit") or commit for r in rows)) or [commit]
 run_times = sorted(r["utc"] for r in rows if r.get("utc"))
 when = (f"{run_times[0]} - {run_times[-1]} UTC" if run_times and run_times[0] != run_times[-1]
         else (f"{run_times[0]} UTC" if run_times else f"{datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC (aggregation)"))
+training_scale = os.environ.get("TRAINING_SCALE") or "the mapper files' own training.resolution_scale"
 L.append(f"Runs made {when} at commit {', '.join(run_commits)}; CPU: {cpu}; GPU: {gpu}; "
          f"mapper device: {device}; mode: {'full SLAM' if mode == 'slam' else 'mapping only from ground-truth poses'}; "
          f"{runs} run(s) per cell, mean ± population std (one run: the value alone). Rendering metrics on every pose of the run's "
-         f"CameraTrajectory_TUM.txt (evaluate_rendering). LPIPS: n/a unless a TorchScript LPIPS module was given.")
+         f"CameraTrajectory_TUM.txt (evaluate_rendering), scored at {scales('resolution_scale')} of the sensor's size; training at "
+         f"{training_scale}. LPIPS: n/a unless a TorchScript LPIPS module was given.")
 L.append("")
 L.append("### Rendering quality and tracking FPS per scene")
 L.append("")
@@ -339,12 +364,16 @@ if it_rows:
     L.append("")
     L.append(f"### Iteration budget (iterations per keyframe; average over {', '.join(it_scenes)})")
     L.append("")
-    L.append("| Iters / KF | PSNR Base | PSNR Ours | SSIM Base | SSIM Ours | LPIPS Base | LPIPS Ours | #Gaussians (K) Base | #Gaussians (K) Ours |")
-    L.append("|---|---|---|---|---|---|---|---|---|")
+    # One column per variant that ran in this table (--iter-variants; the paper's pair by default), per metric.
+    it_vars = [v for v, _ in VARIANTS if any(r["variant"] == v for r in it_rows)]
+    it_labels = {"baseline": "Base", "tpd_cs": "Ours"}
+    L.append("| Iters / KF | " + " | ".join(f"{k} {it_labels.get(v, v)}" for k in ("PSNR", "SSIM", "LPIPS", "#Gaussians (K)")
+                                          for v in it_vars) + " |")
+    L.append("|" + "---|" * (1 + 4 * len(it_vars)))
     for it in sorted(set(r["iters"] for r in it_rows)):
         cells = []
         for k, dg, sc in (("psnr", 2, 1), ("ssim", 3, 1), ("lpips", 3, 1), ("gaussians", 2, 1e-3)):
-            for v in ("baseline", "tpd_cs"):
+            for v in it_vars:
                 ms = [stats(metric(pick("iters", x, v, it), k)) for x in it_scenes]
                 ms = [m for m in ms if m]
                 if not ms: cells.append("n/a"); continue
