@@ -13,7 +13,8 @@
 #        name ending in -noed, e.g. geo-noed, is that file with error-guided densification off; -edfull, that
 #        file with ED at the training resolution, error_guided.max_focal_px: 0; -cX, that file with seeding.cs_coverage:
 #        X under every budget (cs_coverage_continuous 0), e.g. geo-c0.95), EVAL_STRIDE (5),
-#        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones)
+#        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones), QUALITY_MODE (slam: full
+#        SLAM; gt: mapping only from ground-truth poses, --gt-poses, the same schedule)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [[ $# -eq 3 ]] || { sed -n 2,14p "$0" >&2; exit 2; }
@@ -22,6 +23,8 @@ OUT=${OUT:-/tmp/geogs_gpu_quality}; mkdir -p "$OUT"
 T0=$(date +%s); LIMIT=${LIMIT:-560}; RUNS=${RUNS:-3}; FRAMES=${FRAMES:-200}
 VARIANTS=${VARIANTS:-baseline geo}; EVAL_STRIDE=${EVAL_STRIDE:-5}; CAPS=${CAPS:-0 $CAP}
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
+MODE_ARGS=(); case ${QUALITY_MODE:-slam} in slam) ;; gt) MODE_ARGS=(--gt-poses) ;;
+  *) echo "QUALITY_MODE must be slam or gt, got '$QUALITY_MODE'" >&2; exit 2 ;; esac
 source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes, full_res_mapper_files
 BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 [[ -x $BIN/sevenscenes_rgbd ]] || { echo "no build in $B" >&2; exit 4; }
@@ -52,15 +55,15 @@ for ((r = 1; r <= RUNS; ++r)); do
       (( $(left) > 40 )) || { echo "stop: time"; break 3; }
       d=/tmp/geogs_quality_${v}_cap${cap}_$r; rm -rf "$d"
       OMP_NUM_THREADS=1 timeout $(( $(left) - 25 )) "$BIN/sevenscenes_rgbd" cfg/orb_slam3/sevenscenes.yaml \
-        "$CFG/${v}_cap$cap.yaml" "$SEQ" "$d" --device cuda --max-frames "$FRAMES" --realtime --quiet \
+        "$CFG/${v}_cap$cap.yaml" "$SEQ" "$d" --device cuda --max-frames "$FRAMES" --realtime --quiet "${MODE_ARGS[@]}" \
         > "$d.log" 2>&1
       rc=$?
       timeout $(( $(left) - 10 )) "$BIN/evaluate_rendering" "$d" "$SEQ" --device cuda --stride "$EVAL_STRIDE" \
         > "$d.eval.log" 2>&1
       python3 - "$d" "$v" "$cap" "$r" "$rc" >> "$OUT/quality.jsonl" <<'EOF'
-import json, sys
+import json, os, sys
 d, v, cap, r, rc = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
-row = {"variant": v, "cap": cap, "run": r, "rc": rc}
+row = {"variant": v, "cap": cap, "run": r, "rc": rc, "mode": os.environ.get("QUALITY_MODE", "slam")}
 try:
     s = json.load(open(f"{d}/summary.json"))
     for k in ("keyframes", "gaussians", "mapping_iterations", "ate_rmse_m", "mapping_busy_seconds",
