@@ -67,6 +67,7 @@ struct EvalArgs {
   /// the sensor's size whatever it trained at), or 0.5 / 0.25, the frames box-downsampled exactly as the mapper
   /// makes its training targets at that training.resolution_scale, to score a map against what it trained on.
   double resolution_scale = 1.0;
+  std::string eval_subdir = "eval";  ///< folder under OUTPUT_DIR for the CSV, plots, strips and summary.json
   /// Residual that saturates the heat map: a mean absolute error of 0.25 (a quarter of the range)
   /// per pixel; large enough that typical errors (0.01-0.1) use most of the colour scale.
   double heat_max = 0.25;
@@ -106,7 +107,10 @@ double lpipsDistance(torch::jit::script::Module& module, const ImageF& a, const 
 
 int run(const EvalArgs& args) {
   const fs::path out(args.output_dir);
-  const fs::path eval_dir = out / "eval";
+  if (args.eval_subdir.empty() || args.eval_subdir.find('/') != std::string::npos || args.eval_subdir == "." ||
+      args.eval_subdir == "..")
+    throwInputError("command line", "--eval-subdir", args.eval_subdir, "must be one folder name under OUTPUT_DIR");
+  const fs::path eval_dir = out / args.eval_subdir;
   if (!fs::is_directory(out)) throwInputError(args.output_dir, "output_dir", args.output_dir, "is not a directory (the run's output folder)");
   for (const char* needed : {"map.ply", "CameraTrajectory_TUM.txt"})
     if (!fs::exists(out / needed))
@@ -129,7 +133,7 @@ int run(const EvalArgs& args) {
 
   const int factor = static_cast<int>(std::lround(1.0 / args.resolution_scale));
   if (!(factor == 1 || factor == 2 || factor == 4) || std::abs(1.0 / factor - args.resolution_scale) > 1e-9)
-    throwInputError("evaluate_rendering", "--resolution-scale", args.resolution_scale, "must be 1, 0.5 or 0.25");
+    throwInputError("command line", "--resolution-scale", args.resolution_scale, "must be 1, 0.5 or 0.25");
   const torch::Device device = parseTorchDevice(args.device, "--device");
   const mapper::GaussianModel model = mapper::loadPly((out / "map.ply").string(), device);
   const Trajectory est = readTumTrajectory((out / "CameraTrajectory_TUM.txt").string());
@@ -314,6 +318,8 @@ int main(int argc, char** argv) {
   app.add_option("--resolution-scale", a.resolution_scale,
                  "score at this fraction of the input size: 1 (the protocol), or 0.5 / 0.25, the frames box-downsampled "
                  "as the mapper's training targets at that training.resolution_scale")
+      ->capture_default_str();
+  app.add_option("--eval-subdir", a.eval_subdir, "folder under OUTPUT_DIR for the CSV, plots, strips and summary.json")
       ->capture_default_str();
   app.add_option("--max-dt", a.max_dt, "association threshold in seconds (the TUM tools' default)")
       ->capture_default_str()

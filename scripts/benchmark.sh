@@ -218,11 +218,24 @@ run_one() {
     echo "FAILED: evaluate_rendering $rundir (see $rundir/eval.log)" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
   fi
   local eval; eval="$(tail -n1 "$rundir/eval.log")"
+  # A map trained below the sensor's size is also scored at the size it trained at (its own box-downsampled
+  # targets, in eval_train/): the full-size score alone mixes what the map learnt with how it looks magnified.
+  local eval_train=null train_scale
+  train_scale="$(sed -n 's/^  resolution_scale: *\([0-9.]*\).*/\1/p' "$rundir/mapper.yaml" 2>/dev/null | head -n1)"
+  if [[ "$EVAL_SCALE" =~ ^1(\.0)?$ && "$train_scale" =~ ^0\.(5|25)$ ]]; then
+    if "$BIN/evaluate_rendering" "$rundir" "$seqdir" --device "$DEVICE" --stride "$EVAL_STRIDE" --strips 0 \
+         --resolution-scale "$train_scale" --eval-subdir eval_train > "$rundir/eval_train.log" 2>&1; then
+      eval_train="$(tail -n1 "$rundir/eval_train.log")"
+    else
+      echo "FAILED: evaluate_rendering --resolution-scale $train_scale $rundir (see $rundir/eval_train.log)" | tee -a "$LOG"
+      FAILURES=$((FAILURES + 1))
+    fi
+  fi
   # Each row carries the commit and the time of its own run, so that re-aggregated tables (--tables-only)
   # still say when and on what the runs were made.
-  printf '{"table":"%s","scene":"%s","dataset":"%s","variant":"%s","run":%d,"iters":%s,"seconds":%d,"commit":"%s","utc":"%s","summary":%s,"eval":%s}\n' \
+  printf '{"table":"%s","scene":"%s","dataset":"%s","variant":"%s","run":%d,"iters":%s,"seconds":%d,"commit":"%s","utc":"%s","summary":%s,"eval":%s,"eval_train":%s}\n' \
     "$tag" "$name" "$format" "$variant" "$run" "${iters:-null}" $((SECONDS - t0)) "$RUN_COMMIT" \
-    "$(date -u +%Y-%m-%dT%H:%M)" "$summary" "$eval" >> "$RESULTS"
+    "$(date -u +%Y-%m-%dT%H:%M)" "$summary" "$eval" "$eval_train" >> "$RESULTS"
   echo "done: $tag $name $variant${iters:+ it=$iters} run$run ($((SECONDS - t0)) s)" | tee -a "$LOG"
 }
 
@@ -292,6 +305,7 @@ def metric(rs, key):
     out = []
     for r in rs:
         if key in ("psnr", "ssim", "lpips", "gaussians"): out.append(r["eval"].get(key))
+        elif key in ("psnr_train", "ssim_train"): out.append((r.get("eval_train") or {}).get(key[:-6]))
         elif key == "fps":  # no tracker runs in mapping-only mode: n/a rather than 0
             out.append(None if r["summary"].get("mode") == "mapping_gt_poses" else r["summary"].get("tracking_fps"))
         elif key == "ate": out.append(r["summary"].get("ate_rmse_m"))
@@ -336,6 +350,17 @@ for ds in dict.fromkeys(d for d, _ in scenes):
                 cells += [fmt(stats(metric(rs, "psnr")), 2), fmt(stats(metric(rs, "ssim")), 3),
                           fmt(stats(metric(rs, "lpips")), 3), fmt(stats(metric(rs, "fps")), 1)]
         L.append(f"| {DATASET_NAMES.get(ds, ds)} | {s} | " + " | ".join(cells) + " |")
+if any(r.get("eval_train") for r in main):
+    L.append("")
+    L.append("### The same maps scored at the size they trained at (eval_train/: the frames box-downsampled as the "
+             "mapper's targets)")
+    L.append("")
+    L.append("| Dataset | Scene | " + " | ".join(f"{lab} PSNR↑ | SSIM↑" for _, lab in VARIANTS) + " |")
+    L.append("|" + "---|" * (2 + 2 * len(VARIANTS)))
+    for ds, s in scenes:
+        L.append(f"| {DATASET_NAMES.get(ds, ds)} | {s} | " + " | ".join(
+            f"{fmt(stats(metric(pick('main', s, v), 'psnr_train')), 2)} | {fmt(stats(metric(pick('main', s, v), 'ssim_train')), 3)}"
+            for v, _ in VARIANTS) + " |")
 L.append("")
 L.append("### Tracking accuracy (ATE RMSE in cm, mean ± std)")
 L.append("")

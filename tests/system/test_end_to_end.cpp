@@ -161,6 +161,22 @@ TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
   EXPECT_EQ(jsonNumberField(j, "non_keyframes").value_or(0), kFrames - kFrames / kGtKeyframeEvery) << j;
   EXPECT_GT(jsonNumberField(j, "psnr_non_keyframes").value_or(0), 18.0) << j;
   EXPECT_NEAR(jsonNumberField(j, "ate_rmse_m").value_or(1), 0.0, 1e-6) << "ground-truth trajectory vs itself";
+  // Scored at half the sensor's size into its own folder: the same poses, 160x120 frames, the full-size files kept;
+  // a scale the mapper cannot train at is refused naming the option.
+  const ShellResult h = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() +
+                              " --strips 0 --resolution-scale 0.5 --eval-subdir eval_half");
+  ASSERT_EQ(h.rc, 0) << h.output;
+  const std::string jh = lastLine(h.output);
+  EXPECT_EQ(jsonNumberField(jh, "width").value_or(0), 160) << jh;
+  EXPECT_EQ(jsonNumberField(jh, "height").value_or(0), 120) << jh;
+  EXPECT_EQ(jsonNumberField(jh, "frames").value_or(0), jsonNumberField(j, "frames").value_or(-1)) << jh;
+  EXPECT_EQ(jsonNumberField(j, "width").value_or(0), 320) << j;
+  EXPECT_EQ(jsonNumberField(readFile(out / "eval" / "summary.json"), "width").value_or(0), 320);
+  EXPECT_EQ(jsonNumberField(readFile(out / "eval_half" / "summary.json"), "width").value_or(0), 160);
+  const ShellResult bad = shell(kBin + "evaluate_rendering " + out.string() + " " + (root_ / "seq").string() +
+                                " --strips 0 --resolution-scale 0.3");
+  EXPECT_EQ(bad.rc, 2) << bad.output;
+  EXPECT_NE(bad.output.find("--resolution-scale = 0.3"), std::string::npos) << bad.output;
   // The same seeds trained for 1 iteration per keyframe: the held-out PSNR must be clearly lower
   // (measured: 24.8 dB after 40 iterations per keyframe).
   const ShellResult r1 = shell(kBin + "tum_rgbd " + args("gt1") + " --gt-poses --keyframe-every " +
