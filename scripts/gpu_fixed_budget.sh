@@ -6,7 +6,9 @@
 #     PREFIX_DIR  made by scripts/pack_gpu_prefix.sh (.devroot; name it in the device's carry)
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399: bash scripts/pack_gpu_data.sh .gpudata
 #                 [development|held-out] (frames 0-199, or 200-399 renumbered from 0)
-#   env: ITERS ("25 50 100 200"), VARIANTS ("baseline geo": any cfg/gaussian_mapper/sevenscenes_<v>.yaml), MODES
+#   env: ITERS ("25 50 100 200"), VARIANTS ("baseline geo": any cfg/gaussian_mapper/sevenscenes_<v>.yaml, or one
+#        derived from it as in gpu_realtime_quality.sh: <v>-noed (error-guided densification off), <v>-edfull (ED at
+#        the training resolution, error_guided.max_focal_px: 0), <v>-cX (seeding.cs_coverage: X)), MODES
 #        ("gt": mapping only from ground truth; "gt slam" both), RUNS (2), EVAL_STRIDE (4), LIMIT (s, 560),
 #        SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), BUILD_DIR (build-gpu), OUT ($OUT on the device)
 #   Per mode: $OUT/<mode>/results.jsonl (one row per run, appended as each ends: a call cut short keeps what
@@ -26,6 +28,19 @@ if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   echo "build done after $(( $(date +%s) - T0 )) s"
 fi
 source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes
+# Derived variants: written beside the shipped files for benchmark.sh to find, removed on exit.
+DERIVED=()
+trap 'rm -f "${DERIVED[@]}"' EXIT
+for v in ${VARIANTS:-baseline geo}; do
+  f=cfg/gaussian_mapper/sevenscenes_$v.yaml
+  [[ -f $f ]] && continue
+  base=${v%-noed}; base=${base%-edfull}; base=${base%-c[0-9]*}; edits=()
+  [[ "$v" == *-noed ]] && edits=(-e 's/^\(  enabled:\) *true/\1 false/')
+  [[ "$v" == *-edfull ]] && edits=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
+  [[ "$v" =~ -c([0-9.]+)$ ]] && edits=(-e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${BASH_REMATCH[1]}/")
+  [[ -f cfg/gaussian_mapper/sevenscenes_$base.yaml && ${#edits[@]} -gt 0 ]] || { echo "unknown variant $v" >&2; exit 2; }
+  sed "${edits[@]}" "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$f"; DERIVED+=("$f")
+done
 export OMP_NUM_THREADS=1
 for mode in ${MODES:-gt}; do
   (( $(left) > 60 )) || { echo "skip $mode (time)"; continue; }
