@@ -78,7 +78,10 @@
 // 12. dL_dmeans2d is the gradient w.r.t. the projected mean in NDC units (u_ndc = (2u + 1) / W - 1),
 //     i.e. (dL/du * W / 2, dL/dv * H / 2), counting only the path through d in rule 8 (not the
 //     covariance path), as 3DGS reports it, so that density-control gradient thresholds
-//     (2e-4 in 3DGS / Photo-SLAM configs) carry over.
+//     (2e-4 in 3DGS / Photo-SLAM configs) carry over. With RasterSettings::abs_means2d_grad it is instead,
+//     per axis, the sum over the pixels of the ABSOLUTE value of each pixel's contribution to that
+//     gradient, in the same units (AbsGS's homodirectional gradient, gsplat's absgrad): a large Gaussian
+//     whose pixels pull its mean in opposite directions has a small gradient but a large absolute sum.
 #pragma once
 
 #include <cstddef>
@@ -124,6 +127,9 @@ struct RasterSettings {
   int sh_degree = 0;       // active SH degree, 0..3
   int sh_coeffs = 1;       // K: SH coefficient rows stored per Gaussian, >= (sh_degree + 1)^2
   float background[3] = {0, 0, 0};
+  /// Backward writes the per-pixel absolute sum to dL_dmeans2d instead of the gradient (rule 12). That
+  /// buffer feeds only density control's statistics, never an optimiser step.
+  bool abs_means2d_grad = false;
 
   /// Throws geogs::InputError naming the field (additive helper): sh_degree in [0, kMaxShDegree];
   /// sh_coeffs in [(sh_degree + 1)^2, kMaxShCoeffs]; background finite.

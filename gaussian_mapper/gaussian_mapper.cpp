@@ -321,7 +321,7 @@ void GaussianMapper::trainOneIteration() {
       // CUDA: the graph is always render -> (mask) -> loss, so its backward runs directly (RawRenderPass): no
       // autograd nodes, no hand-off to the engine's device thread, the gradients assigned, not accumulated.
       torch::NoGradGuard no_grad;
-      const RawRenderPass pass = model_.renderPass(cam, background(options_));
+      const RawRenderPass pass = model_.renderPass(cam, background(options_), options_.densification.abs_gradient);
       timer.lap(MapperStage::kForward);
       if (defer_reads) takeCompletedLogRead();  // the forward's one host sync has passed
       // The black border an undistorted image has is no surface: the render is masked there (Photo-SLAM).
@@ -340,7 +340,12 @@ void GaussianMapper::trainOneIteration() {
       visibility = pass.visibility;
       timer.lap(MapperStage::kBackward);
     } else {
-      RenderResult r = model_.render(cam, background(options_));
+      raster::RasterSettings settings;
+      settings.sh_degree = model_.activeShDegree();
+      const std::array<float, 3> bg = background(options_);
+      for (int c = 0; c < 3; ++c) settings.background[c] = bg[static_cast<size_t>(c)];
+      settings.abs_means2d_grad = options_.densification.abs_gradient;
+      RenderResult r = model_.render(cam, settings);
       timer.lap(MapperStage::kForward);
       // The CUDA forward synchronises its stream once (it sizes the sort buffer), so the copy the previous
       // log row queued on that stream has landed.

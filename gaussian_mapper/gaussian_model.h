@@ -177,7 +177,9 @@ class GaussianModel {
   /// trains through renderPass() + setGradients() instead of render() + backward().
   bool trainsWithoutAutograd() const;
   /// RawRenderPass over this model's raw tensors at the active SH degree (throws unless trainsWithoutAutograd()).
-  RawRenderPass renderPass(const raster::CameraParams& camera, const std::array<float, 3>& background) const;
+  /// abs_means2d_grad: its backward's dL/dmeans2d is the per-pixel absolute sum (raster rule 12).
+  RawRenderPass renderPass(const raster::CameraParams& camera, const std::array<float, 3>& background,
+                           bool abs_means2d_grad = false) const;
   /// Sets the parameter gradients from RawRenderPass::backward's result (its first six entries).
   void setGradients(const std::array<torch::Tensor, 7>& grads);
   void resetDensificationStats();

@@ -207,6 +207,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addInt("densification.max_screen_size", d.max_screen_size);
   table.addBool("densification.keep_stats_on_insertion", d.keep_stats_on_insertion);
   table.addBool("densification.step_on_densify_iteration", d.step_on_densify_iteration);
+  table.addBool("densification.abs_gradient", d.abs_gradient);
   table.addDouble("densification.big_point_world_size_factor", d.big_point_world_size_factor);
   table.addInt("densification.opacity_reset_interval", d.opacity_reset_interval);
   table.addBool("densification.transmittance_preserving", d.transmittance_preserving);

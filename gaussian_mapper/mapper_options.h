@@ -135,6 +135,13 @@ struct MapperDensificationOptions {
   /// step of every density-control iteration is skipped). true (ours): the step is taken, then the
   /// density control runs before the next iteration.
   bool step_on_densify_iteration = false;
+  /// The densification statistic. false (3DGS, Photo-SLAM): the mean over views of |dL/dmeans2d|, the norm of
+  /// the gradient summed over a Gaussian's pixels. true (ours, AbsGS's homodirectional gradient, gsplat's
+  /// absgrad): the per-axis sum over its pixels of each pixel's |contribution| (raster rule 12): a large
+  /// Gaussian whose pixels pull its mean in opposite directions, blurring detail under it, sums to a small
+  /// gradient and is never split; its absolute sum is large. The sums are larger than the gradient, so
+  /// densify_grad_threshold must be raised with it (gsplat recommends 4x its default with absgrad).
+  bool abs_gradient = false;
 
   void Check() const;
 };

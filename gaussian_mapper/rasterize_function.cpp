@@ -19,7 +19,7 @@ using torch::autograd::variable_list;
 namespace {
 
 constexpr int kCamFields = 6 + 12 + 2;  // w h fx fy cx cy, T (12), near far
-constexpr int kSetFields = 2 + 3;       // sh_degree sh_coeffs, background (3)
+constexpr int kSetFields = 2 + 3 + 1;   // sh_degree sh_coeffs, background (3), abs_means2d_grad
 
 // The camera and settings travel to backward as one CPU double tensor in ctx->saved_data (an
 // IValue holds tensors in every libtorch version; custom structs would need registration).
@@ -31,6 +31,7 @@ torch::Tensor packParams(const raster::CameraParams& c, const raster::RasterSett
   v.push_back(s.sh_degree);
   v.push_back(s.sh_coeffs);
   for (float b : s.background) v.push_back(b);
+  v.push_back(s.abs_means2d_grad ? 1.0 : 0.0);
   return torch::tensor(v, torch::kFloat64);
 }
 
@@ -48,8 +49,9 @@ void unpackParams(const torch::Tensor& t, raster::CameraParams& c, raster::Raste
   s.sh_degree = static_cast<int>(v[kCamFields]);
   s.sh_coeffs = static_cast<int>(v[kCamFields + 1]);
   for (int i = 0; i < 3; ++i) s.background[i] = static_cast<float>(v[kCamFields + 2 + i]);
+  s.abs_means2d_grad = v[kCamFields + 5] != 0.0;
 }
-static_assert(kCamFields + kSetFields == 25, "packParams layout");
+static_assert(kCamFields + kSetFields == 26, "packParams layout");
 
 template <typename T>
 raster::GaussianInputs<T> inputsOf(const torch::Tensor& means, const torch::Tensor& scales, const torch::Tensor& rotations,

@@ -44,6 +44,7 @@ densification:
   transmittance_preserving: true   # TPD: on clone, parent and clone opacity -> 1 - sqrt(1 - alpha)
   keep_stats_on_insertion: false  # false = Photo-SLAM: a seed insertion zeroes every Gaussian's gradient statistics (ours: keep them)
   step_on_densify_iteration: false  # false = Photo-SLAM: a density-control iteration takes no Adam step (ours: take it)
+  abs_gradient: false           # false = 3DGS / Photo-SLAM: densify on the mean gradient; true (ours): on the per-pixel absolute sum (AbsGS), with a higher densify_grad_threshold
 
 seeding:
   min_depth: 0.0000000001     # RGBD.min_depth (m)

@@ -365,7 +365,9 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
   const int num_tiles = f.grid_x * f.grid_y;
 
   // Per pair: dL/d(u, v, A, B, C, opacity, r, g, b, z).
-  constexpr int kPairGrad = 10;
+  // Per (tile, Gaussian): d/d(u, v, conic a, b, c, opacity, r, g, b, z), then sum |d/du|, |d/dv| over the
+  // pixels (rule 12's absolute variant; accumulated always, read only with settings.abs_means2d_grad).
+  constexpr int kPairGrad = 12;
   std::vector<T> pair_grad(static_cast<size_t>(f.pair_gaussian.size()) * kPairGrad, T(0));
 #pragma omp parallel if (static_cast<int64_t>(f.pair_gaussian.size()) >= kMinPairsForThreads)
   {
@@ -424,8 +426,11 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
         gr[5] += cb.G * g_alpha;
         const T g_power = td.opacity[j] * g_alpha * cb.G;
         const T dx = cb.dx, dy = cb.dy;
-        gr[0] += -g_power * (td.A[j] * dx + td.B[j] * dy);
-        gr[1] += -g_power * (td.C[j] * dy + td.B[j] * dx);
+        const T du = -g_power * (td.A[j] * dx + td.B[j] * dy), dv = -g_power * (td.C[j] * dy + td.B[j] * dx);
+        gr[0] += du;
+        gr[1] += dv;
+        gr[10] += std::abs(du);
+        gr[11] += std::abs(dv);
         gr[2] += T(-0.5) * g_power * dx * dx;
         gr[3] += -g_power * dx * dy;
         gr[4] += T(-0.5) * g_power * dy * dy;
@@ -468,8 +473,8 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
     for (int k = 0; k < 4; ++k) grads.dL_drotations[4 * i + k] = ig.quat[k];
     grads.dL_dopacities[i] = ig.opacity;
     if (grads.dL_dmeans2d) {  // rule 12: du/du_ndc = W / 2
-      grads.dL_dmeans2d[2 * i] = pg.u * T(0.5) * T(W);
-      grads.dL_dmeans2d[2 * i + 1] = pg.v * T(0.5) * T(H);
+      grads.dL_dmeans2d[2 * i] = (settings.abs_means2d_grad ? acc[10] : pg.u) * T(0.5) * T(W);
+      grads.dL_dmeans2d[2 * i + 1] = (settings.abs_means2d_grad ? acc[11] : pg.v) * T(0.5) * T(H);
     }
   }
 }

@@ -29,7 +29,10 @@ namespace geogs::raster::cuda_detail {
 }
 
 constexpr int kBlockThreads = kTileSize * kTileSize;  // one thread per pixel of a tile
-constexpr int kGradScratch = 10;  // per-Gaussian accumulators: mean2d(2) conic(3) opacity(1) rgb(3) z(1)
+// Per-Gaussian accumulators: mean2d(2) conic(3) opacity(1) rgb(3) z(1), then the per-pixel absolute sums of the
+// mean2d gradient (2), accumulated only with RasterSettings::abs_means2d_grad.
+constexpr int kGradScratch = 12;
+constexpr int kGradScratchSigned = 10;
 
 // Camera constants the kernels read (passed by value: fits the kernel-parameter space easily).
 struct DeviceCamera {

@@ -57,7 +57,7 @@ __global__ void __launch_bounds__(kBlockThreads)
                          const float* __restrict__ final_T, const uint32_t* __restrict__ n_contrib,
                          const uint32_t* __restrict__ max_contrib, const float* __restrict__ dL_dcolor,
                          const float* __restrict__ dL_ddepth, const float* __restrict__ dL_dalpha,
-                         float* __restrict__ scratch) {
+                         bool abs_grad, float* __restrict__ scratch) {
   __shared__ uint32_t s_id[kBlockThreads];
   __shared__ float2 s_xy[kBlockThreads];
   __shared__ float4 s_co[kBlockThreads];
@@ -144,10 +144,12 @@ __global__ void __launch_bounds__(kBlockThreads)
           v[2] = -0.5f * dx * dx * dpow;
           v[3] = -dx * dy * dpow;
           v[4] = -0.5f * dy * dy * dpow;
+          v[10] = fabsf(v[0]);  // this pixel's share, before the warp sums the pixels (rule 12, absolute)
+          v[11] = fabsf(v[1]);
         }
       }
       const float sum = warpReduceScatter<16>(v, lane);
-      if (lane < kGradScratch) atomicAdd(&scratch[static_cast<size_t>(s_id[j]) * kGradScratch + lane], sum);
+      if (lane < (abs_grad ? kGradScratch : kGradScratchSigned)) atomicAdd(&scratch[static_cast<size_t>(s_id[j]) * kGradScratch + lane], sum);
     }
   }
 }
@@ -163,7 +165,7 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
                                                     float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
                                                     float* __restrict__ dL_drotations,
                                                     float* __restrict__ dL_dopacities,
-                                                    float* __restrict__ dL_dmeans2d) {
+                                                    float* __restrict__ dL_dmeans2d, bool abs_grad) {
   const float* acc = scratch + static_cast<size_t>(i) * kGradScratch;
   const float g_u = acc[0], g_v = acc[1];
   const float gA = acc[2], gB = acc[3], gC = acc[4];
@@ -174,8 +176,8 @@ __device__ __forceinline__ void gaussianBackwardOne(int i, const DeviceCamera& c
   dL_dopacities[i] = raw ? acc[5] * o * (1.f - o) : acc[5];
   // Rule 12: NDC units, d u_ndc / d u = 2 / W.
   if (dL_dmeans2d) {
-    dL_dmeans2d[2 * i] = g_u * 0.5f * static_cast<float>(cam.width);
-    dL_dmeans2d[2 * i + 1] = g_v * 0.5f * static_cast<float>(cam.height);
+    dL_dmeans2d[2 * i] = (abs_grad ? acc[10] : g_u) * 0.5f * static_cast<float>(cam.width);
+    dL_dmeans2d[2 * i + 1] = (abs_grad ? acc[11] : g_v) * 0.5f * static_cast<float>(cam.height);
   }
 
   const float* m = means + 3 * i;
@@ -311,7 +313,7 @@ __global__ void __launch_bounds__(kGaussThreads)
                            float* __restrict__ dL_dmeans, float* __restrict__ dL_dscales,
                            float* __restrict__ dL_drotations, float* __restrict__ dL_dopacities,
                            float* __restrict__ dL_dsh, float* __restrict__ dL_dsh_rest,
-                           float* __restrict__ dL_dmeans2d) {
+                           float* __restrict__ dL_dmeans2d, bool abs_grad) {
   __shared__ float s_sh[kGaussThreads / 32][32 * kShStride];
   const int lane = threadIdx.x & 31;
   const int warp_base = blockIdx.x * kGaussThreads + (threadIdx.x & ~31);
@@ -345,7 +347,8 @@ __global__ void __launch_bounds__(kGaussThreads)
       if (dL_dmeans2d) dL_dmeans2d[2 * i] = dL_dmeans2d[2 * i + 1] = 0.f;
     } else {
       gaussianBackwardOne(i, cam, sh_degree, sh_coeffs, means, scales, rotations, raw, conic_opacity, clamped,
-                          scratch, my_sh, dL_dmeans, dL_dscales, dL_drotations, dL_dopacities, dL_dmeans2d);
+                          scratch, my_sh, dL_dmeans, dL_dscales, dL_drotations, dL_dopacities, dL_dmeans2d,
+                          abs_grad);
     }
   }
   __syncwarp();
@@ -400,13 +403,15 @@ void backwardCuda(const CameraParams& cam, const RasterSettings& settings, const
     renderBackwardKernel<<<grid, block, 0, stream>>>(dcam, bg, img.ranges, bin.values, geom.means2d,
                                                      geom.conic_opacity, geom.rgbd, img.final_T, img.n_contrib,
                                                      img.max_contrib, dout.dL_dcolor, dout.dL_ddepth,
-                                                     dout.dL_dalpha, geom.grad_scratch);
+                                                     dout.dL_dalpha, settings.abs_means2d_grad,
+                                                     geom.grad_scratch);
     GEOGS_CUDA_CHECK_LAUNCH();
   }
   gaussianBackwardKernel<<<(n + kGaussThreads - 1) / kGaussThreads, kGaussThreads, 0, stream>>>(
       n, dcam, settings.sh_degree, settings.sh_coeffs, in.means, in.scales, in.rotations, in.sh, in.raw_parameters,
       in.sh_rest, geom.radii, geom.conic_opacity, geom.clamped, geom.grad_scratch, grads.dL_dmeans, grads.dL_dscales,
-      grads.dL_drotations, grads.dL_dopacities, grads.dL_dsh, grads.dL_dsh_rest, grads.dL_dmeans2d);
+      grads.dL_drotations, grads.dL_dopacities, grads.dL_dsh, grads.dL_dsh_rest, grads.dL_dmeans2d,
+      settings.abs_means2d_grad);
   GEOGS_CUDA_CHECK_LAUNCH();
 }
 

@@ -83,6 +83,7 @@ TEST(MapperOptions, DefaultsArePhotoSlamAndPaperValues) {
   EXPECT_DOUBLE_EQ(o.training.min_scene_extent, 0.0);            // no floor
   EXPECT_FALSE(o.densification.keep_stats_on_insertion);
   EXPECT_FALSE(o.densification.step_on_densify_iteration);
+  EXPECT_FALSE(o.densification.abs_gradient);  // 3DGS / Photo-SLAM: the mean gradient
   EXPECT_FALSE(o.seeding.depth_at_map_point_projections);
   EXPECT_FALSE(o.seeding.depth_seeds_before_initial_mapping);
 }
@@ -91,7 +92,7 @@ TEST(MapperOptions, ParsesEverySection) {
   const std::string y =
       "keyframes: {min_num_initial_map_kfs: 3, new_keyframe_times_of_use: 8}\n"
       "optimization: {lambda_dssim: 0.3, sh_degree: 2}\n"
-      "densification: {transmittance_preserving: true, densify_from_iter: 500}\n"
+      "densification: {transmittance_preserving: true, densify_from_iter: 500, abs_gradient: true}\n"
       "seeding: {scale_rule: camera_aware, cs_lambda: 1.5}\n"
       "error_guided: {enabled: true, max_spawn_per_step: 77}\n"
       "training: {budget: fixed_per_keyframe, iterations_per_keyframe: 50, resolution_scale: 0.25, seed: 9,\n"
@@ -104,6 +105,7 @@ TEST(MapperOptions, ParsesEverySection) {
   EXPECT_DOUBLE_EQ(o.optimization.lambda_dssim, 0.3);
   EXPECT_EQ(o.optimization.sh_degree, 2);
   EXPECT_TRUE(o.densification.transmittance_preserving);
+  EXPECT_TRUE(o.densification.abs_gradient);
   EXPECT_EQ(o.densification.densify_from_iter, 500);
   EXPECT_EQ(o.seeding.scale_rule, ScaleInitRule::kCameraAware);
   EXPECT_DOUBLE_EQ(o.seeding.cs_lambda, 1.5);

@@ -165,6 +165,48 @@ TEST(RasterizeFunction, GradientsEqualTheCpuReferenceBackward) {
   EXPECT_TRUE(torch::equal(dm2, r.means2d.grad()));
 }
 
+TEST(RasterizeFunction, AbsMeans2dSettingReachesTheBackward) {
+  // The settings travel to backward packed in a tensor: with abs_means2d_grad the means2d handle receives the
+  // reference's per-pixel absolute sums, and every parameter gradient is the one without the switch.
+  const int n = 30, k = 1;
+  Scene s = test::randomScene(n, k, torch::kFloat64, 41, 0.6f);
+  const raster::CameraParams cam = test::frontCamera(kW, kH);
+  const Weights w = randomWeights(42);
+  raster::RasterSettings set = settingsFor(0, k);
+  auto run = [&](bool abs_grad) {
+    set.abs_means2d_grad = abs_grad;
+    Scene leaf = s;
+    for (torch::Tensor* t : {&leaf.means, &leaf.scales, &leaf.rotations, &leaf.opacities, &leaf.sh})
+      *t = t->clone().requires_grad_(true);
+    const RenderResult r =
+        rasterizeGaussians(leaf.means, leaf.scales, leaf.rotations, leaf.opacities, leaf.sh, torch::Tensor(), cam, set);
+    lossOf(r, w).backward();
+    return std::make_pair(r.means2d.grad(), leaf.means.grad());
+  };
+  const auto [m2_abs, means_abs] = run(true);
+  const auto [m2, means_plain] = run(false);
+  raster::GaussianInputs<double> in;
+  in.num_gaussians = n;
+  in.means = s.means.data_ptr<double>();
+  in.scales = s.scales.data_ptr<double>();
+  in.rotations = s.rotations.data_ptr<double>();
+  in.opacities = s.opacities.data_ptr<double>();
+  in.sh = s.sh.data_ptr<double>();
+  const auto o = torch::TensorOptions().dtype(torch::kFloat64);
+  torch::Tensor dm = torch::empty({n, 3}, o), ds = torch::empty({n, 3}, o), dr = torch::empty({n, 4}, o),
+                dop = torch::empty({n, 1}, o), dsh = torch::empty({n, k, 3}, o), dm2 = torch::empty({n, 2}, o);
+  raster::RasterSettings abs_set = settingsFor(0, k);
+  abs_set.abs_means2d_grad = true;
+  raster::backwardCpu<double>(cam, abs_set, in,
+                              {w.color.data_ptr<double>(), w.depth.data_ptr<double>(), w.alpha.data_ptr<double>()},
+                              {dm.data_ptr<double>(), ds.data_ptr<double>(), dr.data_ptr<double>(),
+                               dop.data_ptr<double>(), dsh.data_ptr<double>(), dm2.data_ptr<double>()});
+  EXPECT_TRUE(torch::equal(dm2, m2_abs));
+  EXPECT_FALSE(torch::equal(m2_abs, m2));
+  EXPECT_TRUE(torch::all(m2_abs >= m2.abs() - 1e-12).item<bool>());
+  EXPECT_TRUE(torch::equal(means_abs, means_plain));
+}
+
 TEST(RasterizeFunction, Means2dGradientIsNdcImageGradient) {
   // A Gaussian on the optical axis (x = y = 0) with axis-aligned covariance: there the EWA
   // Jacobian's x/z terms vanish to first order, so dL/dmean_x = dL/du * fx / z only, and the NDC

@@ -268,5 +268,41 @@ TEST(RasterCpuGradientCheckSpecial, Means2dIsThePixelMeanGradientInNdcUnits) {
   EXPECT_NEAR(sum_v, dcy, 1e-5 * std::fabs(dcy) + 1e-8);
 }
 
+// abs_means2d_grad (rule 12, absolute): per axis, the sum over the pixels of |that pixel's contribution|. The
+// contributions are linear in each pixel's output gradient, so pixel p's is the plain (signed) dL_dmeans2d of a
+// backward whose output gradient is zero except at p: the reference is that, one backward per pixel.
+TEST(RasterCpuGradientCheckSpecial, AbsMeans2dIsTheSumOfPerPixelAbsoluteContributions) {
+  const CameraParams cam = makeCamera(19, 14, 22.f, 21.f, 9.3f, 6.8f);  // two partial tiles
+  RasterSettings st;
+  st.background[1] = 0.4f;
+  const Scene<double> s = randomScene(17u, 12, 1, cam, 2.0, 3.5, 0.05, 0.3, 0.2, 0.6);
+  const Loss loss = makeLoss(cam, Output::kAll, 23u);
+  RasterSettings abs_st = st;
+  abs_st.abs_means2d_grad = true;
+  const Grads<double> g_abs = backward(cam, abs_st, s, loss.wc, loss.wd, loss.wa);
+  const Grads<double> g = backward(cam, st, s, loss.wc, loss.wd, loss.wa);
+  const size_t HW = static_cast<size_t>(cam.width) * cam.height, N = static_cast<size_t>(s.size());
+  std::vector<double> ref(2 * N, 0.0), signed_sum(2 * N, 0.0);
+  for (size_t p = 0; p < HW; ++p) {
+    std::vector<double> wc(3 * HW, 0.0), wd(HW, 0.0), wa(HW, 0.0);
+    for (size_t c = 0; c < 3; ++c) wc[c * HW + p] = loss.wc[c * HW + p];
+    wd[p] = loss.wd[p], wa[p] = loss.wa[p];
+    const Grads<double> gp = backward(cam, st, s, wc, wd, wa);
+    for (size_t k = 0; k < 2 * N; ++k) ref[k] += std::fabs(gp.means2d[k]), signed_sum[k] += gp.means2d[k];
+  }
+  int large = 0;
+  for (size_t k = 0; k < 2 * N; ++k) {
+    EXPECT_NEAR(g_abs.means2d[k], ref[k], 1e-9 * (1.0 + ref[k])) << k;
+    EXPECT_NEAR(g.means2d[k], signed_sum[k], 1e-9 * (1.0 + std::fabs(signed_sum[k]))) << k;  // linearity itself
+    EXPECT_GE(g_abs.means2d[k], std::fabs(g.means2d[k]) - 1e-12) << k;
+    large += g_abs.means2d[k] > 2.0 * std::fabs(g.means2d[k]) + 1e-6;
+  }
+  EXPECT_GE(large, 2) << "a scene where pixels pull some means both ways (else the test shows nothing)";
+  // Every other gradient is the same with the switch.
+  EXPECT_EQ(g_abs.means, g.means);
+  EXPECT_EQ(g_abs.opacities, g.opacities);
+  EXPECT_EQ(g_abs.sh, g.sh);
+}
+
 }  // namespace
 }  // namespace geogs::raster::test

@@ -225,6 +225,15 @@ TEST(RasterGpuParity, ShDegrees0To2OddSize) {
   }
 }
 
+// RasterSettings::abs_means2d_grad: dL_dmeans2d is the per-pixel absolute sum (rule 12) on both paths, every other
+// gradient unchanged; the CPU side is checked against one backward per pixel in raster_cpu_tests.
+TEST(RasterGpuParity, AbsMeans2dGradient640x480) {
+  if (!haveGpu()) GTEST_SKIP() << "no CUDA device";
+  HostScene s = makeRandomScene(640, 480, 525.f, 6000, 401);
+  s.settings.abs_means2d_grad = true;
+  expectParityOn(s, 401);
+}
+
 TEST(RasterGpu, EmptySceneRendersBackground) {
   if (!cudaKernelsAvailable()) GTEST_SKIP() << "no CUDA device";
   HostScene s = makeRandomScene(50, 37, 40.f, 0, 1);  // odd size: partial tiles
