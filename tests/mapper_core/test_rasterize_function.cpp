@@ -55,6 +55,18 @@ torch::Tensor lossOf(const RenderResult& r, const Weights& w, Reach reach = Reac
   }
 }
 
+// The CPU reference's view of a double scene (the tensors must outlive it).
+raster::GaussianInputs<double> referenceInputs(const Scene& s) {
+  raster::GaussianInputs<double> in;
+  in.num_gaussians = static_cast<int>(s.means.size(0));
+  in.means = s.means.data_ptr<double>();
+  in.scales = s.scales.data_ptr<double>();
+  in.rotations = s.rotations.data_ptr<double>();
+  in.opacities = s.opacities.data_ptr<double>();
+  in.sh = s.sh.data_ptr<double>();
+  return in;
+}
+
 double lossValue(const Scene& s, const raster::CameraParams& cam, const raster::RasterSettings& set, const Weights& w,
                  Reach reach) {
   torch::NoGradGuard ng;
@@ -132,13 +144,7 @@ TEST(RasterizeFunction, GradientsEqualTheCpuReferenceBackward) {
   lossOf(r, w).backward();
 
   // Direct call of the reference with dL/dcolor = W_c etc.
-  raster::GaussianInputs<double> in;
-  in.num_gaussians = n;
-  in.means = s.means.data_ptr<double>();
-  in.scales = s.scales.data_ptr<double>();
-  in.rotations = s.rotations.data_ptr<double>();
-  in.opacities = s.opacities.data_ptr<double>();
-  in.sh = s.sh.data_ptr<double>();
+  const raster::GaussianInputs<double> in = referenceInputs(s);
   const auto o = torch::TensorOptions().dtype(torch::kFloat64);
   torch::Tensor color = torch::empty({3, kH, kW}, o), depth = torch::empty({1, kH, kW}, o),
                 alpha = torch::empty({1, kH, kW}, o);
@@ -185,13 +191,7 @@ TEST(RasterizeFunction, AbsMeans2dSettingReachesTheBackward) {
   };
   const auto [m2_abs, means_abs] = run(true);
   const auto [m2, means_plain] = run(false);
-  raster::GaussianInputs<double> in;
-  in.num_gaussians = n;
-  in.means = s.means.data_ptr<double>();
-  in.scales = s.scales.data_ptr<double>();
-  in.rotations = s.rotations.data_ptr<double>();
-  in.opacities = s.opacities.data_ptr<double>();
-  in.sh = s.sh.data_ptr<double>();
+  const raster::GaussianInputs<double> in = referenceInputs(s);
   const auto o = torch::TensorOptions().dtype(torch::kFloat64);
   torch::Tensor dm = torch::empty({n, 3}, o), ds = torch::empty({n, 3}, o), dr = torch::empty({n, 4}, o),
                 dop = torch::empty({n, 1}, o), dsh = torch::empty({n, k, 3}, o), dm2 = torch::empty({n, 2}, o);
