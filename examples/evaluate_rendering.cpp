@@ -40,6 +40,7 @@
 #include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "datasets/sequence.h"
+#include "gaussian_mapper/keyframe_store.h"
 #include "gaussian_mapper/ply_io.h"
 #include "system/gt_feeder.h"
 #include "system/image_metrics.h"
@@ -182,10 +183,7 @@ int run(const EvalArgs& args) {
     if (factor > 1) {  // the mapper's training view at this scale: box-filtered frame, intrinsics scaled by 1 / factor
       gt = boxDownsample(gt, factor);
       if (!frame.depth.empty()) frame.depth = boxDownsampleDepth(frame.depth, factor);
-      const PinholeIntrinsics full = intrinsics_u;
-      intrinsics_u = full.scaled(1.0 / factor);
-      intrinsics_u.width = full.width / factor;
-      intrinsics_u.height = full.height / factor;
+      intrinsics_u = mapper::downsampleIntrinsics(intrinsics_u, factor);
     }
     const ImageF render = renderMap(model, est[ei].T_world_cam.inverse(), intrinsics_u, ro);
     const double p = psnr(render, gt), s = ssim(render, gt);

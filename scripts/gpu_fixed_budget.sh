@@ -7,9 +7,7 @@
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399: bash scripts/pack_gpu_data.sh .gpudata
 #                 [development|held-out] (frames 0-199, or 200-399 renumbered from 0)
 #   env: ITERS ("25 50 100 200"), VARIANTS ("baseline geo": any cfg/gaussian_mapper/sevenscenes_<v>.yaml, or one
-#        derived from it as in gpu_realtime_quality.sh: <v>-noed (error-guided densification off), <v>-edfull (ED at
-#        the training resolution, error_guided.max_focal_px: 0), <v>-cX (seeding.cs_coverage: X), <v>-abs
-#        (densification.abs_gradient: true with 4x the file's densify_grad_threshold)), MODES
+#        derived from it: -noed, -edfull, -cX, -abs, see gpu_env.sh's derived_mapper_file), MODES
 #        ("gt": mapping only from ground truth; "gt slam" both), RUNS (2), EVAL_STRIDE (4), LIMIT (s, 560),
 #        SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), BUILD_DIR (build-gpu), OUT ($OUT on the device)
 #   Per mode: $OUT/<mode>/results.jsonl (one row per run, appended as each ends: a call cut short keeps what
@@ -35,16 +33,8 @@ trap 'rm -f "${DERIVED[@]}"' EXIT
 for v in ${VARIANTS:-baseline geo}; do
   f=cfg/gaussian_mapper/sevenscenes_$v.yaml
   [[ -f $f ]] && continue
-  base=${v%-noed}; base=${base%-edfull}; base=${base%-abs}; base=${base%-c[0-9]*}; edits=()
-  if [[ "$v" == *-abs ]]; then
-    perl -pe 's/^(  abs_gradient:) *false/$1 true/; s/^(  densify_grad_threshold:) *([0-9.eE+-]+)/"$1 " . ($2 * 4)/e' \
-      "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$f"; DERIVED+=("$f"); continue
-  fi
-  [[ "$v" == *-noed ]] && edits=(-e 's/^\(  enabled:\) *true/\1 false/')
-  [[ "$v" == *-edfull ]] && edits=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
-  [[ "$v" =~ -c([0-9.]+)$ ]] && edits=(-e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${BASH_REMATCH[1]}/")
-  [[ -f cfg/gaussian_mapper/sevenscenes_$base.yaml && ${#edits[@]} -gt 0 ]] || { echo "unknown variant $v" >&2; exit 2; }
-  sed "${edits[@]}" "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$f"; DERIVED+=("$f")
+  derived_mapper_file "$v" "$f" || exit 2
+  DERIVED+=("$f")
 done
 export OMP_NUM_THREADS=1
 for mode in ${MODES:-gt}; do

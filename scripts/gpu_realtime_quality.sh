@@ -9,10 +9,9 @@
 #     BUILD_DIR  a CUDA build (scripts/gpu_check.sh or gpu_throughput.sh made it in this device call)
 #     DATA_DIR   a folder holding 7scenes-redkitchen-0000-0399 (see gpu_throughput.sh)
 #     CAP        iterations per second of the throttled cells
-#   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; a
-#        name ending in -noed, e.g. geo-noed, is that file with error-guided densification off; -edfull, that
-#        file with ED at the training resolution, error_guided.max_focal_px: 0; -cX, that file with seeding.cs_coverage:
-#        X under every budget (cs_coverage_continuous 0), e.g. geo-c0.95), EVAL_STRIDE (5),
+#   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; or a
+#        file derived from a shipped one, e.g. geo-noed, geo-edfull, geo-c0.95, geo-abs: gpu_env.sh's
+#        derived_mapper_file), EVAL_STRIDE (5),
 #        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones), QUALITY_MODE (slam: full
 #        SLAM; gt: mapping only from ground-truth poses, --gt-poses, the same schedule)
 set -uo pipefail
@@ -34,16 +33,10 @@ BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 
 CFG=/tmp/geogs_cfg_quality; mkdir -p "$CFG"
 for v in $VARIANTS; do
-  # "<variant>-noed": the shipped file with error-guided densification switched off (an experiment, not a file).
-  base=${v%-noed}; base=${base%-edfull}; base=${base%-c[0-9]*}; edits=()
-  [[ "$v" == *-noed ]] && edits=(-e 's/^\(  enabled:\) *true/\1 false/')
-  [[ "$v" == *-edfull ]] && edits=(-e 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/')
-  [[ "$v" =~ -c([0-9.]+)$ ]] && edits=(-e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${BASH_REMATCH[1]}/"
-                                       -e 's/^\(  cs_coverage_continuous:\) *[0-9.]*/\1 0/')
+  derived_mapper_file "$v" "$CFG/${v}_base.yaml" || exit 2  # a shipped file or one derived from it (gpu_env.sh)
   for cap in $CAPS; do
     sed -e 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' -e 's/^\(  budget:\) *[a-z_]*/\1 continuous/' \
-        -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "${edits[@]}" \
-        "cfg/gaussian_mapper/sevenscenes_$base.yaml" > "$CFG/${v}_cap$cap.yaml"
+        -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "$CFG/${v}_base.yaml" > "$CFG/${v}_cap$cap.yaml"
     grep -q "max_iterations_per_second: $cap" "$CFG/${v}_cap$cap.yaml" || { echo "cap key missing in $v" >&2; exit 5; }
   done
 done

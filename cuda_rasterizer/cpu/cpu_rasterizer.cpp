@@ -366,7 +366,7 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
 
   // Per pair: dL/d(u, v, A, B, C, opacity, r, g, b, z).
   // Per (tile, Gaussian): d/d(u, v, conic a, b, c, opacity, r, g, b, z), then sum |d/du|, |d/dv| over the
-  // pixels (rule 12's absolute variant; accumulated always, read only with settings.abs_means2d_grad).
+  // pixels (rule 12's absolute variant; accumulated only with settings.abs_means2d_grad).
   constexpr int kPairGrad = 12;
   std::vector<T> pair_grad(static_cast<size_t>(f.pair_gaussian.size()) * kPairGrad, T(0));
 #pragma omp parallel if (static_cast<int64_t>(f.pair_gaussian.size()) >= kMinPairsForThreads)
@@ -429,8 +429,7 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
         const T du = -g_power * (td.A[j] * dx + td.B[j] * dy), dv = -g_power * (td.C[j] * dy + td.B[j] * dx);
         gr[0] += du;
         gr[1] += dv;
-        gr[10] += std::abs(du);
-        gr[11] += std::abs(dv);
+        if (settings.abs_means2d_grad) gr[10] += std::abs(du), gr[11] += std::abs(dv);
         gr[2] += T(-0.5) * g_power * dx * dx;
         gr[3] += -g_power * dx * dy;
         gr[4] += T(-0.5) * g_power * dy * dy;
