@@ -15,22 +15,31 @@ full_res_mapper_files() {
 }
 
 # derived_mapper_file VARIANT OUT: cfg/gaussian_mapper/sevenscenes_<VARIANT>.yaml into OUT; a VARIANT that is no
-# shipped file may be one derived from one (an experiment, not a file): <v>-noed (error-guided densification off),
-# <v>-edfull (ED at the training resolution, error_guided.max_focal_px: 0), <v>-cX (seeding.cs_coverage: X under
-# every budget, cs_coverage_continuous 0), <v>-abs (densification.abs_gradient: true with 4x the file's
-# densify_grad_threshold). Returns 2 for an unknown variant.
+# shipped file may be one derived from one (an experiment, not a file) by suffixes, applied left to right:
+# -noed (error-guided densification off), -edfull (ED at the training resolution, error_guided.max_focal_px: 0),
+# -cX (seeding.cs_coverage: X under every budget, cs_coverage_continuous 0), -abs (densification.abs_gradient:
+# true with 4x the file's densify_grad_threshold), -knn (seeding.scale_rule: knn, the baseline's seed scales: no
+# CS), -notpd (densification.transmittance_preserving: false); e.g. geo-knn-noed = the baseline + TPD.
+# Returns 2 for an unknown variant.
 derived_mapper_file() {
-  local v=$1 out=$2 dir=cfg/gaussian_mapper
-  if [[ -f $dir/sevenscenes_$v.yaml ]]; then cp "$dir/sevenscenes_$v.yaml" "$out"; return 0; fi
-  local base=${v%-noed}; base=${base%-edfull}; base=${base%-abs}; base=${base%-c[0-9]*}
-  [[ -f $dir/sevenscenes_$base.yaml ]] || { echo "unknown variant $v" >&2; return 2; }
-  case $v in
-    *-noed) sed 's/^\(  enabled:\) *true/\1 false/' "$dir/sevenscenes_$base.yaml" > "$out" ;;
-    *-edfull) sed 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/' "$dir/sevenscenes_$base.yaml" > "$out" ;;
-    *-abs) perl -pe 's/^(  abs_gradient:) *false/$1 true/; s/^(  densify_grad_threshold:) *([0-9.eE+-]+)/"$1 " . ($2 * 4)/e' \
-             "$dir/sevenscenes_$base.yaml" > "$out" ;;
-    *) [[ "$v" =~ -c([0-9.]+)$ ]] || { echo "unknown variant $v" >&2; return 2; }
-       sed -e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${BASH_REMATCH[1]}/" -e 's/^\(  cs_coverage_continuous:\) *[0-9.]*/\1 0/' \
-         "$dir/sevenscenes_$base.yaml" > "$out" ;;
-  esac
+  local v=$1 out=$2 dir=cfg/gaussian_mapper base=$1 edits=()
+  while [[ ! -f $dir/sevenscenes_$base.yaml ]]; do
+    if [[ $base =~ ^(.+)-(noed|edfull|abs|knn|notpd|c[0-9.]+)$ ]]; then
+      edits=("${BASH_REMATCH[2]}" "${edits[@]}"); base=${BASH_REMATCH[1]}
+    else
+      echo "unknown variant $v" >&2; return 2
+    fi
+  done
+  cp "$dir/sevenscenes_$base.yaml" "$out"
+  local e
+  for e in "${edits[@]}"; do
+    case $e in
+      noed) sed -i 's/^\(  enabled:\) *true/\1 false/' "$out" ;;
+      edfull) sed -i 's/^\(  max_focal_px:\) *[0-9.]*/\1 0/' "$out" ;;
+      abs) perl -pi -e 's/^(  abs_gradient:) *false/$1 true/; s/^(  densify_grad_threshold:) *([0-9.eE+-]+)/"$1 " . ($2 * 4)/e' "$out" ;;
+      knn) sed -i 's/^\(  scale_rule:\) *camera_aware/\1 knn/' "$out" ;;
+      notpd) sed -i 's/^\(  transmittance_preserving:\) *true/\1 false/' "$out" ;;
+      c*) sed -i -e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${e#c}/" -e 's/^\(  cs_coverage_continuous:\) *[0-9.]*/\1 0/' "$out" ;;
+    esac
+  done
 }

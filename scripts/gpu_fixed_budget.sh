@@ -7,7 +7,7 @@
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399: bash scripts/pack_gpu_data.sh .gpudata
 #                 [development|held-out] (frames 0-199, or 200-399 renumbered from 0)
 #   env: ITERS ("25 50 100 200"), VARIANTS ("baseline geo": any cfg/gaussian_mapper/sevenscenes_<v>.yaml, or one
-#        derived from it: -noed, -edfull, -cX, -abs, see gpu_env.sh's derived_mapper_file), MODES
+#        derived from it by suffixes: -noed, -edfull, -cX, -abs, -knn, -notpd, see gpu_env.sh), MODES
 #        ("gt": mapping only from ground truth; "gt slam" both), RUNS (2), EVAL_STRIDE (4), LIMIT (s, 560),
 #        SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), BUILD_DIR (build-gpu), OUT ($OUT on the device)
 #   Per mode: $OUT/<mode>/results.jsonl (one row per run, appended as each ends: a call cut short keeps what

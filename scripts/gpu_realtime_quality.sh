@@ -10,7 +10,7 @@
 #     DATA_DIR   a folder holding 7scenes-redkitchen-0000-0399 (see gpu_throughput.sh)
 #     CAP        iterations per second of the throttled cells
 #   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; or a
-#        file derived from a shipped one, e.g. geo-noed, geo-edfull, geo-c0.95, geo-abs: gpu_env.sh's
+#        file derived from a shipped one, e.g. geo-noed, geo-c0.95, geo-knn-noed: gpu_env.sh's
 #        derived_mapper_file), EVAL_STRIDE (5),
 #        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones), QUALITY_MODE (slam: full
 #        SLAM; gt: mapping only from ground-truth poses, --gt-poses, the same schedule)
