@@ -54,6 +54,15 @@ std::vector<std::pair<size_t, size_t>> associateTimestamps(const std::vector<dou
   return matches;
 }
 
+std::vector<std::optional<Eigen::Isometry3d>> posesAtTimestamps(const Trajectory& poses,
+                                                                const std::vector<double>& timestamps, double max_dt) {
+  std::vector<double> stamps(poses.size());
+  for (size_t j = 0; j < poses.size(); ++j) stamps[j] = poses[j].timestamp;
+  std::vector<std::optional<Eigen::Isometry3d>> out(timestamps.size());
+  for (const auto& [i, j] : associateTimestamps(timestamps, stamps, max_dt)) out[i] = poses[j].T_world_cam;
+  return out;
+}
+
 Alignment alignPoints(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst, bool with_scale) {
   if (src.cols() != dst.cols())
     throwInputError("alignPoints", "point counts", std::to_string(src.cols()) + " vs " + std::to_string(dst.cols()),

@@ -7,6 +7,7 @@
 
 #include <Eigen/Geometry>
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -22,6 +23,12 @@ namespace geogs {
 std::vector<std::pair<size_t, size_t>> associateTimestamps(const std::vector<double>& first,
                                                            const std::vector<double>& second, double max_dt,
                                                            double offset = 0.0);
+
+/// The pose of `poses` at each of `timestamps` by associateTimestamps(timestamps, poses' timestamps, max_dt): one pose
+/// at most per timestamp and per sample, nullopt where none is within max_dt. Mapping only from a given trajectory
+/// (--poses) reads each frame's pose this way; a run's own trajectory files stamp every frame with its own timestamp.
+std::vector<std::optional<Eigen::Isometry3d>> posesAtTimestamps(const Trajectory& poses,
+                                                                const std::vector<double>& timestamps, double max_dt);
 
 /// Least-squares alignment dst ~= s * R * src + t of corresponding 3D points (columns).
 struct Alignment {

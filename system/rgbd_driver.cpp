@@ -1,5 +1,6 @@
 #include "system/rgbd_driver.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -41,8 +42,34 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   sys.gt_feeder.seed_stride = args.seed_stride;
   sys.gt_feeder.seeding = args.gt_seeding == "grid" ? GtSeeding::kGrid : GtSeeding::kOrb;
   sys.final_keyframe_min_gap = args.closing_keyframe_gap;
-  if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth())
-    throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none");
+  // --poses: each frame's pose from the given trajectory, read and matched before anything is written.
+  std::optional<std::vector<std::optional<Eigen::Isometry3d>>> given_poses;
+  if (!args.poses_file.empty()) {
+    const Trajectory file_poses = readTumTrajectory(args.poses_file);
+    const std::vector<double> stamps = seq->timestamps();
+    given_poses = posesAtTimestamps(file_poses, stamps, kPosesFileMaxDt);
+    const auto matched = std::count_if(given_poses->begin(), given_poses->end(), [](const auto& p) { return p.has_value(); });
+    if (matched == 0)
+      throwInputError(args.poses_file, "poses", std::to_string(file_poses.size()) + " at t = " +
+                      std::to_string(file_poses.front().timestamp) + " .. " + std::to_string(file_poses.back().timestamp),
+                      "must include a frame of " + args.sequence_dir + " (t = " + std::to_string(stamps.front()) + " .. " +
+                      std::to_string(stamps.back()) + ") within 1 ms of its timestamp");
+    const size_t used = args.max_frames > 0 ? std::min<size_t>(static_cast<size_t>(args.max_frames), stamps.size())
+                                            : stamps.size();  // the frames this run reads
+    const auto missing = std::count_if(given_poses->begin(), given_poses->begin() + static_cast<std::ptrdiff_t>(used),
+                                       [](const auto& p) { return !p.has_value(); });
+    if (missing > 0)
+      std::fprintf(stderr, "note: %s has no pose for %lld of the %zu frames: they are skipped\n", args.poses_file.c_str(),
+                   static_cast<long long>(missing), used);
+  } else if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth()) {
+    throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none (or give --poses)");
+  }
+  // Frame i as the system sees it: with --poses its pose is the file's (or none), not the ground truth.
+  auto loadFrame = [&seq, &given_poses](int64_t i) {
+    Frame f = seq->frame(static_cast<size_t>(i));
+    if (given_poses) f.T_world_cam = (*given_poses)[static_cast<size_t>(i)];
+    return f;
+  };
 
   // One read of the camera file (with its --set overrides) for the tracker; the loader read the same file with the
   // same overrides for the intrinsics. Mapping only with ORB seeding takes the tracker's extractor settings and
@@ -135,7 +162,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   const bool pipelined = args.frame_pipeline && !args.realtime && !args.deterministic;
   std::optional<OrderedPrefetcher<PreparedFrame>> ahead;
   if (pipelined)
-    ahead.emplace([&system, &seq](int64_t i) { return system.prepareFrame(seq->frame(static_cast<size_t>(i))); }, 0,
+    ahead.emplace([&system, &loadFrame](int64_t i) { return system.prepareFrame(loadFrame(i)); }, 0,
                   total, framePipelineDepth());
   for (int64_t i = 0; i < total; ++i) {
     if (stopRequested()) {
@@ -154,7 +181,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
       if (pipelined) {
         prepared = ahead->next();
       } else {
-        prepared.frame = seq->frame(static_cast<size_t>(i));
+        prepared.frame = loadFrame(i);
         if (args.realtime) pacer.waitFor(prepared.frame.timestamp);
       }
       const FrameOutcome outcome = system.processFrame(prepared.frame, intrinsics, std::move(prepared.features));
@@ -190,6 +217,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   RunSummary s;
   s.dataset = toString(format);
   s.sequence_dir = args.sequence_dir;
+  if (!args.poses_file.empty()) s.poses_file = std::filesystem::absolute(args.poses_file).string();
   s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
   s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
   s.mapper_overrides = args.mapper_overrides;
@@ -247,7 +275,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
               "frame; blank or textureless images, a depth of 0 everywhere or a wrong RGBD.DepthMapFactor in " +
               args.camera_yaml + " do this)";
   }
-  if (sys.mode != SystemMode::kMappingGtPoses && seq->hasGroundTruth()) {
+  // Mapping only from the ground truth has no ATE to report (zero by construction); from --poses it is that file's.
+  if ((sys.mode != SystemMode::kMappingGtPoses || given_poses) && seq->hasGroundTruth()) {
     const Trajectory est = system.cameraTrajectory();
     try {
       const TrajectoryEvalResult ev = evaluateTrajectory(seq->groundTruth(), est);

@@ -48,6 +48,8 @@ void RunArgs::Check() const {
   if (viewer_screenshot_frame < -1) throwInputError(where, "viewer_screenshot_frame", viewer_screenshot_frame, "must be >= 0");
   if (gt_poses && no_mapping)
     throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
+  if (!poses_file.empty() && !gt_poses)
+    throwInputError(where, "poses", poses_file, "needs --gt-poses (the poses of mapping only; a SLAM run estimates its own)");
 }
 
 namespace {
@@ -74,6 +76,10 @@ struct RunCli {
     app.add_flag("--deterministic", r.deterministic, "single-threaded tracking, fixed mapping budget, seeded sampling");
     app.add_flag("--no-mapping", r.no_mapping, "tracking only");
     app.add_flag("--gt-poses", r.gt_poses, "mapping only from ground-truth poses (every K-th frame a keyframe)");
+    app.add_option("--poses", r.poses_file,
+                   "--gt-poses: the frames' poses from this TUM trajectory (timestamp tx ty tz qx qy qz qw, e.g. a SLAM "
+                   "run's CameraTrajectory_TUM.txt) instead of the ground truth; frames without a pose within 1 ms of "
+                   "their timestamp are skipped");
     app.add_flag("--no-frame-pipeline{false}", r.frame_pipeline,
                  "read and extract each frame only when it is tracked (default: the next one is prepared meanwhile)");
     app.add_option("--device", r.device, "Gaussian mapper device: cpu or cuda")->capture_default_str();

@@ -1,7 +1,7 @@
 // Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd), on CLI11: `--help`
 // is generated from the option declarations in run_args.cpp.
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
-//   [--deterministic] [--no-mapping] [--gt-poses] [--device cpu|cuda] [--max-frames N]
+//   [--deterministic] [--no-mapping] [--gt-poses [--poses FILE]] [--device cpu|cuda] [--max-frames N]
 //   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--set key=value]... [--closing-keyframe-gap N] [--profile]
 //   [--overwrite] [--quiet]
 //   [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]
@@ -14,6 +14,10 @@
 
 namespace geogs::system {
 
+/// --poses: a frame takes the pose whose timestamp is within this many seconds of its own (trajectory files store
+/// 6 decimals; 1 ms is far below any sensor's frame interval).
+constexpr double kPosesFileMaxDt = 1e-3;
+
 struct RunArgs {
   std::string camera_yaml;   ///< tracker settings (ORB-SLAM3 style camera + ORB parameters)
   std::string mapper_yaml;   ///< Gaussian mapper options
@@ -24,6 +28,11 @@ struct RunArgs {
   bool deterministic = false;  ///< tracker without threads + mapper fixed budget and seeded sampling
   bool no_mapping = false;     ///< tracking only (no Gaussian mapper)
   bool gt_poses = false;       ///< mapping only, keyframes from the ground-truth poses (no tracking)
+  /// --gt-poses: the frames' poses from this TUM trajectory (e.g. a SLAM run's CameraTrajectory_TUM.txt, or
+  /// poses from COLMAP) instead of the dataset's ground truth, each frame's at its timestamp (within
+  /// kPosesFileMaxDt); a frame it has no pose for is skipped, as a frame without ground truth is. Empty: the
+  /// ground truth. The ATE in summary.json is then this trajectory's against the ground truth, where there is one.
+  std::string poses_file;
   /// Read the next frame and extract its ORB features on a worker while this one is tracked (ignored with
   /// --realtime and --deterministic); --no-frame-pipeline clears it.
   bool frame_pipeline = true;

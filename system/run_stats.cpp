@@ -76,7 +76,8 @@ void ResourceLog::write(const std::string& path) const {
 std::string RunSummary::toJson(bool pretty) const {
   JsonWriter w(pretty);
   w.beginObject();
-  w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("camera_yaml", camera_yaml);
+  w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("poses_file", poses_file);
+  w.field("camera_yaml", camera_yaml);
   w.field("mapper_yaml", mapper_yaml);
   w.field("effective_camera_yaml", effective_camera_yaml).field("effective_mapper_yaml", effective_mapper_yaml);
   w.key("mapper_overrides").beginArray();

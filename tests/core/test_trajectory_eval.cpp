@@ -98,6 +98,34 @@ TEST(Associate, MatchesLiteralAssociatePy) {
   EXPECT_THROW(associateTimestamps({1.0}, {1.0}, 0.0), InputError);
 }
 
+TEST(PosesAtTimestamps, EachFrameTakesTheSampleAssociatedWithItsOwnTimestamp) {
+  // Samples at 30 Hz stamped with 6 decimals (as trajectory files store them), one frame missing, one sample far off.
+  Trajectory poses;
+  for (int i = 0; i < 10; ++i) {
+    if (i == 4) continue;
+    StampedPose p;
+    p.timestamp = std::round(i / 30.0 * 1e6) / 1e6;
+    p.T_world_cam = Eigen::Translation3d(i, 2.0 * i, 0) * Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ());
+    poses.push_back(p);
+  }
+  std::vector<double> frames;
+  for (int i = 0; i < 10; ++i) frames.push_back(i / 30.0);
+  frames.push_back(5.0);  // no sample near it
+  const auto got = posesAtTimestamps(poses, frames, 1e-3);
+  ASSERT_EQ(got.size(), frames.size());
+  for (int i = 0; i < 10; ++i) {
+    if (i == 4) {
+      EXPECT_FALSE(got[i].has_value()) << "frame 4 has no sample within 1 ms (its neighbours are 33 ms away)";
+      continue;
+    }
+    ASSERT_TRUE(got[i].has_value()) << i;
+    EXPECT_DOUBLE_EQ(got[i]->translation().x(), i);
+    EXPECT_DOUBLE_EQ(got[i]->translation().y(), 2.0 * i);
+  }
+  EXPECT_FALSE(got[10].has_value());
+  EXPECT_TRUE(posesAtTimestamps({}, frames, 1e-3)[0] == std::nullopt);
+}
+
 TEST(Align, RecoversRigidAndSimilarityTransformsLikeEigenUmeyama) {
   std::mt19937 rng(11);
   std::normal_distribution<double> N(0, 1);

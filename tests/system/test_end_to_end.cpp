@@ -5,6 +5,8 @@
 // Ctrl-C run and bad input.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/file.h>
@@ -27,6 +29,7 @@
 #include "tests/support/shell.h"
 #include "core/image_io.h"
 #include "core/json.h"
+#include "core/trajectory_io.h"
 
 
 namespace fs = std::filesystem;
@@ -189,6 +192,67 @@ TEST_F(EndToEnd, MappingOnlyFromGroundTruthRendersHeldOutViews) {
   const std::string j1 = lastLine(e1.output);
   EXPECT_GT(jsonNumberField(j, "psnr_non_keyframes").value_or(0), jsonNumberField(j1, "psnr_non_keyframes").value_or(99) + 2.0)
       << "trained: " << j << "\n1 iteration/keyframe: " << j1;
+}
+
+TEST_F(EndToEnd, MappingOnlyFromAGivenTrajectoryUsesItsPoses) {
+  // Reference: mapping only from the ground truth. Then the same from trajectory files holding that ground truth in
+  // other world frames (a rigid change of coordinates, as a SLAM run's or COLMAP's poses are): the run must take the
+  // file's poses, report the file's ATE against the ground truth (zero after the rigid alignment), and render as the
+  // reference does, a world frame being a choice that changes no image.
+  const std::string common = " --gt-poses --keyframe-every " + std::to_string(kGtKeyframeEvery) +
+                             " --gt-seeding grid --seed-stride 16 --deterministic --quiet --max-frames 36";
+  const ShellResult ref = shell(kBin + "tum_rgbd " + args("gt_ref") + common);
+  ASSERT_EQ(ref.rc, 0) << ref.output;
+  const geogs::Trajectory gt = geogs::readTumTrajectory((root_ / "gt_ref" / "CameraTrajectory_TUM.txt").string());
+  ASSERT_EQ(gt.size(), 36u);
+  auto psnrOf = [](const fs::path& run) {
+    const ShellResult e = shell(kBin + "evaluate_rendering " + run.string() + " " + (root_ / "seq").string() + " --strips 0");
+    EXPECT_EQ(e.rc, 0) << e.output;
+    return jsonNumberField(lastLine(e.output), "psnr").value_or(0);
+  };
+  auto runWith = [&](const std::string& name, const Eigen::Isometry3d& S, int drop_frame) {
+    geogs::Trajectory moved = gt;
+    for (geogs::StampedPose& p : moved) p.T_world_cam = S * p.T_world_cam;
+    if (drop_frame >= 0) moved.erase(moved.begin() + drop_frame);
+    geogs::writeTumTrajectory((root_ / (name + "_TUM.txt")).string(), moved);
+    const ShellResult r = shell(kBin + "tum_rgbd " + args(name) + common + " --poses " + (root_ / (name + "_TUM.txt")).string());
+    EXPECT_EQ(r.rc, 0) << r.output;
+    return std::make_pair(moved, r.output);
+  };
+  const double psnr_ref = psnrOf(root_ / "gt_ref");
+  EXPECT_GT(psnr_ref, 18.0);
+  // A shift of the world: every step of the mapper is the same but for the rounding of shifted means; measured
+  // 0.001 dB from the reference.
+  runWith("gt_shifted", Eigen::Isometry3d(Eigen::Translation3d(0.5, -1.25, 2.0)), -1);
+  EXPECT_NEAR(psnrOf(root_ / "gt_shifted"), psnr_ref, 0.01);
+  // A rotated and shifted world without frame 5's pose: that frame is skipped (it is no keyframe: 5 % 12 != 0).
+  const Eigen::Isometry3d S = Eigen::Translation3d(0.5, -1.25, 2.0) * Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ());
+  const auto [moved, output] = runWith("gt_given", S, 5);
+  EXPECT_NE(output.find("has no pose for 1 of the 36 frames"), std::string::npos) << output;
+  const geogs::Trajectory used = geogs::readTumTrajectory((root_ / "gt_given" / "CameraTrajectory_TUM.txt").string());
+  ASSERT_EQ(used.size(), moved.size());
+  for (size_t i = 0; i < used.size(); ++i) {
+    EXPECT_NEAR(used[i].timestamp, moved[i].timestamp, 1e-6);
+    // Both files hold 9 decimals: a pose read and written again agrees to their last digit.
+    EXPECT_LT((used[i].T_world_cam.matrix() - moved[i].T_world_cam.matrix()).cwiseAbs().maxCoeff(), 5e-9) << i;
+  }
+  const std::string summary = readFile(root_ / "gt_given" / "summary.json");
+  EXPECT_EQ(jsonStringField(summary, "poses_file").value_or(""), (root_ / "gt_given_TUM.txt").string());
+  EXPECT_LT(jsonNumberField(summary, "ate_rmse_m").value_or(1), 1e-6) << summary;
+  EXPECT_EQ(jsonNumberField(summary, "keyframes").value_or(0), 3) << summary;
+  // Rotated, the quaternions' per-component Adam steps are not those of the reference (Adam is not invariant to a
+  // rotation of coordinates), and the mean is over 35 frames: measured 0.04 dB (0.02 with every frame).
+  EXPECT_NEAR(psnrOf(root_ / "gt_given"), psnr_ref, 0.1);
+  // A file whose timestamps match no frame is refused before any output, naming the file and the rule.
+  geogs::Trajectory late = moved;
+  for (geogs::StampedPose& p : late) p.timestamp += 1000.0;
+  const fs::path late_file = root_ / "late_TUM.txt";
+  geogs::writeTumTrajectory(late_file.string(), late);
+  const ShellResult bad = shell(kBin + "tum_rgbd " + args("gt_late") + common + " --poses " + late_file.string());
+  EXPECT_EQ(bad.rc, 2) << bad.output;
+  EXPECT_NE(bad.output.find(late_file.string() + ": poses = 35 at t = "), std::string::npos) << bad.output;
+  EXPECT_NE(bad.output.find("within 1 ms"), std::string::npos) << bad.output;
+  EXPECT_FALSE(fs::exists(root_ / "gt_late" / "summary.json"));
 }
 
 TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {

@@ -115,13 +115,17 @@ TEST(RunArgs, RejectsBadInputNamingTheProblem) {
             std::string::npos);
   EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--no-mapping"}); }).find("gt_poses"),
             std::string::npos);
+  const std::string poses = inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--poses", "traj.txt"}); });
+  EXPECT_NE(poses.find("poses = traj.txt"), std::string::npos) << poses;
+  EXPECT_NE(poses.find("--gt-poses"), std::string::npos) << poses;
+  EXPECT_EQ(parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--poses", "traj.txt"}).poses_file, "traj.txt");
   bool help = false;
   parseRunArgs({"--help"}, &help);
   EXPECT_TRUE(help);
   // The usage is generated from the options: every flag the parser takes is in it.
   const std::string usage = runUsage("tum_rgbd");
   for (const char* flag : {"--association", "--realtime", "--deterministic", "--no-mapping", "--gt-poses",
-                           "--no-frame-pipeline", "--device",
+                           "--poses", "--no-frame-pipeline", "--device",
                            "--max-frames", "--keyframe-every", "--gt-seeding", "--seed-stride",
                            "--iterations-per-keyframe", "--set", "--help-mapper", "--closing-keyframe-gap", "--profile",
                            "--overwrite", "--quiet", "--viewer", "--viewer-size", "--viewer-camera",
@@ -147,10 +151,11 @@ TEST(RunSummary, JsonHasEveryReportedField) {
   s.wall_seconds = 7.25;
   s.peak_memory_bytes = 3u << 20;
   s.ate_rmse_m = 0.0123;
+  s.poses_file = "/data/slam_run/CameraTrajectory_TUM.txt";
   const std::string j = s.toJson();
   for (const char* key : {"\"frames\": 120", "\"keyframes\": 12", "\"gaussians\": 34567", "\"tracking_fps\": 25.5",
                           "\"mapping_iterations\": 900", "\"wall_time_s\": 7.25", "\"peak_memory_mb\": 3",
-                          "\"ate_rmse_m\": 0.0123"})
+                          "\"ate_rmse_m\": 0.0123", "\"poses_file\": \"/data/slam_run/CameraTrajectory_TUM.txt\""})
     EXPECT_NE(j.find(key), std::string::npos) << key << " missing in\n" << j;
   EXPECT_NE(inputErrorOf([&] { s.write("/nonexistent-dir/summary.json"); }).find("/nonexistent-dir"), std::string::npos);
 }
