@@ -48,16 +48,16 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     const Trajectory file_poses = readTumTrajectory(args.poses_file);
     const std::vector<double> stamps = seq->timestamps();
     given_poses = posesAtTimestamps(file_poses, stamps, kPosesFileMaxDt);
-    const auto matched = std::count_if(given_poses->begin(), given_poses->end(), [](const auto& p) { return p.has_value(); });
-    if (matched == 0)
-      throwInputError(args.poses_file, "poses", std::to_string(file_poses.size()) + " at t = " +
-                      std::to_string(file_poses.front().timestamp) + " .. " + std::to_string(file_poses.back().timestamp),
-                      "must include a frame of " + args.sequence_dir + " (t = " + std::to_string(stamps.front()) + " .. " +
-                      std::to_string(stamps.back()) + ") within 1 ms of its timestamp");
     const size_t used = args.max_frames > 0 ? std::min<size_t>(static_cast<size_t>(args.max_frames), stamps.size())
                                             : stamps.size();  // the frames this run reads
     const auto missing = std::count_if(given_poses->begin(), given_poses->begin() + static_cast<std::ptrdiff_t>(used),
                                        [](const auto& p) { return !p.has_value(); });
+    if (missing == static_cast<std::ptrdiff_t>(used))
+      throwInputError(args.poses_file, "poses", std::to_string(file_poses.size()) + " at t = " +
+                      std::to_string(file_poses.front().timestamp) + " .. " + std::to_string(file_poses.back().timestamp),
+                      "must include a frame of the " + std::to_string(used) + " read from " + args.sequence_dir +
+                      " (t = " + std::to_string(stamps.front()) + " .. " + std::to_string(stamps[used - 1]) +
+                      ") within 1 ms of its timestamp");
     if (missing > 0)
       std::fprintf(stderr, "note: %s has no pose for %lld of the %zu frames: they are skipped\n", args.poses_file.c_str(),
                    static_cast<long long>(missing), used);
