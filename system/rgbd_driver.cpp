@@ -45,7 +45,9 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   // --poses: each frame's pose from the given trajectory, read and matched before anything is written.
   std::optional<std::vector<std::optional<Eigen::Isometry3d>>> given_poses;
   if (!args.poses_file.empty()) {
-    const Trajectory file_poses = readTumTrajectory(args.poses_file);
+    TrajectoryReadOptions read_options;
+    read_options.require_sorted = false;  // exports (COLMAP's images.txt turned into TUM lines) need not be in time order
+    const Trajectory file_poses = readTumTrajectory(args.poses_file, read_options);
     const std::vector<double> stamps = seq->timestamps();
     given_poses = posesAtTimestamps(file_poses, stamps, kPosesFileMaxDt);
     const size_t used = args.max_frames > 0 ? std::min<size_t>(static_cast<size_t>(args.max_frames), stamps.size())

@@ -29,8 +29,8 @@ struct RunArgs {
   bool no_mapping = false;     ///< tracking only (no Gaussian mapper)
   bool gt_poses = false;       ///< mapping only, keyframes from the ground-truth poses (no tracking)
   /// --gt-poses: the frames' poses from this TUM trajectory (e.g. a SLAM run's CameraTrajectory_TUM.txt, or
-  /// poses from COLMAP) instead of the dataset's ground truth, each frame's at its timestamp (within
-  /// kPosesFileMaxDt); a frame it has no pose for is skipped, as a frame without ground truth is. Empty: the
+  /// poses from COLMAP; in any line order) instead of the dataset's ground truth, each frame's at its timestamp
+  /// (within kPosesFileMaxDt); a frame it has no pose for is skipped, as a frame without ground truth is. Empty: the
   /// ground truth. The ATE in summary.json is then this trajectory's against the ground truth, where there is one.
   std::string poses_file;
   /// Read the next frame and extract its ORB features on a worker while this one is tracked (ignored with

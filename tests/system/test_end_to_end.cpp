@@ -214,7 +214,8 @@ TEST_F(EndToEnd, MappingOnlyFromAGivenTrajectoryUsesItsPoses) {
     geogs::Trajectory moved = gt;
     for (geogs::StampedPose& p : moved) p.T_world_cam = S * p.T_world_cam;
     if (drop_frame >= 0) moved.erase(moved.begin() + drop_frame);
-    geogs::writeTumTrajectory((root_ / (name + "_TUM.txt")).string(), moved);
+    // Written newest first: a file need not be in time order (exports often are not).
+    geogs::writeTumTrajectory((root_ / (name + "_TUM.txt")).string(), geogs::Trajectory(moved.rbegin(), moved.rend()));
     const ShellResult r = shell(kBin + "tum_rgbd " + args(name) + common + " --poses " + (root_ / (name + "_TUM.txt")).string());
     EXPECT_EQ(r.rc, 0) << r.output;
     return std::make_pair(moved, r.output);
