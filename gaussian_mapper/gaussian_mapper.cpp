@@ -340,12 +340,8 @@ void GaussianMapper::trainOneIteration() {
       visibility = pass.visibility;
       timer.lap(MapperStage::kBackward);
     } else {
-      raster::RasterSettings settings;
-      settings.sh_degree = model_.activeShDegree();
-      const std::array<float, 3> bg = background(options_);
-      for (int c = 0; c < 3; ++c) settings.background[c] = bg[static_cast<size_t>(c)];
-      settings.abs_means2d_grad = options_.densification.abs_gradient;
-      RenderResult r = model_.render(cam, settings);
+      RenderResult r =
+          model_.render(cam, model_.renderSettings(background(options_), options_.densification.abs_gradient));
       timer.lap(MapperStage::kForward);
       // The CUDA forward synchronises its stream once (it sizes the sort buffer), so the copy the previous
       // log row queued on that stream has landed.

@@ -402,10 +402,7 @@ RawRenderPass GaussianModel::renderPass(const raster::CameraParams& camera, cons
                                         bool abs_means2d_grad) const {
   if (!trainsWithoutAutograd())
     throwInputError("GaussianModel::renderPass", "model", device_, "must be float32 on CUDA without the smoothing filter");
-  raster::RasterSettings s;
-  s.sh_degree = active_sh_degree_;
-  for (int c = 0; c < 3; ++c) s.background[c] = background[static_cast<size_t>(c)];
-  s.abs_means2d_grad = abs_means2d_grad;
+  const raster::RasterSettings s = renderSettings(background, abs_means2d_grad);
   std::array<torch::Tensor, 6> raw;
   for (size_t i = 0; i < raw.size(); ++i) raw[i] = params_[kRawOrder[i]];
   return RawRenderPass(raw, camera, s);
@@ -474,11 +471,16 @@ RenderResult GaussianModel::render(const raster::CameraParams& camera, const ras
   return rasterizeGaussians(means(), renderScales(), rotations(), renderOpacities(), shs(), torch::Tensor(), camera, s);
 }
 
-RenderResult GaussianModel::render(const raster::CameraParams& camera, const std::array<float, 3>& background) const {
+raster::RasterSettings GaussianModel::renderSettings(const std::array<float, 3>& background, bool abs_means2d_grad) const {
   raster::RasterSettings s;
   s.sh_degree = active_sh_degree_;
   for (int c = 0; c < 3; ++c) s.background[c] = background[static_cast<size_t>(c)];
-  return render(camera, s);
+  s.abs_means2d_grad = abs_means2d_grad;
+  return s;
+}
+
+RenderResult GaussianModel::render(const raster::CameraParams& camera, const std::array<float, 3>& background) const {
+  return render(camera, renderSettings(background));
 }
 
 RenderResult render(const GaussianModel& model, const raster::CameraParams& camera, const raster::RasterSettings& settings) {

@@ -205,6 +205,9 @@ class GaussianModel {
   RenderResult render(const raster::CameraParams& camera, const raster::RasterSettings& settings) const;
   /// Same with the active SH degree and the given background.
   RenderResult render(const raster::CameraParams& camera, const std::array<float, 3>& background = {0, 0, 0}) const;
+  /// The settings render() and renderPass() use: the active SH degree, `background`, and with abs_means2d_grad the
+  /// backward's dL/dmeans2d as the per-pixel absolute sum (raster rule 12). shCoeffs() is filled in at render time.
+  raster::RasterSettings renderSettings(const std::array<float, 3>& background, bool abs_means2d_grad = false) const;
 
  private:
   void setParam(ParamGroup g, torch::Tensor value);  // detaches, sets requires_grad

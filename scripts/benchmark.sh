@@ -18,6 +18,8 @@
 #          [--device cpu|cuda] [--mode slam|gt] [--datasets synthetic,sevenscenes,tum,replica]
 #          [--max-frames N] [--iters "50 100 200 300"] [--iter-scenes "a b"] [--iter-runs N]
 #          [--variants "baseline tpd_cs tpd_cs_ed geo"] [--scenes "synthetic_loop 7s_redkitchen"]
+#          (a variant that is no shipped file may be one derived from one by suffixes, e.g. geo-knn or geo-c0.4665:
+#          scripts/mapper_variants.sh; written under <out>/cfg/derived/)
 #          [--synthetic-frames N] [--synthetic-size WxH] [--deterministic] [--extra "ARGS"] [--eval-stride S]
 #          [--budget continuous|fixed]   (main tables only; continuous: Photo-SLAM's schedule, the paper's main
 #          tables: train while frames arrive at their recorded rate (--realtime); the shipped files'
@@ -36,6 +38,7 @@
 set -uo pipefail
 
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+source "$ROOT/scripts/mapper_variants.sh"  # derived_mapper_file
 BUILD_DIR="$ROOT/build"
 OUT=""
 DATA_DIR="${GEOGS_DATA_DIR:-$ROOT/data}"
@@ -184,8 +187,13 @@ run_one() {
   local mapper="$ROOT/cfg/gaussian_mapper/${prefix}_${variant}.yaml"
   local rundir="$OUT/runs/$tag/$name/$variant${iters:+_it$iters}/run$run"
   TOTAL=$((TOTAL + 1))
-  if [[ ! -f "$mapper" ]]; then
-    echo "missing $mapper: $name/$variant skipped" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
+  if [[ ! -f "$mapper" ]]; then  # an experiment derived from a shipped file, or nothing
+    local derived="$OUT/cfg/derived/${prefix}_${variant}.yaml"
+    mkdir -p "$OUT/cfg/derived"
+    if ! derived_mapper_file "$variant" "$derived" "$prefix" 2>/dev/null; then
+      echo "missing $mapper: $name/$variant skipped" | tee -a "$LOG"; FAILURES=$((FAILURES + 1)); return
+    fi
+    mapper="$derived"
   fi
   mkdir -p "$rundir"
   local budget="$BUDGET"; [[ -n "$iters" ]] && budget=""  # the iteration table is fixed budgets by definition

@@ -7,7 +7,7 @@
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399: bash scripts/pack_gpu_data.sh .gpudata
 #                 [development|held-out] (frames 0-199, or 200-399 renumbered from 0)
 #   env: ITERS ("25 50 100 200"), VARIANTS ("baseline geo": any cfg/gaussian_mapper/sevenscenes_<v>.yaml, or one
-#        derived from it by suffixes: -noed, -edfull, -cX, -abs, -knn, -notpd, see gpu_env.sh), MODES
+#        derived from it by suffixes: -noed, -edfull, -cX, -abs, -knn, -notpd: mapper_variants.sh), MODES
 #        ("gt": mapping only from ground truth; "gt slam" both), RUNS (2), EVAL_STRIDE (4), LIMIT (s, 560),
 #        SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), BUILD_DIR (build-gpu), OUT ($OUT on the device)
 #   Per mode: $OUT/<mode>/results.jsonl (one row per run, appended as each ends: a call cut short keeps what
@@ -27,15 +27,11 @@ if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   echo "build done after $(( $(date +%s) - T0 )) s"
 fi
 source "$(dirname "${BASH_SOURCE[0]}")/gpu_env.sh"  # LD_LIBRARY_PATH of the prefixes
-# Derived variants: written beside the shipped files for benchmark.sh to find, removed on exit.
-DERIVED=()
-trap 'rm -f "${DERIVED[@]}"' EXIT
-for v in ${VARIANTS:-baseline geo}; do
-  f=cfg/gaussian_mapper/sevenscenes_$v.yaml
-  [[ -f $f ]] && continue
-  derived_mapper_file "$v" "$f" || exit 2
-  DERIVED+=("$f")
-done
+# Derived variants (geo-knn, ...) are made by benchmark.sh itself (scripts/mapper_variants.sh); an unknown one
+# stops here rather than after the build.
+CHECK_FILE=$(mktemp)
+for v in ${VARIANTS:-baseline geo}; do derived_mapper_file "$v" "$CHECK_FILE" || exit 2; done
+rm -f "$CHECK_FILE"
 export OMP_NUM_THREADS=1
 for mode in ${MODES:-gt}; do
   (( $(left) > 60 )) || { echo "skip $mode (time)"; continue; }

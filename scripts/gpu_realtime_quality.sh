@@ -10,7 +10,7 @@
 #     DATA_DIR   a folder holding 7scenes-redkitchen-0000-0399 (see gpu_throughput.sh)
 #     CAP        iterations per second of the throttled cells
 #   env: OUT (/tmp/geogs_gpu_quality), LIMIT (s, 560), RUNS (3), FRAMES (200), VARIANTS ("baseline geo"; or a
-#        file derived from a shipped one, e.g. geo-noed, geo-c0.95, geo-knn-noed: gpu_env.sh's
+#        file derived from a shipped one, e.g. geo-noed, geo-c0.95, geo-knn-noed: mapper_variants.sh's
 #        derived_mapper_file), EVAL_STRIDE (5),
 #        CAPS ("0 CAP": the caps of the cells; CAPS=0 runs only the uncapped ones), QUALITY_MODE (slam: full
 #        SLAM; gt: mapping only from ground-truth poses, --gt-poses, the same schedule)
@@ -33,7 +33,7 @@ BIN=$B/bin; SEQ=$DATA/7scenes-redkitchen-0000-0399
 
 CFG=/tmp/geogs_cfg_quality; mkdir -p "$CFG"
 for v in $VARIANTS; do
-  derived_mapper_file "$v" "$CFG/${v}_base.yaml" || exit 2  # a shipped file or one derived from it (gpu_env.sh)
+  derived_mapper_file "$v" "$CFG/${v}_base.yaml" || exit 2  # a shipped file or one derived from it (mapper_variants.sh)
   for cap in $CAPS; do
     sed -e 's/^\(  resolution_scale:\) *[0-9.]*/\1 1.0/' -e 's/^\(  budget:\) *[a-z_]*/\1 continuous/' \
         -e "s/^\(  max_iterations_per_second:\) *[0-9.]*/\1 $cap/" "$CFG/${v}_base.yaml" > "$CFG/${v}_cap$cap.yaml"

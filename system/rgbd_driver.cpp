@@ -22,6 +22,35 @@
 
 namespace geogs::system {
 
+namespace {
+
+/// --poses: the pose of each of `seq`'s frames from args.poses_file (nullopt where it has none within
+/// kPosesFileMaxDt). Throws InputError naming the file when none of the frames the run reads gets one; says how
+/// many are skipped otherwise.
+std::vector<std::optional<Eigen::Isometry3d>> posesFromFile(const RunArgs& args, const Sequence& seq) {
+  TrajectoryReadOptions read_options;
+  read_options.require_sorted = false;  // exports (COLMAP's images.txt turned into TUM lines) need not be in time order
+  const Trajectory file_poses = readTumTrajectory(args.poses_file, read_options);
+  const std::vector<double> stamps = seq.timestamps();
+  std::vector<std::optional<Eigen::Isometry3d>> poses = posesAtTimestamps(file_poses, stamps, kPosesFileMaxDt);
+  const size_t used = args.max_frames > 0 ? std::min<size_t>(static_cast<size_t>(args.max_frames), stamps.size())
+                                          : stamps.size();  // the frames this run reads
+  const auto missing = std::count_if(poses.begin(), poses.begin() + static_cast<std::ptrdiff_t>(used),
+                                     [](const auto& p) { return !p.has_value(); });
+  if (missing == static_cast<std::ptrdiff_t>(used))
+    throwInputError(args.poses_file, "poses", std::to_string(file_poses.size()) + " at t = " +
+                    std::to_string(file_poses.front().timestamp) + " .. " + std::to_string(file_poses.back().timestamp),
+                    "must include a frame of the " + std::to_string(used) + " read from " + args.sequence_dir +
+                    " (t = " + std::to_string(stamps.front()) + " .. " + std::to_string(stamps[used - 1]) +
+                    ") within 1 ms of its timestamp");
+  if (missing > 0)
+    std::fprintf(stderr, "note: %s has no pose for %lld of the %zu frames: they are skipped\n", args.poses_file.c_str(),
+                 static_cast<long long>(missing), used);
+  return poses;
+}
+
+}  // namespace
+
 RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSource* live) {
   args.Check();
   const auto wall_start = std::chrono::steady_clock::now();
@@ -45,24 +74,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   // --poses: each frame's pose from the given trajectory, read and matched before anything is written.
   std::optional<std::vector<std::optional<Eigen::Isometry3d>>> given_poses;
   if (!args.poses_file.empty()) {
-    TrajectoryReadOptions read_options;
-    read_options.require_sorted = false;  // exports (COLMAP's images.txt turned into TUM lines) need not be in time order
-    const Trajectory file_poses = readTumTrajectory(args.poses_file, read_options);
-    const std::vector<double> stamps = seq->timestamps();
-    given_poses = posesAtTimestamps(file_poses, stamps, kPosesFileMaxDt);
-    const size_t used = args.max_frames > 0 ? std::min<size_t>(static_cast<size_t>(args.max_frames), stamps.size())
-                                            : stamps.size();  // the frames this run reads
-    const auto missing = std::count_if(given_poses->begin(), given_poses->begin() + static_cast<std::ptrdiff_t>(used),
-                                       [](const auto& p) { return !p.has_value(); });
-    if (missing == static_cast<std::ptrdiff_t>(used))
-      throwInputError(args.poses_file, "poses", std::to_string(file_poses.size()) + " at t = " +
-                      std::to_string(file_poses.front().timestamp) + " .. " + std::to_string(file_poses.back().timestamp),
-                      "must include a frame of the " + std::to_string(used) + " read from " + args.sequence_dir +
-                      " (t = " + std::to_string(stamps.front()) + " .. " + std::to_string(stamps[used - 1]) +
-                      ") within 1 ms of its timestamp");
-    if (missing > 0)
-      std::fprintf(stderr, "note: %s has no pose for %lld of the %zu frames: they are skipped\n", args.poses_file.c_str(),
-                   static_cast<long long>(missing), used);
+    given_poses = posesFromFile(args, *seq);
   } else if (sys.mode == SystemMode::kMappingGtPoses && !seq->hasGroundTruth()) {
     throwInputError(args.sequence_dir, "--gt-poses needs ground-truth poses, and this sequence has none (or give --poses)");
   }

@@ -429,7 +429,10 @@ void backwardCpu(const CameraParams& cam_params, const RasterSettings& settings,
         const T du = -g_power * (td.A[j] * dx + td.B[j] * dy), dv = -g_power * (td.C[j] * dy + td.B[j] * dx);
         gr[0] += du;
         gr[1] += dv;
-        if (settings.abs_means2d_grad) gr[10] += std::abs(du), gr[11] += std::abs(dv);
+        if (settings.abs_means2d_grad) {
+          gr[10] += std::abs(du);
+          gr[11] += std::abs(dv);
+        }
         gr[2] += T(-0.5) * g_power * dx * dx;
         gr[3] += -g_power * dx * dy;
         gr[4] += T(-0.5) * g_power * dy * dy;

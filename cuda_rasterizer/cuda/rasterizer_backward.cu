@@ -149,7 +149,8 @@ __global__ void __launch_bounds__(kBlockThreads)
         }
       }
       const float sum = warpReduceScatter<16>(v, lane);
-      if (lane < (abs_grad ? kGradScratch : kGradScratchSigned)) atomicAdd(&scratch[static_cast<size_t>(s_id[j]) * kGradScratch + lane], sum);
+      if (lane < (abs_grad ? kGradScratch : kGradScratchSigned))
+        atomicAdd(&scratch[static_cast<size_t>(s_id[j]) * kGradScratch + lane], sum);
     }
   }
 }
