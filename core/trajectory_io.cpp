@@ -69,20 +69,27 @@ Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOption
   return unique;
 }
 
-std::string formatTumPose(double timestamp, const Eigen::Isometry3d& T_world_cam) {
+namespace {
+std::string formatTumLine(double timestamp, const Eigen::Isometry3d& T_world_cam, bool canonical_sign) {
   Eigen::Quaterniond q(T_world_cam.rotation());
-  if (q.w() < 0) q.coeffs() *= -1.0;  // canonical sign
+  if (canonical_sign && q.w() < 0) q.coeffs() *= -1.0;
   const Eigen::Vector3d t = T_world_cam.translation();
   char buf[256];
   std::snprintf(buf, sizeof(buf), "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f", timestamp, t.x(), t.y(), t.z(), q.x(),
                 q.y(), q.z(), q.w());
   return buf;
 }
+}  // namespace
 
-void writeTumTrajectory(const std::string& path, const Trajectory& trajectory) {
+std::string formatTumPose(double timestamp, const Eigen::Isometry3d& T_world_cam) {
+  return formatTumLine(timestamp, T_world_cam, true);
+}
+
+void writeTumTrajectory(const std::string& path, const Trajectory& trajectory, TumWriteStyle style) {
+  const bool geogs = style == TumWriteStyle::kGeoGs;
   writeFileAtomically(path, [&](std::ostream& out) {
-    out << "# timestamp tx ty tz qx qy qz qw (T_world_cam)\n";
-    for (const StampedPose& p : trajectory) out << formatTumPose(p.timestamp, p.T_world_cam) << '\n';
+    if (geogs) out << "# timestamp tx ty tz qx qy qz qw (T_world_cam)\n";
+    for (const StampedPose& p : trajectory) out << formatTumLine(p.timestamp, p.T_world_cam, geogs) << '\n';
   });
 }
 

@@ -34,9 +34,15 @@ struct TrajectoryReadOptions {
 /// one with no poses.
 Trajectory readTumTrajectory(const std::string& path, const TrajectoryReadOptions& options = {});
 
-/// Writes a TUM trajectory ("# timestamp tx ty tz qx qy qz qw" header, 6 decimals for the
-/// timestamp, 9 for the pose; quaternion with qw >= 0).
-void writeTumTrajectory(const std::string& path, const Trajectory& trajectory);
+/// kGeoGs: a "# timestamp tx ty tz qx qy qz qw" header, the quaternion with qw >= 0 (mapping-only runs, tools).
+/// kOrbSlam3: no header and the quaternion's sign as the rotation gives it, as ORB-SLAM3's SaveTrajectoryTUM writes
+/// (the tracker's CameraTrajectory_TUM.txt / KeyFrameTrajectory_TUM.txt). Both: 6 decimals for the timestamp, 9 for
+/// the pose; both read back alike (the TUM tools skip '#' lines and treat q and -q as one rotation).
+enum class TumWriteStyle { kGeoGs, kOrbSlam3 };
+
+/// Writes a TUM trajectory atomically in `style`.
+void writeTumTrajectory(const std::string& path, const Trajectory& trajectory,
+                        TumWriteStyle style = TumWriteStyle::kGeoGs);
 
 /// One TUM line for a pose (no newline); used by writers of TUM-style files.
 std::string formatTumPose(double timestamp, const Eigen::Isometry3d& T_world_cam);

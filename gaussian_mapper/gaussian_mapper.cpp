@@ -166,6 +166,8 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     setFootprintSpacing(sets, kf.T_cam_world, kf.intrinsics, so.knn_k);
   }
   timer.lap(MapperStage::kSeeding);
+  if (use_map_seeds) stats_.map_point_seeds += map_seeds.size();
+  stats_.depth_seeds += depth_seeds.size();
   if (use_map_seeds) {
     if (initialized_) addSeeds(map_seeds, initialScales(map_seeds, so), so.initial_opacity);
     else pending_seeds_.append(map_seeds);

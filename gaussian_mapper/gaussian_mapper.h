@@ -62,6 +62,9 @@ struct MapperStats {
   int64_t ed_steps = 0;         ///< ED steps run
   int64_t ed_spawned = 0;       ///< Gaussians added by ED
   int64_t ed_guard_steps = 0;   ///< ED steps cut short by error_guided.max_total_gaussians
+  /// Gaussians seeded from the keyframes' map-point batches / from depth (at keypoints, map-point projections
+  /// or the depth grid), counted when a keyframe is seeded (a batch below min_map_points_per_batch is not).
+  int64_t map_point_seeds = 0, depth_seeds = 0;
   int64_t densify_steps = 0;
   int64_t cloned = 0, split = 0, pruned = 0;
   int64_t rejected_messages = 0;  ///< keyframes/updates dropped by the thread because they were invalid

@@ -100,6 +100,8 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& s, bool pr
   j["budget"] = s.budget;
   j["ed_steps"] = s.ed_steps;
   j["ed_spawned"] = s.ed_spawned;
+  j["map_point_seeds"] = s.map_point_seeds;
+  j["depth_seeds"] = s.depth_seeds;
   j["ed_guard_steps"] = s.ed_guard_steps;
   j["densify_steps"] = s.densify_steps;
   j["cloned"] = s.cloned;

@@ -12,6 +12,7 @@
 
 #include "core/atomic_file.h"
 #include "core/rgbd.h"
+#include "core/trajectory_io.h"
 #include "core/error.h"
 #include "orb_slam3/local_mapping.h"
 
@@ -906,15 +907,10 @@ std::vector<MapSegment> Tracker::mapSegments() const {
 
 namespace {
 void writeTUM(const std::string& path, const std::vector<std::pair<double, Eigen::Isometry3d>>& poses) {
-  writeFileAtomically(path, [&](std::ostream& out) {
-    out << std::fixed;
-    for (auto& [t, T] : poses) {
-      const Eigen::Quaterniond q(T.rotation());
-      const Eigen::Vector3d p = T.translation();
-      out << std::setprecision(6) << t << std::setprecision(9) << " " << p.x() << " " << p.y() << " " << p.z()
-          << " " << q.x() << " " << q.y() << " " << q.z() << " " << q.w() << "\n";
-    }
-  });
+  Trajectory t;
+  t.reserve(poses.size());
+  for (const auto& [ts, T] : poses) t.push_back({ts, T});
+  writeTumTrajectory(path, t, TumWriteStyle::kOrbSlam3);
 }
 }  // namespace
 

@@ -30,6 +30,9 @@
 #          sensor's size; 0.25 against the frames box-downsampled as the quarter-size training targets)
 #          [--iter-variants "baseline tpd_cs"]   (the iteration table's variants; default the paper's pair)
 #          [--tables-only]   (re-aggregate <out>/results.jsonl into tables.md without running)
+#          [--replay "LOG1 LOG2 ..."]   (mode slam: run k maps the k-th record, cyclically, with
+#          --replay-keyframes: keyframes.log files of SLAM runs made with --record-keyframes, on the one scene
+#          they were recorded on; every variant re-maps the same tracking, so the variants differ by the mapper only)
 #   --mode gt runs mapping only from ground-truth poses (--gt-poses): mapping measured without
 #   tracking noise. Results: <out>/results.jsonl (one JSON per run), <out>/tables.md, run folders
 #   under <out>/runs/. The last stdout line is a JSON object (runs, failures, tables path).
@@ -63,6 +66,7 @@ TRAINING_SCALE=""
 EVAL_SCALE=1
 ITER_VARIANTS="baseline tpd_cs"
 TABLES_ONLY=""
+REPLAY=""
 
 usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
@@ -91,6 +95,7 @@ while (($#)); do
     --eval-scale) EVAL_SCALE="$2"; shift 2 ;;
     --iter-variants) ITER_VARIANTS="$2"; shift 2 ;;
     --tables-only) TABLES_ONLY=1; shift ;;
+    --replay) REPLAY="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "benchmark.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -98,6 +103,14 @@ done
 [[ -z "$BUDGET" || "$BUDGET" == continuous || "$BUDGET" == fixed ]] ||
   { echo "benchmark.sh: --budget must be continuous or fixed, got '$BUDGET'" >&2; exit 2; }
 [[ "$MODE" == slam || "$MODE" == gt ]] || { echo "benchmark.sh: --mode must be slam or gt, got '$MODE'" >&2; exit 2; }
+# shellcheck disable=SC2206
+REPLAY_LOGS=($REPLAY)
+if ((${#REPLAY_LOGS[@]})); then
+  [[ "$MODE" == slam ]] || { echo "benchmark.sh: --replay needs --mode slam (it replays SLAM runs), got '$MODE'" >&2; exit 2; }
+  for f in "${REPLAY_LOGS[@]}"; do
+    [[ -f "$f" ]] || { echo "benchmark.sh: --replay: $f: no such file" >&2; exit 2; }
+  done
+fi
 [[ "$DEVICE" == cpu || "$DEVICE" == cuda ]] || { echo "benchmark.sh: --device must be cpu or cuda, got '$DEVICE'" >&2; exit 2; }
 [[ -z "$TRAINING_SCALE" || "$TRAINING_SCALE" =~ ^(1|1\.0|0\.5|0\.25)$ ]] ||
   { echo "benchmark.sh: --training-scale must be 1, 0.5 or 0.25, got '$TRAINING_SCALE'" >&2; exit 2; }
@@ -210,6 +223,11 @@ run_one() {
   local args=("$cam" "$mapper" "$seqdir" "$rundir" --quiet --device "$DEVICE" --overwrite)
   [[ "$budget" == continuous ]] && args+=(--realtime)
   [[ "$MODE" == gt ]] && args+=(--gt-poses)
+  local replay=""
+  if ((${#REPLAY_LOGS[@]})); then
+    replay="$(cd "$(dirname "${REPLAY_LOGS[(run - 1) % ${#REPLAY_LOGS[@]}]}")" && pwd)/$(basename "${REPLAY_LOGS[(run - 1) % ${#REPLAY_LOGS[@]}]}")"
+    args+=(--replay-keyframes "$replay")
+  fi
   [[ -n "$MAX_FRAMES" ]] && args+=(--max-frames "$MAX_FRAMES")
   [[ -n "$iters" ]] && args+=(--iterations-per-keyframe "$iters")
   [[ -n "$DETERMINISTIC" ]] && args+=("$DETERMINISTIC")
@@ -241,8 +259,8 @@ run_one() {
   fi
   # Each row carries the commit and the time of its own run, so that re-aggregated tables (--tables-only)
   # still say when and on what the runs were made.
-  printf '{"table":"%s","scene":"%s","dataset":"%s","variant":"%s","run":%d,"iters":%s,"seconds":%d,"commit":"%s","utc":"%s","summary":%s,"eval":%s,"eval_train":%s}\n' \
-    "$tag" "$name" "$format" "$variant" "$run" "${iters:-null}" $((SECONDS - t0)) "$RUN_COMMIT" \
+  printf '{"table":"%s","scene":"%s","dataset":"%s","variant":"%s","run":%d,"iters":%s,"seconds":%d,"commit":"%s","replay":"%s","utc":"%s","summary":%s,"eval":%s,"eval_train":%s}\n' \
+    "$tag" "$name" "$format" "$variant" "$run" "${iters:-null}" $((SECONDS - t0)) "$RUN_COMMIT" "$replay" \
     "$(date -u +%Y-%m-%dT%H:%M)" "$summary" "$eval" "$eval_train" >> "$RESULTS"
   echo "done: $tag $name $variant${iters:+ it=$iters} run$run ($((SECONDS - t0)) s)" | tee -a "$LOG"
 }
@@ -315,7 +333,7 @@ def metric(rs, key):
         if key in ("psnr", "ssim", "lpips", "gaussians"): out.append(r["eval"].get(key))
         elif key in ("psnr_train", "ssim_train"): out.append((r.get("eval_train") or {}).get(key[:-6]))
         elif key == "fps":  # no tracker runs in mapping-only mode: n/a rather than 0
-            out.append(None if r["summary"].get("mode") == "mapping_gt_poses" else r["summary"].get("tracking_fps"))
+            out.append(None if r["summary"].get("mode", "").startswith("mapping_") else r["summary"].get("tracking_fps"))
         elif key == "ate": out.append(r["summary"].get("ate_rmse_m"))
         elif key == "mapgauss": out.append(r["summary"].get("gaussians"))
     return out
@@ -331,8 +349,11 @@ run_times = sorted(r["utc"] for r in rows if r.get("utc"))
 when = (f"{run_times[0]} - {run_times[-1]} UTC" if run_times and run_times[0] != run_times[-1]
         else (f"{run_times[0]} UTC" if run_times else f"{datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC (aggregation)"))
 training_scale = os.environ.get("TRAINING_SCALE") or "the mapper files' own training.resolution_scale"
+replays = sorted({r.get("replay") for r in rows if r.get("replay")})
+MODE_TEXT = ("mapping only from recorded SLAM runs (--replay-keyframes " + ", ".join(replays) + ")" if replays
+             else "full SLAM" if mode == "slam" else "mapping only from ground-truth poses")
 L.append(f"Runs made {when} at commit {', '.join(run_commits)}; CPU: {cpu}; GPU: {gpu}; "
-         f"mapper device: {device}; mode: {'full SLAM' if mode == 'slam' else 'mapping only from ground-truth poses'}; "
+         f"mapper device: {device}; mode: {MODE_TEXT}; "
          f"{runs} run(s) per cell, mean ± population std (one run: the value alone). Rendering metrics on every pose of the run's "
          f"CameraTrajectory_TUM.txt (evaluate_rendering), scored at {scales('resolution_scale')} of the sensor's size; training at "
          f"{training_scale}. LPIPS: n/a unless a TorchScript LPIPS module was given.")

@@ -36,6 +36,7 @@ geogs_set_warnings(geogs_system_render)
 
 add_library(geogs_system
   ${CMAKE_CURRENT_SOURCE_DIR}/slam_system.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/keyframe_replay.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/live_source.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/rgbd_driver.cpp)
 target_include_directories(geogs_system PUBLIC ${PROJECT_SOURCE_DIR})

@@ -63,8 +63,19 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   const PinholeIntrinsics intrinsics = seq->intrinsics();
 
   SlamSystemOptions sys;
-  sys.mode = args.gt_poses ? SystemMode::kMappingGtPoses
-                           : (args.no_mapping ? SystemMode::kTrackingOnly : SystemMode::kSlam);
+  sys.mode = args.gt_poses                     ? SystemMode::kMappingGtPoses
+             : !args.replay_keyframes.empty() ? SystemMode::kMappingReplay
+             : args.no_mapping                ? SystemMode::kTrackingOnly
+                                              : SystemMode::kSlam;
+  sys.record_keyframes = args.record_keyframes;
+  if (sys.mode == SystemMode::kMappingReplay) {
+    // Read and checked whole before anything is written; its frames are checked against the sequence's as
+    // they come (a record of another sequence stops at its first frame).
+    sys.replay_log = std::make_shared<const KeyframeLog>(readKeyframeLog(args.replay_keyframes));
+    sys.replay_log_path = args.replay_keyframes;
+    sys.replay_camera = intrinsics;
+    sys.replay_frame_loader = [&seq](size_t i) { return seq->frame(i); };
+  }
   sys.deterministic = args.deterministic;
   sys.device = args.device;
   sys.gt_feeder.keyframe_every = args.keyframe_every;
@@ -88,7 +99,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   // One read of the camera file (with its --set overrides) for the tracker; the loader read the same file with the
   // same overrides for the intrinsics. Mapping only with ORB seeding takes the tracker's extractor settings and
   // ThDepth from it too; with grid seeding only the intrinsics are needed.
-  const bool tracker_reads = sys.mode != SystemMode::kMappingGtPoses || sys.gt_feeder.seeding == GtSeeding::kOrb;
+  const bool tracker_reads = sys.mode == SystemMode::kSlam || sys.mode == SystemMode::kTrackingOnly ||
+                             (sys.mode == SystemMode::kMappingGtPoses && sys.gt_feeder.seeding == GtSeeding::kOrb);
   CameraFileOptions camera = loadCameraFile(
       args.camera_yaml, tracker_reads ? CameraFileUse::kTracking : CameraFileUse::kIntrinsics, args.camera_overrides);
   std::optional<CameraFileOptions> tracker_settings;
@@ -232,6 +244,7 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   s.dataset = toString(format);
   s.sequence_dir = args.sequence_dir;
   if (!args.poses_file.empty()) s.poses_file = std::filesystem::absolute(args.poses_file).string();
+  if (!args.replay_keyframes.empty()) s.replay_keyframes = std::filesystem::absolute(args.replay_keyframes).string();
   s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
   s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
   s.mapper_overrides = args.mapper_overrides;
@@ -282,7 +295,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     posed += ms.frames;
     s.maps.push_back(ms);
   }
-  if (sys.mode != SystemMode::kMappingGtPoses && s.frames > 0 && posed == 0 && !frame_error && !interrupted) {
+  const bool tracked_here = sys.mode == SystemMode::kSlam || sys.mode == SystemMode::kTrackingOnly;
+  if (tracked_here && s.frames > 0 && posed == 0 && !frame_error && !interrupted) {
     // Nothing to evaluate or map: say why instead of exiting 0 with empty trajectories.
     s.error = "no frame of the " + std::to_string(s.frames) +
               " got a pose: the tracker never initialised (it needs enough ORB keypoints with valid depth in one "

@@ -50,6 +50,11 @@ void RunArgs::Check() const {
     throwInputError(where, "gt_poses", "true", "must not be combined with --no-mapping (nothing would run)");
   if (!poses_file.empty() && !gt_poses)
     throwInputError(where, "poses", poses_file, "needs --gt-poses (the poses of mapping only; a SLAM run estimates its own)");
+  if (!replay_keyframes.empty() && (gt_poses || no_mapping))
+    throwInputError(where, "replay_keyframes", replay_keyframes,
+                    "must not be combined with --gt-poses or --no-mapping (a replay maps the recorded run's keyframes)");
+  if (record_keyframes && no_mapping)
+    throwInputError(where, "record_keyframes", "true", "needs the mapper (the record is what the mapper receives)");
 }
 
 namespace {
@@ -80,6 +85,12 @@ struct RunCli {
                    "--gt-poses: the frames' poses from this TUM trajectory (timestamp tx ty tz qx qy qz qw, e.g. a SLAM "
                    "run's CameraTrajectory_TUM.txt) instead of the ground truth; frames without a pose within 1 ms of "
                    "their timestamp are skipped");
+    app.add_option("--replay-keyframes", r.replay_keyframes,
+                   "mapping only from a run recorded with --record-keyframes (its OUTPUT_DIR/keyframes.log): the same "
+                   "keyframes, seeds and pose updates, each during its frame, images from SEQUENCE_DIR")
+        ->check(CLI::ExistingFile);
+    app.add_flag("--record-keyframes", r.record_keyframes,
+                 "write OUTPUT_DIR/keyframes.log, every message the mapper receives (for --replay-keyframes)");
     app.add_flag("--no-frame-pipeline{false}", r.frame_pipeline,
                  "read and extract each frame only when it is tracked (default: the next one is prepared meanwhile)");
     app.add_option("--device", r.device, "Gaussian mapper device: cpu or cuda")->capture_default_str();

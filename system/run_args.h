@@ -1,7 +1,8 @@
 // Command line of the RGB-D example binaries (tum_rgbd, replica_rgbd, sevenscenes_rgbd), on CLI11: `--help`
 // is generated from the option declarations in run_args.cpp.
 //   <camera.yaml> <mapper.yaml> <sequence_dir> <output_dir> [--association FILE] [--realtime]
-//   [--deterministic] [--no-mapping] [--gt-poses [--poses FILE]] [--device cpu|cuda] [--max-frames N]
+//   [--deterministic] [--no-mapping] [--gt-poses [--poses FILE]] [--replay-keyframes LOG] [--record-keyframes]
+//   [--device cpu|cuda] [--max-frames N]
 //   [--keyframe-every K] [--seed-stride S] [--iterations-per-keyframe N] [--set key=value]... [--closing-keyframe-gap N] [--profile]
 //   [--overwrite] [--quiet]
 //   [--viewer [--viewer-size WxH] [--viewer-camera follow|orbit|fly] [--viewer-no-overlays]
@@ -33,6 +34,12 @@ struct RunArgs {
   /// (within kPosesFileMaxDt); a frame it has no pose for is skipped, as a frame without ground truth is. Empty: the
   /// ground truth. The ATE in summary.json is then this trajectory's against the ground truth, where there is one.
   std::string poses_file;
+  /// Mapping only from a recorded run: the keyframes.log a run with --record-keyframes wrote (its keyframes, seeds
+  /// and pose updates, each during the frame it arrived in; the images are read again from SEQUENCE_DIR). The
+  /// trajectories and ATE are the recorded run's. Empty: not a replay.
+  std::string replay_keyframes;
+  /// Write keyframes.log: every message the mapper receives, for a later --replay-keyframes run.
+  bool record_keyframes = false;
   /// Read the next frame and extract its ORB features on a worker while this one is tracked (ignored with
   /// --realtime and --deterministic); --no-frame-pipeline clears it.
   bool frame_pipeline = true;

@@ -63,6 +63,7 @@ const char* toString(SystemMode mode) {
     case SystemMode::kSlam: return "slam";
     case SystemMode::kTrackingOnly: return "tracking_only";
     case SystemMode::kMappingGtPoses: return "mapping_gt_poses";
+    case SystemMode::kMappingReplay: return "mapping_replay";
   }
   return "?";
 }
@@ -73,6 +74,10 @@ void SlamSystemOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, stats_poll_ms, stats_poll_ms >= 1, ">= 1");
   GEOGS_CHECK_OPTION(s, *this, final_keyframe_min_gap, final_keyframe_min_gap >= 0, ">= 0 (0 = off)");
   if (mode == SystemMode::kMappingGtPoses) gt_feeder.Check();
+  if (mode == SystemMode::kMappingReplay && (!replay_log || !replay_frame_loader))
+    throwInputError(s, "replay_log", replay_log_path, "mode mapping_replay needs the record and a frame loader");
+  if (record_keyframes && mode == SystemMode::kTrackingOnly)
+    throwInputError(s, "record_keyframes", "true", "needs a mapper (the record is what the mapper receives)");
 }
 
 void FanOutListener::add(KeyframeListener* listener) {
@@ -125,8 +130,13 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
                        std::optional<mapper::GaussianMapperOptions> mapper_options)
     : options_(std::move(options)) {
   options_.Check();
-  const bool need_tracker = options_.mode != SystemMode::kMappingGtPoses;
+  const bool need_tracker = options_.mode == SystemMode::kSlam || options_.mode == SystemMode::kTrackingOnly;
   const bool need_mapper = options_.mode != SystemMode::kTrackingOnly;
+  if (options_.record_keyframes) {
+    // Before the mapper: the mapper (the last listener) keeps receiving the messages moved in.
+    recorder_ = std::make_unique<KeyframeLogRecorder>();
+    fan_out_.add(recorder_.get());
+  }
   if (need_mapper) {
     if (!mapper_options) throwInputError("SlamSystem", "mapper options are required in mode " + std::string(toString(options_.mode)));
     const mapper::GaussianMapperOptions mo = mapperOptionsForMode(*mapper_options, options_);
@@ -142,6 +152,9 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
     to.publish_images = need_mapper;
     to.Check();
     tracker_ = std::make_unique<orb::Tracker>(*tracker_settings, to, &fan_out_);
+  } else if (options_.mode == SystemMode::kMappingReplay) {
+    replayer_ = std::make_unique<KeyframeReplayer>(options_.replay_log, options_.replay_log_path,
+                                                   options_.replay_camera, options_.replay_frame_loader);
   } else if (options_.gt_feeder.seeding == GtSeeding::kOrb) {
     // The SLAM mode's seeding without its tracking: the tracker's extractor with the camera file's settings.
     if (!tracker_settings)
@@ -215,7 +228,15 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
   out.frame_index = frame.index;
   out.timestamp = frame.timestamp;
   ++frames_;
-  if (tracker_) {
+  if (recorder_) recorder_->beginFrame(static_cast<int64_t>(frame.index), frame.timestamp);
+  if (replayer_) {
+    const uint64_t keyframes_before = fan_out_.keyframes();
+    const KeyframeLogFrame& recorded = replayer_->onFrame(frame, fan_out_);
+    out.tracked = recorded.tracked;
+    out.status = recorded.tracked ? TrackingStatus::kTracking : TrackingStatus::kLost;
+    out.T_world_cam = recorded.T_world_cam;
+    out.keyframe = fan_out_.keyframes() > keyframes_before;
+  } else if (tracker_) {
     const orb::TrackResult r = features ? tracker_->track(frame.rgb, frame.depth, frame.timestamp, std::move(*features))
                                         : tracker_->track(frame.rgb, frame.depth, frame.timestamp);
     out.tracked = r.state == orb::TrackingState::Ok;
@@ -258,6 +279,7 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
     }
   }
   if (!out.tracked) ++frames_lost_;
+  if (recorder_) recorder_->setFrameOutcome(out.tracked, out.T_world_cam);
   if (mapper_ && options_.deterministic) {
     // Synchronous mapping in step with the frames: the same inputs give the same map.
     mapper_->processQueuedMessages();
@@ -281,11 +303,18 @@ void SlamSystem::finish(bool interrupted) {
       if (!first_error) first_error = std::current_exception();
     }
   };
+  if (recorder_) recorder_->beginFinish();
   // Joins local mapping / loop closing: their last keyframes reach the queue.
   guarded([&] {
     if (tracker_) tracker_->shutdown();
   });
   const bool stop_now = interrupted || first_error != nullptr;
+  // A replay ends as its recorded run did (its closing keyframe), when it replayed every recorded frame.
+  guarded([&] {
+    if (replayer_ && !stop_now && !replayer_->onFinish(fan_out_))
+      std::fprintf(stderr, "note: the replay stopped before the record's last frame: what the recorded run "
+                           "received while it shut down is not replayed\n");
+  });
   guarded([&] {
     if (stop_now || !tracker_ || !mapper_ || options_.final_keyframe_min_gap <= 0) return;
     if (frames_since_keyframe_ < options_.final_keyframe_min_gap || last_rgb_.empty()) return;
@@ -318,11 +347,13 @@ void SlamSystem::finish(bool interrupted) {
 }
 
 Trajectory SlamSystem::cameraTrajectory() const {
+  if (replayer_) return replayer_->log().camera_trajectory;
   if (tracker_) return toTrajectory(tracker_->cameraTrajectory());
   return gt_mode_trajectory_;
 }
 
 Trajectory SlamSystem::keyframeTrajectory() const {
+  if (replayer_) return replayer_->log().keyframe_trajectory;
   if (tracker_) return toTrajectory(tracker_->keyFrameTrajectory());
   return gt_mode_keyframes_;
 }
@@ -339,6 +370,8 @@ SystemCounters SlamSystem::counters() const {
   c.map_resets = map_resets_;
   c.closing_keyframe = final_keyframe_sent_;
   c.keyframes = static_cast<int64_t>(fan_out_.keyframes());
+  // A replay reports the recorded run's map, as that run did (the tracker's keyframes, not counting a closing one).
+  if (replayer_ && finished_) c.keyframes = static_cast<int64_t>(replayer_->log().keyframe_trajectory.size());
   if (tracker_ && finished_) {
     c.keyframes = static_cast<int64_t>(tracker_->numKeyframes());
     c.map_points = static_cast<int64_t>(tracker_->numMapPoints());
@@ -382,10 +415,16 @@ OutputFailures SlamSystem::save(const std::string& out_dir, const PinholeIntrins
       }
     }
   } else {
-    if (!gt_mode_trajectory_.empty())
-      failures.attempt(camera, [&] { writeTumTrajectory(camera, gt_mode_trajectory_); });
-    if (!gt_mode_keyframes_.empty())
-      failures.attempt(keyframes, [&] { writeTumTrajectory(keyframes, gt_mode_keyframes_); });
+    // Mapping only: the ground truth's (or --poses') trajectory, or the recorded run's, written as its tracker
+    // wrote it.
+    const Trajectory cam = cameraTrajectory(), kfs = keyframeTrajectory();
+    const TumWriteStyle style = replayer_ ? TumWriteStyle::kOrbSlam3 : TumWriteStyle::kGeoGs;
+    if (!cam.empty()) failures.attempt(camera, [&] { writeTumTrajectory(camera, cam, style); });
+    if (!kfs.empty()) failures.attempt(keyframes, [&] { writeTumTrajectory(keyframes, kfs, style); });
+  }
+  if (recorder_) {
+    const std::string log = (dir / "keyframes.log").string();
+    failures.attempt(log, [&] { recorder_->write(log, cameraTrajectory(), keyframeTrajectory()); });
   }
   if (mapper_) {
     mapper_->save(out_dir, &failures);

@@ -8,8 +8,9 @@
 //   monitor thread:   polls the mapper's stats for the progress line, so that the tracking thread
 //                     never waits on the mapper's model mutex.
 //
-// Three modes: full SLAM, tracking only (--no-mapping), and mapping only from
-// ground-truth poses (--gt-poses, GtKeyframeFeeder replaces the tracker).
+// Four modes: full SLAM, tracking only (--no-mapping), mapping only from ground-truth poses (--gt-poses,
+// GtKeyframeFeeder replaces the tracker) and mapping only from a recorded run (--replay-keyframes,
+// KeyframeReplayer replaces it).
 // Deterministic mode runs everything in the caller's thread: tracking in step, then the mapper's
 // synchronous step API drains the queue and spends the fixed per-keyframe budget after each frame,
 // so the map depends on the inputs only, not on thread timing.
@@ -31,13 +32,16 @@
 #include "datasets/sequence.h"
 #include "gaussian_mapper/gaussian_mapper.h"
 #include "orb_slam3/tracker.h"
+#include "core/keyframe_log.h"
 #include "system/gt_feeder.h"
+#include "system/keyframe_replay.h"
 #include "system/live_view.h"
 
 namespace geogs::system {
 
-enum class SystemMode { kSlam, kTrackingOnly, kMappingGtPoses };
-const char* toString(SystemMode mode);  ///< "slam", "tracking_only", "mapping_gt_poses"
+/// kMappingReplay: mapping only from a recorded run's keyframe messages (KeyframeReplayer).
+enum class SystemMode { kSlam, kTrackingOnly, kMappingGtPoses, kMappingReplay };
+const char* toString(SystemMode mode);  ///< "slam", "tracking_only", "mapping_gt_poses", "mapping_replay"
 
 struct SlamSystemOptions {
   SystemMode mode = SystemMode::kSlam;
@@ -53,6 +57,15 @@ struct SlamSystemOptions {
   /// to the mapper as one more keyframe (not into the tracker's map), so the map covers where the camera
   /// ended (ORB-SLAM3's rules alone left the demo's last 37 frames without a keyframe). 0 = off.
   int final_keyframe_min_gap = 10;
+  /// kMappingReplay: the record (read and checked by the caller before any output exists), its path for error
+  /// messages, the sequence's (distorted) camera and the loader of the frames its keyframes were made from.
+  std::shared_ptr<const KeyframeLog> replay_log;
+  std::string replay_log_path;
+  PinholeIntrinsics replay_camera;
+  KeyframeReplayer::FrameLoader replay_frame_loader;
+  /// With a mapper: record every message it receives, and the final trajectories, in save()'s
+  /// keyframes.log (core/keyframe_log.h), for a later kMappingReplay run with other mapper settings.
+  bool record_keyframes = false;
   void Check() const;
 };
 
@@ -167,6 +180,8 @@ class SlamSystem {
   std::unique_ptr<mapper::GaussianMapperListener> mapper_listener_;
   std::unique_ptr<orb::Tracker> tracker_;
   std::unique_ptr<GtKeyframeFeeder> gt_feeder_;
+  std::unique_ptr<KeyframeReplayer> replayer_;
+  std::unique_ptr<KeyframeLogRecorder> recorder_;
   std::function<void(const FrameOutcome&)> observer_;
 
   // Bookkeeping of the caller's thread.

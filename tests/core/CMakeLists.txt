@@ -1,5 +1,5 @@
 geogs_add_test(core_tests
-  SOURCES test_image_io.cpp test_trajectory_io.cpp test_trajectory_eval.cpp test_camera_file.cpp test_camera_file_intrinsics.cpp test_camera_file_keys.cpp test_option_table.cpp test_atomic_file.cpp test_rgbd.cpp test_blocking_queue.cpp test_ordered_prefetcher.cpp test_json.cpp
+  SOURCES test_image_io.cpp test_trajectory_io.cpp test_trajectory_eval.cpp test_camera_file.cpp test_camera_file_intrinsics.cpp test_camera_file_keys.cpp test_option_table.cpp test_atomic_file.cpp test_rgbd.cpp test_blocking_queue.cpp test_ordered_prefetcher.cpp test_json.cpp test_keyframe_log.cpp
   LIBS geogs_core)
 
 # The command-line tool must reproduce the TUM benchmark's evaluate_ate.py figure and fail cleanly (registered

@@ -198,6 +198,9 @@ TEST(PhotoSlamBaseline, DepthSeedsComeFromEveryKeypointWithValidDepth) {
   mapper.pushKeyframe(std::move(kf));
   mapper.processQueuedMessages();
   EXPECT_EQ(mapper.model().size() - before, points + with_depth);  // map points + depth at all keypoints
+  // The counters say where the Gaussians came from: no depth seeds before the initial map.
+  EXPECT_EQ(mapper.stats().map_point_seeds, static_cast<int64_t>(initial_points) + points);
+  EXPECT_EQ(mapper.stats().depth_seeds, with_depth);
 
   // Ours: depth only where the new map points project, and the first keyframes' depth joins the initial map.
   o.seeding.depth_at_map_point_projections = true;

@@ -256,6 +256,63 @@ TEST_F(EndToEnd, MappingOnlyFromAGivenTrajectoryUsesItsPoses) {
   EXPECT_FALSE(fs::exists(root_ / "gt_late" / "summary.json"));
 }
 
+TEST_F(EndToEnd, AReplayedRecordGivesTheRecordedRunsMap) {
+  // A deterministic SLAM run records what its mapper received; mapping only from that record with the same mapper
+  // file must give the same map, bit for bit (the mapper cannot tell the replay from the run). A small radial
+  // distortion makes the keyframes carry the undistortion's border mask, which the replay must rebuild too.
+  const std::string camera = " --set Camera1.k1=0.02 --deterministic --quiet";
+  const ShellResult rec = shell(kBin + "tum_rgbd " + args("rec") + camera + " --record-keyframes");
+  ASSERT_EQ(rec.rc, 0) << rec.output;
+  const fs::path log = root_ / "rec" / "keyframes.log";
+  ASSERT_TRUE(fs::exists(log));
+  const ShellResult rep = shell(kBin + "tum_rgbd " + args("rep") + camera + " --replay-keyframes " + log.string());
+  ASSERT_EQ(rep.rc, 0) << rep.output;
+  for (const char* f : {"map.ply", "cameras.json", "CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt"})
+    EXPECT_TRUE(readFile(root_ / "rec" / f) == readFile(root_ / "rep" / f)) << f << " differs";
+  EXPECT_FALSE(fs::exists(root_ / "rep" / "TrackingTime.txt"));  // nothing was tracked
+  const std::string summary = readFile(root_ / "rep" / "summary.json");
+  const std::string rec_summary = readFile(root_ / "rec" / "summary.json");
+  EXPECT_EQ(jsonStringField(summary, "mode").value_or(""), "mapping_replay");
+  EXPECT_EQ(jsonStringField(summary, "replay_keyframes").value_or(""), log.string());
+  EXPECT_EQ(jsonNumberField(summary, "keyframes"), jsonNumberField(rec_summary, "keyframes"));
+  EXPECT_EQ(jsonNumberField(summary, "ate_rmse_m"), jsonNumberField(rec_summary, "ate_rmse_m"));
+  EXPECT_EQ(jsonNumberField(summary, "gaussians"), jsonNumberField(rec_summary, "gaussians"));
+  // Other mapper settings on the same keyframes: another map.
+  const ShellResult other =
+      shell(kBin + "tum_rgbd " + args("rep20") + camera + " --iterations-per-keyframe 20 --replay-keyframes " + log.string());
+  ASSERT_EQ(other.rc, 0) << other.output;
+  EXPECT_EQ(2 * jsonNumberField(readFile(root_ / "rep20" / "summary.json"), "mapping_iterations").value_or(0),
+            jsonNumberField(summary, "mapping_iterations").value_or(-1));  // 20 against 40 per keyframe
+  EXPECT_FALSE(readFile(root_ / "rep20" / "map.ply") == readFile(root_ / "rep" / "map.ply"));
+  // Stopped before the record's end: what arrived while the recorded run shut down is not replayed, and it says so.
+  const ShellResult part = shell(kBin + "tum_rgbd " + args("rep_part") + camera + " --max-frames 30 --replay-keyframes " + log.string());
+  ASSERT_EQ(part.rc, 0) << part.output;
+  EXPECT_NE(part.output.find("stopped before the record's last frame"), std::string::npos) << part.output;
+  // Another camera file (no distortion: no border mask) is refused at the first keyframe, naming the record.
+  const ShellResult cam = shell(kBin + "tum_rgbd " + args("rep_cam") + " --deterministic --quiet --replay-keyframes " + log.string());
+  EXPECT_EQ(cam.rc, 2) << cam.output;
+  EXPECT_NE(cam.output.find(log.string() + ": keyframe 0 intrinsics"), std::string::npos) << cam.output;
+  EXPECT_NE(cam.output.find("another camera file"), std::string::npos) << cam.output;
+  // A record of another sequence (here: frame 3 five seconds late) stops at that frame, naming it.
+  std::string text = readFile(log);
+  const size_t at = text.find("\nframe 3 ");
+  ASSERT_NE(at, std::string::npos);
+  const size_t end = text.find('\n', at + 1);
+  const std::string ts = text.substr(at + 9, end - at - 9);
+  text.replace(at + 9, end - at - 9, std::to_string(std::stod(ts) + 5.0));
+  const fs::path other_log = root_ / "other_keyframes.log";
+  std::ofstream(other_log) << text;
+  const ShellResult seq = shell(kBin + "tum_rgbd " + args("rep_seq") + camera + " --replay-keyframes " + other_log.string());
+  EXPECT_EQ(seq.rc, 2) << seq.output;
+  EXPECT_NE(seq.output.find(other_log.string() + ": frame 3 timestamp"), std::string::npos) << seq.output;
+  // A truncated record is refused before any output exists.
+  std::ofstream(root_ / "cut_keyframes.log") << readFile(log).substr(0, readFile(log).size() / 2);
+  const ShellResult cut = shell(kBin + "tum_rgbd " + args("rep_cut") + camera + " --replay-keyframes " + (root_ / "cut_keyframes.log").string());
+  EXPECT_EQ(cut.rc, 2) << cut.output;
+  EXPECT_NE(cut.output.find("cut_keyframes.log"), std::string::npos) << cut.output;
+  EXPECT_FALSE(fs::exists(root_ / "rep_cut"));
+}
+
 TEST_F(EndToEnd, TheEffectiveConfigsReproduceTheRun) {
   // A run with command-line overrides writes camera.yaml and mapper.yaml (every key, after defaults and
   // overrides); a second run given those two files and no override must give the same outputs, byte for byte.

@@ -119,13 +119,24 @@ TEST(RunArgs, RejectsBadInputNamingTheProblem) {
   EXPECT_NE(poses.find("poses = traj.txt"), std::string::npos) << poses;
   EXPECT_NE(poses.find("--gt-poses"), std::string::npos) << poses;
   EXPECT_EQ(parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--poses", "traj.txt"}).poses_file, "traj.txt");
+  // A replay takes an existing record and maps its keyframes: not with another mode's poses or without a mapper.
+  const std::string missing_log = inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--replay-keyframes", "/nonexistent/k.log"}); });
+  EXPECT_NE(missing_log.find("--replay-keyframes"), std::string::npos) << missing_log;
+  const std::string self = "/proc/self/exe";  // a file that exists
+  const std::string both = inputErrorOf([&] { parseRunArgs({"c", "m", "s", "o", "--gt-poses", "--replay-keyframes", self}); });
+  EXPECT_NE(both.find("replay_keyframes = " + self), std::string::npos) << both;
+  EXPECT_EQ(parseRunArgs({"c", "m", "s", "o", "--replay-keyframes", self}).replay_keyframes, self);
+  EXPECT_NE(inputErrorOf([] { parseRunArgs({"c", "m", "s", "o", "--record-keyframes", "--no-mapping"}); })
+                .find("record_keyframes"),
+            std::string::npos);
+  EXPECT_TRUE(parseRunArgs({"c", "m", "s", "o", "--record-keyframes"}).record_keyframes);
   bool help = false;
   parseRunArgs({"--help"}, &help);
   EXPECT_TRUE(help);
   // The usage is generated from the options: every flag the parser takes is in it.
   const std::string usage = runUsage("tum_rgbd");
   for (const char* flag : {"--association", "--realtime", "--deterministic", "--no-mapping", "--gt-poses",
-                           "--poses", "--no-frame-pipeline", "--device",
+                           "--poses", "--replay-keyframes", "--record-keyframes", "--no-frame-pipeline", "--device",
                            "--max-frames", "--keyframe-every", "--gt-seeding", "--seed-stride",
                            "--iterations-per-keyframe", "--set", "--help-mapper", "--closing-keyframe-gap", "--profile",
                            "--overwrite", "--quiet", "--viewer", "--viewer-size", "--viewer-camera",

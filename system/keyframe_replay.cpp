@@ -1,0 +1,95 @@
+#include "system/keyframe_replay.h"
+
+#include <cmath>
+#include <utility>
+
+#include "core/error.h"
+#include "core/rgbd.h"
+#include "core/text_parse.h"
+
+namespace geogs::system {
+namespace {
+
+/// The record's timestamps and intrinsics were written exactly; a sequence read again gives the same numbers,
+/// so these only absorb a file rewritten with fewer digits.
+constexpr double kTimestampTolerance = 1e-6;
+constexpr double kIntrinsicsTolerance = 1e-6;
+
+bool sameIntrinsics(const PinholeIntrinsics& a, const PinholeIntrinsics& b) {
+  return a.width == b.width && a.height == b.height && std::abs(a.fx - b.fx) <= kIntrinsicsTolerance &&
+         std::abs(a.fy - b.fy) <= kIntrinsicsTolerance && std::abs(a.cx - b.cx) <= kIntrinsicsTolerance &&
+         std::abs(a.cy - b.cy) <= kIntrinsicsTolerance;
+}
+
+std::string describe(const PinholeIntrinsics& k) {
+  return std::to_string(k.width) + "x" + std::to_string(k.height) + " fx " + exactDoubleText(k.fx) + " fy " +
+         exactDoubleText(k.fy) + " cx " + exactDoubleText(k.cx) + " cy " + exactDoubleText(k.cy);
+}
+
+}  // namespace
+
+KeyframeReplayer::KeyframeReplayer(std::shared_ptr<const KeyframeLog> log, std::string log_path,
+                                   PinholeIntrinsics camera, FrameLoader loader)
+    : log_(std::move(log)), path_(std::move(log_path)), camera_(camera), loader_(std::move(loader)) {
+  if (!log_) throwInputError("KeyframeReplayer", "no keyframe log");
+}
+
+const KeyframeLogFrame& KeyframeReplayer::onFrame(const Frame& frame, KeyframeListener& out) {
+  const std::vector<KeyframeLogFrame>& frames = log_->frames;
+  // A frame the recorded run did not process (it stopped earlier) ends the replay's messages, not the run.
+  while (next_frame_ < frames.size() && frames[next_frame_].index < static_cast<int64_t>(frame.index)) ++next_frame_;
+  static const KeyframeLogFrame kUnrecorded{};
+  if (next_frame_ == frames.size() || frames[next_frame_].index != static_cast<int64_t>(frame.index)) {
+    if (next_frame_ == frames.size()) return kUnrecorded;
+    throwInputError(path_, "frame", frame.index, "is not in the record (it was not processed by the recorded run)");
+  }
+  const KeyframeLogFrame& recorded = frames[next_frame_];
+  if (std::abs(recorded.timestamp - frame.timestamp) > kTimestampTolerance)
+    throwInputError(path_, "frame " + std::to_string(frame.index) + " timestamp", exactDoubleText(frame.timestamp),
+                    "must be the recorded run's, " + exactDoubleText(recorded.timestamp) +
+                        " (the record belongs to another sequence)");
+  ++next_frame_;
+  saw_last_frame_ = next_frame_ == frames.size();
+  const std::vector<KeyframeLogEvent>& events = log_->events;
+  while (next_event_ < events.size() && events[next_event_].during_frame >= 0 &&
+         events[next_event_].during_frame <= recorded.index) {
+    deliver(events[next_event_], &frame, out);
+    ++next_event_;
+  }
+  return recorded;
+}
+
+bool KeyframeReplayer::onFinish(KeyframeListener& out) {
+  if (!saw_last_frame_) return false;
+  const std::vector<KeyframeLogEvent>& events = log_->events;
+  for (; next_event_ < events.size(); ++next_event_) deliver(events[next_event_], nullptr, out);
+  return true;
+}
+
+void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* current, KeyframeListener& out) {
+  switch (event.kind) {
+    case KeyframeLogEvent::Kind::kPoseUpdate: out.onKeyframePosesChanged(event.update); return;
+    case KeyframeLogEvent::Kind::kMapReset: out.onMapReset(); return;
+    case KeyframeLogEvent::Kind::kKeyframe: break;
+  }
+  KeyframeMessage kf = event.keyframe;
+  const bool is_current = current != nullptr && static_cast<int64_t>(current->index) == event.source_frame;
+  Frame loaded;
+  if (!is_current) loaded = loader_(static_cast<size_t>(event.source_frame));
+  const Frame& source = is_current ? *current : loaded;
+  if (std::abs(source.timestamp - kf.timestamp) > kTimestampTolerance)
+    throwInputError(path_, "keyframe " + std::to_string(kf.id) + " timestamp", exactDoubleText(kf.timestamp),
+                    "must be its source frame's (" + std::to_string(event.source_frame) + ": " +
+                        exactDoubleText(source.timestamp) + "; the record belongs to another sequence)");
+  kf.rgb = source.rgb;
+  kf.depth = source.depth;
+  const PinholeIntrinsics undistorted = undistortRgbd(camera_, kf.rgb, kf.depth, &kf.undistortion_mask);
+  if (!sameIntrinsics(undistorted, kf.intrinsics) || kf.undistortion_mask.empty() == event.had_undistortion_mask)
+    throwInputError(path_, "keyframe " + std::to_string(kf.id) + " intrinsics", describe(kf.intrinsics),
+                    "must be those of this run's camera, undistorted: " + describe(undistorted) +
+                        (kf.undistortion_mask.empty() ? " without" : " with") +
+                        " a border mask (the record was made with another camera file)");
+  out.onNewKeyframe(std::move(kf));
+}
+
+}  // namespace geogs::system

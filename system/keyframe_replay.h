@@ -1,0 +1,53 @@
+// Mapping only from a recorded run (--replay-keyframes): hands the mapper what a SLAM run's tracker published,
+// read from its keyframes.log (core/keyframe_log.h), each message during the frame it arrived in, with the
+// keyframe's images read again from the sequence and undistorted by the same path the tracker uses
+// (core/rgbd.h). The mapper cannot tell the replay from the run: the same mapper file, in deterministic
+// mode, gives the recorded run's map.
+#pragma once
+
+#include <cstddef>  // size_t for core/image.h
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "core/camera.h"
+#include "core/keyframe_log.h"
+#include "core/keyframe_messages.h"
+#include "datasets/sequence.h"
+
+namespace geogs::system {
+
+class KeyframeReplayer {
+ public:
+  /// Loads frame `index` of the sequence (the driver's loader; a keyframe from the tracker's local-mapping
+  /// thread may arrive frames after its own).
+  using FrameLoader = std::function<Frame(size_t index)>;
+
+  /// `log_path` names the record in errors; `camera` is the sequence's (distorted) camera.
+  KeyframeReplayer(std::shared_ptr<const KeyframeLog> log, std::string log_path, PinholeIntrinsics camera,
+                   FrameLoader loader);
+
+  /// Frame `frame` is being processed: hands `out` every message recorded during it (and any recorded during
+  /// earlier frames this run did not process). Returns the recorded run's report of the frame. Throws
+  /// InputError when the frame is not the recorded run's (index or timestamp differ: another sequence), or a
+  /// keyframe's images do not give the recorded intrinsics (another camera file).
+  const KeyframeLogFrame& onFrame(const Frame& frame, KeyframeListener& out);
+  /// The run shuts down: hands `out` what arrived while the recorded run shut down (its closing keyframe),
+  /// when this run processed every recorded frame; otherwise nothing (returns false).
+  bool onFinish(KeyframeListener& out);
+
+  const KeyframeLog& log() const { return *log_; }
+
+ private:
+  void deliver(const KeyframeLogEvent& event, const Frame* current, KeyframeListener& out);
+
+  std::shared_ptr<const KeyframeLog> log_;
+  std::string path_;
+  PinholeIntrinsics camera_;
+  FrameLoader loader_;
+  size_t next_frame_ = 0, next_event_ = 0;
+  bool saw_last_frame_ = false;
+};
+
+}  // namespace geogs::system
