@@ -10,7 +10,8 @@
 #        derived from it by suffixes: -noed, -edfull, -cX, -abs, -knn, -notpd: mapper_variants.sh), MODES
 #        ("gt": mapping only from ground truth; "gt slam" both), RUNS (2), EVAL_STRIDE (4), LIMIT (s, 560),
 #        SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), BUILD_DIR (build-gpu), OUT ($OUT on the device),
-#        REPLAY ("LOG1 LOG2 ...": with MODES=slam, run k re-maps the k-th recorded SLAM run: benchmark.sh --replay)
+#        REPLAY ("LOG1 LOG2 ...": with MODES=slam, run k re-maps the k-th recorded SLAM run: benchmark.sh --replay),
+#        EXTRA (more arguments of every run: benchmark.sh --extra, e.g. "--replay-poses ground-truth")
 #   Per mode: $OUT/<mode>/results.jsonl (one row per run, appended as each ends: a call cut short keeps what
 #   finished) and tables.md; the run folders (maps) are not kept.
 set -uo pipefail
@@ -39,7 +40,7 @@ for mode in ${MODES:-gt}; do
   timeout $(( $(left) - 15 )) bash scripts/benchmark.sh --build-dir "$B" --device cuda --shared "$DATA" \
     --datasets sevenscenes --variants "" --iter-variants "${VARIANTS:-baseline geo}" --iters "${ITERS:-25 50 100 200}" \
     --runs "${RUNS:-2}" --mode "$mode" --training-scale 1 --max-frames 200 --eval-stride "${EVAL_STRIDE:-4}" \
-    ${REPLAY:+--replay "$REPLAY"} \
+    ${REPLAY:+--replay "$REPLAY"} ${EXTRA:+--extra "$EXTRA"} \
     --out "$OUT/$mode" > "$OUT/$mode.log" 2>&1
   echo "$mode rc=$? after $(( $(date +%s) - T0 )) s"
   python3 - "$OUT/$mode/results.jsonl" <<'PY'

@@ -1,6 +1,7 @@
 #include "system/keyframe_replay.h"
 
 #include <cmath>
+#include <optional>
 #include <utility>
 
 #include "core/error.h"
@@ -29,9 +30,29 @@ std::string describe(const PinholeIntrinsics& k) {
 }  // namespace
 
 KeyframeReplayer::KeyframeReplayer(std::shared_ptr<const KeyframeLog> log, std::string log_path,
-                                   PinholeIntrinsics camera, FrameLoader loader)
-    : log_(std::move(log)), path_(std::move(log_path)), camera_(camera), loader_(std::move(loader)) {
+                                   PinholeIntrinsics camera, FrameLoader loader, ReplayOptions options)
+    : log_(std::move(log)), path_(std::move(log_path)), camera_(camera), loader_(std::move(loader)),
+      options_(std::move(options)) {
   if (!log_) throwInputError("KeyframeReplayer", "no keyframe log");
+  if (options_.mapping_only_seeds) {
+    GtFeederOptions fo = options_.feeder;
+    fo.seeding = GtSeeding::kOrb;
+    fo.keyframe_every = 1;  // every keyframe handed to it is one
+    feeder_ = std::make_unique<GtKeyframeFeeder>(fo, [this](const ImageRGB8&) { return feeder_keypoints_; });
+  }
+}
+
+Trajectory KeyframeReplayer::cameraTrajectory() const {
+  return options_.ground_truth_poses ? gt_frames_ : log_->camera_trajectory;
+}
+
+Trajectory KeyframeReplayer::keyframeTrajectory() const {
+  if (!options_.ground_truth_poses) return log_->keyframe_trajectory;
+  Trajectory out;
+  for (const StampedPose& k : log_->keyframe_trajectory)
+    for (const StampedPose& f : gt_frames_)
+      if (std::abs(f.timestamp - k.timestamp) <= kTimestampTolerance) out.push_back({k.timestamp, f.T_world_cam});
+  return out;
 }
 
 const KeyframeLogFrame& KeyframeReplayer::onFrame(const Frame& frame, KeyframeListener& out) {
@@ -50,6 +71,7 @@ const KeyframeLogFrame& KeyframeReplayer::onFrame(const Frame& frame, KeyframeLi
                         " (the record belongs to another sequence)");
   ++next_frame_;
   saw_last_frame_ = next_frame_ == frames.size();
+  if (options_.ground_truth_poses && frame.T_world_cam) gt_frames_.push_back({frame.timestamp, *frame.T_world_cam});
   const std::vector<KeyframeLogEvent>& events = log_->events;
   while (next_event_ < events.size() && events[next_event_].during_frame >= 0 &&
          events[next_event_].during_frame <= recorded.index) {
@@ -68,7 +90,22 @@ bool KeyframeReplayer::onFinish(KeyframeListener& out) {
 
 void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* current, KeyframeListener& out) {
   switch (event.kind) {
-    case KeyframeLogEvent::Kind::kPoseUpdate: out.onKeyframePosesChanged(event.update); return;
+    case KeyframeLogEvent::Kind::kPoseUpdate: {
+      if (!options_.ground_truth_poses) {
+        out.onKeyframePosesChanged(event.update);
+        return;
+      }
+      // The ground truth does not move; the update still says which keyframes were adjusted (times of use).
+      KeyframePoseUpdate u;
+      u.loop_closure = event.update.loop_closure;
+      for (const auto& [id, T] : event.update.T_cam_world) {
+        (void)T;
+        const auto it = gt_T_cam_world_.find(id);
+        if (it != gt_T_cam_world_.end()) u.T_cam_world.emplace_back(id, it->second);
+      }
+      out.onKeyframePosesChanged(std::move(u));
+      return;
+    }
     case KeyframeLogEvent::Kind::kMapReset: out.onMapReset(); return;
     case KeyframeLogEvent::Kind::kKeyframe: break;
   }
@@ -81,6 +118,22 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
     throwInputError(path_, "keyframe " + std::to_string(kf.id) + " timestamp", exactDoubleText(kf.timestamp),
                     "must be its source frame's (" + std::to_string(event.source_frame) + ": " +
                         exactDoubleText(source.timestamp) + "; the record belongs to another sequence)");
+  if (options_.ground_truth_poses) {
+    if (!source.T_world_cam)
+      throwInputError(path_, "keyframe " + std::to_string(kf.id) + " source frame", event.source_frame,
+                      "has no ground-truth pose (replaying with ground-truth poses needs one for every keyframe)");
+    const Eigen::Isometry3d T_cam_world = source.T_world_cam->inverse();
+    const Eigen::Isometry3d move = *source.T_world_cam * kf.T_cam_world;  // recorded world -> ground-truth world
+    for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
+    kf.T_cam_world = T_cam_world;
+    gt_T_cam_world_[kf.id] = T_cam_world;
+  }
+  if (feeder_) {
+    feeder_keypoints_ = kf.keypoints;
+    std::optional<KeyframeMessage> m = feeder_->offer(event.source_frame, kf.timestamp, kf.T_cam_world.inverse(),
+                                                      camera_, source.rgb, source.depth);
+    kf.new_points = std::move(m->new_points);
+  }
   kf.rgb = source.rgb;
   kf.depth = source.depth;
   const PinholeIntrinsics undistorted = undistortRgbd(camera_, kf.rgb, kf.depth, &kf.undistortion_mask);

@@ -8,6 +8,7 @@
 #include <cstddef>  // size_t for core/image.h
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -15,8 +16,23 @@
 #include "core/keyframe_log.h"
 #include "core/keyframe_messages.h"
 #include "datasets/sequence.h"
+#include "system/gt_feeder.h"
 
 namespace geogs::system {
+
+/// What a replay may take from elsewhere than the record, one factor at a time, to measure what separates a
+/// SLAM run's mapping from mapping only (--gt-poses) on the same keyframes. Default: everything recorded.
+struct ReplayOptions {
+  /// Every keyframe takes its frame's ground-truth pose; its map points keep their place relative to its camera
+  /// (point' = T_world_cam_gt * T_cam_world_recorded * point), so that they stay where its image shows them;
+  /// pose updates carry the ground truth; the run's trajectories are the ground truth's.
+  bool ground_truth_poses = false;
+  /// Every keyframe's map points are replaced by the ones mapping only hands over (GtKeyframeFeeder's ORB-SLAM3
+  /// RGB-D rule over the keyframe's own recorded keypoints, one per world voxel over the run).
+  bool mapping_only_seeds = false;
+  /// mapping_only_seeds: the feeder's rule (ThDepth, voxel, depth range; keyframe_every is ignored).
+  GtFeederOptions feeder;
+};
 
 class KeyframeReplayer {
  public:
@@ -26,7 +42,7 @@ class KeyframeReplayer {
 
   /// `log_path` names the record in errors; `camera` is the sequence's (distorted) camera.
   KeyframeReplayer(std::shared_ptr<const KeyframeLog> log, std::string log_path, PinholeIntrinsics camera,
-                   FrameLoader loader);
+                   FrameLoader loader, ReplayOptions options = {});
 
   /// Frame `frame` is being processed: hands `out` every message recorded during it (and any recorded during
   /// earlier frames this run did not process). Returns the recorded run's report of the frame. Throws
@@ -38,6 +54,10 @@ class KeyframeReplayer {
   bool onFinish(KeyframeListener& out);
 
   const KeyframeLog& log() const { return *log_; }
+  /// The run's trajectories: the record's, or with ground_truth_poses the ground truth at the frames replayed
+  /// and at the record's keyframe timestamps.
+  Trajectory cameraTrajectory() const;
+  Trajectory keyframeTrajectory() const;
 
  private:
   void deliver(const KeyframeLogEvent& event, const Frame* current, KeyframeListener& out);
@@ -46,6 +66,11 @@ class KeyframeReplayer {
   std::string path_;
   PinholeIntrinsics camera_;
   FrameLoader loader_;
+  ReplayOptions options_;
+  std::unique_ptr<GtKeyframeFeeder> feeder_;           // mapping_only_seeds
+  std::vector<Eigen::Vector2f> feeder_keypoints_;       // what its detector returns: the keyframe's recorded ones
+  std::map<uint64_t, Eigen::Isometry3d> gt_T_cam_world_;  // ground_truth_poses: per keyframe id
+  Trajectory gt_frames_;                                 // ground_truth_poses: the frames replayed
   size_t next_frame_ = 0, next_event_ = 0;
   bool saw_last_frame_ = false;
 };

@@ -75,6 +75,10 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     sys.replay_log_path = args.replay_keyframes;
     sys.replay_camera = intrinsics;
     sys.replay_frame_loader = [&seq](size_t i) { return seq->frame(i); };
+    sys.replay_options.ground_truth_poses = args.replay_poses == "ground-truth";
+    sys.replay_options.mapping_only_seeds = args.replay_seeds == "mapping-only";
+    if (sys.replay_options.ground_truth_poses && !seq->hasGroundTruth())
+      throwInputError(args.sequence_dir, "--replay-poses ground-truth needs ground-truth poses, and this sequence has none");
   }
   sys.deterministic = args.deterministic;
   sys.device = args.device;
@@ -100,7 +104,8 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   // same overrides for the intrinsics. Mapping only with ORB seeding takes the tracker's extractor settings and
   // ThDepth from it too; with grid seeding only the intrinsics are needed.
   const bool tracker_reads = sys.mode == SystemMode::kSlam || sys.mode == SystemMode::kTrackingOnly ||
-                             (sys.mode == SystemMode::kMappingGtPoses && sys.gt_feeder.seeding == GtSeeding::kOrb);
+                             (sys.mode == SystemMode::kMappingGtPoses && sys.gt_feeder.seeding == GtSeeding::kOrb) ||
+                             sys.replay_options.mapping_only_seeds;
   CameraFileOptions camera = loadCameraFile(
       args.camera_yaml, tracker_reads ? CameraFileUse::kTracking : CameraFileUse::kIntrinsics, args.camera_overrides);
   std::optional<CameraFileOptions> tracker_settings;
@@ -244,7 +249,11 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
   s.dataset = toString(format);
   s.sequence_dir = args.sequence_dir;
   if (!args.poses_file.empty()) s.poses_file = std::filesystem::absolute(args.poses_file).string();
-  if (!args.replay_keyframes.empty()) s.replay_keyframes = std::filesystem::absolute(args.replay_keyframes).string();
+  if (!args.replay_keyframes.empty()) {
+    s.replay_keyframes = std::filesystem::absolute(args.replay_keyframes).string();
+    s.replay_poses = args.replay_poses;
+    s.replay_seeds = args.replay_seeds;
+  }
   s.camera_yaml = std::filesystem::absolute(args.camera_yaml).string();
   s.mapper_yaml = args.mapper_yaml.empty() ? "" : std::filesystem::absolute(args.mapper_yaml).string();
   s.mapper_overrides = args.mapper_overrides;

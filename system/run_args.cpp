@@ -53,6 +53,13 @@ void RunArgs::Check() const {
   if (!replay_keyframes.empty() && (gt_poses || no_mapping))
     throwInputError(where, "replay_keyframes", replay_keyframes,
                     "must not be combined with --gt-poses or --no-mapping (a replay maps the recorded run's keyframes)");
+  if (replay_poses != "recorded" && replay_poses != "ground-truth")
+    throwInputError(where, "replay_poses", replay_poses, "must be recorded or ground-truth");
+  if (replay_seeds != "recorded" && replay_seeds != "mapping-only")
+    throwInputError(where, "replay_seeds", replay_seeds, "must be recorded or mapping-only");
+  if ((replay_poses != "recorded" || replay_seeds != "recorded") && replay_keyframes.empty())
+    throwInputError(where, replay_poses != "recorded" ? "replay_poses" : "replay_seeds",
+                    replay_poses != "recorded" ? replay_poses : replay_seeds, "needs --replay-keyframes");
   if (record_keyframes && no_mapping)
     throwInputError(where, "record_keyframes", "true", "needs the mapper (the record is what the mapper receives)");
 }
@@ -89,6 +96,14 @@ struct RunCli {
                    "mapping only from a run recorded with --record-keyframes (its OUTPUT_DIR/keyframes.log): the same "
                    "keyframes, seeds and pose updates, each during its frame, images from SEQUENCE_DIR")
         ->check(CLI::ExistingFile);
+    app.add_option("--replay-poses", r.replay_poses,
+                   "--replay-keyframes: recorded, or ground-truth (each keyframe at its frame's ground truth, its map "
+                   "points moved with it; the trajectories become the ground truth's)")
+        ->capture_default_str();
+    app.add_option("--replay-seeds", r.replay_seeds,
+                   "--replay-keyframes: recorded map points, or mapping-only (the --gt-poses rule over each keyframe's "
+                   "recorded keypoints)")
+        ->capture_default_str();
     app.add_flag("--record-keyframes", r.record_keyframes,
                  "write OUTPUT_DIR/keyframes.log, every message the mapper receives (for --replay-keyframes)");
     app.add_flag("--no-frame-pipeline{false}", r.frame_pipeline,

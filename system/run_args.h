@@ -38,6 +38,11 @@ struct RunArgs {
   /// and pose updates, each during the frame it arrived in; the images are read again from SEQUENCE_DIR). The
   /// trajectories and ATE are the recorded run's. Empty: not a replay.
   std::string replay_keyframes;
+  /// --replay-keyframes, one factor at a time from mapping only (system/keyframe_replay.h, ReplayOptions):
+  /// "recorded" (default) or "ground-truth" poses; "recorded" or "mapping-only" map points (the --gt-poses rule
+  /// over each keyframe's recorded keypoints).
+  std::string replay_poses = "recorded";
+  std::string replay_seeds = "recorded";
   /// Write keyframes.log: every message the mapper receives, for a later --replay-keyframes run.
   bool record_keyframes = false;
   /// Read the next frame and extract its ORB features on a worker while this one is tracked (ignored with

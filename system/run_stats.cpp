@@ -77,7 +77,7 @@ std::string RunSummary::toJson(bool pretty) const {
   JsonWriter w(pretty);
   w.beginObject();
   w.field("dataset", dataset).field("sequence_dir", sequence_dir).field("poses_file", poses_file);
-  w.field("replay_keyframes", replay_keyframes);
+  w.field("replay_keyframes", replay_keyframes).field("replay_poses", replay_poses).field("replay_seeds", replay_seeds);
   w.field("camera_yaml", camera_yaml);
   w.field("mapper_yaml", mapper_yaml);
   w.field("effective_camera_yaml", effective_camera_yaml).field("effective_mapper_yaml", effective_mapper_yaml);

@@ -52,6 +52,7 @@ struct RunSummary {
   std::string sequence_dir;
   std::string poses_file;  ///< --poses (absolute); empty: the run's poses are its own (SLAM) or the ground truth
   std::string replay_keyframes;  ///< --replay-keyframes (absolute); empty: not a replay
+  std::string replay_poses, replay_seeds;  ///< a replay's --replay-poses / --replay-seeds (empty: not a replay)
   std::string camera_yaml;       ///< recorded so that evaluate_rendering uses the run's intrinsics
   std::string mapper_yaml;
   /// The effective configs this run wrote into its output directory (file names, "" if not written):

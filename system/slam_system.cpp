@@ -153,8 +153,17 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
     to.Check();
     tracker_ = std::make_unique<orb::Tracker>(*tracker_settings, to, &fan_out_);
   } else if (options_.mode == SystemMode::kMappingReplay) {
+    ReplayOptions ro = options_.replay_options;
+    if (ro.mapping_only_seeds) {
+      // The feeder's rule with the camera file's ThDepth, as mapping only runs it.
+      if (!tracker_settings)
+        throwInputError("SlamSystem", "tracker settings (the camera file's Stereo.ThDepth) are required for a "
+                                      "replay with mapping-only seeds");
+      ro.feeder.th_depth_m = tracker_settings->thDepthMetres();
+      ro.feeder.max_points_new_keyframe = orb::TrackerOptions{}.max_points_new_keyframe;
+    }
     replayer_ = std::make_unique<KeyframeReplayer>(options_.replay_log, options_.replay_log_path,
-                                                   options_.replay_camera, options_.replay_frame_loader);
+                                                   options_.replay_camera, options_.replay_frame_loader, ro);
   } else if (options_.gt_feeder.seeding == GtSeeding::kOrb) {
     // The SLAM mode's seeding without its tracking: the tracker's extractor with the camera file's settings.
     if (!tracker_settings)
@@ -235,6 +244,11 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
     out.tracked = recorded.tracked;
     out.status = recorded.tracked ? TrackingStatus::kTracking : TrackingStatus::kLost;
     out.T_world_cam = recorded.T_world_cam;
+    if (options_.replay_options.ground_truth_poses) {
+      out.tracked = frame.T_world_cam.has_value();
+      out.status = out.tracked ? TrackingStatus::kGroundTruth : TrackingStatus::kLost;
+      if (frame.T_world_cam) out.T_world_cam = *frame.T_world_cam;
+    }
     out.keyframe = fan_out_.keyframes() > keyframes_before;
   } else if (tracker_) {
     const orb::TrackResult r = features ? tracker_->track(frame.rgb, frame.depth, frame.timestamp, std::move(*features))
@@ -347,13 +361,13 @@ void SlamSystem::finish(bool interrupted) {
 }
 
 Trajectory SlamSystem::cameraTrajectory() const {
-  if (replayer_) return replayer_->log().camera_trajectory;
+  if (replayer_) return replayer_->cameraTrajectory();
   if (tracker_) return toTrajectory(tracker_->cameraTrajectory());
   return gt_mode_trajectory_;
 }
 
 Trajectory SlamSystem::keyframeTrajectory() const {
-  if (replayer_) return replayer_->log().keyframe_trajectory;
+  if (replayer_) return replayer_->keyframeTrajectory();
   if (tracker_) return toTrajectory(tracker_->keyFrameTrajectory());
   return gt_mode_keyframes_;
 }

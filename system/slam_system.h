@@ -62,6 +62,7 @@ struct SlamSystemOptions {
   std::shared_ptr<const KeyframeLog> replay_log;
   std::string replay_log_path;
   PinholeIntrinsics replay_camera;
+  ReplayOptions replay_options;  ///< what the replay takes from elsewhere than the record (default: nothing)
   KeyframeReplayer::FrameLoader replay_frame_loader;
   /// With a mapper: record every message it receives, and the final trajectories, in save()'s
   /// keyframes.log (core/keyframe_log.h), for a later kMappingReplay run with other mapper settings.

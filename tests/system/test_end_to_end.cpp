@@ -284,6 +284,29 @@ TEST_F(EndToEnd, AReplayedRecordGivesTheRecordedRunsMap) {
   EXPECT_EQ(2 * jsonNumberField(readFile(root_ / "rep20" / "summary.json"), "mapping_iterations").value_or(0),
             jsonNumberField(summary, "mapping_iterations").value_or(-1));  // 20 against 40 per keyframe
   EXPECT_FALSE(readFile(root_ / "rep20" / "map.ply") == readFile(root_ / "rep" / "map.ply"));
+  // One factor from mapping only at a time. Ground-truth poses: the trajectory is the generator's ground truth (ATE 0),
+  // the keyframes are the recorded ones.
+  const ShellResult gt = shell(kBin + "tum_rgbd " + args("rep_gt") + camera + " --replay-poses ground-truth --replay-keyframes " +
+                               log.string());
+  ASSERT_EQ(gt.rc, 0) << gt.output;
+  const std::string gt_summary = readFile(root_ / "rep_gt" / "summary.json");
+  EXPECT_LT(jsonNumberField(gt_summary, "ate_rmse_m").value_or(1), 1e-6) << gt_summary;
+  EXPECT_EQ(jsonStringField(gt_summary, "replay_poses").value_or(""), "ground-truth");
+  EXPECT_EQ(countDataLines(root_ / "rep_gt" / "KeyFrameTrajectory_TUM.txt"),
+            countDataLines(root_ / "rec" / "KeyFrameTrajectory_TUM.txt"));
+  // Mapping-only seeds: other map points from the same keypoints (the rule keeps one per 2 cm voxel; the tracker
+  // hands over what local mapping kept), on the same keyframes.
+  const ShellResult feed = shell(kBin + "tum_rgbd " + args("rep_feed") + camera + " --replay-seeds mapping-only --replay-keyframes " +
+                                 log.string());
+  ASSERT_EQ(feed.rc, 0) << feed.output;
+  const std::string rec_stats = readFile(root_ / "rec" / "mapper_stats.json");
+  const std::string feed_stats = readFile(root_ / "rep_feed" / "mapper_stats.json");
+  EXPECT_GT(jsonNumberField(feed_stats, "map_point_seeds").value_or(0), 0);
+  EXPECT_NE(jsonNumberField(feed_stats, "map_point_seeds"), jsonNumberField(rec_stats, "map_point_seeds"));
+  EXPECT_EQ(jsonNumberField(feed_stats, "keyframes"), jsonNumberField(rec_stats, "keyframes"));
+  const ShellResult bad = shell(kBin + "tum_rgbd " + args("rep_bad") + " --replay-seeds mapping-only");
+  EXPECT_EQ(bad.rc, 2) << bad.output;
+  EXPECT_NE(bad.output.find("replay_seeds = mapping-only: needs --replay-keyframes"), std::string::npos) << bad.output;
   // Stopped before the record's end: what arrived while the recorded run shut down is not replayed, and it says so.
   const ShellResult part = shell(kBin + "tum_rgbd " + args("rep_part") + camera + " --max-frames 30 --replay-keyframes " + log.string());
   ASSERT_EQ(part.rc, 0) << part.output;
