@@ -34,6 +34,8 @@ KeyframeReplayer::KeyframeReplayer(std::shared_ptr<const KeyframeLog> log, std::
     : log_(std::move(log)), path_(std::move(log_path)), camera_(camera), loader_(std::move(loader)),
       options_(std::move(options)) {
   if (!log_) throwInputError("KeyframeReplayer", "no keyframe log");
+  if (options_.ground_truth_poses && options_.final_poses)
+    throwInputError("ReplayOptions", "final_poses", "true", "must not be combined with ground_truth_poses");
   if (options_.mapping_only_seeds) {
     GtFeederOptions fo = options_.feeder;
     fo.seeding = GtSeeding::kOrb;
@@ -91,11 +93,11 @@ bool KeyframeReplayer::onFinish(KeyframeListener& out) {
 void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* current, KeyframeListener& out) {
   switch (event.kind) {
     case KeyframeLogEvent::Kind::kPoseUpdate: {
-      if (!options_.ground_truth_poses) {
+      if (!options_.ground_truth_poses && !options_.final_poses) {
         out.onKeyframePosesChanged(event.update);
         return;
       }
-      // The ground truth does not move; the update still says which keyframes were adjusted (times of use).
+      // The substituted poses do not move; the update still says which keyframes were adjusted (times of use).
       KeyframePoseUpdate u;
       u.loop_closure = event.update.loop_closure;
       for (const auto& [id, T] : event.update.T_cam_world) {
@@ -127,6 +129,21 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
     for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
     kf.T_cam_world = T_cam_world;
     gt_T_cam_world_[kf.id] = T_cam_world;
+  }
+  if (options_.final_poses) {
+    const StampedPose* final_pose = nullptr;
+    for (const Trajectory* t : {&log_->keyframe_trajectory, &log_->camera_trajectory}) {
+      for (const StampedPose& p : *t)
+        if (std::abs(p.timestamp - kf.timestamp) <= kTimestampTolerance) final_pose = &p;
+      if (final_pose) break;
+    }
+    if (!final_pose)
+      throwInputError(path_, "keyframe " + std::to_string(kf.id) + " timestamp", exactDoubleText(kf.timestamp),
+                      "has no pose in the record's final trajectories (--replay-poses final needs one)");
+    const Eigen::Isometry3d move = final_pose->T_world_cam * kf.T_cam_world;
+    for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
+    kf.T_cam_world = final_pose->T_world_cam.inverse();
+    gt_T_cam_world_[kf.id] = kf.T_cam_world;
   }
   if (feeder_) {
     feeder_keypoints_ = kf.keypoints;

@@ -27,6 +27,11 @@ struct ReplayOptions {
   /// (point' = T_world_cam_gt * T_cam_world_recorded * point), so that they stay where its image shows them;
   /// pose updates carry the ground truth; the run's trajectories are the ground truth's.
   bool ground_truth_poses = false;
+  /// Every keyframe takes, from its arrival on, the pose the recorded run ended with (its line of the record's final
+  /// keyframe trajectory, else of the camera trajectory), its map points moved with it, and pose updates carry that
+  /// pose: the recorded keyframes and poses without the poses' refinement during the run. Exclusive with
+  /// ground_truth_poses.
+  bool final_poses = false;
   /// Every keyframe's map points are replaced by the ones mapping only hands over (GtKeyframeFeeder's ORB-SLAM3
   /// RGB-D rule over the keyframe's own recorded keypoints, one per world voxel over the run).
   bool mapping_only_seeds = false;
@@ -69,7 +74,7 @@ class KeyframeReplayer {
   ReplayOptions options_;
   std::unique_ptr<GtKeyframeFeeder> feeder_;           // mapping_only_seeds
   std::vector<Eigen::Vector2f> feeder_keypoints_;       // what its detector returns: the keyframe's recorded ones
-  std::map<uint64_t, Eigen::Isometry3d> gt_T_cam_world_;  // ground_truth_poses: per keyframe id
+  std::map<uint64_t, Eigen::Isometry3d> gt_T_cam_world_;  // ground_truth_poses / final_poses: per keyframe id
   Trajectory gt_frames_;                                 // ground_truth_poses: the frames replayed
   size_t next_frame_ = 0, next_event_ = 0;
   bool saw_last_frame_ = false;

@@ -53,8 +53,8 @@ void RunArgs::Check() const {
   if (!replay_keyframes.empty() && (gt_poses || no_mapping))
     throwInputError(where, "replay_keyframes", replay_keyframes,
                     "must not be combined with --gt-poses or --no-mapping (a replay maps the recorded run's keyframes)");
-  if (replay_poses != "recorded" && replay_poses != "ground-truth")
-    throwInputError(where, "replay_poses", replay_poses, "must be recorded or ground-truth");
+  if (replay_poses != "recorded" && replay_poses != "ground-truth" && replay_poses != "final")
+    throwInputError(where, "replay_poses", replay_poses, "must be recorded, ground-truth or final");
   if (replay_seeds != "recorded" && replay_seeds != "mapping-only")
     throwInputError(where, "replay_seeds", replay_seeds, "must be recorded or mapping-only");
   if ((replay_poses != "recorded" || replay_seeds != "recorded") && replay_keyframes.empty())
@@ -97,8 +97,9 @@ struct RunCli {
                    "keyframes, seeds and pose updates, each during its frame, images from SEQUENCE_DIR")
         ->check(CLI::ExistingFile);
     app.add_option("--replay-poses", r.replay_poses,
-                   "--replay-keyframes: recorded, or ground-truth (each keyframe at its frame's ground truth, its map "
-                   "points moved with it; the trajectories become the ground truth's)")
+                   "--replay-keyframes: recorded, ground-truth (each keyframe at its frame's ground truth, its map "
+                   "points moved with it; the trajectories become the ground truth's) or final (each keyframe at the "
+                   "pose the recorded run ended with, from its arrival on)")
         ->capture_default_str();
     app.add_option("--replay-seeds", r.replay_seeds,
                    "--replay-keyframes: recorded map points, or mapping-only (the --gt-poses rule over each keyframe's "

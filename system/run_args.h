@@ -39,7 +39,7 @@ struct RunArgs {
   /// trajectories and ATE are the recorded run's. Empty: not a replay.
   std::string replay_keyframes;
   /// --replay-keyframes, one factor at a time from mapping only (system/keyframe_replay.h, ReplayOptions):
-  /// "recorded" (default) or "ground-truth" poses; "recorded" or "mapping-only" map points (the --gt-poses rule
+  /// "recorded" (default), "ground-truth" or "final" (the recorded run's end poses from the start) poses; "recorded" or "mapping-only" map points (the --gt-poses rule
   /// over each keyframe's recorded keypoints).
   std::string replay_poses = "recorded";
   std::string replay_seeds = "recorded";

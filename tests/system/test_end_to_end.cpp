@@ -294,6 +294,13 @@ TEST_F(EndToEnd, AReplayedRecordGivesTheRecordedRunsMap) {
   EXPECT_EQ(jsonStringField(gt_summary, "replay_poses").value_or(""), "ground-truth");
   EXPECT_EQ(countDataLines(root_ / "rep_gt" / "KeyFrameTrajectory_TUM.txt"),
             countDataLines(root_ / "rec" / "KeyFrameTrajectory_TUM.txt"));
+  // The end poses from the start: the trajectory and keyframes are the recorded ones, the map another (the recorded
+  // run refined its keyframes' poses while it mapped).
+  const ShellResult fin = shell(kBin + "tum_rgbd " + args("rep_final") + camera + " --replay-poses final --replay-keyframes " +
+                                log.string());
+  ASSERT_EQ(fin.rc, 0) << fin.output;
+  EXPECT_TRUE(readFile(root_ / "rep_final" / "CameraTrajectory_TUM.txt") == readFile(root_ / "rec" / "CameraTrajectory_TUM.txt"));
+  EXPECT_FALSE(readFile(root_ / "rep_final" / "map.ply") == readFile(root_ / "rec" / "map.ply"));
   // Mapping-only seeds: other map points from the same keypoints (the rule keeps one per 2 cm voxel; the tracker
   // hands over what local mapping kept), on the same keyframes.
   const ShellResult feed = shell(kBin + "tum_rgbd " + args("rep_feed") + camera + " --replay-seeds mapping-only --replay-keyframes " +
