@@ -9,5 +9,6 @@ geogs_add_test(system_e2e_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_end_to_
 add_dependencies(system_e2e_tests tum_rgbd evaluate_rendering generate_synthetic)
 
 # SlamSystem in-process (the API without the driver), checked against the ground truth and the tum_rgbd binary.
-geogs_add_test(system_inprocess_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_slam_system.cpp LIBS geogs_system)
+geogs_add_test(system_inprocess_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_slam_system.cpp
+               ${CMAKE_CURRENT_SOURCE_DIR}/test_keyframe_replay.cpp LIBS geogs_system)
 add_dependencies(system_inprocess_tests tum_rgbd)
