@@ -21,7 +21,7 @@ MODE=runs
 RUNS=${FUZZ_RUNS:-20000}
 SECONDS_PER_TARGET=0
 JOBS=$(nproc)
-ALL_TARGETS=(camera_file mapper_options trajectory dataset_lists image ply_header)
+ALL_TARGETS=(camera_file mapper_options trajectory keyframe_log dataset_lists image ply_header)
 TARGETS=("${ALL_TARGETS[@]}")
 while [[ $# -gt 0 ]]; do
   case $1 in

@@ -34,6 +34,7 @@ geogs_add_fuzz_target(camera_file
 geogs_add_fuzz_target(mapper_options
   SOURCES fuzz_mapper_options.cpp ${PROJECT_SOURCE_DIR}/gaussian_mapper/mapper_options.cpp LIBS geogs_core)
 geogs_add_fuzz_target(trajectory SOURCES fuzz_trajectory.cpp LIBS geogs_core)
+geogs_add_fuzz_target(keyframe_log SOURCES fuzz_keyframe_log.cpp LIBS geogs_core)
 geogs_add_fuzz_target(dataset_lists SOURCES fuzz_dataset_lists.cpp LIBS geogs_datasets)
 geogs_add_fuzz_target(image SOURCES fuzz_image.cpp LIBS geogs_core)
 geogs_add_fuzz_target(ply_header

@@ -127,6 +127,14 @@ def texts():
     put("trajectory", "tum_sorted.txt", "\x03" + tum)
     put("trajectory", "tum_unsorted_dup.txt", "\x00" + "2.0 0 0 0 0 0 0 1\n1.0\t0 0 0 0 0 0 1\n1.0 1 2 3 0 0 0.7071068 0.7071068\n")
     put("trajectory", "pose_matrix.txt", "\x01" + "0 -1 0 0.5\n1 0 0 0.25\n0 0 1 1.5\n0 0 0 1\n")
+    pose = " 1 0 0 0 0 1 0 0 0 0 1 0"
+    put("keyframe_log", "two_frames.log",
+        "geogs_keyframe_log 1\nframe 0 0\nkeyframe 0 0 0" + pose + " 500 500 319.5 239.5 640 480 1 2 2\n"
+        "point 0 0.1 0.2 1.5 0.5 0.25 0.125 1.5\npoint 1 -0.1 0 2 1 1 1 0\nkeypoints 10 20 30.5 40.25\n"
+        "outcome 1" + pose + "\nframe 1 0.033333333333333333\npose_update 1 1\npose 0 0 -1 0 0.5 1 0 0 0 0 0 1 0\n"
+        "outcome 0" + pose + "\nmap_reset\nfinish\nkeyframe 1 1 0.033333333333333333" + pose +
+        " 500 500 319.5 239.5 640 480 0 0 0\nkeypoints\ncamera_pose 0" + pose + "\nkeyframe_pose 0" + pose + "\nend\n")
+    put("keyframe_log", "empty_run.log", "geogs_keyframe_log 1\nfinish\nend\n")
     seq = {
         0: "# timestamp filename\n1.00 rgb/0.png\n1.10 rgb/1.png\n",
         1: "1.01 depth/0.png\n1.11 depth/1.png\n",
@@ -144,7 +152,7 @@ def texts():
 def main():
     if os.path.isdir(CORPUS):
         shutil.rmtree(CORPUS)
-    for t in ["camera_file", "mapper_options", "trajectory", "dataset_lists", "image", "ply_header"]:
+    for t in ["camera_file", "mapper_options", "trajectory", "keyframe_log", "dataset_lists", "image", "ply_header"]:
         os.makedirs(os.path.join(CORPUS, t), exist_ok=True)
     images()
     plys()
