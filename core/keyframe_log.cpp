@@ -59,13 +59,14 @@ class Fields {
       throwInputError(where_, "field '" + f_[i_ - 1] + "' is out of the float range");
     return static_cast<float>(v);
   }
-  int64_t integer(int64_t min_value) {
+  int64_t integer(int64_t min_value, int64_t max_value = std::numeric_limits<int64_t>::max()) {
     const std::string& s = next();
     char* end = nullptr;
     errno = 0;
     const long long v = std::strtoll(s.c_str(), &end, 10);
-    if (s.empty() || *end != '\0' || errno != 0 || v < min_value)
-      throwInputError(where_, "field '" + s + "' must be an integer >= " + std::to_string(min_value));
+    if (s.empty() || *end != '\0' || errno != 0 || v < min_value || v > max_value)
+      throwInputError(where_, "field '" + s + "' must be an integer in [" + std::to_string(min_value) + ", " +
+                                  std::to_string(max_value) + "]");
     return v;
   }
   bool flag() {
@@ -248,8 +249,9 @@ KeyframeLog readKeyframeLog(const std::string& path) {
       kf.intrinsics.fy = f.real();
       kf.intrinsics.cx = f.real();
       kf.intrinsics.cy = f.real();
-      kf.intrinsics.width = static_cast<int>(f.integer(1));
-      kf.intrinsics.height = static_cast<int>(f.integer(1));
+      // An image side far beyond any sensor's (2^16) is a damaged record, not a camera.
+      kf.intrinsics.width = static_cast<int>(f.integer(1, 1 << 16));
+      kf.intrinsics.height = static_cast<int>(f.integer(1, 1 << 16));
       e.had_undistortion_mask = f.flag();
       const int64_t n_points = f.integer(0), n_keypoints = f.integer(0);
       if (e.source_frame < 0)

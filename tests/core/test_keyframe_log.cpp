@@ -176,6 +176,9 @@ TEST_F(KeyframeLogTest, ADamagedRecordNamesTheFileAndLine) {
   const std::string orphan = message("orphan", "geogs_keyframe_log 1\nframe 0 0\nkeyframe 0 -1 5" + id +
                                                    " 500 500 320 240 640 480 0 0 0\nkeypoints\nfinish\nend\n");
   EXPECT_NE(orphan.find("names no source frame"), std::string::npos) << orphan;
+  const std::string wide = message("wide", "geogs_keyframe_log 1\nframe 0 0\nkeyframe 0 0 0" + id +
+                                             " 500 500 320 240 3000000000 480 0 0 0\nkeypoints\nfinish\nend\n");
+  EXPECT_NE(wide.find("'3000000000' must be an integer in [1, 65536]"), std::string::npos) << wide;
   const std::string unknown = message("unknown", "geogs_keyframe_log 1\nframes 0 0\nend\n");
   EXPECT_NE(unknown.find("unknown record 'frames'"), std::string::npos) << unknown;
   EXPECT_NE(message("order", "geogs_keyframe_log 1\nframe 3 0\nframe 2 0\nfinish\nend\n").find("does not follow"),
