@@ -100,10 +100,9 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
       // The substituted poses do not move; the update still says which keyframes were adjusted (times of use).
       KeyframePoseUpdate u;
       u.loop_closure = event.update.loop_closure;
-      for (const auto& [id, T] : event.update.T_cam_world) {
-        (void)T;
-        const auto it = gt_T_cam_world_.find(id);
-        if (it != gt_T_cam_world_.end()) u.T_cam_world.emplace_back(id, it->second);
+      for (const auto& id_and_pose : event.update.T_cam_world) {
+        const auto it = substituted_T_cam_world_.find(id_and_pose.first);
+        if (it != substituted_T_cam_world_.end()) u.T_cam_world.emplace_back(it->first, it->second);
       }
       out.onKeyframePosesChanged(std::move(u));
       return;
@@ -128,7 +127,7 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
     const Eigen::Isometry3d move = *source.T_world_cam * kf.T_cam_world;  // recorded world -> ground-truth world
     for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
     kf.T_cam_world = T_cam_world;
-    gt_T_cam_world_[kf.id] = T_cam_world;
+    substituted_T_cam_world_[kf.id] = T_cam_world;
   }
   if (options_.final_poses) {
     const StampedPose* final_pose = nullptr;
@@ -143,7 +142,7 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
     const Eigen::Isometry3d move = final_pose->T_world_cam * kf.T_cam_world;
     for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
     kf.T_cam_world = final_pose->T_world_cam.inverse();
-    gt_T_cam_world_[kf.id] = kf.T_cam_world;
+    substituted_T_cam_world_[kf.id] = kf.T_cam_world;
   }
   if (feeder_) {
     feeder_keypoints_ = kf.keypoints;

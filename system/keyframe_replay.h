@@ -74,7 +74,7 @@ class KeyframeReplayer {
   ReplayOptions options_;
   std::unique_ptr<GtKeyframeFeeder> feeder_;           // mapping_only_seeds
   std::vector<Eigen::Vector2f> feeder_keypoints_;       // what its detector returns: the keyframe's recorded ones
-  std::map<uint64_t, Eigen::Isometry3d> gt_T_cam_world_;  // ground_truth_poses / final_poses: per keyframe id
+  std::map<uint64_t, Eigen::Isometry3d> substituted_T_cam_world_;  // ground_truth_poses / final_poses: per keyframe id
   Trajectory gt_frames_;                                 // ground_truth_poses: the frames replayed
   size_t next_frame_ = 0, next_event_ = 0;
   bool saw_last_frame_ = false;
