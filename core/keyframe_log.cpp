@@ -176,16 +176,13 @@ void KeyframeLogRecorder::write(const std::string& path, const Trajectory& camer
   writeFileAtomically(path, [&](std::ostream& os) {
     os << kMagic << ' ' << kVersion << '\n' << events;
     if (!finishing) os << "finish\n";
-    for (const StampedPose& p : camera_trajectory) {
-      os << "camera_pose " << exactDoubleText(p.timestamp);
-      putPose(os, p.T_world_cam);
-      os << '\n';
-    }
-    for (const StampedPose& p : keyframe_trajectory) {
-      os << "keyframe_pose " << exactDoubleText(p.timestamp);
-      putPose(os, p.T_world_cam);
-      os << '\n';
-    }
+    for (const auto& [kind, trajectory] : {std::pair{"camera_pose", &camera_trajectory},
+                                           std::pair{"keyframe_pose", &keyframe_trajectory}})
+      for (const StampedPose& p : *trajectory) {
+        os << kind << ' ' << exactDoubleText(p.timestamp);
+        putPose(os, p.T_world_cam);
+        os << '\n';
+      }
     os << "end\n";
   });
 }

@@ -84,26 +84,9 @@ std::optional<KeyframeMessage> GtKeyframeFeeder::offer(int64_t frame_index, doub
   kf.intrinsics = undistortRgbd(intrinsics, kf.rgb, kf.depth, &kf.undistortion_mask);
   const PinholeIntrinsics& k = kf.intrinsics;
 
-  auto validDepth = [&](double d) { return std::isfinite(d) && d > options_.min_depth_m && d < options_.max_depth_m; };
   if (options_.seeding == GtSeeding::kOrb) {
     kf.keypoints = detector_(kf.rgb);
-    // ORB-SLAM3's RGB-D keyframe: points at the keypoints with depth, closest first, all of those nearer than
-    // ThDepth and at least max_points_new_keyframe of the closest.
-    std::vector<std::pair<double, size_t>> by_depth;
-    for (size_t i = 0; i < kf.keypoints.size(); ++i) {
-      const Eigen::Vector2f& p = kf.keypoints[i];
-      const int px = static_cast<int>(std::lround(p.x())), py = static_cast<int>(std::lround(p.y()));
-      if (px < 0 || py < 0 || px >= k.width || py >= k.height) continue;
-      const double d = kf.depth.at(px, py);
-      if (validDepth(d)) by_depth.emplace_back(d, i);
-    }
-    std::sort(by_depth.begin(), by_depth.end());
-    int n_points = 0;
-    for (const auto& [d, i] : by_depth) {
-      addPoint(&kf, T_world_cam, kf.keypoints[i].x(), kf.keypoints[i].y(), d);
-      ++n_points;
-      if (d > options_.th_depth_m && n_points > options_.max_points_new_keyframe) break;
-    }
+    seedAtKeypoints(&kf, T_world_cam);
     return kf;
   }
   const int s = options_.seed_stride;
@@ -112,6 +95,31 @@ std::optional<KeyframeMessage> GtKeyframeFeeder::offer(int64_t frame_index, doub
     for (int u = s / 2; u < k.width; u += s)
       if (validDepth(kf.depth.at(u, v))) addPoint(&kf, T_world_cam, u, v, kf.depth.at(u, v));
   return kf;
+}
+
+void GtKeyframeFeeder::seedAtKeypoints(KeyframeMessage* kf, const Eigen::Isometry3d& T_world_cam) {
+  const PinholeIntrinsics& k = kf->intrinsics;
+  // ORB-SLAM3's RGB-D keyframe: points at the keypoints with depth, closest first, all of those nearer than
+  // ThDepth and at least max_points_new_keyframe of the closest.
+  std::vector<std::pair<double, size_t>> by_depth;
+  for (size_t i = 0; i < kf->keypoints.size(); ++i) {
+    const Eigen::Vector2f& p = kf->keypoints[i];
+    const int px = static_cast<int>(std::lround(p.x())), py = static_cast<int>(std::lround(p.y()));
+    if (px < 0 || py < 0 || px >= k.width || py >= k.height) continue;
+    const double d = kf->depth.at(px, py);
+    if (validDepth(d)) by_depth.emplace_back(d, i);
+  }
+  std::sort(by_depth.begin(), by_depth.end());
+  int n_points = 0;
+  for (const auto& [d, i] : by_depth) {
+    addPoint(kf, T_world_cam, kf->keypoints[i].x(), kf->keypoints[i].y(), d);
+    ++n_points;
+    if (d > options_.th_depth_m && n_points > options_.max_points_new_keyframe) break;
+  }
+}
+
+bool GtKeyframeFeeder::validDepth(double d) const {
+  return std::isfinite(d) && d > options_.min_depth_m && d < options_.max_depth_m;
 }
 
 }  // namespace geogs::system

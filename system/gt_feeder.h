@@ -77,6 +77,11 @@ class GtKeyframeFeeder {
                                        const PinholeIntrinsics& intrinsics, const ImageRGB8& rgb,
                                        const ImageF& depth);
 
+  /// kOrb's map points for a keyframe that has its (undistorted) images, intrinsics and keypoints already: appended
+  /// to kf->new_points by ORB-SLAM3's rule, one per world voxel over everything this feeder has seeded (a replay
+  /// applies it to a recorded keyframe's own keypoints). `seeding` governs offer() only: this is the ORB rule always.
+  void seedAtKeypoints(KeyframeMessage* kf, const Eigen::Isometry3d& T_world_cam);
+
   uint64_t keyframesEmitted() const { return next_keyframe_id_; }
   uint64_t seedsEmitted() const { return next_point_id_; }
 
@@ -89,6 +94,7 @@ class GtKeyframeFeeder {
   };
   /// Seeds a point at pixel (u, v) with depth d unless its world voxel is seeded already.
   void addPoint(KeyframeMessage* kf, const Eigen::Isometry3d& T_world_cam, double u, double v, double d);
+  bool validDepth(double d) const;  ///< finite and within (min_depth_m, max_depth_m)
   GtFeederOptions options_;
   KeypointDetector detector_;
   uint64_t next_keyframe_id_ = 0;

@@ -1,7 +1,6 @@
 #include "system/keyframe_replay.h"
 
 #include <cmath>
-#include <optional>
 #include <utility>
 
 #include "core/error.h"
@@ -34,22 +33,21 @@ KeyframeReplayer::KeyframeReplayer(std::shared_ptr<const KeyframeLog> log, std::
     : log_(std::move(log)), path_(std::move(log_path)), camera_(camera), loader_(std::move(loader)),
       options_(std::move(options)) {
   if (!log_) throwInputError("KeyframeReplayer", "no keyframe log");
-  if (options_.ground_truth_poses && options_.final_poses)
-    throwInputError("ReplayOptions", "final_poses", "true", "must not be combined with ground_truth_poses");
   if (options_.mapping_only_seeds) {
+    // Only seedAtKeypoints is used, on the record's keypoints: offer() and its detector never run, so the
+    // feeder is built as one that detects nothing (seeding governs offer() only).
     GtFeederOptions fo = options_.feeder;
-    fo.seeding = GtSeeding::kOrb;
-    fo.keyframe_every = 1;  // every keyframe handed to it is one
-    feeder_ = std::make_unique<GtKeyframeFeeder>(fo, [this](const ImageRGB8&) { return feeder_keypoints_; });
+    fo.seeding = GtSeeding::kGrid;
+    feeder_ = std::make_unique<GtKeyframeFeeder>(fo);
   }
 }
 
 Trajectory KeyframeReplayer::cameraTrajectory() const {
-  return options_.ground_truth_poses ? gt_frames_ : log_->camera_trajectory;
+  return options_.poses == ReplayPoses::kGroundTruth ? gt_frames_ : log_->camera_trajectory;
 }
 
 Trajectory KeyframeReplayer::keyframeTrajectory() const {
-  if (!options_.ground_truth_poses) return log_->keyframe_trajectory;
+  if (options_.poses != ReplayPoses::kGroundTruth) return log_->keyframe_trajectory;
   Trajectory out;
   for (const StampedPose& k : log_->keyframe_trajectory)
     for (const StampedPose& f : gt_frames_)
@@ -57,13 +55,12 @@ Trajectory KeyframeReplayer::keyframeTrajectory() const {
   return out;
 }
 
-const KeyframeLogFrame& KeyframeReplayer::onFrame(const Frame& frame, KeyframeListener& out) {
+KeyframeLogFrame KeyframeReplayer::onFrame(const Frame& frame, KeyframeListener& out) {
   const std::vector<KeyframeLogFrame>& frames = log_->frames;
   // A frame the recorded run did not process (it stopped earlier) ends the replay's messages, not the run.
   while (next_frame_ < frames.size() && frames[next_frame_].index < static_cast<int64_t>(frame.index)) ++next_frame_;
-  static const KeyframeLogFrame kUnrecorded{};
   if (next_frame_ == frames.size() || frames[next_frame_].index != static_cast<int64_t>(frame.index)) {
-    if (next_frame_ == frames.size()) return kUnrecorded;
+    if (next_frame_ == frames.size()) return KeyframeLogFrame{};
     throwInputError(path_, "frame", frame.index, "is not in the record (it was not processed by the recorded run)");
   }
   const KeyframeLogFrame& recorded = frames[next_frame_];
@@ -73,14 +70,20 @@ const KeyframeLogFrame& KeyframeReplayer::onFrame(const Frame& frame, KeyframeLi
                         " (the record belongs to another sequence)");
   ++next_frame_;
   saw_last_frame_ = next_frame_ == frames.size();
-  if (options_.ground_truth_poses && frame.T_world_cam) gt_frames_.push_back({frame.timestamp, *frame.T_world_cam});
   const std::vector<KeyframeLogEvent>& events = log_->events;
   while (next_event_ < events.size() && events[next_event_].during_frame >= 0 &&
          events[next_event_].during_frame <= recorded.index) {
     deliver(events[next_event_], &frame, out);
     ++next_event_;
   }
-  return recorded;
+  if (options_.poses != ReplayPoses::kGroundTruth) return recorded;
+  KeyframeLogFrame gt = recorded;
+  gt.tracked = frame.T_world_cam.has_value();
+  if (frame.T_world_cam) {
+    gt.T_world_cam = *frame.T_world_cam;
+    gt_frames_.push_back({frame.timestamp, *frame.T_world_cam});
+  }
+  return gt;
 }
 
 bool KeyframeReplayer::onFinish(KeyframeListener& out) {
@@ -93,7 +96,7 @@ bool KeyframeReplayer::onFinish(KeyframeListener& out) {
 void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* current, KeyframeListener& out) {
   switch (event.kind) {
     case KeyframeLogEvent::Kind::kPoseUpdate: {
-      if (!options_.ground_truth_poses && !options_.final_poses) {
+      if (options_.poses == ReplayPoses::kRecorded) {
         out.onKeyframePosesChanged(event.update);
         return;
       }
@@ -119,36 +122,12 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
     throwInputError(path_, "keyframe " + std::to_string(kf.id) + " timestamp", exactDoubleText(kf.timestamp),
                     "must be its source frame's (" + std::to_string(event.source_frame) + ": " +
                         exactDoubleText(source.timestamp) + "; the record belongs to another sequence)");
-  if (options_.ground_truth_poses) {
-    if (!source.T_world_cam)
-      throwInputError(path_, "keyframe " + std::to_string(kf.id) + " source frame", event.source_frame,
-                      "has no ground-truth pose (replaying with ground-truth poses needs one for every keyframe)");
-    const Eigen::Isometry3d T_cam_world = source.T_world_cam->inverse();
-    const Eigen::Isometry3d move = *source.T_world_cam * kf.T_cam_world;  // recorded world -> ground-truth world
+  if (options_.poses != ReplayPoses::kRecorded) {
+    const Eigen::Isometry3d T_world_cam = substitutedTWorldCam(kf, source, event.source_frame);
+    const Eigen::Isometry3d move = T_world_cam * kf.T_cam_world;  // the recorded world -> the substituted one
     for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
-    kf.T_cam_world = T_cam_world;
-    substituted_T_cam_world_[kf.id] = T_cam_world;
-  }
-  if (options_.final_poses) {
-    const StampedPose* final_pose = nullptr;
-    for (const Trajectory* t : {&log_->keyframe_trajectory, &log_->camera_trajectory}) {
-      for (const StampedPose& p : *t)
-        if (std::abs(p.timestamp - kf.timestamp) <= kTimestampTolerance) final_pose = &p;
-      if (final_pose) break;
-    }
-    if (!final_pose)
-      throwInputError(path_, "keyframe " + std::to_string(kf.id) + " timestamp", exactDoubleText(kf.timestamp),
-                      "has no pose in the record's final trajectories (--replay-poses final needs one)");
-    const Eigen::Isometry3d move = final_pose->T_world_cam * kf.T_cam_world;
-    for (MapPointSeed& p : kf.new_points) p.point_in_world = move * p.point_in_world;
-    kf.T_cam_world = final_pose->T_world_cam.inverse();
+    kf.T_cam_world = T_world_cam.inverse();
     substituted_T_cam_world_[kf.id] = kf.T_cam_world;
-  }
-  if (feeder_) {
-    feeder_keypoints_ = kf.keypoints;
-    std::optional<KeyframeMessage> m = feeder_->offer(event.source_frame, kf.timestamp, kf.T_cam_world.inverse(),
-                                                      camera_, source.rgb, source.depth);
-    kf.new_points = std::move(m->new_points);
   }
   kf.rgb = source.rgb;
   kf.depth = source.depth;
@@ -158,7 +137,31 @@ void KeyframeReplayer::deliver(const KeyframeLogEvent& event, const Frame* curre
                     "must be those of this run's camera, undistorted: " + describe(undistorted) +
                         (kf.undistortion_mask.empty() ? " without" : " with") +
                         " a border mask (the record was made with another camera file)");
+  if (feeder_) {
+    kf.new_points.clear();
+    feeder_->seedAtKeypoints(&kf, kf.T_cam_world.inverse());
+  }
   out.onNewKeyframe(std::move(kf));
+}
+
+Eigen::Isometry3d KeyframeReplayer::substitutedTWorldCam(const KeyframeMessage& kf, const Frame& source,
+                                                         int64_t source_index) const {
+  if (options_.poses == ReplayPoses::kGroundTruth) {
+    if (!source.T_world_cam)
+      throwInputError(path_, "keyframe " + std::to_string(kf.id) + " source frame", source_index,
+                      "has no ground-truth pose (replaying with ground-truth poses needs one for every keyframe)");
+    return *source.T_world_cam;
+  }
+  const StampedPose* final_pose = nullptr;
+  for (const Trajectory* t : {&log_->keyframe_trajectory, &log_->camera_trajectory}) {
+    for (const StampedPose& p : *t)
+      if (std::abs(p.timestamp - kf.timestamp) <= kTimestampTolerance) final_pose = &p;
+    if (final_pose) break;
+  }
+  if (!final_pose)
+    throwInputError(path_, "keyframe " + std::to_string(kf.id) + " timestamp", exactDoubleText(kf.timestamp),
+                    "has no pose in the record's final trajectories (--replay-poses final needs one)");
+  return final_pose->T_world_cam;
 }
 
 }  // namespace geogs::system

@@ -75,10 +75,11 @@ RunSummary runRgbdSequence(const RunArgs& args, DatasetFormat format, RunLiveSou
     sys.replay_log_path = args.replay_keyframes;
     sys.replay_camera = intrinsics;
     sys.replay_frame_loader = [&seq](size_t i) { return seq->frame(i); };
-    sys.replay_options.ground_truth_poses = args.replay_poses == "ground-truth";
-    sys.replay_options.final_poses = args.replay_poses == "final";
+    sys.replay_options.poses = args.replay_poses == "ground-truth" ? ReplayPoses::kGroundTruth
+                               : args.replay_poses == "final"      ? ReplayPoses::kFinal
+                                                                   : ReplayPoses::kRecorded;
     sys.replay_options.mapping_only_seeds = args.replay_seeds == "mapping-only";
-    if (sys.replay_options.ground_truth_poses && !seq->hasGroundTruth())
+    if (sys.replay_options.poses == ReplayPoses::kGroundTruth && !seq->hasGroundTruth())
       throwInputError(args.sequence_dir, "--replay-poses ground-truth needs ground-truth poses, and this sequence has none");
   }
   sys.deterministic = args.deterministic;

@@ -56,6 +56,14 @@ void writeCamerasJson(const std::string& path, const Trajectory& keyframes, cons
   writeFileAtomically(path, [&](std::ostream& out) { out << w.str() << '\n'; });
 }
 
+/// The feeder's ORB-SLAM3 keyframe rule with the tracker's numbers: ThDepth from the camera file, at least the
+/// tracker's count of closest points.
+GtFeederOptions orbSeedingRule(GtFeederOptions options, const CameraFileOptions& tracker_settings) {
+  options.th_depth_m = tracker_settings.thDepthMetres();
+  options.max_points_new_keyframe = orb::TrackerOptions{}.max_points_new_keyframe;
+  return options;
+}
+
 }  // namespace
 
 const char* toString(SystemMode mode) {
@@ -159,8 +167,7 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
       if (!tracker_settings)
         throwInputError("SlamSystem", "tracker settings (the camera file's Stereo.ThDepth) are required for a "
                                       "replay with mapping-only seeds");
-      ro.feeder.th_depth_m = tracker_settings->thDepthMetres();
-      ro.feeder.max_points_new_keyframe = orb::TrackerOptions{}.max_points_new_keyframe;
+      ro.feeder = orbSeedingRule(ro.feeder, *tracker_settings);
     }
     replayer_ = std::make_unique<KeyframeReplayer>(options_.replay_log, options_.replay_log_path,
                                                    options_.replay_camera, options_.replay_frame_loader, ro);
@@ -169,9 +176,7 @@ SlamSystem::SlamSystem(SlamSystemOptions options, std::optional<CameraFileOption
     if (!tracker_settings)
       throwInputError("SlamSystem", "tracker settings (the camera file's ORBextractor.* and Stereo.ThDepth) are "
                                     "required for --gt-poses with ORB seeding");
-    GtFeederOptions fo = options_.gt_feeder;
-    fo.th_depth_m = tracker_settings->thDepthMetres();
-    fo.max_points_new_keyframe = orb::TrackerOptions{}.max_points_new_keyframe;
+    const GtFeederOptions fo = orbSeedingRule(options_.gt_feeder, *tracker_settings);
     auto extractor = std::make_shared<orb::OrbExtractor>(orb::extractorOptions(*tracker_settings));
     gt_feeder_ = std::make_unique<GtKeyframeFeeder>(fo, [extractor](const ImageRGB8& rgb) {
       const orb::ExtractedFeatures f = orb::extractFeatures(*extractor, rgb);  // the tracker's own extraction
@@ -240,15 +245,11 @@ FrameOutcome SlamSystem::processFrame(const Frame& frame, const PinholeIntrinsic
   if (recorder_) recorder_->beginFrame(static_cast<int64_t>(frame.index), frame.timestamp);
   if (replayer_) {
     const uint64_t keyframes_before = fan_out_.keyframes();
-    const KeyframeLogFrame& recorded = replayer_->onFrame(frame, fan_out_);
+    const KeyframeLogFrame recorded = replayer_->onFrame(frame, fan_out_);
+    const bool gt = options_.replay_options.poses == ReplayPoses::kGroundTruth;
     out.tracked = recorded.tracked;
-    out.status = recorded.tracked ? TrackingStatus::kTracking : TrackingStatus::kLost;
+    out.status = !recorded.tracked ? TrackingStatus::kLost : gt ? TrackingStatus::kGroundTruth : TrackingStatus::kTracking;
     out.T_world_cam = recorded.T_world_cam;
-    if (options_.replay_options.ground_truth_poses) {
-      out.tracked = frame.T_world_cam.has_value();
-      out.status = out.tracked ? TrackingStatus::kGroundTruth : TrackingStatus::kLost;
-      if (frame.T_world_cam) out.T_world_cam = *frame.T_world_cam;
-    }
     out.keyframe = fan_out_.keyframes() > keyframes_before;
   } else if (tracker_) {
     const orb::TrackResult r = features ? tracker_->track(frame.rgb, frame.depth, frame.timestamp, std::move(*features))

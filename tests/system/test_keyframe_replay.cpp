@@ -176,7 +176,7 @@ TEST(KeyframeReplayer, SubstitutedPosesKeepEachPointWhereItsKeyframeSawIt) {
   const std::shared_ptr<KeyframeLog> log = makeLog();
   for (int mode = 0; mode < 2; ++mode) {
     ReplayOptions o;
-    (mode == 0 ? o.ground_truth_poses : o.final_poses) = true;
+    o.poses = mode == 0 ? geogs::system::ReplayPoses::kGroundTruth : geogs::system::ReplayPoses::kFinal;
     KeyframeReplayer r(log, "k.log", camera(), [](size_t i) { return makeFrame(i); }, o);
     Captured c;
     CapturingListener out(&c);
