@@ -206,4 +206,21 @@ bool interpolatePose(const Trajectory& traj, double t, double max_gap, Eigen::Is
   return true;
 }
 
+Trajectory applyKeyframeCorrections(const Trajectory& poses, std::vector<KeyframeCorrection> corrections) {
+  if (corrections.empty()) return poses;
+  std::sort(corrections.begin(), corrections.end(),
+            [](const KeyframeCorrection& a, const KeyframeCorrection& b) { return a.timestamp < b.timestamp; });
+  Trajectory out = poses;
+  for (StampedPose& p : out) {
+    auto next = std::lower_bound(corrections.begin(), corrections.end(), p.timestamp,
+                                 [](const KeyframeCorrection& c, double t) { return c.timestamp < t; });
+    auto nearest = next;
+    if (next == corrections.end() || (next != corrections.begin() &&
+                                      p.timestamp - std::prev(next)->timestamp <= next->timestamp - p.timestamp))
+      nearest = std::prev(next);
+    p.T_world_cam = nearest->W.inverse() * p.T_world_cam;
+  }
+  return out;
+}
+
 }  // namespace geogs

@@ -81,4 +81,16 @@ TrajectoryEvalResult evaluateTrajectory(const Trajectory& gt, const Trajectory& 
 /// if both exist and each is within max_gap seconds of t; otherwise returns false.
 bool interpolatePose(const Trajectory& traj, double t, double max_gap, Eigen::Isometry3d* T_world_cam);
 
+/// A keyframe's pose correction as a motion of the world: the keyframe is at T_cam_world * W (the mapper's
+/// optimization.pose_refinement, GaussianMapper::poseCorrections).
+struct KeyframeCorrection {
+  double timestamp = 0.0;
+  Eigen::Isometry3d W = Eigen::Isometry3d::Identity();
+};
+/// Every pose moved by the correction of the keyframe nearest to it in time (a tie takes the earlier one):
+/// T_cam_world' = T_cam_world * W_k, i.e. T_world_cam' = W_k^-1 * T_world_cam. A keyframe's own pose gets
+/// exactly its correction; a frame between keyframes keeps its pose relative to its nearest one. No
+/// corrections: the poses unchanged.
+Trajectory applyKeyframeCorrections(const Trajectory& poses, std::vector<KeyframeCorrection> corrections);
+
 }  // namespace geogs

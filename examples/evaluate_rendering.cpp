@@ -7,7 +7,8 @@
 //
 // Renders <output_dir>/map.ply at EVERY pose of <output_dir>/CameraTrajectory_TUM.txt (not only
 // keyframes), associates each pose with the dataset frame by timestamp (|dt| < max-dt, the TUM
-// tools' greedy association), and compares the render with that frame: PSNR, SSIM (11x11 Gaussian
+// tools' greedy association), and compares the render with that frame (a run whose mapper refined its
+// keyframe poses is rendered at MapperTrajectory_TUM.txt, the same frames with those corrections; --trajectory): PSNR, SSIM (11x11 Gaussian
 // window, sigma 1.5) and, only with --lpips, LPIPS from a TorchScript module called as
 // module(x, y) with x, y of shape (1, 3, H, W) scaled to [-1, 1] (the LPIPS package's convention);
 // without it LPIPS is reported as not computed. Distorted datasets (TUM fr1/fr3) are undistorted
@@ -69,6 +70,10 @@ struct EvalArgs {
   /// makes its training targets at that training.resolution_scale, to score a map against what it trained on.
   double resolution_scale = 1.0;
   std::string eval_subdir = "eval";  ///< folder under OUTPUT_DIR for the CSV, plots, strips and summary.json
+  /// Poses the map is rendered at: camera = CameraTrajectory_TUM.txt; mapper = MapperTrajectory_TUM.txt (the same
+  /// frames with the mapper's keyframe pose corrections, written by runs with optimization.pose_refinement);
+  /// auto = mapper when the run wrote it. The ATE is always CameraTrajectory_TUM.txt's.
+  std::string trajectory = "auto";
   /// Residual that saturates the heat map: a mean absolute error of 0.25 (a quarter of the range)
   /// per pixel; large enough that typical errors (0.01-0.1) use most of the colour scale.
   double heat_max = 0.25;
@@ -138,6 +143,18 @@ int run(const EvalArgs& args) {
   const torch::Device device = parseTorchDevice(args.device, "--device");
   const mapper::GaussianModel model = mapper::loadPly((out / "map.ply").string(), device);
   const Trajectory est = readTumTrajectory((out / "CameraTrajectory_TUM.txt").string());
+  const fs::path mapper_traj_path = out / "MapperTrajectory_TUM.txt";
+  const bool use_mapper = args.trajectory == "mapper" || (args.trajectory == "auto" && fs::exists(mapper_traj_path));
+  if (use_mapper && !fs::exists(mapper_traj_path))
+    throwInputError(mapper_traj_path.string(), "missing: --trajectory mapper needs a run with optimization.pose_refinement");
+  const Trajectory render_poses = use_mapper ? readTumTrajectory(mapper_traj_path.string()) : est;
+  if (render_poses.size() != est.size())
+    throwInputError(mapper_traj_path.string(), "poses", render_poses.size(),
+                    "must be one per pose of CameraTrajectory_TUM.txt (" + std::to_string(est.size()) + ")");
+  for (size_t i = 0; i < est.size(); ++i)
+    if (std::abs(render_poses[i].timestamp - est[i].timestamp) > 1e-6)
+      throwInputError(mapper_traj_path.string(), "timestamp of pose " + std::to_string(i), render_poses[i].timestamp,
+                      "must equal CameraTrajectory_TUM.txt's (" + fmtTs(est[i].timestamp) + ")");
   std::set<std::string> keyframe_ts;
   if (fs::exists(out / "KeyFrameTrajectory_TUM.txt"))
     for (const auto& p : readTumTrajectory((out / "KeyFrameTrajectory_TUM.txt").string())) keyframe_ts.insert(fmtTs(p.timestamp));
@@ -185,7 +202,7 @@ int run(const EvalArgs& args) {
       if (!frame.depth.empty()) frame.depth = boxDownsampleDepth(frame.depth, factor);
       intrinsics_u = mapper::downsampleIntrinsics(intrinsics_u, factor);
     }
-    const ImageF render = renderMap(model, est[ei].T_world_cam.inverse(), intrinsics_u, ro);
+    const ImageF render = renderMap(model, render_poses[ei].T_world_cam.inverse(), intrinsics_u, ro);
     const double p = psnr(render, gt), s = ssim(render, gt);
     if (!frame.depth.empty()) by_depth.add(render, gt, frame.depth);
     const bool is_kf = keyframe_ts.count(fmtTs(est[ei].timestamp)) > 0;
@@ -268,6 +285,7 @@ int run(const EvalArgs& args) {
     j.field("resolution_scale", args.resolution_scale).field("width", static_cast<int64_t>(intrinsics_u.width));
     j.field("height", static_cast<int64_t>(intrinsics_u.height));
     j.field("stride", args.stride).field("poses_in_trajectory", static_cast<int64_t>(est.size()));
+    j.field("rendered_at", std::string(use_mapper ? "MapperTrajectory_TUM.txt" : "CameraTrajectory_TUM.txt"));
     j.field("poses_associated", static_cast<int64_t>(matches.size()));
     j.endObject();
   };
@@ -319,6 +337,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--eval-subdir", a.eval_subdir, "folder under OUTPUT_DIR for the CSV, plots, strips and summary.json")
       ->capture_default_str();
+  app.add_option("--trajectory", a.trajectory,
+                 "poses to render at: camera (CameraTrajectory_TUM.txt), mapper (MapperTrajectory_TUM.txt: with the "
+                 "mapper's keyframe pose corrections), auto (mapper when the run wrote it)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "camera", "mapper"}));
   app.add_option("--max-dt", a.max_dt, "association threshold in seconds (the TUM tools' default)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber & geogs::kFinite);

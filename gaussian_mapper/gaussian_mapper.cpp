@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -121,6 +122,7 @@ void GaussianMapper::handleMapReset() {
   smoothing_iteration_ = -1;
   tail_stop_iteration_ = -1;
   pending_steps_ = PendingStructuralSteps();
+  pending_pose_keyframe_.reset();
   stats_.training_started = false;
   stats_.keyframes = 0;
   stats_.gaussians = 0;
@@ -135,6 +137,7 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
   // its seeds join (so that they see the map that iteration left, and new seeds are not pruned untrained).
   applyPendingStructuralSteps(&timer);
   MapperKeyframe& kf = store_.add(msg, iteration_);
+  if (options_.optimization.pose_refinement && options_.optimization.pose_init_from_previous) initialisePoseCorrection(kf);
   timer.lap(MapperStage::kKeyframeStore);
   const SeedingOptions& so = seeding_;
 
@@ -164,6 +167,13 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     if (use_map_seeds) sets.push_back(&map_seeds);
     sets.push_back(&depth_seeds);
     setFootprintSpacing(sets, kf.T_cam_world, kf.intrinsics, so.knn_k);
+  }
+  // With a pose correction the map lives in the corrected world: a point p seen by this keyframe belongs at
+  // W^-1 p there (T_cam_world_mapped W^-1 p = T_cam_world p).
+  if (kf.corrected) {
+    const Eigen::Isometry3d W_inv = kf.W_world_correction().inverse();
+    for (GaussianSeeds* s : {&map_seeds, &depth_seeds})
+      if (!s->empty()) s->points_in_world = transformPoints(W_inv, s->points_in_world);
   }
   timer.lap(MapperStage::kSeeding);
   if (use_map_seeds) stats_.map_point_seeds += map_seeds.size();
@@ -216,6 +226,57 @@ void GaussianMapper::handlePoseUpdate(const KeyframePoseUpdate& update) {
     store_.setPose(id, T_cam_world_new);
   }
   timer.lap(MapperStage::kPoseUpdate);
+}
+
+void GaussianMapper::initialisePoseCorrection(MapperKeyframe& kf) {
+  // The latest other keyframe in time; none: kf is the first, the map's frame, never corrected.
+  const MapperKeyframe* previous = nullptr;
+  for (const auto& [id, other] : store_.keyframes())
+    if (id != kf.id && other.timestamp <= kf.timestamp && (!previous || other.timestamp >= previous->timestamp))
+      previous = &other;
+  if (!previous || !previous->corrected) return;
+  // Its correction as a motion of the world, expressed in kf's camera: T_correction = T_cam_world W T_cam_world^-1.
+  kf.T_correction = kf.T_cam_world * previous->W_world_correction() * kf.T_cam_world.inverse();
+  kf.corrected = true;
+}
+
+void GaussianMapper::queuePoseStep(MapperKeyframe& kf, const Eigen::Isometry3d& T_used, const torch::Tensor& dL_dmeans,
+                                   const torch::Tensor& dL_drotations) {
+  // The first keyframe holds the map's frame (the gauge a photometric loss leaves free).
+  if (store_.empty() || kf.id == store_.keyframes().begin()->first) return;
+  if (!dL_dmeans.defined() || !dL_drotations.defined()) return;
+  const torch::Tensor sums = poseGradientSums(model_.means(), model_.rawRotations(), dL_dmeans, dL_drotations);
+  if (pending_pose_keyframe_) applyPendingPoseStep(/*synchronize=*/true);  // not reached: each forward takes it
+  if (!pose_grad_host_.defined())
+    pose_grad_host_ = torch::empty({9}, torch::TensorOptions().dtype(torch::kFloat64).pinned_memory(device_.is_cuda()));
+  pose_grad_host_.copy_(sums, /*non_blocking=*/device_.is_cuda());
+  pending_pose_keyframe_ = kf.id;
+  pending_pose_T_used_ = T_used;
+  if (!device_.is_cuda()) applyPendingPoseStep(/*synchronize=*/false);
+}
+
+void GaussianMapper::applyPendingPoseStep(bool synchronize) {
+  if (!pending_pose_keyframe_) return;
+  const uint64_t id = *pending_pose_keyframe_;
+  pending_pose_keyframe_.reset();
+  if (synchronize && device_.is_cuda()) torch::cuda::synchronize(device_.index() < 0 ? -1 : device_.index());
+  if (!store_.contains(id)) return;
+  Eigen::Matrix<double, 9, 1> sums;
+  std::memcpy(sums.data(), pose_grad_host_.data_ptr<double>(), 9 * sizeof(double));
+  MapperKeyframe& kf = store_.at(id);
+  const Vector6d gradient = poseTwistGradientFromSums(sums, pending_pose_T_used_);
+  const MapperOptimizationOptions& o = options_.optimization;
+  if (poseAdamStep(kf.pose_adam, gradient, o.pose_rotation_lr, o.pose_translation_lr, kf.T_correction)) {
+    kf.corrected = true;
+    ++stats_.pose_steps;
+  }
+}
+
+std::map<uint64_t, GaussianMapper::PoseCorrection> GaussianMapper::poseCorrections() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::map<uint64_t, PoseCorrection> out;
+  for (const auto& [id, kf] : store_.keyframes()) out[id] = {kf.timestamp, kf.W_world_correction()};
+  return out;
 }
 
 void GaussianMapper::addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity,
@@ -313,9 +374,9 @@ void GaussianMapper::trainOneIteration() {
   double loss_value = 0, l1_value = 0;
   torch::Tensor log_pair;  // CUDA log row: (l1, loss) on the device
   if (model_.size() > 0) {
-    const raster::CameraParams cam =
-        makeCameraParams(view.intrinsics, kf->T_cam_world, static_cast<float>(options_.training.z_near),
-                         static_cast<float>(options_.training.z_far));
+    const Eigen::Isometry3d T_used = kf->T_cam_world_mapped();
+    const raster::CameraParams cam = makeCameraParams(view.intrinsics, T_used, static_cast<float>(options_.training.z_near),
+                                                      static_cast<float>(options_.training.z_far));
     PhotometricLossOptions lo;
     lo.lambda_dssim = options_.optimization.lambda_dssim;
     torch::Tensor loss, rendered, means2d_grad, radii, visibility;
@@ -326,6 +387,7 @@ void GaussianMapper::trainOneIteration() {
       const RawRenderPass pass = model_.renderPass(cam, background(options_), options_.densification.abs_gradient);
       timer.lap(MapperStage::kForward);
       if (defer_reads) takeCompletedLogRead();  // the forward's one host sync has passed
+      applyPendingPoseStep(/*synchronize=*/false);  // so has the previous pose gradient's copy
       // The black border an undistorted image has is no surface: the render is masked there (Photo-SLAM).
       rendered = view.mask.defined() ? pass.color * view.mask : pass.color;
       // trainsWithoutAutograd() implies the fused loss applies (CUDA float32 images, the default SSIM window).
@@ -337,6 +399,7 @@ void GaussianMapper::trainOneIteration() {
       timer.lap(MapperStage::kLoss);
       const std::array<torch::Tensor, 7> grads = pass.backward(view.mask.defined() ? d_rendered * view.mask : d_rendered);
       model_.setGradients(grads);
+      if (options_.optimization.pose_refinement) queuePoseStep(*kf, T_used, grads[0], grads[2]);
       means2d_grad = grads[6];
       radii = pass.radii;
       visibility = pass.visibility;
@@ -348,10 +411,13 @@ void GaussianMapper::trainOneIteration() {
       // The CUDA forward synchronises its stream once (it sizes the sort buffer), so the copy the previous
       // log row queued on that stream has landed.
       if (defer_reads) takeCompletedLogRead();
+      applyPendingPoseStep(/*synchronize=*/false);
       rendered = view.mask.defined() ? r.color * view.mask : r.color;
       loss = photometricLoss(rendered, view.image, lo);
       timer.lap(MapperStage::kLoss);
       loss.backward();
+      if (options_.optimization.pose_refinement)
+        queuePoseStep(*kf, T_used, model_.means().grad(), model_.rawRotations().grad());
       timer.lap(MapperStage::kBackward);
       means2d_grad = r.means2d.grad();
       radii = r.radii;
@@ -456,7 +522,7 @@ std::vector<TrainingLogRow> GaussianMapper::logWithLosses() const {
 torch::Tensor GaussianMapper::smoothingVariance() const {
   std::vector<SmoothingView> views;
   views.reserve(store_.size());
-  for (const auto& [id, kf] : store_.keyframes()) views.push_back({kf.T_cam_world, kf.intrinsics});
+  for (const auto& [id, kf] : store_.keyframes()) views.push_back({kf.T_cam_world_mapped(), kf.intrinsics});
   return smoothingFilterVariance(model_.means(), views, options_.training.smoothing_filter_variance,
                                  options_.training.z_near);
 }
@@ -515,7 +581,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   if (model_.size() > 0) {
     const raster::CameraParams cam =
-        makeCameraParams(view.intrinsics, kf.T_cam_world, static_cast<float>(options_.training.z_near),
+        makeCameraParams(view.intrinsics, kf.T_cam_world_mapped(), static_cast<float>(options_.training.z_near),
                          static_cast<float>(options_.training.z_far));
     rendered = model_.render(cam, background(options_)).color.detach();
     if (view.mask.defined()) rendered = rendered * view.mask;  // no residual in the undistortion border
@@ -526,7 +592,7 @@ void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer)
   if (timer) timer->lap(MapperStage::kEdRender);
   // Per-step seed: the run seed mixed with the iteration (golden-ratio increment, as splitmix64 does).
   const uint64_t seed = options_.training.seed ^ (static_cast<uint64_t>(iteration_) * 0x9E3779B97F4A7C15ull);
-  EdStepResult ed = errorGuidedSeeds(rendered, view.image, view.depth, view.intrinsics, kf.T_world_cam(), kf.id,
+  EdStepResult ed = errorGuidedSeeds(rendered, view.image, view.depth, view.intrinsics, kf.T_cam_world_mapped().inverse(), kf.id,
                                      options_.error_guided, seeding_, seed, timer);
   if (timer) timer->lap(MapperStage::kEdSample);
   const int64_t guard = options_.error_guided.max_total_gaussians;
@@ -563,6 +629,8 @@ int64_t GaussianMapper::trainIterations(int64_t n) {
     }
     trainOneIteration();
   }
+  StatsPublishingLock lock(*this);
+  applyPendingPoseStep(/*synchronize=*/true);
   return done;
 }
 
@@ -586,6 +654,7 @@ int64_t GaussianMapper::runRemainingBudget() {
   }
   {
     StatsPublishingLock lock(*this);
+    applyPendingPoseStep(/*synchronize=*/true);
     stats_.gaussians = model_.size();
     updateMemoryStats();
   }
@@ -802,6 +871,14 @@ void GaussianMapper::save(const std::string& out_dir, OutputFailures* failures) 
     s.gaussians = model_.size();
     s.peak_rss_bytes = peakRssBytes();
     s.peak_gpu_memory_bytes = std::max(s.peak_gpu_memory_bytes, peakCudaBytes(device_));
+    for (const auto& [id, kf] : store_.keyframes()) {
+      const double m = kf.T_correction.translation().norm();
+      const double deg = Eigen::AngleAxisd(kf.T_correction.linear()).angle() * 180.0 / M_PI;
+      s.pose_correction_mean_m += m / static_cast<double>(store_.size());
+      s.pose_correction_mean_deg += deg / static_cast<double>(store_.size());
+      s.pose_correction_max_m = std::max(s.pose_correction_max_m, m);
+      s.pose_correction_max_deg = std::max(s.pose_correction_max_deg, deg);
+    }
     const std::string stats = (dir / "mapper_stats.json").string();
     f.attempt(stats, [&] { writeMapperStatsJson(stats, s, options_.output.profile_stages); });
   }
@@ -813,7 +890,7 @@ void GaussianMapper::save(const std::string& out_dir, OutputFailures* failures) 
       std::vector<std::pair<uint64_t, std::pair<Eigen::Isometry3d, PinholeIntrinsics>>> views;
       {
         std::lock_guard<std::mutex> lock(mutex_);
-        for (const auto& [id, kf] : store_.keyframes()) views.push_back({id, {kf.T_cam_world, kf.intrinsics}});
+        for (const auto& [id, kf] : store_.keyframes()) views.push_back({id, {kf.T_cam_world_mapped(), kf.intrinsics}});
       }
       for (const auto& view : views) {
         // (Not a structured binding: C++17 lambdas cannot capture those, and clang refuses it.)

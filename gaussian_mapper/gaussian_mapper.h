@@ -29,6 +29,7 @@
 #include <atomic>
 #include <exception>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -65,6 +66,11 @@ struct MapperStats {
   /// Gaussians seeded from the keyframes' map-point batches / from depth (at keypoints, map-point projections
   /// or the depth grid), counted when a keyframe is seeded (a batch below min_map_points_per_batch is not).
   int64_t map_point_seeds = 0, depth_seeds = 0;
+  /// optimization.pose_refinement: pose steps taken, and the corrections' size over the keyframes at save()
+  /// (translation in metres, rotation angle in degrees; the first keyframe's zero included).
+  int64_t pose_steps = 0;
+  double pose_correction_mean_m = 0, pose_correction_max_m = 0;
+  double pose_correction_mean_deg = 0, pose_correction_max_deg = 0;
   int64_t densify_steps = 0;
   int64_t cloned = 0, split = 0, pruned = 0;
   int64_t rejected_messages = 0;  ///< keyframes/updates dropped by the thread because they were invalid
@@ -150,6 +156,14 @@ class GaussianMapper {
   /// the mapper runs): the raw parameters, the active SH degree and, with the 3D smoothing filter, the variance
   /// training last rendered with, folded into scales and opacities after the lock is released.
   GaussianModel snapshotModel() const;
+  /// optimization.pose_refinement: every keyframe's correction as a motion of the world, W with
+  /// T_cam_world_mapped = T_cam_world * W (identity for keyframes without one), by keyframe id with its
+  /// timestamp. A frame near keyframe k is rendered at T_cam_world_frame * W_k (system::mapperTrajectory).
+  struct PoseCorrection {
+    double timestamp = 0.0;
+    Eigen::Isometry3d W = Eigen::Isometry3d::Identity();
+  };
+  std::map<uint64_t, PoseCorrection> poseCorrections() const;
   /// PSNR (dB) of the current map against an RGB image at a pose (evaluation helper, training-free).
   double psnrAt(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
                 const ImageRGB8& rgb) const;
@@ -198,6 +212,16 @@ class GaussianMapper {
   GaussianModel modelForRendering() const;
   bool budgetLeft() const;
   void updateMemoryStats();
+  /// optimization.pose_refinement: the pose step of the render just trained on `kf` (gradients of the render
+  /// on the means and raw rotations). CPU: applied now; CUDA: the gradient's (9) sums are copied asynchronously and
+  /// applied by applyPendingPoseStep after the next forward's host sync. Caller holds mutex_.
+  void queuePoseStep(MapperKeyframe& kf, const Eigen::Isometry3d& T_used, const torch::Tensor& dL_dmeans,
+                     const torch::Tensor& dL_drotations);
+  /// Applies a pose step still in flight; `synchronize`: wait for the device first (otherwise the caller
+  /// knows the copy has landed). Caller holds mutex_.
+  void applyPendingPoseStep(bool synchronize);
+  /// A new keyframe's correction: its predecessor's (the latest keyframe in time) as a motion of the world.
+  void initialisePoseCorrection(MapperKeyframe& kf);
   /// Locks mutex_ and, before releasing it, publishes the stats snapshot that stats() reads. Every
   /// member function that changes the map or the counters takes this lock instead of a plain one.
   class StatsPublishingLock {
@@ -262,6 +286,9 @@ class GaussianMapper {
   torch::Tensor log_read_host_;               ///< (2,) float64, pinned
   std::optional<size_t> pending_log_row_;     ///< index into log_ whose values are in flight
   std::optional<std::chrono::steady_clock::time_point> train_start_;
+  torch::Tensor pose_grad_host_;              ///< (9,) float64 gradient sums, pinned (CUDA pose step in flight)
+  Eigen::Isometry3d pending_pose_T_used_ = Eigen::Isometry3d::Identity();  ///< the pose that render used
+  std::optional<uint64_t> pending_pose_keyframe_;  ///< the keyframe whose pose step is in flight
 
   struct Published {
     MapperStats stats;

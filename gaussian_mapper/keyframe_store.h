@@ -25,6 +25,7 @@
 #include "core/camera.h"
 #include "core/keyframe_messages.h"
 #include "gaussian_mapper/mapper_options.h"
+#include "gaussian_mapper/pose_refinement.h"
 
 namespace geogs::mapper {
 
@@ -47,8 +48,18 @@ struct MapperKeyframe {
   int times_used = 0;                  ///< Photo-SLAM kfs_used_times_ (drives the position lr step)
   int64_t creation_iteration = 0;
   bool seeded = false;                 ///< its depth/map-point seeds were handed to the model
+  /// Mapper-side pose refinement (optimization.pose_refinement): the map is trained at
+  /// T_correction * T_cam_world, a correction in the camera frame, kept when the tracker moves T_cam_world.
+  /// `corrected` is false until a correction is set, and then the pose is T_cam_world bit for bit.
+  Eigen::Isometry3d T_correction = Eigen::Isometry3d::Identity();
+  bool corrected = false;
+  PoseAdamState pose_adam;
 
   Eigen::Isometry3d T_world_cam() const { return T_cam_world.inverse(); }
+  /// The pose the map is trained and rendered at.
+  Eigen::Isometry3d T_cam_world_mapped() const { return corrected ? T_correction * T_cam_world : T_cam_world; }
+  /// The correction as a motion of the world: T_cam_world_mapped = T_cam_world * W_world_correction().
+  Eigen::Isometry3d W_world_correction() const { return T_cam_world.inverse() * T_cam_world_mapped(); }
 };
 
 /// The image/intrinsics a training iteration uses.

@@ -88,6 +88,22 @@ struct MapperOptimizationOptions {
   double lambda_dssim = 0.2;
   int sh_degree = 3;                 ///< maximum SH degree (Model.sh_degree)
   int sh_increase_interval = 1000;   ///< active SH degree +1 every this many iterations (3DGS)
+  /// Mapper-side keyframe pose refinement (ours; off = Photo-SLAM, whose mapper trains at the tracker's poses).
+  /// Every training render of a keyframe also takes one Adam step on a camera-frame correction of its pose
+  /// (pose_refinement.h): the map is trained at T_correction * T_cam_world. Real sensors' poses are not
+  /// the colour camera's: 7-Scenes' ground truth is the depth camera's (KinectFusion), TUM's is a motion-capture
+  /// body's, and a tracker's keyframe poses carry its own error. The first keyframe is held fixed (the map's
+  /// frame); a keyframe's seeds are placed at its refined pose. Trajectories for evaluation carry each frame's
+  /// nearest keyframe's correction (MapperTrajectory_TUM.txt).
+  bool pose_refinement = false;
+  /// A new keyframe starts from its predecessor's correction (as a motion of the world) instead of none: right
+  /// for an error shared by neighbouring keyframes (a drifting tracker, a fixed sensor offset), wrong for
+  /// independent ones (on a generated room with independent 2 cm / 1 degree errors it leaves them 3x larger).
+  bool pose_init_from_previous = false;
+  /// Adam learning rates of the correction's rotation (radians) and translation (metres) per step.
+  /// MonoGS (Matsuki et al., CVPR 2024) uses 0.003 / 0.001 for its camera deltas.
+  double pose_rotation_lr = 0.003;
+  double pose_translation_lr = 0.001;
 
   void Check() const;
 };

@@ -53,14 +53,16 @@ ImageF tensorToImageF(const torch::Tensor& image) {
 void writeCamerasJson(const std::string& path, const KeyframeStore& store) {
   Json cameras = Json::array();
   for (const auto& [id, kf] : store.keyframes()) {
-    const Eigen::Isometry3d T_world_cam = kf.T_world_cam();
+    // The pose the map was trained at (with optimization.pose_refinement, the refined one).
+    const Eigen::Isometry3d T_cam_world_mapped = kf.T_cam_world_mapped();
+    const Eigen::Isometry3d T_world_cam = T_cam_world_mapped.inverse();
     const Eigen::Matrix3d R = T_world_cam.rotation();
     const Eigen::Vector3d c = T_world_cam.translation();
     Json rotation = Json::array();
     for (int r = 0; r < 3; ++r) rotation.push_back({R(r, 0), R(r, 1), R(r, 2)});
     Json T_cam_world = Json::array();
     for (int r = 0; r < 4; ++r)
-      for (int cc = 0; cc < 4; ++cc) T_cam_world.push_back(kf.T_cam_world.matrix()(r, cc));
+      for (int cc = 0; cc < 4; ++cc) T_cam_world.push_back(T_cam_world_mapped.matrix()(r, cc));
     Json cam;
     cam["id"] = id;
     cam["img_name"] = "kf_" + std::to_string(id);
@@ -75,6 +77,12 @@ void writeCamerasJson(const std::string& path, const KeyframeStore& store) {
     cam["cy"] = kf.intrinsics.cy;
     cam["T_cam_world"] = std::move(T_cam_world);
     cam["times_used"] = kf.times_used;
+    if (kf.corrected) {  // the tracker's (input) pose beside the refined one
+      Json input = Json::array();
+      for (int r = 0; r < 4; ++r)
+        for (int cc = 0; cc < 4; ++cc) input.push_back(kf.T_cam_world.matrix()(r, cc));
+      cam["T_cam_world_input"] = std::move(input);
+    }
     cameras.push_back(std::move(cam));
   }
   const std::string text = jsonPretty(cameras) + "\n";
@@ -102,6 +110,11 @@ void writeMapperStatsJson(const std::string& path, const MapperStats& s, bool pr
   j["ed_spawned"] = s.ed_spawned;
   j["map_point_seeds"] = s.map_point_seeds;
   j["depth_seeds"] = s.depth_seeds;
+  j["pose_steps"] = s.pose_steps;
+  j["pose_correction_mean_m"] = s.pose_correction_mean_m;
+  j["pose_correction_max_m"] = s.pose_correction_max_m;
+  j["pose_correction_mean_deg"] = s.pose_correction_mean_deg;
+  j["pose_correction_max_deg"] = s.pose_correction_max_deg;
   j["ed_guard_steps"] = s.ed_guard_steps;
   j["densify_steps"] = s.densify_steps;
   j["cloned"] = s.cloned;

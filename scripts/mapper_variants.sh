@@ -11,7 +11,7 @@ derived_mapper_file() {
   local v=$1 out=$2 prefix=${3:-sevenscenes} dir base=$1 edits=()
   dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/cfg/gaussian_mapper"
   while [[ ! -f $dir/${prefix}_$base.yaml ]]; do
-    if [[ $base =~ ^(.+)-(noed|edfull|abs|knn|notpd|c[0-9.]+)$ ]]; then
+    if [[ $base =~ ^(.+)-(noed|edfull|abs|knn|notpd|nopr|pr|c[0-9.]+)$ ]]; then
       edits=("${BASH_REMATCH[2]}" "${edits[@]}"); base=${BASH_REMATCH[1]}
     else
       echo "unknown variant $v" >&2; return 2
@@ -26,6 +26,9 @@ derived_mapper_file() {
       abs) perl -pi -e 's/^(  abs_gradient:) *false/$1 true/; s/^(  densify_grad_threshold:) *([0-9.eE+-]+)/"$1 " . ($2 * 4)/e' "$out" ;;
       knn) sed -i 's/^\(  scale_rule:\) *camera_aware/\1 knn/' "$out" ;;
       notpd) sed -i 's/^\(  transmittance_preserving:\) *true/\1 false/' "$out" ;;
+      nopr) sed -i 's/^\(  pose_refinement:\) *true/\1 false/' "$out" ;;
+      pr) grep -q '^  pose_refinement:' "$out" && sed -i 's/^\(  pose_refinement:\) *false/\1 true/' "$out" ||
+            sed -i 's/^\(  sh_increase_interval:.*\)$/\1\n  pose_refinement: true/' "$out" ;;
       c*) sed -i -e "s/^\(  cs_coverage:\) *[0-9.]*/\1 ${e#c}/" -e 's/^\(  cs_coverage_continuous:\) *[0-9.]*/\1 0/' "$out" ;;
     esac
   done

@@ -34,8 +34,10 @@ bool isOurFileIn(const std::string& folder, const std::string& name) {
 
 const std::vector<std::string>& runOutputNames() {
   static const std::vector<std::string> names = {
-      "CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "TrackingTime.txt", "map.ply", "cameras.json",
-      "training_log.csv", "mapper_stats.json", "summary.json", "camera.yaml", "mapper.yaml", "resources.csv", "renders", "eval"};
+      "CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "MapperTrajectory_TUM.txt", "TrackingTime.txt", "map.ply",
+      "cameras.json",
+      "training_log.csv", "mapper_stats.json", "summary.json", "camera.yaml", "mapper.yaml", "resources.csv", "keyframes.log",
+      "renders", "eval"};
   return names;
 }
 

@@ -5,6 +5,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/trajectory_eval.h"
 #include "core/trajectory_io.h"
 #include "core/json.h"
 #include "system/stop_signal.h"
@@ -443,6 +444,16 @@ OutputFailures SlamSystem::save(const std::string& out_dir, const PinholeIntrins
   }
   if (mapper_) {
     mapper_->save(out_dir, &failures);
+    // With pose refinement the map is registered to the refined keyframe poses: every frame's pose with its
+    // nearest keyframe's correction is where the map renders that frame (evaluate_rendering reads it).
+    if (mapper_->options().optimization.pose_refinement) {
+      const std::string refined = (dir / "MapperTrajectory_TUM.txt").string();
+      failures.attempt(refined, [&] {
+        std::vector<KeyframeCorrection> corrections;
+        for (const auto& [id, c] : mapper_->poseCorrections()) corrections.push_back({c.timestamp, c.W});
+        writeTumTrajectory(refined, applyKeyframeCorrections(cameraTrajectory(), corrections));
+      });
+    }
   } else {
     const std::string cams = (dir / "cameras.json").string();
     failures.attempt(cams, [&] { writeCamerasJson(cams, keyframeTrajectory(), intrinsics); });

@@ -28,6 +28,16 @@
 #                                      size geo's ED made 0.8-0.95M Gaussians against the baseline's 26k and
 #                                      iterations 5x dearer, where c was chosen and accepted with ED at 131-150 px.
 #                                      The bound keeps ED's share of the map what it was there, at every size.
+#   optimization.pose_refinement: true  The map also refines each keyframe's pose (all but the first, the
+#                                      map's frame): one Adam step on a camera-frame correction per training
+#                                      render, the gradient read off the rasterizer's Gaussian gradients
+#                                      (gaussian_mapper/pose_refinement.h), at MonoGS's rates (optimization.
+#                                      pose_rotation_lr 0.003 rad, pose_translation_lr 0.001 m, the defaults).
+#                                      A real sensor's poses are not its colour camera's: 7-Scenes' ground
+#                                      truth is the depth camera's (KinectFusion), TUM's a motion-capture
+#                                      body's, a tracker's carry its own error, and the map blurs what the
+#                                      views disagree on. Runs write MapperTrajectory_TUM.txt (every frame with
+#                                      its nearest keyframe's correction), which evaluate_rendering renders at.
 # Every number is a key (gaussian_mapper/mapper_options.h documents each). Defaults are Photo-SLAM's
 # RGB-D configuration (Photo-SLAM has no 7-Scenes file: its TUM RGB-D values (same Kinect-class sensor)) and the paper's hyperparameter table, as Photo-SLAM's code
 # effectively runs them: where its code departs from its config (misspelt keys, rules that never fire, the order
@@ -58,6 +68,7 @@ optimization:
   lambda_dssim: 0.2           # loss = 0.8 L1 + 0.2 (1 - SSIM 11x11, sigma 1.5)
   sh_degree: 3                # maximum SH degree
   sh_increase_interval: 1000  # active SH degree +1 every 1000 iterations
+  pose_refinement: true       # geo: the mapper refines the keyframe poses (see the header)
 
 densification:
   densification_interval: 100   # clone/split/prune every 100 iterations

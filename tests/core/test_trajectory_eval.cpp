@@ -291,3 +291,34 @@ TEST(TrajectoryEval, StatsInterpolationAndOptionChecks) {
   for (auto& p : far) p.timestamp += 100;
   EXPECT_THROW(evaluateTrajectory(t, far), InputError);
 }
+
+TEST(TrajectoryEval, KeyframeCorrectionsMoveEachPoseByItsNearestKeyframes) {
+  auto pose = [](double angle, const Eigen::Vector3d& t) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::AngleAxisd(angle, Eigen::Vector3d(0.2, 1.0, -0.3).normalized()).toRotationMatrix();
+    T.translation() = t;
+    return T;
+  };
+  Trajectory frames;
+  for (int i = 0; i < 7; ++i) frames.push_back({1.0 + 0.25 * i, pose(0.05 * i, Eigen::Vector3d(0.1 * i, 0, 0.02 * i))});
+  // Keyframes at frames 1 and 5 (given out of order); frame 3 is as near to both (exactly, in binary) and takes
+  // the earlier.
+  const Eigen::Isometry3d W1 = pose(0.02, Eigen::Vector3d(0.01, -0.02, 0.0));
+  const Eigen::Isometry3d W5 = pose(-0.03, Eigen::Vector3d(0.0, 0.01, 0.03));
+  const Trajectory out = applyKeyframeCorrections(frames, {{2.25, W5}, {1.25, W1}});
+  ASSERT_EQ(out.size(), frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const Eigen::Isometry3d& W = i <= 3 ? W1 : W5;
+    EXPECT_EQ(out[i].timestamp, frames[i].timestamp);
+    // T_cam_world' = T_cam_world W: what the mapper renders a keyframe at, and a frame keeps its pose relative
+    // to its keyframe (T_i' T_k'^-1 = T_i T_k^-1).
+    EXPECT_TRUE(out[i].T_world_cam.inverse().isApprox(frames[i].T_world_cam.inverse() * W, 1e-12)) << i;
+  }
+  const size_t k = 1;
+  const Eigen::Isometry3d rel_before = frames[0].T_world_cam.inverse() * frames[k].T_world_cam;
+  const Eigen::Isometry3d rel_after = out[0].T_world_cam.inverse() * out[k].T_world_cam;
+  EXPECT_TRUE(rel_after.isApprox(rel_before, 1e-12));
+  // No corrections: unchanged, bit for bit.
+  const Trajectory same = applyKeyframeCorrections(frames, {});
+  for (size_t i = 0; i < frames.size(); ++i) EXPECT_TRUE(same[i].T_world_cam.isApprox(frames[i].T_world_cam, 0));
+}

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <random>
 #include <string>
 #include <thread>
 #include <vector>
@@ -22,6 +23,7 @@
 #include "gaussian_mapper/losses.h"
 #include "gaussian_mapper/mapper_outputs.h"
 #include "gaussian_mapper/ply_io.h"
+#include "gaussian_mapper/pose_refinement.h"
 #include "gaussian_mapper/rasterize_function.h"
 
 using namespace geogs;
@@ -733,4 +735,101 @@ TEST(GaussianMapper, ContinuousBudgetSeedsAtItsOwnCoverage) {
   const torch::Tensor diff = continuous - fixed;
   EXPECT_NEAR(diff.min().item<double>(), expected, 1e-5);
   EXPECT_NEAR(diff.max().item<double>(), expected, 1e-5);
+}
+
+namespace {
+double rotationDeg(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+  return Eigen::AngleAxisd((A.linear() * B.linear().transpose())).angle() * 180.0 / M_PI;
+}
+}  // namespace
+
+TEST(GaussianMapper, PoseRefinementMovesPerturbedKeyframesTowardsTheTruth) {
+  // Every keyframe but the first (the map's frame) is handed over with its camera moved by a random 2 cm /
+  // 1 degree error; the exact-depth synthetic views agree only at the true poses, so the refined poses must
+  // end nearer to them, and the map must render the keyframes better than one trained at the wrong poses.
+  const SyntheticFrames& f = sharedFrames();
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::vector<Eigen::Isometry3d> T_err;
+  for (int i = 0; i < 48; i += 4) {
+    Vector6d d;
+    for (int k = 0; k < 6; ++k) d[k] = n01(rng);
+    d.head<3>() *= 0.02 / d.head<3>().norm();
+    d.tail<3>() *= (1.0 * M_PI / 180.0) / d.tail<3>().norm();
+    T_err.push_back(i == 0 ? Eigen::Isometry3d::Identity() : twistMotion(d));
+  }
+  auto run = [&](bool refine, double* psnr_at_truth) {
+    GaussianMapperOptions o = testOptions(true, false);
+    o.optimization.pose_refinement = refine;
+    o.optimization.pose_rotation_lr = 0.003;  // the defaults (MonoGS's), as the geo files run them
+    o.optimization.pose_translation_lr = 0.001;
+    auto mapper = std::make_unique<GaussianMapper>(o, torch::kCPU);
+    for (int i = 0, k = 0; i < 48; i += 4, ++k) {
+      KeyframeMessage m = keyframeOf(f, i);
+      m.T_cam_world = T_err[static_cast<size_t>(k)] * m.T_cam_world;
+      mapper->pushKeyframe(std::move(m));
+      mapper->processQueuedMessages();
+      mapper->runRemainingBudget();
+    }
+    // The map rendered at each keyframe's TRUE pose moved into the map's frame (the first keyframe's, which is
+    // the true frame): with refinement the map is registered to the truth, without it to the errors.
+    const int factor = mapper->keyframeStore().downsampleFactor();
+    const PinholeIntrinsics K = downsampleIntrinsics(f.K, factor);
+    double sum = 0;
+    for (int i = 0; i < 48; i += 4) {
+      const ImageRGB8 gt = tensorToRgb8(downsampleImage(rgbToTensor(f.rgb[static_cast<size_t>(i)], torch::kCPU), factor));
+      sum += mapper->psnrAt(f.T_world_cam[static_cast<size_t>(i)].inverse(), K, gt) / 12.0;
+    }
+    *psnr_at_truth = sum;
+    return mapper;
+  };
+  double psnr_plain = 0, psnr_refined = 0;
+  const auto plain = run(false, &psnr_plain);
+  const auto refined = run(true, &psnr_refined);
+  double err_in_cm = 0, err_out_cm = 0, err_in_deg = 0, err_out_deg = 0;
+  for (const auto& [id, kf] : refined->keyframeStore().keyframes()) {
+    const Eigen::Isometry3d T_true = f.T_world_cam[id].inverse();
+    err_in_cm += 100.0 * (kf.T_cam_world.inverse().translation() - T_true.inverse().translation()).norm() / 11.0;
+    err_out_cm += 100.0 * (kf.T_cam_world_mapped().inverse().translation() - T_true.inverse().translation()).norm() / 11.0;
+    err_in_deg += rotationDeg(kf.T_cam_world, T_true) / 11.0;
+    err_out_deg += rotationDeg(kf.T_cam_world_mapped(), T_true) / 11.0;
+  }
+  std::printf("keyframe pose error: %.2f cm / %.3f deg handed over, %.2f cm / %.3f deg refined; PSNR at the true "
+              "poses %.2f dB without, %.2f dB with refinement; %lld pose steps\n",
+              err_in_cm, err_in_deg, err_out_cm, err_out_deg, psnr_plain, psnr_refined,
+              static_cast<long long>(refined->stats().pose_steps));
+  EXPECT_TRUE(refined->keyframeStore().keyframes().begin()->second.T_cam_world_mapped().isApprox(
+      refined->keyframeStore().keyframes().begin()->second.T_cam_world, 0));  // the first one is held
+  // Measured (CPU, deterministic): 2.00 cm / 1.000 deg -> 1.90 cm / 0.495 deg, 33.15 -> 35.27 dB. Rotation is
+  // what 48x36 training views resolve (1 degree ~ 0.7 px); 2 cm at 2 m is ~0.4 px and comes back only slightly.
+  EXPECT_LT(err_out_deg, 0.65 * err_in_deg);
+  EXPECT_LT(err_out_cm, err_in_cm);
+  EXPECT_GT(psnr_refined, psnr_plain + 1.5);
+  EXPECT_EQ(plain->stats().pose_steps, 0);
+}
+
+TEST(GaussianMapper, PoseCorrectionOfANewKeyframeStartsFromItsPredecessorsWhenAsked) {
+  for (const bool from_previous : {false, true}) {
+    GaussianMapperOptions o = smallOptions();
+    o.optimization.pose_refinement = true;
+    o.optimization.pose_init_from_previous = from_previous;
+    GaussianMapper mapper(o, torch::kCPU);
+    mapKeyframes(mapper, 9, 4);  // keyframes 0, 4, 8: 4 and 8 trained with refinement
+    const Eigen::Isometry3d W8 = mapper.keyframeStore().at(8).W_world_correction();
+    ASSERT_GT(Eigen::AngleAxisd(W8.linear()).angle() + W8.translation().norm(), 0.0);
+    mapper.pushKeyframe(keyframeOf(sharedFrames(), 12));
+    mapper.processQueuedMessages();  // added, not trained
+    const MapperKeyframe& kf = mapper.keyframeStore().at(12);
+    if (from_previous) {
+      EXPECT_TRUE(kf.W_world_correction().isApprox(W8, 1e-9));
+    } else {
+      EXPECT_FALSE(kf.corrected);
+    }
+    // The first keyframe is the map's frame: never corrected.
+    EXPECT_FALSE(mapper.keyframeStore().at(0).corrected);
+    const auto corrections = mapper.poseCorrections();
+    ASSERT_EQ(corrections.size(), 4u);
+    EXPECT_TRUE(corrections.at(8).W.isApprox(W8, 1e-12));
+    EXPECT_DOUBLE_EQ(corrections.at(8).timestamp, 0.8);
+  }
 }

@@ -1,7 +1,7 @@
 # Mapper core: Gaussian map, Adam, autograd rasterize function, losses, density control, PLY.
 geogs_add_test(mapper_core_tests
   SOURCES test_adam.cpp test_gaussian_model.cpp test_density_control.cpp test_rasterize_function.cpp
-          test_losses.cpp test_ply_io.cpp
+          test_losses.cpp test_ply_io.cpp test_pose_refinement.cpp
   LIBS geogs_mapper)
 # CUDA paths vs CPU (label gpu; built only when the mapper dispatches to CUDA).
 if(GEOGS_MAPPER_CUDA)
