@@ -245,6 +245,7 @@ void GaussianMapper::queuePoseStep(MapperKeyframe& kf, const Eigen::Isometry3d& 
   // The first keyframe holds the map's frame (the gauge a photometric loss leaves free).
   if (store_.empty() || kf.id == store_.keyframes().begin()->first) return;
   if (!dL_dmeans.defined() || !dL_drotations.defined()) return;
+  if (kf.times_used <= options_.optimization.pose_refinement_after_uses) return;
   const torch::Tensor sums = poseGradientSums(model_.means(), model_.rawRotations(), dL_dmeans, dL_drotations);
   if (pending_pose_keyframe_) applyPendingPoseStep(/*synchronize=*/true);  // not reached: each forward takes it
   if (!pose_grad_host_.defined())

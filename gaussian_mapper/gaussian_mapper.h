@@ -12,6 +12,9 @@
 // of densification_interval and of K_ED) is dropped, so the saved and evaluated map is never one whose
 // last change no optimisation has seen: unoptimised split children and ED seeds, or a big-point prune
 // with no iteration to refill the holes (BENCHMARKS.md, "Structural steps at the end of the budget").
+// With optimization.pose_refinement each training render also steps its keyframe's pose correction
+// (pose_refinement.h; on CUDA the step is applied after the next forward pass, whose host sync has brought
+// its gradient back, so the loop gains no synchronisation).
 //
 // Two ways to drive it:
 //  * threaded: start(); push...; finish() (drain, run the remaining budget, join) or requestStop();

@@ -70,6 +70,7 @@ void MapperOptimizationOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, rotation_lr, pos_finite(rotation_lr), "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, pose_rotation_lr, pos_finite(pose_rotation_lr), "finite and > 0");
   GEOGS_CHECK_OPTION(s, *this, pose_translation_lr, pos_finite(pose_translation_lr), "finite and > 0");
+  GEOGS_CHECK_OPTION(s, *this, pose_refinement_after_uses, pose_refinement_after_uses >= 0, ">= 0");
   GEOGS_CHECK_OPTION(s, *this, lambda_dssim, std::isfinite(lambda_dssim) && lambda_dssim >= 0 && lambda_dssim <= 1,
                      "in [0, 1]");
   GEOGS_CHECK_OPTION(s, *this, sh_degree, sh_degree >= 0 && sh_degree <= 3, "in [0, 3]");
@@ -198,6 +199,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addDouble("optimization.lambda_dssim", p.lambda_dssim);
   table.addBool("optimization.pose_refinement", p.pose_refinement);
   table.addBool("optimization.pose_init_from_previous", p.pose_init_from_previous);
+  table.addInt("optimization.pose_refinement_after_uses", p.pose_refinement_after_uses);
   table.addDouble("optimization.pose_rotation_lr", p.pose_rotation_lr);
   table.addDouble("optimization.pose_translation_lr", p.pose_translation_lr);
   table.addInt("optimization.sh_degree", p.sh_degree);

@@ -100,6 +100,9 @@ struct MapperOptimizationOptions {
   /// for an error shared by neighbouring keyframes (a drifting tracker, a fixed sensor offset), wrong for
   /// independent ones (on a generated room with independent 2 cm / 1 degree errors it leaves them 3x larger).
   bool pose_init_from_previous = false;
+  /// A keyframe's pose takes steps only from its this-many-th training use on (0: from the first). Its first
+  /// uses fit the map to a view the map has not seen yet; a pose stepped then follows the unfitted map.
+  int pose_refinement_after_uses = 0;
   /// Adam learning rates of the correction's rotation (radians) and translation (metres) per step.
   /// MonoGS (Matsuki et al., CVPR 2024) uses 0.003 / 0.001 for its camera deltas.
   double pose_rotation_lr = 0.003;

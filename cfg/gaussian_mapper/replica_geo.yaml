@@ -38,6 +38,12 @@
 #                                      body's, a tracker's carry its own error, and the map blurs what the
 #                                      views disagree on. Runs write MapperTrajectory_TUM.txt (every frame with
 #                                      its nearest keyframe's correction), which evaluate_rendering renders at.
+#   optimization.pose_refinement_after_uses: 16  A keyframe's pose moves only once the keyframe trains at full
+#                                      training resolution (the pyramid's 2 coarse levels x 8 uses): before that
+#                                      its view is new to the map, and a pose stepped then follows the unfitted
+#                                      map. On generated rooms with exact poses refinement from the first use
+#                                      cost 0.3-0.6 dB (the poses can only get worse); from the 17th, 0.0 on
+#                                      average (BENCHMARKS.md, session 26).
 # Every number is a key (gaussian_mapper/mapper_options.h documents each). Defaults are Photo-SLAM's
 # RGB-D configuration (cfg/gaussian_mapper/RGB-D/Replica/replica_rgbd.yaml) and the paper's hyperparameter table, as Photo-SLAM's code
 # effectively runs them: where its code departs from its config (misspelt keys, rules that never fire, the order
@@ -69,6 +75,7 @@ optimization:
   sh_degree: 3                # maximum SH degree
   sh_increase_interval: 1000  # active SH degree +1 every 1000 iterations
   pose_refinement: true       # geo: the mapper refines the keyframe poses (see the header)
+  pose_refinement_after_uses: 16  # geo: from the keyframe's 17th use, at full training resolution
 
 densification:
   densification_interval: 100   # clone/split/prune every 100 iterations

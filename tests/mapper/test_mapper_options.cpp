@@ -286,7 +286,8 @@ TEST(MapperOptions, GeoFilesAreThePaperVariantPlusOneSetOfOurKeys) {
   const fs::path dir = fs::path(GEOGS_SOURCE_DIR) / "cfg" / "gaussian_mapper";
   if (!fs::exists(dir)) GTEST_SKIP() << dir << " not present";
   const std::set<std::string> geo_keys = {"seeding.cs_lambda_rule", "seeding.cs_coverage", "seeding.cs_coverage_continuous",
-                                          "error_guided.max_focal_px", "optimization.pose_refinement"};
+                                          "error_guided.max_focal_px", "optimization.pose_refinement",
+                                          "optimization.pose_refinement_after_uses"};
   std::map<std::string, std::string> first;
   int loaded = 0;
   for (const char* ds : {"tum", "replica", "sevenscenes", "synthetic"}) {
