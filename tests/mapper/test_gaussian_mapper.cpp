@@ -763,6 +763,9 @@ TEST(GaussianMapper, PoseRefinementMovesPerturbedKeyframesTowardsTheTruth) {
     o.optimization.pose_refinement = refine;
     o.optimization.pose_rotation_lr = 0.003;  // the defaults (MonoGS's), as the geo files run them
     o.optimization.pose_translation_lr = 0.001;
+    // As the geo files: from the first use at full training resolution (this pyramid: 1 coarse level x 4 uses).
+    o.optimization.pose_refinement_after_uses =
+        o.keyframes.pyramid_num_sub_levels * o.keyframes.pyramid_sub_level_times_of_use;
     auto mapper = std::make_unique<GaussianMapper>(o, torch::kCPU);
     for (int i = 0, k = 0; i < 48; i += 4, ++k) {
       KeyframeMessage m = keyframeOf(f, i);
@@ -800,11 +803,11 @@ TEST(GaussianMapper, PoseRefinementMovesPerturbedKeyframesTowardsTheTruth) {
               static_cast<long long>(refined->stats().pose_steps));
   EXPECT_TRUE(refined->keyframeStore().keyframes().begin()->second.T_cam_world_mapped().isApprox(
       refined->keyframeStore().keyframes().begin()->second.T_cam_world, 0));  // the first one is held
-  // Measured (CPU, deterministic): 2.00 cm / 1.000 deg -> 1.90 cm / 0.495 deg, 33.15 -> 35.27 dB. Rotation is
-  // what 48x36 training views resolve (1 degree ~ 0.7 px); 2 cm at 2 m is ~0.4 px and comes back only slightly.
-  EXPECT_LT(err_out_deg, 0.65 * err_in_deg);
-  EXPECT_LT(err_out_cm, err_in_cm);
-  EXPECT_GT(psnr_refined, psnr_plain + 1.5);
+  // Measured (CPU, deterministic): 2.00 cm / 1.000 deg -> 1.61 cm / 0.362 deg, 33.15 -> 36.57 dB. Rotation is
+  // what 48x36 training views resolve best (1 degree ~ 0.7 px); 2 cm at 2 m is ~0.4 px.
+  EXPECT_LT(err_out_deg, 0.5 * err_in_deg);
+  EXPECT_LT(err_out_cm, 0.95 * err_in_cm);
+  EXPECT_GT(psnr_refined, psnr_plain + 2.5);
   EXPECT_EQ(plain->stats().pose_steps, 0);
 }
 
@@ -832,4 +835,14 @@ TEST(GaussianMapper, PoseCorrectionOfANewKeyframeStartsFromItsPredecessorsWhenAs
     EXPECT_TRUE(corrections.at(8).W.isApprox(W8, 1e-12));
     EXPECT_DOUBLE_EQ(corrections.at(8).timestamp, 0.8);
   }
+}
+
+TEST(GaussianMapper, PoseRefinementWaitsForItsUses) {
+  GaussianMapperOptions o = smallOptions();
+  o.optimization.pose_refinement = true;
+  o.optimization.pose_refinement_after_uses = 1000;  // more uses than the run grants any keyframe
+  GaussianMapper mapper(o, torch::kCPU);
+  mapKeyframes(mapper, 13, 4);
+  EXPECT_EQ(mapper.stats().pose_steps, 0);
+  for (const auto& [id, kf] : mapper.keyframeStore().keyframes()) EXPECT_FALSE(kf.corrected) << id;
 }
