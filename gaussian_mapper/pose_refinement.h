@@ -13,8 +13,9 @@
 // The raw (unnormalised) quaternions and their gradients can be used as they are: turning q by a unit
 // quaternion commutes with the rasterizer's normalisation. Not modelled: the view direction of the SH colour,
 // which the moved Gaussians see from the unmoved camera centre (for a rotation omega it turns by omega; SH
-// degree 0 is exact). tests/gaussian_mapper/test_pose_refinement.cpp checks the gradient against central
-// differences of renders at perturbed poses on the CPU rasterizer.
+// degree 0 is exact). tests/mapper_core/test_pose_refinement.cpp checks the gradient against central
+// differences of renders of the moved scene on the CPU rasterizer, and that moving the scene renders what moving
+// the camera renders.
 #pragma once
 
 #include <torch/torch.h>

@@ -25,21 +25,27 @@ Eigen::Isometry3d testPose() {
   return T;
 }
 
+// The scene moved by the world motion W (means and orientations), in double.
+test::Scene moved(const test::Scene& s, const Eigen::Isometry3d& W) {
+  test::Scene m = s;
+  m.means = s.means.clone();
+  m.rotations = s.rotations.clone();
+  auto means = m.means.accessor<double, 2>();
+  auto rot = m.rotations.accessor<double, 2>();
+  const Eigen::Quaterniond q_W(W.linear());
+  for (int64_t i = 0; i < m.means.size(0); ++i) {
+    const Eigen::Vector3d p = W * Eigen::Vector3d(means[i][0], means[i][1], means[i][2]);
+    for (int k = 0; k < 3; ++k) means[i][k] = p[k];
+    const Eigen::Quaterniond q = q_W * Eigen::Quaterniond(rot[i][0], rot[i][1], rot[i][2], rot[i][3]);
+    rot[i][0] = q.w(), rot[i][1] = q.x(), rot[i][2] = q.y(), rot[i][3] = q.z();
+  }
+  return m;
+}
+
 // The random scene of the rasterizer tests, built in the camera frame in front of the camera and moved into
 // the world by T_world_cam (means and orientations).
 test::Scene worldScene(const Eigen::Isometry3d& T_cam_world, int sh_coeffs) {
-  test::Scene s = test::randomScene(30, sh_coeffs, torch::kFloat64, 11);
-  const Eigen::Isometry3d T_world_cam = T_cam_world.inverse();
-  const Eigen::Quaterniond q_wc(T_world_cam.linear());
-  auto means = s.means.accessor<double, 2>();
-  auto rot = s.rotations.accessor<double, 2>();
-  for (int64_t i = 0; i < s.means.size(0); ++i) {
-    const Eigen::Vector3d p = T_world_cam * Eigen::Vector3d(means[i][0], means[i][1], means[i][2]);
-    for (int k = 0; k < 3; ++k) means[i][k] = p[k];
-    const Eigen::Quaterniond q = q_wc * Eigen::Quaterniond(rot[i][0], rot[i][1], rot[i][2], rot[i][3]);
-    rot[i][0] = q.w(), rot[i][1] = q.x(), rot[i][2] = q.y(), rot[i][3] = q.z();
-  }
-  return s;
+  return moved(test::randomScene(30, sh_coeffs, torch::kFloat64, 11), T_cam_world.inverse());
 }
 
 PinholeIntrinsics intrinsics() {
@@ -62,23 +68,6 @@ struct Loss {
     return ((r.color * w_color).sum() + (r.depth * w_depth).sum() + (r.alpha * w_alpha).sum()).item<double>();
   }
 };
-
-// The scene moved by the world motion W (means and orientations), in double.
-test::Scene moved(const test::Scene& s, const Eigen::Isometry3d& W) {
-  test::Scene m = s;
-  m.means = s.means.clone();
-  m.rotations = s.rotations.clone();
-  auto means = m.means.accessor<double, 2>();
-  auto rot = m.rotations.accessor<double, 2>();
-  const Eigen::Quaterniond q_W(W.linear());
-  for (int64_t i = 0; i < m.means.size(0); ++i) {
-    const Eigen::Vector3d p = W * Eigen::Vector3d(means[i][0], means[i][1], means[i][2]);
-    for (int k = 0; k < 3; ++k) means[i][k] = p[k];
-    const Eigen::Quaterniond q = q_W * Eigen::Quaterniond(rot[i][0], rot[i][1], rot[i][2], rot[i][3]);
-    rot[i][0] = q.w(), rot[i][1] = q.x(), rot[i][2] = q.y(), rot[i][3] = q.z();
-  }
-  return m;
-}
 
 struct PoseScene {
   Eigen::Isometry3d T = testPose();
