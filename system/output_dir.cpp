@@ -32,12 +32,13 @@ bool isOurFileIn(const std::string& folder, const std::string& name) {
 
 }  // namespace
 
+// keyframes.log is not listed: a replay may read its record from the folder it writes into, and --overwrite must not
+// delete that input (a recording run replaces it atomically).
 const std::vector<std::string>& runOutputNames() {
   static const std::vector<std::string> names = {
-      "CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "MapperTrajectory_TUM.txt", "TrackingTime.txt", "map.ply",
-      "cameras.json",
-      "training_log.csv", "mapper_stats.json", "summary.json", "camera.yaml", "mapper.yaml", "resources.csv", "keyframes.log",
-      "renders", "eval"};
+      "CameraTrajectory_TUM.txt", "KeyFrameTrajectory_TUM.txt", "MapperTrajectory_TUM.txt", "TrackingTime.txt",
+      "map.ply", "cameras.json", "training_log.csv", "mapper_stats.json", "summary.json", "camera.yaml", "mapper.yaml",
+      "resources.csv", "renders", "eval"};
   return names;
 }
 
