@@ -273,9 +273,9 @@ void GaussianMapper::applyPendingPoseStep(bool synchronize) {
   }
 }
 
-std::map<uint64_t, GaussianMapper::PoseCorrection> GaussianMapper::poseCorrections() const {
+std::map<uint64_t, KeyframeCorrection> GaussianMapper::poseCorrections() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  std::map<uint64_t, PoseCorrection> out;
+  std::map<uint64_t, KeyframeCorrection> out;
   for (const auto& [id, kf] : store_.keyframes()) out[id] = {kf.timestamp, kf.W_world_correction()};
   return out;
 }

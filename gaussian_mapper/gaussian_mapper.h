@@ -45,6 +45,7 @@
 #include "core/camera.h"
 #include "core/image.h"
 #include "core/keyframe_messages.h"
+#include "core/trajectory_eval.h"
 #include "gaussian_mapper/adam.h"
 #include "gaussian_mapper/gaussian_model.h"
 #include "gaussian_mapper/initialization.h"
@@ -161,12 +162,8 @@ class GaussianMapper {
   GaussianModel snapshotModel() const;
   /// optimization.pose_refinement: every keyframe's correction as a motion of the world, W with
   /// T_cam_world_mapped = T_cam_world * W (identity for keyframes without one), by keyframe id with its
-  /// timestamp. A frame near keyframe k is rendered at T_cam_world_frame * W_k (system::mapperTrajectory).
-  struct PoseCorrection {
-    double timestamp = 0.0;
-    Eigen::Isometry3d W = Eigen::Isometry3d::Identity();
-  };
-  std::map<uint64_t, PoseCorrection> poseCorrections() const;
+  /// timestamp. A frame near keyframe k is rendered at T_cam_world_frame * W_k (applyKeyframeCorrections).
+  std::map<uint64_t, KeyframeCorrection> poseCorrections() const;
   /// PSNR (dB) of the current map against an RGB image at a pose (evaluation helper, training-free).
   double psnrAt(const Eigen::Isometry3d& T_cam_world, const PinholeIntrinsics& intrinsics,
                 const ImageRGB8& rgb) const;

@@ -450,7 +450,7 @@ OutputFailures SlamSystem::save(const std::string& out_dir, const PinholeIntrins
       const std::string refined = (dir / "MapperTrajectory_TUM.txt").string();
       failures.attempt(refined, [&] {
         std::vector<KeyframeCorrection> corrections;
-        for (const auto& [id, c] : mapper_->poseCorrections()) corrections.push_back({c.timestamp, c.W});
+        for (const auto& [id, c] : mapper_->poseCorrections()) corrections.push_back(c);
         writeTumTrajectory(refined, applyKeyframeCorrections(cameraTrajectory(), corrections));
       });
     }

@@ -11,6 +11,7 @@
 #include "gaussian_mapper/rasterize_function.h"
 #include "core/error.h"
 #include "test_util.h"
+#include "tests/support/intrinsics.h"
 
 namespace geogs::mapper {
 namespace {
@@ -48,16 +49,7 @@ test::Scene worldScene(const Eigen::Isometry3d& T_cam_world, int sh_coeffs) {
   return moved(test::randomScene(30, sh_coeffs, torch::kFloat64, 11), T_cam_world.inverse());
 }
 
-PinholeIntrinsics intrinsics() {
-  PinholeIntrinsics K;
-  K.width = kW;
-  K.height = kH;
-  K.fx = 40.0;
-  K.fy = 42.0;
-  K.cx = 19.7;
-  K.cy = 15.2;
-  return K;
-}
+PinholeIntrinsics intrinsics() { return geogs::test::pinhole(kW, kH, 40.0, 42.0, 19.7, 15.2); }
 
 struct Loss {
   torch::Tensor w_color, w_depth, w_alpha;
