@@ -27,6 +27,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -187,8 +188,8 @@ int run(const EvalArgs& args) {
     strip_at.insert(eval_idx[std::min(eval_idx.size() - 1, static_cast<size_t>((s + 0.5) * eval_idx.size() / args.strips))]);
 
   std::ostringstream csv;  // written atomically once complete
-  csv << "frame_index,timestamp,keyframe,psnr,ssim,lpips\n";
-  std::vector<double> psnrs, ssims, lpipss, psnr_kf, psnr_nonkf, ssim_nonkf, xs;
+  csv << "frame_index,timestamp,keyframe,psnr,ssim,lpips,psnr_exposure_fit,gain_r,gain_g,gain_b\n";
+  std::vector<double> psnrs, ssims, lpipss, psnr_kf, psnr_nonkf, ssim_nonkf, xs, psnrs_fit;
   DepthSplitError by_depth;  // where the sensor's depth is valid vs holes (pooled over the evaluated frames)
   PinholeIntrinsics intrinsics_u;
   for (size_t m : eval_idx) {
@@ -217,7 +218,12 @@ int run(const EvalArgs& args) {
       lpipss.push_back(l);
       csv << l;
     }
-    csv << '\n';
+    // Diagnostic, not the protocol: the PSNR left once one per-channel gain and bias (a camera's exposure and
+    // white balance) is fitted to this frame, and the gain, which shows exposure drift along the trajectory.
+    const AffineColourFit fit = fitAffineColour(render, gt);
+    const double p_fit = fit.mse > 0 ? 10.0 * std::log10(1.0 / fit.mse) : std::numeric_limits<double>::infinity();
+    psnrs_fit.push_back(p_fit);
+    csv << ',' << p_fit << ',' << fit.gain[0] << ',' << fit.gain[1] << ',' << fit.gain[2] << '\n';
     if (strip_at.count(m)) {
       const ImageRGB8 strip = hconcat({factor > 1 ? toRgb8(gt) : frame.rgb, toRgb8(render), heatMap(absResidual(render, gt), args.heat_max)});
       Canvas c(strip);
@@ -272,6 +278,7 @@ int run(const EvalArgs& args) {
     j.field("keyframes", static_cast<int64_t>(psnr_kf.size())).field("psnr_keyframes", mean(psnr_kf));
     j.field("non_keyframes", static_cast<int64_t>(psnr_nonkf.size())).field("psnr_non_keyframes", mean(psnr_nonkf));
     j.field("ssim_non_keyframes", mean(ssim_nonkf));
+    j.field("psnr_exposure_fit", mean(psnrs_fit));  // diagnostic: after a per-frame gain and bias per channel
     j.field("gaussians", static_cast<int64_t>(model.size()));
     // Pooled PSNR where the frame's depth is valid / invalid (null when there is no pixel of that kind).
     for (const auto& [name, v] : {std::pair<const char*, double>{"psnr_valid_depth", by_depth.psnrValid()},

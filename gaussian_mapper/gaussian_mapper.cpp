@@ -577,7 +577,7 @@ void GaussianMapper::applyPendingStructuralSteps(StageTimer* timer) {
 
 void GaussianMapper::runErrorGuided(const MapperKeyframe& kf, StageTimer* timer) {
   const TrainingView full = KeyframeStore::fullView(kf);
-  const EdView view = edWorkingView(full.image, kf.depth, full.mask, full.intrinsics, options_.error_guided.max_focal_px);
+  const EdView view = edWorkingView(full.image, kf.depth, full.mask, full.intrinsics, effectiveEdMaxFocalPx(options_));
   torch::Tensor rendered;
   if (options_.training.smoothing_filter_3d) refreshSmoothingFilter();
   if (model_.size() > 0) {

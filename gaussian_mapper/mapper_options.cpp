@@ -34,6 +34,13 @@ SeedingOptions effectiveSeedingOptions(const GaussianMapperOptions& options) {
   return seeding;
 }
 
+double effectiveEdMaxFocalPx(const GaussianMapperOptions& options) {
+  const ErrorGuidedDensificationOptions& ed = options.error_guided;
+  if (options.training.budget == IterationBudget::kContinuous && ed.max_focal_px_continuous > 0)
+    return ed.max_focal_px_continuous;
+  return ed.max_focal_px;
+}
+
 // ------------------------------------------------------------------------------------------------
 // Check()
 // ------------------------------------------------------------------------------------------------
@@ -138,6 +145,9 @@ void ErrorGuidedDensificationOptions::Check() const {
                      std::isfinite(initial_opacity) && initial_opacity > 0 && initial_opacity < 1, "in (0, 1)");
   GEOGS_CHECK_OPTION(s, *this, max_focal_px, max_focal_px == 0 || (std::isfinite(max_focal_px) && max_focal_px >= 1),
                      "0 (the training resolution) or finite and >= 1 px");
+  GEOGS_CHECK_OPTION(s, *this, max_focal_px_continuous,
+                     max_focal_px_continuous == 0 || (std::isfinite(max_focal_px_continuous) && max_focal_px_continuous >= 1),
+                     "0 (max_focal_px) or finite and >= 1 px");
 }
 
 void MapperTrainingOptions::Check() const {
@@ -250,6 +260,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addInt64("error_guided.max_total_gaussians", g.max_total_gaussians);
   table.addDouble("error_guided.initial_opacity", g.initial_opacity);
   table.addDouble("error_guided.max_focal_px", g.max_focal_px);
+  table.addDouble("error_guided.max_focal_px_continuous", g.max_focal_px_continuous);
   auto& t = o.training;
   table.addEnum("training.budget", t.budget,
                 {{"continuous", IterationBudget::kContinuous}, {"fixed_per_keyframe", IterationBudget::kFixedPerKeyframe}});

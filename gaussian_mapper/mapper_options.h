@@ -241,6 +241,11 @@ struct ErrorGuidedDensificationOptions {
   /// back-projects on the keyframe box-downsampled by k = ceil(f / max_focal_px) (edDownsampleFactor), so
   /// the number of Gaussians a step spawns stops growing with the square of the training resolution.
   double max_focal_px = 0.0;
+  /// max_focal_px under the continuous budget (0 = max_focal_px there too). Under a fixed budget a finer ED
+  /// view only costs time; under the continuous one the iterations are wall-clock time and ED's extra
+  /// Gaussians (~k^2 more per step at factor k) make every iteration dearer. effectiveEdMaxFocalPx()
+  /// resolves it.
+  double max_focal_px_continuous = 0.0;
   /// ED Gaussians use the camera-aware scale lambda * d / f (paper); lambda follows seeding.cs_lambda_rule
   /// (fixed: seeding.cs_lambda; coverage: from the step's spacing sqrt(candidates / drawn) and alpha_0).
 
@@ -361,5 +366,8 @@ const char* toString(IterationBudget budget);
 /// The seeding options a mapper with `options` runs: cs_coverage replaced by cs_coverage_continuous under the
 /// continuous budget when that is set (> 0); otherwise options.seeding as it is.
 SeedingOptions effectiveSeedingOptions(const GaussianMapperOptions& options);
+/// The finest focal length ED works at with `options`: error_guided.max_focal_px_continuous under the continuous
+/// budget when that is set (> 0); otherwise error_guided.max_focal_px (0 = the training resolution).
+double effectiveEdMaxFocalPx(const GaussianMapperOptions& options);
 
 }  // namespace geogs::mapper

@@ -139,6 +139,39 @@ double psnr(const ImageF& a, const ImageF& b) {
   return 10.0 * std::log10(1.0 / mse);
 }
 
+AffineColourFit fitAffineColour(const ImageF& a, const ImageF& b) {
+  checkSameSize(a, b, "fitAffineColour");
+  const int nc = a.channels();
+  if (nc < 1 || nc > 3) throwInputError("fitAffineColour", "channels", nc, "must be 1, 2 or 3");
+  AffineColourFit fit;
+  const size_t plane = static_cast<size_t>(a.width()) * a.height();
+  double sse = 0;
+  for (int c = 0; c < nc; ++c) {
+    // Normal equations of min sum (g x + o - y)^2 in centred form: g = cov(x, y) / var(x), o = my - g mx.
+    double sx = 0, sy = 0;
+    for (size_t i = 0; i < plane; ++i) {
+      sx += static_cast<double>(a.data()[i * nc + c]);
+      sy += static_cast<double>(b.data()[i * nc + c]);
+    }
+    const double mx = sx / static_cast<double>(plane), my = sy / static_cast<double>(plane);
+    double sxx = 0, sxy = 0;
+    for (size_t i = 0; i < plane; ++i) {
+      const double x = static_cast<double>(a.data()[i * nc + c]) - mx, y = static_cast<double>(b.data()[i * nc + c]) - my;
+      sxx += x * x;
+      sxy += x * y;
+    }
+    const double g = sxx > 0 ? sxy / sxx : 1.0;
+    fit.gain[c] = g;
+    fit.bias[c] = my - g * mx;
+    for (size_t i = 0; i < plane; ++i) {
+      const double d = g * static_cast<double>(a.data()[i * nc + c]) + fit.bias[c] - static_cast<double>(b.data()[i * nc + c]);
+      sse += d * d;
+    }
+  }
+  fit.mse = sse / static_cast<double>(a.size());
+  return fit;
+}
+
 void DepthSplitError::add(const ImageF& a, const ImageF& b, const ImageF& depth) {
   checkSameSize(a, b, "DepthSplitError");
   if (depth.channels() != 1 || depth.width() != a.width() || depth.height() != a.height())

@@ -29,6 +29,18 @@ double meanSquaredError(const ImageF& a, const ImageF& b);
 /// PSNR in dB for signals in [0, 1]: 10 log10(1 / MSE). Identical images give +infinity.
 double psnr(const ImageF& a, const ImageF& b);
 
+/// Per-channel gain and bias fitted by least squares so that gain * a + bias is closest to b: how much of a
+/// rendering's error is one global photometric change (a camera's auto exposure / white balance between the
+/// frames a map was trained on and this one) rather than structure. Diagnostic only: the protocol scores the
+/// render as it is. A constant channel of `a` gets gain 1 and the bias of the means.
+struct AffineColourFit {
+  double gain[3] = {1, 1, 1};
+  double bias[3] = {0, 0, 0};
+  double mse = 0;  ///< mean squared error of gain * a + bias against b over all pixels and channels
+};
+/// `a`, `b` the same size with 1-3 interleaved channels; throws InputError otherwise.
+AffineColourFit fitAffineColour(const ImageF& a, const ImageF& b);
+
 /// Squared error split by whether the frame's depth is valid there (> 0 and finite): how a map renders
 /// where the sensor gave no depth (holes, no seeds) against where it did. Accumulates over frames.
 struct DepthSplitError {

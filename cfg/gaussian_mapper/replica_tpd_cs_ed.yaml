@@ -75,6 +75,7 @@ error_guided:
   max_total_gaussians: 3000000  # memory guard: ED stops growing the map past this many Gaussians (counted as ed_guard_steps when it binds)
   initial_opacity: 0.1        # alpha_0
   max_focal_px: 0             # finest focal length ED works at (px); 0 = the training resolution (the paper)
+  max_focal_px_continuous: 0  # the same under the continuous budget; 0 = max_focal_px
 
 training:
   budget: continuous    # continuous (Photo-SLAM) | fixed_per_keyframe (paper's iteration ablation)

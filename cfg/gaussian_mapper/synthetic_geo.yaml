@@ -20,14 +20,19 @@
 #                                      7-Scenes frames 0-199 only (BENCHMARKS.md, session 22): under the continuous
 #                                      schedule 0.4665 is ahead of 0.95 on the GPU at full speed and on the CPU,
 #                                      level with it when the GPU loop is throttled; 0.95 is ahead at fixed budgets.
-#   error_guided.max_focal_px: 160     ED renders, draws and back-projects on the keyframe box-downsampled to a
-#                                      focal length of at most 160 px (k = ceil(f / 160): 1 for the CPU files'
-#                                      quarter-size 7-Scenes / TUM training, 4 at full 640x480 or 1200x680).
-#                                      A keyframe seeds at its ORB keypoints whatever the training size, but
-#                                      per-pixel ED spawns (f / f_ED)^2 times more Gaussians at focal f: at full
-#                                      size geo's ED made 0.8-0.95M Gaussians against the baseline's 26k and
-#                                      iterations 5x dearer, where c was chosen and accepted with ED at 131-150 px.
-#                                      The bound keeps ED's share of the map what it was there, at every size.
+#   error_guided.max_focal_px: 320     ED renders, draws and back-projects on the keyframe box-downsampled to a
+#                                      focal length of at most 320 px (k = ceil(f / 320): 1 at the quarter-size
+#                                      7-Scenes / TUM / Replica training and the generated rooms, 2 at full
+#                                      640x480 or 1200x680). A keyframe seeds at its ORB keypoints whatever the
+#                                      training size, but per-pixel ED spawns (f / f_ED)^2 times more Gaussians
+#                                      at focal f: at full 7-Scenes size, 100 it/kf, ED at the training
+#                                      resolution made 0.5M Gaussians (the baseline 25k) that the budget cannot
+#                                      fit, k = 4 (160 px) 46k, k = 2 129k and the best map of the three
+#                                      (BENCHMARKS.md, session 27; development frames only).
+#   error_guided.max_focal_px_continuous: 160  The bound under the continuous budget, where the iterations are
+#                                      wall-clock time and every Gaussian ED adds makes each one dearer (at
+#                                      full size unbounded ED cost 5x the iterations); 160 px keeps ED's share
+#                                      of the map what it was at the CPU sizes c was chosen at (131-150 px).
 #   optimization.pose_refinement: true  The map also refines each keyframe's pose (all but the first, the
 #                                      map's frame): one Adam step on a camera-frame correction per training
 #                                      render, the gradient read off the rasterizer's Gaussian gradients
@@ -121,7 +126,8 @@ error_guided:
   max_spawn_per_step: 0         # cap on Gaussians per ED step; 0 = none (the paper: N = 50% of the candidates)
   max_total_gaussians: 3000000  # memory guard: ED stops growing the map past this many Gaussians (counted as ed_guard_steps when it binds)
   initial_opacity: 0.1        # alpha_0
-  max_focal_px: 160           # geo: ED works at a focal length of at most 160 px (the keyframe box-downsampled; see the header)
+  max_focal_px: 320           # geo: ED works at a focal length of at most 320 px (the keyframe box-downsampled; see the header)
+  max_focal_px_continuous: 160  # geo: at most 160 px under the continuous budget (see the header)
 
 training:
   budget: fixed_per_keyframe    # continuous (Photo-SLAM) | fixed_per_keyframe (paper's iteration ablation)

@@ -274,6 +274,19 @@ TEST(MapperOptions, CoverageRuleKeys) {
   m.training.budget = IterationBudget::kContinuous;
   m.seeding.cs_coverage_continuous = 0;
   EXPECT_DOUBLE_EQ(effectiveSeedingOptions(m).cs_coverage, 0.9);
+  // The same for ED's focal bound: error_guided.max_focal_px_continuous (when > 0) under the continuous budget.
+  GaussianMapperOptions e = parseGaussianMapperOptions(
+      "training: {budget: continuous}\nerror_guided: {max_focal_px: 320, max_focal_px_continuous: 160}\n", "c.yaml");
+  EXPECT_DOUBLE_EQ(effectiveEdMaxFocalPx(e), 160.0);
+  e.training.budget = IterationBudget::kFixedPerKeyframe;
+  EXPECT_DOUBLE_EQ(effectiveEdMaxFocalPx(e), 320.0);
+  e.training.budget = IterationBudget::kContinuous;
+  e.error_guided.max_focal_px_continuous = 0;
+  EXPECT_DOUBLE_EQ(effectiveEdMaxFocalPx(e), 320.0);
+  const std::string focal = inputErrorOf(
+      [] { parseGaussianMapperOptions("error_guided: {max_focal_px_continuous: 0.5}\n", "c.yaml"); });
+  EXPECT_NE(focal.find("max_focal_px_continuous"), std::string::npos) << focal;
+  EXPECT_NE(focal.find("0.5"), std::string::npos) << focal;
   const std::string rule = inputErrorOf([] { parseGaussianMapperOptions("seeding: {cs_lambda_rule: knn}\n", "c.yaml"); });
   EXPECT_NE(rule.find("cs_lambda_rule"), std::string::npos) << rule;
   EXPECT_NE(rule.find("knn"), std::string::npos) << rule;
@@ -286,7 +299,8 @@ TEST(MapperOptions, GeoFilesAreThePaperVariantPlusOneSetOfOurKeys) {
   const fs::path dir = fs::path(GEOGS_SOURCE_DIR) / "cfg" / "gaussian_mapper";
   if (!fs::exists(dir)) GTEST_SKIP() << dir << " not present";
   const std::set<std::string> geo_keys = {"seeding.cs_lambda_rule", "seeding.cs_coverage", "seeding.cs_coverage_continuous",
-                                          "error_guided.max_focal_px", "optimization.pose_refinement",
+                                          "error_guided.max_focal_px", "error_guided.max_focal_px_continuous",
+                                          "optimization.pose_refinement",
                                           "optimization.pose_refinement_after_uses"};
   std::map<std::string, std::string> first;
   int loaded = 0;

@@ -91,6 +91,49 @@ TEST(ImageMetrics, DepthSplitPsnrIsClosedFormPerRegion) {
   EXPECT_THROW(e.add(a, b, ImageF(W, H + 1, 1)), InputError);
 }
 
+TEST(ImageMetrics, AffineColourFitRecoversAKnownExposureAndIsTheLeastSquaresOptimum) {
+  // b = g a + o per channel plus small noise: the fit returns g and o to the noise's precision and its MSE is
+  // the noise's; perturbing the fitted gain or bias either way only raises the error (the least-squares optimum).
+  const ImageF a = randomImage(40, 30, 3, 3), noise = randomImage(40, 30, 3, 4);
+  const double g[3] = {1.12, 0.93, 1.0}, o[3] = {-0.05, 0.02, 0.1};
+  ImageF b(40, 30, 3);
+  double noise_sse = 0;
+  for (int y = 0; y < 30; ++y)
+    for (int x = 0; x < 40; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const double n = 0.01 * (static_cast<double>(noise.at(x, y, c)) - 0.5);
+        b.at(x, y, c) = static_cast<float>(g[c] * static_cast<double>(a.at(x, y, c)) + o[c] + n);
+        noise_sse += n * n;
+      }
+  const AffineColourFit fit = fitAffineColour(a, b);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(fit.gain[c], g[c], 2e-3) << c;
+    EXPECT_NEAR(fit.bias[c], o[c], 1e-3) << c;
+  }
+  EXPECT_LE(fit.mse, noise_sse / static_cast<double>(a.size()) * (1 + 1e-6));
+  auto mseWith = [&](int ch, double dg, double db) {
+    double s = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+      const int c = static_cast<int>(i % 3);
+      const double gg = fit.gain[c] + (c == ch ? dg : 0), bb = fit.bias[c] + (c == ch ? db : 0);
+      const double d = gg * static_cast<double>(a.data()[i]) + bb - static_cast<double>(b.data()[i]);
+      s += d * d;
+    }
+    return s / static_cast<double>(a.size());
+  };
+  EXPECT_NEAR(mseWith(-1, 0, 0), fit.mse, 1e-12);
+  for (int c = 0; c < 3; ++c)
+    for (double e : {-1e-3, 1e-3}) {
+      EXPECT_GT(mseWith(c, e, 0), fit.mse);
+      EXPECT_GT(mseWith(c, 0, e), fit.mse);
+    }
+  // A constant render: gain 1, bias = the difference of the means.
+  const AffineColourFit flat = fitAffineColour(ImageF(4, 4, 3, 0.5f), ImageF(4, 4, 3, 0.7f));
+  EXPECT_DOUBLE_EQ(flat.gain[0], 1.0);
+  EXPECT_NEAR(flat.bias[0], 0.2, 1e-6);
+  EXPECT_THROW(fitAffineColour(a, ImageF(40, 31, 3)), InputError);
+}
+
 TEST(ImageMetrics, BoxDownsampleRecoversTheBlockMeans) {
   // A 3-channel 5x3 image of block means, each 4x4 block given a zero-sum pattern on top (+d / -d in a
   // checkerboard), plus two trailing columns and one trailing row that fill no block: the downsample returns the
