@@ -7,7 +7,7 @@
 #     DATA_DIR    a folder holding 7scenes-redkitchen-0000-0399: bash scripts/pack_gpu_data.sh .gpudata
 #                 [development|held-out] (frames 0-199, or 200-399 renumbered from 0)
 #   env: ITERS ("25 50 100 200"), VARIANTS ("baseline geo": any cfg/gaussian_mapper/sevenscenes_<v>.yaml, or one
-#        derived from it by suffixes: -noed, -edfull, -cX, -abs, -knn, -notpd: mapper_variants.sh), MODES
+#        derived from it by suffixes: -noed, -edfull, -cX, -fN, -abs, -knn, -notpd, -nopr, -pr: mapper_variants.sh), MODES
 #        ("gt": mapping only from ground truth; "gt slam" both), RUNS (2), EVAL_STRIDE (4), LIMIT (s, 560),
 #        SKIP_BUILD=1 (reuse BUILD_DIR on a warm machine), BUILD_DIR (build-gpu), OUT ($OUT on the device),
 #        REPLAY ("LOG1 LOG2 ...": with MODES=slam, run k re-maps the k-th recorded SLAM run: benchmark.sh --replay),
