@@ -702,6 +702,35 @@ TEST(GaussianMapper, EdAtABoundedFocalLengthSpawnsAsAtThatTrainingResolution) {
   ASSERT_GT(bounded, 0);
   EXPECT_NEAR(full / bounded, 4.0, 0.6);  // measured 3.65
   EXPECT_NEAR(bounded / half, 1.0, 0.15);  // measured 1.06
+
+  // error_guided.max_focal_px_continuous is the bound under the continuous budget only: the same mapper driven
+  // for the same iterations (trainIterations, not the clock) bounds ED by it there and ignores it under a fixed
+  // budget (above: max_focal_px 0 with it unset spawned `full`).
+  auto spawnedContinuous = [&](double max_focal, double max_focal_continuous) {
+    GaussianMapperOptions o = testOptions(true, true);
+    o.training.budget = IterationBudget::kContinuous;
+    o.training.deterministic = false;
+    o.training.resolution_scale = 1.0;
+    o.error_guided.period = 20;
+    o.error_guided.max_focal_px = max_focal;
+    o.error_guided.max_focal_px_continuous = max_focal_continuous;
+    GaussianMapper mapper(o, torch::kCPU);
+    for (int i = 0; i < 24; i += 8) {
+      mapper.pushKeyframe(keyframeOf(f, i));
+      mapper.processQueuedMessages();
+      mapper.trainIterations(30);
+    }
+    EXPECT_GT(mapper.stats().ed_steps, 0);
+    return static_cast<double>(mapper.stats().ed_spawned);
+  };
+  const double cont_full = spawnedContinuous(0.0, 0.0);
+  const double cont_bounded = spawnedContinuous(0.0, focal / 2);
+  const double cont_ignored = spawnedContinuous(focal / 2, 0.0);  // 0: max_focal_px under this budget too
+  std::printf("ED spawned, continuous budget: unbounded %.0f, max_focal_px_continuous f/2 %.0f, max_focal_px f/2 %.0f\n",
+              cont_full, cont_bounded, cont_ignored);
+  ASSERT_GT(cont_bounded, 0);
+  EXPECT_NEAR(cont_full / cont_bounded, 4.0, 0.6);  // measured 4.41
+  EXPECT_NEAR(cont_ignored / cont_bounded, 1.0, 0.15);  // measured 1.00
 }
 
 TEST(GaussianMapper, ContinuousBudgetSeedsAtItsOwnCoverage) {
