@@ -27,7 +27,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <limits>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -221,7 +220,7 @@ int run(const EvalArgs& args) {
     // Diagnostic, not the protocol: the PSNR left once one per-channel gain and bias (a camera's exposure and
     // white balance) is fitted to this frame, and the gain, which shows exposure drift along the trajectory.
     const AffineColourFit fit = fitAffineColour(render, gt);
-    const double p_fit = fit.mse > 0 ? 10.0 * std::log10(1.0 / fit.mse) : std::numeric_limits<double>::infinity();
+    const double p_fit = psnrOfMse(fit.mse);
     psnrs_fit.push_back(p_fit);
     csv << ',' << p_fit << ',' << fit.gain[0] << ',' << fit.gain[1] << ',' << fit.gain[2] << '\n';
     if (strip_at.count(m)) {

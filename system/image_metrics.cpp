@@ -133,11 +133,12 @@ double meanSquaredError(const ImageF& a, const ImageF& b) {
   return s / static_cast<double>(a.size());
 }
 
-double psnr(const ImageF& a, const ImageF& b) {
-  const double mse = meanSquaredError(a, b);
+double psnrOfMse(double mse) {
   if (mse <= 0) return std::numeric_limits<double>::infinity();
   return 10.0 * std::log10(1.0 / mse);
 }
+
+double psnr(const ImageF& a, const ImageF& b) { return psnrOfMse(meanSquaredError(a, b)); }
 
 AffineColourFit fitAffineColour(const ImageF& a, const ImageF& b) {
   checkSameSize(a, b, "fitAffineColour");

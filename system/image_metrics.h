@@ -26,7 +26,9 @@ ImageF boxDownsampleDepth(const ImageF& depth, int factor);
 /// Mean squared error over all pixels and channels. Throws InputError if sizes differ or empty.
 double meanSquaredError(const ImageF& a, const ImageF& b);
 
-/// PSNR in dB for signals in [0, 1]: 10 log10(1 / MSE). Identical images give +infinity.
+/// PSNR in dB of a mean squared error of signals in [0, 1]: 10 log10(1 / mse); +infinity for mse <= 0.
+double psnrOfMse(double mse);
+/// PSNR in dB for signals in [0, 1]: psnrOfMse(meanSquaredError(a, b)). Identical images give +infinity.
 double psnr(const ImageF& a, const ImageF& b);
 
 /// Per-channel gain and bias fitted by least squares so that gain * a + bias is closest to b: how much of a
