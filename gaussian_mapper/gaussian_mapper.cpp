@@ -192,8 +192,11 @@ void GaussianMapper::handleKeyframe(KeyframeMessage&& msg) {
     }
   }
   kf.seeded = true;
-  if (!initialized_ && store_.size() >= static_cast<size_t>(options_.keyframes.min_num_initial_map_kfs))
-    initialMapping();
+  const KeyframeScheduleOptions& ko = options_.keyframes;
+  const size_t start_kfs = static_cast<size_t>(ko.training_start_kfs > 0 ? ko.training_start_kfs : ko.min_num_initial_map_kfs);
+  if (!initialized_ && store_.size() >= start_kfs) initialMapping();
+  else if (initialized_ && ko.training_start_kfs > 0 && store_.size() <= static_cast<size_t>(ko.min_num_initial_map_kfs))
+    updateSceneExtent();  // an early start: the extent follows the keyframes up to Photo-SLAM's count
   stats_.keyframes = store_.size();
   stats_.budget = schedule_.budget(store_.size());
   timer.lap(MapperStage::kSeedInsert);
@@ -299,7 +302,7 @@ void GaussianMapper::flushDepthCache(bool force) {
   depth_cache_count_ = 0;
 }
 
-void GaussianMapper::initialMapping() {
+void GaussianMapper::updateSceneExtent() {
   // Scene extent (3DGS getNerfppNorm): 1.1 x the largest distance of a camera centre from their mean.
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& kv : store_.keyframes()) mean += kv.second.T_world_cam().translation();
@@ -311,7 +314,10 @@ void GaussianMapper::initialMapping() {
   // (every first keyframe at one centre, no floor) reaches the numerical guard.
   constexpr double kMinExtent = 1e-6;
   scene_extent_ = std::max({1.1 * radius, options_.training.min_scene_extent, kMinExtent});
+}
 
+void GaussianMapper::initialMapping() {
+  updateSceneExtent();
   addSeeds(pending_seeds_, initialScales(pending_seeds_, seeding_), seeding_.initial_opacity);
   pending_seeds_ = GaussianSeeds();
   adam_ = std::make_unique<Adam>(model_.makeOptimizer(schedule_.learningRates(), scene_extent_));
@@ -380,6 +386,8 @@ void GaussianMapper::trainOneIteration() {
                                                       static_cast<float>(options_.training.z_far));
     PhotometricLossOptions lo;
     lo.lambda_dssim = options_.optimization.lambda_dssim;
+    // The depth term (optimization.depth_l1_weight; 0 = Photo-SLAM's photometric loss alone).
+    const double depth_weight = options_.optimization.depth_l1_weight;
     torch::Tensor loss, rendered, means2d_grad, radii, visibility;
     if (model_.trainsWithoutAutograd()) {
       // CUDA: the graph is always render -> (mask) -> loss, so its backward runs directly (RawRenderPass): no
@@ -397,8 +405,15 @@ void GaussianMapper::trainOneIteration() {
         throwInputError("GaussianMapper::trainOneIteration", "view.image", view.image.dtype(),
                         "must be a float32 (C,H,W) CUDA image for the fused loss");
       loss = value;
+      torch::Tensor d_depth;  // undefined: the loss reads no depth
+      if (depth_weight > 0.0) {
+        auto [depth_value, d_depth_unit] = depthL1LossAndGradient(pass.depth, view.depth, view.mask);
+        loss = loss + depth_weight * depth_value;
+        d_depth = d_depth_unit * depth_weight;
+      }
       timer.lap(MapperStage::kLoss);
-      const std::array<torch::Tensor, 7> grads = pass.backward(view.mask.defined() ? d_rendered * view.mask : d_rendered);
+      const std::array<torch::Tensor, 7> grads =
+          pass.backward(view.mask.defined() ? d_rendered * view.mask : d_rendered, d_depth);
       model_.setGradients(grads);
       if (options_.optimization.pose_refinement) queuePoseStep(*kf, T_used, grads[0], grads[2]);
       means2d_grad = grads[6];
@@ -415,6 +430,7 @@ void GaussianMapper::trainOneIteration() {
       applyPendingPoseStep(/*synchronize=*/false);
       rendered = view.mask.defined() ? r.color * view.mask : r.color;
       loss = photometricLoss(rendered, view.image, lo);
+      if (depth_weight > 0.0) loss = loss + depth_weight * depthL1Loss(r.depth, view.depth, view.mask);
       timer.lap(MapperStage::kLoss);
       loss.backward();
       if (options_.optimization.pose_refinement)

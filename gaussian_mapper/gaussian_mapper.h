@@ -194,6 +194,8 @@ class GaussianMapper {
   void handlePoseUpdate(const KeyframePoseUpdate& update);
   void handleMapReset();
   void initialMapping();
+  /// scene_extent_ from the keyframes in the store (Photo-SLAM's rule; see initialMapping).
+  void updateSceneExtent();
   void addSeeds(const GaussianSeeds& seeds, const torch::Tensor& scales, double opacity,
                 GaussianModel::InsertCheck check = GaussianModel::InsertCheck::kValues);
   void flushDepthCache(bool force);

@@ -105,6 +105,7 @@ MapperKeyframe& KeyframeStore::add(const KeyframeMessage& m, int64_t iteration) 
     for (int l = 0; l < L; ++l) {
       const int f = 1 << (L - l);  // Photo-SLAM factor 0.5^(L - l)
       kf.pyramid_images.push_back(downsampleImage(kf.image, f));
+      kf.pyramid_depths.push_back(downsampleDepth(kf.depth, f));
       if (kf.mask.defined()) kf.pyramid_masks.push_back(downsampleImage(kf.mask, f));
       PinholeIntrinsics k = downsampleIntrinsics(kf.intrinsics, f);
       k.width = static_cast<int>(kf.pyramid_images.back().size(2));
@@ -189,7 +190,7 @@ TrainingView KeyframeStore::takeTrainingView(MapperKeyframe& kf) const {
     if (kf.pyramid_uses_left[l] > 0) {
       --kf.pyramid_uses_left[l];
       return TrainingView{&kf, static_cast<int>(l), kf.pyramid_images[l], kf.pyramid_intrinsics[l],
-                          kf.mask.defined() ? kf.pyramid_masks[l] : torch::Tensor()};
+                          kf.mask.defined() ? kf.pyramid_masks[l] : torch::Tensor(), kf.pyramid_depths[l]};
     }
   }
   TrainingView v = fullView(kf);
@@ -198,7 +199,7 @@ TrainingView KeyframeStore::takeTrainingView(MapperKeyframe& kf) const {
 }
 
 TrainingView KeyframeStore::fullView(const MapperKeyframe& kf) {
-  return TrainingView{&kf, static_cast<int>(kf.pyramid_images.size()), kf.image, kf.intrinsics, kf.mask};
+  return TrainingView{&kf, static_cast<int>(kf.pyramid_images.size()), kf.image, kf.intrinsics, kf.mask, kf.depth};
 }
 
 }  // namespace geogs::mapper

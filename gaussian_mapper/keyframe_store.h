@@ -42,6 +42,7 @@ struct MapperKeyframe {
   std::vector<torch::Tensor> pyramid_masks;  ///< mask at each coarse level (when mask is defined)
   /// pyramid_images[l], l < num_sub_levels: factor 0.5^(num_sub_levels - l) of `image`.
   std::vector<torch::Tensor> pyramid_images;
+  std::vector<torch::Tensor> pyramid_depths;  ///< depth at each coarse level (downsampleDepth of `depth`)
   std::vector<PinholeIntrinsics> pyramid_intrinsics;
   std::vector<int> pyramid_uses_left;  ///< uses left at each coarse level
   int remaining_times_of_use = 0;
@@ -69,6 +70,7 @@ struct TrainingView {
   torch::Tensor image;
   PinholeIntrinsics intrinsics;
   torch::Tensor mask;  ///< (1, H, W) of the level, or undefined (every pixel valid)
+  torch::Tensor depth;  ///< (H, W) sensor depth of the level in metres, 0 = invalid
 };
 
 /// RGB8 image -> (3, H, W) float in [0, 1] on `device`.

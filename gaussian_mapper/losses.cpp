@@ -173,6 +173,32 @@ torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor
   return (1.0 - o.lambda_dssim) * l1 + o.lambda_dssim * (1.0 - ssim(rendered, target, o.ssim));
 }
 
+namespace {
+// The depth term's weights (as `rendered`'s shape) and their sum (at least 1e-12: no valid pixel gives loss 0).
+std::pair<torch::Tensor, torch::Tensor> depthWeights(const torch::Tensor& rendered, const torch::Tensor& sensor,
+                                                     const torch::Tensor& mask) {
+  if (rendered.numel() != sensor.numel() || sensor.dim() != 2)
+    throwInputError("depthL1Loss", "shapes", std::to_string(rendered.numel()) + " vs " + std::to_string(sensor.numel()),
+                    "must be a rendered (1,H,W) and a sensor (H,W) depth of one size");
+  torch::Tensor w = (sensor > 0).to(rendered.scalar_type()).reshape(rendered.sizes());
+  if (mask.defined()) w = w * mask.to(rendered.scalar_type()).reshape(rendered.sizes());
+  return {w, w.sum().clamp_min(1e-12)};
+}
+}  // namespace
+
+torch::Tensor depthL1Loss(const torch::Tensor& rendered, const torch::Tensor& sensor, const torch::Tensor& mask) {
+  const auto [w, total] = depthWeights(rendered, sensor, mask);
+  return (w * (rendered - sensor.to(rendered.scalar_type()).reshape(rendered.sizes())).abs()).sum() / total;
+}
+
+std::pair<torch::Tensor, torch::Tensor> depthL1LossAndGradient(const torch::Tensor& rendered, const torch::Tensor& sensor,
+                                                               const torch::Tensor& mask) {
+  torch::NoGradGuard no_grad;
+  const auto [w, total] = depthWeights(rendered, sensor, mask);
+  const torch::Tensor diff = rendered - sensor.to(rendered.scalar_type()).reshape(rendered.sizes());
+  return {(w * diff.abs()).sum() / total, w * diff.sign() / total};
+}
+
 double psnr(const torch::Tensor& a, const torch::Tensor& b, double max_value) {
   checkPair(a, b, "psnr");
   if (!(max_value > 0.0)) throwInputError("psnr", "max_value", max_value, "must be > 0");

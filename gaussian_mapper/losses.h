@@ -49,6 +49,14 @@ torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor
 std::pair<torch::Tensor, torch::Tensor> photometricLossAndGradient(const torch::Tensor& rendered, const torch::Tensor& target,
                                                                    const PhotometricLossOptions& options = {});
 
+/// The depth term of MapperOptimizationOptions::depth_l1_weight: sum_p w_p |rendered_p - sensor_p| / sum_p w_p,
+/// w_p = [sensor_p > 0] (times mask_p when `mask` is defined). rendered (1,H,W) or (H,W), sensor (H,W) metres
+/// (0 = invalid), mask (1,H,W) in [0, 1] or undefined. Differentiable in `rendered`; 0 when no pixel is valid.
+torch::Tensor depthL1Loss(const torch::Tensor& rendered, const torch::Tensor& sensor, const torch::Tensor& mask);
+/// depthL1Loss's value and its gradient w.r.t. `rendered` (same shape) without autograd: w_p sign(r_p - s_p) / sum w.
+std::pair<torch::Tensor, torch::Tensor> depthL1LossAndGradient(const torch::Tensor& rendered, const torch::Tensor& sensor,
+                                                               const torch::Tensor& mask);
+
 /// 10 log10(max_value^2 / MSE) in dB (as a double; +inf for identical images).
 double psnr(const torch::Tensor& a, const torch::Tensor& b, double max_value = 1.0);
 

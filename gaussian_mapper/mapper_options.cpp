@@ -47,6 +47,9 @@ double effectiveEdMaxFocalPx(const GaussianMapperOptions& options) {
 void KeyframeScheduleOptions::Check() const {
   const char* s = "KeyframeScheduleOptions";
   GEOGS_CHECK_OPTION(s, *this, min_num_initial_map_kfs, min_num_initial_map_kfs >= 1, ">= 1");
+  GEOGS_CHECK_OPTION(s, *this, training_start_kfs,
+                     training_start_kfs >= 0 && training_start_kfs <= min_num_initial_map_kfs,
+                     "0 (off) or in [1, min_num_initial_map_kfs]");
   GEOGS_CHECK_OPTION(s, *this, new_keyframe_times_of_use, new_keyframe_times_of_use >= 1, ">= 1");
   GEOGS_CHECK_OPTION(s, *this, local_ba_increased_times_of_use, local_ba_increased_times_of_use >= 0, ">= 0");
   GEOGS_CHECK_OPTION(s, *this, loop_closure_increased_times_of_use, loop_closure_increased_times_of_use >= 0,
@@ -80,6 +83,8 @@ void MapperOptimizationOptions::Check() const {
   GEOGS_CHECK_OPTION(s, *this, pose_refinement_after_uses, pose_refinement_after_uses >= 0, ">= 0");
   GEOGS_CHECK_OPTION(s, *this, lambda_dssim, std::isfinite(lambda_dssim) && lambda_dssim >= 0 && lambda_dssim <= 1,
                      "in [0, 1]");
+  GEOGS_CHECK_OPTION(s, *this, depth_l1_weight, std::isfinite(depth_l1_weight) && depth_l1_weight >= 0,
+                     "finite and >= 0");
   GEOGS_CHECK_OPTION(s, *this, sh_degree, sh_degree >= 0 && sh_degree <= 3, "in [0, 3]");
   GEOGS_CHECK_OPTION(s, *this, sh_increase_interval, sh_increase_interval >= 1, ">= 1");
 }
@@ -190,6 +195,7 @@ void GaussianMapperOptions::Check() const {
 void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   auto& k = o.keyframes;
   table.addInt("keyframes.min_num_initial_map_kfs", k.min_num_initial_map_kfs);
+  table.addInt("keyframes.training_start_kfs", k.training_start_kfs);
   table.addInt("keyframes.new_keyframe_times_of_use", k.new_keyframe_times_of_use);
   table.addInt("keyframes.local_ba_increased_times_of_use", k.local_ba_increased_times_of_use);
   table.addInt("keyframes.loop_closure_increased_times_of_use", k.loop_closure_increased_times_of_use);
@@ -207,6 +213,7 @@ void bindGaussianMapperOptions(OptionTable& table, GaussianMapperOptions& o) {
   table.addDouble("optimization.scaling_lr", p.scaling_lr);
   table.addDouble("optimization.rotation_lr", p.rotation_lr);
   table.addDouble("optimization.lambda_dssim", p.lambda_dssim);
+  table.addDouble("optimization.depth_l1_weight", p.depth_l1_weight);
   table.addBool("optimization.pose_refinement", p.pose_refinement);
   table.addBool("optimization.pose_init_from_previous", p.pose_init_from_previous);
   table.addInt("optimization.pose_refinement_after_uses", p.pose_refinement_after_uses);

@@ -51,6 +51,13 @@ enum class IterationBudget {
 struct KeyframeScheduleOptions {
   /// Training starts once this many keyframes are in the store (Photo-SLAM Mapper.min_num_initial_map_kfs).
   int min_num_initial_map_kfs = 10;
+  /// Ours (0 = Photo-SLAM: training starts at min_num_initial_map_kfs): the initial map is made, and training
+  /// starts, at this many keyframes instead. An RGB-D keyframe's map points are metric from the first one, so
+  /// waiting for ten leaves the mapper idle for most of a short run, and under the continuous budget idle time is
+  /// iterations lost. Until min_num_initial_map_kfs keyframes are in, the scene extent (position learning rate,
+  /// clone/split boundary) is recomputed by Photo-SLAM's rule over the keyframes so far at each new one; from
+  /// then on it is the value Photo-SLAM's own start would have fixed. 0, or 1..min_num_initial_map_kfs.
+  int training_start_kfs = 0;
   /// Times of use granted to a new keyframe (Mapper.new_keyframe_times_of_use: 2 TUM, 8 Replica).
   int new_keyframe_times_of_use = 2;
   /// Extra times of use for keyframes moved by local BA (Mapper.local_BA_increased_times_of_use).
@@ -86,6 +93,12 @@ struct MapperOptimizationOptions {
   double rotation_lr = 0.001;
   /// loss = (1 - lambda_dssim) L1 + lambda_dssim (1 - SSIM), SSIM with an 11x11 Gaussian window, sigma 1.5.
   double lambda_dssim = 0.2;
+  /// Depth term (ours; 0 = Photo-SLAM, whose loss is photometric only): the loss adds
+  /// depth_l1_weight * mean |D_rendered - D_sensor| (metres) over the training pixels with a valid sensor depth
+  /// (inside the undistortion mask), D_rendered = sum_i z_i w_i, the rasterizer's depth without division by the
+  /// accumulated opacity (as MonoGS and SplaTAM supervise RGB-D maps), so an under-covered pixel also reads short.
+  /// The colour alone does not fix where a surface lies between a few keyframes; the sensor's depth does.
+  double depth_l1_weight = 0.0;
   int sh_degree = 3;                 ///< maximum SH degree (Model.sh_degree)
   int sh_increase_interval = 1000;   ///< active SH degree +1 every this many iterations (3DGS)
   /// Mapper-side keyframe pose refinement (ours; off = Photo-SLAM, whose mapper trains at the tracker's poses).

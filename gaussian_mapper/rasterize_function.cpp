@@ -445,12 +445,15 @@ RawRenderPass::RawRenderPass(const std::array<torch::Tensor, 6>& raw, const rast
 #endif
 }
 
-std::array<torch::Tensor, 7> RawRenderPass::backward(const torch::Tensor& dL_dcolor) const {
+std::array<torch::Tensor, 7> RawRenderPass::backward(const torch::Tensor& dL_dcolor, const torch::Tensor& dL_ddepth) const {
   checkShape(dL_dcolor, {3, camera_.height, camera_.width}, "RawRenderPass::backward", "dL_dcolor");
+  if (dL_ddepth.defined()) checkShape(dL_ddepth, {1, camera_.height, camera_.width}, "RawRenderPass::backward", "dL_ddepth");
 #ifdef GEOGS_MAPPER_CUDA
   torch::NoGradGuard no_grad;
   const auto opt = raw_[0].options();
-  const std::array<torch::Tensor, 3> g_images = {dL_dcolor.to(opt).contiguous(), torch::Tensor(), torch::Tensor()};
+  const std::array<torch::Tensor, 3> g_images = {dL_dcolor.to(opt).contiguous(),
+                                                 dL_ddepth.defined() ? dL_ddepth.to(opt).contiguous() : torch::Tensor(),
+                                                 torch::Tensor()};
   return rawBackward(raw_, camera_, settings_, CudaState{geometry_, binning_, image_, num_rendered_}, g_images);
 #else
   throwInputError("RawRenderPass::backward", "build", "CPU only", "needs GEOGS_MAPPER_CUDA");

@@ -67,7 +67,8 @@ class RawRenderPass {
  public:
   RawRenderPass(const std::array<torch::Tensor, 6>& raw, const raster::CameraParams& camera,
                 const raster::RasterSettings& settings);
-  std::array<torch::Tensor, 7> backward(const torch::Tensor& dL_dcolor) const;
+  /// dL_ddepth (1,H,W) may be undefined (the loss does not read the depth).
+  std::array<torch::Tensor, 7> backward(const torch::Tensor& dL_dcolor, const torch::Tensor& dL_ddepth = {}) const;
 
   torch::Tensor color, depth, alpha;  ///< (3,H,W), (1,H,W), (1,H,W), no grad
   torch::Tensor radii, visibility;    ///< (N) int32 and bool (radii > 0)

@@ -17,8 +17,9 @@ cmake -S . -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=Release -DGEOGS_WITH_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES="${CUDA_ARCH:-90}" \
   -DCMAKE_PREFIX_PATH="$TORCH;/tmp/geogs_devroot/usr;/tmp/geogs_gpudeps/usr" || exit 3
 # TARGETS (optional): build only these (a short device call); then the benchmark is skipped.
+# nproc honours OMP_NUM_THREADS: a caller that exported OMP_NUM_THREADS=1 for its runs would get a one-job build.
 # shellcheck disable=SC2086
-cmake --build "$B" -j "$(nproc)" ${TARGETS:+--target $TARGETS} || exit 4
+cmake --build "$B" -j "$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)" ${TARGETS:+--target $TARGETS} || exit 4
 (cd "$B" && ctest -L gpu --output-on-failure ${CTEST_REGEX:+-R "$CTEST_REGEX"}) ; rc=$?
 [[ -z "${TARGETS:-}" ]] && "$B/bin/bench_rasterizer" | tail -12
 if [[ "${BENCH:-0}" == 1 ]]; then

@@ -21,7 +21,7 @@ PREFIX=$1; DATA=$(readlink -f "$2")
 B=${BUILD_DIR:-build-gpu}; OUT=${OUT:-/tmp/geogs_gpu_fixed_budget}; mkdir -p "$OUT"
 T0=$(date +%s); LIMIT=${LIMIT:-560}
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
-{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; nproc; grep -m1 "model name" /proc/cpuinfo; git rev-parse HEAD; date -u; } \
+{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; env -u OMP_NUM_THREADS nproc; grep -m1 "model name" /proc/cpuinfo; git rev-parse HEAD; date -u; } \
   > "$OUT/machine.txt" 2>&1
 if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   TARGETS="sevenscenes_rgbd evaluate_rendering tum_rgbd replica_rgbd" CTEST_REGEX=NoTestHasThisName \

@@ -27,7 +27,7 @@ T0=$(date +%s); LIMIT=${LIMIT:-560}; DEVICE=${DEVICE:-cuda}
 CELLS=${CELLS:-recorded final seeds gt gt+seeds even}; VARIANTS=${VARIANTS:-baseline geo}
 ITERS=${ITERS:-100}; RECORDS=${RECORDS:-3}; FRAMES=${FRAMES:-200}; EVAL_STRIDE=${EVAL_STRIDE:-4}
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
-{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; nproc; grep -m1 "model name" /proc/cpuinfo; git rev-parse HEAD; date -u; } \
+{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; env -u OMP_NUM_THREADS nproc; grep -m1 "model name" /proc/cpuinfo; git rev-parse HEAD; date -u; } \
   > "$OUT/machine.txt" 2>&1
 if [[ "$DEVICE" == cuda && "${SKIP_BUILD:-0}" != 1 ]]; then
   TARGETS="sevenscenes_rgbd evaluate_rendering" CTEST_REGEX=NoTestHasThisName \

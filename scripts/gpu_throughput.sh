@@ -34,7 +34,7 @@ PREFIX=$1; DATA=$(readlink -f "$2")
 B=${BUILD_DIR:-build-gpu}; OUT=${OUT:-/tmp/geogs_gpu_throughput}; mkdir -p "$OUT"
 T0=$(date +%s); LIMIT=${LIMIT:-570}; FRAMES=${FRAMES:-200}
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
-{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; nproc; grep -m1 "model name" /proc/cpuinfo; git rev-parse HEAD; date -u; } \
+{ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader; env -u OMP_NUM_THREADS nproc; grep -m1 "model name" /proc/cpuinfo; git rev-parse HEAD; date -u; } \
   > "$OUT/machine.txt" 2>&1
 if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   TARGETS=${TARGETS:-} CTEST_REGEX=${CTEST_REGEX:-} bash scripts/gpu_check.sh "$PREFIX" "$B" > "$OUT/build.log" 2>&1

@@ -9,6 +9,7 @@
 
 keyframes:
   min_num_initial_map_kfs: 10        # training starts after this many keyframes (Mapper.min_num_initial_map_kfs)
+  training_start_kfs: 0             # ours: training starts at this many keyframes, the extent following them up to min_num_initial_map_kfs (0 = Photo-SLAM: at min_num_initial_map_kfs)
   new_keyframe_times_of_use: 2      # uses granted to a new keyframe (Mapper.new_keyframe_times_of_use)
   local_ba_increased_times_of_use: 0  # extra uses after a local-BA pose change (Photo-SLAM 0)
   loop_closure_increased_times_of_use: 2  # extra uses after a loop correction (Photo-SLAM 2)
@@ -27,6 +28,7 @@ optimization:
   scaling_lr: 0.005
   rotation_lr: 0.001
   lambda_dssim: 0.2           # loss = 0.8 L1 + 0.2 (1 - SSIM 11x11, sigma 1.5)
+  depth_l1_weight: 0.0        # + w mean |D_render - D_sensor| (m) over valid-depth pixels (ours; 0 = Photo-SLAM's photometric loss)
   sh_degree: 3                # maximum SH degree
   sh_increase_interval: 1000  # active SH degree +1 every 1000 iterations
 

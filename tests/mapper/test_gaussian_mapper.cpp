@@ -772,6 +772,45 @@ double rotationDeg(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
 }
 }  // namespace
 
+TEST(GaussianMapper, DepthTermBringsTheRenderedDepthToTheSensorsOnHeldOutViews) {
+  // optimization.depth_l1_weight: the same keyframes and budget with and without the depth term; on the views
+  // that were not keyframes the map's (alpha-normalised) depth must be nearer the exact synthetic depth with it,
+  // and the colours must not pay much for it.
+  const SyntheticFrames& f = sharedFrames();
+  auto run = [&](double weight, double* depth_err_cm, double* psnr) {
+    GaussianMapperOptions o = testOptions(true, false);
+    o.optimization.depth_l1_weight = weight;
+    GaussianMapper mapper(o, torch::kCPU);
+    for (int i = 0; i < 48; i += 4) {
+      mapper.pushKeyframe(keyframeOf(f, i));
+      mapper.processQueuedMessages();
+      mapper.runRemainingBudget();
+    }
+    const int factor = mapper.keyframeStore().downsampleFactor();
+    const PinholeIntrinsics K = downsampleIntrinsics(f.K, factor);
+    double sum = 0;
+    int64_t n = 0;
+    for (size_t i = 2; i < f.rgb.size(); i += 4) {  // half-way between keyframes
+      ImageF depth;
+      mapper.render(f.T_world_cam[i].inverse(), K, &depth);
+      const torch::Tensor sensor = downsampleDepth(depthToTensor(f.depth[i], torch::kCPU), factor);
+      const torch::Tensor rendered = torch::from_blob(depth.data(), {depth.height(), depth.width()}, torch::kFloat32);
+      const torch::Tensor valid = (sensor > 0) & (rendered > 0);
+      sum += (rendered - sensor).abs().masked_select(valid).sum().item<double>();
+      n += valid.sum().item<int64_t>();
+    }
+    *depth_err_cm = 100.0 * sum / static_cast<double>(n);
+    *psnr = heldOutPsnr(mapper, f, 4);
+  };
+  double err0 = 0, err1 = 0, psnr0 = 0, psnr1 = 0;
+  run(0.0, &err0, &psnr0);
+  run(0.5, &err1, &psnr1);
+  std::printf("held-out depth error %.2f cm without, %.2f cm with the depth term; PSNR %.2f / %.2f dB\n", err0, err1,
+              psnr0, psnr1);
+  EXPECT_LT(err1, 0.3 * err0);  // measured 13.5 -> 1.9 cm (PSNR 36.37 -> 36.13)
+  EXPECT_GT(psnr1, psnr0 - 0.5);
+}
+
 TEST(GaussianMapper, PoseRefinementMovesPerturbedKeyframesTowardsTheTruth) {
   // Every keyframe but the first (the map's frame) is handed over with its camera moved by a random 2 cm /
   // 1 degree error; the exact-depth synthetic views agree only at the true poses, so the refined poses must

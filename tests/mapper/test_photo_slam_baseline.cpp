@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/camera.h"
+#include "core/error.h"
 #include "datasets/synthetic_dataset.h"
 #include "datasets/synthetic_motion.h"
 #include "datasets/synthetic_scene.h"
@@ -138,6 +139,53 @@ TEST(PhotoSlamBaseline, SceneExtentHasNoFloor) {
   for (int i : kfs) floored.pushKeyframe(slamKeyframe(i));
   floored.processQueuedMessages();
   EXPECT_DOUBLE_EQ(floored.sceneExtent(), 1.0);
+}
+
+TEST(PhotoSlamBaseline, TrainingStartsAtMinNumInitialMapKfsUnlessStartedEarly) {
+  // Photo-SLAM: no training before min_num_initial_map_kfs keyframes. Ours (keyframes.training_start_kfs): the
+  // initial map and training from an earlier keyframe, the extent following Photo-SLAM's rule over the keyframes
+  // so far up to its count, and then the value Photo-SLAM's own start fixes.
+  const Scene& s = scene();
+  const std::vector<int> kfs = {0, 4, 8, 12, 16};
+  auto extentOf = [&](size_t n) {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (size_t k = 0; k < n; ++k) mean += s.T_world_cam[static_cast<size_t>(kfs[k])].translation() / static_cast<double>(n);
+    double r = 0;
+    for (size_t k = 0; k < n; ++k) r = std::max(r, (s.T_world_cam[static_cast<size_t>(kfs[k])].translation() - mean).norm());
+    return 1.1 * r;
+  };
+  GaussianMapperOptions o = shippedBaseline();
+  o.keyframes.min_num_initial_map_kfs = 4;
+  o.training.iterations_per_keyframe = 5;
+  auto feed = [&](GaussianMapper& m, size_t k) {
+    m.pushKeyframe(slamKeyframe(kfs[k]));
+    m.processQueuedMessages();
+    return m.runRemainingBudget();
+  };
+  GaussianMapper photo_slam(o, torch::kCPU);
+  for (size_t k = 0; k < 3; ++k) EXPECT_EQ(feed(photo_slam, k), 0) << k;  // idle before the 4th keyframe
+  EXPECT_EQ(feed(photo_slam, 3), 20);  // then the budget of all four
+  const double frozen = photo_slam.sceneExtent();
+  EXPECT_NEAR(frozen, extentOf(4), 1e-9);
+  feed(photo_slam, 4);
+  EXPECT_DOUBLE_EQ(photo_slam.sceneExtent(), frozen);
+
+  o.keyframes.training_start_kfs = 2;
+  GaussianMapper early(o, torch::kCPU);
+  EXPECT_EQ(feed(early, 0), 0);
+  EXPECT_EQ(feed(early, 1), 10);  // trains from the 2nd keyframe on
+  EXPECT_NEAR(early.sceneExtent(), extentOf(2), 1e-9);
+  EXPECT_EQ(feed(early, 2), 5);
+  EXPECT_NEAR(early.sceneExtent(), extentOf(3), 1e-9);
+  feed(early, 3);
+  EXPECT_NEAR(early.sceneExtent(), frozen, 1e-9);  // Photo-SLAM's own value from its count on
+  feed(early, 4);
+  EXPECT_NEAR(early.sceneExtent(), frozen, 1e-9);
+  EXPECT_GT(extentOf(5), frozen + 1e-3);  // the 5th keyframe would have moved it
+  EXPECT_EQ(early.iteration(), photo_slam.iteration());  // a fixed budget: the same iterations in all
+
+  o.keyframes.training_start_kfs = 5;
+  EXPECT_THROW(o.Check(), InputError);
 }
 
 TEST(PhotoSlamBaseline, BigPointPruneNeverRunsInsideTheDensificationWindow) {

@@ -92,6 +92,39 @@ TEST(Losses, PhotometricLossGradientMatchesFiniteDifferences) {
   }
 }
 
+TEST(Losses, DepthL1ClosedFormGradientAndInvalidPixels) {
+  // 2x3 sensor depth with two holes (0) and a mask that halves one pixel: the loss is the weighted mean of
+  // |rendered - sensor| over the valid pixels only, by hand.
+  const torch::Tensor sensor = torch::tensor({1.0, 0.0, 2.0, 3.0, 2.5, 0.0}, kD).view({2, 3});
+  const torch::Tensor rendered = torch::tensor({1.5, 9.0, 1.0, 3.0, 2.0, -4.0}, kD).view({1, 2, 3});
+  const torch::Tensor mask = torch::tensor({1.0, 1.0, 0.5, 1.0, 1.0, 1.0}, kD).view({1, 2, 3});
+  // weights 1, 0, 0.5, 1, 1, 0; |diffs| 0.5, -, 1, 0, 0.5, -.
+  const double expected = (0.5 + 0.5 * 1.0 + 0.0 + 0.5) / 3.5;
+  EXPECT_NEAR(depthL1Loss(rendered, sensor, mask).item<double>(), expected, 1e-12);
+  EXPECT_NEAR(depthL1Loss(rendered, sensor, torch::Tensor()).item<double>(), (0.5 + 1.0 + 0.0 + 0.5) / 4.0, 1e-12);
+  const auto [value, grad] = depthL1LossAndGradient(rendered, sensor, mask);
+  EXPECT_NEAR(value.item<double>(), expected, 1e-12);
+  // Against autograd and central differences (away from the kink at a zero difference).
+  torch::manual_seed(5);
+  const torch::Tensor s2 = torch::where(torch::rand({9, 7}, kD) > 0.3, 1.0 + torch::rand({9, 7}, kD), torch::zeros({9, 7}, kD));
+  const torch::Tensor m2 = torch::rand({1, 9, 7}, kD);
+  torch::Tensor x = (1.0 + torch::rand({1, 9, 7}, kD)).requires_grad_(true);
+  depthL1Loss(x, s2, m2).backward();
+  const torch::Tensor g2 = depthL1LossAndGradient(x.detach(), s2, m2).second;
+  EXPECT_LE((g2 - x.grad()).abs().max().item<double>(), 1e-15);
+  const double h = 1e-7;
+  for (int64_t i = 0; i < x.numel(); i += 5) {
+    torch::Tensor xp = x.detach().clone(), xm = x.detach().clone();
+    xp.view({-1})[i] += h;
+    xm.view({-1})[i] -= h;
+    const double fd = (depthL1Loss(xp, s2, m2).item<double>() - depthL1Loss(xm, s2, m2).item<double>()) / (2 * h);
+    EXPECT_NEAR(g2.view({-1})[i].item<double>(), fd, 1e-7) << i;
+  }
+  // No valid pixel: zero loss and gradient, not NaN; a size mismatch is an input error.
+  EXPECT_EQ(depthL1Loss(rendered, torch::zeros({2, 3}, kD), mask).item<double>(), 0.0);
+  EXPECT_THROW(depthL1Loss(rendered, torch::zeros({3, 3}, kD), mask), InputError);
+}
+
 TEST(Losses, FloatAndMismatchesAndOptions) {
   const torch::Tensor a = torch::rand({3, 16, 16});
   EXPECT_EQ(ssim(a, a).scalar_type(), torch::kFloat32);

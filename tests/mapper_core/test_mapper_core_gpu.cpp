@@ -174,6 +174,47 @@ TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
   for (int gi = 0; gi < kNumParamGroups; ++gi) EXPECT_TRUE(m.param(static_cast<ParamGroup>(gi)).grad().defined()) << gi;
 }
 
+TEST_F(MapperCoreGpu, RenderPassDepthTermGivesTheAutogradGradients) {
+  // The mapper's CUDA step with the depth term (optimization.depth_l1_weight): the photometric gradient and
+  // depthL1LossAndGradient's own gradient through RawRenderPass::backward, against the same loss by autograd.
+  const int n = 3000, k = 16, w = 320, h = 240;
+  test::Scene s = test::randomScene(n, k, torch::kFloat32, 27, 1.2f);
+  const raster::CameraParams cam = test::frontCamera(w, h, 200.0f);
+  raster::RasterSettings set;
+  set.sh_degree = 3;
+  torch::manual_seed(28);
+  const torch::Tensor target = torch::rand({3, h, w}, torch::kCUDA);
+  const torch::Tensor mask = (torch::rand({1, h, w}, torch::kCUDA) > 0.1).to(torch::kFloat32);
+  // A sensor depth around the scene's, with holes (0) on about a fifth of the pixels.
+  const torch::Tensor sensor =
+      torch::where(torch::rand({h, w}, torch::kCUDA) > 0.2, 2.0f + torch::rand({h, w}, torch::kCUDA), torch::zeros({h, w}, torch::kCUDA));
+  const double weight = 0.3;
+  std::vector<torch::Tensor> raw = rawTensorsOf(s, k);
+  for (auto& t : raw) t = t.cuda().contiguous().requires_grad_(true);
+  const RenderResult r = rasterizeRawGaussians(raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], torch::Tensor(), cam, set);
+  const torch::Tensor loss = photometricLoss(r.color * mask, target) + weight * depthL1Loss(r.depth, sensor, mask);
+  loss.backward();
+
+  const RawRenderPass pass({raw[0], raw[1], raw[2], raw[3], raw[4], raw[5]}, cam, set);
+  const auto [value, d_rendered] = photometricLossAndGradient(pass.color * mask, target);
+  const auto [depth_value, d_depth] = depthL1LossAndGradient(pass.depth, sensor, mask);
+  EXPECT_NEAR(value.item<float>() + weight * depth_value.item<float>(), loss.item<float>(), 1e-6f);
+  EXPECT_GT(depth_value.item<float>(), 0.1f);  // the term is not vacuous here
+  const std::array<torch::Tensor, 7> g = pass.backward(d_rendered * mask, d_depth * weight);
+  const std::array<torch::Tensor, 7> g_colour_only = pass.backward(d_rendered * mask);
+  const char* names[] = {"means", "log_scales", "rotations", "opacity_logits", "features_dc", "features_rest", "means2d"};
+  for (size_t i = 0; i < 7; ++i) {
+    const torch::Tensor ref = i < 6 ? raw[i].grad() : r.means2d.grad();
+    ASSERT_TRUE(ref.defined()) << names[i];
+    EXPECT_GE(cosine(ref, g[i]), 0.99999) << names[i];
+    EXPECT_LE(relativeError(ref, g[i]), 1e-5) << names[i];
+  }
+  // The depth reaches the geometry (means, scales, opacities), not the colours.
+  EXPECT_GT(relativeError(g[0], g_colour_only[0]), 1e-3);
+  EXPECT_GT(relativeError(g[3], g_colour_only[3]), 1e-3);
+  EXPECT_LE(relativeError(g[4], g_colour_only[4]), 1e-6);
+}
+
 TEST_F(MapperCoreGpu, ModelRenderOnCudaUsesRawParametersAndMatchesCpu) {
   // GaussianModel::render on CUDA takes the raw-parameter path; the model's own leaves get the gradients.
   auto build = [](torch::Device dev) {
