@@ -12,29 +12,18 @@
 #include <unistd.h>
 
 #include "core/error.h"
+#include "tests/support/temp_dir.h"
 
 namespace geogs_test {
 
 // A new empty folder under the system temp dir; the process id keeps concurrent test runs (ctest -j,
-// several build trees) apart.
-struct TempDirRegistry {
-  std::vector<std::filesystem::path> dirs;
-  ~TempDirRegistry() {
-    std::error_code ec;
-    for (const auto& d : dirs) std::filesystem::remove_all(d, ec);
-  }
-};
-inline TempDirRegistry& tempDirs() {
-  static TempDirRegistry registry;  // removes every folder at process exit
-  return registry;
-}
-
+// several build trees) apart, and the process removes it at exit (tests/support/temp_dir.h).
 inline std::string freshDir(const std::string& name) {
   const std::filesystem::path p =
       std::filesystem::temp_directory_path() / ("geogs_datasets_" + std::to_string(::getpid()) + "_" + name);
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
-  tempDirs().dirs.push_back(p);
+  geogs::test::tempDirCleanup().dirs.insert(p);
   return p.string();
 }
 

@@ -132,6 +132,19 @@ TEST_F(MapperCoreGpu, RawParameterRenderMatchesCpuThroughTorchActivations) {
   }
 }
 
+/// RawRenderPass::backward's gradients `g` (the six raw parameters, then means2d) against the ones autograd left on
+/// `raw` and `r.means2d` for the same loss: the backward kernels accumulate with atomics, so not bit for bit.
+void expectAutogradGradients(const std::vector<torch::Tensor>& raw, const RenderResult& r,
+                             const std::array<torch::Tensor, 7>& g) {
+  const char* names[] = {"means", "log_scales", "rotations", "opacity_logits", "features_dc", "features_rest", "means2d"};
+  for (size_t i = 0; i < 7; ++i) {
+    const torch::Tensor ref = i < 6 ? raw[i].grad() : r.means2d.grad();
+    ASSERT_TRUE(ref.defined()) << names[i];
+    EXPECT_GE(cosine(ref, g[i]), 0.99999) << names[i];
+    EXPECT_LE(relativeError(ref, g[i]), 1e-5) << names[i];
+  }
+}
+
 TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
   // The mapper's CUDA step (RawRenderPass + the fused loss's own gradient, masked) against the same render
   // and loss through autograd: loss value, every raw-parameter gradient and dL/dmeans2d agree (the backward
@@ -156,14 +169,7 @@ TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
   const auto [value, d_rendered] = photometricLossAndGradient(pass.color * mask, target);
   ASSERT_TRUE(value.defined());
   EXPECT_NEAR(value.item<float>(), loss.item<float>(), 1e-7f);
-  const std::array<torch::Tensor, 7> g = pass.backward(d_rendered * mask);
-  const char* names[] = {"means", "log_scales", "rotations", "opacity_logits", "features_dc", "features_rest", "means2d"};
-  for (size_t i = 0; i < 7; ++i) {
-    const torch::Tensor ref = i < 6 ? raw[i].grad() : r.means2d.grad();
-    ASSERT_TRUE(ref.defined()) << names[i];
-    EXPECT_GE(cosine(ref, g[i]), 0.99999) << names[i];
-    EXPECT_LE(relativeError(ref, g[i]), 1e-5) << names[i];
-  }
+  expectAutogradGradients(raw, r, pass.backward(d_rendered * mask));
   // And the model-level entry: renderPass + setGradients put them on the model's own leaves.
   GaussianModel m(3, torch::kCUDA, torch::kFloat32);
   m.add(s.means, torch::rand({n, 3}), s.scales, s.opacities.view({-1}), 3);
@@ -202,13 +208,7 @@ TEST_F(MapperCoreGpu, RenderPassDepthTermGivesTheAutogradGradients) {
   EXPECT_GT(depth_value.item<float>(), 0.1f);  // the term is not vacuous here
   const std::array<torch::Tensor, 7> g = pass.backward(d_rendered * mask, d_depth * weight);
   const std::array<torch::Tensor, 7> g_colour_only = pass.backward(d_rendered * mask);
-  const char* names[] = {"means", "log_scales", "rotations", "opacity_logits", "features_dc", "features_rest", "means2d"};
-  for (size_t i = 0; i < 7; ++i) {
-    const torch::Tensor ref = i < 6 ? raw[i].grad() : r.means2d.grad();
-    ASSERT_TRUE(ref.defined()) << names[i];
-    EXPECT_GE(cosine(ref, g[i]), 0.99999) << names[i];
-    EXPECT_LE(relativeError(ref, g[i]), 1e-5) << names[i];
-  }
+  expectAutogradGradients(raw, r, g);
   // The depth reaches the geometry (means, scales, opacities), not the colours.
   EXPECT_GT(relativeError(g[0], g_colour_only[0]), 1e-3);
   EXPECT_GT(relativeError(g[3], g_colour_only[3]), 1e-3);
