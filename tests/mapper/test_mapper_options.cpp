@@ -1,11 +1,14 @@
 // Mapper options: defaults are valid, YAML errors name file, line, key and value, shipped configs load.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -323,7 +326,9 @@ TEST(MapperOptions, GeoFilesAreThePaperVariantPlusOneSetOfOurKeys) {
       if (!g.count(k)) differing.insert(k);
     EXPECT_EQ(differing, geo_keys) << ds;
     std::ifstream in(geo);
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ostringstream buffer;
+    buffer << in.rdbuf();
+    const std::string text = buffer.str();
     for (const std::string& k : geo_keys) {
       EXPECT_NE(text.find(k), std::string::npos) << ds << ": the header must name " << k;
       if (first.count(k)) EXPECT_EQ(g.at(k), first.at(k)) << ds << " " << k;
@@ -453,4 +458,56 @@ TEST(MapperOptions, CommandLineOverridesUseTheFileRules) {
   EXPECT_NE(range.find("resolution_scale"), std::string::npos) << range;
   EXPECT_NE(range.find("one of 1, 0.5, 0.25"), std::string::npos) << range;
   EXPECT_NE(range.find("after --set"), std::string::npos) << range;
+}
+
+TEST(MapperOptions, ExperimentVariantSuffixesChangeExactlyTheirKeys) {
+  // scripts/mapper_variants.sh derives the experiment files BENCHMARKS.md names (geo-noed, geo-c0.7, ...) from a
+  // shipped file; each suffix must change exactly the settings its comment lists, to the value it names, and give a
+  // file the mapper loads.
+  namespace fs = std::filesystem;
+  const fs::path src(GEOGS_SOURCE_DIR);
+  const fs::path script = src / "scripts" / "mapper_variants.sh";
+  if (!fs::exists(script) || std::system("bash -c true") != 0) GTEST_SKIP() << "no bash or no " << script;
+  const fs::path dir = fs::temp_directory_path() / ("geogs_variants_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  auto derive = [&](const std::string& variant, const fs::path& out) {
+    const std::string cmd = "bash -c 'source \"" + script.string() + "\" && derived_mapper_file " + variant + " \"" +
+                            out.string() + "\"' 2>/dev/null";
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  struct Case {
+    std::string variant, base;
+    std::map<std::string, std::string> changed;  // key -> new value
+  };
+  const std::vector<Case> cases = {
+      {"geo-noed", "geo", {{"error_guided.enabled", "false"}}},
+      {"geo-edfull", "geo", {{"error_guided.max_focal_px", "0"}, {"error_guided.max_focal_px_continuous", "0"}}},
+      {"geo-c0.7", "geo", {{"seeding.cs_coverage", "0.7"}, {"seeding.cs_coverage_continuous", "0"}}},
+      {"geo-f160", "geo", {{"error_guided.max_focal_px", "160"}, {"error_guided.max_focal_px_continuous", "0"}}},
+      {"geo-abs", "geo", {{"densification.abs_gradient", "true"}, {"densification.densify_grad_threshold", "0.004"}}},
+      {"geo-knn", "geo", {{"seeding.scale_rule", "knn"}}},
+      {"geo-notpd", "geo", {{"densification.transmittance_preserving", "false"}}},
+      {"geo-nopr", "geo", {{"optimization.pose_refinement", "false"}}},
+      {"baseline-pr", "baseline", {{"optimization.pose_refinement", "true"}}},
+      {"geo-d0.1", "geo", {{"optimization.depth_l1_weight", "0.1"}}},
+      {"geo-s2", "geo", {{"keyframes.min_num_initial_map_kfs", "2"}}},
+      {"geo-knn-noed", "geo", {{"seeding.scale_rule", "knn"}, {"error_guided.enabled", "false"}}},
+  };
+  for (const Case& c : cases) {
+    const fs::path out = dir / (c.variant + ".yaml");
+    ASSERT_EQ(derive(c.variant, out), 0) << c.variant;
+    const auto base = settingMap(src / "cfg" / "gaussian_mapper" / ("sevenscenes_" + c.base + ".yaml"));
+    const auto derived = settingMap(out);
+    std::map<std::string, std::string> differing;
+    for (const auto& [k, v] : derived)
+      if (!base.count(k) || base.at(k) != v) differing[k] = v;
+    for (const auto& [k, v] : base)
+      if (!derived.count(k)) differing[k] = "<removed>";
+    EXPECT_EQ(differing, c.changed) << c.variant;
+    EXPECT_NO_THROW(loadGaussianMapperOptions(out.string())) << c.variant;
+  }
+  EXPECT_EQ(derive("geo-nosuchsuffix", dir / "bad.yaml"), 2);
+  std::error_code ec;
+  fs::remove_all(dir, ec);
 }
