@@ -174,29 +174,32 @@ torch::Tensor photometricLoss(const torch::Tensor& rendered, const torch::Tensor
 }
 
 namespace {
-// The depth term's weights (as `rendered`'s shape) and their sum (at least 1e-12: no valid pixel gives loss 0).
-std::pair<torch::Tensor, torch::Tensor> depthWeights(const torch::Tensor& rendered, const torch::Tensor& sensor,
-                                                     const torch::Tensor& mask) {
+// The depth term's pieces in `rendered`'s shape and type: the weights w, the difference rendered - sensor, and
+// sum w (at least 1e-12: with no valid pixel the loss is 0).
+struct DepthTerm {
+  torch::Tensor w, diff, total;
+};
+DepthTerm depthTerm(const torch::Tensor& rendered, const torch::Tensor& sensor, const torch::Tensor& mask) {
   if (rendered.numel() != sensor.numel() || sensor.dim() != 2)
     throwInputError("depthL1Loss", "shapes", std::to_string(rendered.numel()) + " vs " + std::to_string(sensor.numel()),
                     "must be a rendered (1,H,W) and a sensor (H,W) depth of one size");
-  torch::Tensor w = (sensor > 0).to(rendered.scalar_type()).reshape(rendered.sizes());
+  const torch::Tensor s = sensor.to(rendered.scalar_type()).reshape(rendered.sizes());
+  torch::Tensor w = (s > 0).to(rendered.scalar_type());
   if (mask.defined()) w = w * mask.to(rendered.scalar_type()).reshape(rendered.sizes());
-  return {w, w.sum().clamp_min(1e-12)};
+  return {w, rendered - s, w.sum().clamp_min(1e-12)};
 }
 }  // namespace
 
 torch::Tensor depthL1Loss(const torch::Tensor& rendered, const torch::Tensor& sensor, const torch::Tensor& mask) {
-  const auto [w, total] = depthWeights(rendered, sensor, mask);
-  return (w * (rendered - sensor.to(rendered.scalar_type()).reshape(rendered.sizes())).abs()).sum() / total;
+  const DepthTerm t = depthTerm(rendered, sensor, mask);
+  return (t.w * t.diff.abs()).sum() / t.total;
 }
 
 std::pair<torch::Tensor, torch::Tensor> depthL1LossAndGradient(const torch::Tensor& rendered, const torch::Tensor& sensor,
                                                                const torch::Tensor& mask) {
   torch::NoGradGuard no_grad;
-  const auto [w, total] = depthWeights(rendered, sensor, mask);
-  const torch::Tensor diff = rendered - sensor.to(rendered.scalar_type()).reshape(rendered.sizes());
-  return {(w * diff.abs()).sum() / total, w * diff.sign() / total};
+  const DepthTerm t = depthTerm(rendered, sensor, mask);
+  return {(t.w * t.diff.abs()).sum() / t.total, t.w * t.diff.sign() / t.total};
 }
 
 double psnr(const torch::Tensor& a, const torch::Tensor& b, double max_value) {

@@ -132,6 +132,33 @@ TEST_F(MapperCoreGpu, RawParameterRenderMatchesCpuThroughTorchActivations) {
   }
 }
 
+/// One case of the raw-pass tests: a random scene's Gaussians (3000, SH degree 3) as raw CUDA leaves that require
+/// gradients, rendered once through autograd at 320x240, with a random target image and a mask that drops about a
+/// tenth of the pixels (drawn after torch::manual_seed(draw_seed), in that order).
+struct RawPassCase {
+  int n = 3000, k = 16, w = 320, h = 240;
+  test::Scene scene;
+  raster::CameraParams cam;
+  raster::RasterSettings set;
+  torch::Tensor target, mask;
+  std::vector<torch::Tensor> raw;
+  RenderResult r;
+};
+
+RawPassCase rawPassCase(int scene_seed, int draw_seed) {
+  RawPassCase c;
+  c.scene = test::randomScene(c.n, c.k, torch::kFloat32, scene_seed, 1.2f);
+  c.cam = test::frontCamera(c.w, c.h, 200.0f);
+  c.set.sh_degree = 3;
+  torch::manual_seed(draw_seed);
+  c.target = torch::rand({3, c.h, c.w}, torch::kCUDA);
+  c.mask = (torch::rand({1, c.h, c.w}, torch::kCUDA) > 0.1).to(torch::kFloat32);
+  c.raw = rawTensorsOf(c.scene, c.k);
+  for (auto& t : c.raw) t = t.cuda().contiguous().requires_grad_(true);
+  c.r = rasterizeRawGaussians(c.raw[0], c.raw[1], c.raw[2], c.raw[3], c.raw[4], c.raw[5], torch::Tensor(), c.cam, c.set);
+  return c;
+}
+
 /// RawRenderPass::backward's gradients `g` (the six raw parameters, then means2d) against the ones autograd left on
 /// `raw` and `r.means2d` for the same loss: the backward kernels accumulate with atomics, so not bit for bit.
 void expectAutogradGradients(const std::vector<torch::Tensor>& raw, const RenderResult& r,
@@ -149,17 +176,14 @@ TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
   // The mapper's CUDA step (RawRenderPass + the fused loss's own gradient, masked) against the same render
   // and loss through autograd: loss value, every raw-parameter gradient and dL/dmeans2d agree (the backward
   // kernels accumulate with atomics, so not bit for bit).
-  const int n = 3000, k = 16, w = 320, h = 240;
-  test::Scene s = test::randomScene(n, k, torch::kFloat32, 25, 1.2f);
-  const raster::CameraParams cam = test::frontCamera(w, h, 200.0f);
-  raster::RasterSettings set;
-  set.sh_degree = 3;
-  torch::manual_seed(26);
-  const torch::Tensor target = torch::rand({3, h, w}, torch::kCUDA);
-  const torch::Tensor mask = (torch::rand({1, h, w}, torch::kCUDA) > 0.1).to(torch::kFloat32);
-  std::vector<torch::Tensor> raw = rawTensorsOf(s, k);
-  for (auto& t : raw) t = t.cuda().contiguous().requires_grad_(true);
-  const RenderResult r = rasterizeRawGaussians(raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], torch::Tensor(), cam, set);
+  const RawPassCase c = rawPassCase(25, 26);
+  const int n = c.n, w = c.w, h = c.h;
+  const test::Scene& s = c.scene;
+  const raster::CameraParams& cam = c.cam;
+  const raster::RasterSettings& set = c.set;
+  const torch::Tensor &target = c.target, &mask = c.mask;
+  const std::vector<torch::Tensor>& raw = c.raw;
+  const RenderResult& r = c.r;
   const torch::Tensor loss = photometricLoss(r.color * mask, target);
   loss.backward();
 
@@ -183,28 +207,22 @@ TEST_F(MapperCoreGpu, RenderPassWithoutAutogradGivesTheAutogradGradients) {
 TEST_F(MapperCoreGpu, RenderPassDepthTermGivesTheAutogradGradients) {
   // The mapper's CUDA step with the depth term (optimization.depth_l1_weight): the photometric gradient and
   // depthL1LossAndGradient's own gradient through RawRenderPass::backward, against the same loss by autograd.
-  const int n = 3000, k = 16, w = 320, h = 240;
-  test::Scene s = test::randomScene(n, k, torch::kFloat32, 27, 1.2f);
-  const raster::CameraParams cam = test::frontCamera(w, h, 200.0f);
-  raster::RasterSettings set;
-  set.sh_degree = 3;
-  torch::manual_seed(28);
-  const torch::Tensor target = torch::rand({3, h, w}, torch::kCUDA);
-  const torch::Tensor mask = (torch::rand({1, h, w}, torch::kCUDA) > 0.1).to(torch::kFloat32);
-  // A sensor depth around the scene's, with holes (0) on about a fifth of the pixels.
+  const RawPassCase c = rawPassCase(27, 28);
+  const int w = c.w, h = c.h;
+  const torch::Tensor &target = c.target, &mask = c.mask;
+  const std::vector<torch::Tensor>& raw = c.raw;
+  const RenderResult& r = c.r;
+  // A sensor depth around the scene's, with holes (0) on about a fifth of the pixels (drawn after the mask).
   const torch::Tensor sensor =
       torch::where(torch::rand({h, w}, torch::kCUDA) > 0.2, 2.0f + torch::rand({h, w}, torch::kCUDA), torch::zeros({h, w}, torch::kCUDA));
   const double weight = 0.3;
-  std::vector<torch::Tensor> raw = rawTensorsOf(s, k);
-  for (auto& t : raw) t = t.cuda().contiguous().requires_grad_(true);
-  const RenderResult r = rasterizeRawGaussians(raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], torch::Tensor(), cam, set);
   const torch::Tensor loss = photometricLoss(r.color * mask, target) + weight * depthL1Loss(r.depth, sensor, mask);
   loss.backward();
 
-  const RawRenderPass pass({raw[0], raw[1], raw[2], raw[3], raw[4], raw[5]}, cam, set);
+  const RawRenderPass pass({raw[0], raw[1], raw[2], raw[3], raw[4], raw[5]}, c.cam, c.set);
   const auto [value, d_rendered] = photometricLossAndGradient(pass.color * mask, target);
   const auto [depth_value, d_depth] = depthL1LossAndGradient(pass.depth, sensor, mask);
-  EXPECT_NEAR(value.item<float>() + weight * depth_value.item<float>(), loss.item<float>(), 1e-6f);
+  EXPECT_NEAR(value.item<double>() + weight * depth_value.item<double>(), loss.item<double>(), 1e-6);
   EXPECT_GT(depth_value.item<float>(), 0.1f);  // the term is not vacuous here
   const std::array<torch::Tensor, 7> g = pass.backward(d_rendered * mask, d_depth * weight);
   const std::array<torch::Tensor, 7> g_colour_only = pass.backward(d_rendered * mask);
